@@ -1,0 +1,1 @@
+//! Grid driver and FPS control software (filled by the controller issue).

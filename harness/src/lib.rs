@@ -1,0 +1,1 @@
+//! The `fps` command line (filled by the harness issue).
