@@ -23,13 +23,7 @@ fn rig_in(state: FpuState) -> Rig {
         }
         DatumSearch => {
             // Far from the switches with no time-out: the search keeps running.
-            rig = Rig::with(
-                VirtualBoard {
-                    position: [5000, 5000],
-                    ..VirtualBoard::default()
-                },
-                FirmwareConfig::default(),
-            );
+            rig = Rig::with(VirtualBoard::at([5000, 5000]), FirmwareConfig::default());
             rig.command(Request::FindDatum(DatumFlags {
                 no_timeout: true,
                 ..DatumFlags::default()

@@ -9,38 +9,84 @@ use fpu_firmware::{Arm, Board, Firmware, FirmwareConfig, Switches, Ticks};
 
 pub const MS: Ticks = 10_000;
 
-/// Physical arm positions in steps relative to each datum edge, switch bands, and the
+/// A datum switch with hysteresis, in physical steps relative to its datum edge: it turns
+/// on below `on_below` and off again at `off_at`, and keeps its state in between. The
+/// alpha switch is also the limit switch at the top of the travel (`limit_from`).
+#[derive(Clone, Copy, Debug)]
+pub struct SwitchModel {
+    pub on_below: i64,
+    pub off_at: i64,
+    pub limit_from: Option<i64>,
+}
+
+impl SwitchModel {
+    fn update(&self, latch: &mut bool, pos: i64) {
+        if pos < self.on_below {
+            *latch = true;
+        } else if pos >= self.off_at {
+            *latch = false;
+        }
+    }
+
+    fn active(&self, latch: bool, pos: i64) -> bool {
+        latch || self.limit_from.is_some_and(|l| pos >= l)
+    }
+}
+
+/// Physical arm positions in steps relative to each datum edge, the switches and the
 /// collision input. The firmware's counters start at zero wherever the arms are, so an
 /// initial position is a hidden offset.
 pub struct VirtualBoard {
     pub now: Ticks,
     pub position: [i64; 2],
     pub powered: bool,
-    /// Alpha switch active for positions in these half-open ranges (datum band below 0,
-    /// limit band at the top of the travel).
-    pub alpha_bands: [(i64, i64); 2],
-    /// Beta datum switch band.
-    pub beta_band: (i64, i64),
+    pub switch_model: [SwitchModel; 2],
+    latch: [bool; 2],
     pub collision: bool,
     pub serial: [u8; 6],
     pub image: Vec<u8>,
     /// Steps lost because motor power was off.
     pub lost_steps: i64,
+    /// Every step call: (time, arm, steps).
+    pub step_log: Vec<(Ticks, Arm, i32)>,
 }
 
-impl Default for VirtualBoard {
-    fn default() -> Self {
-        VirtualBoard {
+impl VirtualBoard {
+    /// A board with the arms at `position` (switch latches settled for that position).
+    pub fn at(position: [i64; 2]) -> VirtualBoard {
+        let mut b = VirtualBoard {
             now: 0,
-            position: [0, 0],
+            position,
             powered: false,
-            alpha_bands: [(-250, 0), (39_300, 39_600)],
-            beta_band: (-500, 0),
+            switch_model: [
+                SwitchModel {
+                    on_below: -10,
+                    off_at: 0,
+                    limit_from: Some(39_300),
+                },
+                SwitchModel {
+                    on_below: -10,
+                    off_at: 0,
+                    limit_from: None,
+                },
+            ],
+            latch: [false; 2],
             collision: false,
             serial: *b"S00000",
             image: b"virtual board firmware image".to_vec(),
             lost_steps: 0,
+            step_log: Vec::new(),
+        };
+        for i in 0..2 {
+            b.switch_model[i].update(&mut b.latch[i], position[i]);
         }
+        b
+    }
+}
+
+impl Default for VirtualBoard {
+    fn default() -> Self {
+        VirtualBoard::at([0, 0])
     }
 }
 
@@ -49,23 +95,23 @@ impl Board for VirtualBoard {
         self.now
     }
     fn step(&mut self, arm: Arm, steps: i32) {
-        if self.powered {
-            self.position[arm.index()] += steps as i64;
-        } else {
+        self.step_log.push((self.now, arm, steps));
+        if !self.powered {
             self.lost_steps += steps.unsigned_abs() as i64;
+            return;
         }
+        let i = arm.index();
+        self.position[i] += steps as i64;
+        self.switch_model[i].update(&mut self.latch[i], self.position[i]);
     }
     fn set_motor_power(&mut self, on: bool) {
         self.powered = on;
     }
     fn switches(&self) -> Switches {
-        let within = |(lo, hi): (i64, i64), p: i64| lo <= p && p < hi;
+        let on = |i: usize| self.switch_model[i].active(self.latch[i], self.position[i]);
         Switches {
-            alpha: self
-                .alpha_bands
-                .iter()
-                .any(|&b| within(b, self.position[0])),
-            beta: within(self.beta_band, self.position[1]),
+            alpha: on(0),
+            beta: on(1),
         }
     }
     fn collision_sense(&self) -> bool {
@@ -244,8 +290,5 @@ pub fn outcome(r: &Reply) -> (ErrorCode, FpuState) {
 /// A board whose arms sit a few degrees from their datum edges, as after a move to the
 /// datum position; a datum search then finds both quickly.
 pub fn board_near_datum() -> VirtualBoard {
-    VirtualBoard {
-        position: [120, 100],
-        ..VirtualBoard::default()
-    }
+    VirtualBoard::at([120, 100])
 }
