@@ -23,3 +23,8 @@ pub mod wire;
 pub use board::{Arm, Board, Switches, Ticks};
 pub use config::{FirmwareConfig, FirmwareVersion};
 pub use firmware::Firmware;
+
+/// Frames the firmware buffers between polls before it reports a CAN overflow.
+pub const fn firmware_rx_depth() -> usize {
+    firmware::RX_DEPTH
+}

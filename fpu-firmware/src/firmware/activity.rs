@@ -62,6 +62,11 @@ impl Firmware {
                 }
             }
             Activity::Datum(mut run) => {
+                if self.collision_protection && board.collision_sense() {
+                    let seq = run.seq;
+                    self.stop_on_fault(board, Fault::Collision, seq, MessageCode::FinishedDatum);
+                    return;
+                }
                 let before = self.counts;
                 let interval = self.config.datum_step_interval;
                 let progress =

@@ -14,6 +14,8 @@ pub const MS: Ticks = 10_000;
 /// alpha switch is also the limit switch at the top of the travel (`limit_from`).
 #[derive(Clone, Copy, Debug)]
 pub struct SwitchModel {
+    /// The switch cannot be active below this (the end of its actuator band).
+    pub band_from: i64,
     pub on_below: i64,
     pub off_at: i64,
     pub limit_from: Option<i64>,
@@ -21,10 +23,10 @@ pub struct SwitchModel {
 
 impl SwitchModel {
     fn update(&self, latch: &mut bool, pos: i64) {
-        if pos < self.on_below {
-            *latch = true;
-        } else if pos >= self.off_at {
+        if pos < self.band_from || pos >= self.off_at {
             *latch = false;
+        } else if pos < self.on_below {
+            *latch = true;
         }
     }
 
@@ -60,11 +62,13 @@ impl VirtualBoard {
             powered: false,
             switch_model: [
                 SwitchModel {
+                    band_from: -250,
                     on_below: -10,
                     off_at: 0,
                     limit_from: Some(39_300),
                 },
                 SwitchModel {
+                    band_from: -500,
                     on_below: -10,
                     off_at: 0,
                     limit_from: None,
@@ -77,8 +81,8 @@ impl VirtualBoard {
             lost_steps: 0,
             step_log: Vec::new(),
         };
-        for i in 0..2 {
-            b.switch_model[i].update(&mut b.latch[i], position[i]);
+        for ((model, latch), pos) in b.switch_model.iter().zip(&mut b.latch).zip(position) {
+            model.update(latch, pos);
         }
         b
     }
