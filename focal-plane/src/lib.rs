@@ -1,1 +1,22 @@
-//! Instrument model of the MOONS focal plane (filled by the instrument-model issue).
+//! The instrument model of a MOONS-like focal plane: the single source of truth about
+//! geometry shared by the simulated world and the planners.
+//!
+//! * [`paf`] — the ESO PAF "Configuration" file format (keyword = value).
+//! * [`layout`] — positioner parameters and units read from a PAF file.
+//! * [`grid`] — the built-in MOONS-like grid used when no layout file is given.
+//! * [`neighbours`] — which FPUs can touch, and the six nearest of each.
+//! * [`voltage`] — the 7-voltage collision-protection assignment.
+//! * [`canmap`] — FPU index → gateway, bus and CAN id (spec §1).
+//! * [`kinematics`] — forward / inverse kinematics and steps ↔ degrees.
+
+pub mod canmap;
+pub mod geometry;
+pub mod grid;
+pub mod kinematics;
+pub mod layout;
+pub mod neighbours;
+pub mod paf;
+pub mod voltage;
+
+pub use geometry::Point;
+pub use layout::{Layout, PositionerParams, Unit};

@@ -1,0 +1,164 @@
+//! Arm kinematics (seed eq. 1) and unit conversions (spec §6.1).
+//!
+//! Angles are the driver's conventional degrees: alpha −180° at its datum (step 0), beta
+//! 0° at its datum with the beta arm folded back over the alpha arm, so the fibre sits
+//! |L2 − L1| = 9 mm from the centre. In the focal plane the alpha arm points along
+//! `alpha + orientation + ALPHA_ZERO_DIRECTION` and the beta arm along the alpha direction
+//! plus 180° plus beta. `ALPHA_ZERO_DIRECTION` is fixed by the layout file itself: its
+//! default fibre positions (alpha 0°, beta 0°) all lie 9 mm from their centres at −90°.
+
+use crate::geometry::Point;
+use crate::layout::PositionerParams;
+
+/// Focal-plane direction of an alpha arm at conventional 0° with orientation 0.
+pub const ALPHA_ZERO_DIRECTION: f64 = 90.0;
+/// Alpha motor steps per degree (gear ratio 2050.175633, 20 steps per turn).
+pub const ALPHA_STEPS_PER_DEGREE: f64 = 20.0 * 2050.175633 / 360.0;
+/// Beta motor steps per degree (gear ratio 1517.662482).
+pub const BETA_STEPS_PER_DEGREE: f64 = 20.0 * 1517.662482 / 360.0;
+/// Conventional alpha angle at step count 0.
+pub const ALPHA_DATUM_DEG: f64 = -180.0;
+/// Conventional beta angle at step count 0.
+pub const BETA_DATUM_DEG: f64 = 0.0;
+/// SAFE: |beta| at most this (seed §2.4).
+pub const SAFE_BETA_DEG: f64 = 20.0;
+
+/// Conventional alpha degrees of a step count.
+pub fn alpha_deg(steps: i32) -> f64 {
+    steps as f64 / ALPHA_STEPS_PER_DEGREE + ALPHA_DATUM_DEG
+}
+
+/// Conventional beta degrees of a step count.
+pub fn beta_deg(steps: i32) -> f64 {
+    steps as f64 / BETA_STEPS_PER_DEGREE + BETA_DATUM_DEG
+}
+
+/// Nearest alpha step count of an angle.
+pub fn alpha_steps(deg: f64) -> i32 {
+    ((deg - ALPHA_DATUM_DEG) * ALPHA_STEPS_PER_DEGREE).round() as i32
+}
+
+/// Nearest beta step count of an angle.
+pub fn beta_steps(deg: f64) -> i32 {
+    ((deg - BETA_DATUM_DEG) * BETA_STEPS_PER_DEGREE).round() as i32
+}
+
+/// Which side the elbow is on for a target: the two inverse-kinematics solutions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Parity {
+    /// Beta angle negative.
+    Left,
+    /// Beta angle positive.
+    Right,
+}
+
+/// Arm angles in conventional degrees.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmAngles {
+    /// Alpha (deg).
+    pub alpha: f64,
+    /// Beta (deg).
+    pub beta: f64,
+}
+
+/// The geometry of one FPU: where it is and how it is built.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Arms {
+    /// Centre (mm).
+    pub centre: Point,
+    /// As-assembled orientation (deg).
+    pub orientation: f64,
+    /// Alpha arm length (mm).
+    pub l1: f64,
+    /// Beta arm length (mm).
+    pub l2: f64,
+    /// Alpha limits (deg).
+    pub alpha_limits: (f64, f64),
+    /// Beta limits (deg).
+    pub beta_limits: (f64, f64),
+}
+
+fn unit_vector(deg: f64) -> Point {
+    let r = deg.to_radians();
+    Point::new(r.cos(), r.sin())
+}
+
+impl Arms {
+    /// The arms of a unit with the layout's common parameters.
+    pub fn new(params: &PositionerParams, centre: Point, orientation: f64) -> Arms {
+        Arms {
+            centre,
+            orientation,
+            l1: params.length1,
+            l2: params.length2,
+            alpha_limits: params.alpha_limits,
+            beta_limits: params.beta_limits,
+        }
+    }
+
+    /// Focal-plane direction of the alpha arm (deg).
+    pub fn alpha_direction(&self, alpha: f64) -> f64 {
+        alpha + self.orientation + ALPHA_ZERO_DIRECTION
+    }
+
+    /// The elbow (end of the alpha arm).
+    pub fn elbow(&self, a: ArmAngles) -> Point {
+        self.centre + unit_vector(self.alpha_direction(a.alpha)) * self.l1
+    }
+
+    /// The fibre (end of the beta arm), seed eq. 1.
+    pub fn fibre(&self, a: ArmAngles) -> Point {
+        self.elbow(a) + unit_vector(self.alpha_direction(a.alpha) + 180.0 + a.beta) * self.l2
+    }
+
+    /// Whether angles are inside the travel limits.
+    pub fn within_limits(&self, a: ArmAngles) -> bool {
+        let (alo, ahi) = self.alpha_limits;
+        let (blo, bhi) = self.beta_limits;
+        (alo..=ahi).contains(&a.alpha) && (blo..=bhi).contains(&a.beta)
+    }
+
+    /// Whether a point lies in the patrol annulus.
+    pub fn reaches(&self, target: Point) -> bool {
+        let d = target.distance(self.centre);
+        let tol = 1e-9;
+        d >= (self.l2 - self.l1).abs() - tol && d <= self.l1 + self.l2 + tol
+    }
+
+    /// Arm angles that put the fibre on `target` with the given parity, inside the travel
+    /// limits; `None` if unreachable.
+    pub fn inverse(&self, target: Point, parity: Parity) -> Option<ArmAngles> {
+        if !self.reaches(target) {
+            return None;
+        }
+        let f = target - self.centre;
+        let d2 = f.x * f.x + f.y * f.y;
+        let cos_b = ((self.l1 * self.l1 + self.l2 * self.l2 - d2) / (2.0 * self.l1 * self.l2))
+            .clamp(-1.0, 1.0);
+        let b = cos_b.acos().to_degrees();
+        let beta = match parity {
+            Parity::Right => b,
+            Parity::Left => -b,
+        };
+        // f = u(A) · (l1 − l2·e^{iβ}), so A = arg f − arg(l1 − l2·e^{iβ}).
+        let br = beta.to_radians();
+        let k = Point::new(self.l1 - self.l2 * br.cos(), -self.l2 * br.sin());
+        let direction = f.angle_deg() - k.angle_deg();
+        let alpha = wrap_into(
+            direction - self.orientation - ALPHA_ZERO_DIRECTION,
+            self.alpha_limits.0,
+        );
+        let a = ArmAngles { alpha, beta };
+        self.within_limits(a).then_some(a)
+    }
+}
+
+/// `deg` shifted by whole turns into `[low, low + 360)`.
+fn wrap_into(deg: f64, low: f64) -> f64 {
+    low + (deg - low).rem_euclid(360.0)
+}
+
+/// SAFE (seed §2.4): beta within ±20° of its datum.
+pub fn is_safe(a: ArmAngles) -> bool {
+    a.beta.abs() <= SAFE_BETA_DEG
+}

@@ -1,0 +1,269 @@
+//! A focal-plane layout: parameters shared by all positioners and the units themselves.
+//!
+//! Parameters are data, not constants: the 2016 grid file and the 2015 test-case files
+//! differ in arm widths, zone keywords and speed limits, so everything is read and kept.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use crate::geometry::Point;
+use crate::paf::{Paf, PafError};
+
+/// `INS.POS.*` parameters common to every positioner.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PositionerParams {
+    /// Alpha arm length (mm).
+    pub length1: f64,
+    /// Beta arm length (mm).
+    pub length2: f64,
+    /// Alpha arm width (mm).
+    pub width1: f64,
+    /// Beta arm width (mm).
+    pub width2: f64,
+    /// Alpha travel limits (deg).
+    pub alpha_limits: (f64, f64),
+    /// Beta travel limits (deg).
+    pub beta_limits: (f64, f64),
+    /// Closest fibre approach (mm).
+    pub min_dist: f64,
+    /// Fibre positioning tolerance (µm).
+    pub tolerance_um: f64,
+    /// Focal-plane radius of curvature (mm).
+    pub curvature_radius: f64,
+    /// Safety padding on every avoidance zone (mm).
+    pub safety: f64,
+    /// Plate scale (arcsec/mm), where the file gives it.
+    pub plate_scale: Option<f64>,
+    /// Focal-plane diameter (mm), where given.
+    pub fp_diameter: Option<f64>,
+    /// Default arm angles (deg), where given.
+    pub default_angles: Option<(f64, f64)>,
+    /// Speed limits (RPM) and maximum relative change per arm, where given:
+    /// `[(slow, fast, change); 2]`.
+    pub speed_limits: Option<[(f64, f64, f64); 2]>,
+    /// Maximum steps per waveform, where given.
+    pub max_steps: Option<u32>,
+    /// Every numeric `INS.POS.<NAME>` by name, including the avoidance-zone sizes
+    /// (`B1`, `TB2`, `DW`, … which differ between file generations).
+    pub all: BTreeMap<String, f64>,
+}
+
+/// One positioner unit (`INS.POSn.*` and `INS.FIBREn.*`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Unit {
+    /// The layout's id (`n` in `INS.POSn`).
+    pub id: u32,
+    /// Centre (mm).
+    pub centre: Point,
+    /// As-assembled orientation (deg).
+    pub orientation: f64,
+    /// Column and row in the hexagonal grid.
+    pub column: i32,
+    /// Row in the hexagonal grid.
+    pub row: i32,
+    /// Simulated unit.
+    pub simulated: bool,
+    /// Locked (the file's LOCK flag is "T" = ok, "F" = locked).
+    pub locked: bool,
+    /// Default (or locked) fibre position (mm); the 2015 test-case files omit it.
+    pub fibre_default: Option<Point>,
+    /// Fibre healthy.
+    pub fibre_healthy: bool,
+    /// Spectrograph the fibre feeds.
+    pub spectrograph: String,
+}
+
+/// An acquisition-camera site (a grid site without an FPU).
+#[derive(Debug, Clone, PartialEq)]
+pub struct AcquisitionCamera {
+    /// The layout's id.
+    pub id: u32,
+    /// Centre (mm).
+    pub centre: Point,
+    /// Field of view (arcsec).
+    pub fov_arcsec: f64,
+    /// Grid column.
+    pub column: i32,
+    /// Grid row.
+    pub row: i32,
+}
+
+/// A complete layout.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Layout {
+    /// Where it came from (file name, or `generated:…`).
+    pub source: String,
+    /// Common parameters.
+    pub params: PositionerParams,
+    /// Units ordered by id; a unit's index here is its driver FPU id.
+    pub units: Vec<Unit>,
+    /// Acquisition cameras ordered by id.
+    pub acquisition: Vec<AcquisitionCamera>,
+}
+
+impl Layout {
+    /// Reads a PAF layout file.
+    pub fn read(path: &Path) -> Result<Layout, PafError> {
+        Layout::from_paf(&Paf::read(path)?)
+    }
+
+    /// Builds a layout from a parsed PAF file.
+    pub fn from_paf(paf: &Paf) -> Result<Layout, PafError> {
+        let params = PositionerParams::from_paf(paf)?;
+        let mut units = Vec::new();
+        for id in indices(paf, "INS.POS", ".RFOCAL")? {
+            units.push(unit(paf, id)?);
+        }
+        let mut acquisition = Vec::new();
+        for id in indices(paf, "INS.ACQ", ".RFOCAL")? {
+            let k = |s: &str| format!("INS.ACQ{id}.{s}");
+            acquisition.push(AcquisitionCamera {
+                id,
+                centre: Point::from_polar(
+                    paf.required(&k("RFOCAL"))?,
+                    paf.required(&k("THFOCAL"))?,
+                ),
+                fov_arcsec: paf.required(&k("FOV"))?,
+                column: paf.integer(&k("COLUMN"))? as i32,
+                row: paf.integer(&k("ROW"))? as i32,
+            });
+        }
+        if units.is_empty() {
+            return Err(paf.error("INS.POS1.RFOCAL", "no positioner units in the file"));
+        }
+        Ok(Layout {
+            source: paf.file.clone(),
+            params,
+            units,
+            acquisition,
+        })
+    }
+
+    /// The unit with a layout id.
+    pub fn unit(&self, id: u32) -> Option<&Unit> {
+        self.units
+            .binary_search_by_key(&id, |u| u.id)
+            .ok()
+            .map(|i| &self.units[i])
+    }
+
+    /// The driver FPU index (position in [`Layout::units`]) of a layout id.
+    pub fn index_of(&self, id: u32) -> Option<usize> {
+        self.units.binary_search_by_key(&id, |u| u.id).ok()
+    }
+}
+
+impl PositionerParams {
+    fn from_paf(paf: &Paf) -> Result<PositionerParams, PafError> {
+        let n = |k: &str| paf.required(&format!("INS.POS.{k}"));
+        let o = |k: &str| paf.number(&format!("INS.POS.{k}"));
+        let mut all = BTreeMap::new();
+        for (key, _) in paf.with_prefix("INS.POS.") {
+            all.insert(key["INS.POS.".len()..].to_string(), paf.required(key)?);
+        }
+        let pair = |a: Option<f64>, b: Option<f64>| a.zip(b);
+        let speed = |i: u8| -> Result<Option<(f64, f64, f64)>, PafError> {
+            Ok(
+                match (
+                    o(&format!("SLOW{i}"))?,
+                    o(&format!("FAST{i}"))?,
+                    o(&format!("CHANGE{i}"))?,
+                ) {
+                    (Some(s), Some(f), Some(c)) => Some((s, f, c)),
+                    _ => None,
+                },
+            )
+        };
+        let params = PositionerParams {
+            length1: n("LENGTH1")?,
+            length2: n("LENGTH2")?,
+            width1: n("WIDTH1")?,
+            width2: n("WIDTH2")?,
+            alpha_limits: (n("LOW1")?, n("HIGH1")?),
+            beta_limits: (n("LOW2")?, n("HIGH2")?),
+            min_dist: n("MINDIST")?,
+            tolerance_um: n("TOLER")?,
+            curvature_radius: n("CURVRAD")?,
+            safety: n("SAFETY")?,
+            plate_scale: o("PSCALE")?,
+            fp_diameter: o("FPDIAM")?,
+            default_angles: pair(o("DEF1")?, o("DEF2")?),
+            speed_limits: speed(1)?.zip(speed(2)?).map(|(a, b)| [a, b]),
+            max_steps: match o("MAXSTEP")? {
+                Some(v) if v >= 0.0 && v.fract() == 0.0 => Some(v as u32),
+                Some(v) => {
+                    return Err(paf.error("INS.POS.MAXSTEP", format!("{v} is not a step count")));
+                }
+                None => None,
+            },
+            all,
+        };
+        for (key, v) in [("LENGTH1", params.length1), ("LENGTH2", params.length2)] {
+            if v <= 0.0 {
+                return Err(paf.error(&format!("INS.POS.{key}"), "arm length must be positive"));
+            }
+        }
+        for (key, (lo, hi)) in [("LOW1", params.alpha_limits), ("LOW2", params.beta_limits)] {
+            if lo >= hi {
+                return Err(paf.error(
+                    &format!("INS.POS.{key}"),
+                    format!("lower limit {lo} not below upper {hi}"),
+                ));
+            }
+        }
+        Ok(params)
+    }
+
+    /// Outer radius of the patrol annulus (mm): both arms stretched.
+    pub fn max_reach(&self) -> f64 {
+        self.length1 + self.length2
+    }
+
+    /// Inner radius of the patrol annulus (mm): arms folded.
+    pub fn min_reach(&self) -> f64 {
+        (self.length2 - self.length1).abs()
+    }
+}
+
+/// The sorted ids `n` of keywords `{prefix}{n}{suffix}`.
+fn indices(paf: &Paf, prefix: &str, suffix: &str) -> Result<Vec<u32>, PafError> {
+    let mut ids = Vec::new();
+    for (key, _) in paf.with_prefix(prefix) {
+        let Some(rest) = key[prefix.len()..].strip_suffix(suffix) else {
+            continue;
+        };
+        if rest.is_empty() || rest.contains('.') {
+            continue;
+        }
+        let id = rest
+            .parse::<u32>()
+            .map_err(|_| paf.error(key, format!("`{rest}` is not a unit number")))?;
+        ids.push(id);
+    }
+    ids.sort_unstable();
+    Ok(ids)
+}
+
+fn unit(paf: &Paf, id: u32) -> Result<Unit, PafError> {
+    let p = |s: &str| format!("INS.POS{id}.{s}");
+    let f = |s: &str| format!("INS.FIBRE{id}.{s}");
+    let centre = Point::from_polar(paf.required(&p("RFOCAL"))?, paf.required(&p("THFOCAL"))?);
+    let fibre = match (paf.number(&f("RFOCAL"))?, paf.number(&f("THFOCAL"))?) {
+        (Some(r), Some(t)) => Some(Point::from_polar(r, t)),
+        (None, None) => None,
+        (None, Some(_)) => return Err(paf.error(&f("RFOCAL"), "missing (THFOCAL is given)")),
+        (Some(_), None) => return Err(paf.error(&f("THFOCAL"), "missing (RFOCAL is given)")),
+    };
+    Ok(Unit {
+        id,
+        centre,
+        orientation: paf.required(&p("ORIENT"))?,
+        column: paf.integer(&p("COLUMN"))? as i32,
+        row: paf.integer(&p("ROW"))? as i32,
+        simulated: paf.flag(&p("SIM"))?,
+        locked: !paf.flag(&p("LOCK"))?,
+        fibre_default: fibre,
+        fibre_healthy: paf.flag(&f("HEALTH"))?,
+        spectrograph: paf.string(&f("SPECTRO"))?.to_string(),
+    })
+}
