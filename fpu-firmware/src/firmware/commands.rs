@@ -94,6 +94,29 @@ impl Firmware {
         }
     }
 
+    /// An unresolved collision or limit breach rejects motion and enters OBSTACLE_ERROR.
+    fn pending_fault(&mut self) -> Result<(), Reject> {
+        if self.collided || self.limit_breach {
+            self.state = ObstacleError;
+            let e = if self.collided {
+                ErrorCode::Collision
+            } else {
+                ErrorCode::LimitBreach
+            };
+            return Err(Reject(e));
+        }
+        Ok(())
+    }
+
+    /// LOCKED → 4; moving, searching or freeing → 3.
+    fn idle_and_unlocked(&self) -> Result<(), Reject> {
+        match self.state {
+            Locked => Err(Reject(ErrorCode::Ignored)),
+            _ if self.busy() => Err(Reject(ErrorCode::InvalidCommand)),
+            _ => Ok(()),
+        }
+    }
+
     fn busy(&self) -> bool {
         !matches!(self.activity, Activity::Idle)
     }
@@ -241,14 +264,7 @@ impl Firmware {
         if self.state == Locked {
             return Err(Reject(ErrorCode::Ignored));
         }
-        if self.collided {
-            self.state = ObstacleError;
-            return Err(Reject(ErrorCode::Collision));
-        }
-        if self.limit_breach {
-            self.state = ObstacleError;
-            return Err(Reject(ErrorCode::LimitBreach));
-        }
+        self.pending_fault()?;
         match self.state {
             ReadyForward | ReadyReverse if !self.busy() => {}
             Uninitialized | AtDatum | Loading | Resting => {
@@ -304,12 +320,7 @@ impl Firmware {
     }
 
     fn lock_unit(&mut self, parsed: Parsed) -> Result<(), Reject> {
-        match self.state {
-            Locked => return Err(Reject(ErrorCode::Ignored)),
-            Moving | DatumSearch => return Err(Reject(ErrorCode::InvalidCommand)),
-            _ if self.busy() => return Err(Reject(ErrorCode::InvalidCommand)),
-            _ => {}
-        }
+        self.idle_and_unlocked()?;
         param(parsed)?;
         if self.state == Aborted {
             self.referenced = false;
@@ -354,14 +365,7 @@ impl Firmware {
             Uninitialized | AtDatum | ReadyForward | ReadyReverse | Resting if !self.busy() => {}
             _ => return Err(Reject(ErrorCode::InvalidCommand)),
         }
-        if self.collided {
-            self.state = ObstacleError;
-            return Err(Reject(ErrorCode::Collision));
-        }
-        if self.limit_breach {
-            self.state = ObstacleError;
-            return Err(Reject(ErrorCode::LimitBreach));
-        }
+        self.pending_fault()?;
         let flags = match param(parsed)? {
             Request::FindDatum(f) if !(f.skip_alpha && f.skip_beta) => f,
             _ => return Err(Reject(ErrorCode::InvalidParameter)),
@@ -400,12 +404,7 @@ impl Firmware {
     }
 
     fn reset_step_counter(&mut self, parsed: Parsed) -> Result<(), Reject> {
-        match self.state {
-            Locked => return Err(Reject(ErrorCode::Ignored)),
-            Moving | DatumSearch => return Err(Reject(ErrorCode::InvalidCommand)),
-            _ if self.busy() => return Err(Reject(ErrorCode::InvalidCommand)),
-            _ => {}
-        }
+        self.idle_and_unlocked()?;
         let Request::ResetStepCounter { alpha, beta } = param(parsed)? else {
             return Err(Reject(ErrorCode::InvalidParameter));
         };
