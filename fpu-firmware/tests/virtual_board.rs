@@ -624,6 +624,7 @@ fn step_counters_saturate_at_the_overflow_markers() {
 #[test]
 fn firmware_state_fits_in_4_kib() {
     let size = core::mem::size_of::<Firmware>();
+    eprintln!("size_of::<Firmware>() = {size} bytes");
     assert!(size <= 4096, "Firmware is {size} bytes");
 }
 
