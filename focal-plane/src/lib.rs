@@ -8,8 +8,11 @@
 //! * [`voltage`] — the 7-voltage collision-protection assignment.
 //! * [`canmap`] — FPU index → gateway, bus and CAN id (spec §1).
 //! * [`kinematics`] — forward / inverse kinematics and steps ↔ degrees.
+//! * [`zones`] — avoidance zones from the layout parameters, with their levels.
+//! * [`contact`] — exact (parry2d) and fast contact tests, and a swept test.
 
 pub mod canmap;
+pub mod contact;
 pub mod geometry;
 pub mod grid;
 pub mod kinematics;
@@ -17,6 +20,7 @@ pub mod layout;
 pub mod neighbours;
 pub mod paf;
 pub mod voltage;
+pub mod zones;
 
 pub use geometry::Point;
 pub use layout::{Layout, PositionerParams, Unit};

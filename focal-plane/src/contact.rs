@@ -1,0 +1,225 @@
+//! Contact between two FPUs: the exact test (parry2d), the fast clearance for planners,
+//! and a swept test over an angle interval.
+//!
+//! The exact test is the independent judge used by the simulated world and by path
+//! verification. The fast clearance replaces every zone by a containing capsule, so it is
+//! a lower bound of the exact distance: it never reports clearance where the exact test
+//! reports contact, and it underestimates by at most the two zones' `slack`.
+
+use parry2d_f64::query;
+
+use crate::geometry::Point;
+use crate::kinematics::{ArmAngles, Arms};
+use crate::zones::{Frame, Zone, ZoneKind, ZoneSet, point_segment_distance, pose};
+
+/// Separation below which two zones count as touching in the swept test (mm).
+pub const CONTACT_EPSILON: f64 = 1e-6;
+
+/// An FPU's zone frames at given angles: (origin, rotation in degrees) of the alpha and
+/// beta frames.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Placed {
+    /// Alpha frame: the centre, the alpha arm's direction.
+    pub alpha: (Point, f64),
+    /// Beta frame: the fibre, the direction from the fibre to the elbow.
+    pub beta: (Point, f64),
+}
+
+impl Placed {
+    /// Places an FPU.
+    pub fn new(arms: &Arms, a: ArmAngles) -> Placed {
+        let dir = arms.alpha_direction(a.alpha);
+        Placed {
+            alpha: (arms.centre, dir),
+            beta: (arms.fibre(a), dir + a.beta),
+        }
+    }
+
+    fn frame(&self, f: Frame) -> (Point, f64) {
+        match f {
+            Frame::Alpha => self.alpha,
+            Frame::Beta => self.beta,
+        }
+    }
+
+    /// A point of a zone's frame in focal-plane coordinates.
+    pub fn to_world(&self, f: Frame, p: Point) -> Point {
+        let (o, deg) = self.frame(f);
+        let (s, c) = deg.to_radians().sin_cos();
+        o + Point::new(c * p.x - s * p.y, s * p.x + c * p.y)
+    }
+}
+
+fn zone_pose(placed: &Placed, z: &Zone) -> parry2d_f64::math::Pose {
+    let (_, deg) = placed.frame(z.frame);
+    pose(placed.to_world(z.frame, z.shape_offset()), deg)
+}
+
+fn pairs(zs: &ZoneSet) -> impl Iterator<Item = (&Zone, &Zone)> {
+    zs.zones
+        .iter()
+        .flat_map(move |a| zs.zones.iter().map(move |b| (a, b)))
+        .filter(|(a, b)| a.levels.meets(b.levels))
+}
+
+/// The exact test: the first pair of like zones that overlap, if any.
+pub fn contact(zs: &ZoneSet, a: &Placed, b: &Placed) -> Option<(ZoneKind, ZoneKind)> {
+    pairs(zs)
+        .find(|(za, zb)| {
+            query::intersection_test(&zone_pose(a, za), za.shape(), &zone_pose(b, zb), zb.shape())
+                .map(|r| r.intersecting)
+                .unwrap_or(true)
+        })
+        .map(|(za, zb)| (za.kind, zb.kind))
+}
+
+/// The exact separation of like zones (mm), 0 when they touch.
+pub fn distance(zs: &ZoneSet, a: &Placed, b: &Placed) -> f64 {
+    pairs(zs)
+        .map(|(za, zb)| {
+            query::distance(&zone_pose(a, za), za.shape(), &zone_pose(b, zb), zb.shape())
+                .map(|r| r.distance)
+                .unwrap_or(0.0)
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The fast clearance (mm): like-zone capsule separation, negative when capsules overlap.
+/// Never larger than [`distance`].
+pub fn clearance(zs: &ZoneSet, a: &Placed, b: &Placed) -> f64 {
+    let mut best = f64::INFINITY;
+    for (za, zb) in pairs(zs) {
+        // Bounding circles first: a pair that cannot beat the best so far is skipped, which
+        // leaves the result unchanged.
+        let (ca, rca) = za.bound;
+        let (cb, rcb) = zb.bound;
+        let coarse = a.to_world(za.frame, ca).distance(b.to_world(zb.frame, cb)) - rca - rcb;
+        if coarse >= best {
+            continue;
+        }
+        for &(a0, a1, ra) in &za.capsules {
+            let (p0, p1) = (a.to_world(za.frame, a0), a.to_world(za.frame, a1));
+            for &(b0, b1, rb) in &zb.capsules {
+                let d =
+                    segment_distance(p0, p1, b.to_world(zb.frame, b0), b.to_world(zb.frame, b1));
+                best = best.min(d - ra - rb);
+            }
+        }
+    }
+    best
+}
+
+/// Largest amount by which [`clearance`] can underestimate [`distance`] (mm): the worst
+/// slack sum over pairs of zones that can meet. (Each capsule lies within its slack of its
+/// zone, so each pair's capsule distance is at least its zone distance minus both slacks.)
+pub fn clearance_margin(zs: &ZoneSet) -> f64 {
+    pairs(zs)
+        .map(|(a, b)| a.slack + b.slack)
+        .fold(0.0, f64::max)
+}
+
+/// [`clearance_margin`] over the beta-arm zones only: the pessimism planners see between
+/// neighbours (alpha arms of neighbours are too far apart ever to meet).
+pub fn beta_clearance_margin(zs: &ZoneSet) -> f64 {
+    pairs(zs)
+        .filter(|(a, b)| a.frame == Frame::Beta && b.frame == Frame::Beta)
+        .map(|(a, b)| a.slack + b.slack)
+        .fold(0.0, f64::max)
+}
+
+/// Distance between segments p0–p1 and q0–q1.
+pub fn segment_distance(p0: Point, p1: Point, q0: Point, q1: Point) -> f64 {
+    if segments_cross(p0, p1, q0, q1) {
+        return 0.0;
+    }
+    point_segment_distance(p0, q0, q1)
+        .min(point_segment_distance(p1, q0, q1))
+        .min(point_segment_distance(q0, p0, p1))
+        .min(point_segment_distance(q1, p0, p1))
+}
+
+fn cross(o: Point, a: Point, b: Point) -> f64 {
+    (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x)
+}
+
+fn segments_cross(p0: Point, p1: Point, q0: Point, q1: Point) -> bool {
+    let d1 = cross(q0, q1, p0);
+    let d2 = cross(q0, q1, p1);
+    let d3 = cross(p0, p1, q0);
+    let d4 = cross(p0, p1, q1);
+    (d1 > 0.0) != (d2 > 0.0) && (d3 > 0.0) != (d4 > 0.0) && d1 != 0.0 && d2 != 0.0
+}
+
+/// A straight move in angle space, from `from` to `to`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AngleMove {
+    /// Start angles.
+    pub from: ArmAngles,
+    /// End angles.
+    pub to: ArmAngles,
+}
+
+impl AngleMove {
+    /// A move that stays put.
+    pub fn hold(at: ArmAngles) -> AngleMove {
+        AngleMove { from: at, to: at }
+    }
+
+    /// Angles at fraction `t` of the move.
+    pub fn at(&self, t: f64) -> ArmAngles {
+        ArmAngles {
+            alpha: self.from.alpha + t * (self.to.alpha - self.from.alpha),
+            beta: self.from.beta + t * (self.to.beta - self.from.beta),
+        }
+    }
+
+    /// Bound on how far (mm) any zone point moves per unit of `t`: a rotation by Δα moves
+    /// a point at radius ρ from the centre by at most ρ·Δα, a rotation by Δβ moves a beta
+    /// zone point by at most its distance from the elbow times Δβ.
+    fn speed_bound(&self, zs: &ZoneSet) -> f64 {
+        let da = (self.to.alpha - self.from.alpha).abs().to_radians();
+        let db = (self.to.beta - self.from.beta).abs().to_radians();
+        zs.extent_from_centre * da + zs.beta_extent_from_elbow * db
+    }
+}
+
+/// Swept test of two FPUs moving together (same `t`): the first `t` in `[0, 1]` at which
+/// like zones come within [`CONTACT_EPSILON`], or `None`.
+///
+/// Conservative advancement: at each sample the exact separation `d` is known, and no
+/// zone point moves faster than the speed bound, so nothing can touch before `t` has
+/// advanced by `d / (v_a + v_b)`. No contact between samples can be missed.
+pub fn swept_contact(
+    zs: &ZoneSet,
+    arms_a: &Arms,
+    move_a: AngleMove,
+    arms_b: &Arms,
+    move_b: AngleMove,
+) -> Option<f64> {
+    let v = move_a.speed_bound(zs) + move_b.speed_bound(zs);
+    let mut t = 0.0;
+    for _ in 0..SWEPT_MAX_STEPS {
+        let pa = Placed::new(arms_a, move_a.at(t));
+        let pb = Placed::new(arms_b, move_b.at(t));
+        // The fast clearance is a valid lower bound and much cheaper; fall back to the
+        // exact distance only when it is too small to make progress.
+        let fast = clearance(zs, &pa, &pb);
+        let d = if fast > 1e-3 {
+            fast
+        } else {
+            distance(zs, &pa, &pb)
+        };
+        if d <= CONTACT_EPSILON {
+            return Some(t);
+        }
+        if v == 0.0 || t >= 1.0 {
+            return None;
+        }
+        t = (t + d / v).min(1.0);
+    }
+    // Grazing for this long without converging: report it rather than risk a miss.
+    Some(t)
+}
+
+/// Advancement steps after which [`swept_contact`] gives up and reports contact.
+pub const SWEPT_MAX_STEPS: usize = 100_000;

@@ -1,0 +1,164 @@
+//! Avoidance zones and contact tests: the exact test, the fast clearance bound and the
+//! swept test.
+
+use focal_plane::contact::{self, AngleMove, Placed};
+use focal_plane::kinematics::{ArmAngles, Arms, Parity};
+use focal_plane::layout::Layout;
+use focal_plane::zones::{Levels, ZoneKind, ZoneSet};
+use focal_plane::{Point, grid};
+use proptest::prelude::*;
+use proptest::test_runner::RngSeed;
+
+fn zones() -> &'static ZoneSet {
+    static ZONES: std::sync::OnceLock<ZoneSet> = std::sync::OnceLock::new();
+    ZONES.get_or_init(|| ZoneSet::from_params(&grid::published_params()).unwrap())
+}
+
+fn arms_at(x: f64, y: f64) -> Arms {
+    Arms::new(&grid::published_params(), Point::new(x, y), 0.0)
+}
+
+fn angles(alpha: f64, beta: f64) -> ArmAngles {
+    ArmAngles { alpha, beta }
+}
+
+#[test]
+fn zone_levels_give_exactly_the_interactions_of_seed_eq_3() {
+    let zs = zones();
+    let level = |k: ZoneKind| {
+        zs.zones
+            .iter()
+            .filter(|z| z.kind == k)
+            .fold(Levels(0), |l, z| l.with(z.levels))
+    };
+    use ZoneKind::*;
+    // Key points of eq. 3: fibre, metrology, elbow (the beta arm at the elbow), datum.
+    let meets = |a, b| level(a).meets(level(b));
+    assert!(meets(Fibre, Fibre) && meets(Fibre, Metrology) && meets(Metrology, Metrology));
+    assert!(meets(BetaArm, Metrology) && meets(Datum, Datum) && meets(Datum, BetaArm));
+    assert!(meets(BetaArm, BetaArm));
+    assert!(!meets(Fibre, BetaArm) && !meets(Fibre, Datum) && !meets(Metrology, Datum));
+    assert!(!meets(AlphaArm, BetaArm) && !meets(AlphaArm, Fibre));
+}
+
+#[test]
+fn both_file_generations_build_zones() {
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/moons");
+    let real = Layout::read(&root.join("layout/mpmcfgINSfps_2016_07_25.cfg")).unwrap();
+    let z16 = ZoneSet::from_params(&real.params).unwrap();
+    assert_eq!(z16.zones.len(), 6);
+    let old = Layout::read(&root.join("testcases/config_2fp_cases.cfg")).unwrap();
+    let z15 = ZoneSet::from_params(&old.params).unwrap();
+    assert!(z15.zones.iter().any(|z| z.kind == ZoneKind::FibreSnag));
+    // A parameter missing from both schemes is named.
+    let mut p = real.params.clone();
+    p.all.remove("DW");
+    let e = ZoneSet::from_params(&p).unwrap_err();
+    assert_eq!(e.keyword, "DW");
+    // The fibre holder is the MINDIST circle plus the safety padding.
+    let fibre = z16
+        .zones
+        .iter()
+        .find(|z| z.kind == ZoneKind::Fibre)
+        .unwrap();
+    assert_eq!(fibre.radius, 2.5);
+}
+
+#[test]
+fn folded_neighbours_never_touch_and_shared_targets_do() {
+    let zs = zones();
+    let a = arms_at(0.0, 0.0);
+    let b = arms_at(25.0, 0.0);
+    for alpha_a in (-180..180).step_by(15) {
+        for alpha_b in (-180..180).step_by(15) {
+            let pa = Placed::new(&a, angles(alpha_a as f64, 0.0));
+            let pb = Placed::new(&b, angles(alpha_b as f64, 0.0));
+            assert_eq!(contact::contact(zs, &pa, &pb), None);
+            assert!(contact::clearance(zs, &pa, &pb) > 0.0);
+        }
+    }
+    // Both fibres on the same point between them.
+    let target = Point::new(12.5, 0.0);
+    let ta = a.inverse(target, Parity::Right).unwrap();
+    let tb = b.inverse(target, Parity::Left).unwrap();
+    let (pa, pb) = (Placed::new(&a, ta), Placed::new(&b, tb));
+    assert_eq!(
+        contact::contact(zs, &pa, &pb).map(|c| c.0),
+        Some(ZoneKind::Fibre)
+    );
+    assert_eq!(contact::distance(zs, &pa, &pb), 0.0);
+    assert!(contact::clearance(zs, &pa, &pb) <= 0.0);
+}
+
+#[test]
+fn clearance_margin_is_small() {
+    let zs = zones();
+    let m = contact::clearance_margin(zs);
+    let mb = contact::beta_clearance_margin(zs);
+    eprintln!("fast clearance margin: {m:.3} mm overall, {mb:.3} mm between beta-arm zones");
+    assert!(m < 2.0, "margin {m} mm");
+    assert!(mb > 0.0 && mb < 1.0, "beta margin {mb} mm");
+}
+
+fn neighbour_pair() -> impl Strategy<Value = (f64, ArmAngles, ArmAngles)> {
+    (
+        prop::sample::select(vec![25.0, 43.30127, 50.0]),
+        -180.0f64..180.0,
+        -180.0f64..150.0,
+        -180.0f64..180.0,
+        -180.0f64..150.0,
+    )
+        .prop_map(|(d, a1, b1, a2, b2)| (d, angles(a1, b1), angles(a2, b2)))
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: 2000,
+        rng_seed: RngSeed::Fixed(0x5EED_0003),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    })]
+
+    /// The fast clearance never reports clearance where the exact test reports contact,
+    /// never exceeds the exact distance, and underestimates it by at most the margin.
+    #[test]
+    fn fast_clearance_bounds_the_exact_distance((d, x, y) in neighbour_pair()) {
+        let zs = zones();
+        let pa = Placed::new(&arms_at(0.0, 0.0), x);
+        let pb = Placed::new(&arms_at(d, 0.0), y);
+        let exact = contact::distance(zs, &pa, &pb);
+        let fast = contact::clearance(zs, &pa, &pb);
+        let touching = contact::contact(zs, &pa, &pb).is_some();
+        prop_assert_eq!(touching, exact <= 1e-9, "exact test and distance agree");
+        if touching {
+            prop_assert!(fast <= 0.0, "fast {fast} > 0 on contact");
+        }
+        prop_assert!(fast <= exact + 1e-9, "fast {fast} > exact {exact}");
+        prop_assert!(exact - fast.max(0.0) <= contact::clearance_margin(zs) + 1e-9 || fast < 0.0,
+            "fast {fast} too far below exact {exact}");
+    }
+
+    /// The swept test never misses a contact that dense sampling finds, and every
+    /// contact it reports is real (within the contact epsilon).
+    #[test]
+    fn swept_test_cannot_miss_contacts((d, x0, y0) in neighbour_pair(), (_, x1, y1) in neighbour_pair()) {
+        let zs = zones();
+        let a = arms_at(0.0, 0.0);
+        let b = arms_at(d, 0.0);
+        let ma = AngleMove { from: x0, to: x1 };
+        let mb = AngleMove { from: y0, to: y1 };
+        let swept = contact::swept_contact(zs, &a, ma, &b, mb);
+        let n = 200;
+        let sampled = (0..=n).map(|k| k as f64 / n as f64).find(|&t| {
+            contact::contact(zs, &Placed::new(&a, ma.at(t)), &Placed::new(&b, mb.at(t))).is_some()
+        });
+        if let Some(ts) = sampled {
+            let t = swept.expect("swept test missed a sampled contact");
+            prop_assert!(t <= ts + 1e-12, "swept {t} after sampled {ts}");
+        }
+        if let Some(t) = swept {
+            let gap = contact::distance(zs, &Placed::new(&a, ma.at(t)), &Placed::new(&b, mb.at(t)));
+            prop_assert!(gap <= contact::CONTACT_EPSILON, "gap {gap} at {t}");
+        }
+    }
+}
