@@ -28,10 +28,9 @@ pub struct Placed {
 impl Placed {
     /// Places an FPU.
     pub fn new(arms: &Arms, a: ArmAngles) -> Placed {
-        let dir = arms.alpha_direction(a.alpha);
         Placed {
-            alpha: (arms.centre, dir),
-            beta: (arms.fibre(a), dir + a.beta),
+            alpha: (arms.centre, arms.alpha_direction(a.alpha)),
+            beta: (arms.fibre(a), arms.beta_direction(a) + 180.0),
         }
     }
 

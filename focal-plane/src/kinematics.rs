@@ -2,10 +2,20 @@
 //!
 //! Angles are the driver's conventional degrees: alpha −180° at its datum (step 0), beta
 //! 0° at its datum with the beta arm folded back over the alpha arm, so the fibre sits
-//! |L2 − L1| = 9 mm from the centre. In the focal plane the alpha arm points along
-//! `alpha + orientation + ALPHA_ZERO_DIRECTION` and the beta arm along the alpha direction
-//! plus 180° plus beta. `ALPHA_ZERO_DIRECTION` is fixed by the layout file itself: its
-//! default fibre positions (alpha 0°, beta 0°) all lie 9 mm from their centres at −90°.
+//! |L2 − L1| = 9 mm from the centre.
+//!
+//! Orientation in the layout's focal-plane frame, fixed by the real data rather than
+//! assumed:
+//! - the alpha arm points along `ALPHA_ZERO_DIRECTION + orientation − alpha` and the beta
+//!   arm along the alpha arm's direction + 180° − beta: both angles turn *clockwise* in
+//!   the layout frame (positive steps are anti-clockwise seen from the motors' side, the
+//!   layout is seen from the other side);
+//! - `ALPHA_ZERO_DIRECTION` = 90°: the layout's default fibre positions (alpha 0°, beta
+//!   0°) all lie 9 mm from their centres at −90°;
+//! - right-armed (the target files' `R`) is beta > 0. Under this model the real fields'
+//!   parities are all reachable — no `R` target needs beta beyond the +150° limit while
+//!   77 `L` targets of field 1 need beta below −150° — and give 2–3× fewer zone overlaps
+//!   than the opposite elbow side. The counter-clockwise model fits neither.
 
 use crate::geometry::Point;
 use crate::layout::PositionerParams;
@@ -43,7 +53,8 @@ pub fn beta_steps(deg: f64) -> i32 {
     ((deg - BETA_DATUM_DEG) * BETA_STEPS_PER_DEGREE).round() as i32
 }
 
-/// Which side the elbow is on for a target: the two inverse-kinematics solutions.
+/// Which side the elbow is on for a target: the two inverse-kinematics solutions, named
+/// as in the MOONS target files (see the module docs for how the sign was settled).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Parity {
     /// Beta angle negative.
@@ -98,7 +109,12 @@ impl Arms {
 
     /// Focal-plane direction of the alpha arm (deg).
     pub fn alpha_direction(&self, alpha: f64) -> f64 {
-        alpha + self.orientation + ALPHA_ZERO_DIRECTION
+        ALPHA_ZERO_DIRECTION + self.orientation - alpha
+    }
+
+    /// Focal-plane direction of the beta arm, elbow to fibre (deg).
+    pub fn beta_direction(&self, a: ArmAngles) -> f64 {
+        self.alpha_direction(a.alpha) + 180.0 - a.beta
     }
 
     /// The elbow (end of the alpha arm).
@@ -108,7 +124,7 @@ impl Arms {
 
     /// The fibre (end of the beta arm), seed eq. 1.
     pub fn fibre(&self, a: ArmAngles) -> Point {
-        self.elbow(a) + unit_vector(self.alpha_direction(a.alpha) + 180.0 + a.beta) * self.l2
+        self.elbow(a) + unit_vector(self.beta_direction(a)) * self.l2
     }
 
     /// Whether angles are inside the travel limits.
@@ -140,12 +156,13 @@ impl Arms {
             Parity::Right => b,
             Parity::Left => -b,
         };
-        // f = u(A) · (l1 − l2·e^{iβ}), so A = arg f − arg(l1 − l2·e^{iβ}).
+        // f = l1·u(A) + l2·u(A + 180° − β) = u(A) · (l1 − l2·e^{−iβ}),
+        // so A = arg f − arg(l1 − l2·e^{−iβ}).
         let br = beta.to_radians();
-        let k = Point::new(self.l1 - self.l2 * br.cos(), -self.l2 * br.sin());
+        let k = Point::new(self.l1 - self.l2 * br.cos(), self.l2 * br.sin());
         let direction = f.angle_deg() - k.angle_deg();
         let alpha = wrap_into(
-            direction - self.orientation - ALPHA_ZERO_DIRECTION,
+            ALPHA_ZERO_DIRECTION + self.orientation - direction,
             self.alpha_limits.0,
         );
         let a = ArmAngles { alpha, beta };

@@ -10,15 +10,21 @@
 //! * [`kinematics`] — forward / inverse kinematics and steps ↔ degrees.
 //! * [`zones`] — avoidance zones from the layout parameters, with their levels.
 //! * [`contact`] — exact (parry2d) and fast contact tests, and a swept test.
+//! * [`targets`] — target files (MOONS formats and our JSON).
+//! * [`generate`] — seeded STARE and XSWITCH target generators.
+//! * [`conflict`] — conflict check of a target set and the choice of free parities.
 
 pub mod canmap;
+pub mod conflict;
 pub mod contact;
+pub mod generate;
 pub mod geometry;
 pub mod grid;
 pub mod kinematics;
 pub mod layout;
 pub mod neighbours;
 pub mod paf;
+pub mod targets;
 pub mod voltage;
 pub mod zones;
 

@@ -6,24 +6,25 @@
 //! or a convex polygon, padded by the layout's `SAFETY` (an exact Minkowski sum with a
 //! disc, not a scaled polygon).
 //!
-//! Zones collide only with zones that share a level ([`Levels`]). Heights, from the top:
-//! the fibre holder, the metrology targets, the beta arm, the datum actuator, the alpha
-//! arm. A zone may span several heights. The assignment reproduces exactly the neighbour
-//! interactions of seed eq. 3 — fibre–fibre, fibre–metrology, metrology–metrology,
-//! elbow–metrology, datum–datum, datum–elbow, elbow–elbow — and no others.
+//! Two FPUs collide when *like* zones overlap (seed §2.1: same kind and height): each zone
+//! piece has its own level ([`Levels`]) and meets only the same piece of a neighbour. The
+//! real data back this reading: on the nine real fields the targets' own parities leave
+//! about 0.5 % of FPUs overlapping under it, against ~14 % when the beta arm also meets
+//! the metrology zones (see the conflict tests and the issue notes).
 //!
 //! Layout files of two generations name the zones differently; the mapping is our reading
 //! of their keyword comments (the MOONS Shared Library design document they cite is not
 //! public):
 //!
-//! | zone | 2016 grid (`TB3` present) | 2015 test cases (`W4` present) | levels |
+//! | zone | 2016 grid (`TB3` present) | 2015 test cases (`W4` present) | level |
 //! | --- | --- | --- | --- |
-//! | fibre holder | circle ⌀ `MINDIST` at the fibre | same | TOP |
-//! | metrology | rectangle `B1` × `WIDTH2` from the fibre, then triangle `TB2` long on a `TW1` base | rectangle from `−B2` (overhang) to `B1`, `W4` wide, then triangle `TB2` long on the same base | TOP, MID |
-//! | fibre snag | – | triangle `B3` long on a `W3` base, after the metrology triangle | TOP |
-//! | beta arm | triangle `TB3` long on a `TW2` base at the elbow | rectangle from `B1` to `L2 − B4` (`B4` is the safe part at the elbow), `WIDTH2` wide | MID, LOW |
-//! | datum actuator | rectangle `DL` × `DW` ending at the elbow | rectangle `D1` × `DW` protruding `D2` beyond the elbow | LOW |
-//! | alpha arm | rectangle centre → elbow, `WIDTH1` wide | same | ALPHA |
+//! | fibre holder | circle ⌀ `MINDIST` at the fibre | same | `FIBRE` |
+//! | metrology rectangle | `B1` × `WIDTH2` from the fibre | from `−B2` (overhang) to `B1`, `W4` wide | `METROLOGY` |
+//! | metrology triangle | `TB2` long on a `TW1` base after the rectangle | `TB2` long on the rectangle's base | `METROLOGY_TIP` |
+//! | fibre snag | – | triangle `B3` long on a `W3` base after the metrology triangle | `SNAG` |
+//! | beta arm | triangle `TB3` long on a `TW2` base at the elbow | rectangle from `B1` to `L2 − B4` (`B4` is the safe part at the elbow), `WIDTH2` wide | `BETA_ARM` |
+//! | datum actuator | rectangle `DL` × `DW` ending at the elbow | rectangle `D1` × `DW` protruding `D2` beyond the elbow | `DATUM` |
+//! | alpha arm | rectangle centre → elbow, `WIDTH1` wide | same | `ALPHA` |
 
 use parry2d_f64::math::{Pose, Vector};
 use parry2d_f64::shape::{Ball, ConvexPolygon, RoundShape, Shape};
@@ -31,19 +32,25 @@ use parry2d_f64::shape::{Ball, ConvexPolygon, RoundShape, Shape};
 use crate::geometry::Point;
 use crate::layout::PositionerParams;
 
-/// A set of heights, as bits.
+/// A set of heights, as bits; zones meet when their sets intersect.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Levels(pub u8);
 
 impl Levels {
-    /// The fibre holder's height.
-    pub const TOP: Levels = Levels(1);
-    /// Metrology targets and the end of the beta arm.
-    pub const MID: Levels = Levels(2);
-    /// The beta arm near the elbow and the datum actuator.
-    pub const LOW: Levels = Levels(4);
-    /// The alpha arm (under every beta arm).
-    pub const ALPHA: Levels = Levels(8);
+    /// The fibre holder.
+    pub const FIBRE: Levels = Levels(1);
+    /// The metrology rectangle.
+    pub const METROLOGY: Levels = Levels(2);
+    /// The metrology triangle.
+    pub const METROLOGY_TIP: Levels = Levels(4);
+    /// The fibre snag zone.
+    pub const SNAG: Levels = Levels(8);
+    /// The beta arm.
+    pub const BETA_ARM: Levels = Levels(16);
+    /// The datum actuator.
+    pub const DATUM: Levels = Levels(32);
+    /// The alpha arm.
+    pub const ALPHA: Levels = Levels(64);
 
     /// Union.
     pub const fn with(self, o: Levels) -> Levels {
@@ -246,91 +253,44 @@ impl ZoneSet {
         };
         let pad = p.safety;
         let l2 = p.length2;
-        let (fibre, beta) = (Frame::Beta, Frame::Beta);
+        let beta = |kind, levels, core| Zone::new(kind, Frame::Beta, levels, core, pad);
         let mut zones = vec![Zone::new(
             ZoneKind::Fibre,
-            fibre,
-            Levels::TOP,
+            Frame::Beta,
+            Levels::FIBRE,
             Core::Point(Point::default()),
             p.min_dist / 2.0 + pad,
         )];
-        let metro = Levels::TOP.with(Levels::MID);
-        let arm = Levels::MID.with(Levels::LOW);
+        use ZoneKind::{BetaArm, Datum, FibreSnag, Metrology};
         if p.all.contains_key("TB3") {
             let (b1, tb2, tw1) = (get("B1")?, get("TB2")?, get("TW1")?);
             let (tb3, tw2, dl, dw) = (get("TB3")?, get("TW2")?, get("DL")?, get("DW")?);
-            zones.push(Zone::new(
-                ZoneKind::Metrology,
-                beta,
-                metro,
-                rect(0.0, b1, p.width2),
-                pad,
-            ));
-            zones.push(Zone::new(
-                ZoneKind::Metrology,
-                beta,
-                metro,
+            zones.push(beta(Metrology, Levels::METROLOGY, rect(0.0, b1, p.width2)));
+            zones.push(beta(
+                Metrology,
+                Levels::METROLOGY_TIP,
                 triangle(b1, b1 + tb2, tw1),
-                pad,
             ));
-            zones.push(Zone::new(
-                ZoneKind::BetaArm,
-                beta,
-                arm,
-                triangle(l2, l2 - tb3, tw2),
-                pad,
-            ));
-            zones.push(Zone::new(
-                ZoneKind::Datum,
-                beta,
-                Levels::LOW,
-                rect(l2 - dl, l2, dw),
-                pad,
-            ));
+            zones.push(beta(BetaArm, Levels::BETA_ARM, triangle(l2, l2 - tb3, tw2)));
+            zones.push(beta(Datum, Levels::DATUM, rect(l2 - dl, l2, dw)));
         } else {
             let (b1, b2, b3, b4) = (get("B1")?, get("B2")?, get("B3")?, get("B4")?);
             let (tb2, w3, w4) = (get("TB2")?, get("W3")?, get("W4")?);
             let (d1, d2, dw) = (get("D1")?, get("D2")?, get("DW")?);
-            zones.push(Zone::new(
-                ZoneKind::Metrology,
-                beta,
-                metro,
-                rect(-b2, b1, w4),
-                pad,
-            ));
-            zones.push(Zone::new(
-                ZoneKind::Metrology,
-                beta,
-                metro,
+            zones.push(beta(Metrology, Levels::METROLOGY, rect(-b2, b1, w4)));
+            zones.push(beta(
+                Metrology,
+                Levels::METROLOGY_TIP,
                 triangle(b1, b1 + tb2, w4),
-                pad,
             ));
             if b3 > 0.0 && w3 > 0.0 {
                 let x = b1 + tb2;
-                zones.push(Zone::new(
-                    ZoneKind::FibreSnag,
-                    beta,
-                    Levels::TOP,
-                    triangle(x, x + b3, w3),
-                    pad,
-                ));
+                zones.push(beta(FibreSnag, Levels::SNAG, triangle(x, x + b3, w3)));
             }
             if l2 - b4 > b1 {
-                zones.push(Zone::new(
-                    ZoneKind::BetaArm,
-                    beta,
-                    arm,
-                    rect(b1, l2 - b4, p.width2),
-                    pad,
-                ));
+                zones.push(beta(BetaArm, Levels::BETA_ARM, rect(b1, l2 - b4, p.width2)));
             }
-            zones.push(Zone::new(
-                ZoneKind::Datum,
-                beta,
-                Levels::LOW,
-                rect(l2 + d2 - d1, l2 + d2, dw),
-                pad,
-            ));
+            zones.push(beta(Datum, Levels::DATUM, rect(l2 + d2 - d1, l2 + d2, dw)));
         }
         zones.push(Zone::new(
             ZoneKind::AlphaArm,

@@ -4,7 +4,7 @@
 use focal_plane::contact::{self, AngleMove, Placed};
 use focal_plane::kinematics::{ArmAngles, Arms, Parity};
 use focal_plane::layout::Layout;
-use focal_plane::zones::{Levels, ZoneKind, ZoneSet};
+use focal_plane::zones::{ZoneKind, ZoneSet};
 use focal_plane::{Point, grid};
 use proptest::prelude::*;
 use proptest::test_runner::RngSeed;
@@ -23,22 +23,19 @@ fn angles(alpha: f64, beta: f64) -> ArmAngles {
 }
 
 #[test]
-fn zone_levels_give_exactly_the_interactions_of_seed_eq_3() {
+fn zones_meet_only_the_same_zone_of_a_neighbour() {
     let zs = zones();
-    let level = |k: ZoneKind| {
-        zs.zones
-            .iter()
-            .filter(|z| z.kind == k)
-            .fold(Levels(0), |l, z| l.with(z.levels))
-    };
-    use ZoneKind::*;
-    // Key points of eq. 3: fibre, metrology, elbow (the beta arm at the elbow), datum.
-    let meets = |a, b| level(a).meets(level(b));
-    assert!(meets(Fibre, Fibre) && meets(Fibre, Metrology) && meets(Metrology, Metrology));
-    assert!(meets(BetaArm, Metrology) && meets(Datum, Datum) && meets(Datum, BetaArm));
-    assert!(meets(BetaArm, BetaArm));
-    assert!(!meets(Fibre, BetaArm) && !meets(Fibre, Datum) && !meets(Metrology, Datum));
-    assert!(!meets(AlphaArm, BetaArm) && !meets(AlphaArm, Fibre));
+    for (i, a) in zs.zones.iter().enumerate() {
+        for (j, b) in zs.zones.iter().enumerate() {
+            assert_eq!(
+                a.levels.meets(b.levels),
+                i == j,
+                "{:?} / {:?}",
+                a.kind,
+                b.kind
+            );
+        }
+    }
 }
 
 #[test]

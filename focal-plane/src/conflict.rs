@@ -1,0 +1,275 @@
+//! Conflict check of a target set (seed §2.1): which FPUs' zones overlap with every FPU
+//! on its target, and the beta parity that keeps zones furthest apart where the set leaves
+//! it free.
+
+use crate::contact::{self, Placed};
+use crate::kinematics::{ArmAngles, Arms, Parity};
+use crate::layout::Layout;
+use crate::neighbours::Neighbours;
+use crate::targets::TargetSet;
+use crate::zones::{ZoneKind, ZoneSet};
+
+/// What the check says about one FPU.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Verdict {
+    /// No target: it stays at the rest angles.
+    Unassigned,
+    /// The target is outside its patrol area or travel limits (for the required parity).
+    Unreachable,
+    /// On target with no overlap; `clearance` is the exact distance (mm) to the nearest
+    /// like zone of a neighbour.
+    Clear {
+        /// Chosen parity.
+        parity: Parity,
+        /// Angles on target.
+        angles: ArmAngles,
+        /// Nearest like-zone distance (mm).
+        clearance: f64,
+    },
+    /// On target but overlapping the listed neighbours (layout ids).
+    Conflict {
+        /// Chosen parity.
+        parity: Parity,
+        /// Angles on target.
+        angles: ArmAngles,
+        /// Layout ids of the FPUs it overlaps.
+        with: Vec<u32>,
+    },
+}
+
+/// One overlapping pair.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConflictPair {
+    /// Layout ids, `a < b`.
+    pub a: u32,
+    /// Second FPU.
+    pub b: u32,
+    /// The overlapping zones (of `a`, of `b`).
+    pub zones: (ZoneKind, ZoneKind),
+}
+
+/// The check's result.
+#[derive(Debug, Clone)]
+pub struct ConflictReport {
+    /// Per unit, in layout order.
+    pub verdicts: Vec<Verdict>,
+    /// Every overlapping pair.
+    pub pairs: Vec<ConflictPair>,
+}
+
+impl ConflictReport {
+    /// FPUs with a target that is reached without overlap.
+    pub fn clear(&self) -> usize {
+        self.verdicts
+            .iter()
+            .filter(|v| matches!(v, Verdict::Clear { .. }))
+            .count()
+    }
+
+    /// FPUs in at least one conflict.
+    pub fn in_conflict(&self) -> usize {
+        self.verdicts
+            .iter()
+            .filter(|v| matches!(v, Verdict::Conflict { .. }))
+            .count()
+    }
+
+    /// FPUs whose target is unreachable.
+    pub fn unreachable(&self) -> usize {
+        self.verdicts
+            .iter()
+            .filter(|v| matches!(v, Verdict::Unreachable))
+            .count()
+    }
+}
+
+/// Options of the check.
+#[derive(Debug, Clone, Copy)]
+pub struct CheckOptions {
+    /// Angles of FPUs without a target.
+    pub rest: ArmAngles,
+    /// Ignore the parities in the set and choose all of them.
+    pub free_all_parities: bool,
+}
+
+impl Default for CheckOptions {
+    fn default() -> Self {
+        CheckOptions {
+            rest: ArmAngles {
+                alpha: 0.0,
+                beta: 0.0,
+            },
+            free_all_parities: false,
+        }
+    }
+}
+
+#[derive(Clone)]
+enum Choice {
+    Rest(ArmAngles),
+    Unreachable,
+    Target {
+        options: Vec<(Parity, ArmAngles)>,
+        pick: usize,
+    },
+}
+
+impl Choice {
+    fn angles(&self) -> Option<ArmAngles> {
+        match self {
+            Choice::Rest(a) => Some(*a),
+            Choice::Unreachable => None,
+            Choice::Target { options, pick } => Some(options[*pick].1),
+        }
+    }
+}
+
+/// Checks a target set.
+///
+/// Parities the set leaves free are chosen by coordinate ascent: starting from the given
+/// parity (or the right-armed one), each FPU with a choice switches when that strictly
+/// increases its smallest like-zone distance to its neighbours' current configurations,
+/// until no choice changes (at most 8 rounds). FPUs whose targets are unreachable stay at
+/// rest for the neighbours' sake.
+pub fn check(
+    layout: &Layout,
+    zones: &ZoneSet,
+    neighbours: &Neighbours,
+    set: &TargetSet,
+    options: CheckOptions,
+) -> ConflictReport {
+    let arms: Vec<Arms> = layout
+        .units
+        .iter()
+        .map(|u| Arms::new(&layout.params, u.centre, u.orientation))
+        .collect();
+    let mut choice: Vec<Choice> = vec![Choice::Rest(options.rest); layout.units.len()];
+    for t in &set.targets {
+        let Some(i) = layout.index_of(t.fpu) else {
+            continue;
+        };
+        // A given parity comes first: freed, it is the starting point of the search.
+        let parities = match t.parity {
+            Some(p) if !options.free_all_parities => vec![p],
+            Some(Parity::Left) => vec![Parity::Left, Parity::Right],
+            _ => vec![Parity::Right, Parity::Left],
+        };
+        let opts: Vec<(Parity, ArmAngles)> = parities
+            .iter()
+            .filter_map(|&p| arms[i].inverse(t.position(), p).map(|a| (p, a)))
+            .collect();
+        choice[i] = if opts.is_empty() {
+            Choice::Unreachable
+        } else {
+            Choice::Target {
+                options: opts,
+                pick: 0,
+            }
+        };
+    }
+    let placed = |i: usize, a: ArmAngles| Placed::new(&arms[i], a);
+    // Coordinate ascent on the free parities.
+    for _ in 0..8 {
+        let mut changed = false;
+        for i in 0..choice.len() {
+            let Choice::Target {
+                options: opts,
+                pick,
+            } = &choice[i]
+            else {
+                continue;
+            };
+            if opts.len() < 2 {
+                continue;
+            }
+            let score = |a: ArmAngles| {
+                let me = placed(i, a);
+                neighbours.reach[i].iter().fold(f64::INFINITY, |best, &j| {
+                    let other = placed(j, choice[j].angles().unwrap_or(options.rest));
+                    nearer(zones, &me, &other, best)
+                })
+            };
+            // Move only on a strict improvement of this FPU's nearest distance: that can never
+            // create an overlap (every distance of the FPU grows past its old minimum), so the
+            // search ends no worse than where it started.
+            let current = score(opts[*pick].1);
+            let other = 1 - *pick;
+            if score(opts[other].1) > current {
+                let best = other;
+                let opts = opts.clone();
+                choice[i] = Choice::Target {
+                    options: opts,
+                    pick: best,
+                };
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    // Final exact check of every neighbour pair.
+    let config: Vec<Placed> = (0..choice.len())
+        .map(|i| placed(i, choice[i].angles().unwrap_or(options.rest)))
+        .collect();
+    let mut pairs = Vec::new();
+    let mut with: Vec<Vec<u32>> = vec![Vec::new(); choice.len()];
+    let mut nearest = vec![f64::INFINITY; choice.len()];
+    for i in 0..choice.len() {
+        for &j in neighbours.reach[i].iter().filter(|&&j| j > i) {
+            let (ui, uj) = (layout.units[i].id, layout.units[j].id);
+            // The fast clearance is a lower bound: positive means no contact.
+            let fast = contact::clearance(zones, &config[i], &config[j]);
+            let touching = fast <= 0.0 && contact::contact(zones, &config[i], &config[j]).is_some();
+            if touching {
+                let z = contact::contact(zones, &config[i], &config[j]).expect("just found");
+                pairs.push(ConflictPair {
+                    a: ui,
+                    b: uj,
+                    zones: z,
+                });
+                with[i].push(uj);
+                with[j].push(ui);
+            } else if fast < nearest[i].max(nearest[j]) {
+                let d = contact::distance(zones, &config[i], &config[j]);
+                nearest[i] = nearest[i].min(d);
+                nearest[j] = nearest[j].min(d);
+            }
+        }
+    }
+    let verdicts = choice
+        .iter()
+        .enumerate()
+        .map(|(i, c)| match c {
+            Choice::Rest(_) => Verdict::Unassigned,
+            Choice::Unreachable => Verdict::Unreachable,
+            Choice::Target { options: o, pick } => {
+                let (parity, angles) = o[*pick];
+                if with[i].is_empty() {
+                    Verdict::Clear {
+                        parity,
+                        angles,
+                        clearance: nearest[i],
+                    }
+                } else {
+                    Verdict::Conflict {
+                        parity,
+                        angles,
+                        with: with[i].clone(),
+                    }
+                }
+            }
+        })
+        .collect();
+    ConflictReport { verdicts, pairs }
+}
+
+/// `min(best, exact distance)`, skipping the exact computation when the fast lower bound
+/// already shows it cannot be smaller.
+fn nearer(zones: &ZoneSet, a: &Placed, b: &Placed, best: f64) -> f64 {
+    if contact::clearance(zones, a, b) >= best {
+        best
+    } else {
+        best.min(contact::distance(zones, a, b))
+    }
+}
