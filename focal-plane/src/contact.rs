@@ -10,48 +10,78 @@ use parry2d_f64::query;
 
 use crate::geometry::Point;
 use crate::kinematics::{ArmAngles, Arms};
-use crate::zones::{Frame, Zone, ZoneKind, ZoneSet, point_segment_distance, pose};
+use crate::zones::{Frame, MAX_CAPSULES, Zone, ZoneKind, ZoneSet, pose};
 
 /// Separation below which two zones count as touching in the swept test (mm).
 pub const CONTACT_EPSILON: f64 = 1e-6;
 
-/// An FPU's zone frames at given angles: (origin, rotation in degrees) of the alpha and
-/// beta frames.
+/// An FPU's zone frames at given angles: origin, rotation (degrees) and its cosine and
+/// sine, computed once so that moving zone points into the focal plane costs no trigonometry.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Placed {
     /// Alpha frame: the centre, the alpha arm's direction.
-    pub alpha: (Point, f64),
+    pub alpha: FramePose,
     /// Beta frame: the fibre, the direction from the fibre to the elbow.
-    pub beta: (Point, f64),
+    pub beta: FramePose,
+}
+
+/// Where a zone frame sits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FramePose {
+    /// Origin (mm).
+    pub origin: Point,
+    /// Rotation (deg).
+    pub angle: f64,
+    cos: f64,
+    sin: f64,
+}
+
+impl FramePose {
+    fn new(origin: Point, angle: f64) -> FramePose {
+        let (sin, cos) = angle.to_radians().sin_cos();
+        FramePose {
+            origin,
+            angle,
+            cos,
+            sin,
+        }
+    }
+
+    /// A frame point in focal-plane coordinates.
+    pub fn apply(&self, p: Point) -> Point {
+        self.origin
+            + Point::new(
+                self.cos * p.x - self.sin * p.y,
+                self.sin * p.x + self.cos * p.y,
+            )
+    }
 }
 
 impl Placed {
     /// Places an FPU.
     pub fn new(arms: &Arms, a: ArmAngles) -> Placed {
         Placed {
-            alpha: (arms.centre, arms.alpha_direction(a.alpha)),
-            beta: (arms.fibre(a), arms.beta_direction(a) + 180.0),
+            alpha: FramePose::new(arms.centre, arms.alpha_direction(a.alpha)),
+            beta: FramePose::new(arms.fibre(a), arms.beta_direction(a) + 180.0),
         }
     }
 
-    fn frame(&self, f: Frame) -> (Point, f64) {
+    fn frame(&self, f: Frame) -> &FramePose {
         match f {
-            Frame::Alpha => self.alpha,
-            Frame::Beta => self.beta,
+            Frame::Alpha => &self.alpha,
+            Frame::Beta => &self.beta,
         }
     }
 
     /// A point of a zone's frame in focal-plane coordinates.
     pub fn to_world(&self, f: Frame, p: Point) -> Point {
-        let (o, deg) = self.frame(f);
-        let (s, c) = deg.to_radians().sin_cos();
-        o + Point::new(c * p.x - s * p.y, s * p.x + c * p.y)
+        self.frame(f).apply(p)
     }
 }
 
 fn zone_pose(placed: &Placed, z: &Zone) -> parry2d_f64::math::Pose {
-    let (_, deg) = placed.frame(z.frame);
-    pose(placed.to_world(z.frame, z.shape_offset()), deg)
+    let f = placed.frame(z.frame);
+    pose(f.apply(z.shape_offset()), f.angle)
 }
 
 fn pairs(zs: &ZoneSet) -> impl Iterator<Item = (&Zone, &Zone)> {
@@ -86,22 +116,38 @@ pub fn distance(zs: &ZoneSet, a: &Placed, b: &Placed) -> f64 {
 /// The fast clearance (mm): like-zone capsule separation, negative when capsules overlap.
 /// Never larger than [`distance`].
 pub fn clearance(zs: &ZoneSet, a: &Placed, b: &Placed) -> f64 {
-    let mut best = f64::INFINITY;
-    for (za, zb) in pairs(zs) {
-        // Bounding circles first: a pair that cannot beat the best so far is skipped, which
-        // leaves the result unchanged.
-        let (ca, rca) = za.bound;
-        let (cb, rcb) = zb.bound;
-        let coarse = a.to_world(za.frame, ca).distance(b.to_world(zb.frame, cb)) - rca - rcb;
-        if coarse >= best {
-            continue;
+    // Bounding circles first, nearest pair first: a pair whose circles cannot beat the
+    // best so far is skipped, which leaves the result unchanged but prunes most pairs.
+    let mut order: Vec<(f64, &Zone, &Zone)> = pairs(zs)
+        .map(|(za, zb)| {
+            let (ca, rca) = za.bound;
+            let (cb, rcb) = zb.bound;
+            let coarse = a
+                .frame(za.frame)
+                .apply(ca)
+                .distance(b.frame(zb.frame).apply(cb))
+                - rca
+                - rcb;
+            (coarse, za, zb)
+        })
+        .collect();
+    order.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let world = |f: &FramePose, z: &Zone| {
+        let mut out = [(Point::default(), Point::default(), 0.0); MAX_CAPSULES];
+        for (o, &(p, q, r)) in out.iter_mut().zip(&z.capsules) {
+            *o = (f.apply(p), f.apply(q), r);
         }
-        for &(a0, a1, ra) in &za.capsules {
-            let (p0, p1) = (a.to_world(za.frame, a0), a.to_world(za.frame, a1));
-            for &(b0, b1, rb) in &zb.capsules {
-                let d =
-                    segment_distance(p0, p1, b.to_world(zb.frame, b0), b.to_world(zb.frame, b1));
-                best = best.min(d - ra - rb);
+        out
+    };
+    let mut best = f64::INFINITY;
+    for (coarse, za, zb) in order {
+        if coarse >= best {
+            break;
+        }
+        let (wa, wb) = (world(a.frame(za.frame), za), world(b.frame(zb.frame), zb));
+        for &(p0, p1, ra) in &wa[..za.capsules.len()] {
+            for &(q0, q1, rb) in &wb[..zb.capsules.len()] {
+                best = best.min(segment_distance(p0, p1, q0, q1) - ra - rb);
             }
         }
     }
@@ -131,10 +177,25 @@ pub fn segment_distance(p0: Point, p1: Point, q0: Point, q1: Point) -> f64 {
     if segments_cross(p0, p1, q0, q1) {
         return 0.0;
     }
-    point_segment_distance(p0, q0, q1)
-        .min(point_segment_distance(p1, q0, q1))
-        .min(point_segment_distance(q0, p0, p1))
-        .min(point_segment_distance(q1, p0, p1))
+    point_segment_distance2(p0, q0, q1)
+        .min(point_segment_distance2(p1, q0, q1))
+        .min(point_segment_distance2(q0, p0, p1))
+        .min(point_segment_distance2(q1, p0, p1))
+        .sqrt()
+}
+
+/// Squared distance from `q` to segment `a`–`b`.
+fn point_segment_distance2(q: Point, a: Point, b: Point) -> f64 {
+    let (ex, ey) = (b.x - a.x, b.y - a.y);
+    let (wx, wy) = (q.x - a.x, q.y - a.y);
+    let len2 = ex * ex + ey * ey;
+    let t = if len2 > 0.0 {
+        ((wx * ex + wy * ey) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let (dx, dy) = (wx - t * ex, wy - t * ey);
+    dx * dx + dy * dy
 }
 
 fn cross(o: Point, a: Point, b: Point) -> f64 {

@@ -32,6 +32,9 @@ use parry2d_f64::shape::{Ball, ConvexPolygon, RoundShape, Shape};
 use crate::geometry::Point;
 use crate::layout::PositionerParams;
 
+/// Most capsules covering one zone.
+pub const MAX_CAPSULES: usize = 6;
+
 /// A set of heights, as bits; zones meet when their sets intersect.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Levels(pub u8);
@@ -346,7 +349,9 @@ fn bounding_capsules(core: &Core, radius: f64) -> (Vec<(Point, Point, f64)>, f64
             (a.min(p.y), b.max(p.y))
         });
     let (lx, ly) = ((x1 - x0).max(1e-9), (y1 - y0).max(1e-9));
-    let slabs = (2.0 * lx.max(ly) / lx.min(ly)).ceil().clamp(1.0, 6.0) as usize;
+    let slabs = (2.0 * lx.max(ly) / lx.min(ly))
+        .ceil()
+        .clamp(1.0, MAX_CAPSULES as f64) as usize;
     let mut capsules = Vec::new();
     let mut slack: f64 = 0.0;
     for k in 0..slabs {
