@@ -175,6 +175,17 @@ fn wrap_into(deg: f64, low: f64) -> f64 {
     low + (deg - low).rem_euclid(360.0)
 }
 
+/// Outer radius of the local patrol area (mm, seed §2.1): inside it an FPU cannot touch a
+/// neighbour that is inside its own.
+pub const LOCAL_PATROL_RADIUS: f64 = 12.5;
+
+impl Arms {
+    /// Whether the fibre is inside the local patrol area (|L2 − L1| .. 12.5 mm).
+    pub fn in_local_patrol_area(&self, a: ArmAngles) -> bool {
+        self.fibre(a).distance(self.centre) <= LOCAL_PATROL_RADIUS + 1e-9
+    }
+}
+
 /// SAFE (seed §2.4): beta within ±20° of its datum.
 pub fn is_safe(a: ArmAngles) -> bool {
     a.beta.abs() <= SAFE_BETA_DEG

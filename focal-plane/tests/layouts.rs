@@ -260,6 +260,18 @@ fn safe_means_beta_within_20_degrees() {
         beta: 180.0 - 1e-9,
     });
     assert!((f.norm() - 25.0).abs() < 1e-6, "stretched at beta ±180");
+    // SAFE implies the local patrol area; the area reaches further (|β| ≈ 43.7°).
+    for beta in [-20.0, -5.0, 0.0, 12.0, 20.0] {
+        assert!(arms.in_local_patrol_area(ArmAngles { alpha: 33.0, beta }));
+    }
+    assert!(arms.in_local_patrol_area(ArmAngles {
+        alpha: 0.0,
+        beta: 43.0
+    }));
+    assert!(!arms.in_local_patrol_area(ArmAngles {
+        alpha: 0.0,
+        beta: 45.0
+    }));
     assert!(arms.inverse(Point::new(30.0, 0.0), Parity::Left).is_none());
     assert!(arms.inverse(Point::new(5.0, 0.0), Parity::Left).is_none());
 }
