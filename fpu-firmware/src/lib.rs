@@ -5,6 +5,8 @@
 //!
 //! * [`wire`] — the CAN protocol v2 of the MOONS grid driver: identifiers, request and reply
 //!   packets, with typed representations that parse and emit (kept apart from behaviour).
+//! * [`ethercan`] — the gateway's TCP framing and pseudo-addresses, shared by the
+//!   simulated gateway and the controller.
 //! * [`Firmware`] — the state machine, waveform table, motion, datum search and protection
 //!   logic, driven through the small [`Board`] trait (motor steps, switches, collision input,
 //!   a monotonic clock, non-volatile serial number storage).
@@ -15,6 +17,7 @@
 pub mod board;
 pub mod config;
 mod datum;
+pub mod ethercan;
 mod firmware;
 mod motion;
 pub mod waveform;
