@@ -139,6 +139,26 @@ impl Layout {
         })
     }
 
+    /// The `n` units nearest the field centre (a compact patch, in id order), for tests
+    /// and small simulations.
+    pub fn central(&self, n: usize) -> Layout {
+        let mut units = self.units.clone();
+        units.sort_by(|a, b| {
+            a.centre
+                .norm()
+                .total_cmp(&b.centre.norm())
+                .then(a.id.cmp(&b.id))
+        });
+        units.truncate(n);
+        units.sort_by_key(|u| u.id);
+        Layout {
+            source: format!("{} (central {n})", self.source),
+            params: self.params.clone(),
+            units,
+            acquisition: Vec::new(),
+        }
+    }
+
     /// The unit with a layout id.
     pub fn unit(&self, id: u32) -> Option<&Unit> {
         self.units

@@ -1,1 +1,19 @@
-//! Simulated EtherCAN gateways, CAN buses and FPU nodes (filled by the gateway-sim issue).
+//! Simulated hardware of a MOONS-like fibre positioner system, in virtual time.
+//!
+//! * [`bus`] — CAN buses with frame timing and arbitration by identifier.
+//! * [`node`] — an FPU: the real `fpu-firmware` behind a simulated board.
+//! * [`world`] — the physical focal plane: arm angles from motor steps, switches, exact
+//!   contact from the instrument model, the collision-protection circuit.
+//! * [`gateway`] — EtherCAN gateways: framing, pseudo-addresses, SYNC and trigger lines.
+//! * [`grid`] — all of it together, driven by a discrete-event clock.
+//!
+//! The simulator shares only the protocol (`fpu-firmware`) and the instrument model
+//! (`focal-plane`) with the controller.
+
+pub mod bus;
+pub mod gateway;
+pub mod grid;
+pub mod node;
+pub mod world;
+
+pub use grid::{Grid, GridConfig};

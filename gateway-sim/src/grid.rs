@@ -1,0 +1,393 @@
+//! The whole simulated grid, driven by a discrete-event clock in 100 ns ticks.
+//!
+//! Events: a gateway's frame becomes ready for its bus, a trigger pulse arrives, a frame
+//! finishes on a bus (and is delivered), and the world tick at which busy firmware is
+//! polled and contacts are looked at. Every random draw (gateway jitter) comes from one
+//! seeded generator, so a run is fixed by its seed and its inputs.
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+use focal_plane::canmap::{BUSES_PER_GATEWAY, CanAddress};
+use focal_plane::kinematics::ArmAngles;
+use focal_plane::layout::Layout;
+use focal_plane::neighbours::Neighbours;
+use focal_plane::voltage;
+use focal_plane::zones::ZoneSet;
+use fpu_firmware::wire::{CanFrame, NodeId};
+use fpu_firmware::{FirmwareConfig, Ticks};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::bus::{CanBus, Sender};
+use crate::gateway::{Action, Gateway, GatewayTiming};
+use crate::node::{Node, Physical, SwitchGeometry};
+use crate::world::World;
+
+/// How the grid is built.
+#[derive(Debug, Clone)]
+pub struct GridConfig {
+    /// Seed of every random draw.
+    pub seed: u64,
+    /// World tick: busy firmware is polled and contacts looked at this often.
+    pub world_tick: Ticks,
+    /// Gateway timing.
+    pub timing: GatewayTiming,
+    /// Switch positions.
+    pub switches: SwitchGeometry,
+    /// Firmware build parameters of every FPU.
+    pub firmware: FirmwareConfig,
+    /// Physical arm angles at power-on.
+    pub start: ArmAngles,
+    /// Trigger line to gateway g broken (index 0 unused: the master fires its own buses).
+    pub broken_line: [bool; 3],
+    /// Extra trigger-line delay to each gateway (ticks).
+    pub extra_line_delay: [Ticks; 3],
+}
+
+impl Default for GridConfig {
+    fn default() -> Self {
+        GridConfig {
+            seed: 1,
+            world_tick: 10_000,
+            timing: GatewayTiming::default(),
+            switches: SwitchGeometry::default(),
+            firmware: FirmwareConfig::default(),
+            start: ArmAngles {
+                alpha: -180.0,
+                beta: 0.0,
+            },
+            broken_line: [false; 3],
+            extra_line_delay: [0; 3],
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
+enum Event {
+    /// A gateway frame becomes ready for its bus.
+    Ready { bus: usize, frame: CanFrameKey },
+    /// The trigger fires at the master.
+    Trigger { slot: u8 },
+    /// A frame has been fully received by everyone on the bus.
+    Delivered {
+        bus: usize,
+        frame: CanFrameKey,
+        from: SenderKey,
+    },
+}
+
+/// Orderable wrappers so events can sit in the heap.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+struct CanFrameKey(u16, u8, [u8; 8]);
+
+impl CanFrameKey {
+    fn of(f: &CanFrame) -> CanFrameKey {
+        let mut d = [0; 8];
+        d[..f.payload().len()].copy_from_slice(f.payload());
+        CanFrameKey(f.raw_id(), f.payload().len() as u8, d)
+    }
+    fn frame(&self) -> CanFrame {
+        CanFrame::from_parts(self.0, &self.2[..self.1 as usize]).expect("made from a frame")
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum SenderKey {
+    Gateway,
+    Node(usize),
+}
+
+/// The simulated grid.
+pub struct Grid {
+    /// Virtual time now.
+    pub now: Ticks,
+    /// The layout it simulates.
+    pub layout: Layout,
+    /// Every FPU, by driver id (layout index).
+    pub nodes: Vec<Node>,
+    /// Buses, gateway-major (`gateway * 5 + bus`).
+    pub buses: Vec<CanBus>,
+    /// Gateways.
+    pub gateways: Vec<Gateway>,
+    /// The physical world.
+    pub world: World,
+    /// Configuration.
+    pub config: GridConfig,
+    /// Node index by bus and CAN id.
+    by_address: Vec<[Option<usize>; 77]>,
+    members: Vec<Vec<usize>>,
+    events: BinaryHeap<Reverse<(Ticks, u64, Event)>>,
+    order: u64,
+    next_tick: Ticks,
+    rng: ChaCha8Rng,
+    /// Frames delivered on the buses, in order, with their bus and time (for recording).
+    pub frame_log: Option<Vec<(Ticks, usize, CanFrame)>>,
+}
+
+/// Why a grid could not be built.
+#[derive(Debug, Clone, PartialEq)]
+pub enum GridError {
+    /// More FPUs than 3 gateways × 5 buses × 76 can address.
+    TooManyFpus(usize),
+    /// The layout's zone parameters are incomplete.
+    Zones(String),
+    /// No valid 7-voltage assignment.
+    Voltages(String),
+}
+
+impl std::fmt::Display for GridError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            GridError::TooManyFpus(n) => write!(f, "{n} FPUs: at most 1140 fit on 3 gateways"),
+            GridError::Zones(e) => write!(f, "avoidance zones: {e}"),
+            GridError::Voltages(e) => write!(f, "collision voltages: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for GridError {}
+
+impl Grid {
+    /// Builds and powers up a grid for `layout`.
+    pub fn new(layout: Layout, config: GridConfig) -> Result<Grid, GridError> {
+        let n = layout.units.len();
+        let gateways = CanAddress::gateways_for(n);
+        if CanAddress::of(n.saturating_sub(1)).is_none() {
+            return Err(GridError::TooManyFpus(n));
+        }
+        let zones =
+            ZoneSet::from_params(&layout.params).map_err(|e| GridError::Zones(e.to_string()))?;
+        let neighbours = Neighbours::of(&layout);
+        let voltages = voltage::assign(&layout, &neighbours)
+            .map_err(|e| GridError::Voltages(format!("{e:?}")))?;
+        let mut by_address = vec![[None; 77]; gateways * BUSES_PER_GATEWAY];
+        let mut members = vec![Vec::new(); gateways * BUSES_PER_GATEWAY];
+        let mut nodes = Vec::with_capacity(n);
+        for (i, unit) in layout.units.iter().enumerate() {
+            let addr = CanAddress::of(i).expect("checked above");
+            let global_bus = addr.gateway as usize * BUSES_PER_GATEWAY + addr.bus as usize;
+            by_address[global_bus][addr.can_id as usize] = Some(i);
+            members[global_bus].push(i);
+            let mut node = Node {
+                index: i,
+                layout_id: unit.id,
+                gateway: addr.gateway as usize,
+                bus: addr.bus as usize,
+                can_id: NodeId::new(addr.can_id).expect("1..=76"),
+                firmware: None,
+                config: config.firmware,
+                physical: Physical::at(config.start, &config.switches),
+                serial: serial_for(i),
+            };
+            node.power_on(0, &config.switches);
+            nodes.push(node);
+        }
+        let world = World::new(&layout, zones, voltages);
+        Ok(Grid {
+            now: 0,
+            nodes,
+            buses: vec![CanBus::default(); gateways * BUSES_PER_GATEWAY],
+            gateways: (0..gateways)
+                .map(|g| Gateway::new(g, config.timing))
+                .collect(),
+            world,
+            rng: ChaCha8Rng::seed_from_u64(config.seed),
+            config,
+            layout,
+            by_address,
+            members,
+            events: BinaryHeap::new(),
+            order: 0,
+            next_tick: 0,
+            frame_log: None,
+        })
+    }
+
+    fn schedule(&mut self, at: Ticks, e: Event) {
+        self.order += 1;
+        self.events.push(Reverse((at, self.order, e)));
+    }
+
+    fn act(&mut self, gateway: usize, actions: Vec<Action>) {
+        for a in actions {
+            match a {
+                Action::Transmit { at, bus, frame } => self.schedule(
+                    at,
+                    Event::Ready {
+                        bus: gateway * BUSES_PER_GATEWAY + bus,
+                        frame: CanFrameKey::of(&frame),
+                    },
+                ),
+                Action::Trigger { at, slot } => self.schedule(at, Event::Trigger { slot }),
+            }
+        }
+    }
+
+    /// Bytes from the client of gateway `g` (its TCP stream), arriving now.
+    pub fn client_send(&mut self, g: usize, bytes: &[u8]) {
+        let rng = &mut self.rng;
+        let actions = self.gateways[g].from_client(self.now, bytes, |max| jitter(rng, max));
+        self.act(g, actions);
+    }
+
+    /// Bytes gateway `g` has sent to its client so far and not yet taken.
+    pub fn client_take(&mut self, g: usize) -> Vec<u8> {
+        self.gateways[g].take_client_bytes()
+    }
+
+    /// Runs the simulation until `t` (inclusive).
+    pub fn run_until(&mut self, t: Ticks) {
+        let mut outgoing = Vec::new();
+        loop {
+            let t_event = self.events.peek().map(|Reverse((at, _, _))| *at);
+            let t_bus = self.buses.iter().filter_map(CanBus::next_event).min();
+            let next = [t_event, t_bus, Some(self.next_tick)]
+                .into_iter()
+                .flatten()
+                .min()
+                .expect("tick");
+            if next > t {
+                break;
+            }
+            self.now = next;
+            if t_event == Some(next) {
+                let Reverse((_, _, e)) = self.events.pop().expect("peeked");
+                self.handle(e, &mut outgoing);
+                continue;
+            }
+            if t_bus == Some(next) {
+                for b in 0..self.buses.len() {
+                    if let Some((done, frame, from)) = self.buses[b].start(next) {
+                        let from = match from {
+                            Sender::Gateway => SenderKey::Gateway,
+                            Sender::Node(i) => SenderKey::Node(i),
+                        };
+                        self.schedule(
+                            done,
+                            Event::Delivered {
+                                bus: b,
+                                frame: CanFrameKey::of(&frame),
+                                from,
+                            },
+                        );
+                    }
+                }
+                continue;
+            }
+            self.tick(&mut outgoing);
+        }
+        self.now = t;
+    }
+
+    /// Runs for `dt` more ticks.
+    pub fn advance(&mut self, dt: Ticks) {
+        self.run_until(self.now + dt);
+    }
+
+    fn handle(&mut self, e: Event, outgoing: &mut Vec<CanFrame>) {
+        match e {
+            Event::Ready { bus, frame } => {
+                self.buses[bus].enqueue(self.now, frame.frame(), Sender::Gateway)
+            }
+            Event::Trigger { slot } => {
+                for g in 0..self.gateways.len() {
+                    if g > 0 && self.config.broken_line[g] {
+                        continue;
+                    }
+                    let delay = if g == 0 {
+                        0
+                    } else {
+                        self.config.timing.line_delay + self.config.extra_line_delay[g]
+                    };
+                    let rng = &mut self.rng;
+                    let actions =
+                        self.gateways[g].on_trigger(self.now + delay, slot, |max| jitter(rng, max));
+                    self.act(g, actions);
+                }
+            }
+            Event::Delivered { bus, frame, from } => {
+                let frame = frame.frame();
+                if let Some(log) = self.frame_log.as_mut() {
+                    log.push((self.now, bus, frame));
+                }
+                match from {
+                    SenderKey::Node(_) => {
+                        let g = bus / BUSES_PER_GATEWAY;
+                        self.gateways[g].from_bus(bus % BUSES_PER_GATEWAY, &frame);
+                    }
+                    SenderKey::Gateway => {
+                        let node_id = (frame.raw_id() & 0x7F) as usize;
+                        let targets: Vec<usize> = if node_id == 0 {
+                            self.members[bus].clone()
+                        } else {
+                            self.by_address[bus]
+                                .get(node_id)
+                                .copied()
+                                .flatten()
+                                .into_iter()
+                                .collect()
+                        };
+                        for i in targets {
+                            self.nodes[i].receive(&frame);
+                            self.poll_node(i, outgoing);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    fn poll_node(&mut self, i: usize, outgoing: &mut Vec<CanFrame>) {
+        outgoing.clear();
+        let node = &mut self.nodes[i];
+        node.poll(self.now, &self.config.switches, outgoing);
+        let bus = node.gateway * BUSES_PER_GATEWAY + node.bus;
+        for f in outgoing.drain(..) {
+            self.buses[bus].enqueue(self.now, f, Sender::Node(i));
+        }
+    }
+
+    fn tick(&mut self, outgoing: &mut Vec<CanFrame>) {
+        for i in 0..self.nodes.len() {
+            if self.nodes[i].busy() {
+                self.poll_node(i, outgoing);
+            }
+        }
+        self.world.update(self.now, &mut self.nodes);
+        // A collision input that just rose reaches the firmware now, not a tick later.
+        for i in 0..self.nodes.len() {
+            if self.nodes[i].physical.collision_input {
+                self.poll_node(i, outgoing);
+            }
+        }
+        self.next_tick = self.now + self.config.world_tick;
+    }
+
+    /// Cuts power to FPU `i` (RAM lost, arms stay).
+    pub fn power_off(&mut self, i: usize) {
+        self.nodes[i].power_off();
+    }
+
+    /// Restores power to FPU `i`.
+    pub fn power_on(&mut self, i: usize) {
+        let now = self.now;
+        self.nodes[i].power_on(now, &self.config.switches);
+    }
+}
+
+fn jitter(rng: &mut ChaCha8Rng, max: Ticks) -> Ticks {
+    if max == 0 {
+        0
+    } else {
+        rng.random_range(0..max)
+    }
+}
+
+/// Serial numbers of ≤ 6 characters, unique per FPU: "S" and the driver id.
+pub fn serial_for(i: usize) -> [u8; 6] {
+    let text = format!("S{i:05}");
+    let mut s = [0u8; 6];
+    s.copy_from_slice(&text.as_bytes()[..6]);
+    s
+}
