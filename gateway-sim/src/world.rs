@@ -12,6 +12,9 @@ use focal_plane::kinematics::Arms;
 use focal_plane::layout::Layout;
 use focal_plane::neighbours::Neighbours;
 use focal_plane::zones::{ZoneKind, ZoneSet};
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
 use fpu_firmware::Ticks;
 
 use crate::node::Node;
@@ -44,6 +47,8 @@ struct Pair {
     forced: bool,
     /// Both FPUs' arm steps when last evaluated: unmoved arms cannot change anything.
     seen: [[i64; 2]; 2],
+    /// Clearance found at the last evaluation (mm).
+    clearance: f64,
 }
 
 /// The world's geometry and contact bookkeeping.
@@ -51,6 +56,11 @@ pub struct World {
     zones: ZoneSet,
     arms: Vec<Arms>,
     pairs: Vec<Pair>,
+    /// Pairs by the time they are due (entries whose time no longer matches the pair's
+    /// `recheck_at` are stale and skipped).
+    due: BinaryHeap<Reverse<(Ticks, usize)>>,
+    /// Pairs looked at every update: touching or forced.
+    hot: Vec<usize>,
     voltages: Vec<u8>,
     /// Upper bound of any zone point's speed (mm per tick) for one FPU.
     speed: f64,
@@ -79,6 +89,7 @@ impl World {
                     touching: false,
                     forced: false,
                     seen: [[i64::MIN; 2]; 2],
+                    clearance: 0.0,
                 });
             }
         }
@@ -88,10 +99,13 @@ impl World {
             * rad_per_tick(focal_plane::kinematics::ALPHA_STEPS_PER_DEGREE)
             + zones.beta_extent_from_elbow
                 * rad_per_tick(focal_plane::kinematics::BETA_STEPS_PER_DEGREE);
+        let due = (0..pairs.len()).map(|i| Reverse((0, i))).collect();
         World {
             zones,
             arms,
             pairs,
+            due,
+            hot: Vec::new(),
             voltages,
             speed,
             contacts: Vec::new(),
@@ -101,50 +115,27 @@ impl World {
 
     /// Looks at every pair that is due at `now` and sets each node's collision input.
     pub fn update(&mut self, now: Ticks, nodes: &mut [Node]) {
+        let mut batch = std::mem::take(&mut self.hot);
+        while let Some(&Reverse((at, i))) = self.due.peek() {
+            if at > now {
+                break;
+            }
+            self.due.pop();
+            if self.pairs[i].recheck_at == at {
+                batch.push(i);
+            }
+        }
+        batch.sort_unstable();
+        batch.dedup();
         let mut changed = false;
-        for p in &mut self.pairs {
-            if p.recheck_at > now && !p.touching {
-                continue;
-            }
-            let (na, nb) = (&nodes[p.a], &nodes[p.b]);
-            let now_seen = [na.physical.steps, nb.physical.steps];
-            if now_seen == p.seen && p.touching == p.forced {
-                continue;
-            }
-            p.seen = now_seen;
-            let pa = Placed::new(&self.arms[p.a], na.physical.angles());
-            let pb = Placed::new(&self.arms[p.b], nb.physical.angles());
-            self.evaluations += 1;
-            let fast = contact::clearance(&self.zones, &pa, &pb);
-            let touch = if p.forced {
-                Some((ZoneKind::Fibre, ZoneKind::Fibre))
-            } else if fast > 0.0 {
-                None
+        for i in batch {
+            changed |= self.evaluate(i, now, nodes);
+            let p = &self.pairs[i];
+            if p.touching || p.forced {
+                self.hot.push(i);
             } else {
-                contact::contact(&self.zones, &pa, &pb)
-            };
-            let was = p.touching;
-            p.touching = touch.is_some();
-            if let Some(zones) = touch {
-                if !was {
-                    self.contacts.push(ContactEvent {
-                        at: now,
-                        a: p.a,
-                        b: p.b,
-                        zones,
-                        detected: self.voltages[p.a] != self.voltages[p.b],
-                    });
-                }
-            } else {
-                let clearance = if fast > 0.0 {
-                    fast
-                } else {
-                    contact::distance(&self.zones, &pa, &pb)
-                };
-                // Both may move at full speed towards each other.
-                p.recheck_at = now + (clearance / (2.0 * self.speed)).max(1.0) as Ticks;
+                self.due.push(Reverse((p.recheck_at, i)));
             }
-            changed |= was != p.touching;
         }
         if changed {
             for n in nodes.iter_mut() {
@@ -159,12 +150,66 @@ impl World {
         }
     }
 
+    /// Evaluates one pair; returns whether its touching state changed.
+    fn evaluate(&mut self, i: usize, now: Ticks, nodes: &[Node]) -> bool {
+        let p = &mut self.pairs[i];
+        let (na, nb) = (&nodes[p.a], &nodes[p.b]);
+        let now_seen = [na.physical.steps, nb.physical.steps];
+        if now_seen == p.seen && p.touching == p.forced {
+            // Nothing moved since the last look: the clearance is what it was.
+            p.recheck_at = now + (p.clearance / (2.0 * self.speed)).max(1.0) as Ticks;
+            return false;
+        }
+        p.seen = now_seen;
+        let pa = Placed::new(&self.arms[p.a], na.physical.angles());
+        let pb = Placed::new(&self.arms[p.b], nb.physical.angles());
+        self.evaluations += 1;
+        let fast = contact::clearance(&self.zones, &pa, &pb);
+        let touch = if p.forced {
+            Some((ZoneKind::Fibre, ZoneKind::Fibre))
+        } else if fast > 0.0 {
+            None
+        } else {
+            contact::contact(&self.zones, &pa, &pb)
+        };
+        let was = p.touching;
+        p.touching = touch.is_some();
+        if let Some(zones) = touch {
+            if !was {
+                self.contacts.push(ContactEvent {
+                    at: now,
+                    a: p.a,
+                    b: p.b,
+                    zones,
+                    detected: self.voltages[p.a] != self.voltages[p.b],
+                });
+            }
+            p.clearance = 0.0;
+            p.recheck_at = now;
+        } else {
+            p.clearance = if fast > 0.0 {
+                fast
+            } else {
+                contact::distance(&self.zones, &pa, &pb)
+            };
+            // Both may move at full speed towards each other.
+            p.recheck_at = now + (p.clearance / (2.0 * self.speed)).max(1.0) as Ticks;
+        }
+        was != p.touching
+    }
+
     /// Forces every pair involving `i` to be looked at on the next update (after a jump
     /// in position that the speed bound does not cover, e.g. a forced move).
     pub fn invalidate(&mut self, i: usize) {
-        for p in self.pairs.iter_mut().filter(|p| p.a == i || p.b == i) {
+        for (k, p) in self
+            .pairs
+            .iter_mut()
+            .enumerate()
+            .filter(|(_, p)| p.a == i || p.b == i)
+        {
             p.recheck_at = 0;
             p.seen = [[i64::MIN; 2]; 2];
+            self.due.push(Reverse((0, k)));
         }
     }
 
@@ -172,10 +217,11 @@ impl World {
     /// conductive parts touched. `false` if they are not neighbours.
     pub fn force_contact(&mut self, a: usize, b: usize, on: bool) -> bool {
         let (a, b) = (a.min(b), a.max(b));
-        match self.pairs.iter_mut().find(|p| p.a == a && p.b == b) {
-            Some(p) => {
-                p.forced = on;
-                p.recheck_at = 0;
+        match self.pairs.iter().position(|p| p.a == a && p.b == b) {
+            Some(k) => {
+                self.pairs[k].forced = on;
+                self.pairs[k].recheck_at = 0;
+                self.hot.push(k);
                 true
             }
             None => false,
