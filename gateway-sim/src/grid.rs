@@ -20,6 +20,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::bus::{CanBus, Sender};
+use crate::faults::{Fault, Scope, Trigger};
 use crate::gateway::{Action, Gateway, GatewayTiming};
 use crate::node::{Node, Physical, SwitchGeometry};
 use crate::world::World;
@@ -75,6 +76,8 @@ enum Event {
         frame: CanFrameKey,
         from: SenderKey,
     },
+    /// A scheduled fault (index into `scheduled`).
+    Fault { index: usize },
 }
 
 /// Orderable wrappers so events can sit in the heap.
@@ -123,6 +126,55 @@ pub struct Grid {
     rng: ChaCha8Rng,
     /// Frames delivered on the buses, in order, with their bus and time (for recording).
     pub frame_log: Option<Vec<(Ticks, usize, CanFrame)>>,
+    /// Every input, for recording: client bytes and applied faults with their times.
+    pub input_log: Vec<Input>,
+    scheduled: Vec<Fault>,
+    on_reply: Vec<(u8, Fault)>,
+    frame_loss: Vec<(f64, f64)>,
+    /// Frames dropped or corrupted by injected faults.
+    pub frames_lost: u64,
+    /// Frames corrupted by injected faults.
+    pub frames_corrupted: u64,
+}
+
+/// An input to the grid from outside, as recorded: everything a replay needs besides the
+/// layout and the configuration (which holds the seed).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Input {
+    /// Bytes from a client.
+    Client {
+        /// When.
+        at: Ticks,
+        /// Gateway.
+        gateway: usize,
+        /// The bytes.
+        bytes: Vec<u8>,
+    },
+    /// A fault applied from outside.
+    Fault {
+        /// When.
+        at: Ticks,
+        /// What.
+        fault: Fault,
+    },
+    /// A fault scheduled from outside.
+    Schedule {
+        /// When it was scheduled.
+        at: Ticks,
+        /// When it fires.
+        trigger: Trigger,
+        /// What.
+        fault: Fault,
+    },
+}
+
+/// A run as recorded: its inputs in order and its end.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recording {
+    /// The inputs.
+    pub inputs: Vec<Input>,
+    /// Virtual time the run reached.
+    pub end: Ticks,
 }
 
 /// Why a grid could not be built.
@@ -201,6 +253,12 @@ impl Grid {
             order: 0,
             next_tick: 0,
             frame_log: None,
+            input_log: Vec::new(),
+            scheduled: Vec::new(),
+            on_reply: Vec::new(),
+            frame_loss: vec![(0.0, 0.0); gateways * BUSES_PER_GATEWAY],
+            frames_lost: 0,
+            frames_corrupted: 0,
         })
     }
 
@@ -226,6 +284,11 @@ impl Grid {
 
     /// Bytes from the client of gateway `g` (its TCP stream), arriving now.
     pub fn client_send(&mut self, g: usize, bytes: &[u8]) {
+        self.input_log.push(Input::Client {
+            at: self.now,
+            gateway: g,
+            bytes: bytes.to_vec(),
+        });
         let rng = &mut self.rng;
         let actions = self.gateways[g].from_client(self.now, bytes, |max| jitter(rng, max));
         self.act(g, actions);
@@ -306,8 +369,34 @@ impl Grid {
                     self.act(g, actions);
                 }
             }
+            Event::Fault { index } => {
+                let fault = self.scheduled[index].clone();
+                self.apply_now(fault);
+            }
             Event::Delivered { bus, frame, from } => {
-                let frame = frame.frame();
+                let mut frame = frame.frame();
+                let (loss, corruption) = self.frame_loss[bus];
+                if loss > 0.0 && self.rng.random::<f64>() < loss {
+                    self.frames_lost += 1;
+                    return;
+                }
+                if corruption > 0.0
+                    && self.rng.random::<f64>() < corruption
+                    && !frame.payload().is_empty()
+                {
+                    let mut data = frame.payload().to_vec();
+                    let bit = self.rng.random_range(0..data.len() * 8);
+                    data[bit / 8] ^= 1 << (bit % 8);
+                    frame = CanFrame::from_parts(frame.raw_id(), &data).expect("same length");
+                    self.frames_corrupted += 1;
+                }
+                if let SenderKey::Node(_) = from {
+                    let code = frame.payload().get(1).map(|c| c & 0x1F);
+                    if let Some(k) = self.on_reply.iter().position(|(c, _)| Some(*c) == code) {
+                        let (_, fault) = self.on_reply.remove(k);
+                        self.apply_now(fault);
+                    }
+                }
                 if let Some(log) = self.frame_log.as_mut() {
                     log.push((self.now, bus, frame));
                 }
@@ -366,13 +455,157 @@ impl Grid {
 
     /// Cuts power to FPU `i` (RAM lost, arms stay).
     pub fn power_off(&mut self, i: usize) {
-        self.nodes[i].power_off();
+        self.apply(Fault::PowerOff(Scope::Fpu(i)));
     }
 
     /// Restores power to FPU `i`.
     pub fn power_on(&mut self, i: usize) {
-        let now = self.now;
-        self.nodes[i].power_on(now, &self.config.switches);
+        self.apply(Fault::PowerOn(Scope::Fpu(i)));
+    }
+
+    /// Schedules a fault.
+    pub fn schedule_fault(&mut self, trigger: Trigger, fault: Fault) {
+        self.input_log.push(Input::Schedule {
+            at: self.now,
+            trigger,
+            fault: fault.clone(),
+        });
+        match trigger {
+            Trigger::At(t) => {
+                self.scheduled.push(fault);
+                let index = self.scheduled.len() - 1;
+                self.schedule(t.max(self.now), Event::Fault { index });
+            }
+            Trigger::OnReplyCode(code) => self.on_reply.push((code, fault)),
+        }
+    }
+
+    /// What this run received from outside so far.
+    pub fn recording(&self) -> Recording {
+        Recording {
+            inputs: self.input_log.clone(),
+            end: self.now,
+        }
+    }
+
+    /// Re-runs a recording on a fresh grid with frame logging on; with the same layout and
+    /// configuration (seed included) it delivers exactly the same frames at the same times.
+    pub fn replay(
+        layout: Layout,
+        config: GridConfig,
+        recording: &Recording,
+    ) -> Result<Grid, GridError> {
+        let mut g = Grid::new(layout, config)?;
+        g.frame_log = Some(Vec::new());
+        for input in &recording.inputs {
+            match input {
+                Input::Client { at, gateway, bytes } => {
+                    g.run_until(*at);
+                    g.client_send(*gateway, bytes);
+                }
+                Input::Fault { at, fault } => {
+                    g.run_until(*at);
+                    g.apply(fault.clone());
+                }
+                Input::Schedule { at, trigger, fault } => {
+                    g.run_until(*at);
+                    g.schedule_fault(*trigger, fault.clone());
+                }
+            }
+        }
+        g.run_until(recording.end);
+        Ok(g)
+    }
+
+    fn scope(&self, scope: Scope) -> Vec<usize> {
+        let n = self.nodes.len();
+        match scope {
+            Scope::Fpu(i) => vec![i],
+            Scope::Bus(g, b) => (0..n)
+                .filter(|&i| self.nodes[i].gateway == g && self.nodes[i].bus == b)
+                .collect(),
+            Scope::Gateway(g) => (0..n).filter(|&i| self.nodes[i].gateway == g).collect(),
+            Scope::Grid => (0..n).collect(),
+        }
+    }
+
+    /// Applies a fault now (from outside: it is recorded).
+    pub fn apply(&mut self, fault: Fault) {
+        self.input_log.push(Input::Fault {
+            at: self.now,
+            fault: fault.clone(),
+        });
+        self.apply_now(fault);
+    }
+
+    fn apply_now(&mut self, fault: Fault) {
+        match fault {
+            Fault::ForceContact { a, b, on } => {
+                self.world.force_contact(a, b, on);
+            }
+            Fault::PowerOff(scope) => {
+                for i in self.scope(scope) {
+                    self.nodes[i].power_off();
+                }
+                let gateways = match scope {
+                    Scope::Gateway(g) => vec![g],
+                    Scope::Grid => (0..self.gateways.len()).collect(),
+                    _ => vec![],
+                };
+                for g in gateways {
+                    self.gateways[g] = Gateway::new(g, self.config.timing);
+                }
+            }
+            Fault::PowerOn(scope) => {
+                let now = self.now;
+                for i in self.scope(scope) {
+                    if self.nodes[i].firmware.is_none() {
+                        self.nodes[i].power_on(now, &self.config.switches);
+                    }
+                }
+            }
+            Fault::StuckMotor { fpu, arm, on } => self.nodes[fpu].physical.stuck[arm & 1] = on,
+            Fault::StepLoss { fpu, arm, every } => {
+                self.nodes[fpu].physical.lose_every[arm & 1] = every
+            }
+            Fault::FrameLoss { bus, probability } => self.frame_loss[bus].0 = probability,
+            Fault::FrameCorruption { bus, probability } => self.frame_loss[bus].1 = probability,
+            Fault::BrokenTriggerLine { gateway, on } => {
+                self.config.broken_line[gateway.min(2)] = on
+            }
+            Fault::TriggerDelay { gateway, ticks } => {
+                self.config.extra_line_delay[gateway.min(2)] = ticks
+            }
+            Fault::CanOverflow { fpu } => {
+                if let Some(fw) = self.nodes[fpu].firmware.as_mut() {
+                    fw.note_hardware_overflow();
+                }
+            }
+        }
+    }
+
+    /// What the metrology camera measures: every fibre's focal-plane position, with
+    /// seeded Gaussian noise of `sigma_mm` (the MOONS repeatability is ~0.012 mm).
+    pub fn metrology(&mut self, sigma_mm: f64) -> Vec<focal_plane::Point> {
+        let mut out = Vec::with_capacity(self.nodes.len());
+        for (i, n) in self.nodes.iter().enumerate() {
+            let u = &self.layout.units[i];
+            let arms =
+                focal_plane::kinematics::Arms::new(&self.layout.params, u.centre, u.orientation);
+            let p = arms.fibre(n.physical.angles());
+            // Box–Muller from two uniform draws.
+            let (u1, u2): (f64, f64) = (
+                self.rng.random::<f64>().max(f64::MIN_POSITIVE),
+                self.rng.random(),
+            );
+            let r = sigma_mm * (-2.0 * u1.ln()).sqrt();
+            let t = std::f64::consts::TAU * u2;
+            out.push(focal_plane::Point::new(
+                p.x + r * t.cos(),
+                p.y + r * t.sin(),
+            ));
+        }
+        out
     }
 }
 

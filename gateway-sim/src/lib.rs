@@ -5,15 +5,18 @@
 //! * [`world`] — the physical focal plane: arm angles from motor steps, switches, exact
 //!   contact from the instrument model, the collision-protection circuit.
 //! * [`gateway`] — EtherCAN gateways: framing, pseudo-addresses, SYNC and trigger lines.
-//! * [`grid`] — all of it together, driven by a discrete-event clock.
+//! * [`faults`] — injectable faults, at a time or on an event.
+//! * [`grid`] — all of it together, driven by a discrete-event clock, with metrology.
 //!
 //! The simulator shares only the protocol (`fpu-firmware`) and the instrument model
 //! (`focal-plane`) with the controller.
 
 pub mod bus;
+pub mod faults;
 pub mod gateway;
 pub mod grid;
 pub mod node;
 pub mod world;
 
-pub use grid::{Grid, GridConfig};
+pub use faults::{Fault, Scope, Trigger};
+pub use grid::{Grid, GridConfig, Input, Recording};

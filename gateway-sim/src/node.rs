@@ -56,6 +56,8 @@ pub struct Physical {
     step_count: [u64; 2],
     /// Steps lost so far (stuck, step loss, or no power).
     pub lost: [u64; 2],
+    /// Relative gearbox error per arm: the true angle per step is (1 + e) × nominal.
+    pub gear_error: [f64; 2],
 }
 
 impl Physical {
@@ -74,6 +76,7 @@ impl Physical {
             lose_every: [0; 2],
             step_count: [0; 2],
             lost: [0; 2],
+            gear_error: [0.0; 2],
         };
         for i in 0..2 {
             p.update_latch(i, geometry);
@@ -81,12 +84,13 @@ impl Physical {
         p
     }
 
-    /// Physical arm angles.
+    /// Physical arm angles (with the gearbox error).
     pub fn angles(&self) -> ArmAngles {
+        let g = self.gear_error;
         ArmAngles {
-            alpha: self.steps[0] as f64 / kinematics::ALPHA_STEPS_PER_DEGREE
+            alpha: self.steps[0] as f64 * (1.0 + g[0]) / kinematics::ALPHA_STEPS_PER_DEGREE
                 + kinematics::ALPHA_DATUM_DEG,
-            beta: self.steps[1] as f64 / kinematics::BETA_STEPS_PER_DEGREE
+            beta: self.steps[1] as f64 * (1.0 + g[1]) / kinematics::BETA_STEPS_PER_DEGREE
                 + kinematics::BETA_DATUM_DEG,
         }
     }

@@ -1,0 +1,213 @@
+//! Fault injection, metrology, and exact replay of a recorded run.
+
+mod common;
+
+use common::{Client, MS, with_code};
+use focal_plane::grid;
+use focal_plane::kinematics::Arms;
+use fpu_firmware::wire::{ErrorCode, FpuState, MessageCode, Request, SegmentFlags, SegmentWord};
+use gateway_sim::{Fault, Grid, GridConfig, Scope, Trigger};
+
+fn segment(first: bool, last: bool, a: i32, b: i32) -> Request {
+    Request::ConfigMotion {
+        flags: SegmentFlags {
+            first,
+            last,
+            confirm: first || last,
+        },
+        alpha: SegmentWord::from_steps(a, 62).unwrap(),
+        beta: SegmentWord::from_steps(b, 62).unwrap(),
+    }
+}
+
+const RAMP: [(i32, i32); 7] = [
+    (62, 62),
+    (150, 150),
+    (250, 250),
+    (250, 250),
+    (150, 150),
+    (62, 62),
+    (30, 30),
+];
+
+/// A grid of `n` FPUs, enabled, loaded with the ramp, SYNC configured (not yet fired).
+fn loaded(n: usize, config: GridConfig) -> (Grid, Client) {
+    let mut g = Grid::new(grid::moons_like().central(n), config).unwrap();
+    let mut c = Client::new(&g);
+    c.configure_sync(&mut g);
+    for i in 0..n {
+        c.request(&mut g, i, 1, Request::EnableMove);
+    }
+    c.run(&mut g, 10 * MS);
+    for (k, &(a, b)) in RAMP.iter().enumerate() {
+        for i in 0..n {
+            c.request(&mut g, i, 2, segment(k == 0, k + 1 == RAMP.len(), a, b));
+        }
+        c.run(&mut g, 5 * MS);
+    }
+    c.run(&mut g, 20 * MS);
+    c.heard.clear();
+    (g, c)
+}
+
+#[test]
+fn a_gateway_power_failure_on_an_event_stops_its_fpus_where_they_are() {
+    let (mut g, mut c) = loaded(7, GridConfig::default());
+    // Power fails on the whole grid when the first EXECUTE reply comes back, then returns.
+    g.schedule_fault(Trigger::OnReplyCode(2), Fault::PowerOff(Scope::Grid));
+    c.sync(&mut g, 1);
+    let heard = c.run(&mut g, 1500 * MS);
+    assert!(with_code(&heard, MessageCode::FinishedMotion.get()).is_empty());
+    let frozen: Vec<[i64; 2]> = g.nodes.iter().map(|n| n.physical.steps).collect();
+    assert!(g.nodes.iter().all(|n| n.firmware.is_none()));
+    g.apply(Fault::PowerOn(Scope::Grid));
+    for i in 0..7 {
+        c.request(&mut g, i, 3, Request::PingFpu);
+    }
+    let heard = c.run(&mut g, 10 * MS);
+    assert_eq!(heard.len(), 7);
+    for h in &heard {
+        assert_eq!(
+            h.reply.state_and_error(),
+            Some((FpuState::Uninitialized, ErrorCode::Ok))
+        );
+    }
+    assert_eq!(
+        frozen,
+        g.nodes.iter().map(|n| n.physical.steps).collect::<Vec<_>>()
+    );
+    // The gateway lost its SYNC configuration with its power.
+    assert_eq!(g.gateways[0].sync, [None, None]);
+}
+
+#[test]
+fn stuck_motors_and_step_loss_open_a_gap_between_counts_and_arms() {
+    let (mut g, mut c) = loaded(3, GridConfig::default());
+    g.apply(Fault::StuckMotor {
+        fpu: 0,
+        arm: 1,
+        on: true,
+    });
+    g.apply(Fault::StepLoss {
+        fpu: 1,
+        arm: 0,
+        every: 10,
+    });
+    c.sync(&mut g, 1);
+    c.run(&mut g, 1500 * MS);
+    let net: i64 = RAMP.iter().map(|s| s.0 as i64).sum();
+    let counts = |i: usize| g.nodes[i].firmware.as_ref().unwrap().counts();
+    assert_eq!(
+        counts(0),
+        [net as i32, net as i32],
+        "the firmware counted every step"
+    );
+    assert_eq!(g.nodes[0].physical.steps, [net, 0], "beta stuck");
+    assert_eq!(
+        g.nodes[1].physical.steps,
+        [net - net / 10, net],
+        "one alpha step in ten lost"
+    );
+    assert_eq!(g.nodes[2].physical.steps, [net, net]);
+}
+
+#[test]
+fn frame_loss_on_a_bus_loses_replies() {
+    let (mut g, mut c) = loaded(3, GridConfig::default());
+    g.apply(Fault::FrameLoss {
+        bus: 0,
+        probability: 1.0,
+    });
+    c.sync(&mut g, 1);
+    let heard = c.run(&mut g, 1500 * MS);
+    assert!(heard.is_empty(), "nothing crosses a dead bus");
+    assert!(g.frames_lost > 0);
+}
+
+#[test]
+fn a_can_overflow_is_reported_by_the_fpu() {
+    let (mut g, mut c) = loaded(2, GridConfig::default());
+    g.apply(Fault::CanOverflow { fpu: 1 });
+    c.request(&mut g, 1, 4, Request::PingFpu);
+    let heard = c.run(&mut g, 5 * MS);
+    let warn = with_code(&heard, MessageCode::WarnCanOverflow.get());
+    assert_eq!(warn.len(), 1);
+    assert_eq!(warn[0].fpu(), 1);
+    assert_eq!(
+        warn[0].reply.state_and_error().unwrap().1,
+        ErrorCode::CanOverflowHw
+    );
+}
+
+#[test]
+fn metrology_sees_the_true_fibre_with_12_micron_noise_and_the_gearbox_error() {
+    let mut g = Grid::new(grid::moons_like().central(19), GridConfig::default()).unwrap();
+    g.nodes[5].physical.gear_error = [0.01, 0.0];
+    g.nodes[5].physical.steps = [20_000, 3_000];
+    let truth: Vec<_> = (0..19)
+        .map(|i| {
+            let u = &g.layout.units[i];
+            Arms::new(&g.layout.params, u.centre, u.orientation).fibre(g.nodes[i].physical.angles())
+        })
+        .collect();
+    let mut sq = 0.0;
+    let rounds = 200;
+    for _ in 0..rounds {
+        let m = g.metrology(0.012);
+        for (p, t) in m.iter().zip(&truth) {
+            sq += p.distance(*t).powi(2);
+        }
+    }
+    // Radial RMS of a 2-D Gaussian with σ per axis is σ·√2.
+    let rms = (sq / (rounds * 19) as f64).sqrt();
+    assert!((rms - 0.012 * 2f64.sqrt()).abs() < 0.002, "rms {rms}");
+    // The gearbox error moves the true fibre away from where the counted steps say.
+    let u = &g.layout.units[5];
+    let arms = Arms::new(&g.layout.params, u.centre, u.orientation);
+    let mut nominal = g.nodes[5].physical.clone();
+    nominal.gear_error = [0.0, 0.0];
+    // 1 % of 20 000 alpha steps is 1.76°: about 0.3 mm at this fibre radius.
+    assert!(arms.fibre(nominal.angles()).distance(truth[5]) > 0.1);
+}
+
+#[test]
+fn a_recorded_run_replays_to_identical_frames() {
+    let config = GridConfig {
+        seed: 77,
+        ..GridConfig::default()
+    };
+    let (mut g, mut c) = loaded(7, config.clone());
+    g.frame_log = Some(Vec::new());
+    g.schedule_fault(
+        Trigger::At(g.now + 300 * MS),
+        Fault::ForceContact {
+            a: 0,
+            b: 1,
+            on: true,
+        },
+    );
+    c.sync(&mut g, 1);
+    c.run(&mut g, 1500 * MS);
+    let recording = g.recording();
+    let original = g.frame_log.clone().unwrap();
+    assert!(original.len() > 20);
+    let replayed = Grid::replay(grid::moons_like().central(7), config.clone(), &recording).unwrap();
+    let again = replayed.frame_log.unwrap();
+    // The replay logs from the start; the original log began at the SYNC.
+    let start = original[0].0;
+    let tail: Vec<_> = again.iter().filter(|f| f.0 >= start).cloned().collect();
+    assert_eq!(tail, original);
+    assert_eq!(replayed.world.contacts, g.world.contacts);
+    // Another seed draws other gateway jitter: same frames, other times.
+    let other = Grid::replay(
+        grid::moons_like().central(7),
+        GridConfig { seed: 78, ..config },
+        &recording,
+    )
+    .unwrap();
+    let other_log = other.frame_log.unwrap();
+    let times = |log: &[(u64, usize, fpu_firmware::wire::CanFrame)]| {
+        log.iter().map(|f| f.0).collect::<Vec<_>>()
+    };
+    assert_ne!(times(&other_log), times(&again));
+}
