@@ -7,6 +7,8 @@
 //! * [`gateway`] — EtherCAN gateways: framing, pseudo-addresses, SYNC and trigger lines.
 //! * [`faults`] — injectable faults, at a time or on an event.
 //! * [`grid`] — all of it together, driven by a discrete-event clock, with metrology.
+//! * [`server`] — real-time mode: the gateways on TCP, virtual time following the wall
+//!   clock.
 //!
 //! The simulator shares only the protocol (`fpu-firmware`) and the instrument model
 //! (`focal-plane`) with the controller.
@@ -16,6 +18,7 @@ pub mod faults;
 pub mod gateway;
 pub mod grid;
 pub mod node;
+pub mod server;
 pub mod world;
 
 pub use faults::{Fault, Scope, Trigger};

@@ -1,0 +1,111 @@
+//! Real-time mode over real TCP connections.
+
+use std::time::Duration;
+
+use focal_plane::grid;
+use focal_plane::kinematics::{self, ArmAngles};
+use fpu_firmware::ethercan::{self, Decoder};
+use fpu_firmware::wire::FirmwareDate;
+use fpu_firmware::{FirmwareConfig, FirmwareVersion};
+use gateway_sim::{Grid, GridConfig, server};
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tokio::net::TcpStream;
+
+fn hex(s: &str) -> Vec<u8> {
+    s.split_whitespace()
+        .map(|b| u8::from_str_radix(b, 16).unwrap())
+        .collect()
+}
+
+fn stuff(raw: &[u8]) -> Vec<u8> {
+    let mut out = heapless::Vec::new();
+    ethercan::encode(raw, &mut out).unwrap();
+    out.to_vec()
+}
+
+/// Reads raw messages until `n` have arrived (or 5 s pass).
+async fn read_messages(stream: &mut TcpStream, decoder: &mut Decoder, n: usize) -> Vec<Vec<u8>> {
+    let mut got = Vec::new();
+    let mut buf = [0u8; 1024];
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(5);
+    while got.len() < n {
+        let read = tokio::time::timeout_at(deadline, stream.read(&mut buf)).await;
+        let Ok(Ok(k)) = read else { break };
+        if k == 0 {
+            break;
+        }
+        got.extend(
+            buf[..k]
+                .iter()
+                .filter_map(|&b| decoder.push(b))
+                .map(|m| m.to_vec()),
+        );
+    }
+    got
+}
+
+#[tokio::test]
+async fn appendix_a_over_tcp_and_one_client_per_gateway() {
+    let config = GridConfig {
+        firmware: FirmwareConfig {
+            version: FirmwareVersion {
+                major: 2,
+                minor: 0,
+                patch: 0,
+                date: FirmwareDate {
+                    year: 18,
+                    month: 1,
+                    day: 1,
+                },
+            },
+            ..FirmwareConfig::default()
+        },
+        start: ArmAngles {
+            alpha: kinematics::alpha_deg(-6),
+            beta: kinematics::beta_deg(-1),
+        },
+        ..GridConfig::default()
+    };
+    let grid = Grid::new(grid::moons_like().central(1), config).unwrap();
+    let listeners = server::bind(&grid, "127.0.0.1".parse().unwrap(), 0)
+        .await
+        .unwrap();
+    let addr = listeners[0].local_addr().unwrap();
+    let (stop, stop_rx) = tokio::sync::oneshot::channel();
+    let server = tokio::spawn(server::serve(grid, listeners, stop_rx));
+
+    let mut client = TcpStream::connect(addr).await.unwrap();
+    client.set_nodelay(true).unwrap();
+    let mut decoder = Decoder::new();
+    // A second client is refused: its connection is closed straight away.
+    let mut second = TcpStream::connect(addr).await.unwrap();
+    let mut b = [0u8; 8];
+    let closed = tokio::time::timeout(Duration::from_secs(2), second.read(&mut b)).await;
+    assert!(
+        matches!(closed, Ok(Ok(0)) | Ok(Err(_))),
+        "second client not refused: {closed:?}"
+    );
+
+    let script: [(&str, &[&str]); 5] = [
+        ("06 77 07 01", &[]),
+        ("00 01 03 01 07", &["00 01 01 01 07 00 01 00 00 00 00"]),
+        ("00 01 03 02 10", &["00 01 01 02 10 00 02 00 00 92 08"]),
+        ("00 01 03 03 17", &["00 01 01 03 17 53 30 30 30 30 30"]),
+        (
+            "00 81 01 05 09 00",
+            &[
+                "00 01 01 05 09 00 03 00 00 00 00",
+                "00 01 01 05 1A 10 04 06 00 01 00",
+            ],
+        ),
+    ];
+    for (req, want) in script {
+        client.write_all(&stuff(&hex(req))).await.unwrap();
+        let got = read_messages(&mut client, &mut decoder, want.len()).await;
+        let want: Vec<Vec<u8>> = want.iter().map(|w| hex(w)).collect();
+        assert_eq!(got, want, "after {req}");
+    }
+    stop.send(()).unwrap();
+    let grid = server.await.unwrap();
+    assert_eq!(grid.gateways[0].decoder_stats().discarded, 0);
+}
