@@ -177,6 +177,55 @@ pub struct Recording {
     pub end: Ticks,
 }
 
+/// The parts every backend shares: powered FPU nodes at their CAN addresses, and the
+/// physical world.
+pub struct Parts {
+    /// Every FPU by driver id.
+    pub nodes: Vec<Node>,
+    /// The physical world.
+    pub world: World,
+    /// Gateways needed.
+    pub gateways: usize,
+}
+
+impl Parts {
+    /// Builds and powers up the nodes of `layout`.
+    pub fn build(layout: &Layout, config: &GridConfig) -> Result<Parts, GridError> {
+        let n = layout.units.len();
+        if CanAddress::of(n.saturating_sub(1)).is_none() {
+            return Err(GridError::TooManyFpus(n));
+        }
+        let zones =
+            ZoneSet::from_params(&layout.params).map_err(|e| GridError::Zones(e.to_string()))?;
+        let neighbours = Neighbours::of(layout);
+        let voltages = voltage::assign(layout, &neighbours)
+            .map_err(|e| GridError::Voltages(format!("{e:?}")))?;
+        let nodes = (0..n)
+            .map(|i| {
+                let addr = CanAddress::of(i).expect("checked above");
+                let mut node = Node {
+                    index: i,
+                    layout_id: layout.units[i].id,
+                    gateway: addr.gateway as usize,
+                    bus: addr.bus as usize,
+                    can_id: NodeId::new(addr.can_id).expect("1..=76"),
+                    firmware: None,
+                    config: config.firmware,
+                    physical: Physical::at(config.start, &config.switches),
+                    serial: serial_for(i),
+                };
+                node.power_on(0, &config.switches);
+                node
+            })
+            .collect();
+        Ok(Parts {
+            nodes,
+            world: World::new(layout, zones, voltages),
+            gateways: CanAddress::gateways_for(n),
+        })
+    }
+}
+
 /// Why a grid could not be built.
 #[derive(Debug, Clone, PartialEq)]
 pub enum GridError {
@@ -203,39 +252,18 @@ impl std::error::Error for GridError {}
 impl Grid {
     /// Builds and powers up a grid for `layout`.
     pub fn new(layout: Layout, config: GridConfig) -> Result<Grid, GridError> {
-        let n = layout.units.len();
-        let gateways = CanAddress::gateways_for(n);
-        if CanAddress::of(n.saturating_sub(1)).is_none() {
-            return Err(GridError::TooManyFpus(n));
-        }
-        let zones =
-            ZoneSet::from_params(&layout.params).map_err(|e| GridError::Zones(e.to_string()))?;
-        let neighbours = Neighbours::of(&layout);
-        let voltages = voltage::assign(&layout, &neighbours)
-            .map_err(|e| GridError::Voltages(format!("{e:?}")))?;
+        let Parts {
+            nodes,
+            world,
+            gateways,
+        } = Parts::build(&layout, &config)?;
         let mut by_address = vec![[None; 77]; gateways * BUSES_PER_GATEWAY];
         let mut members = vec![Vec::new(); gateways * BUSES_PER_GATEWAY];
-        let mut nodes = Vec::with_capacity(n);
-        for (i, unit) in layout.units.iter().enumerate() {
-            let addr = CanAddress::of(i).expect("checked above");
-            let global_bus = addr.gateway as usize * BUSES_PER_GATEWAY + addr.bus as usize;
-            by_address[global_bus][addr.can_id as usize] = Some(i);
+        for (i, node) in nodes.iter().enumerate() {
+            let global_bus = node.gateway * BUSES_PER_GATEWAY + node.bus;
+            by_address[global_bus][node.can_id.get() as usize] = Some(i);
             members[global_bus].push(i);
-            let mut node = Node {
-                index: i,
-                layout_id: unit.id,
-                gateway: addr.gateway as usize,
-                bus: addr.bus as usize,
-                can_id: NodeId::new(addr.can_id).expect("1..=76"),
-                firmware: None,
-                config: config.firmware,
-                physical: Physical::at(config.start, &config.switches),
-                serial: serial_for(i),
-            };
-            node.power_on(0, &config.switches);
-            nodes.push(node);
         }
-        let world = World::new(&layout, zones, voltages);
         Ok(Grid {
             now: 0,
             nodes,

@@ -7,6 +7,7 @@
 //! * [`gateway`] — EtherCAN gateways: framing, pseudo-addresses, SYNC and trigger lines.
 //! * [`faults`] — injectable faults, at a time or on an event.
 //! * [`grid`] — all of it together, driven by a discrete-event clock, with metrology.
+//! * `vcan` — the SocketCAN backend (Linux): buses on real CAN interfaces.
 //! * [`server`] — real-time mode: the gateways on TCP, virtual time following the wall
 //!   clock.
 //!
@@ -19,6 +20,8 @@ pub mod gateway;
 pub mod grid;
 pub mod node;
 pub mod server;
+#[cfg(target_os = "linux")]
+pub mod vcan;
 pub mod world;
 
 pub use faults::{Fault, Scope, Trigger};
