@@ -93,3 +93,138 @@ pub enum Trigger {
     /// EXECUTE reply) is delivered on any bus.
     OnReplyCode(u8),
 }
+
+/// A fault script line that cannot be read: its line number and what is wrong.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScriptError {
+    /// 1-based line.
+    pub line: usize,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl std::fmt::Display for ScriptError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "fault script line {}: {}", self.line, self.message)
+    }
+}
+
+impl std::error::Error for ScriptError {}
+
+/// Parses a fault script: one fault per line, `#` comments.
+///
+/// ```text
+/// # when          fault            arguments
+/// at 1500         power-off        fpu 12        # ms of virtual time
+/// at 1500         power-off        bus 1 3       # gateway 1, bus 3
+/// on 25           power-off        gateway 1     # when the first reply with code 25 arrives
+/// at 3000         power-on         grid
+/// at 2500         contact          3 4           # FPUs 3 and 4 touch; `release 3 4` parts them
+/// at 2000         stuck            5 beta        # `unstick 5 beta`
+/// at 2000         step-loss        6 alpha 10    # every 10th step lost; 0 ends it
+/// at 0            frame-loss       2 0.1         # global bus 2, probability
+/// at 0            corruption       2 0.01
+/// at 0            broken-trigger   2             # `mend-trigger 2`
+/// at 0            trigger-delay    1 500         # extra µs on the line to gateway 1
+/// at 4000         can-overflow     7
+/// ```
+pub fn parse_script(text: &str) -> Result<Vec<(Trigger, Fault)>, ScriptError> {
+    let mut out = Vec::new();
+    for (i, raw) in text.lines().enumerate() {
+        let line = i + 1;
+        let err = |message: String| ScriptError { line, message };
+        let body = raw.split('#').next().unwrap_or("").trim();
+        if body.is_empty() {
+            continue;
+        }
+        let w: Vec<&str> = body.split_whitespace().collect();
+        if w.len() < 3 {
+            return Err(err(format!(
+                "expected `at MS FAULT …` or `on CODE FAULT …`, got `{body}`"
+            )));
+        }
+        let num = |k: usize, what: &str| -> Result<u64, ScriptError> {
+            w.get(k)
+                .ok_or_else(|| err(format!("missing {what}")))?
+                .parse::<u64>()
+                .map_err(|_| err(format!("{what} `{}` is not a whole number", w[k])))
+        };
+        let prob = |k: usize| -> Result<f64, ScriptError> {
+            let v: f64 = w
+                .get(k)
+                .ok_or_else(|| err("missing probability".into()))?
+                .parse()
+                .map_err(|_| err(format!("probability `{}` is not a number", w[k])))?;
+            if (0.0..=1.0).contains(&v) {
+                Ok(v)
+            } else {
+                Err(err(format!("probability {v} outside 0..1")))
+            }
+        };
+        let arm = |k: usize| match w.get(k).copied() {
+            Some("alpha") => Ok(0),
+            Some("beta") => Ok(1),
+            other => Err(err(format!("arm must be alpha or beta, not {other:?}"))),
+        };
+        let trigger = match w[0] {
+            "at" => Trigger::At(num(1, "time (ms)")? * 10_000),
+            "on" => Trigger::OnReplyCode(num(1, "reply code")? as u8),
+            other => return Err(err(format!("`{other}`: a line starts with `at` or `on`"))),
+        };
+        let scope = |k: usize| -> Result<Scope, ScriptError> {
+            match w.get(k).copied() {
+                Some("fpu") => Ok(Scope::Fpu(num(k + 1, "FPU")? as usize)),
+                Some("bus") => Ok(Scope::Bus(
+                    num(k + 1, "gateway")? as usize,
+                    num(k + 2, "bus")? as usize,
+                )),
+                Some("gateway") => Ok(Scope::Gateway(num(k + 1, "gateway")? as usize)),
+                Some("grid") => Ok(Scope::Grid),
+                other => Err(err(format!(
+                    "scope must be fpu N, bus G B, gateway G or grid, not {other:?}"
+                ))),
+            }
+        };
+        let fault = match w[2] {
+            "power-off" => Fault::PowerOff(scope(3)?),
+            "power-on" => Fault::PowerOn(scope(3)?),
+            "contact" | "release" => Fault::ForceContact {
+                a: num(3, "FPU")? as usize,
+                b: num(4, "FPU")? as usize,
+                on: w[2] == "contact",
+            },
+            "stuck" | "unstick" => Fault::StuckMotor {
+                fpu: num(3, "FPU")? as usize,
+                arm: arm(4)?,
+                on: w[2] == "stuck",
+            },
+            "step-loss" => Fault::StepLoss {
+                fpu: num(3, "FPU")? as usize,
+                arm: arm(4)?,
+                every: num(5, "period")? as u32,
+            },
+            "frame-loss" => Fault::FrameLoss {
+                bus: num(3, "bus")? as usize,
+                probability: prob(4)?,
+            },
+            "corruption" => Fault::FrameCorruption {
+                bus: num(3, "bus")? as usize,
+                probability: prob(4)?,
+            },
+            "broken-trigger" | "mend-trigger" => Fault::BrokenTriggerLine {
+                gateway: num(3, "gateway")? as usize,
+                on: w[2] == "broken-trigger",
+            },
+            "trigger-delay" => Fault::TriggerDelay {
+                gateway: num(3, "gateway")? as usize,
+                ticks: num(4, "delay (µs)")? * 10,
+            },
+            "can-overflow" => Fault::CanOverflow {
+                fpu: num(3, "FPU")? as usize,
+            },
+            other => return Err(err(format!("unknown fault `{other}`"))),
+        };
+        out.push((trigger, fault));
+    }
+    Ok(out)
+}

@@ -148,10 +148,8 @@ impl Gateway {
                             self.sync[slot as usize] = Some(frame)
                         }
                         ClientMessage::Mask { slot, mask } => self.masks[slot as usize] = mask,
-                        // Diagnostics are answered with an empty report of the same
-                        // address, which a client can tell from silence.
-                        ClientMessage::Diagnostic { address, .. } => {
-                            self.send_raw(&[address, 0, 0])
+                        ClientMessage::Diagnostic { address, payload } => {
+                            self.diagnostic(address, &payload)
                         }
                     }
                 }
@@ -159,6 +157,33 @@ impl Gateway {
             }
         }
         actions
+    }
+
+    /// Answers a diagnostic query (spec §2.4) with this gateway's own figures.
+    fn diagnostic(&mut self, address: u8, payload: &[u8]) {
+        let mut reply = vec![address, 0, 0];
+        let u32le = |v: u64| (v.min(u32::MAX as u64) as u32).to_le_bytes();
+        match address {
+            0xC0 => reply.extend([1, 1]), // FVER: gateway firmware 1.1 (minor, major)
+            0xC1 => reply.extend([0x02, 0x00, 0x00, 0x00, 0x00, self.index as u8]), // MACA
+            0xC2 => reply.extend([0u8; 8]), // EBUF: nothing buffered in the model
+            0xC3 => reply.extend([0u8; 8]), // RXTX
+            0xC4 => {
+                reply.extend(u32le(self.stats.messages));
+                reply.extend(u32le(self.decoder.stats.frames));
+            }
+            0xFF => {
+                let errors = (self.decoder.stats.discarded > 0) as u16 * (1 << 6);
+                reply.extend(errors.to_le_bytes());
+                if payload.first() == Some(&1) {
+                    self.decoder.stats.discarded = 0;
+                }
+            }
+            // GRUP, CRXn, CTXn and the rest: counters the model does not keep per bus.
+            _ => reply.extend([0u8; 8]),
+        }
+        reply.truncate(11);
+        self.send_raw(&reply);
     }
 
     /// The SYNC emissions of this gateway for a trigger seen at `at`.

@@ -24,5 +24,5 @@ pub mod server;
 pub mod vcan;
 pub mod world;
 
-pub use faults::{Fault, Scope, Trigger};
+pub use faults::{Fault, Scope, ScriptError, Trigger, parse_script};
 pub use grid::{Grid, GridConfig, Input, Recording};

@@ -31,6 +31,9 @@ struct Args {
     /// CAN backend: only the in-process bus model is built so far.
     #[arg(long, default_value = "in-process", value_parser = ["in-process"])]
     backend: String,
+    /// Fault script to play against the grid (see `gateway_sim::parse_script`).
+    #[arg(long)]
+    faults: Option<PathBuf>,
     /// Log level (error, warn, info, debug, trace).
     #[arg(long, default_value = "info")]
     log_level: tracing::Level,
@@ -61,13 +64,34 @@ async fn main() {
         seed: args.seed,
         ..GridConfig::default()
     };
-    let grid = match Grid::new(layout, config) {
+    let mut grid = match Grid::new(layout, config) {
         Ok(g) => g,
         Err(e) => {
             eprintln!("gateway-sim: {e}");
             std::process::exit(2);
         }
     };
+    if let Some(path) = &args.faults {
+        let script = std::fs::read_to_string(path)
+            .map_err(|e| e.to_string())
+            .and_then(|t| gateway_sim::parse_script(&t).map_err(|e| e.to_string()));
+        match script {
+            Ok(faults) => {
+                println!(
+                    "gateway-sim: {} faults scheduled from {}",
+                    faults.len(),
+                    path.display()
+                );
+                for (trigger, fault) in faults {
+                    grid.schedule_fault(trigger, fault);
+                }
+            }
+            Err(e) => {
+                eprintln!("gateway-sim: {}: {e}", path.display());
+                std::process::exit(2);
+            }
+        }
+    }
     let listeners = match server::bind(&grid, args.bind, args.port).await {
         Ok(l) => l,
         Err(e) => {

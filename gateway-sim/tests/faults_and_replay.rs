@@ -211,3 +211,52 @@ fn a_recorded_run_replays_to_identical_frames() {
     };
     assert_ne!(times(&other_log), times(&again));
 }
+
+#[test]
+fn fault_scripts_parse_and_bad_lines_are_named() {
+    let script = "# a scenario\nat 1500 power-off fpu 12\non 25 power-off gateway 1 # on the first FINISHED\nat 0 frame-loss 2 0.1\nat 10 stuck 5 beta\nat 20 step-loss 6 alpha 10\nat 30 contact 3 4\nat 40 trigger-delay 1 500\n";
+    let faults = gateway_sim::parse_script(script).unwrap();
+    assert_eq!(faults.len(), 7);
+    assert_eq!(
+        faults[0],
+        (Trigger::At(1500 * MS), Fault::PowerOff(Scope::Fpu(12)))
+    );
+    assert_eq!(
+        faults[1],
+        (Trigger::OnReplyCode(25), Fault::PowerOff(Scope::Gateway(1)))
+    );
+    assert_eq!(
+        faults[6].1,
+        Fault::TriggerDelay {
+            gateway: 1,
+            ticks: 5000
+        }
+    );
+    for (bad, line, word) in [
+        ("at 1 explode 3", 1, "unknown fault"),
+        ("\n\nat x power-off grid", 3, "not a whole number"),
+        ("at 1 frame-loss 2 1.5", 1, "outside"),
+        ("at 1 stuck 5 gamma", 1, "alpha or beta"),
+        ("when 1 power-off grid", 1, "starts with"),
+    ] {
+        let e = gateway_sim::parse_script(bad).unwrap_err();
+        assert_eq!(e.line, line, "{bad}");
+        assert!(e.message.contains(word), "{bad}: {e}");
+    }
+}
+
+#[test]
+fn diagnostic_queries_are_answered() {
+    let mut g = Grid::new(grid::moons_like().central(2), GridConfig::default()).unwrap();
+    let mut out = heapless::Vec::new();
+    fpu_firmware::ethercan::encode(&[0xC0, 0, 0], &mut out).unwrap();
+    g.client_send(0, &out);
+    let bytes = g.client_take(0);
+    let mut d = fpu_firmware::ethercan::Decoder::new();
+    let msgs: Vec<Vec<u8>> = bytes
+        .iter()
+        .filter_map(|&b| d.push(b))
+        .map(|m| m.to_vec())
+        .collect();
+    assert_eq!(msgs, [vec![0xC0, 0, 0, 1, 1]]);
+}
