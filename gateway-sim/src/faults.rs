@@ -2,6 +2,11 @@
 
 use fpu_firmware::Ticks;
 
+use crate::gateway::Gateway;
+use crate::grid::GridConfig;
+use crate::node::Node;
+use crate::world::World;
+
 /// One fault.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Fault {
@@ -69,6 +74,11 @@ pub enum Fault {
         /// FPU.
         fpu: usize,
     },
+    /// The gateway drops its client's TCP connection.
+    TcpDisconnect {
+        /// Gateway.
+        gateway: usize,
+    },
 }
 
 /// Which FPUs a power fault hits.
@@ -127,6 +137,7 @@ impl std::error::Error for ScriptError {}
 /// at 0            broken-trigger   2             # `mend-trigger 2`
 /// at 0            trigger-delay    1 500         # extra µs on the line to gateway 1
 /// at 4000         can-overflow     7
+/// at 5000         tcp-disconnect   0
 /// ```
 pub fn parse_script(text: &str) -> Result<Vec<(Trigger, Fault)>, ScriptError> {
     let mut out = Vec::new();
@@ -227,4 +238,81 @@ pub fn parse_script(text: &str) -> Result<Vec<(Trigger, Fault)>, ScriptError> {
         out.push((trigger, fault));
     }
     Ok(out)
+}
+
+/// The parts of a grid that faults act on, whichever backend carries the buses.
+pub(crate) struct Plant<'a> {
+    pub now: Ticks,
+    pub nodes: &'a mut [Node],
+    pub world: &'a mut World,
+    pub gateways: &'a mut [Gateway],
+    pub config: &'a mut GridConfig,
+    pub disconnects: &'a mut Vec<usize>,
+}
+
+impl Plant<'_> {
+    fn scope(&self, scope: Scope) -> Vec<usize> {
+        let n = self.nodes.len();
+        match scope {
+            Scope::Fpu(i) => vec![i],
+            Scope::Bus(g, b) => (0..n)
+                .filter(|&i| self.nodes[i].gateway == g && self.nodes[i].bus == b)
+                .collect(),
+            Scope::Gateway(g) => (0..n).filter(|&i| self.nodes[i].gateway == g).collect(),
+            Scope::Grid => (0..n).collect(),
+        }
+    }
+
+    /// Applies a fault; returns it back if it concerns the bus model (frame loss and
+    /// corruption), which only the in-process backend has.
+    pub fn apply(self, fault: Fault) -> Option<Fault> {
+        match fault {
+            Fault::ForceContact { a, b, on } => {
+                self.world.force_contact(a, b, on);
+            }
+            Fault::PowerOff(scope) => {
+                for i in self.scope(scope) {
+                    self.nodes[i].power_off();
+                }
+                let gateways: Vec<usize> = match scope {
+                    Scope::Gateway(g) => vec![g],
+                    Scope::Grid => (0..self.gateways.len()).collect(),
+                    _ => vec![],
+                };
+                for g in gateways {
+                    // Its stored SYNC configuration goes with its power.
+                    self.gateways[g] = Gateway::new(g, self.config.timing);
+                }
+            }
+            Fault::PowerOn(scope) => {
+                for i in self.scope(scope) {
+                    if self.nodes[i].firmware.is_none() {
+                        self.nodes[i].power_on(self.now, &self.config.switches);
+                    }
+                }
+            }
+            Fault::StuckMotor { fpu, arm, on } => self.nodes[fpu].physical.stuck[arm & 1] = on,
+            Fault::StepLoss { fpu, arm, every } => {
+                self.nodes[fpu].physical.lose_every[arm & 1] = every
+            }
+            Fault::BrokenTriggerLine { gateway, on } => {
+                self.config.broken_line[gateway.min(2)] = on
+            }
+            Fault::TriggerDelay { gateway, ticks } => {
+                self.config.extra_line_delay[gateway.min(2)] = ticks
+            }
+            Fault::CanOverflow { fpu } => {
+                if let Some(fw) = self.nodes[fpu].firmware.as_mut() {
+                    fw.note_hardware_overflow();
+                }
+            }
+            Fault::TcpDisconnect { gateway } => {
+                // Whatever was on its way to the client is lost with the connection.
+                self.gateways[gateway].take_client_bytes();
+                self.disconnects.push(gateway);
+            }
+            f @ (Fault::FrameLoss { .. } | Fault::FrameCorruption { .. }) => return Some(f),
+        }
+        None
+    }
 }

@@ -20,7 +20,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::bus::{CanBus, Sender};
-use crate::faults::{Fault, Scope, Trigger};
+use crate::faults::{Fault, Plant, Scope, Trigger};
 use crate::gateway::{Action, Gateway, GatewayTiming};
 use crate::node::{Node, Physical, SwitchGeometry};
 use crate::world::World;
@@ -135,6 +135,8 @@ pub struct Grid {
     pub frames_lost: u64,
     /// Frames corrupted by injected faults.
     pub frames_corrupted: u64,
+    /// Gateways whose client connection a fault dropped (the TCP server closes them).
+    pub disconnects: Vec<usize>,
 }
 
 /// An input to the grid from outside, as recorded: everything a replay needs besides the
@@ -287,6 +289,7 @@ impl Grid {
             frame_loss: vec![(0.0, 0.0); gateways * BUSES_PER_GATEWAY],
             frames_lost: 0,
             frames_corrupted: 0,
+            disconnects: Vec::new(),
         })
     }
 
@@ -545,18 +548,6 @@ impl Grid {
         Ok(g)
     }
 
-    fn scope(&self, scope: Scope) -> Vec<usize> {
-        let n = self.nodes.len();
-        match scope {
-            Scope::Fpu(i) => vec![i],
-            Scope::Bus(g, b) => (0..n)
-                .filter(|&i| self.nodes[i].gateway == g && self.nodes[i].bus == b)
-                .collect(),
-            Scope::Gateway(g) => (0..n).filter(|&i| self.nodes[i].gateway == g).collect(),
-            Scope::Grid => (0..n).collect(),
-        }
-    }
-
     /// Applies a fault now (from outside: it is recorded).
     pub fn apply(&mut self, fault: Fault) {
         self.input_log.push(Input::Fault {
@@ -568,46 +559,18 @@ impl Grid {
 
     fn apply_now(&mut self, fault: Fault) {
         match fault {
-            Fault::ForceContact { a, b, on } => {
-                self.world.force_contact(a, b, on);
-            }
-            Fault::PowerOff(scope) => {
-                for i in self.scope(scope) {
-                    self.nodes[i].power_off();
-                }
-                let gateways = match scope {
-                    Scope::Gateway(g) => vec![g],
-                    Scope::Grid => (0..self.gateways.len()).collect(),
-                    _ => vec![],
-                };
-                for g in gateways {
-                    self.gateways[g] = Gateway::new(g, self.config.timing);
-                }
-            }
-            Fault::PowerOn(scope) => {
-                let now = self.now;
-                for i in self.scope(scope) {
-                    if self.nodes[i].firmware.is_none() {
-                        self.nodes[i].power_on(now, &self.config.switches);
-                    }
-                }
-            }
-            Fault::StuckMotor { fpu, arm, on } => self.nodes[fpu].physical.stuck[arm & 1] = on,
-            Fault::StepLoss { fpu, arm, every } => {
-                self.nodes[fpu].physical.lose_every[arm & 1] = every
-            }
             Fault::FrameLoss { bus, probability } => self.frame_loss[bus].0 = probability,
             Fault::FrameCorruption { bus, probability } => self.frame_loss[bus].1 = probability,
-            Fault::BrokenTriggerLine { gateway, on } => {
-                self.config.broken_line[gateway.min(2)] = on
-            }
-            Fault::TriggerDelay { gateway, ticks } => {
-                self.config.extra_line_delay[gateway.min(2)] = ticks
-            }
-            Fault::CanOverflow { fpu } => {
-                if let Some(fw) = self.nodes[fpu].firmware.as_mut() {
-                    fw.note_hardware_overflow();
-                }
+            other => {
+                let plant = Plant {
+                    now: self.now,
+                    nodes: &mut self.nodes,
+                    world: &mut self.world,
+                    gateways: &mut self.gateways,
+                    config: &mut self.config,
+                    disconnects: &mut self.disconnects,
+                };
+                plant.apply(other);
             }
         }
     }

@@ -14,6 +14,7 @@
 //! The simulator shares only the protocol (`fpu-firmware`) and the instrument model
 //! (`focal-plane`) with the controller.
 
+pub mod backend;
 pub mod bus;
 pub mod faults;
 pub mod gateway;
@@ -24,5 +25,6 @@ pub mod server;
 pub mod vcan;
 pub mod world;
 
+pub use backend::Backend;
 pub use faults::{Fault, Scope, ScriptError, Trigger, parse_script};
 pub use grid::{Grid, GridConfig, Input, Recording};

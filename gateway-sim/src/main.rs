@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use clap::Parser;
 use focal_plane::layout::Layout;
-use gateway_sim::{Grid, GridConfig, server};
+use gateway_sim::{Backend, Grid, GridConfig, server};
 
 /// Simulated MOONS fibre positioner hardware: EtherCAN gateways on TCP, CAN buses, and an
 /// FPU running the real firmware for every positioner of the layout.
@@ -28,9 +28,13 @@ struct Args {
     /// Seed of every random draw (gateway jitter, metrology noise).
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// CAN backend: only the in-process bus model is built so far.
-    #[arg(long, default_value = "in-process", value_parser = ["in-process"])]
+    /// CAN backend: the in-process bus model (timing, arbitration), or Linux SocketCAN with
+    /// the gateway and every FPU on real interfaces (see --interfaces).
+    #[arg(long, default_value = "in-process", value_parser = ["in-process", "socketcan"])]
     backend: String,
+    /// SocketCAN interfaces, one per bus in order (gateway 0 bus 0 first), comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "vcan0")]
+    interfaces: Vec<String>,
     /// Fault script to play against the grid (see `gateway_sim::parse_script`).
     #[arg(long)]
     faults: Option<PathBuf>,
@@ -64,49 +68,63 @@ async fn main() {
         seed: args.seed,
         ..GridConfig::default()
     };
-    let mut grid = match Grid::new(layout, config) {
-        Ok(g) => g,
-        Err(e) => {
-            eprintln!("gateway-sim: {e}");
-            std::process::exit(2);
-        }
-    };
-    if let Some(path) = &args.faults {
-        let script = std::fs::read_to_string(path)
-            .map_err(|e| e.to_string())
-            .and_then(|t| gateway_sim::parse_script(&t).map_err(|e| e.to_string()));
-        match script {
-            Ok(faults) => {
-                println!(
-                    "gateway-sim: {} faults scheduled from {}",
-                    faults.len(),
-                    path.display()
-                );
-                for (trigger, fault) in faults {
-                    grid.schedule_fault(trigger, fault);
+    let faults = match &args.faults {
+        None => Vec::new(),
+        Some(path) => {
+            let script = std::fs::read_to_string(path)
+                .map_err(|e| e.to_string())
+                .and_then(|t| gateway_sim::parse_script(&t).map_err(|e| e.to_string()));
+            match script {
+                Ok(f) => {
+                    println!(
+                        "gateway-sim: {} faults scheduled from {}",
+                        f.len(),
+                        path.display()
+                    );
+                    f
                 }
+                Err(e) => fail(format!("{}: {e}", path.display())),
             }
-            Err(e) => {
-                eprintln!("gateway-sim: {}: {e}", path.display());
-                std::process::exit(2);
-            }
-        }
-    }
-    let listeners = match server::bind(&grid, args.bind, args.port).await {
-        Ok(l) => l,
-        Err(e) => {
-            eprintln!(
-                "gateway-sim: cannot listen on {}:{}: {e}",
-                args.bind, args.port
-            );
-            std::process::exit(2);
         }
     };
+    if args.backend == "socketcan" {
+        #[cfg(target_os = "linux")]
+        {
+            let grid = gateway_sim::vcan::VcanGrid::new(&layout, config, &args.interfaces)
+                .unwrap_or_else(|e| fail(e.to_string()));
+            return run(grid, &args, faults, layout.units.len(), &layout.source).await;
+        }
+        #[cfg(not(target_os = "linux"))]
+        fail("the SocketCAN backend needs Linux".into());
+    }
+    let source = layout.source.clone();
+    let n = layout.units.len();
+    let grid = Grid::new(layout, config).unwrap_or_else(|e| fail(e.to_string()));
+    run(grid, &args, faults, n, &source).await
+}
+
+fn fail(message: String) -> ! {
+    eprintln!("gateway-sim: {message}");
+    std::process::exit(2)
+}
+
+async fn run<B: Backend>(
+    mut grid: B,
+    args: &Args,
+    faults: Vec<(gateway_sim::Trigger, gateway_sim::Fault)>,
+    fpus: usize,
+    source: &str,
+) {
+    for (trigger, fault) in faults {
+        grid.schedule_fault(trigger, fault);
+    }
+    let listeners = server::bind(&grid, args.bind, args.port)
+        .await
+        .unwrap_or_else(|e| fail(format!("cannot listen on {}:{}: {e}", args.bind, args.port)));
     println!(
-        "gateway-sim: {} FPUs of {} on {} gateways",
-        grid.nodes.len(),
-        grid.layout.source,
-        grid.gateways.len()
+        "gateway-sim: {fpus} FPUs of {source} on {} gateways, {} backend",
+        grid.gateways(),
+        args.backend
     );
     for (g, l) in listeners.iter().enumerate() {
         if let Ok(a) = l.local_addr() {
@@ -114,11 +132,8 @@ async fn main() {
         }
     }
     let (_stop_tx, stop_rx) = tokio::sync::oneshot::channel();
-    let stop = async {
-        let _ = tokio::signal::ctrl_c().await;
-    };
     tokio::select! {
         _ = server::serve(grid, listeners, stop_rx) => {}
-        _ = stop => println!("gateway-sim: stopped"),
+        _ = tokio::signal::ctrl_c() => println!("gateway-sim: stopped"),
     }
 }

@@ -13,7 +13,7 @@ use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::mpsc;
 use tokio::time::{Instant, MissedTickBehavior};
 
-use crate::grid::Grid;
+use crate::backend::Backend;
 
 enum ToGrid {
     Connected {
@@ -38,12 +38,12 @@ pub struct Listening {
 /// Binds one listener per gateway: `base_port + g` on `bind`, or ephemeral ports when
 /// `base_port` is 0.
 pub async fn bind(
-    grid: &Grid,
+    grid: &impl Backend,
     bind: std::net::IpAddr,
     base_port: u16,
 ) -> std::io::Result<Vec<TcpListener>> {
     let mut listeners = Vec::new();
-    for g in 0..grid.gateways.len() {
+    for g in 0..grid.gateways() {
         let port = if base_port == 0 {
             0
         } else {
@@ -55,18 +55,17 @@ pub async fn bind(
 }
 
 /// Serves the grid on the listeners until `stop` fires (or forever).
-pub async fn serve(
-    mut grid: Grid,
+pub async fn serve<B: Backend>(
+    mut grid: B,
     listeners: Vec<TcpListener>,
     mut stop: tokio::sync::oneshot::Receiver<()>,
-) -> Grid {
+) -> B {
     let (tx, mut rx) = mpsc::unbounded_channel::<ToGrid>();
     for (gateway, listener) in listeners.into_iter().enumerate() {
         tokio::spawn(accept_loop(gateway, listener, tx.clone()));
     }
-    let mut clients: Vec<Option<mpsc::UnboundedSender<Vec<u8>>>> = vec![None; grid.gateways.len()];
+    let mut clients: Vec<Option<mpsc::UnboundedSender<Vec<u8>>>> = vec![None; grid.gateways()];
     let start = Instant::now();
-    let origin = grid.now;
     let mut tick = tokio::time::interval(Duration::from_millis(1));
     tick.set_missed_tick_behavior(MissedTickBehavior::Skip);
     loop {
@@ -82,7 +81,7 @@ pub async fn serve(
                     clients[gateway] = Some(out);
                 }
                 Some(ToGrid::Bytes { gateway, bytes }) => {
-                    grid.run_until(origin + wall_ticks(start));
+                    grid.catch_up(wall_ticks(start));
                     grid.client_send(gateway, &bytes);
                 }
                 Some(ToGrid::Closed { gateway }) => {
@@ -92,7 +91,14 @@ pub async fn serve(
                 None => break,
             },
             _ = tick.tick() => {
-                grid.run_until(origin + wall_ticks(start));
+                grid.catch_up(wall_ticks(start));
+                for g in grid.take_disconnects() {
+                    // Dropping the sender ends the writer; the reader side notices the
+                    // closed socket.
+                    if clients[g].take().is_some() {
+                        tracing::warn!(gateway = g, "fault: client connection dropped");
+                    }
+                }
                 for (g, client) in clients.iter().enumerate() {
                     let bytes = grid.client_take(g);
                     if let (Some(out), false) = (client, bytes.is_empty()) {

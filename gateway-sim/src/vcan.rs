@@ -14,6 +14,8 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use socketcan::{CanFilter, CanSocket, Socket, SocketOptions};
 
+use crate::backend::Backend;
+use crate::faults::{Fault, Plant, Trigger};
 use crate::gateway::{Action, Gateway};
 use crate::grid::{GridConfig, Parts};
 use crate::node::Node;
@@ -73,6 +75,8 @@ pub struct VcanGrid {
     last_world: Ticks,
     rng: ChaCha8Rng,
     buf: Vec<CanFrame>,
+    scheduled: Vec<(Trigger, Fault)>,
+    disconnects: Vec<usize>,
 }
 
 fn open(interface: &str) -> Result<CanSocket, VcanError> {
@@ -153,6 +157,8 @@ impl VcanGrid {
             start: Instant::now(),
             last_world: 0,
             buf: Vec::new(),
+            scheduled: Vec::new(),
+            disconnects: Vec::new(),
         })
     }
 
@@ -231,12 +237,15 @@ impl VcanGrid {
                 self.node_sockets[i].write_frame(&to_socketcan(f))?;
             }
         }
+        let mut codes = Vec::new();
         for (b, s) in self.gateway_sockets.iter().enumerate() {
             while let Some(f) = read(s)? {
                 // Only node replies come back (a socket does not hear its own frames).
                 self.gateways[b / BUSES_PER_GATEWAY].from_bus(b % BUSES_PER_GATEWAY, &f);
+                codes.extend(f.payload().get(1).map(|c| c & 0x1F));
             }
         }
+        self.fire_faults(now, &codes);
         if now >= self.last_world + self.config.world_tick {
             self.world.update(now, &mut self.nodes);
             self.last_world = now;
@@ -252,6 +261,63 @@ impl VcanGrid {
             std::thread::sleep(Duration::from_micros(200));
         }
         Ok(())
+    }
+}
+
+impl VcanGrid {
+    /// Schedules a fault (frame loss and corruption are the kernel's business here and are
+    /// refused with a warning).
+    pub fn schedule_fault(&mut self, trigger: Trigger, fault: Fault) {
+        self.scheduled.push((trigger, fault));
+    }
+
+    fn fire_faults(&mut self, now: Ticks, reply_codes: &[u8]) {
+        let mut k = 0;
+        while k < self.scheduled.len() {
+            let due = match self.scheduled[k].0 {
+                Trigger::At(t) => t <= now,
+                Trigger::OnReplyCode(c) => reply_codes.contains(&c),
+            };
+            if !due {
+                k += 1;
+                continue;
+            }
+            let (_, fault) = self.scheduled.remove(k);
+            let plant = Plant {
+                now,
+                nodes: &mut self.nodes,
+                world: &mut self.world,
+                gateways: &mut self.gateways,
+                config: &mut self.config,
+                disconnects: &mut self.disconnects,
+            };
+            if let Some(f) = plant.apply(fault) {
+                tracing::warn!(?f, "not available on the SocketCAN backend");
+            }
+        }
+    }
+}
+
+impl Backend for VcanGrid {
+    fn gateways(&self) -> usize {
+        self.gateways.len()
+    }
+    fn catch_up(&mut self, _elapsed: Ticks) {
+        if let Err(e) = self.step() {
+            tracing::error!(%e, "CAN interface error");
+        }
+    }
+    fn client_send(&mut self, g: usize, bytes: &[u8]) {
+        VcanGrid::client_send(self, g, bytes)
+    }
+    fn client_take(&mut self, g: usize) -> Vec<u8> {
+        VcanGrid::client_take(self, g)
+    }
+    fn schedule_fault(&mut self, trigger: Trigger, fault: Fault) {
+        VcanGrid::schedule_fault(self, trigger, fault)
+    }
+    fn take_disconnects(&mut self) -> Vec<usize> {
+        std::mem::take(&mut self.disconnects)
     }
 }
 

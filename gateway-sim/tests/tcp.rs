@@ -109,3 +109,38 @@ async fn appendix_a_over_tcp_and_one_client_per_gateway() {
     let grid = server.await.unwrap();
     assert_eq!(grid.gateways[0].decoder_stats().discarded, 0);
 }
+
+#[tokio::test]
+async fn a_tcp_disconnect_fault_closes_the_client_connection_and_a_new_one_is_served() {
+    use gateway_sim::{Fault, Trigger};
+    let mut grid = Grid::new(grid::moons_like().central(2), GridConfig::default()).unwrap();
+    grid.schedule_fault(
+        Trigger::At(100 * 10_000),
+        Fault::TcpDisconnect { gateway: 0 },
+    );
+    let listeners = server::bind(&grid, "127.0.0.1".parse().unwrap(), 0)
+        .await
+        .unwrap();
+    let addr = listeners[0].local_addr().unwrap();
+    let (stop, stop_rx) = tokio::sync::oneshot::channel();
+    let server = tokio::spawn(server::serve(grid, listeners, stop_rx));
+    let mut client = TcpStream::connect(addr).await.unwrap();
+    let mut b = [0u8; 16];
+    let eof = tokio::time::timeout(Duration::from_secs(3), client.read(&mut b)).await;
+    assert!(
+        matches!(eof, Ok(Ok(0))),
+        "connection not closed by the fault: {eof:?}"
+    );
+    drop(client);
+    tokio::time::sleep(Duration::from_millis(50)).await;
+    // The gateway takes a new client and answers it.
+    let mut again = TcpStream::connect(addr).await.unwrap();
+    again
+        .write_all(&stuff(&hex("00 01 03 01 07")))
+        .await
+        .unwrap();
+    let got = read_messages(&mut again, &mut Decoder::new(), 1).await;
+    assert_eq!(got.len(), 1);
+    stop.send(()).unwrap();
+    server.await.unwrap();
+}

@@ -1,0 +1,44 @@
+//! What the TCP server needs from a simulated grid, whichever way its buses are carried.
+
+use fpu_firmware::Ticks;
+
+use crate::faults::{Fault, Trigger};
+
+/// A grid the server can drive: the in-process model ([`crate::Grid`], virtual time kept in
+/// step with the wall clock) or the SocketCAN one (`vcan::VcanGrid`, wall clock itself).
+pub trait Backend {
+    /// Gateways, hence TCP listeners.
+    fn gateways(&self) -> usize;
+    /// Lets the grid catch up with `elapsed` ticks of wall time since the server started.
+    fn catch_up(&mut self, elapsed: Ticks);
+    /// Bytes from gateway `g`'s client.
+    fn client_send(&mut self, g: usize, bytes: &[u8]);
+    /// Bytes for gateway `g`'s client.
+    fn client_take(&mut self, g: usize) -> Vec<u8>;
+    /// Schedules a fault.
+    fn schedule_fault(&mut self, trigger: Trigger, fault: Fault);
+    /// Gateways whose TCP connection a fault asked to drop since the last call.
+    fn take_disconnects(&mut self) -> Vec<usize>;
+}
+
+impl Backend for crate::Grid {
+    fn gateways(&self) -> usize {
+        self.gateways.len()
+    }
+    fn catch_up(&mut self, elapsed: Ticks) {
+        // Virtual time never runs backwards, even if the grid was advanced before serving.
+        self.run_until(elapsed.max(self.now));
+    }
+    fn client_send(&mut self, g: usize, bytes: &[u8]) {
+        crate::Grid::client_send(self, g, bytes)
+    }
+    fn client_take(&mut self, g: usize) -> Vec<u8> {
+        crate::Grid::client_take(self, g)
+    }
+    fn schedule_fault(&mut self, trigger: Trigger, fault: Fault) {
+        crate::Grid::schedule_fault(self, trigger, fault)
+    }
+    fn take_disconnects(&mut self) -> Vec<usize> {
+        std::mem::take(&mut self.disconnects)
+    }
+}
