@@ -47,6 +47,21 @@ pub struct FirmwareConfig {
     pub max_steps_per_segment: u16,
 }
 
+impl FirmwareVersion {
+    /// What the old reference simulator reports (2.0.0 of 2018-01-01), as in the captured
+    /// traces of spec Appendix A.
+    pub const REFERENCE_SIMULATOR: FirmwareVersion = FirmwareVersion {
+        major: 2,
+        minor: 0,
+        patch: 0,
+        date: FirmwareDate {
+            year: 18,
+            month: 1,
+            day: 1,
+        },
+    };
+}
+
 impl FirmwareConfig {
     /// This firmware's own version.
     pub const VERSION: FirmwareVersion = FirmwareVersion {

@@ -8,7 +8,7 @@
 
 use heapless::Vec;
 
-use crate::wire::CanFrame;
+use crate::wire::{CanFrame, Identifier, NodeId, Priority, Request, RequestFrame};
 
 /// Frame start/end control bytes.
 pub const STX: u8 = 0x02;
@@ -296,5 +296,19 @@ pub fn raw_from_bus(bus: u8, frame: &CanFrame) -> Vec<u8, MAX_RAW> {
     let _ = raw.push(bus);
     let _ = raw.extend_from_slice(&frame.raw_id().to_le_bytes());
     let _ = raw.extend_from_slice(frame.payload());
+    raw
+}
+
+/// The raw gateway message the driver sends for `request` to the FPU with `can_id` on
+/// `bus`, at the command's priority (spec §3.1).
+pub fn raw_request(bus: u8, can_id: NodeId, seq: u8, request: Request) -> Vec<u8, MAX_RAW> {
+    let id = Identifier {
+        priority: Priority::new(request.code().priority()).unwrap_or(Priority::RESPONSE),
+        node: can_id,
+    };
+    let mut raw = Vec::new();
+    let _ = raw.push(bus);
+    let _ = raw.extend_from_slice(&id.raw().to_le_bytes());
+    let _ = raw.extend_from_slice(&RequestFrame { seq, request }.emit());
     raw
 }

@@ -9,7 +9,7 @@
 mod common;
 
 use common::{MS, Rig, VirtualBoard};
-use fpu_firmware::wire::{CanFrame, FirmwareDate, Request, RequestFrame};
+use fpu_firmware::wire::{CanFrame, Request, RequestFrame};
 use fpu_firmware::{FirmwareConfig, FirmwareVersion};
 
 fn hex(s: &str) -> Vec<u8> {
@@ -30,16 +30,7 @@ fn gateway_message(s: &str) -> CanFrame {
 /// which is what the captured deviations +6 / +1 mean.
 fn trace_rig() -> Rig {
     let config = FirmwareConfig {
-        version: FirmwareVersion {
-            major: 2,
-            minor: 0,
-            patch: 0,
-            date: FirmwareDate {
-                year: 18,
-                month: 1,
-                day: 1,
-            },
-        },
+        version: FirmwareVersion::REFERENCE_SIMULATOR,
         ..FirmwareConfig::default()
     };
     let mut board = VirtualBoard::at([-6, -1]);

@@ -7,9 +7,7 @@ use std::time::Instant;
 use focal_plane::canmap::CanAddress;
 use focal_plane::layout::Layout;
 use fpu_firmware::ethercan;
-use fpu_firmware::wire::{
-    Identifier, NodeId, Priority, Request, RequestFrame, SegmentFlags, SegmentWord,
-};
+use fpu_firmware::wire::{NodeId, Request, SegmentFlags, SegmentWord};
 use gateway_sim::{Grid, GridConfig};
 
 const MS: u64 = 10_000;
@@ -22,13 +20,7 @@ fn layout() -> Layout {
 
 fn send(g: &mut Grid, fpu: usize, seq: u8, request: Request) {
     let a = CanAddress::of(fpu).unwrap();
-    let id = Identifier {
-        priority: Priority::new(request.code().priority()).unwrap(),
-        node: NodeId::new(a.can_id).unwrap(),
-    };
-    let mut raw = vec![a.bus];
-    raw.extend(id.raw().to_le_bytes());
-    raw.extend(RequestFrame { seq, request }.emit());
+    let raw = ethercan::raw_request(a.bus, NodeId::new(a.can_id).unwrap(), seq, request);
     let mut out = heapless::Vec::new();
     ethercan::encode(&raw, &mut out).unwrap();
     g.client_send(a.gateway as usize, &out);

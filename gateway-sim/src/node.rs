@@ -156,6 +156,23 @@ pub struct SimBoard<'a> {
     pub image: &'a [u8],
 }
 
+impl<'a> SimBoard<'a> {
+    fn of(
+        now: Ticks,
+        physical: &'a mut Physical,
+        geometry: &'a SwitchGeometry,
+        serial: &'a mut [u8; 6],
+    ) -> SimBoard<'a> {
+        SimBoard {
+            now,
+            physical,
+            geometry,
+            serial,
+            image: IMAGE,
+        }
+    }
+}
+
 impl Board for SimBoard<'_> {
     fn now(&self) -> Ticks {
         self.now
@@ -244,13 +261,7 @@ impl Node {
 
     /// Restores power: the firmware boots afresh (counters zero wherever the arms are).
     pub fn power_on(&mut self, now: Ticks, geometry: &SwitchGeometry) {
-        let mut board = SimBoard {
-            now,
-            physical: &mut self.physical,
-            geometry,
-            serial: &mut self.serial,
-            image: IMAGE,
-        };
+        let mut board = SimBoard::of(now, &mut self.physical, geometry, &mut self.serial);
         self.firmware = Some(Firmware::boot(self.can_id, self.config, &mut board));
     }
 

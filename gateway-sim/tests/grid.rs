@@ -8,8 +8,7 @@ use focal_plane::grid;
 use focal_plane::kinematics::{self, ArmAngles};
 use focal_plane::layout::Layout;
 use fpu_firmware::wire::{
-    Code, ErrorCode, FirmwareDate, FpuState, MessageCode, ReplyBody, Request, SegmentFlags,
-    SegmentWord,
+    Code, ErrorCode, FpuState, MessageCode, ReplyBody, Request, SegmentFlags, SegmentWord,
 };
 use fpu_firmware::{FirmwareConfig, FirmwareVersion};
 use gateway_sim::{Grid, GridConfig};
@@ -44,16 +43,7 @@ fn appendix_a_through_a_gateway() {
     // arms 6 and 1 steps past their datum edges.
     let config = GridConfig {
         firmware: FirmwareConfig {
-            version: FirmwareVersion {
-                major: 2,
-                minor: 0,
-                patch: 0,
-                date: FirmwareDate {
-                    year: 18,
-                    month: 1,
-                    day: 1,
-                },
-            },
+            version: FirmwareVersion::REFERENCE_SIMULATOR,
             ..FirmwareConfig::default()
         },
         start: ArmAngles {

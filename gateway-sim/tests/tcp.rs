@@ -5,7 +5,6 @@ use std::time::Duration;
 use focal_plane::grid;
 use focal_plane::kinematics::{self, ArmAngles};
 use fpu_firmware::ethercan::{self, Decoder};
-use fpu_firmware::wire::FirmwareDate;
 use fpu_firmware::{FirmwareConfig, FirmwareVersion};
 use gateway_sim::{Grid, GridConfig, server};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
@@ -48,16 +47,7 @@ async fn read_messages(stream: &mut TcpStream, decoder: &mut Decoder, n: usize) 
 async fn appendix_a_over_tcp_and_one_client_per_gateway() {
     let config = GridConfig {
         firmware: FirmwareConfig {
-            version: FirmwareVersion {
-                major: 2,
-                minor: 0,
-                patch: 0,
-                date: FirmwareDate {
-                    year: 18,
-                    month: 1,
-                    day: 1,
-                },
-            },
+            version: FirmwareVersion::REFERENCE_SIMULATOR,
             ..FirmwareConfig::default()
         },
         start: ArmAngles {

@@ -10,8 +10,8 @@ use focal_plane::canmap::CanAddress;
 use focal_plane::grid;
 use fpu_firmware::ethercan::{self, Decoder};
 use fpu_firmware::wire::{
-    Code, ErrorCode, FpuState, Identifier, MessageCode, NodeId, Priority, Reply, ReplyBody,
-    Request, RequestFrame, SegmentFlags, SegmentWord,
+    Code, ErrorCode, FpuState, MessageCode, NodeId, Reply, ReplyBody, Request, SegmentFlags,
+    SegmentWord,
 };
 use gateway_sim::GridConfig;
 use gateway_sim::vcan::VcanGrid;
@@ -31,13 +31,7 @@ impl Driver {
 
     fn request(&mut self, fpu: usize, seq: u8, request: Request) {
         let a = CanAddress::of(fpu).unwrap();
-        let id = Identifier {
-            priority: Priority::new(request.code().priority()).unwrap(),
-            node: NodeId::new(a.can_id).unwrap(),
-        };
-        let mut raw = vec![a.bus];
-        raw.extend(id.raw().to_le_bytes());
-        raw.extend(RequestFrame { seq, request }.emit());
+        let raw = ethercan::raw_request(a.bus, NodeId::new(a.can_id).unwrap(), seq, request);
         self.raw(&raw);
     }
 

@@ -4,7 +4,7 @@
 
 use focal_plane::canmap::CanAddress;
 use fpu_firmware::ethercan::{self, Decoder};
-use fpu_firmware::wire::{Code, Identifier, NodeId, Priority, Reply, Request, RequestFrame};
+use fpu_firmware::wire::{Code, NodeId, Reply, Request};
 use gateway_sim::Grid;
 
 pub const MS: u64 = 10_000;
@@ -55,13 +55,7 @@ impl Client {
     /// Sends a request to one FPU by driver id.
     pub fn request(&mut self, grid: &mut Grid, fpu: usize, seq: u8, request: Request) {
         let a = CanAddress::of(fpu).unwrap();
-        let id = Identifier {
-            priority: Priority::new(request.code().priority()).unwrap(),
-            node: NodeId::new(a.can_id).unwrap(),
-        };
-        let mut raw = vec![a.bus];
-        raw.extend(id.raw().to_le_bytes());
-        raw.extend(RequestFrame { seq, request }.emit());
+        let raw = ethercan::raw_request(a.bus, NodeId::new(a.can_id).unwrap(), seq, request);
         self.raw(grid, a.gateway as usize, &raw);
     }
 
