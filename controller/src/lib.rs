@@ -1,1 +1,10 @@
-//! Grid driver and FPS control software (filled by the controller issue).
+//! The control software of a MOONS-like fibre positioner system.
+//!
+//! * [`plan`] — what a move is made of: motor rules and waveforms, independent
+//!   verification of a whole move, and the path-file format. (The planners themselves,
+//!   the grid driver, the status database and the FPS state machine come next.)
+//!
+//! The controller shares only the protocol (`fpu-firmware`) and the instrument model
+//! (`focal-plane`) with the simulator.
+
+pub mod plan;

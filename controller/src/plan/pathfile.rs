@@ -1,0 +1,132 @@
+//! Path files: a versioned JSON record of a planned move.
+//!
+//! ```json
+//! {
+//!   "format": "moons-fps-paths",
+//!   "version": 1,
+//!   "layout": "generated:moons-like",
+//!   "segment_ms": 125.0,
+//!   "fpus": [
+//!     { "fpu": 14, "start_steps": [0, 0], "target": { "x_mm": 43.1, "y_mm": -8.7 },
+//!       "outcome": "reached", "segments": [[62, 62], [112, 112]] }
+//!   ]
+//! }
+//! ```
+//!
+//! `fpu` is the layout's unit id; `start_steps` the alpha/beta step counts at the start
+//! (alpha 0 = −180°, beta 0 = 0°); `target` the fibre target or `null`; `outcome` one of
+//! `reached`, `stopped`, `not_assigned`, `unreachable`, `fixed`; `segments` the signed
+//! alpha/beta step counts of every segment (all FPUs have the same number).
+
+use serde::{Deserialize, Serialize};
+
+/// The format's name.
+pub const FORMAT: &str = "moons-fps-paths";
+/// The format's version.
+pub const VERSION: u32 = 1;
+
+/// What became of an FPU in a plan.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    /// On its target at the end.
+    Reached,
+    /// Stopped short (deadlock, conflict).
+    Stopped,
+    /// No target: stays or parks.
+    NotAssigned,
+    /// Its target cannot be reached.
+    Unreachable,
+    /// Locked or broken: does not move.
+    Fixed,
+}
+
+/// A fibre target.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TargetPoint {
+    /// x (mm).
+    pub x_mm: f64,
+    /// y (mm).
+    pub y_mm: f64,
+}
+
+/// One FPU's path.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FpuPath {
+    /// Layout unit id.
+    pub fpu: u32,
+    /// Step counts at the start.
+    pub start_steps: [i32; 2],
+    /// The target, if any.
+    pub target: Option<TargetPoint>,
+    /// What the plan achieves.
+    pub outcome: Outcome,
+    /// Signed alpha/beta steps per segment.
+    pub segments: Vec<[i32; 2]>,
+}
+
+/// A path file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PathFile {
+    /// Always [`FORMAT`].
+    pub format: String,
+    /// Always [`VERSION`].
+    pub version: u32,
+    /// The layout's source.
+    pub layout: String,
+    /// Segment duration (ms).
+    pub segment_ms: f64,
+    /// Every FPU, in layout order.
+    pub fpus: Vec<FpuPath>,
+}
+
+/// A path file that cannot be used.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PathFileError(pub String);
+
+impl std::fmt::Display for PathFileError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for PathFileError {}
+
+impl PathFile {
+    /// The JSON text.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("path files always serialise")
+    }
+
+    /// Parses and checks a path file.
+    pub fn from_json(text: &str) -> Result<PathFile, PathFileError> {
+        let p: PathFile = serde_json::from_str(text)
+            .map_err(|e| PathFileError(format!("line {}, column {}: {e}", e.line(), e.column())))?;
+        if p.format != FORMAT {
+            return Err(PathFileError(format!(
+                "format is {:?}, expected {FORMAT:?}",
+                p.format
+            )));
+        }
+        if p.version != VERSION {
+            return Err(PathFileError(format!(
+                "version {} is not supported (this reads {VERSION})",
+                p.version
+            )));
+        }
+        let n = p.fpus.first().map_or(0, |f| f.segments.len());
+        if let Some(bad) = p.fpus.iter().find(|f| f.segments.len() != n) {
+            return Err(PathFileError(format!(
+                "FPU {} has {} segments, the others {n}: a move's waveforms must be equally long",
+                bad.fpu,
+                bad.segments.len()
+            )));
+        }
+        if n > 256 {
+            return Err(PathFileError(format!(
+                "{n} segments: the firmware holds at most 256"
+            )));
+        }
+        Ok(p)
+    }
+}
