@@ -1,5 +1,7 @@
 //! The control software of a MOONS-like fibre positioner system.
 //!
+//! * [`driver`] — the grid driver's core without I/O: commands to framed bytes, replies
+//!   into a mirror of every FPU, pending commands and time-outs, the grid summary.
 //! * [`plan`] — what a move is made of: motor rules and waveforms, independent
 //!   verification of a whole move, and the path-file format. (The planners themselves,
 //!   the grid driver, the status database and the FPS state machine come next.)
@@ -7,4 +9,5 @@
 //! The controller shares only the protocol (`fpu-firmware`) and the instrument model
 //! (`focal-plane`) with the simulator.
 
+pub mod driver;
 pub mod plan;

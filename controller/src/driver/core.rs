@@ -1,0 +1,330 @@
+//! Commands out, replies in, pending commands and time-outs.
+
+use focal_plane::canmap::{BUSES_PER_GATEWAY, CanAddress};
+use fpu_firmware::ethercan::{self, Decoder};
+use fpu_firmware::wire::{
+    Code, ErrorCode, FpuState, MessageCode, NodeId, Reply, ReplyBody, Request, SegmentFlags,
+    SegmentWord,
+};
+
+use super::mirror::{FpuMirror, GridState, Pending, summary};
+use super::timeouts::timeout_ms;
+
+/// How the driver talks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DriverConfig {
+    /// FPUs in the grid (driver ids 0..n).
+    pub fpus: usize,
+    /// Ask for a CONFIG_MOTION reply every this many segments (besides first and last).
+    pub confirm_every: usize,
+    /// The minimum step count that fills a pause's magnitude field.
+    pub pause_filler: u16,
+}
+
+impl DriverConfig {
+    /// Defaults for `fpus` FPUs.
+    pub fn new(fpus: usize) -> DriverConfig {
+        DriverConfig {
+            fpus,
+            confirm_every: 25,
+            pause_filler: 62,
+        }
+    }
+}
+
+/// Something the caller may want to know about.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Event {
+    /// A reply or message, after the mirror was updated.
+    Reply {
+        /// Driver FPU id.
+        fpu: usize,
+        /// What it said.
+        reply: Reply,
+    },
+    /// A command's reply did not come in time.
+    Timeout {
+        /// Driver FPU id.
+        fpu: usize,
+        /// The command.
+        code: Code,
+    },
+    /// A frame from an unknown address or that does not parse.
+    Unexpected {
+        /// Gateway.
+        gateway: usize,
+        /// The raw message.
+        raw: Vec<u8>,
+    },
+}
+
+/// The driver core.
+pub struct Driver {
+    /// One mirror per FPU.
+    pub fpus: Vec<FpuMirror>,
+    config: DriverConfig,
+    decoders: Vec<Decoder>,
+    outgoing: Vec<Vec<u8>>,
+    now_ms: u64,
+    /// What happened since the caller last took it.
+    pub events: Vec<Event>,
+}
+
+impl Driver {
+    /// A driver for `config.fpus` FPUs on as many gateways as they need.
+    pub fn new(config: DriverConfig) -> Driver {
+        let gateways = CanAddress::gateways_for(config.fpus).max(1);
+        Driver {
+            fpus: vec![FpuMirror::default(); config.fpus],
+            config,
+            decoders: (0..gateways).map(|_| Decoder::new()).collect(),
+            outgoing: vec![Vec::new(); gateways],
+            now_ms: 0,
+            events: Vec::new(),
+        }
+    }
+
+    /// Gateways the driver talks to.
+    pub fn gateways(&self) -> usize {
+        self.outgoing.len()
+    }
+
+    /// The caller's clock (ms); time-outs are measured on it.
+    pub fn set_time(&mut self, now_ms: u64) {
+        self.now_ms = now_ms;
+    }
+
+    fn queue_raw(&mut self, gateway: usize, raw: &[u8]) {
+        let mut out = heapless::Vec::new();
+        if ethercan::encode(raw, &mut out).is_ok() {
+            self.outgoing[gateway].extend_from_slice(&out);
+        }
+    }
+
+    /// Bytes to write to gateway `g`'s connection.
+    pub fn take_outgoing(&mut self, g: usize) -> Vec<u8> {
+        std::mem::take(&mut self.outgoing[g])
+    }
+
+    /// The SYNC configuration every gateway gets on connect (spec §2.5): slot 0 broadcasts
+    /// ABORT_MOTION, slot 1 EXECUTE_MOTION, both on buses 0..4.
+    pub fn connect(&mut self) {
+        for g in 0..self.gateways() {
+            self.queue_raw(g, &[0x08, 0x00, 0x00, 0x01, Code::AbortMotion.get()]);
+            self.queue_raw(g, &[0x0A, 0x00, 0x00, 0x1F]);
+            self.queue_raw(g, &[0x09, 0x00, 0x00, 0x01, Code::ExecuteMotion.get()]);
+            self.queue_raw(g, &[0x0B, 0x00, 0x00, 0x1F]);
+        }
+    }
+
+    fn next_seq(&mut self, fpu: usize) -> u8 {
+        let m = &mut self.fpus[fpu];
+        m.seq = if m.seq >= 255 { 1 } else { m.seq + 1 };
+        m.seq
+    }
+
+    /// Sends one command to one FPU; returns its sequence number.
+    pub fn send(&mut self, fpu: usize, request: Request) -> u8 {
+        let seq = self.next_seq(fpu);
+        self.send_with(fpu, seq, request, true);
+        seq
+    }
+
+    fn send_with(&mut self, fpu: usize, seq: u8, request: Request, expects_reply: bool) {
+        let addr = CanAddress::of(fpu).expect("driver ids fit the grid");
+        let node = NodeId::new(addr.can_id).expect("1..=76");
+        let raw = ethercan::raw_request(addr.bus, node, seq, request);
+        self.queue_raw(addr.gateway as usize, &raw);
+        if expects_reply {
+            let code = request.code();
+            let deadline_ms = self.now_ms + timeout_ms(code, false);
+            self.fpus[fpu].pending.push(Pending {
+                code,
+                seq,
+                deadline_ms,
+            });
+        }
+    }
+
+    /// Uploads a waveform to one FPU: the first and last segments and every
+    /// `confirm_every`-th ask for a reply (and take a new sequence number); the others
+    /// reuse the current one.
+    pub fn config_motion(&mut self, fpu: usize, waveform: &[[i32; 2]]) {
+        let n = waveform.len();
+        for (k, s) in waveform.iter().enumerate() {
+            let (first, last) = (k == 0, k + 1 == n);
+            let confirm = first
+                || last
+                || (self.config.confirm_every > 0 && k % self.config.confirm_every == 0);
+            let word = |v: i32| {
+                SegmentWord::from_steps(v, self.config.pause_filler).expect("14-bit step counts")
+            };
+            let request = Request::ConfigMotion {
+                flags: SegmentFlags {
+                    first,
+                    last,
+                    confirm,
+                },
+                alpha: word(s[0]),
+                beta: word(s[1]),
+            };
+            let seq = if confirm || self.fpus[fpu].seq == 0 {
+                self.next_seq(fpu)
+            } else {
+                self.fpus[fpu].seq
+            };
+            self.send_with(fpu, seq, request, confirm);
+        }
+    }
+
+    /// Fires a SYNC slot at gateway 0 (1: EXECUTE, 0: ABORT): every FPU answers, so every
+    /// FPU gets a pending command with sequence number 1.
+    pub fn sync(&mut self, slot: u8) {
+        let code = if slot == 1 {
+            Code::ExecuteMotion
+        } else {
+            Code::AbortMotion
+        };
+        let deadline_ms = self.now_ms + timeout_ms(code, true);
+        for m in &mut self.fpus {
+            m.pending.push(Pending {
+                code,
+                seq: 1,
+                deadline_ms,
+            });
+        }
+        self.queue_raw(0, &[0x07, 0x00, 0x00, slot]);
+    }
+
+    /// Whether no command waits for a reply.
+    pub fn idle(&self) -> bool {
+        self.fpus.iter().all(|m| m.pending.is_empty())
+    }
+
+    /// The grid summary.
+    pub fn summary(&self) -> GridState {
+        summary(&self.fpus)
+    }
+
+    /// Expires overdue commands (spec §7.2).
+    pub fn expire(&mut self) {
+        let now = self.now_ms;
+        for (fpu, m) in self.fpus.iter_mut().enumerate() {
+            let (late, keep): (Vec<Pending>, Vec<Pending>) =
+                m.pending.iter().partition(|p| p.deadline_ms <= now);
+            m.pending = keep;
+            for p in late {
+                m.timeouts += 1;
+                match p.code {
+                    Code::ExecuteMotion => m.state = FpuState::Resting,
+                    Code::ResetFpu => m.state = FpuState::Unknown,
+                    Code::FindDatum => m.state = FpuState::Uninitialized,
+                    _ => {}
+                }
+                self.events.push(Event::Timeout { fpu, code: p.code });
+            }
+        }
+    }
+
+    /// Bytes read from gateway `g`'s connection.
+    pub fn receive(&mut self, g: usize, bytes: &[u8]) {
+        for &b in bytes {
+            let Some(raw) = self.decoders[g].push(b) else {
+                continue;
+            };
+            let fpu = (raw.len() >= 3 && (raw[0] as usize) < BUSES_PER_GATEWAY)
+                .then(|| {
+                    CanAddress {
+                        gateway: g as u8,
+                        bus: raw[0],
+                        can_id: raw[1] & 0x7F,
+                    }
+                    .fpu()
+                })
+                .flatten()
+                .filter(|&f| f < self.fpus.len());
+            match (fpu, Reply::parse(&raw[3.min(raw.len())..])) {
+                (Some(fpu), Ok(reply)) => {
+                    self.apply(fpu, &reply);
+                    self.events.push(Event::Reply { fpu, reply });
+                }
+                _ => self.events.push(Event::Unexpected {
+                    gateway: g,
+                    raw: raw.to_vec(),
+                }),
+            }
+        }
+    }
+
+    /// Updates a mirror from a reply (spec §4.3).
+    fn apply(&mut self, fpu: usize, reply: &Reply) {
+        let m = &mut self.fpus[fpu];
+        m.status = reply.status;
+        if let Some((state, error)) = reply.state_and_error() {
+            m.state = state;
+            m.last_error = error;
+        }
+        match reply.body {
+            ReplyBody::Standard { alpha, beta, .. } => m.steps = [alpha, beta],
+            ReplyBody::ConfigMotion {
+                segments,
+                waveform_error,
+                ..
+            } => {
+                m.segments = segments;
+                m.waveform_status = waveform_error;
+            }
+            ReplyBody::Datum {
+                alpha_deviation,
+                beta_deviation,
+                state,
+                error,
+            } => {
+                m.deviations = [alpha_deviation, beta_deviation];
+                // Datumed arms sit at zero.
+                let (a, b) = match error {
+                    ErrorCode::Ok => (true, true),
+                    ErrorCode::DatumAlphaOnly => (true, false),
+                    ErrorCode::DatumBetaOnly => (false, true),
+                    _ => (false, false),
+                };
+                if state != FpuState::Aborted {
+                    if a {
+                        m.steps[0] = 0;
+                    }
+                    if b {
+                        m.steps[1] = 0;
+                    }
+                }
+            }
+            ReplyBody::FirmwareVersion {
+                major,
+                minor,
+                patch,
+                ..
+            } => m.firmware = Some((major, minor, patch)),
+            ReplyBody::SerialNumber(s) => m.serial = Some(s),
+            ReplyBody::Register { .. } | ReplyBody::Integrity { .. } => {}
+        }
+        let error = reply.state_and_error().map_or(ErrorCode::Ok, |(_, e)| e);
+        match (reply.command(), reply.message()) {
+            // Motions stay pending until their FINISHED message, unless refused.
+            (Some(Code::ExecuteMotion), _) | (Some(Code::FindDatum), _)
+                if error == ErrorCode::Ok => {}
+            (Some(Code::ResetFpu), _) => m.pending.clear(),
+            (Some(code), _) => m.retire(code, reply.seq),
+            (_, Some(MessageCode::FinishedMotion)) => {
+                m.clear_pending(Code::ExecuteMotion);
+                if matches!(error, ErrorCode::Collision | ErrorCode::LimitBreach) {
+                    m.collisions += 1;
+                }
+            }
+            (_, Some(MessageCode::FinishedDatum)) => m.clear_pending(Code::FindDatum),
+            (_, Some(MessageCode::WarnCanOverflow)) => {
+                m.clear_pending(Code::ConfigMotion);
+                m.clear_pending(Code::ExecuteMotion);
+            }
+            _ => {}
+        }
+    }
+}
