@@ -119,7 +119,7 @@ impl Driver {
 
     fn next_seq(&mut self, fpu: usize) -> u8 {
         let m = &mut self.fpus[fpu];
-        m.seq = if m.seq >= 255 { 1 } else { m.seq + 1 };
+        m.seq = if m.seq == 255 { 1 } else { m.seq + 1 };
         m.seq
     }
 
