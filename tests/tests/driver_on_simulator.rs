@@ -140,11 +140,7 @@ fn a_silent_fpu_times_out_and_a_collision_is_counted() {
         d.send(f, Request::EnableMove);
     }
     run_until_idle(&mut d, &mut g, 1000);
-    let mv = Move::direct(
-        &vec![[0, 0]; 7],
-        &vec![[8_000, 2_000]; 7],
-        &Limits::default(),
-    );
+    let mv = Move::direct(&[[0, 0]; 7], &[[8_000, 2_000]; 7], &Limits::default());
     for (f, w) in mv.waveforms.iter().enumerate() {
         d.config_motion(f, w);
     }
