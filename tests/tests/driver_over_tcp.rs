@@ -1,0 +1,100 @@
+//! The controller's TCP driver against the simulator's TCP server, in real time.
+
+use controller::driver::{DriverConfig, DriverError, NetDriver};
+use controller::plan::rules::Limits;
+use controller::plan::waveform::Move;
+use fpu_firmware::wire::FpuState;
+use gateway_sim::{Fault, Grid, GridConfig, Trigger, server};
+
+async fn start(
+    n: usize,
+    faults: Vec<(Trigger, Fault)>,
+) -> (Vec<std::net::SocketAddr>, tokio::sync::oneshot::Sender<()>) {
+    let mut grid = Grid::new(
+        focal_plane::grid::moons_like().central(n),
+        GridConfig::default(),
+    )
+    .unwrap();
+    for (t, f) in faults {
+        grid.schedule_fault(t, f);
+    }
+    let listeners = server::bind(&grid, "127.0.0.1".parse().unwrap(), 0)
+        .await
+        .unwrap();
+    let addrs = listeners.iter().map(|l| l.local_addr().unwrap()).collect();
+    let (stop, rx) = tokio::sync::oneshot::channel();
+    tokio::spawn(server::serve(grid, listeners, rx));
+    (addrs, stop)
+}
+
+#[tokio::test]
+async fn ping_datum_upload_and_move_over_tcp() {
+    let (addrs, stop) = start(19, vec![]).await;
+    let mut d = NetDriver::connect(&addrs, DriverConfig::new(19))
+        .await
+        .unwrap();
+    d.ping_all().await.unwrap();
+    assert!(
+        d.core
+            .fpus
+            .iter()
+            .all(|m| m.state == FpuState::Uninitialized)
+    );
+    d.find_datum_all().await.unwrap();
+    let mv = Move::direct(&[[0, 0]; 19], &[[3_000, 1_500]; 19], &Limits::default());
+    // A waveform breaking the rules is refused before anything is sent.
+    let mut bad = mv.waveforms.clone();
+    bad[4][0] = [125, 0];
+    match d.config_motion(&bad).await {
+        Err(DriverError::InvalidWaveform { fpu: 4, violation }) => assert_eq!(violation.segment, 0),
+        other => panic!("{other:?}"),
+    }
+    assert!(
+        d.core.fpus.iter().all(|m| m.state == FpuState::AtDatum),
+        "nothing was sent"
+    );
+    d.config_motion(&mv.waveforms).await.unwrap();
+    d.execute().await.unwrap();
+    assert!(d.core.fpus.iter().all(|m| m.steps == [3_000, 1_500]));
+    // The same move again is refused: the FPUs are RESTING, not ready.
+    match d.execute().await {
+        Err(DriverError::Rejected { error, .. }) => {
+            assert_eq!(error, fpu_firmware::wire::ErrorCode::WaveformNotReady)
+        }
+        other => panic!("{other:?}"),
+    }
+    stop.send(()).unwrap();
+}
+
+#[tokio::test]
+async fn a_collision_mid_move_is_reported_as_such() {
+    let faults = vec![(
+        Trigger::OnReplyCode(2),
+        Fault::ForceContact {
+            a: 0,
+            b: 1,
+            on: true,
+        },
+    )];
+    let (addrs, stop) = start(7, faults).await;
+    let mut d = NetDriver::connect(&addrs, DriverConfig::new(7))
+        .await
+        .unwrap();
+    d.find_datum_all().await.unwrap();
+    let mv = Move::direct(&[[0, 0]; 7], &[[2_000, 1_000]; 7], &Limits::default());
+    d.config_motion(&mv.waveforms).await.unwrap();
+    match d.execute().await {
+        Err(DriverError::Collision(fpus)) => assert_eq!(fpus, [0, 1]),
+        other => panic!("{other:?}"),
+    }
+    stop.send(()).unwrap();
+}
+
+#[tokio::test]
+async fn an_unreachable_gateway_is_a_clear_error() {
+    let addr: std::net::SocketAddr = "127.0.0.1:9".parse().unwrap();
+    match NetDriver::connect(&[addr], DriverConfig::new(3)).await {
+        Err(DriverError::NoConnection { gateway: 0, .. }) => {}
+        other => panic!("{:?}", other.map(|_| ())),
+    }
+}
