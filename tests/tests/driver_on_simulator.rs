@@ -73,7 +73,7 @@ fn ping_datum_upload_and_move_the_whole_real_grid() {
     }
     let t0 = g.now;
     for (f, w) in mv.waveforms.iter().enumerate() {
-        d.config_motion(f, w);
+        d.config_motion(f, w).unwrap();
     }
     let upload_ms = run_until_idle(&mut d, &mut g, 10_000);
     assert_eq!(d.summary(), GridState::ReadyForward);
@@ -127,6 +127,12 @@ fn a_silent_fpu_times_out_and_a_collision_is_counted() {
         "PING times out after 1 s: {waited}"
     );
     assert_eq!(d.fpus[3].timeouts, 1);
+    // A step count beyond the 14-bit field is refused before anything is queued.
+    assert_eq!(
+        d.config_motion(0, &[[62, 0], [20_000, 0]]),
+        Err((1, 20_000))
+    );
+    assert!(d.take_outgoing(0).is_empty());
     assert!(d.events.iter().any(|e| matches!(
         e,
         Event::Timeout {
@@ -142,7 +148,7 @@ fn a_silent_fpu_times_out_and_a_collision_is_counted() {
     run_until_idle(&mut d, &mut g, 1000);
     let mv = Move::direct(&[[0, 0]; 7], &[[8_000, 2_000]; 7], &Limits::default());
     for (f, w) in mv.waveforms.iter().enumerate() {
-        d.config_motion(f, w);
+        d.config_motion(f, w).unwrap();
     }
     run_until_idle(&mut d, &mut g, 5000);
     g.schedule_fault(

@@ -148,8 +148,17 @@ impl Driver {
 
     /// Uploads a waveform to one FPU: the first and last segments and every
     /// `confirm_every`-th ask for a reply (and take a new sequence number); the others
-    /// reuse the current one.
-    pub fn config_motion(&mut self, fpu: usize, waveform: &[[i32; 2]]) {
+    /// reuse the current one. A step count that does not fit the 14-bit field is refused
+    /// before anything is queued (the motor rules, checked by the caller, are stricter).
+    pub fn config_motion(&mut self, fpu: usize, waveform: &[[i32; 2]]) -> Result<(), (usize, i32)> {
+        if let Some((k, v)) = waveform
+            .iter()
+            .enumerate()
+            .flat_map(|(k, s)| s.iter().map(move |&v| (k, v)))
+            .find(|&(_, v)| SegmentWord::from_steps(v, 0).is_none())
+        {
+            return Err((k, v));
+        }
         let n = waveform.len();
         for (k, s) in waveform.iter().enumerate() {
             let (first, last) = (k == 0, k + 1 == n);
@@ -157,7 +166,7 @@ impl Driver {
                 || last
                 || (self.config.confirm_every > 0 && k % self.config.confirm_every == 0);
             let word = |v: i32| {
-                SegmentWord::from_steps(v, self.config.pause_filler).expect("14-bit step counts")
+                SegmentWord::from_steps(v, self.config.pause_filler).expect("checked above")
             };
             let request = Request::ConfigMotion {
                 flags: SegmentFlags {
@@ -175,6 +184,7 @@ impl Driver {
             };
             self.send_with(fpu, seq, request, confirm);
         }
+        Ok(())
     }
 
     /// Fires a SYNC slot at gateway 0 (1: EXECUTE, 0: ABORT): every FPU answers, so every

@@ -262,7 +262,8 @@ impl NetDriver {
             }
         }
         for (f, w) in waveforms.iter().enumerate() {
-            self.core.config_motion(f, w);
+            // The rules above bound every step count far below the 14-bit field.
+            let _ = self.core.config_motion(f, w);
         }
         self.settle().await?;
         self.outcome(FpuState::ReadyForward)

@@ -1,0 +1,20 @@
+//! MOONS target files and our JSON target sets against the generated grid: errors, never
+//! panics.
+#![no_main]
+
+use std::sync::OnceLock;
+
+use focal_plane::layout::Layout;
+use focal_plane::targets::TargetSet;
+use libfuzzer_sys::fuzz_target;
+
+fn layout() -> &'static Layout {
+    static L: OnceLock<Layout> = OnceLock::new();
+    L.get_or_init(focal_plane::grid::moons_like)
+}
+
+fuzz_target!(|data: &[u8]| {
+    let Ok(text) = std::str::from_utf8(data) else { return };
+    let _ = TargetSet::parse_moons("fuzz.txt", text, layout());
+    let _ = TargetSet::from_json("fuzz.json", text, layout());
+});
