@@ -1,5 +1,7 @@
 //! The control software of a MOONS-like fibre positioner system.
 //!
+//! * [`db`] — the LMDB status database: tracked position intervals, waveforms, counters,
+//!   health log; consistency with the firmware on start; one controller at a time.
 //! * [`driver`] — the grid driver's core without I/O: commands to framed bytes, replies
 //!   into a mirror of every FPU, pending commands and time-outs, the grid summary.
 //! * [`plan`] — what a move is made of: motor rules and waveforms, independent
@@ -9,5 +11,6 @@
 //! The controller shares only the protocol (`fpu-firmware`) and the instrument model
 //! (`focal-plane`) with the simulator.
 
+pub mod db;
 pub mod driver;
 pub mod plan;

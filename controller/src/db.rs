@@ -1,0 +1,308 @@
+//! The status database (spec §8, seed §2.4): what the controller knows of every FPU,
+//! keyed by serial number, in LMDB through `heed`, so it survives a crash or power cut.
+//!
+//! Positions are tracked as intervals: before a move the whole envelope of its path is
+//! written (so after a crash mid-move the arm is known to lie within it), after the move
+//! the measured counts collapse it. Every write is one durable transaction. On start the
+//! records are recalled and compared with what the firmware reports; a counted position
+//! outside the tracked interval (± 0.25°) means the FPU moved or lost power while the
+//! controller was not looking: it is reported as a mismatch and nothing is overwritten.
+//! One controller at a time: the database directory carries an exclusive lock.
+
+use std::fs::File;
+use std::path::Path;
+
+use heed::types::{SerdeJson, Str};
+use heed::{CommitOrAbort, Database, Env, EnvOpenOptions};
+use serde::{Deserialize, Serialize};
+
+/// Tolerance of the consistency check (degrees), as in the MOONS protection layer.
+pub const TOLERANCE_DEG: f64 = 0.25;
+
+/// A closed interval of angles (degrees).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Interval {
+    /// Lower end.
+    pub lo: f64,
+    /// Upper end.
+    pub hi: f64,
+}
+
+impl Interval {
+    /// A single angle.
+    pub fn at(v: f64) -> Interval {
+        Interval { lo: v, hi: v }
+    }
+
+    /// The smallest interval holding both.
+    pub fn union(self, o: Interval) -> Interval {
+        Interval {
+            lo: self.lo.min(o.lo),
+            hi: self.hi.max(o.hi),
+        }
+    }
+
+    /// Whether `v` lies within, give or take `tol`.
+    pub fn contains(&self, v: f64, tol: f64) -> bool {
+        v >= self.lo - tol && v <= self.hi + tol
+    }
+}
+
+/// Lifetime counters of an FPU.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Counters {
+    /// Waveforms executed.
+    pub moves: u64,
+    /// Alpha / beta steps driven.
+    pub steps: [u64; 2],
+    /// Datum searches.
+    pub datums: u64,
+    /// Collisions and limit breaches.
+    pub collisions: u64,
+    /// Commands that timed out.
+    pub timeouts: u64,
+}
+
+/// One FPU's record.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FpuRecord {
+    /// Serial number (the key).
+    pub serial: String,
+    /// Where alpha is (degrees).
+    pub alpha: Interval,
+    /// Where beta is (degrees).
+    pub beta: Interval,
+    /// Allowed alpha range.
+    pub alpha_limits: (f64, f64),
+    /// Allowed beta range.
+    pub beta_limits: (f64, f64),
+    /// The last waveform configured, and whether it is armed reversed.
+    pub waveform: Option<(Vec<[i32; 2]>, bool)>,
+    /// Free-collision / free-limit commands since the last datum, per arm and direction.
+    pub retries: [[u32; 2]; 2],
+    /// Lifetime counters.
+    pub counters: Counters,
+}
+
+impl FpuRecord {
+    /// A new record at known angles, with the MOONS default limits.
+    pub fn new(serial: &str, alpha: f64, beta: f64) -> FpuRecord {
+        FpuRecord {
+            serial: serial.to_string(),
+            alpha: Interval::at(alpha),
+            beta: Interval::at(beta),
+            alpha_limits: (-180.2, 159.0),
+            beta_limits: (-179.3, 141.0),
+            waveform: None,
+            retries: [[0; 2]; 2],
+            counters: Counters::default(),
+        }
+    }
+}
+
+/// A health-log entry.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HealthEntry {
+    /// When (seconds, the caller's clock).
+    pub at_s: u64,
+    /// What happened.
+    pub event: String,
+    /// Counters at that moment.
+    pub counters: Counters,
+}
+
+/// What the recall at start found for one FPU.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Consistency {
+    /// The firmware's counts lie within the tracked interval.
+    Known,
+    /// They do not: the FPU is UNKNOWN until metrology restores it.
+    Mismatch {
+        /// Tracked alpha interval.
+        alpha: Interval,
+        /// Tracked beta interval.
+        beta: Interval,
+        /// What the firmware counts say.
+        counted: (f64, f64),
+    },
+    /// No record for this serial number.
+    NotInDatabase,
+}
+
+/// Database failures.
+#[derive(Debug)]
+pub enum DbError {
+    /// Another controller holds the database.
+    Locked(String),
+    /// LMDB or the file system.
+    Storage(String),
+}
+
+impl std::fmt::Display for DbError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            DbError::Locked(d) => write!(f, "status database {d} is in use by another controller"),
+            DbError::Storage(e) => write!(f, "status database: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for DbError {}
+
+impl From<heed::Error> for DbError {
+    fn from(e: heed::Error) -> Self {
+        DbError::Storage(e.to_string())
+    }
+}
+
+type Fpus = Database<'static, Str, SerdeJson<FpuRecord>>;
+type Health = Database<'static, Str, SerdeJson<HealthEntry>>;
+
+/// The open database.
+pub struct StatusDb {
+    env: Env,
+    fpus: Fpus,
+    health: Health,
+    _lock: File,
+}
+
+impl StatusDb {
+    /// Opens (or creates) the database in `dir`, refusing if another controller has it.
+    pub fn open(dir: &Path) -> Result<StatusDb, DbError> {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| DbError::Storage(format!("{}: {e}", dir.display())))?;
+        let lock = File::create(dir.join("controller.lock"))
+            .map_err(|e| DbError::Storage(e.to_string()))?;
+        if lock.try_lock().is_err() {
+            return Err(DbError::Locked(dir.display().to_string()));
+        }
+        // SAFETY: the directory is ours alone (the lock above), and the map is never
+        // truncated behind LMDB's back.
+        let env = unsafe {
+            EnvOpenOptions::new()
+                .map_size(1 << 30)
+                .max_dbs(4)
+                .open(dir)?
+        };
+        let wtxn = env.write_txn()?;
+        let (fpus, health) = env
+            .create_databases_and_commit(wtxn, |dbo, wtxn| -> Result<_, heed::Error> {
+                let fpus = dbo.create_database::<Str, SerdeJson<FpuRecord>>(wtxn, Some("fpu"))?;
+                let health =
+                    dbo.create_database::<Str, SerdeJson<HealthEntry>>(wtxn, Some("healthlog"))?;
+                Ok(CommitOrAbort::<_, ()>::Commit((fpus, health)))
+            })?
+            .unwrap_commit();
+        Ok(StatusDb {
+            env,
+            fpus,
+            health,
+            _lock: lock,
+        })
+    }
+
+    /// The record of a serial number.
+    pub fn get(&self, serial: &str) -> Result<Option<FpuRecord>, DbError> {
+        let rtxn = self.env.read_txn()?;
+        Ok(self.fpus.get(&rtxn, serial)?)
+    }
+
+    /// Writes records in one durable transaction.
+    pub fn put(&self, records: &[FpuRecord]) -> Result<(), DbError> {
+        let mut wtxn = self.env.write_txn()?;
+        for r in records {
+            self.fpus.put(&mut wtxn, &r.serial, r)?;
+        }
+        wtxn.commit()?;
+        Ok(())
+    }
+
+    /// Before a move: each FPU's tracked interval grows to the envelope of its path and its
+    /// waveform is remembered — written before the move starts.
+    pub fn before_move(
+        &self,
+        moves: &[(&str, Interval, Interval, &[[i32; 2]])],
+    ) -> Result<(), DbError> {
+        let mut wtxn = self.env.write_txn()?;
+        for &(serial, alpha, beta, waveform) in moves {
+            let mut r = self
+                .fpus
+                .get(&wtxn, serial)?
+                .unwrap_or_else(|| FpuRecord::new(serial, alpha.lo, beta.lo));
+            r.alpha = r.alpha.union(alpha);
+            r.beta = r.beta.union(beta);
+            r.waveform = Some((waveform.to_vec(), false));
+            self.fpus.put(&mut wtxn, serial, &r)?;
+        }
+        wtxn.commit()?;
+        Ok(())
+    }
+
+    /// After a move (or a ping): the measured angles collapse the intervals.
+    pub fn measured(&self, positions: &[(&str, f64, f64)], moved: bool) -> Result<(), DbError> {
+        let mut wtxn = self.env.write_txn()?;
+        for &(serial, alpha, beta) in positions {
+            let mut r = self
+                .fpus
+                .get(&wtxn, serial)?
+                .unwrap_or_else(|| FpuRecord::new(serial, alpha, beta));
+            if moved {
+                r.counters.moves += 1;
+                if let Some((w, _)) = &r.waveform {
+                    for s in w {
+                        r.counters.steps[0] += s[0].unsigned_abs() as u64;
+                        r.counters.steps[1] += s[1].unsigned_abs() as u64;
+                    }
+                }
+            }
+            r.alpha = Interval::at(alpha);
+            r.beta = Interval::at(beta);
+            self.fpus.put(&mut wtxn, serial, &r)?;
+        }
+        wtxn.commit()?;
+        Ok(())
+    }
+
+    /// Compares what the firmware counts with what the database tracks.
+    pub fn check(
+        &self,
+        serial: &str,
+        counted_alpha: f64,
+        counted_beta: f64,
+    ) -> Result<Consistency, DbError> {
+        Ok(match self.get(serial)? {
+            None => Consistency::NotInDatabase,
+            Some(r)
+                if r.alpha.contains(counted_alpha, TOLERANCE_DEG)
+                    && r.beta.contains(counted_beta, TOLERANCE_DEG) =>
+            {
+                Consistency::Known
+            }
+            Some(r) => Consistency::Mismatch {
+                alpha: r.alpha,
+                beta: r.beta,
+                counted: (counted_alpha, counted_beta),
+            },
+        })
+    }
+
+    /// Appends to an FPU's health log.
+    pub fn log_health(&self, serial: &str, entry: &HealthEntry) -> Result<(), DbError> {
+        let mut wtxn = self.env.write_txn()?;
+        let key = format!("{serial}/{:012}", entry.at_s);
+        self.health.put(&mut wtxn, &key, entry)?;
+        wtxn.commit()?;
+        Ok(())
+    }
+
+    /// An FPU's health log, oldest first.
+    pub fn health_log(&self, serial: &str) -> Result<Vec<HealthEntry>, DbError> {
+        let rtxn = self.env.read_txn()?;
+        let prefix = format!("{serial}/");
+        let mut out = Vec::new();
+        for item in self.health.prefix_iter(&rtxn, &prefix)? {
+            out.push(item?.1);
+        }
+        Ok(out)
+    }
+}
