@@ -178,8 +178,15 @@ pub fn parse_script(text: &str) -> Result<Vec<(Trigger, Fault)>, ScriptError> {
             other => Err(err(format!("arm must be alpha or beta, not {other:?}"))),
         };
         let trigger = match w[0] {
-            "at" => Trigger::At(num(1, "time (ms)")? * 10_000),
-            "on" => Trigger::OnReplyCode(num(1, "reply code")? as u8),
+            "at" => Trigger::At(
+                num(1, "time (ms)")?
+                    .checked_mul(10_000)
+                    .ok_or_else(|| err(format!("time {} ms is too large", w[1])))?,
+            ),
+            "on" => match num(1, "reply code")? {
+                c @ 0..=31 => Trigger::OnReplyCode(c as u8),
+                c => return Err(err(format!("reply code {c} is not a 5-bit code"))),
+            },
             other => return Err(err(format!("`{other}`: a line starts with `at` or `on`"))),
         };
         let scope = |k: usize| -> Result<Scope, ScriptError> {
@@ -263,9 +270,38 @@ impl Plant<'_> {
         }
     }
 
+    /// Whether every FPU, gateway and arm a fault names exists here.
+    fn names_valid(&self, fault: &Fault) -> bool {
+        let (n, g) = (self.nodes.len(), self.gateways.len());
+        match *fault {
+            Fault::ForceContact { a, b, .. } => a < n && b < n,
+            Fault::PowerOff(scope) | Fault::PowerOn(scope) => match scope {
+                Scope::Fpu(i) => i < n,
+                Scope::Bus(gw, _) | Scope::Gateway(gw) => gw < g,
+                Scope::Grid => true,
+            },
+            Fault::StuckMotor { fpu, arm, .. } | Fault::StepLoss { fpu, arm, .. } => {
+                fpu < n && arm < 2
+            }
+            Fault::CanOverflow { fpu } => fpu < n,
+            Fault::BrokenTriggerLine { gateway, .. }
+            | Fault::TriggerDelay { gateway, .. }
+            | Fault::TcpDisconnect { gateway } => gateway < g,
+            Fault::FrameLoss { .. } | Fault::FrameCorruption { .. } => true,
+        }
+    }
+
     /// Applies a fault; returns it back if it concerns the bus model (frame loss and
-    /// corruption), which only the in-process backend has.
+    /// corruption), which only the in-process backend has. A fault naming an FPU, arm or
+    /// gateway this grid does not have changes nothing and is logged.
     pub fn apply(self, fault: Fault) -> Option<Fault> {
+        if !self.names_valid(&fault) {
+            tracing::warn!(
+                ?fault,
+                "fault names an FPU or gateway this grid does not have; ignored"
+            );
+            return None;
+        }
         match fault {
             Fault::ForceContact { a, b, on } => {
                 self.world.force_contact(a, b, on);
@@ -291,10 +327,8 @@ impl Plant<'_> {
                     }
                 }
             }
-            Fault::StuckMotor { fpu, arm, on } => self.nodes[fpu].physical.stuck[arm & 1] = on,
-            Fault::StepLoss { fpu, arm, every } => {
-                self.nodes[fpu].physical.lose_every[arm & 1] = every
-            }
+            Fault::StuckMotor { fpu, arm, on } => self.nodes[fpu].physical.stuck[arm] = on,
+            Fault::StepLoss { fpu, arm, every } => self.nodes[fpu].physical.lose_every[arm] = every,
             Fault::BrokenTriggerLine { gateway, on } => {
                 self.config.broken_line[gateway.min(2)] = on
             }

@@ -559,6 +559,12 @@ impl Grid {
 
     fn apply_now(&mut self, fault: Fault) {
         match fault {
+            Fault::FrameLoss { bus, probability } | Fault::FrameCorruption { bus, probability }
+                if bus >= self.frame_loss.len() =>
+            {
+                let _ = probability;
+                tracing::warn!(bus, "fault names a bus this grid does not have; ignored");
+            }
             Fault::FrameLoss { bus, probability } => self.frame_loss[bus].0 = probability,
             Fault::FrameCorruption { bus, probability } => self.frame_loss[bus].1 = probability,
             other => {

@@ -238,11 +238,41 @@ fn fault_scripts_parse_and_bad_lines_are_named() {
         ("at 1 frame-loss 2 1.5", 1, "outside"),
         ("at 1 stuck 5 gamma", 1, "alpha or beta"),
         ("when 1 power-off grid", 1, "starts with"),
+        ("at 99999999999999999 power-off grid", 1, "too large"),
+        ("on 40 power-off grid", 1, "5-bit"),
     ] {
         let e = gateway_sim::parse_script(bad).unwrap_err();
         assert_eq!(e.line, line, "{bad}");
         assert!(e.message.contains(word), "{bad}: {e}");
     }
+}
+
+#[test]
+fn faults_naming_missing_fpus_or_gateways_change_nothing() {
+    let mut g = Grid::new(grid::moons_like().central(3), GridConfig::default()).unwrap();
+    for f in [
+        Fault::PowerOff(Scope::Fpu(99)),
+        Fault::PowerOff(Scope::Gateway(2)),
+        Fault::StuckMotor {
+            fpu: 1,
+            arm: 7,
+            on: true,
+        },
+        Fault::ForceContact {
+            a: 0,
+            b: 40,
+            on: true,
+        },
+        Fault::FrameLoss {
+            bus: 14,
+            probability: 1.0,
+        },
+        Fault::TcpDisconnect { gateway: 5 },
+    ] {
+        g.apply(f);
+    }
+    assert!(g.nodes.iter().all(|n| n.firmware.is_some()));
+    assert!(g.disconnects.is_empty());
 }
 
 #[test]
