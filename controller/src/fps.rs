@@ -1,0 +1,147 @@
+//! The FPS state machine (seed §2.4, Table 2): what the whole positioner system may do.
+//!
+//! The system must be initialised (datums found) before it may move, but moved somewhere
+//! safe before it may be initialised; these flags, derived from the driver's mirrors and
+//! the status database, decide which operation is allowed when.
+
+use fpu_firmware::wire::FpuState;
+
+use crate::driver::FpuMirror;
+
+/// Beta within this of zero: inside the local patrol area, safe to datum (seed §2.4).
+pub const SAFE_BETA_DEG: f64 = 20.0;
+/// All FPUs within this of each other's angles: identical moves cannot collide.
+pub const CALIBRATE_TOLERANCE_DEG: f64 = 0.1;
+
+/// The flags of Table 2.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct FpsStatus {
+    /// Every working FPU datumed since its last reset.
+    pub initialised: bool,
+    /// The software reliably knows every working FPU's position.
+    pub known: bool,
+    /// Every working FPU inside its local patrol area.
+    pub safe: bool,
+    /// Every working FPU at the same motor angles.
+    pub can_calibrate: bool,
+    /// A waveform was loaded and executed, and can be played backwards.
+    pub can_reverse: bool,
+}
+
+/// What the controller knows of one FPU beyond its mirror.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct FpuKnowledge {
+    /// Locked or broken: a fixed obstacle, left out of the flags.
+    pub fixed: bool,
+    /// The database disagreed with the firmware (power failure, moved while offline):
+    /// unknown until metrology restores it.
+    pub unknown: bool,
+}
+
+/// Conventional angles of a mirror's counts.
+fn angles(m: &FpuMirror) -> (f64, f64) {
+    (
+        focal_plane::kinematics::alpha_deg(m.steps[0]),
+        focal_plane::kinematics::beta_deg(m.steps[1]),
+    )
+}
+
+/// Derives the flags.
+pub fn status(fpus: &[FpuMirror], knowledge: &[FpuKnowledge]) -> FpsStatus {
+    let working: Vec<&FpuMirror> = fpus
+        .iter()
+        .zip(
+            knowledge
+                .iter()
+                .chain(std::iter::repeat(&FpuKnowledge::default())),
+        )
+        .filter(|(m, k)| !k.fixed && m.state != FpuState::Locked)
+        .map(|(m, _)| m)
+        .collect();
+    let known = fpus
+        .iter()
+        .zip(
+            knowledge
+                .iter()
+                .chain(std::iter::repeat(&FpuKnowledge::default())),
+        )
+        .all(|(m, k)| k.fixed || (!k.unknown && m.state != FpuState::Unknown));
+    let initialised = working.iter().all(|m| m.status.referenced());
+    let safe = known && working.iter().all(|m| angles(m).1.abs() <= SAFE_BETA_DEG);
+    let can_calibrate = known
+        && working.windows(2).all(|w| {
+            let (a, b) = (angles(w[0]), angles(w[1]));
+            (a.0 - b.0).abs() <= CALIBRATE_TOLERANCE_DEG
+                && (a.1 - b.1).abs() <= CALIBRATE_TOLERANCE_DEG
+        });
+    let can_reverse = known
+        && !working.is_empty()
+        && working.iter().all(|m| {
+            m.status.waveform_valid()
+                && matches!(m.state, FpuState::Resting | FpuState::ReadyReverse)
+        });
+    FpsStatus {
+        initialised,
+        known,
+        safe,
+        can_calibrate,
+        can_reverse,
+    }
+}
+
+/// The system-level operations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Operation {
+    /// Find the datums (initialise).
+    Datum,
+    /// Configure and execute a planned move.
+    Move,
+    /// Play the last move backwards.
+    Reverse,
+    /// Identical moves of all FPUs (calibration).
+    Calibrate,
+    /// Bring FPUs back to SAFE after a fault (recovery strategies).
+    Recover,
+    /// Measure with the metrology camera.
+    Measure,
+}
+
+/// Why an operation is refused: what it needs that is missing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Refusal {
+    /// The operation.
+    pub operation: Operation,
+    /// The flag it needs.
+    pub needs: &'static str,
+}
+
+impl std::fmt::Display for Refusal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{:?} refused: the system is not {}",
+            self.operation, self.needs
+        )
+    }
+}
+
+impl std::error::Error for Refusal {}
+
+/// Whether `operation` is allowed now.
+pub fn admit(operation: Operation, s: FpsStatus) -> Result<(), Refusal> {
+    let need = |ok: bool, needs| {
+        if ok {
+            Ok(())
+        } else {
+            Err(Refusal { operation, needs })
+        }
+    };
+    match operation {
+        Operation::Measure => Ok(()),
+        Operation::Datum => need(s.known, "KNOWN").and(need(s.safe, "SAFE")),
+        Operation::Move => need(s.known, "KNOWN").and(need(s.initialised, "INITIALISED")),
+        Operation::Reverse => need(s.known, "KNOWN").and(need(s.can_reverse, "CAN REVERSE")),
+        Operation::Calibrate => need(s.known, "KNOWN").and(need(s.can_calibrate, "CAN CALIBRATE")),
+        Operation::Recover => need(s.known, "KNOWN"),
+    }
+}
