@@ -138,11 +138,7 @@ pub fn check(
     set: &TargetSet,
     options: CheckOptions,
 ) -> ConflictReport {
-    let arms: Vec<Arms> = layout
-        .units
-        .iter()
-        .map(|u| Arms::new(&layout.params, u.centre, u.orientation))
-        .collect();
+    let arms: Vec<Arms> = Arms::of_layout(layout);
     let mut choice: Vec<Choice> = vec![Choice::Rest(options.rest); layout.units.len()];
     for t in &set.targets {
         let Some(i) = layout.index_of(t.fpu) else {

@@ -41,11 +41,7 @@ struct Reach<'a> {
 impl<'a> Reach<'a> {
     fn new(layout: &'a Layout) -> Reach<'a> {
         let cell = layout.params.max_reach();
-        let arms: Vec<Arms> = layout
-            .units
-            .iter()
-            .map(|u| Arms::new(&layout.params, u.centre, u.orientation))
-            .collect();
+        let arms: Vec<Arms> = Arms::of_layout(layout);
         let mut buckets: std::collections::HashMap<(i64, i64), Vec<usize>> = Default::default();
         for (i, u) in layout.units.iter().enumerate() {
             buckets.entry(key(u.centre, cell)).or_default().push(i);

@@ -107,6 +107,15 @@ impl Arms {
         }
     }
 
+    /// The arms of every unit of a layout, in layout order.
+    pub fn of_layout(layout: &crate::layout::Layout) -> Vec<Arms> {
+        layout
+            .units
+            .iter()
+            .map(|u| Arms::new(&layout.params, u.centre, u.orientation))
+            .collect()
+    }
+
     /// Focal-plane direction of the alpha arm (deg).
     pub fn alpha_direction(&self, alpha: f64) -> f64 {
         ALPHA_ZERO_DIRECTION + self.orientation - alpha

@@ -19,6 +19,14 @@ pub struct Neighbours {
 }
 
 impl Neighbours {
+    /// Every pair of FPUs that can touch, once, as `(a, b)` with `a < b`.
+    pub fn pairs(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
+        self.reach
+            .iter()
+            .enumerate()
+            .flat_map(|(a, l)| l.iter().filter(move |&&b| b > a).map(move |&b| (a, b)))
+    }
+
     /// Computes both lists with a uniform spatial hash (O(n)).
     pub fn of(layout: &Layout) -> Neighbours {
         let reach_radius = 2.0 * (layout.params.max_reach() + zone_margin(layout));

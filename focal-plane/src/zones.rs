@@ -338,16 +338,7 @@ fn bounding_capsules(core: &Core, radius: f64) -> (Vec<(Point, Point, f64)>, f64
         Core::Point(p) => return (vec![(*p, *p, radius)], 0.0),
         Core::Polygon(v) => v,
     };
-    let (x0, x1) = v
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
-            (a.min(p.x), b.max(p.x))
-        });
-    let (y0, y1) = v
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
-            (a.min(p.y), b.max(p.y))
-        });
+    let (x0, x1, y0, y1) = bounds(v);
     let (lx, ly) = ((x1 - x0).max(1e-9), (y1 - y0).max(1e-9));
     let slabs = (2.0 * lx.max(ly) / lx.min(ly))
         .ceil()
@@ -400,6 +391,19 @@ fn bounding_circle(capsules: &[(Point, Point, f64)]) -> (Point, f64) {
     (c, r)
 }
 
+/// The bounding box `(x0, x1, y0, y1)` of points.
+fn bounds(v: &[Point]) -> (f64, f64, f64, f64) {
+    v.iter().fold(
+        (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ),
+        |(x0, x1, y0, y1), p| (x0.min(p.x), x1.max(p.x), y0.min(p.y), y1.max(p.y)),
+    )
+}
+
 /// The part of a convex polygon with `lo ≤ x ≤ hi` (Sutherland–Hodgman on two half-planes).
 fn clip_slab(v: &[Point], lo: f64, hi: f64) -> Vec<Point> {
     let clip = |poly: Vec<Point>, keep: &dyn Fn(Point) -> f64| -> Vec<Point> {
@@ -427,16 +431,7 @@ fn clip_slab(v: &[Point], lo: f64, hi: f64) -> Vec<Point> {
 /// trades the caps' overhang against a larger radius, and the `s` with the least slack is
 /// kept (for a rectangle W wide the optimum is s = W/2 with slack (√2 − 1)·W/2).
 fn bounding_capsule(v: &[Point], radius: f64) -> ((Point, Point, f64), f64) {
-    let (x0, x1) = v
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
-            (a.min(p.x), b.max(p.x))
-        });
-    let (y0, y1) = v
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
-            (a.min(p.y), b.max(p.y))
-        });
+    let (x0, x1, y0, y1) = bounds(v);
     let max_s = ((y1 - y0) / 2.0).min((x1 - x0) / 2.0);
     let mut best: Option<((Point, Point, f64), f64)> = None;
     for j in 0..=8 {

@@ -74,25 +74,19 @@ impl World {
     /// The world for a layout.
     pub fn new(layout: &Layout, zones: ZoneSet, voltages: Vec<u8>) -> World {
         let neighbours = Neighbours::of(layout);
-        let arms = layout
-            .units
-            .iter()
-            .map(|u| Arms::new(&layout.params, u.centre, u.orientation))
+        let arms = Arms::of_layout(layout);
+        let pairs: Vec<Pair> = neighbours
+            .pairs()
+            .map(|(a, b)| Pair {
+                a,
+                b,
+                recheck_at: 0,
+                touching: false,
+                forced: false,
+                seen: [[i64::MIN; 2]; 2],
+                clearance: 0.0,
+            })
             .collect();
-        let mut pairs = Vec::new();
-        for (a, list) in neighbours.reach.iter().enumerate() {
-            for &b in list.iter().filter(|&&b| b > a) {
-                pairs.push(Pair {
-                    a,
-                    b,
-                    recheck_at: 0,
-                    touching: false,
-                    forced: false,
-                    seen: [[i64::MIN; 2]; 2],
-                    clearance: 0.0,
-                });
-            }
-        }
         let rad_per_tick =
             |steps_per_degree: f64| (MAX_STEP_RATE / steps_per_degree).to_radians() / 1e7;
         let speed = zones.extent_from_centre

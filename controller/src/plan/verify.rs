@@ -75,17 +75,8 @@ impl Verifier {
     /// For a layout and its zones.
     pub fn new(layout: &Layout, zones: ZoneSet, limits: Limits) -> Verifier {
         let neighbours = Neighbours::of(layout);
-        let arms = layout
-            .units
-            .iter()
-            .map(|u| Arms::new(&layout.params, u.centre, u.orientation))
-            .collect();
-        let pairs = neighbours
-            .reach
-            .iter()
-            .enumerate()
-            .flat_map(|(a, l)| l.iter().filter(move |&&b| b > a).map(move |&b| (a, b)))
-            .collect();
+        let arms = Arms::of_layout(layout);
+        let pairs = neighbours.pairs().collect();
         Verifier {
             arms,
             zones,
