@@ -24,6 +24,7 @@ pub mod kinematics;
 pub mod layout;
 pub mod neighbours;
 pub mod paf;
+pub mod svg;
 pub mod targets;
 pub mod voltage;
 pub mod zones;

@@ -1,8 +1,14 @@
-//! Moves of the whole grid: waveforms, their rules, and their verification.
+//! Moves of the whole grid: the planners, their waveforms and rules, and the independent
+//! verification every move must pass before it may run.
 
+pub mod engine;
+pub mod motion;
 pub mod pathfile;
+pub mod problem;
 pub mod rules;
+pub mod scrooge;
 pub mod verify;
 pub mod waveform;
 
+pub use problem::{Goal, Plan, Problem};
 pub use waveform::{Move, Waveform};

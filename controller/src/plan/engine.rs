@@ -1,0 +1,503 @@
+//! The planners' common engine: every FPU advances on the 125 ms segment grid, a policy
+//! proposes its moves in order of preference, and a move is accepted only if the FPU can
+//! still brake to rest afterwards without touching any neighbour's committed motion.
+//!
+//! Safety by induction: each FPU's committed future (this segment, then braking) is
+//! compatible with every neighbour's. Braking is always one of the choices and needs no
+//! check — decided neighbours checked themselves against it, undecided ones will — so no
+//! FPU is ever left without a safe move. FPUs of one colour (no two of them can touch) are
+//! decided in parallel, colours one after another, which keeps results independent of the
+//! number of threads.
+//!
+//! A pair of futures is checked with a conservative bound: every arm moves monotonically
+//! over a future, no zone point moves further than [`Geometry::displacement`], so if the
+//! like-zone clearance at both ends of an interval is at least half the pair's combined
+//! displacement over it, the zones cannot meet inside it. Intervals that fail are halved,
+//! down to fractions of one segment.
+
+use focal_plane::contact::{self, Placed};
+use focal_plane::kinematics::{self, ArmAngles, Arms};
+use focal_plane::layout::Layout;
+use focal_plane::neighbours::Neighbours;
+use focal_plane::zones::ZoneSet;
+use rayon::prelude::*;
+
+use super::motion::{ArmState, ArmStep, Ladder, braking_steps};
+use super::rules::Limits;
+
+/// Clearance (mm) kept on top of the bound, for rounding.
+pub const EPSILON_MM: f64 = 1e-3;
+
+/// The geometry the planners share, built once per layout.
+pub struct Geometry {
+    /// Per FPU, in layout order.
+    pub arms: Vec<Arms>,
+    /// The avoidance zones.
+    pub zones: ZoneSet,
+    /// FPUs that can touch each one.
+    pub reach: Vec<Vec<usize>>,
+    /// FPUs grouped so that no two of a group can touch.
+    pub colours: Vec<Vec<usize>>,
+    /// The speed ladder.
+    pub ladder: Ladder,
+    /// Motor limits.
+    pub limits: Limits,
+    /// Per FPU, the travel limits as step counts: `[[alpha low, high], [beta low, high]]`.
+    pub travel: Vec<[[i32; 2]; 2]>,
+}
+
+impl Geometry {
+    /// For a layout.
+    pub fn new(layout: &Layout, zones: ZoneSet, limits: Limits) -> Geometry {
+        let reach = Neighbours::of(layout).reach;
+        let colours = colour(&reach);
+        let arms = Arms::of_layout(layout);
+        let travel = arms
+            .iter()
+            .map(|a| {
+                let (alo, ahi) = a.alpha_limits;
+                let (blo, bhi) = a.beta_limits;
+                let steps = |lo: f64, hi: f64, per: f64, datum: f64| {
+                    [
+                        ((lo - datum) * per - 1e-6).ceil() as i32,
+                        ((hi - datum) * per + 1e-6).floor() as i32,
+                    ]
+                };
+                [
+                    steps(
+                        alo,
+                        ahi,
+                        kinematics::ALPHA_STEPS_PER_DEGREE,
+                        kinematics::ALPHA_DATUM_DEG,
+                    ),
+                    steps(
+                        blo,
+                        bhi,
+                        kinematics::BETA_STEPS_PER_DEGREE,
+                        kinematics::BETA_DATUM_DEG,
+                    ),
+                ]
+            })
+            .collect();
+        Geometry {
+            arms,
+            travel,
+            zones,
+            reach,
+            colours,
+            ladder: Ladder::new(&limits),
+            limits,
+        }
+    }
+
+    /// Number of FPUs.
+    pub fn len(&self) -> usize {
+        self.arms.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.arms.is_empty()
+    }
+
+    /// Bound on how far (mm) any zone point moves when the arms run `steps`.
+    pub fn displacement(&self, steps: [f64; 2]) -> f64 {
+        let da = (steps[0].abs() / kinematics::ALPHA_STEPS_PER_DEGREE).to_radians();
+        let db = (steps[1].abs() / kinematics::BETA_STEPS_PER_DEGREE).to_radians();
+        self.zones.extent_from_centre * da + self.zones.beta_extent_from_elbow * db
+    }
+
+    /// FPU `i` placed at (possibly fractional) step counts.
+    pub fn placed(&self, i: usize, steps: [f64; 2]) -> Placed {
+        Placed::new(&self.arms[i], angles(steps))
+    }
+
+    /// Like-zone separation (mm) of two placed FPUs, from the fast capsule clearance, or
+    /// the exact distance when the fast one is below `need`.
+    pub fn separation(&self, a: &Placed, b: &Placed, need: f64) -> f64 {
+        let fast = contact::clearance(&self.zones, a, b);
+        if fast >= need {
+            fast
+        } else {
+            contact::distance(&self.zones, a, b)
+        }
+    }
+}
+
+/// Conventional angles of fractional step counts.
+pub fn angles(steps: [f64; 2]) -> ArmAngles {
+    ArmAngles {
+        alpha: steps[0] / kinematics::ALPHA_STEPS_PER_DEGREE + kinematics::ALPHA_DATUM_DEG,
+        beta: steps[1] / kinematics::BETA_STEPS_PER_DEGREE + kinematics::BETA_DATUM_DEG,
+    }
+}
+
+/// Greedy colouring of the touch graph, in index order.
+fn colour(reach: &[Vec<usize>]) -> Vec<Vec<usize>> {
+    let mut of = vec![usize::MAX; reach.len()];
+    let mut colours: Vec<Vec<usize>> = Vec::new();
+    for i in 0..reach.len() {
+        let used: Vec<usize> = reach[i]
+            .iter()
+            .map(|&j| of[j])
+            .filter(|&c| c != usize::MAX)
+            .collect();
+        let c = (0..)
+            .find(|c| !used.contains(c))
+            .expect("some colour is free");
+        if c == colours.len() {
+            colours.push(Vec::new());
+        }
+        colours[c].push(i);
+        of[i] = c;
+    }
+    colours
+}
+
+/// One FPU during planning.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Agent {
+    /// Arm states at the start of the current segment.
+    pub state: [ArmState; 2],
+    /// Where the agent is heading.
+    pub goal: [i32; 2],
+    /// Never moves (locked, broken, or held back by the planner).
+    pub fixed: bool,
+    /// Committed steps from the current segment on: braking to rest unless a decision of
+    /// this segment replaced them.
+    pub future: Vec<[i32; 2]>,
+    /// Arm states after the current segment, once decided.
+    pub next: [ArmState; 2],
+    /// Consecutive segments in which the policy's first choice was refused.
+    pub blocked: u32,
+    /// Segments in which the policy's first choice was refused, over the whole run.
+    pub refusals: u32,
+}
+
+impl Agent {
+    /// At rest at `at`, heading for `goal`.
+    pub fn new(at: [i32; 2], goal: [i32; 2], fixed: bool) -> Agent {
+        let state = [ArmState::rest(at[0]), ArmState::rest(at[1])];
+        Agent {
+            state,
+            goal,
+            fixed,
+            future: Vec::new(),
+            next: state,
+            blocked: 0,
+            refusals: 0,
+        }
+    }
+
+    /// Step counts at the start of the current segment.
+    pub fn at(&self) -> [i32; 2] {
+        [self.state[0].pos, self.state[1].pos]
+    }
+
+    /// At rest on the goal.
+    pub fn settled(&self) -> bool {
+        self.state[0].settled(self.goal[0]) && self.state[1].settled(self.goal[1])
+    }
+}
+
+/// What a policy sees.
+pub struct View<'a> {
+    /// The geometry.
+    pub geometry: &'a Geometry,
+    /// Every agent (neighbours of an undecided colour still show their braking future).
+    pub agents: &'a [Agent],
+    /// The segment being decided.
+    pub segment: usize,
+}
+
+/// Proposes an FPU's moves for one segment.
+pub trait Policy: Sync {
+    /// Choices for agent `i`, best first; the engine takes the first that is safe, and
+    /// brakes if none is.
+    fn propose(&self, view: &View<'_>, i: usize, out: &mut Vec<[ArmStep; 2]>);
+}
+
+/// Options of a run.
+#[derive(Debug, Clone, Copy)]
+pub struct RunOptions {
+    /// At most this many segments.
+    pub max_segments: usize,
+    /// From this segment on nobody is asked: every FPU brakes to rest.
+    pub brake_from: usize,
+    /// Stop after this many segments in which nothing moved.
+    pub patience: usize,
+}
+
+/// Runs agents until all are settled, nothing moves for `patience` segments, or the
+/// segment limit; returns each agent's steps per segment (all of the same length).
+pub fn run<P: Policy>(
+    g: &Geometry,
+    agents: &mut [Agent],
+    policy: &P,
+    options: RunOptions,
+) -> Vec<Vec<[i32; 2]>> {
+    let mut steps: Vec<Vec<[i32; 2]>> = vec![Vec::new(); agents.len()];
+    let mut still = 0;
+    for k in 0..options.max_segments {
+        if agents.iter().all(Agent::settled) || still >= options.patience {
+            break;
+        }
+        for a in agents.iter_mut() {
+            a.next = [a.state[0].brake(&g.ladder), a.state[1].brake(&g.ladder)].map(|s| s.next);
+        }
+        if k < options.brake_from {
+            let n = g.colours.len();
+            {
+                for c in 0..n {
+                    let colour = &g.colours[(c + k) % n];
+                    let view = View {
+                        geometry: g,
+                        agents,
+                        segment: k,
+                    };
+                    let decisions: Vec<Option<Decision>> = colour
+                        .par_iter()
+                        .map_init(Vec::new, |buf, &i| decide(&view, policy, i, buf))
+                        .collect();
+                    for (&i, d) in colour.iter().zip(decisions) {
+                        let a = &mut agents[i];
+                        match d {
+                            Some(d) => {
+                                a.next = d.next;
+                                a.future = d.future;
+                                a.blocked = if d.first { 0 } else { a.blocked + 1 };
+                                a.refusals += u32::from(!d.first);
+                            }
+                            None => {
+                                a.blocked += 1;
+                                a.refusals += 1;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let mut moved = false;
+        for (a, s) in agents.iter_mut().zip(steps.iter_mut()) {
+            let now = if a.future.is_empty() {
+                [0, 0]
+            } else {
+                a.future.remove(0)
+            };
+            moved |= now != [0, 0];
+            s.push(now);
+            a.state = a.next;
+        }
+        still = if moved { 0 } else { still + 1 };
+    }
+    // Trailing segments where nothing moved are dropped.
+    let len = steps.first().map_or(0, Vec::len);
+    let used = (0..len)
+        .rev()
+        .find(|&k| steps.iter().any(|s| s[k] != [0, 0]))
+        .map_or(0, |k| k + 1);
+    for s in &mut steps {
+        s.truncate(used);
+    }
+    steps
+}
+
+struct Decision {
+    next: [ArmState; 2],
+    future: Vec<[i32; 2]>,
+    /// Whether it was the policy's first choice.
+    first: bool,
+}
+
+fn decide<P: Policy>(
+    view: &View<'_>,
+    policy: &P,
+    i: usize,
+    buf: &mut Vec<[ArmStep; 2]>,
+) -> Option<Decision> {
+    let a = &view.agents[i];
+    if a.fixed {
+        return None;
+    }
+    let g = view.geometry;
+    buf.clear();
+    policy.propose(view, i, buf);
+    let default = [a.state[0].brake(&g.ladder), a.state[1].brake(&g.ladder)];
+    for (rank, c) in buf.iter().enumerate() {
+        if *c == default {
+            return Some(Decision {
+                next: a.next,
+                future: a.future.clone(),
+                first: rank == 0,
+            });
+        }
+        let future = future_of(&g.ladder, c);
+        if within_travel(g, i, a.at(), &future) && safe(view, i, &future) {
+            return Some(Decision {
+                next: [c[0].next, c[1].next],
+                future,
+                first: rank == 0,
+            });
+        }
+    }
+    None
+}
+
+/// For debugging: the policy's choices for agent `i` and, for each, the first neighbour
+/// that refuses it (`Some(usize::MAX)` for the travel limits).
+pub fn explain<P: Policy>(view: &View<'_>, policy: &P, i: usize) -> Vec<([i32; 2], Option<usize>)> {
+    let g = view.geometry;
+    let a = &view.agents[i];
+    let mut buf = Vec::new();
+    policy.propose(view, i, &mut buf);
+    buf.iter()
+        .map(|c| {
+            let future = future_of(&g.ladder, c);
+            let who = if !within_travel(g, i, a.at(), &future) {
+                Some(usize::MAX)
+            } else {
+                g.reach[i].iter().copied().find(|&j| {
+                    let b = &view.agents[j];
+                    !pair_safe(g, (i, a.at(), &future), (j, b.at(), &b.future))
+                })
+            };
+            ([c[0].steps, c[1].steps], who)
+        })
+        .collect()
+}
+
+/// This segment's steps followed by braking to rest.
+pub fn future_of(ladder: &Ladder, c: &[ArmStep; 2]) -> Vec<[i32; 2]> {
+    let mut tails = [Vec::new(), Vec::new()];
+    for arm in 0..2 {
+        braking_steps(ladder, c[arm].next, &mut tails[arm]);
+    }
+    let n = 1 + tails[0].len().max(tails[1].len());
+    let mut f = Vec::with_capacity(n);
+    f.push([c[0].steps, c[1].steps]);
+    for k in 0..n - 1 {
+        f.push([
+            tails[0].get(k).copied().unwrap_or(0),
+            tails[1].get(k).copied().unwrap_or(0),
+        ]);
+    }
+    f
+}
+
+/// Whether a future stays inside FPU `i`'s travel limits.
+fn within_travel(g: &Geometry, i: usize, at: [i32; 2], future: &[[i32; 2]]) -> bool {
+    let mut p = at;
+    let t = &g.travel[i];
+    future.iter().all(|s| {
+        p = [p[0] + s[0], p[1] + s[1]];
+        (0..2).all(|arm| (t[arm][0]..=t[arm][1]).contains(&p[arm]))
+    })
+}
+
+/// Whether agent `i` with `future` keeps clear of every neighbour's committed future.
+fn safe(view: &View<'_>, i: usize, future: &[[i32; 2]]) -> bool {
+    let g = view.geometry;
+    let a = &view.agents[i];
+    g.reach[i].iter().all(|&j| {
+        let b = &view.agents[j];
+        pair_safe(g, (i, a.at(), future), (j, b.at(), &b.future))
+    })
+}
+
+type Track<'a> = (usize, [i32; 2], &'a [[i32; 2]]);
+
+/// Positions at every segment boundary of a future, as fractional step counts.
+fn boundaries(at: [i32; 2], f: &[[i32; 2]], h: usize) -> Vec<[f64; 2]> {
+    let mut p = [at[0] as f64, at[1] as f64];
+    let mut v = Vec::with_capacity(h + 1);
+    v.push(p);
+    for k in 0..h {
+        let s = f.get(k).copied().unwrap_or([0, 0]);
+        p = [p[0] + s[0] as f64, p[1] + s[1] as f64];
+        v.push(p);
+    }
+    v
+}
+
+/// Whether two monotone futures keep the FPUs apart.
+pub fn pair_safe(g: &Geometry, a: Track<'_>, b: Track<'_>) -> bool {
+    let h = a.2.len().max(b.2.len());
+    if h == 0 {
+        return true;
+    }
+    let pa = boundaries(a.1, a.2, h);
+    let pb = boundaries(b.1, b.2, h);
+    let mut cache: Vec<Option<f64>> = vec![None; h + 1];
+    let mut sep = |k: usize, need: f64| -> f64 {
+        match cache[k] {
+            Some(d) if d >= need => d,
+            _ => {
+                let d = g.separation(&g.placed(a.0, pa[k]), &g.placed(b.0, pb[k]), need);
+                cache[k] = Some(d);
+                d
+            }
+        }
+    };
+    interval_safe(g, &pa, &pb, 0, h, &mut sep, a, b)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn interval_safe(
+    g: &Geometry,
+    pa: &[[f64; 2]],
+    pb: &[[f64; 2]],
+    k0: usize,
+    k1: usize,
+    sep: &mut impl FnMut(usize, f64) -> f64,
+    a: Track<'_>,
+    b: Track<'_>,
+) -> bool {
+    let delta = |p: &[[f64; 2]]| [p[k1][0] - p[k0][0], p[k1][1] - p[k0][1]];
+    let travel = g.displacement(delta(pa)) + g.displacement(delta(pb));
+    let need = travel / 2.0 + EPSILON_MM;
+    if travel == 0.0 {
+        // Both still: apart now means apart throughout (a touching start is not ours to fix).
+        return true;
+    }
+    if sep(k0, need) >= need && sep(k1, need) >= need {
+        return true;
+    }
+    if k1 - k0 > 1 {
+        let mid = (k0 + k1) / 2;
+        return interval_safe(g, pa, pb, k0, mid, sep, a, b)
+            && interval_safe(g, pa, pb, mid, k1, sep, a, b);
+    }
+    segment_safe(g, a, b, pa[k0], pb[k0], delta(pa), delta(pb))
+}
+
+/// One segment, halved in time down to an eighth, when every element in it runs evenly
+/// over the whole segment (no short element, whose timing depends on the direction the
+/// move is played in).
+fn segment_safe(
+    g: &Geometry,
+    a: Track<'_>,
+    b: Track<'_>,
+    from_a: [f64; 2],
+    from_b: [f64; 2],
+    da: [f64; 2],
+    db: [f64; 2],
+) -> bool {
+    let min = g.limits.min as f64;
+    let even = |d: [f64; 2]| d.iter().all(|&s| s == 0.0 || s.abs() >= min);
+    if !(even(da) && even(db)) {
+        return false;
+    }
+    let pieces = 8;
+    let at = |from: [f64; 2], d: [f64; 2], t: f64| [from[0] + t * d[0], from[1] + t * d[1]];
+    let travel = (g.displacement(da) + g.displacement(db)) / pieces as f64;
+    let need = travel / 2.0 + EPSILON_MM;
+    (0..=pieces).all(|p| {
+        let t = p as f64 / pieces as f64;
+        let d = g.separation(
+            &g.placed(a.0, at(from_a, da, t)),
+            &g.placed(b.0, at(from_b, db, t)),
+            need,
+        );
+        d >= need
+    })
+}

@@ -1,0 +1,253 @@
+//! The planners' common frame: a problem (start, goals, fixed FPUs) and a plan (the move,
+//! every FPU's outcome and why, and the independent verification's report).
+
+use std::time::Duration;
+
+use focal_plane::conflict::{self, CheckOptions, Verdict};
+use focal_plane::geometry::Point;
+use focal_plane::kinematics::{self, ArmAngles};
+use focal_plane::layout::Layout;
+use focal_plane::neighbours::Neighbours;
+use focal_plane::targets::TargetSet;
+use focal_plane::zones::ZoneSet;
+
+use super::pathfile::{FpuPath, Outcome, PathFile, TargetPoint};
+use super::verify::Report;
+use super::waveform::Move;
+
+/// Where one FPU should go.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Goal {
+    /// No target: stay where it starts.
+    Stay,
+    /// Locked or broken: a fixed obstacle.
+    Fixed,
+    /// A fibre target, as step counts.
+    Target {
+        /// Alpha and beta step counts on target.
+        steps: [i32; 2],
+        /// The fibre position (mm).
+        point: Point,
+    },
+}
+
+/// Why an FPU does not end on a target.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Why {
+    /// No target was given.
+    NoTarget,
+    /// The target is outside its patrol area or limits.
+    OutOfReach,
+    /// On target it would overlap a neighbour's target; the other one was kept.
+    TargetConflict,
+    /// The planner could not bring it to the target without risking a contact.
+    Deadlock,
+    /// It is fixed.
+    Fixed,
+}
+
+/// A planning problem.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Problem {
+    /// Start step counts, per FPU in layout order.
+    pub start: Vec<[i32; 2]>,
+    /// Goals, per FPU.
+    pub goals: Vec<Goal>,
+    /// Targets dropped before planning (unreachable or conflicting), per FPU.
+    pub rejected: Vec<Option<Why>>,
+}
+
+/// Steps of conventional angles.
+pub fn steps_of(a: ArmAngles) -> [i32; 2] {
+    [
+        kinematics::alpha_steps(a.alpha),
+        kinematics::beta_steps(a.beta),
+    ]
+}
+
+/// Home: both arms at their datums.
+pub const DATUM: [i32; 2] = [0, 0];
+
+impl Problem {
+    /// Every FPU from `start` to the targets of `set`, after the conflict check: of each
+    /// overlapping group the FPU with most overlaps is dropped first (then the lower
+    /// priority, then the higher id) until no overlap remains; unreachable targets are
+    /// dropped; `fixed` lists layout indices that must not move.
+    pub fn from_targets(
+        layout: &Layout,
+        zones: &ZoneSet,
+        neighbours: &Neighbours,
+        set: &TargetSet,
+        start: Vec<[i32; 2]>,
+        fixed: &[usize],
+    ) -> Problem {
+        let n = layout.units.len();
+        let rest = start.first().copied().unwrap_or(DATUM);
+        let options = CheckOptions {
+            rest: ArmAngles {
+                alpha: kinematics::alpha_deg(rest[0]),
+                beta: kinematics::beta_deg(rest[1]),
+            },
+            free_all_parities: false,
+        };
+        let report = conflict::check(layout, zones, neighbours, set, options);
+        let mut goals = vec![Goal::Stay; n];
+        let mut rejected = vec![None; n];
+        let mut overlaps: Vec<Vec<usize>> = vec![Vec::new(); n];
+        let point_of = |i: usize| {
+            let id = layout.units[i].id;
+            set.targets
+                .iter()
+                .find(|t| t.fpu == id)
+                .map(|t| (t.position(), t.priority))
+        };
+        for (i, v) in report.verdicts.iter().enumerate() {
+            match v {
+                Verdict::Unassigned => rejected[i] = Some(Why::NoTarget),
+                Verdict::Unreachable => rejected[i] = Some(Why::OutOfReach),
+                Verdict::Clear { angles, .. } | Verdict::Conflict { angles, .. } => {
+                    let point = point_of(i).map_or(Point::new(0.0, 0.0), |p| p.0);
+                    goals[i] = Goal::Target {
+                        steps: steps_of(*angles),
+                        point,
+                    };
+                    if let Verdict::Conflict { with, .. } = v {
+                        overlaps[i] = with.iter().filter_map(|&id| layout.index_of(id)).collect();
+                    }
+                }
+            }
+        }
+        // Drop the most-overlapping FPU until no overlap remains.
+        loop {
+            let worst = (0..n)
+                .filter(|&i| !overlaps[i].is_empty())
+                .max_by_key(|&i| {
+                    let prio = point_of(i).map_or(u32::MAX, |p| p.1);
+                    (overlaps[i].len(), prio, std::cmp::Reverse(usize::MAX - i))
+                });
+            let Some(w) = worst else { break };
+            for j in std::mem::take(&mut overlaps[w]) {
+                overlaps[j].retain(|&k| k != w);
+            }
+            goals[w] = Goal::Stay;
+            rejected[w] = Some(Why::TargetConflict);
+        }
+        for &i in fixed {
+            goals[i] = Goal::Fixed;
+            rejected[i] = Some(Why::Fixed);
+        }
+        Problem {
+            start,
+            goals,
+            rejected,
+        }
+    }
+
+    /// Where each FPU should end.
+    pub fn end(&self) -> Vec<[i32; 2]> {
+        self.goals
+            .iter()
+            .zip(&self.start)
+            .map(|(g, s)| match g {
+                Goal::Target { steps, .. } => *steps,
+                Goal::Stay | Goal::Fixed => *s,
+            })
+            .collect()
+    }
+
+    /// FPUs with a target to plan for.
+    pub fn assigned(&self) -> usize {
+        self.goals
+            .iter()
+            .filter(|g| matches!(g, Goal::Target { .. }))
+            .count()
+    }
+}
+
+/// One FPU's result.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FpuResult {
+    /// What happened.
+    pub outcome: Outcome,
+    /// Why, when it is not on a target.
+    pub why: Option<Why>,
+}
+
+/// A planned and verified move.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// The forward waveforms from the problem's start.
+    pub mv: Move,
+    /// Per FPU.
+    pub results: Vec<FpuResult>,
+    /// Independent verification of `mv`.
+    pub report: Report,
+    /// Time spent planning (including waveform generation).
+    pub planning: Duration,
+    /// Time spent in verification.
+    pub verification: Duration,
+}
+
+impl Plan {
+    /// FPUs that end on their targets.
+    pub fn reached(&self) -> usize {
+        self.results
+            .iter()
+            .filter(|r| r.outcome == Outcome::Reached)
+            .count()
+    }
+
+    /// The path file of this plan.
+    pub fn to_path_file(&self, layout: &Layout, problem: &Problem, source: &str) -> PathFile {
+        let fpus = layout
+            .units
+            .iter()
+            .enumerate()
+            .map(|(i, u)| FpuPath {
+                fpu: u.id,
+                start_steps: problem.start[i],
+                target: match problem.goals[i] {
+                    Goal::Target { point, .. } => Some(TargetPoint {
+                        x_mm: point.x,
+                        y_mm: point.y,
+                    }),
+                    _ => None,
+                },
+                outcome: self.results[i].outcome,
+                segments: self.mv.waveforms[i].clone(),
+            })
+            .collect();
+        PathFile {
+            format: super::pathfile::FORMAT.into(),
+            version: super::pathfile::VERSION,
+            layout: source.into(),
+            segment_ms: 125.0,
+            fpus,
+        }
+    }
+}
+
+/// A plan that failed the independent verification: never executed.
+#[derive(Debug, Clone)]
+pub struct Rejected {
+    /// What verification found.
+    pub report: Report,
+}
+
+impl std::fmt::Display for Rejected {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "the plan failed independent verification: {} collisions, {} limit breaches, {} rule violations{}",
+            self.report.collisions.len(),
+            self.report.limits.len(),
+            self.report.rules.len(),
+            self.report
+                .shape
+                .as_ref()
+                .map_or(String::new(), |s| format!(", {s}"))
+        )
+    }
+}
+
+impl std::error::Error for Rejected {}

@@ -1,0 +1,384 @@
+//! Scrooge (seed §3.3): planned backwards, from the targets to the start, and reversed.
+//!
+//! Played backwards every FPU leaves its target for its start position — for a new field
+//! the folded datum, where there is room for everyone — so the greedy choice almost always
+//! exists. Each segment an FPU takes, of its moves on the speed ladder (each arm faster,
+//! the same or slower: the seed's nine options, plus the landing element), the one with the
+//! lowest cost (the segments both arms still need to reach the goal, the seed's eq. 4 in
+//! time rather than angle) that the engine accepts as safe. The Markov-chain variant lets a
+//! blocked FPU choose by *phobia* instead (lowest energy, the seed's eq. 5: Σ 1/D² over its
+//! neighbours) with probability 1 − greed, which dissolves most standoffs.
+//!
+//! An FPU still away from its start at the end is deadlocked: in forward time it could not
+//! leave the start for its target. Resolution drops the target of one FPU per deadlocked
+//! group — the one with the most deadlocked neighbours, so that as many as possible stay on
+//! target — and plans again; whatever is still deadlocked after the last round is dropped.
+//! Every random draw is a function of (seed, round, segment, FPU), so plans are reproducible
+//! and independent of the number of threads.
+
+use std::time::Instant;
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::engine::{self, Agent, Geometry, Policy, RunOptions, View};
+use super::motion::{ArmState, ArmStep, Ladder};
+use super::pathfile::Outcome;
+use super::problem::{FpuResult, Goal, Plan, Problem, Rejected, Why};
+use super::verify::Verifier;
+use super::waveform::Move;
+
+/// Options of the planner.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScroogeOptions {
+    /// `None`: greedy. `Some(greed)`: Markov chain, a blocked FPU follows its cost with
+    /// probability `greed` and its phobia otherwise.
+    pub markov: Option<f64>,
+    /// Seed of the Markov chain.
+    pub seed: u64,
+    /// Planning rounds (each after dropping deadlocked targets).
+    pub rounds: usize,
+    /// Longest move (segments).
+    pub max_segments: usize,
+}
+
+impl Default for ScroogeOptions {
+    fn default() -> Self {
+        ScroogeOptions {
+            markov: Some(0.8),
+            seed: 1,
+            rounds: 4,
+            max_segments: 256,
+        }
+    }
+}
+
+struct Scrooge {
+    markov: Option<f64>,
+    beta_first: bool,
+    seed: u64,
+}
+
+fn arm_options(ladder: &Ladder, s: ArmState, goal: i32) -> Vec<(ArmStep, u32)> {
+    let mut v = Vec::with_capacity(5);
+    s.options(ladder, goal, &mut v);
+    let direct = s.direct(ladder, goal);
+    let mut scored: Vec<(ArmStep, u32)> = v
+        .into_iter()
+        .map(|o| (o, o.next.time_to_go(ladder, goal)))
+        .collect();
+    // The time-optimal choice first among equals.
+    scored.sort_by_key(|(o, t)| (*t, *o != direct));
+    scored
+}
+
+/// Like-zone energy of agent `i` at `next` against its neighbours after their next step.
+fn energy(view: &View<'_>, i: usize, c: &[ArmStep; 2]) -> f64 {
+    let g = view.geometry;
+    let me = g.placed(i, [c[0].next.pos as f64, c[1].next.pos as f64]);
+    g.reach[i]
+        .iter()
+        .map(|&j| {
+            let b = &view.agents[j];
+            let s = b.future.first().copied().unwrap_or([0, 0]);
+            let at = b.at();
+            let other = g.placed(j, [(at[0] + s[0]) as f64, (at[1] + s[1]) as f64]);
+            let d = focal_plane::contact::clearance(&g.zones, &me, &other).max(0.05);
+            1.0 / (d * d)
+        })
+        .sum()
+}
+
+impl Policy for Scrooge {
+    fn propose(&self, view: &View<'_>, i: usize, out: &mut Vec<[ArmStep; 2]>) {
+        let a = &view.agents[i];
+        let ladder = &view.geometry.ladder;
+        if a.settled() {
+            out.push([a.state[0].brake(ladder), a.state[1].brake(ladder)]);
+            return;
+        }
+        // Beta first: alpha waits where it is until beta is SAFE, after which no move of the
+        // folded arm can touch a folded neighbour.
+        let safe_beta = (focal_plane::kinematics::SAFE_BETA_DEG
+            * focal_plane::kinematics::BETA_STEPS_PER_DEGREE) as i32;
+        let alpha_goal = if self.beta_first && (a.state[1].pos - a.goal[1]).abs() > safe_beta {
+            a.state[0].stopping_point(ladder)
+        } else {
+            a.goal[0]
+        };
+        let oa = arm_options(ladder, a.state[0], alpha_goal);
+        let ob = arm_options(ladder, a.state[1], a.goal[1]);
+        let mut combos: Vec<([ArmStep; 2], u32, u32)> = Vec::with_capacity(oa.len() * ob.len());
+        for &(x, tx) in &oa {
+            for &(y, ty) in &ob {
+                combos.push(([x, y], tx + ty, tx.max(ty)));
+            }
+        }
+        // Stable: the time-optimal pair stays ahead of its equals.
+        combos.sort_by_key(|c| (c.1, c.2));
+        if let Some(greed) = self.markov
+            && a.blocked > 0
+        {
+            let mut rng = ChaCha8Rng::seed_from_u64(
+                self.seed
+                    ^ (view.segment as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+                    ^ (i as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F),
+            );
+            if rng.random::<f64>() >= greed {
+                let mut by_energy: Vec<([ArmStep; 2], f64)> = combos
+                    .iter()
+                    .map(|c| (c.0, energy(view, i, &c.0)))
+                    .collect();
+                by_energy.sort_by(|x, y| x.1.total_cmp(&y.1));
+                out.extend(by_energy.into_iter().map(|c| c.0));
+                return;
+            }
+        }
+        out.extend(combos.into_iter().map(|c| c.0));
+    }
+}
+
+/// Plans `problem` and verifies the result with `verifier`.
+pub fn plan(
+    g: &Geometry,
+    problem: &Problem,
+    verifier: &Verifier,
+    options: &ScroogeOptions,
+) -> Result<Plan, Rejected> {
+    let t0 = Instant::now();
+    let n = g.len();
+    let mut dropped = vec![false; n];
+    let mut round = 0;
+    let backward = loop {
+        let mut agents: Vec<Agent> = (0..n)
+            .map(|i| {
+                let s = problem.start[i];
+                match problem.goals[i] {
+                    Goal::Target { steps, .. } if !dropped[i] => Agent::new(steps, s, false),
+                    _ => Agent::new(s, s, true),
+                }
+            })
+            .collect();
+        let policy = Scrooge {
+            markov: options.markov,
+            beta_first: std::env::var_os("FPS_BETA_FIRST").is_some(),
+            seed: options.seed.wrapping_add(round as u64),
+        };
+        let run = RunOptions {
+            max_segments: options.max_segments,
+            brake_from: options.max_segments,
+            patience: if options.markov.is_some() { 24 } else { 2 },
+        };
+        let backward = engine::run(g, &mut agents, &policy, run);
+        let stuck: Vec<usize> = (0..n).filter(|&i| !agents[i].settled()).collect();
+        if std::env::var_os("FPS_PLAN_DEBUG").is_some() {
+            eprintln!(
+                "round {round}: {} segments, {} stuck, {:?}",
+                backward.first().map_or(0, Vec::len),
+                stuck.len(),
+                t0.elapsed()
+            );
+            let mut hist = [0usize; 6];
+            for &i in &stuck {
+                let e = |k: usize| match problem.goals[k] {
+                    Goal::Target { steps, .. } if !dropped[k] => steps,
+                    _ => problem.start[k],
+                };
+                let pa = g.placed(i, [e(i)[0] as f64, e(i)[1] as f64]);
+                let d = g.reach[i]
+                    .iter()
+                    .map(|&j| {
+                        g.separation(&pa, &g.placed(j, [e(j)[0] as f64, e(j)[1] as f64]), 1e9)
+                    })
+                    .fold(f64::INFINITY, f64::min);
+                let b = [0.1, 0.3, 1.0, 2.0, 5.0]
+                    .iter()
+                    .position(|&x| d < x)
+                    .unwrap_or(5);
+                hist[b] += 1;
+            }
+            let late = stuck.iter().filter(|&&i| agents[i].blocked == 0).count();
+            eprintln!("  moving freely at the end: {late}");
+            let mut r: Vec<(u32, usize, [i32; 2])> = stuck
+                .iter()
+                .map(|&i| (agents[i].refusals, i, agents[i].at()))
+                .collect();
+            r.sort();
+            eprintln!("  refusals: {:?}", r);
+            eprintln!("  initial separation of stuck (<0.1, <0.3, <1, <2, <5, more): {hist:?}");
+            if let Some(k) = std::env::var("FPS_PLAN_SVG")
+                .ok()
+                .and_then(|v| v.parse::<usize>().ok())
+                && round == 0
+            {
+                let i = stuck[k.min(stuck.len() - 1)];
+                let mut pic = focal_plane::svg::Picture::new(&format!("stuck {i}"));
+                for &j in std::iter::once(&i).chain(&g.reach[i]) {
+                    let at = agents[j].at();
+                    let fill = if j == i {
+                        "#d00"
+                    } else if agents[j].settled() {
+                        "#888"
+                    } else {
+                        "#00c"
+                    };
+                    pic.fpu(
+                        &g.arms[j],
+                        &g.zones,
+                        engine::angles([at[0] as f64, at[1] as f64]),
+                        fill,
+                        &j.to_string(),
+                    );
+                }
+                std::fs::write("/tmp/stuck.svg", pic.render(1000)).unwrap();
+            }
+            for &i in stuck.iter().take(4) {
+                let a = &agents[i];
+                eprintln!(
+                    "  {i}: at {:?} goal {:?} rungs {:?} blocked {}",
+                    a.at(),
+                    a.goal,
+                    [a.state[0].rung, a.state[1].rung],
+                    a.blocked
+                );
+                let view = View {
+                    geometry: g,
+                    agents: &agents,
+                    segment: 0,
+                };
+                for (c, who) in engine::explain(&view, &policy, i).into_iter().take(4) {
+                    let w = who.map(|j| {
+                        if j == usize::MAX {
+                            "limits".to_string()
+                        } else {
+                            format!(
+                                "{j} at {:?} goal {:?} settled {}",
+                                agents[j].at(),
+                                agents[j].goal,
+                                agents[j].settled()
+                            )
+                        }
+                    });
+                    eprintln!("     {c:?}: refused by {w:?}");
+                }
+            }
+        }
+        if stuck.is_empty() {
+            break backward;
+        }
+        // Each round drops at least one target, so this ends.
+        let last = round + 1 >= options.rounds.max(1);
+        for i in drops(g, &stuck, last) {
+            dropped[i] = true;
+        }
+        round += 1;
+    };
+    let mv = reverse(&backward, n);
+    let results = results(problem, &dropped);
+    finish(problem, verifier, mv, results, t0)
+}
+
+/// Deadlocked FPUs whose targets are dropped: on the last round all of them, else one per
+/// group of mutually reachable deadlocked FPUs, the one with most deadlocked neighbours.
+fn drops(g: &Geometry, stuck: &[usize], all: bool) -> Vec<usize> {
+    if all {
+        return stuck.to_vec();
+    }
+    let is_stuck = |j: usize| stuck.binary_search(&j).is_ok();
+    let mut seen = vec![false; g.len()];
+    let mut out = Vec::new();
+    for &s in stuck {
+        if seen[s] {
+            continue;
+        }
+        let mut group = vec![s];
+        seen[s] = true;
+        let mut k = 0;
+        while k < group.len() {
+            for &j in &g.reach[group[k]] {
+                if is_stuck(j) && !seen[j] {
+                    seen[j] = true;
+                    group.push(j);
+                }
+            }
+            k += 1;
+        }
+        let worst = group
+            .iter()
+            .copied()
+            .max_by_key(|&i| (g.reach[i].iter().filter(|&&j| is_stuck(j)).count(), i))
+            .expect("group is non-empty");
+        out.push(worst);
+    }
+    out
+}
+
+/// The forward move of a backward plan: segments in reverse order, signs inverted.
+pub fn reverse(backward: &[Vec<[i32; 2]>], n: usize) -> Move {
+    let len = backward.first().map_or(0, Vec::len);
+    Move {
+        waveforms: (0..n)
+            .map(|i| {
+                backward
+                    .get(i)
+                    .map(|w| w.iter().rev().map(|s| [-s[0], -s[1]]).collect())
+                    .unwrap_or_else(|| vec![[0, 0]; len])
+            })
+            .collect(),
+    }
+}
+
+fn results(problem: &Problem, dropped: &[bool]) -> Vec<FpuResult> {
+    (0..problem.goals.len())
+        .map(|i| match (problem.goals[i], problem.rejected[i]) {
+            (Goal::Target { .. }, _) if dropped[i] => FpuResult {
+                outcome: Outcome::Stopped,
+                why: Some(Why::Deadlock),
+            },
+            (Goal::Target { .. }, _) => FpuResult {
+                outcome: Outcome::Reached,
+                why: None,
+            },
+            (Goal::Fixed, _) => FpuResult {
+                outcome: Outcome::Fixed,
+                why: Some(Why::Fixed),
+            },
+            (Goal::Stay, Some(Why::OutOfReach)) => FpuResult {
+                outcome: Outcome::Unreachable,
+                why: Some(Why::OutOfReach),
+            },
+            (Goal::Stay, Some(Why::TargetConflict)) => FpuResult {
+                outcome: Outcome::Stopped,
+                why: Some(Why::TargetConflict),
+            },
+            (Goal::Stay, _) => FpuResult {
+                outcome: Outcome::NotAssigned,
+                why: Some(Why::NoTarget),
+            },
+        })
+        .collect()
+}
+
+/// Verifies a planned move and wraps it up; a move that fails is never returned as a plan.
+pub fn finish(
+    problem: &Problem,
+    verifier: &Verifier,
+    mv: Move,
+    results: Vec<FpuResult>,
+    t0: Instant,
+) -> Result<Plan, Rejected> {
+    let planning = t0.elapsed();
+    let t1 = Instant::now();
+    let report = verifier.verify(&problem.start, &mv);
+    let verification = t1.elapsed();
+    if !report.ok() {
+        return Err(Rejected { report });
+    }
+    Ok(Plan {
+        mv,
+        results,
+        report,
+        planning,
+        verification,
+    })
+}
