@@ -172,6 +172,11 @@ pub struct Agent {
     pub blocked: u32,
     /// Segments in which the policy's first choice was refused, over the whole run.
     pub refusals: u32,
+    /// Until this segment the agent evades: it was blocked too long.
+    pub evade_until: usize,
+    /// Choices to replay segment by segment (from an earlier run), as long as they stay
+    /// safe; the first refusal hands the agent back to the policy for good.
+    pub script: Option<Vec<[ArmStep; 2]>>,
 }
 
 impl Agent {
@@ -186,6 +191,8 @@ impl Agent {
             next: state,
             blocked: 0,
             refusals: 0,
+            evade_until: 0,
+            script: None,
         }
     }
 
@@ -226,17 +233,33 @@ pub struct RunOptions {
     pub brake_from: usize,
     /// Stop after this many segments in which nothing moved.
     pub patience: usize,
+    /// After this many consecutive refusals an agent evades (0: never)…
+    pub evade_after: u32,
+    /// …for this many segments, plus a pseudo-random share of as many again.
+    pub evade_for: usize,
+    /// Seed of the evasion lengths.
+    pub seed: u64,
+}
+
+/// A pseudo-random number from a seed and two indices (splitmix64 finaliser), so that
+/// draws do not depend on the order or thread in which agents are decided.
+pub fn draw(seed: u64, a: u64, b: u64) -> u64 {
+    let mut z =
+        seed ^ a.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ b.wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
 }
 
 /// Runs agents until all are settled, nothing moves for `patience` segments, or the
-/// segment limit; returns each agent's steps per segment (all of the same length).
+/// segment limit; returns each agent's choices per segment (all of the same length).
 pub fn run<P: Policy>(
     g: &Geometry,
     agents: &mut [Agent],
     policy: &P,
     options: RunOptions,
-) -> Vec<Vec<[i32; 2]>> {
-    let mut steps: Vec<Vec<[i32; 2]>> = vec![Vec::new(); agents.len()];
+) -> Vec<Vec<[ArmStep; 2]>> {
+    let mut steps: Vec<Vec<[ArmStep; 2]>> = vec![Vec::new(); agents.len()];
     let mut still = 0;
     for k in 0..options.max_segments {
         if agents.iter().all(Agent::settled) || still >= options.patience {
@@ -255,23 +278,24 @@ pub fn run<P: Policy>(
                         agents,
                         segment: k,
                     };
-                    let decisions: Vec<Option<Decision>> = colour
+                    let decisions: Vec<Decision> = colour
                         .par_iter()
                         .map_init(Vec::new, |buf, &i| decide(&view, policy, i, buf))
                         .collect();
                     for (&i, d) in colour.iter().zip(decisions) {
                         let a = &mut agents[i];
-                        match d {
-                            Some(d) => {
-                                a.next = d.next;
-                                a.future = d.future;
-                                a.blocked = if d.first { 0 } else { a.blocked + 1 };
-                                a.refusals += u32::from(!d.first);
-                            }
-                            None => {
-                                a.blocked += 1;
-                                a.refusals += 1;
-                            }
+                        a.next = d.next;
+                        a.future = d.future;
+                        a.blocked = if d.first { 0 } else { a.blocked + 1 };
+                        a.refusals += u32::from(!d.first);
+                        if d.unscripted {
+                            a.script = None;
+                        }
+                        if options.evade_after > 0 && a.blocked >= options.evade_after {
+                            let extra = draw(options.seed, i as u64, k as u64)
+                                % (options.evade_for as u64 + 1);
+                            a.evade_until = k + 1 + options.evade_for + extra as usize;
+                            a.blocked = 0;
                         }
                     }
                 }
@@ -285,7 +309,10 @@ pub fn run<P: Policy>(
                 a.future.remove(0)
             };
             moved |= now != [0, 0];
-            s.push(now);
+            s.push([0, 1].map(|arm| ArmStep {
+                steps: now[arm],
+                next: a.next[arm],
+            }));
             a.state = a.next;
         }
         still = if moved { 0 } else { still + 1 };
@@ -294,7 +321,7 @@ pub fn run<P: Policy>(
     let len = steps.first().map_or(0, Vec::len);
     let used = (0..len)
         .rev()
-        .find(|&k| steps.iter().any(|s| s[k] != [0, 0]))
+        .find(|&k| steps.iter().any(|s| s[k][0].steps != 0 || s[k][1].steps != 0))
         .map_or(0, |k| k + 1);
     for s in &mut steps {
         s.truncate(used);
@@ -305,8 +332,10 @@ pub fn run<P: Policy>(
 struct Decision {
     next: [ArmState; 2],
     future: Vec<[i32; 2]>,
-    /// Whether it was the policy's first choice.
+    /// Whether it was the first choice (the script's, else the policy's).
     first: bool,
+    /// The script was refused.
+    unscripted: bool,
 }
 
 fn decide<P: Policy>(
@@ -314,33 +343,51 @@ fn decide<P: Policy>(
     policy: &P,
     i: usize,
     buf: &mut Vec<[ArmStep; 2]>,
-) -> Option<Decision> {
+) -> Decision {
     let a = &view.agents[i];
+    let keep = Decision {
+        next: a.next,
+        future: a.future.clone(),
+        first: false,
+        unscripted: false,
+    };
     if a.fixed {
-        return None;
+        return Decision { first: true, ..keep };
     }
     let g = view.geometry;
-    buf.clear();
-    policy.propose(view, i, buf);
     let default = [a.state[0].brake(&g.ladder), a.state[1].brake(&g.ladder)];
-    for (rank, c) in buf.iter().enumerate() {
+    let accept = |c: &[ArmStep; 2]| -> Option<Vec<[i32; 2]>> {
         if *c == default {
-            return Some(Decision {
-                next: a.next,
-                future: a.future.clone(),
-                first: rank == 0,
-            });
+            return Some(a.future.clone());
         }
         let future = future_of(&g.ladder, c);
-        if within_travel(g, i, a.at(), &future) && safe(view, i, &future) {
-            return Some(Decision {
+        (within_travel(g, i, a.at(), &future) && safe(view, i, &future)).then_some(future)
+    };
+    let mut unscripted = false;
+    if let Some(c) = a.script.as_ref().and_then(|s| s.get(view.segment)) {
+        if let Some(future) = accept(c) {
+            return Decision {
+                next: [c[0].next, c[1].next],
+                future,
+                first: true,
+                unscripted: false,
+            };
+        }
+        unscripted = true;
+    }
+    buf.clear();
+    policy.propose(view, i, buf);
+    for (rank, c) in buf.iter().enumerate() {
+        if let Some(future) = accept(c) {
+            return Decision {
                 next: [c[0].next, c[1].next],
                 future,
                 first: rank == 0,
-            });
+                unscripted,
+            };
         }
     }
-    None
+    Decision { unscripted, ..keep }
 }
 
 /// For debugging: the policy's choices for agent `i` and, for each, the first neighbour

@@ -116,6 +116,15 @@ impl Policy for Scrooge {
         }
         // Stable: the time-optimal pair stays ahead of its equals.
         combos.sort_by_key(|c| (c.1, c.2));
+        if a.evade_until > view.segment {
+            let mut by_energy: Vec<([ArmStep; 2], f64)> = combos
+                .iter()
+                .map(|c| (c.0, energy(view, i, &c.0)))
+                .collect();
+            by_energy.sort_by(|x, y| x.1.total_cmp(&y.1));
+            out.extend(by_energy.into_iter().map(|c| c.0));
+            return;
+        }
         if let Some(greed) = self.markov
             && a.blocked > 0
         {
@@ -148,13 +157,18 @@ pub fn plan(
     let t0 = Instant::now();
     let n = g.len();
     let mut dropped = vec![false; n];
+    let mut scripts: Vec<Option<Vec<[ArmStep; 2]>>> = vec![None; n];
     let mut round = 0;
     let backward = loop {
         let mut agents: Vec<Agent> = (0..n)
             .map(|i| {
                 let s = problem.start[i];
                 match problem.goals[i] {
-                    Goal::Target { steps, .. } if !dropped[i] => Agent::new(steps, s, false),
+                    Goal::Target { steps, .. } if !dropped[i] => {
+                        let mut a = Agent::new(steps, s, false);
+                        a.script = scripts[i].take();
+                        a
+                    }
                     _ => Agent::new(s, s, true),
                 }
             })
@@ -167,104 +181,31 @@ pub fn plan(
         let run = RunOptions {
             max_segments: options.max_segments,
             brake_from: options.max_segments,
-            patience: if options.markov.is_some() { 24 } else { 2 },
+            patience: 24,
+            evade_after: 4,
+            evade_for: 9,
+            seed: options.seed.wrapping_add(round as u64),
         };
-        let backward = engine::run(g, &mut agents, &policy, run);
+        let taken = engine::run(g, &mut agents, &policy, run);
         let stuck: Vec<usize> = (0..n).filter(|&i| !agents[i].settled()).collect();
         if std::env::var_os("FPS_PLAN_DEBUG").is_some() {
+            let replayed = agents.iter().filter(|a| a.script.is_some()).count();
             eprintln!(
-                "round {round}: {} segments, {} stuck, {:?}",
-                backward.first().map_or(0, Vec::len),
+                "round {round}: {} segments, {} stuck, {replayed} replayed, {:?}",
+                taken.first().map_or(0, Vec::len),
                 stuck.len(),
                 t0.elapsed()
             );
-            let mut hist = [0usize; 6];
-            for &i in &stuck {
-                let e = |k: usize| match problem.goals[k] {
-                    Goal::Target { steps, .. } if !dropped[k] => steps,
-                    _ => problem.start[k],
-                };
-                let pa = g.placed(i, [e(i)[0] as f64, e(i)[1] as f64]);
-                let d = g.reach[i]
-                    .iter()
-                    .map(|&j| {
-                        g.separation(&pa, &g.placed(j, [e(j)[0] as f64, e(j)[1] as f64]), 1e9)
-                    })
-                    .fold(f64::INFINITY, f64::min);
-                let b = [0.1, 0.3, 1.0, 2.0, 5.0]
-                    .iter()
-                    .position(|&x| d < x)
-                    .unwrap_or(5);
-                hist[b] += 1;
-            }
-            let late = stuck.iter().filter(|&&i| agents[i].blocked == 0).count();
-            eprintln!("  moving freely at the end: {late}");
-            let mut r: Vec<(u32, usize, [i32; 2])> = stuck
-                .iter()
-                .map(|&i| (agents[i].refusals, i, agents[i].at()))
-                .collect();
-            r.sort();
-            eprintln!("  refusals: {:?}", r);
-            eprintln!("  initial separation of stuck (<0.1, <0.3, <1, <2, <5, more): {hist:?}");
-            if let Some(k) = std::env::var("FPS_PLAN_SVG")
-                .ok()
-                .and_then(|v| v.parse::<usize>().ok())
-                && round == 0
-            {
-                let i = stuck[k.min(stuck.len() - 1)];
-                let mut pic = focal_plane::svg::Picture::new(&format!("stuck {i}"));
-                for &j in std::iter::once(&i).chain(&g.reach[i]) {
-                    let at = agents[j].at();
-                    let fill = if j == i {
-                        "#d00"
-                    } else if agents[j].settled() {
-                        "#888"
-                    } else {
-                        "#00c"
-                    };
-                    pic.fpu(
-                        &g.arms[j],
-                        &g.zones,
-                        engine::angles([at[0] as f64, at[1] as f64]),
-                        fill,
-                        &j.to_string(),
-                    );
-                }
-                std::fs::write("/tmp/stuck.svg", pic.render(1000)).unwrap();
-            }
-            for &i in stuck.iter().take(4) {
-                let a = &agents[i];
-                eprintln!(
-                    "  {i}: at {:?} goal {:?} rungs {:?} blocked {}",
-                    a.at(),
-                    a.goal,
-                    [a.state[0].rung, a.state[1].rung],
-                    a.blocked
-                );
-                let view = View {
-                    geometry: g,
-                    agents: &agents,
-                    segment: 0,
-                };
-                for (c, who) in engine::explain(&view, &policy, i).into_iter().take(4) {
-                    let w = who.map(|j| {
-                        if j == usize::MAX {
-                            "limits".to_string()
-                        } else {
-                            format!(
-                                "{j} at {:?} goal {:?} settled {}",
-                                agents[j].at(),
-                                agents[j].goal,
-                                agents[j].settled()
-                            )
-                        }
-                    });
-                    eprintln!("     {c:?}: refused by {w:?}");
-                }
-            }
         }
         if stuck.is_empty() {
-            break backward;
+            break taken;
+        }
+        // Everyone who made it replays this round's choices; around the dropped targets
+        // the policy takes over, so each round changes the plan only locally.
+        for i in 0..n {
+            if agents[i].settled() && !agents[i].fixed {
+                scripts[i] = Some(taken[i].clone());
+            }
         }
         // Each round drops at least one target, so this ends.
         let last = round + 1 >= options.rounds.max(1);
@@ -273,6 +214,10 @@ pub fn plan(
         }
         round += 1;
     };
+    let backward: Vec<Vec<[i32; 2]>> = backward
+        .iter()
+        .map(|w| w.iter().map(|c| [c[0].steps, c[1].steps]).collect())
+        .collect();
     let mv = reverse(&backward, n);
     let results = results(problem, &dropped);
     finish(problem, verifier, mv, results, t0)
