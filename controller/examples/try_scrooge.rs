@@ -24,35 +24,6 @@ fn main() {
     let t = Instant::now();
     let p = Problem::from_targets(&layout, &zones, &nb, &set, vec![[0, 0]; n], &[]);
     println!("problem {:?}: assigned {}", t.elapsed(), p.assigned());
-    {
-        use controller::plan::engine::pair_safe;
-        let end = p.end();
-        let mut small = 0;
-        for i in [13usize, 25, 34, 12] {
-            let fut = vec![[-62, 0]];
-            let futb = vec![[0, -62]];
-            for &j in &g.reach[i] {
-                let pa = g.placed(i, [end[i][0] as f64, end[i][1] as f64]);
-                let pb = g.placed(j, [end[j][0] as f64, end[j][1] as f64]);
-                let d = g.separation(&pa, &pb, 1e9);
-                let ok = pair_safe(&g, (i, end[i], &fut), (j, end[j], &[]));
-                let okb = pair_safe(&g, (i, end[i], &futb), (j, end[j], &[]));
-                if !ok || !okb {
-                    println!("{i} vs {j}: sep {d:.3} alpha-ok {ok} beta-ok {okb}");
-                }
-            }
-        }
-        for i in 0..n {
-            for &j in &g.reach[i] {
-                let pa = g.placed(i, [end[i][0] as f64, end[i][1] as f64]);
-                let pb = g.placed(j, [end[j][0] as f64, end[j][1] as f64]);
-                if g.separation(&pa, &pb, 1e9) < 0.3 {
-                    small += 1;
-                }
-            }
-        }
-        println!("pairs with separation < 0.3 mm: {}", small / 2);
-    }
     let markov = std::env::args().nth(2).map(|s| s.parse::<f64>().unwrap());
     let opts = ScroogeOptions {
         markov,

@@ -58,11 +58,21 @@ impl FramePose {
 }
 
 impl Placed {
-    /// Places an FPU.
+    /// Places an FPU (two sine/cosine pairs: the fibre is built from the frames' own).
     pub fn new(arms: &Arms, a: ArmAngles) -> Placed {
+        let alpha = FramePose::new(arms.centre, arms.alpha_direction(a.alpha));
+        let beta_dir = arms.beta_direction(a);
+        let (s, c) = beta_dir.to_radians().sin_cos();
+        let elbow = arms.centre + Point::new(alpha.cos, alpha.sin) * arms.l1;
+        let fibre = elbow + Point::new(c, s) * arms.l2;
         Placed {
-            alpha: FramePose::new(arms.centre, arms.alpha_direction(a.alpha)),
-            beta: FramePose::new(arms.fibre(a), arms.beta_direction(a) + 180.0),
+            alpha,
+            beta: FramePose {
+                origin: fibre,
+                angle: beta_dir + 180.0,
+                cos: -c,
+                sin: -s,
+            },
         }
     }
 
@@ -113,13 +123,30 @@ pub fn distance(zs: &ZoneSet, a: &Placed, b: &Placed) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// The cheapest lower bound of the separation (mm): distance between the circles around
+/// each frame's zones, over the frame pairs whose zones can meet. Never larger than
+/// [`clearance`].
+pub fn bound(zs: &ZoneSet, a: &Placed, b: &Placed) -> f64 {
+    let mut best = f64::INFINITY;
+    for (i, fa) in [&a.alpha, &a.beta].into_iter().enumerate() {
+        for (j, fb) in [&b.alpha, &b.beta].into_iter().enumerate() {
+            if zs.frames_meet[i][j] {
+                let (ca, ra) = zs.frame_bounds[i];
+                let (cb, rb) = zs.frame_bounds[j];
+                best = best.min(fa.apply(ca).distance(fb.apply(cb)) - ra - rb);
+            }
+        }
+    }
+    best
+}
+
 /// The fast clearance (mm): like-zone capsule separation, negative when capsules overlap.
 /// Never larger than [`distance`].
 pub fn clearance(zs: &ZoneSet, a: &Placed, b: &Placed) -> f64 {
     // Bounding circles first, nearest pair first: a pair whose circles cannot beat the
     // best so far is skipped, which leaves the result unchanged but prunes most pairs.
-    let mut order: Vec<(f64, &Zone, &Zone)> = pairs(zs)
-        .map(|(za, zb)| {
+    let mut order: heapless::Vec<(f64, &Zone, &Zone), 64> = heapless::Vec::new();
+    let coarse = pairs(zs).map(|(za, zb)| {
             let (ca, rca) = za.bound;
             let (cb, rcb) = zb.bound;
             let coarse = a
@@ -128,10 +155,13 @@ pub fn clearance(zs: &ZoneSet, a: &Placed, b: &Placed) -> f64 {
                 .distance(b.frame(zb.frame).apply(cb))
                 - rca
                 - rcb;
-            (coarse, za, zb)
-        })
-        .collect();
-    order.sort_by(|x, y| x.0.total_cmp(&y.0));
+        (coarse, za, zb)
+    });
+    for c in coarse {
+        // ZoneSet::from_params builds at most 7 zones, so there are at most 49 pairs.
+        order.push(c).expect("at most 49 zone pairs");
+    }
+    order.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
     let world = |f: &FramePose, z: &Zone| {
         let mut out = [(Point::default(), Point::default(), 0.0); MAX_CAPSULES];
         for (o, &(p, q, r)) in out.iter_mut().zip(&z.capsules) {

@@ -23,9 +23,10 @@ impl Point {
         Point::new(r * t.cos(), r * t.sin())
     }
 
-    /// Distance from the origin.
+    /// Distance from the origin (a plain square root: focal-plane millimetres never come
+    /// near the overflow `hypot` guards against, and it is several times faster).
     pub fn norm(self) -> f64 {
-        self.x.hypot(self.y)
+        (self.x * self.x + self.y * self.y).sqrt()
     }
 
     /// Polar angle in degrees, −180..180.

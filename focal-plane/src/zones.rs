@@ -199,6 +199,11 @@ pub struct ZoneSet {
     pub beta_extent_from_elbow: f64,
     /// Largest distance of any zone point from the FPU centre, over all angles (mm).
     pub extent_from_centre: f64,
+    /// Per frame (alpha, beta) a circle around all its zones, and whether any zone of
+    /// frame `i` can meet one of frame `j`: the cheapest lower bound of a separation.
+    pub frame_bounds: [(Point, f64); 2],
+    /// `frames_meet[i][j]`, frames indexed alpha 0, beta 1.
+    pub frames_meet: [[bool; 2]; 2],
 }
 
 fn rect(x0: f64, x1: f64, width: f64) -> Core {
@@ -313,12 +318,38 @@ impl ZoneSet {
             .filter(|z| z.frame == Frame::Alpha)
             .map(|z| z.extent_from_origin())
             .fold(0.0, f64::max);
+        let index = |f: Frame| match f {
+            Frame::Alpha => 0,
+            Frame::Beta => 1,
+        };
+        let frame_bounds = [Frame::Alpha, Frame::Beta].map(|f| {
+            let caps: Vec<(Point, Point, f64)> = zones
+                .iter()
+                .filter(|z| z.frame == f)
+                .flat_map(|z| z.capsules.iter().copied())
+                .collect();
+            if caps.is_empty() {
+                (Point::default(), 0.0)
+            } else {
+                bounding_circle(&caps)
+            }
+        });
+        let mut frames_meet = [[false; 2]; 2];
+        for a in &zones {
+            for b in &zones {
+                if a.levels.meets(b.levels) {
+                    frames_meet[index(a.frame)][index(b.frame)] = true;
+                }
+            }
+        }
         Ok(ZoneSet {
             zones,
             l2,
             l1: p.length1,
             beta_extent_from_elbow,
             extent_from_centre: (p.length1 + beta_extent_from_elbow).max(alpha_extent),
+            frame_bounds,
+            frames_meet,
         })
     }
 }

@@ -24,9 +24,7 @@ use rayon::prelude::*;
 
 use super::motion::{ArmState, ArmStep, Ladder, braking_steps};
 use super::rules::Limits;
-
-/// Clearance (mm) kept on top of the bound, for rounding.
-pub const EPSILON_MM: f64 = 1e-3;
+use super::safety::{Track, pair_safe};
 
 /// The geometry the planners share, built once per layout.
 pub struct Geometry {
@@ -115,6 +113,10 @@ impl Geometry {
     /// Like-zone separation (mm) of two placed FPUs, from the fast capsule clearance, or
     /// the exact distance when the fast one is below `need`.
     pub fn separation(&self, a: &Placed, b: &Placed, need: f64) -> f64 {
+        let coarse = contact::bound(&self.zones, a, b);
+        if coarse >= need {
+            return coarse;
+        }
         let fast = contact::clearance(&self.zones, a, b);
         if fast >= need {
             fast
@@ -166,6 +168,8 @@ pub struct Agent {
     /// Committed steps from the current segment on: braking to rest unless a decision of
     /// this segment replaced them.
     pub future: Vec<[i32; 2]>,
+    /// The same motion placed at every segment boundary.
+    pub track: Track,
     /// Arm states after the current segment, once decided.
     pub next: [ArmState; 2],
     /// Consecutive segments in which the policy's first choice was refused.
@@ -181,13 +185,14 @@ pub struct Agent {
 
 impl Agent {
     /// At rest at `at`, heading for `goal`.
-    pub fn new(at: [i32; 2], goal: [i32; 2], fixed: bool) -> Agent {
+    pub fn new(g: &Geometry, i: usize, at: [i32; 2], goal: [i32; 2], fixed: bool) -> Agent {
         let state = [ArmState::rest(at[0]), ArmState::rest(at[1])];
         Agent {
             state,
             goal,
             fixed,
             future: Vec::new(),
+            track: Track::new(g, i, at, &[]),
             next: state,
             blocked: 0,
             refusals: 0,
@@ -285,7 +290,10 @@ pub fn run<P: Policy>(
                     for (&i, d) in colour.iter().zip(decisions) {
                         let a = &mut agents[i];
                         a.next = d.next;
-                        a.future = d.future;
+                        if let Some((future, track)) = d.motion {
+                            a.future = future;
+                            a.track = track;
+                        }
                         a.blocked = if d.first { 0 } else { a.blocked + 1 };
                         a.refusals += u32::from(!d.first);
                         if d.unscripted {
@@ -308,6 +316,7 @@ pub fn run<P: Policy>(
             } else {
                 a.future.remove(0)
             };
+            a.track.advance();
             moved |= now != [0, 0];
             s.push([0, 1].map(|arm| ArmStep {
                 steps: now[arm],
@@ -321,7 +330,11 @@ pub fn run<P: Policy>(
     let len = steps.first().map_or(0, Vec::len);
     let used = (0..len)
         .rev()
-        .find(|&k| steps.iter().any(|s| s[k][0].steps != 0 || s[k][1].steps != 0))
+        .find(|&k| {
+            steps
+                .iter()
+                .any(|s| s[k][0].steps != 0 || s[k][1].steps != 0)
+        })
         .map_or(0, |k| k + 1);
     for s in &mut steps {
         s.truncate(used);
@@ -331,7 +344,8 @@ pub fn run<P: Policy>(
 
 struct Decision {
     next: [ArmState; 2],
-    future: Vec<[i32; 2]>,
+    /// A new committed motion (steps and track), unless the old one goes on.
+    motion: Option<(Vec<[i32; 2]>, Track)>,
     /// Whether it was the first choice (the script's, else the policy's).
     first: bool,
     /// The script was refused.
@@ -347,28 +361,36 @@ fn decide<P: Policy>(
     let a = &view.agents[i];
     let keep = Decision {
         next: a.next,
-        future: a.future.clone(),
+        motion: None,
         first: false,
         unscripted: false,
     };
     if a.fixed {
-        return Decision { first: true, ..keep };
+        return Decision {
+            first: true,
+            ..keep
+        };
     }
     let g = view.geometry;
     let default = [a.state[0].brake(&g.ladder), a.state[1].brake(&g.ladder)];
-    let accept = |c: &[ArmStep; 2]| -> Option<Vec<[i32; 2]>> {
+    // `Some(None)`: accepted, the old motion goes on; `Some(Some(..))`: a new motion.
+    let accept = |c: &[ArmStep; 2]| -> Option<Option<(Vec<[i32; 2]>, Track)>> {
         if *c == default {
-            return Some(a.future.clone());
+            return Some(None);
         }
         let future = future_of(&g.ladder, c);
-        (within_travel(g, i, a.at(), &future) && safe(view, i, &future)).then_some(future)
+        if !within_travel(g, i, a.at(), &future) {
+            return None;
+        }
+        let track = Track::new(g, i, a.at(), &future);
+        safe(view, i, &track).then_some(Some((future, track)))
     };
     let mut unscripted = false;
     if let Some(c) = a.script.as_ref().and_then(|s| s.get(view.segment)) {
-        if let Some(future) = accept(c) {
+        if let Some(motion) = accept(c) {
             return Decision {
                 next: [c[0].next, c[1].next],
-                future,
+                motion,
                 first: true,
                 unscripted: false,
             };
@@ -378,10 +400,10 @@ fn decide<P: Policy>(
     buf.clear();
     policy.propose(view, i, buf);
     for (rank, c) in buf.iter().enumerate() {
-        if let Some(future) = accept(c) {
+        if let Some(motion) = accept(c) {
             return Decision {
                 next: [c[0].next, c[1].next],
-                future,
+                motion,
                 first: rank == 0,
                 unscripted,
             };
@@ -403,10 +425,11 @@ pub fn explain<P: Policy>(view: &View<'_>, policy: &P, i: usize) -> Vec<([i32; 2
             let who = if !within_travel(g, i, a.at(), &future) {
                 Some(usize::MAX)
             } else {
-                g.reach[i].iter().copied().find(|&j| {
-                    let b = &view.agents[j];
-                    !pair_safe(g, (i, a.at(), &future), (j, b.at(), &b.future))
-                })
+                let track = Track::new(g, i, a.at(), &future);
+                g.reach[i]
+                    .iter()
+                    .copied()
+                    .find(|&j| !pair_safe(g, &track, &view.agents[j].track))
             };
             ([c[0].steps, c[1].steps], who)
         })
@@ -441,110 +464,10 @@ fn within_travel(g: &Geometry, i: usize, at: [i32; 2], future: &[[i32; 2]]) -> b
     })
 }
 
-/// Whether agent `i` with `future` keeps clear of every neighbour's committed future.
-fn safe(view: &View<'_>, i: usize, future: &[[i32; 2]]) -> bool {
+/// Whether agent `i` on `track` keeps clear of every neighbour's committed track.
+fn safe(view: &View<'_>, i: usize, track: &Track) -> bool {
     let g = view.geometry;
-    let a = &view.agents[i];
-    g.reach[i].iter().all(|&j| {
-        let b = &view.agents[j];
-        pair_safe(g, (i, a.at(), future), (j, b.at(), &b.future))
-    })
-}
-
-type Track<'a> = (usize, [i32; 2], &'a [[i32; 2]]);
-
-/// Positions at every segment boundary of a future, as fractional step counts.
-fn boundaries(at: [i32; 2], f: &[[i32; 2]], h: usize) -> Vec<[f64; 2]> {
-    let mut p = [at[0] as f64, at[1] as f64];
-    let mut v = Vec::with_capacity(h + 1);
-    v.push(p);
-    for k in 0..h {
-        let s = f.get(k).copied().unwrap_or([0, 0]);
-        p = [p[0] + s[0] as f64, p[1] + s[1] as f64];
-        v.push(p);
-    }
-    v
-}
-
-/// Whether two monotone futures keep the FPUs apart.
-pub fn pair_safe(g: &Geometry, a: Track<'_>, b: Track<'_>) -> bool {
-    let h = a.2.len().max(b.2.len());
-    if h == 0 {
-        return true;
-    }
-    let pa = boundaries(a.1, a.2, h);
-    let pb = boundaries(b.1, b.2, h);
-    let mut cache: Vec<Option<f64>> = vec![None; h + 1];
-    let mut sep = |k: usize, need: f64| -> f64 {
-        match cache[k] {
-            Some(d) if d >= need => d,
-            _ => {
-                let d = g.separation(&g.placed(a.0, pa[k]), &g.placed(b.0, pb[k]), need);
-                cache[k] = Some(d);
-                d
-            }
-        }
-    };
-    interval_safe(g, &pa, &pb, 0, h, &mut sep, a, b)
-}
-
-#[allow(clippy::too_many_arguments)]
-fn interval_safe(
-    g: &Geometry,
-    pa: &[[f64; 2]],
-    pb: &[[f64; 2]],
-    k0: usize,
-    k1: usize,
-    sep: &mut impl FnMut(usize, f64) -> f64,
-    a: Track<'_>,
-    b: Track<'_>,
-) -> bool {
-    let delta = |p: &[[f64; 2]]| [p[k1][0] - p[k0][0], p[k1][1] - p[k0][1]];
-    let travel = g.displacement(delta(pa)) + g.displacement(delta(pb));
-    let need = travel / 2.0 + EPSILON_MM;
-    if travel == 0.0 {
-        // Both still: apart now means apart throughout (a touching start is not ours to fix).
-        return true;
-    }
-    if sep(k0, need) >= need && sep(k1, need) >= need {
-        return true;
-    }
-    if k1 - k0 > 1 {
-        let mid = (k0 + k1) / 2;
-        return interval_safe(g, pa, pb, k0, mid, sep, a, b)
-            && interval_safe(g, pa, pb, mid, k1, sep, a, b);
-    }
-    segment_safe(g, a, b, pa[k0], pb[k0], delta(pa), delta(pb))
-}
-
-/// One segment, halved in time down to an eighth, when every element in it runs evenly
-/// over the whole segment (no short element, whose timing depends on the direction the
-/// move is played in).
-fn segment_safe(
-    g: &Geometry,
-    a: Track<'_>,
-    b: Track<'_>,
-    from_a: [f64; 2],
-    from_b: [f64; 2],
-    da: [f64; 2],
-    db: [f64; 2],
-) -> bool {
-    let min = g.limits.min as f64;
-    let even = |d: [f64; 2]| d.iter().all(|&s| s == 0.0 || s.abs() >= min);
-    if !(even(da) && even(db)) {
-        return false;
-    }
-    let pieces = 8;
-    let at = |from: [f64; 2], d: [f64; 2], t: f64| [from[0] + t * d[0], from[1] + t * d[1]];
-    let travel = (g.displacement(da) + g.displacement(db)) / pieces as f64;
-    let need = travel / 2.0 + EPSILON_MM;
-    (0..=pieces).all(|p| {
-        let t = p as f64 / pieces as f64;
-        let d = g.separation(
-            &g.placed(a.0, at(from_a, da, t)),
-            &g.placed(b.0, at(from_b, db, t)),
-            need,
-        );
-        d >= need
-    })
+    g.reach[i]
+        .iter()
+        .all(|&j| pair_safe(g, track, &view.agents[j].track))
 }

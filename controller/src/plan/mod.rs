@@ -6,6 +6,7 @@ pub mod motion;
 pub mod pathfile;
 pub mod problem;
 pub mod rules;
+pub mod safety;
 pub mod scrooge;
 pub mod verify;
 pub mod waveform;

@@ -79,11 +79,8 @@ fn energy(view: &View<'_>, i: usize, c: &[ArmStep; 2]) -> f64 {
     g.reach[i]
         .iter()
         .map(|&j| {
-            let b = &view.agents[j];
-            let s = b.future.first().copied().unwrap_or([0, 0]);
-            let at = b.at();
-            let other = g.placed(j, [(at[0] + s[0]) as f64, (at[1] + s[1]) as f64]);
-            let d = focal_plane::contact::clearance(&g.zones, &me, &other).max(0.05);
+            let other = view.agents[j].track.placed(1);
+            let d = focal_plane::contact::clearance(&g.zones, &me, other).max(0.05);
             1.0 / (d * d)
         })
         .sum()
@@ -165,11 +162,11 @@ pub fn plan(
                 let s = problem.start[i];
                 match problem.goals[i] {
                     Goal::Target { steps, .. } if !dropped[i] => {
-                        let mut a = Agent::new(steps, s, false);
+                        let mut a = Agent::new(g, i, steps, s, false);
                         a.script = scripts[i].take();
                         a
                     }
-                    _ => Agent::new(s, s, true),
+                    _ => Agent::new(g, i, s, s, true),
                 }
             })
             .collect();

@@ -1,0 +1,142 @@
+//! The planners' conservative pair test over committed motions.
+//!
+//! Every arm moves monotonically over a track (one segment, then braking), and no zone
+//! point moves further than [`Geometry::displacement`], so if the like-zone separation at
+//! both ends of an interval is at least half the pair's combined displacement over it, the
+//! zones cannot meet inside it, whatever the timing within the interval. Intervals that
+//! fail are halved, down to eighths of one segment where both FPUs run evenly.
+
+use focal_plane::contact::Placed;
+
+use super::engine::Geometry;
+
+/// Clearance (mm) kept on top of the bound, for rounding.
+pub const EPSILON_MM: f64 = 1e-3;
+
+/// An FPU's committed motion: positions (fractional step counts) and placements at every
+/// segment boundary from now on; after the last one it rests.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Track {
+    fpu: usize,
+    pos: Vec<[f64; 2]>,
+    placed: Vec<Placed>,
+}
+
+impl Track {
+    /// FPU `i` from step counts `at` running `steps` segment by segment.
+    pub fn new(g: &Geometry, i: usize, at: [i32; 2], steps: &[[i32; 2]]) -> Track {
+        let mut p = [at[0] as f64, at[1] as f64];
+        let mut pos = Vec::with_capacity(steps.len() + 1);
+        pos.push(p);
+        for s in steps {
+            p = [p[0] + s[0] as f64, p[1] + s[1] as f64];
+            pos.push(p);
+        }
+        let placed = pos.iter().map(|&q| g.placed(i, q)).collect();
+        Track {
+            fpu: i,
+            pos,
+            placed,
+        }
+    }
+
+    /// One segment later.
+    pub fn advance(&mut self) {
+        if self.pos.len() > 1 {
+            self.pos.remove(0);
+            self.placed.remove(0);
+        }
+    }
+
+    /// Segments until rest.
+    pub fn segments(&self) -> usize {
+        self.pos.len() - 1
+    }
+
+    /// Position at boundary `k` (clamped to the resting end).
+    pub fn pos(&self, k: usize) -> [f64; 2] {
+        self.pos[k.min(self.pos.len() - 1)]
+    }
+
+    /// Placement at boundary `k` (clamped to the resting end).
+    pub fn placed(&self, k: usize) -> &Placed {
+        &self.placed[k.min(self.placed.len() - 1)]
+    }
+}
+
+/// Whether two committed motions keep the FPUs apart.
+pub fn pair_safe(g: &Geometry, a: &Track, b: &Track) -> bool {
+    let h = a.segments().max(b.segments());
+    if h == 0 {
+        return true;
+    }
+    let mut cache = [f64::NAN; 16];
+    let mut sep = |k: usize, need: f64| -> f64 {
+        let c = cache.get(k).copied().unwrap_or(f64::NAN);
+        if c >= need {
+            return c;
+        }
+        let d = g.separation(a.placed(k), b.placed(k), need);
+        if let Some(slot) = cache.get_mut(k) {
+            *slot = d;
+        }
+        d
+    };
+    interval_safe(g, a, b, 0, h, &mut sep)
+}
+
+fn interval_safe(
+    g: &Geometry,
+    a: &Track,
+    b: &Track,
+    k0: usize,
+    k1: usize,
+    sep: &mut impl FnMut(usize, f64) -> f64,
+) -> bool {
+    let delta = |t: &Track| {
+        let (p, q) = (t.pos(k0), t.pos(k1));
+        [q[0] - p[0], q[1] - p[1]]
+    };
+    let (da, db) = (delta(a), delta(b));
+    let travel = g.displacement(da) + g.displacement(db);
+    if travel == 0.0 {
+        // Both still: apart now means apart throughout (a touching start is not ours to fix).
+        return true;
+    }
+    let need = travel / 2.0 + EPSILON_MM;
+    if sep(k0, need) >= need && sep(k1, need) >= need {
+        return true;
+    }
+    if k1 - k0 > 1 {
+        let mid = (k0 + k1) / 2;
+        return interval_safe(g, a, b, k0, mid, sep) && interval_safe(g, a, b, mid, k1, sep);
+    }
+    segment_safe(g, (a.fpu, a.pos(k0), da), (b.fpu, b.pos(k0), db))
+}
+
+/// One segment, cut into eighths, when every element in it runs evenly over the whole
+/// segment (a short element's timing depends on the direction the move is played in).
+fn segment_safe(
+    g: &Geometry,
+    a: (usize, [f64; 2], [f64; 2]),
+    b: (usize, [f64; 2], [f64; 2]),
+) -> bool {
+    let min = g.limits.min as f64;
+    let even = |d: [f64; 2]| d.iter().all(|&s| s == 0.0 || s.abs() >= min);
+    if !(even(a.2) && even(b.2)) {
+        return false;
+    }
+    let pieces = 8;
+    let at = |from: [f64; 2], d: [f64; 2], t: f64| [from[0] + t * d[0], from[1] + t * d[1]];
+    let travel = (g.displacement(a.2) + g.displacement(b.2)) / pieces as f64;
+    let need = travel / 2.0 + EPSILON_MM;
+    (0..=pieces).all(|p| {
+        let t = p as f64 / pieces as f64;
+        let d = g.separation(
+            &g.placed(a.0, at(a.1, a.2, t)),
+            &g.placed(b.0, at(b.1, b.2, t)),
+            need,
+        );
+        d >= need
+    })
+}
