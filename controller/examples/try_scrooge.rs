@@ -25,10 +25,20 @@ fn main() {
     let p = Problem::from_targets(&layout, &zones, &nb, &set, vec![[0, 0]; n], &[]);
     println!("problem {:?}: assigned {}", t.elapsed(), p.assigned());
     let markov = std::env::args().nth(2).map(|s| s.parse::<f64>().unwrap());
-    let opts = ScroogeOptions {
+    let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<usize>().ok());
+    let mut opts = ScroogeOptions {
         markov,
         ..Default::default()
     };
+    if let Some(v) = env("EA") {
+        opts.evade_after = v as u32;
+    }
+    if let Some(v) = env("EF") {
+        opts.evade_for = v;
+    }
+    if let Some(v) = env("ROUNDS") {
+        opts.rounds = v;
+    }
     match scrooge::plan(&g, &p, &v, &opts) {
         Ok(plan) => println!(
             "reached {} / {} ({:.2} %), segments {}, planning {:?}, verification {:?}",

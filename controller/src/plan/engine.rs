@@ -227,6 +227,12 @@ pub trait Policy: Sync {
     /// Choices for agent `i`, best first; the engine takes the first that is safe, and
     /// brakes if none is.
     fn propose(&self, view: &View<'_>, i: usize, out: &mut Vec<[ArmStep; 2]>);
+
+    /// Whether agent `i` decides before the others this segment, and makes whoever
+    /// refuses its first choice evade.
+    fn urgent(&self, _view: &View<'_>, _i: usize) -> bool {
+        false
+    }
 }
 
 /// Options of a run.
@@ -274,37 +280,24 @@ pub fn run<P: Policy>(
             a.next = [a.state[0].brake(&g.ladder), a.state[1].brake(&g.ladder)].map(|s| s.next);
         }
         if k < options.brake_from {
-            let n = g.colours.len();
-            {
-                for c in 0..n {
-                    let colour = &g.colours[(c + k) % n];
-                    let view = View {
-                        geometry: g,
-                        agents,
-                        segment: k,
-                    };
-                    let decisions: Vec<Decision> = colour
-                        .par_iter()
-                        .map_init(Vec::new, |buf, &i| decide(&view, policy, i, buf))
+            let urgent: Vec<bool> = {
+                let view = View {
+                    geometry: g,
+                    agents,
+                    segment: k,
+                };
+                (0..agents.len()).map(|i| policy.urgent(&view, i)).collect()
+            };
+            // Urgent agents first; whoever stands in an urgent agent's way evades.
+            for pass in [true, false] {
+                for c in 0..g.colours.len() {
+                    let colour: Vec<usize> = g.colours[(c + k) % g.colours.len()]
+                        .iter()
+                        .copied()
+                        .filter(|&i| urgent[i] == pass)
                         .collect();
-                    for (&i, d) in colour.iter().zip(decisions) {
-                        let a = &mut agents[i];
-                        a.next = d.next;
-                        if let Some((future, track)) = d.motion {
-                            a.future = future;
-                            a.track = track;
-                        }
-                        a.blocked = if d.first { 0 } else { a.blocked + 1 };
-                        a.refusals += u32::from(!d.first);
-                        if d.unscripted {
-                            a.script = None;
-                        }
-                        if options.evade_after > 0 && a.blocked >= options.evade_after {
-                            let extra = draw(options.seed, i as u64, k as u64)
-                                % (options.evade_for as u64 + 1);
-                            a.evade_until = k + 1 + options.evade_for + extra as usize;
-                            a.blocked = 0;
-                        }
+                    if !colour.is_empty() {
+                        decide_colour(g, agents, policy, &options, k, &colour, pass);
                     }
                 }
             }
@@ -342,6 +335,51 @@ pub fn run<P: Policy>(
     steps
 }
 
+#[allow(clippy::too_many_arguments)]
+fn decide_colour<P: Policy>(
+    g: &Geometry,
+    agents: &mut [Agent],
+    policy: &P,
+    options: &RunOptions,
+    k: usize,
+    colour: &[usize],
+    urgent: bool,
+) {
+    let view = View {
+        geometry: g,
+        agents,
+        segment: k,
+    };
+    let decisions: Vec<Decision> = colour
+        .par_iter()
+        .map_init(Vec::new, |buf, &i| decide(&view, policy, i, buf))
+        .collect();
+    for (&i, d) in colour.iter().zip(decisions) {
+        let a = &mut agents[i];
+        a.next = d.next;
+        if let Some((future, track)) = d.motion {
+            a.future = future;
+            a.track = track;
+        }
+        a.blocked = if d.first { 0 } else { a.blocked + 1 };
+        a.refusals += u32::from(!d.first);
+        if d.unscripted {
+            a.script = None;
+        }
+        if options.evade_after > 0 && a.blocked >= options.evade_after {
+            let extra = draw(options.seed, i as u64, k as u64) % (options.evade_for as u64 + 1);
+            a.evade_until = k + 1 + options.evade_for + extra as usize;
+            a.blocked = 0;
+        }
+        if urgent && let Some(b) = d.blocker {
+            let other = &mut agents[b];
+            if !other.fixed {
+                other.evade_until = other.evade_until.max(k + 1 + options.evade_for);
+            }
+        }
+    }
+}
+
 struct Decision {
     next: [ArmState; 2],
     /// A new committed motion (steps and track), unless the old one goes on.
@@ -350,6 +388,8 @@ struct Decision {
     first: bool,
     /// The script was refused.
     unscripted: bool,
+    /// The neighbour that refused the first choice.
+    blocker: Option<usize>,
 }
 
 fn decide<P: Policy>(
@@ -364,6 +404,7 @@ fn decide<P: Policy>(
         motion: None,
         first: false,
         unscripted: false,
+        blocker: None,
     };
     if a.fixed {
         return Decision {
@@ -373,43 +414,67 @@ fn decide<P: Policy>(
     }
     let g = view.geometry;
     let default = [a.state[0].brake(&g.ladder), a.state[1].brake(&g.ladder)];
-    // `Some(None)`: accepted, the old motion goes on; `Some(Some(..))`: a new motion.
-    let accept = |c: &[ArmStep; 2]| -> Option<Option<(Vec<[i32; 2]>, Track)>> {
+    // `Ok(None)`: accepted, the old motion goes on; `Ok(Some(..))`: a new motion;
+    // `Err(who)`: refused by a neighbour (or by the travel limits).
+    type Accepted = Result<Option<(Vec<[i32; 2]>, Track)>, Option<usize>>;
+    let accept = |c: &[ArmStep; 2]| -> Accepted {
         if *c == default {
-            return Some(None);
+            return Ok(None);
         }
         let future = future_of(&g.ladder, c);
         if !within_travel(g, i, a.at(), &future) {
-            return None;
+            return Err(None);
         }
         let track = Track::new(g, i, a.at(), &future);
-        safe(view, i, &track).then_some(Some((future, track)))
+        match refuser(view, i, &track) {
+            None => Ok(Some((future, track))),
+            Some(j) => Err(Some(j)),
+        }
     };
     let mut unscripted = false;
     if let Some(c) = a.script.as_ref().and_then(|s| s.get(view.segment)) {
-        if let Some(motion) = accept(c) {
+        if let Ok(motion) = accept(c) {
             return Decision {
                 next: [c[0].next, c[1].next],
                 motion,
-                first: true,
-                unscripted: false,
-            };
+                ..keep
+            }
+            .first();
         }
         unscripted = true;
     }
     buf.clear();
     policy.propose(view, i, buf);
+    let mut blocker = None;
     for (rank, c) in buf.iter().enumerate() {
-        if let Some(motion) = accept(c) {
-            return Decision {
-                next: [c[0].next, c[1].next],
-                motion,
-                first: rank == 0,
-                unscripted,
-            };
+        match accept(c) {
+            Ok(motion) => {
+                return Decision {
+                    next: [c[0].next, c[1].next],
+                    motion,
+                    first: rank == 0,
+                    unscripted,
+                    blocker,
+                };
+            }
+            Err(who) if rank == 0 => blocker = who,
+            Err(_) => {}
         }
     }
-    Decision { unscripted, ..keep }
+    Decision {
+        unscripted,
+        blocker,
+        ..keep
+    }
+}
+
+impl Decision {
+    fn first(self) -> Decision {
+        Decision {
+            first: true,
+            ..self
+        }
+    }
 }
 
 /// For debugging: the policy's choices for agent `i` and, for each, the first neighbour
@@ -419,6 +484,11 @@ pub fn explain<P: Policy>(view: &View<'_>, policy: &P, i: usize) -> Vec<([i32; 2
     let a = &view.agents[i];
     let mut buf = Vec::new();
     policy.propose(view, i, &mut buf);
+    let direct = [
+        a.state[0].direct(&g.ladder, a.goal[0]),
+        a.state[1].direct(&g.ladder, a.goal[1]),
+    ];
+    buf.insert(0, direct);
     buf.iter()
         .map(|c| {
             let future = future_of(&g.ladder, c);
@@ -464,10 +534,11 @@ fn within_travel(g: &Geometry, i: usize, at: [i32; 2], future: &[[i32; 2]]) -> b
     })
 }
 
-/// Whether agent `i` on `track` keeps clear of every neighbour's committed track.
-fn safe(view: &View<'_>, i: usize, track: &Track) -> bool {
+/// The first neighbour whose committed track agent `i` on `track` could touch.
+fn refuser(view: &View<'_>, i: usize, track: &Track) -> Option<usize> {
     let g = view.geometry;
     g.reach[i]
         .iter()
-        .all(|&j| pair_safe(g, track, &view.agents[j].track))
+        .copied()
+        .find(|&j| !pair_safe(g, track, &view.agents[j].track))
 }

@@ -40,6 +40,13 @@ pub struct ScroogeOptions {
     pub rounds: usize,
     /// Longest move (segments).
     pub max_segments: usize,
+    /// An FPU refused this many segments in a row evades…
+    pub evade_after: u32,
+    /// …for this many segments plus a random share of as many again.
+    pub evade_for: usize,
+    /// An FPU is urgent — decides first, and whoever refuses it evades — once it needs
+    /// this many segments less than are left.
+    pub urgency_slack: usize,
 }
 
 impl Default for ScroogeOptions {
@@ -49,13 +56,17 @@ impl Default for ScroogeOptions {
             seed: 1,
             rounds: 4,
             max_segments: 256,
+            evade_after: 4,
+            evade_for: 9,
+            urgency_slack: 30,
         }
     }
 }
 
 struct Scrooge {
+    max_segments: usize,
+    slack: usize,
     markov: Option<f64>,
-    beta_first: bool,
     seed: u64,
 }
 
@@ -94,16 +105,7 @@ impl Policy for Scrooge {
             out.push([a.state[0].brake(ladder), a.state[1].brake(ladder)]);
             return;
         }
-        // Beta first: alpha waits where it is until beta is SAFE, after which no move of the
-        // folded arm can touch a folded neighbour.
-        let safe_beta = (focal_plane::kinematics::SAFE_BETA_DEG
-            * focal_plane::kinematics::BETA_STEPS_PER_DEGREE) as i32;
-        let alpha_goal = if self.beta_first && (a.state[1].pos - a.goal[1]).abs() > safe_beta {
-            a.state[0].stopping_point(ladder)
-        } else {
-            a.goal[0]
-        };
-        let oa = arm_options(ladder, a.state[0], alpha_goal);
+        let oa = arm_options(ladder, a.state[0], a.goal[0]);
         let ob = arm_options(ladder, a.state[1], a.goal[1]);
         let mut combos: Vec<([ArmStep; 2], u32, u32)> = Vec::with_capacity(oa.len() * ob.len());
         for &(x, tx) in &oa {
@@ -142,6 +144,18 @@ impl Policy for Scrooge {
         }
         out.extend(combos.into_iter().map(|c| c.0));
     }
+
+    fn urgent(&self, view: &View<'_>, i: usize) -> bool {
+        let a = &view.agents[i];
+        if a.fixed || a.settled() {
+            return false;
+        }
+        let ladder = &view.geometry.ladder;
+        let need = a.state[0]
+            .time_to_go(ladder, a.goal[0])
+            .max(a.state[1].time_to_go(ladder, a.goal[1])) as usize;
+        need + self.slack >= self.max_segments.saturating_sub(view.segment)
+    }
 }
 
 /// Plans `problem` and verifies the result with `verifier`.
@@ -171,29 +185,21 @@ pub fn plan(
             })
             .collect();
         let policy = Scrooge {
+            max_segments: options.max_segments,
+            slack: options.urgency_slack,
             markov: options.markov,
-            beta_first: std::env::var_os("FPS_BETA_FIRST").is_some(),
             seed: options.seed.wrapping_add(round as u64),
         };
         let run = RunOptions {
             max_segments: options.max_segments,
             brake_from: options.max_segments,
             patience: 24,
-            evade_after: 4,
-            evade_for: 9,
+            evade_after: options.evade_after,
+            evade_for: options.evade_for,
             seed: options.seed.wrapping_add(round as u64),
         };
         let taken = engine::run(g, &mut agents, &policy, run);
         let stuck: Vec<usize> = (0..n).filter(|&i| !agents[i].settled()).collect();
-        if std::env::var_os("FPS_PLAN_DEBUG").is_some() {
-            let replayed = agents.iter().filter(|a| a.script.is_some()).count();
-            eprintln!(
-                "round {round}: {} segments, {} stuck, {replayed} replayed, {:?}",
-                taken.first().map_or(0, Vec::len),
-                stuck.len(),
-                t0.elapsed()
-            );
-        }
         if stuck.is_empty() {
             break taken;
         }

@@ -14,6 +14,7 @@ use focal_plane::kinematics::{self, ArmAngles, Arms};
 use focal_plane::layout::Layout;
 use focal_plane::neighbours::Neighbours;
 use focal_plane::zones::ZoneSet;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::rules::{self, Limits, Violation};
@@ -116,16 +117,20 @@ impl Verifier {
             }
             at.push(v);
         }
-        for &(a, b) in &self.pairs {
-            if let Some((segment, t)) = self.pair(a, b, &at, mv) {
-                report.collisions.push(Collision {
+        // Pairs are independent: checked on every core, collected in pair order.
+        let found: Vec<Option<Collision>> = self
+            .pairs
+            .par_iter()
+            .map(|&(a, b)| {
+                self.pair(a, b, &at, mv).map(|(segment, t)| Collision {
                     a,
                     b,
                     segment,
                     at: t,
-                });
-            }
-        }
+                })
+            })
+            .collect();
+        report.collisions.extend(found.into_iter().flatten());
         report
     }
 
