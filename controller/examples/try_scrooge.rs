@@ -39,7 +39,35 @@ fn main() {
     if let Some(v) = env("ROUNDS") {
         opts.rounds = v;
     }
-    match scrooge::plan(&g, &p, &v, &opts) {
+    let res = if std::env::var_os("DNF").is_some() {
+        let mut o = controller::plan::dnf::DnfOptions::default();
+        let envf = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
+        if let Some(x) = envf("LR") {
+            o.lambda_repel = x;
+        }
+        if let Some(x) = envf("DON") {
+            o.d_on = x;
+        }
+        if let Some(x) = envf("DS") {
+            o.d_safe = x;
+        }
+        if let Some(x) = envf("PINCER") {
+            o.pincer = x as usize;
+        }
+        if let Some(x) = envf("TT") {
+            o.tiptoe_segments = x as u32;
+        }
+        if let Some(x) = envf("EA") {
+            o.evade_after = x as u32;
+        }
+        if let Some(x) = envf("EF") {
+            o.evade_for = x as usize;
+        }
+        controller::plan::dnf::plan(&g, &p, &v, &o)
+    } else {
+        scrooge::plan(&g, &p, &v, &opts)
+    };
+    match res {
         Ok(plan) => println!(
             "reached {} / {} ({:.2} %), segments {}, planning {:?}, verification {:?}",
             plan.reached(),

@@ -63,7 +63,10 @@ pub struct Unit {
     pub row: i32,
     /// Simulated unit.
     pub simulated: bool,
-    /// Locked (the file's LOCK flag is "T" = ok, "F" = locked).
+    /// Locked: the answer to the file's "Is positioner n locked?" (`LOCK`). The file's
+    /// comment also says "(T=ok/F=locked)", which contradicts its question; every unit of
+    /// the real grid says "F" while the real fields give targets to 979–1039 of them, so
+    /// "F" is read as not locked.
     pub locked: bool,
     /// Default (or locked) fibre position (mm); the 2015 test-case files omit it.
     pub fibre_default: Option<Point>,
@@ -281,7 +284,7 @@ fn unit(paf: &Paf, id: u32) -> Result<Unit, PafError> {
         column: paf.integer(&p("COLUMN"))? as i32,
         row: paf.integer(&p("ROW"))? as i32,
         simulated: paf.flag(&p("SIM"))?,
-        locked: !paf.flag(&p("LOCK"))?,
+        locked: paf.flag(&p("LOCK"))?,
         fibre_default: fibre,
         fibre_healthy: paf.flag(&f("HEALTH"))?,
         spectrograph: paf.string(&f("SPECTRO"))?.to_string(),

@@ -52,8 +52,8 @@ fn the_2016_layout_has_its_known_facts() {
             u.id
         );
         assert!(u.fibre_healthy && !u.simulated);
-        // LOCK "F" means locked in this file's convention; none is.
-        assert!(u.locked, "unit {} reads as locked", u.id);
+        // LOCK "F" answers "Is positioner n locked?": none is.
+        assert!(!u.locked, "unit {} reads as locked", u.id);
     }
     let n = Neighbours::of(&layout);
     let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);

@@ -1,10 +1,12 @@
 //! Moves of the whole grid: the planners, their waveforms and rules, and the independent
 //! verification every move must pass before it may run.
 
+pub mod dnf;
 pub mod engine;
 pub mod motion;
 pub mod pathfile;
 pub mod problem;
+pub mod recovery;
 pub mod rules;
 pub mod safety;
 pub mod scrooge;

@@ -1,7 +1,7 @@
 //! The planners' common frame: a problem (start, goals, fixed FPUs) and a plan (the move,
 //! every FPU's outcome and why, and the independent verification's report).
 
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use focal_plane::conflict::{self, CheckOptions, Verdict};
 use focal_plane::geometry::Point;
@@ -12,7 +12,7 @@ use focal_plane::targets::TargetSet;
 use focal_plane::zones::ZoneSet;
 
 use super::pathfile::{FpuPath, Outcome, PathFile, TargetPoint};
-use super::verify::Report;
+use super::verify::{Report, Verifier};
 use super::waveform::Move;
 
 /// Where one FPU should go.
@@ -155,6 +155,25 @@ impl Problem {
             .collect()
     }
 
+    /// Every FPU's result, given which FPUs with a target reached it.
+    pub fn results(&self, reached: impl Fn(usize) -> bool) -> Vec<FpuResult> {
+        let r = |outcome, why| FpuResult { outcome, why };
+        (0..self.goals.len())
+            .map(|i| match (self.goals[i], self.rejected[i]) {
+                (Goal::Target { .. }, _) if reached(i) => r(Outcome::Reached, None),
+                (Goal::Target { .. }, _) => r(Outcome::Stopped, Some(Why::Deadlock)),
+                (Goal::Fixed, _) => r(Outcome::Fixed, Some(Why::Fixed)),
+                (Goal::Stay, Some(Why::OutOfReach)) => {
+                    r(Outcome::Unreachable, Some(Why::OutOfReach))
+                }
+                (Goal::Stay, Some(Why::TargetConflict)) => {
+                    r(Outcome::Stopped, Some(Why::TargetConflict))
+                }
+                (Goal::Stay, _) => r(Outcome::NotAssigned, Some(Why::NoTarget)),
+            })
+            .collect()
+    }
+
     /// FPUs with a target to plan for.
     pub fn assigned(&self) -> usize {
         self.goals
@@ -251,3 +270,27 @@ impl std::fmt::Display for Rejected {
 }
 
 impl std::error::Error for Rejected {}
+
+/// Verifies a planned move and wraps it up; a move that fails is never returned as a plan.
+pub fn finish(
+    problem: &Problem,
+    verifier: &Verifier,
+    mv: Move,
+    results: Vec<FpuResult>,
+    t0: Instant,
+) -> Result<Plan, Rejected> {
+    let planning = t0.elapsed();
+    let t1 = Instant::now();
+    let report = verifier.verify(&problem.start, &mv);
+    let verification = t1.elapsed();
+    if !report.ok() {
+        return Err(Rejected { report });
+    }
+    Ok(Plan {
+        mv,
+        results,
+        report,
+        planning,
+        verification,
+    })
+}

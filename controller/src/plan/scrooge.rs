@@ -23,8 +23,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::engine::{self, Agent, Geometry, Policy, RunOptions, View};
 use super::motion::{ArmState, ArmStep, Ladder};
-use super::pathfile::Outcome;
-use super::problem::{FpuResult, Goal, Plan, Problem, Rejected, Why};
+use super::problem::{Goal, Plan, Problem, Rejected, finish};
 use super::verify::Verifier;
 use super::waveform::Move;
 
@@ -222,7 +221,7 @@ pub fn plan(
         .map(|w| w.iter().map(|c| [c[0].steps, c[1].steps]).collect())
         .collect();
     let mv = reverse(&backward, n);
-    let results = results(problem, &dropped);
+    let results = problem.results(|i| !dropped[i]);
     finish(problem, verifier, mv, results, t0)
 }
 
@@ -274,59 +273,4 @@ pub fn reverse(backward: &[Vec<[i32; 2]>], n: usize) -> Move {
             })
             .collect(),
     }
-}
-
-fn results(problem: &Problem, dropped: &[bool]) -> Vec<FpuResult> {
-    (0..problem.goals.len())
-        .map(|i| match (problem.goals[i], problem.rejected[i]) {
-            (Goal::Target { .. }, _) if dropped[i] => FpuResult {
-                outcome: Outcome::Stopped,
-                why: Some(Why::Deadlock),
-            },
-            (Goal::Target { .. }, _) => FpuResult {
-                outcome: Outcome::Reached,
-                why: None,
-            },
-            (Goal::Fixed, _) => FpuResult {
-                outcome: Outcome::Fixed,
-                why: Some(Why::Fixed),
-            },
-            (Goal::Stay, Some(Why::OutOfReach)) => FpuResult {
-                outcome: Outcome::Unreachable,
-                why: Some(Why::OutOfReach),
-            },
-            (Goal::Stay, Some(Why::TargetConflict)) => FpuResult {
-                outcome: Outcome::Stopped,
-                why: Some(Why::TargetConflict),
-            },
-            (Goal::Stay, _) => FpuResult {
-                outcome: Outcome::NotAssigned,
-                why: Some(Why::NoTarget),
-            },
-        })
-        .collect()
-}
-
-/// Verifies a planned move and wraps it up; a move that fails is never returned as a plan.
-pub fn finish(
-    problem: &Problem,
-    verifier: &Verifier,
-    mv: Move,
-    results: Vec<FpuResult>,
-    t0: Instant,
-) -> Result<Plan, Rejected> {
-    let planning = t0.elapsed();
-    let t1 = Instant::now();
-    let report = verifier.verify(&problem.start, &mv);
-    let verification = t1.elapsed();
-    if !report.ok() {
-        return Err(Rejected { report });
-    }
-    Ok(Plan {
-        mv,
-        results,
-        report,
-        planning,
-        verification,
-    })
 }

@@ -1,0 +1,198 @@
+//! Planner benchmark: Scrooge and DNF on the nine real MOONS fields, the official test
+//! cases, and generated STARE and XSWITCH (10″, 30″) sets; one table row per set and
+//! planner (`cargo bench -p controller --bench planners`; `-- --quick` for fields 1–3 and
+//! one generated set of each kind).
+//!
+//! Reached % counts FPUs on target among those the conflict check left a target; pairs
+//! counts XSWITCH pairs with both fibres on target among all pairs of the set. Every plan
+//! is independently verified; a plan that fails is printed as REJECTED with its findings.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use controller::plan::dnf::{self, DnfOptions};
+use controller::plan::engine::Geometry;
+use controller::plan::pathfile::Outcome;
+use controller::plan::problem::{DATUM, Why};
+use controller::plan::rules::Limits;
+use controller::plan::scrooge::{self, ScroogeOptions};
+use controller::plan::verify::Verifier;
+use controller::plan::{Plan, Problem};
+use focal_plane::generate;
+use focal_plane::layout::Layout;
+use focal_plane::neighbours::Neighbours;
+use focal_plane::targets::TargetSet;
+use focal_plane::zones::ZoneSet;
+
+fn data() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/moons")
+}
+
+struct Bench {
+    layout: Layout,
+    zones: ZoneSet,
+    neighbours: Neighbours,
+    geometry: Geometry,
+    verifier: Verifier,
+}
+
+impl Bench {
+    fn new(layout: Layout) -> Bench {
+        let zones = ZoneSet::from_params(&layout.params).expect("zones");
+        Bench {
+            neighbours: Neighbours::of(&layout),
+            geometry: Geometry::new(&layout, zones.clone(), Limits::default()),
+            verifier: Verifier::new(&layout, zones.clone(), Limits::default()),
+            zones,
+            layout,
+        }
+    }
+
+    fn problem(&self, set: &TargetSet) -> Problem {
+        let n = self.layout.units.len();
+        Problem::from_targets(
+            &self.layout,
+            &self.zones,
+            &self.neighbours,
+            set,
+            vec![DATUM; n],
+            &[],
+        )
+    }
+}
+
+fn pairs_reached(b: &Bench, set: &TargetSet, plan: &Plan) -> Option<(usize, usize)> {
+    let mut pairs: std::collections::BTreeMap<u32, Vec<usize>> = Default::default();
+    for t in &set.targets {
+        if let (Some(p), Some(i)) = (t.pair, b.layout.index_of(t.fpu)) {
+            pairs.entry(p).or_default().push(i);
+        }
+    }
+    if pairs.is_empty() {
+        return None;
+    }
+    let both = pairs
+        .values()
+        .filter(|v| v.iter().all(|&i| plan.results[i].outcome == Outcome::Reached))
+        .count();
+    Some((both, pairs.len()))
+}
+
+fn row(name: &str, b: &Bench, set: &TargetSet, planner: &str) {
+    let problem = b.problem(set);
+    let assigned = set.targets.len();
+    let rejected = problem
+        .rejected
+        .iter()
+        .filter(|r| **r == Some(Why::TargetConflict))
+        .count();
+    let unreachable = problem
+        .rejected
+        .iter()
+        .filter(|r| **r == Some(Why::OutOfReach))
+        .count();
+    let t = Instant::now();
+    let result = match planner {
+        "scrooge" => scrooge::plan(
+            &b.geometry,
+            &problem,
+            &b.verifier,
+            &ScroogeOptions::default(),
+        ),
+        _ => dnf::plan(&b.geometry, &problem, &b.verifier, &DnfOptions::default()),
+    };
+    let wall = t.elapsed().as_secs_f64();
+    match result {
+        Ok(plan) => {
+            let kept = problem.assigned().max(1);
+            let pairs = pairs_reached(b, set, &plan).map_or("–".to_string(), |(k, n)| {
+                format!("{:.1} % ({k}/{n})", 100.0 * k as f64 / n as f64)
+            });
+            println!(
+                "| {name} | {planner} | {assigned} | {rejected} | {unreachable} | {:.2} % ({}/{}) | {pairs} | {} | {} | {:.2} | {:.2} | {:.2} |",
+                100.0 * plan.reached() as f64 / kept as f64,
+                plan.reached(),
+                problem.assigned(),
+                plan.report.collisions.len(),
+                plan.mv.segments(),
+                plan.planning.as_secs_f64(),
+                plan.verification.as_secs_f64(),
+                wall,
+            );
+        }
+        Err(e) => println!("| {name} | {planner} | {assigned} | {rejected} | {unreachable} | REJECTED: {e} | | | | | | {wall:.2} |"),
+    }
+}
+
+fn header() {
+    println!(
+        "| set | planner | targets | conflict-rejected | unreachable | reached | XSWITCH pairs both reached | collisions | segments | planning s | verification s | total s |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+}
+
+fn read_layout(p: &Path) -> Layout {
+    Layout::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+fn main() {
+    let quick = std::env::args().any(|a| a == "--quick");
+    let root = data();
+    println!(
+        "planner benchmark on {} threads (EPFL 2017 on the real fields: DNF 72.0 %, DNF + priority layer 88.6 %)\n",
+        rayon::current_num_threads()
+    );
+    header();
+    let real = Bench::new(read_layout(&root.join("layout/mpmcfgINSfps_2016_07_25.cfg")));
+    let fields = if quick { 1..=3 } else { 1..=9 };
+    for f in fields {
+        let set = TargetSet::read(&root.join(format!("fields/field_{f}.txt")), &real.layout)
+            .expect("field");
+        for planner in ["scrooge", "dnf"] {
+            row(&format!("field {f}"), &real, &set, planner);
+        }
+    }
+    let scale = 1.718;
+    let seeds: &[u64] = if quick { &[1] } else { &[1, 2, 3] };
+    for &seed in seeds {
+        let stare = generate::stare(&real.layout, scale, 5.0, seed);
+        for planner in ["scrooge", "dnf"] {
+            row(&format!("STARE 5/arcmin² seed {seed}"), &real, &stare, planner);
+        }
+        for sep in [10.0, 30.0] {
+            let x = generate::xswitch(&real.layout, scale, 2.0, sep, seed);
+            for planner in ["scrooge", "dnf"] {
+                row(
+                    &format!("XSWITCH {sep}″ seed {seed}"),
+                    &real,
+                    &x,
+                    planner,
+                );
+            }
+        }
+    }
+    if quick {
+        return;
+    }
+    let cases = root.join("testcases");
+    let mut names: Vec<String> = std::fs::read_dir(&cases)
+        .expect("testcases")
+        .filter_map(|e| e.ok()?.file_name().into_string().ok())
+        .filter(|n| n.starts_with("targets_") && !n.contains("_full"))
+        .collect();
+    names.sort();
+    for name in names {
+        let family = name.split('_').nth(1).expect("family").to_string();
+        let b = Bench::new(read_layout(&cases.join(format!("config_{family}_cases.cfg"))));
+        let set = match TargetSet::read(&cases.join(&name), &b.layout) {
+            Ok(s) => s,
+            Err(e) => {
+                println!("| {name} | – | unreadable: {e} |");
+                continue;
+            }
+        };
+        for planner in ["scrooge", "dnf"] {
+            row(&name, &b, &set, planner);
+        }
+    }
+}

@@ -1,0 +1,306 @@
+//! DNF, the discretised navigation function (seed §3.1), with the tiptoe final phase
+//! (seed §3.2), planned forwards from the start.
+//!
+//! Each segment every FPU's potential Ψ = attraction to its target + Σ over neighbours of
+//! the repulsion between key points (fibre holder, metrology zone, elbow, datum actuator:
+//! the ten pairs of the seed's eq. 3) is differentiated by chain derivatives of the
+//! kinematics into motor demands (∂Ψ/∂α, ∂Ψ/∂β), and the moves on the speed ladder are
+//! ranked by how far they descend: the attraction as the segments still needed to reach
+//! the target, the repulsion linearised along the demand. An FPU with two or more
+//! neighbours inside the switch-on distance D is caught in a pincer and frozen (it only
+//! brakes). Within `tiptoe_segments` of its target the repulsion is switched off and the
+//! FPU heads straight in, slowly; the engine's braking check is the tiptoe collision zone
+//! (larger than the stopping distance) and stops any FPU whose zone would overlap.
+//!
+//! The repulsive term is eq. 2's min(0, (r² − D²)/(r² − d²)), squared so that it grows
+//! from 0 at D to infinity at d.
+
+use std::time::Instant;
+
+use focal_plane::geometry::Point;
+use focal_plane::zones::{Core, ZoneKind};
+
+use super::engine::{self, Agent, Geometry, Policy, RunOptions, View};
+use super::motion::ArmStep;
+use super::problem::{Goal, Plan, Problem, Rejected, finish};
+use super::verify::Verifier;
+use super::waveform::Move;
+
+/// Tunable constants of the navigation function.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DnfOptions {
+    /// Weight of the attraction (per segment still needed).
+    pub lambda_attract: f64,
+    /// Weight of each repulsive key-point pair.
+    pub lambda_repel: f64,
+    /// Switch-on distance of the repulsion (mm, between key points).
+    pub d_on: f64,
+    /// Safety distance where the repulsion becomes infinite (mm).
+    pub d_safe: f64,
+    /// Freeze an FPU with at least this many encroaching neighbours (0: never). The
+    /// seed needs it against pincer collisions; here the engine's braking check already
+    /// excludes them, and freezing costs targets (see the planner benchmark), so it is
+    /// off by default.
+    pub pincer: usize,
+    /// Tiptoe when the target is at most this many segments away.
+    pub tiptoe_segments: u32,
+    /// Fastest rung while tiptoeing.
+    pub tiptoe_rung: i8,
+    /// Longest move (segments).
+    pub max_segments: usize,
+    /// Attraction off: FPUs only spread apart (the SPACE recovery strategy).
+    pub attraction: bool,
+    /// An FPU refused this many segments in a row gives way (0: never)…
+    pub evade_after: u32,
+    /// …for this many segments plus a random share of as many again.
+    pub evade_for: usize,
+}
+
+impl Default for DnfOptions {
+    fn default() -> Self {
+        DnfOptions {
+            lambda_attract: 1.0,
+            lambda_repel: 16.0,
+            d_on: 9.0,
+            d_safe: 2.0,
+            pincer: 0,
+            tiptoe_segments: 12,
+            tiptoe_rung: 2,
+            max_segments: 256,
+            attraction: true,
+            evade_after: 4,
+            evade_for: 12,
+        }
+    }
+}
+
+/// The four key points of an FPU type, in the beta frame (elbow at (l2, 0)).
+#[derive(Debug, Clone, Copy)]
+struct KeyPoints {
+    metrology: Point,
+    datum: Point,
+    elbow: Point,
+}
+
+fn centroid(core: &Core) -> Point {
+    match core {
+        Core::Point(p) => *p,
+        Core::Polygon(v) => {
+            let s = v.iter().fold(Point::default(), |a, &p| a + p);
+            s * (1.0 / v.len() as f64)
+        }
+    }
+}
+
+impl KeyPoints {
+    fn of(g: &Geometry) -> KeyPoints {
+        let find = |k: ZoneKind, default: Point| {
+            g.zones
+                .zones
+                .iter()
+                .find(|z| z.kind == k)
+                .map_or(default, |z| centroid(&z.core))
+        };
+        let l2 = g.zones.l2;
+        KeyPoints {
+            metrology: find(ZoneKind::Metrology, Point::new(2.0, 0.0)),
+            datum: find(ZoneKind::Datum, Point::new(l2 - 1.0, 0.0)),
+            elbow: Point::new(l2, 0.0),
+        }
+    }
+}
+
+/// Key points of one placed FPU in the focal plane: fibre, metrology, elbow, datum.
+fn key_points(g: &Geometry, kp: &KeyPoints, i: usize, steps: [f64; 2]) -> [Point; 4] {
+    let p = g.placed(i, steps);
+    [
+        p.beta.apply(Point::default()),
+        p.beta.apply(kp.metrology),
+        p.beta.apply(kp.elbow),
+        p.beta.apply(kp.datum),
+    ]
+}
+
+/// The key-point pairs of eq. 3 (indices into [`key_points`]).
+const PAIRS: [(usize, usize); 10] = [
+    (0, 0),
+    (0, 1),
+    (1, 0),
+    (1, 1),
+    (2, 1),
+    (1, 2),
+    (3, 3),
+    (3, 2),
+    (2, 3),
+    (2, 2),
+];
+
+struct Dnf {
+    o: DnfOptions,
+    kp: KeyPoints,
+}
+
+impl Dnf {
+    /// Repulsion of distance `r` and its derivative dR/dr.
+    fn repulsion(&self, r: f64) -> (f64, f64) {
+        let (dd, ds) = (self.o.d_on, self.o.d_safe.min(self.o.d_on * 0.99));
+        if r >= dd {
+            return (0.0, 0.0);
+        }
+        let r = r.max(ds + 1e-3);
+        let (r2, d2, s2) = (r * r, dd * dd, ds * ds);
+        let f = (r2 - d2) / (r2 - s2);
+        // d f / d r = 2r (d2 − s2) / (r2 − s2)²
+        let df = 2.0 * r * (d2 - s2) / ((r2 - s2) * (r2 - s2));
+        (f * f, 2.0 * f * df)
+    }
+
+    /// ∂Ψ_rep/∂(alpha steps, beta steps) and the number of encroaching neighbours.
+    fn repulsive_gradient(&self, view: &View<'_>, i: usize) -> ([f64; 2], usize) {
+        let g = view.geometry;
+        let a = &view.agents[i];
+        let at = a.at();
+        let me = [at[0] as f64, at[1] as f64];
+        let mine = key_points(g, &self.kp, i, me);
+        let centre = g.arms[i].centre;
+        let elbow = mine[2];
+        let per_alpha = (1.0 / focal_plane::kinematics::ALPHA_STEPS_PER_DEGREE).to_radians();
+        let per_beta = (1.0 / focal_plane::kinematics::BETA_STEPS_PER_DEGREE).to_radians();
+        // Angles turn clockwise in the layout frame: a point p moves by −perp(p − pivot).
+        let d_alpha = |p: Point| {
+            let v = p - centre;
+            Point::new(v.y, -v.x) * per_alpha
+        };
+        let d_beta = |p: Point, k: usize| {
+            if k == 2 {
+                return Point::default();
+            }
+            let v = p - elbow;
+            Point::new(v.y, -v.x) * per_beta
+        };
+        let mut grad = [0.0, 0.0];
+        let mut close = 0;
+        for &j in &g.reach[i] {
+            let b = &view.agents[j];
+            let other = key_points(g, &self.kp, j, b.track.pos(1));
+            let mut near = false;
+            for &(ki, kj) in &PAIRS {
+                let diff = mine[ki] - other[kj];
+                let r = diff.norm();
+                if r >= self.o.d_on || r == 0.0 {
+                    continue;
+                }
+                near = true;
+                let (_, dr) = self.repulsion(r);
+                let u = diff * (1.0 / r);
+                let (da, db) = (d_alpha(mine[ki]), d_beta(mine[ki], ki));
+                grad[0] += self.o.lambda_repel * dr * (u.x * da.x + u.y * da.y);
+                grad[1] += self.o.lambda_repel * dr * (u.x * db.x + u.y * db.y);
+            }
+            close += usize::from(near);
+        }
+        (grad, close)
+    }
+}
+
+impl Policy for Dnf {
+    fn propose(&self, view: &View<'_>, i: usize, out: &mut Vec<[ArmStep; 2]>) {
+        let a = &view.agents[i];
+        let ladder = &view.geometry.ladder;
+        let brake = [a.state[0].brake(ladder), a.state[1].brake(ladder)];
+        if a.settled() && self.o.attraction {
+            out.push(brake);
+            return;
+        }
+        let to_go = [0, 1].map(|k| a.state[k].time_to_go(ladder, a.goal[k]));
+        // A blocked FPU gives way for a while: attraction off, like SPACE.
+        let attraction = self.o.attraction && a.evade_until <= view.segment;
+        let tiptoe = attraction && to_go[0].max(to_go[1]) <= self.o.tiptoe_segments;
+        let (grad, close) = if tiptoe {
+            ([0.0, 0.0], 0)
+        } else {
+            self.repulsive_gradient(view, i)
+        };
+        if !tiptoe && self.o.pincer > 0 && close >= self.o.pincer {
+            out.push(brake);
+            return;
+        }
+        let mut opts = [Vec::new(), Vec::new()];
+        for k in 0..2 {
+            a.state[k].options(ladder, a.goal[k], &mut opts[k]);
+            if tiptoe {
+                opts[k].retain(|o| o.next.rung.abs() <= self.o.tiptoe_rung);
+            }
+        }
+        let mut scored: Vec<([ArmStep; 2], f64)> = Vec::with_capacity(25);
+        for &x in &opts[0] {
+            for &y in &opts[1] {
+                let attract = if attraction {
+                    (x.next.time_to_go(ladder, a.goal[0]) + y.next.time_to_go(ladder, a.goal[1]))
+                        as f64
+                } else {
+                    0.0
+                };
+                // Where braking from the choice would leave the arms: the displacement the
+                // repulsion is linearised along.
+                let da = (x.next.stopping_point(ladder) - a.state[0].pos) as f64;
+                let db = (y.next.stopping_point(ladder) - a.state[1].pos) as f64;
+                let repel = grad[0] * da + grad[1] * db;
+                scored.push(([x, y], self.o.lambda_attract * attract + repel));
+            }
+        }
+        scored.sort_by(|p, q| p.1.total_cmp(&q.1));
+        out.extend(scored.into_iter().map(|s| s.0));
+    }
+}
+
+/// Plans `problem` forwards with DNF and tiptoe, and verifies the result.
+pub fn plan(
+    g: &Geometry,
+    problem: &Problem,
+    verifier: &Verifier,
+    options: &DnfOptions,
+) -> Result<Plan, Rejected> {
+    let t0 = Instant::now();
+    let end = problem.end();
+    let mut agents: Vec<Agent> = (0..g.len())
+        .map(|i| {
+            let fixed = matches!(problem.goals[i], Goal::Fixed);
+            Agent::new(g, i, problem.start[i], end[i], fixed)
+        })
+        .collect();
+    let (mv, settled) = run(g, &mut agents, options, end.len());
+    let results = problem.results(|i| settled[i]);
+    finish(problem, verifier, mv, results, t0)
+}
+
+/// Runs DNF agents forwards; every FPU brakes to rest before the segment limit. Returns
+/// the move and which agents ended settled on their goals.
+pub(crate) fn run(
+    g: &Geometry,
+    agents: &mut [Agent],
+    options: &DnfOptions,
+    n: usize,
+) -> (Move, Vec<bool>) {
+    let policy = Dnf {
+        o: *options,
+        kp: KeyPoints::of(g),
+    };
+    let run = RunOptions {
+        max_segments: options.max_segments,
+        brake_from: options
+            .max_segments
+            .saturating_sub(g.ladder.top() as usize + 1),
+        patience: 16,
+        evade_after: options.evade_after,
+        evade_for: options.evade_for,
+        seed: 0,
+    };
+    let taken = engine::run(g, agents, &policy, run);
+    let mv = Move {
+        waveforms: (0..n)
+            .map(|i| taken[i].iter().map(|c| [c[0].steps, c[1].steps]).collect())
+            .collect(),
+    };
+    (mv, agents.iter().map(Agent::settled).collect())
+}

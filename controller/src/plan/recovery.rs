@@ -1,0 +1,267 @@
+//! Recovery strategies (seed §4.2), from an arbitrary, possibly collided configuration.
+//!
+//! Recovery has two stages, as on the instrument (seed Figure 13): first the FPUs in
+//! contact are backed out with small free moves (the firmware's FREE_BETA_COLLISION /
+//! FREE_ALPHA_LIMIT_BREACH, which run outside the path rules), chosen here as the smallest
+//! single-arm moves that separate every touching pair without creating a new contact;
+//! then one verified move of a strategy:
+//! - SPACE: attraction off, a larger switch-on distance: FPUs spread apart;
+//! - FSPACE: each FPU gets, of a set of nearby SAFE-side candidates, the one that is
+//!   furthest from its neighbours, and goes there;
+//! - SAFE: each FPU folds its beta arm to the nearest SAFE angle (|β| ≤ 20°);
+//! - RSAFE: each FPU goes to a random SAFE configuration (bounces FPUs out of deadlock);
+//! - DEFAULT: back to the datum, planned with Scrooge.
+//!
+//! The FPS may datum only once every FPU is SAFE, so SAFE, RSAFE and DEFAULT report which
+//! FPUs did not get there.
+
+use focal_plane::contact;
+use focal_plane::kinematics::{self, SAFE_BETA_DEG};
+
+use super::dnf::{self, DnfOptions};
+use super::engine::{Agent, Geometry, draw};
+use super::problem::{DATUM, Goal, Plan, Problem, Rejected, finish};
+use super::scrooge::{self, ScroogeOptions};
+use super::verify::Verifier;
+
+/// A recovery strategy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Strategy {
+    /// Spread apart.
+    Space,
+    /// Each FPU to its most spacious candidate.
+    FSpace,
+    /// Nearest SAFE angles.
+    Safe,
+    /// Random SAFE angles, from a seed.
+    RSafe(u64),
+    /// Back to the datum.
+    Default,
+}
+
+/// A recovery: the free moves that separate touching FPUs, then a verified move.
+#[derive(Debug, Clone)]
+pub struct Recovery {
+    /// `(FPU index, [alpha, beta] steps)` run with the firmware's free commands, in order.
+    pub free: Vec<(usize, [i32; 2])>,
+    /// Step counts after the free moves: the start of `plan`.
+    pub start: Vec<[i32; 2]>,
+    /// The verified move of the strategy.
+    pub plan: Plan,
+    /// FPUs that are SAFE at the end.
+    pub safe: Vec<bool>,
+}
+
+/// Why recovery is impossible.
+#[derive(Debug, Clone)]
+pub enum RecoveryError {
+    /// Touching FPUs that no small free move separates (layout indices).
+    Entangled(Vec<(usize, usize)>),
+    /// The strategy's move failed verification.
+    Rejected(Rejected),
+}
+
+impl std::fmt::Display for RecoveryError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RecoveryError::Entangled(p) => write!(
+                f,
+                "{} touching pairs cannot be separated by free moves of up to {FREE_LIMIT} steps: {p:?}",
+                p.len()
+            ),
+            RecoveryError::Rejected(r) => r.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for RecoveryError {}
+
+/// Largest free move tried per arm (steps).
+pub const FREE_LIMIT: i32 = 2_000;
+
+/// Separation (mm) a free move must reach.
+const FREE_CLEARANCE: f64 = 0.05;
+
+fn separation(g: &Geometry, i: usize, p: [i32; 2], j: usize, q: [i32; 2]) -> f64 {
+    let (a, b) = (
+        g.placed(i, [p[0] as f64, p[1] as f64]),
+        g.placed(j, [q[0] as f64, q[1] as f64]),
+    );
+    contact::distance(&g.zones, &a, &b)
+}
+
+fn nearest(g: &Geometry, at: &[[i32; 2]], i: usize, p: [i32; 2]) -> f64 {
+    g.reach[i]
+        .iter()
+        .map(|&j| separation(g, i, p, j, at[j]))
+        .fold(f64::INFINITY, f64::min)
+}
+
+fn in_travel(g: &Geometry, i: usize, p: [i32; 2]) -> bool {
+    let t = &g.travel[i];
+    (0..2).all(|k| (t[k][0]..=t[k][1]).contains(&p[k]))
+}
+
+/// Free moves separating every touching pair, smallest first (beta before alpha).
+pub fn free_moves(
+    g: &Geometry,
+    at: &mut [[i32; 2]],
+    fixed: &[bool],
+) -> Result<Vec<(usize, [i32; 2])>, RecoveryError> {
+    let touching = |at: &[[i32; 2]]| -> Vec<(usize, usize)> {
+        (0..g.len())
+            .flat_map(|i| g.reach[i].iter().map(move |&j| (i, j)))
+            .filter(|&(i, j)| i < j && separation(g, i, at[i], j, at[j]) < FREE_CLEARANCE)
+            .collect()
+    };
+    let mut moves = Vec::new();
+    let mut left = touching(at);
+    let mut rounds = 0;
+    while !left.is_empty() && rounds < 4 * g.len() {
+        rounds += 1;
+        let (a, b) = left[0];
+        let mut best: Option<(usize, [i32; 2])> = None;
+        'search: for size in (50..=FREE_LIMIT).step_by(50) {
+            for &who in &[a, b] {
+                if fixed[who] {
+                    continue;
+                }
+                for d in [[0, size], [0, -size], [size, 0], [-size, 0]] {
+                    let p = [at[who][0] + d[0], at[who][1] + d[1]];
+                    if in_travel(g, who, p) && nearest(g, at, who, p) >= FREE_CLEARANCE {
+                        best = Some((who, d));
+                        break 'search;
+                    }
+                }
+            }
+        }
+        let Some((who, d)) = best else {
+            return Err(RecoveryError::Entangled(left));
+        };
+        at[who] = [at[who][0] + d[0], at[who][1] + d[1]];
+        moves.push((who, d));
+        left = touching(at);
+    }
+    if left.is_empty() {
+        Ok(moves)
+    } else {
+        Err(RecoveryError::Entangled(left))
+    }
+}
+
+/// Recovers from `start` with `strategy`; `fixed` FPUs never move.
+pub fn recover(
+    g: &Geometry,
+    verifier: &Verifier,
+    start: &[[i32; 2]],
+    fixed: &[bool],
+    strategy: Strategy,
+) -> Result<Recovery, RecoveryError> {
+    let t0 = std::time::Instant::now();
+    let mut at = start.to_vec();
+    let free = free_moves(g, &mut at, fixed)?;
+    let safe_steps = (SAFE_BETA_DEG * kinematics::BETA_STEPS_PER_DEGREE).floor() as i32;
+    let goals: Vec<[i32; 2]> = (0..g.len())
+        .map(|i| {
+            let p = at[i];
+            match strategy {
+                Strategy::Space | Strategy::Default => p,
+                Strategy::Safe => [p[0], p[1].clamp(-safe_steps, safe_steps)],
+                Strategy::RSafe(seed) => {
+                    let t = &g.travel[i];
+                    let r = |k: u64| draw(seed, i as u64, k);
+                    let span = (t[0][1] - t[0][0]).max(1) as u64;
+                    let alpha = t[0][0] + (r(0) % span) as i32;
+                    let beta = (r(1) % (2 * safe_steps as u64 + 1)) as i32 - safe_steps;
+                    [alpha, beta.clamp(t[1][0], t[1][1])]
+                }
+                Strategy::FSpace => most_spacious(g, &at, i, safe_steps),
+            }
+        })
+        .collect();
+    let problem = Problem {
+        start: at.clone(),
+        goals: (0..g.len())
+            .map(|i| {
+                if fixed[i] {
+                    Goal::Fixed
+                } else {
+                    Goal::Target {
+                        steps: if strategy == Strategy::Default {
+                            DATUM
+                        } else {
+                            goals[i]
+                        },
+                        point: g.arms[i].fibre(super::verify::angles_of(goals[i])),
+                    }
+                }
+            })
+            .collect(),
+        rejected: vec![None; g.len()],
+    };
+    let plan = match strategy {
+        Strategy::Default => scrooge::plan(g, &problem, verifier, &ScroogeOptions::default())
+            .map_err(RecoveryError::Rejected)?,
+        _ => {
+            let options = DnfOptions {
+                attraction: strategy != Strategy::Space,
+                d_on: if strategy == Strategy::Space {
+                    14.0
+                } else {
+                    DnfOptions::default().d_on
+                },
+                max_segments: if strategy == Strategy::Space { 48 } else { 256 },
+                ..DnfOptions::default()
+            };
+            let mut agents: Vec<Agent> = (0..g.len())
+                .map(|i| {
+                    let goal = match problem.goals[i] {
+                        Goal::Target { steps, .. } => steps,
+                        _ => at[i],
+                    };
+                    Agent::new(g, i, at[i], goal, fixed[i])
+                })
+                .collect();
+            let (mv, settled) = dnf::run(g, &mut agents, &options, g.len());
+            let results = problem.results(|i| settled[i]);
+            finish(&problem, verifier, mv, results, t0).map_err(RecoveryError::Rejected)?
+        }
+    };
+    let end: Vec<[i32; 2]> = plan
+        .mv
+        .net()
+        .iter()
+        .zip(&at)
+        .map(|(d, s)| [s[0] + d[0], s[1] + d[1]])
+        .collect();
+    let safe = end
+        .iter()
+        .map(|&p| kinematics::is_safe(super::verify::angles_of(p)))
+        .collect();
+    Ok(Recovery {
+        free,
+        start: at,
+        plan,
+        safe,
+    })
+}
+
+/// FSPACE's goal for FPU `i`: of its current angles with beta folded to SAFE and alpha
+/// turned by multiples of 30°, the one whose nearest neighbour is furthest.
+fn most_spacious(g: &Geometry, at: &[[i32; 2]], i: usize, safe_steps: i32) -> [i32; 2] {
+    let a30 = (30.0 * kinematics::ALPHA_STEPS_PER_DEGREE).round() as i32;
+    let mut best = (f64::NEG_INFINITY, at[i]);
+    for k in -3..=3 {
+        for beta in [-safe_steps, 0, safe_steps] {
+            let p = [at[i][0] + k * a30, beta];
+            if !in_travel(g, i, p) {
+                continue;
+            }
+            let d = nearest(g, at, i, p);
+            if d > best.0 {
+                best = (d, p);
+            }
+        }
+    }
+    best.1
+}
