@@ -73,7 +73,10 @@ fn pairs_reached(b: &Bench, set: &TargetSet, plan: &Plan) -> Option<(usize, usiz
     }
     let both = pairs
         .values()
-        .filter(|v| v.iter().all(|&i| plan.results[i].outcome == Outcome::Reached))
+        .filter(|v| {
+            v.iter()
+                .all(|&i| plan.results[i].outcome == Outcome::Reached)
+        })
         .count();
     Some((both, pairs.len()))
 }
@@ -120,7 +123,9 @@ fn row(name: &str, b: &Bench, set: &TargetSet, planner: &str) {
                 wall,
             );
         }
-        Err(e) => println!("| {name} | {planner} | {assigned} | {rejected} | {unreachable} | REJECTED: {e} | | | | | | {wall:.2} |"),
+        Err(e) => println!(
+            "| {name} | {planner} | {assigned} | {rejected} | {unreachable} | REJECTED: {e} | | | | | | {wall:.2} |"
+        ),
     }
 }
 
@@ -137,13 +142,20 @@ fn read_layout(p: &Path) -> Layout {
 
 fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
+    let cases_only = std::env::args().any(|a| a == "--cases");
     let root = data();
     println!(
         "planner benchmark on {} threads (EPFL 2017 on the real fields: DNF 72.0 %, DNF + priority layer 88.6 %)\n",
         rayon::current_num_threads()
     );
     header();
-    let real = Bench::new(read_layout(&root.join("layout/mpmcfgINSfps_2016_07_25.cfg")));
+    if cases_only {
+        test_cases(&root);
+        return;
+    }
+    let real = Bench::new(read_layout(
+        &root.join("layout/mpmcfgINSfps_2016_07_25.cfg"),
+    ));
     let fields = if quick { 1..=3 } else { 1..=9 };
     for f in fields {
         let set = TargetSet::read(&root.join(format!("fields/field_{f}.txt")), &real.layout)
@@ -157,23 +169,26 @@ fn main() {
     for &seed in seeds {
         let stare = generate::stare(&real.layout, scale, 5.0, seed);
         for planner in ["scrooge", "dnf"] {
-            row(&format!("STARE 5/arcmin² seed {seed}"), &real, &stare, planner);
+            row(
+                &format!("STARE 5/arcmin² seed {seed}"),
+                &real,
+                &stare,
+                planner,
+            );
         }
         for sep in [10.0, 30.0] {
             let x = generate::xswitch(&real.layout, scale, 2.0, sep, seed);
             for planner in ["scrooge", "dnf"] {
-                row(
-                    &format!("XSWITCH {sep}″ seed {seed}"),
-                    &real,
-                    &x,
-                    planner,
-                );
+                row(&format!("XSWITCH {sep}″ seed {seed}"), &real, &x, planner);
             }
         }
     }
-    if quick {
-        return;
+    if !quick {
+        test_cases(&root);
     }
+}
+
+fn test_cases(root: &Path) {
     let cases = root.join("testcases");
     let mut names: Vec<String> = std::fs::read_dir(&cases)
         .expect("testcases")
@@ -183,7 +198,9 @@ fn main() {
     names.sort();
     for name in names {
         let family = name.split('_').nth(1).expect("family").to_string();
-        let b = Bench::new(read_layout(&cases.join(format!("config_{family}_cases.cfg"))));
+        let b = Bench::new(read_layout(
+            &cases.join(format!("config_{family}_cases.cfg")),
+        ));
         let set = match TargetSet::read(&cases.join(&name), &b.layout) {
             Ok(s) => s,
             Err(e) => {

@@ -147,14 +147,14 @@ pub fn clearance(zs: &ZoneSet, a: &Placed, b: &Placed) -> f64 {
     // best so far is skipped, which leaves the result unchanged but prunes most pairs.
     let mut order: heapless::Vec<(f64, &Zone, &Zone), 64> = heapless::Vec::new();
     let coarse = pairs(zs).map(|(za, zb)| {
-            let (ca, rca) = za.bound;
-            let (cb, rcb) = zb.bound;
-            let coarse = a
-                .frame(za.frame)
-                .apply(ca)
-                .distance(b.frame(zb.frame).apply(cb))
-                - rca
-                - rcb;
+        let (ca, rca) = za.bound;
+        let (cb, rcb) = zb.bound;
+        let coarse = a
+            .frame(za.frame)
+            .apply(ca)
+            .distance(b.frame(zb.frame).apply(cb))
+            - rca
+            - rcb;
         (coarse, za, zb)
     });
     for c in coarse {

@@ -36,12 +36,25 @@ impl Picture {
     fn cover(&mut self, p: Point, r: f64) {
         let lo = Point::new(p.x - r, p.y - r);
         let hi = Point::new(p.x + r, p.y + r);
-        self.min = Some(self.min.map_or(lo, |m| Point::new(m.x.min(lo.x), m.y.min(lo.y))));
-        self.max = Some(self.max.map_or(hi, |m| Point::new(m.x.max(hi.x), m.y.max(hi.y))));
+        self.min = Some(
+            self.min
+                .map_or(lo, |m| Point::new(m.x.min(lo.x), m.y.min(lo.y))),
+        );
+        self.max = Some(
+            self.max
+                .map_or(hi, |m| Point::new(m.x.max(hi.x), m.y.max(hi.y))),
+        );
     }
 
     /// An FPU at `angles`: patrol circle, arms, and every zone (filled with `fill`).
-    pub fn fpu(&mut self, arms: &Arms, zones: &ZoneSet, angles: ArmAngles, fill: &str, label: &str) {
+    pub fn fpu(
+        &mut self,
+        arms: &Arms,
+        zones: &ZoneSet,
+        angles: ArmAngles,
+        fill: &str,
+        label: &str,
+    ) {
         let c = arms.centre;
         let reach = arms.l1 + arms.l2;
         self.cover(c, reach);
@@ -65,7 +78,10 @@ impl Picture {
                 Core::Polygon(v) => v.iter().map(|p| placed.to_world(z.frame, *p)).collect(),
             };
             let opacity = if z.frame == Frame::Alpha { 0.15 } else { 0.35 };
-            let path: Vec<String> = pts.iter().map(|p| format!("{:.3},{:.3}", p.x, -p.y)).collect();
+            let path: Vec<String> = pts
+                .iter()
+                .map(|p| format!("{:.3},{:.3}", p.x, -p.y))
+                .collect();
             let _ = write!(
                 self.body,
                 r##"<polygon points="{}" fill="{fill}" fill-opacity="{opacity}" stroke="{fill}" stroke-width="{:.3}" stroke-linejoin="round"/>"##,
@@ -105,7 +121,10 @@ impl Picture {
         for p in pts {
             self.cover(*p, width);
         }
-        let s: Vec<String> = pts.iter().map(|p| format!("{:.3},{:.3}", p.x, -p.y)).collect();
+        let s: Vec<String> = pts
+            .iter()
+            .map(|p| format!("{:.3},{:.3}", p.x, -p.y))
+            .collect();
         let _ = write!(
             self.body,
             r##"<polyline points="{}" fill="none" stroke="{colour}" stroke-width="{width:.3}"/>"##,

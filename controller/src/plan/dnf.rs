@@ -226,10 +226,10 @@ impl Policy for Dnf {
             return;
         }
         let mut opts = [Vec::new(), Vec::new()];
-        for k in 0..2 {
-            a.state[k].options(ladder, a.goal[k], &mut opts[k]);
+        for (k, o) in opts.iter_mut().enumerate() {
+            a.state[k].options(ladder, a.goal[k], o);
             if tiptoe {
-                opts[k].retain(|o| o.next.rung.abs() <= self.o.tiptoe_rung);
+                o.retain(|o| o.next.rung.abs() <= self.o.tiptoe_rung);
             }
         }
         let mut scored: Vec<([ArmStep; 2], f64)> = Vec::with_capacity(25);

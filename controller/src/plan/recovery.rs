@@ -10,7 +10,10 @@
 //!   furthest from its neighbours, and goes there;
 //! - SAFE: each FPU folds its beta arm to the nearest SAFE angle (|β| ≤ 20°);
 //! - RSAFE: each FPU goes to a random SAFE configuration (bounces FPUs out of deadlock);
-//! - DEFAULT: back to the datum, planned with Scrooge.
+//! - DEFAULT: back to the datum.
+//!
+//! SPACE runs on DNF (repulsion only); the others have goals where no two FPUs can touch
+//! (SAFE, or the datum), the ideal start of a backward plan, so they run on Scrooge.
 //!
 //! The FPS may datum only once every FPU is SAFE, so SAFE, RSAFE and DEFAULT report which
 //! FPUs did not get there.
@@ -20,6 +23,7 @@ use focal_plane::kinematics::{self, SAFE_BETA_DEG};
 
 use super::dnf::{self, DnfOptions};
 use super::engine::{Agent, Geometry, draw};
+use super::pathfile::Outcome;
 use super::problem::{DATUM, Goal, Plan, Problem, Rejected, finish};
 use super::scrooge::{self, ScroogeOptions};
 use super::verify::Verifier;
@@ -44,13 +48,19 @@ pub enum Strategy {
 pub struct Recovery {
     /// `(FPU index, [alpha, beta] steps)` run with the firmware's free commands, in order.
     pub free: Vec<(usize, [i32; 2])>,
-    /// Step counts after the free moves: the start of `plan`.
+    /// Step counts after the free moves: the start of the first move.
     pub start: Vec<[i32; 2]>,
-    /// The verified move of the strategy.
-    pub plan: Plan,
+    /// The verified moves of the strategy, run one after the other: FPUs a move leaves
+    /// short (deadlocked) try again from where the others ended.
+    pub moves: Vec<Plan>,
+    /// Step counts at the end.
+    pub end: Vec<[i32; 2]>,
     /// FPUs that are SAFE at the end.
     pub safe: Vec<bool>,
 }
+
+/// Most moves a recovery makes.
+pub const MAX_MOVES: usize = 4;
 
 /// Why recovery is impossible.
 #[derive(Debug, Clone)]
@@ -157,15 +167,82 @@ pub fn recover(
     fixed: &[bool],
     strategy: Strategy,
 ) -> Result<Recovery, RecoveryError> {
-    let t0 = std::time::Instant::now();
     let mut at = start.to_vec();
     let free = free_moves(g, &mut at, fixed)?;
+    let first = at.clone();
+    let mut moves = Vec::new();
+    // DEFAULT folds everyone to SAFE first: from there no move to the datum can touch.
+    let phases: &[Strategy] = if strategy == Strategy::Default {
+        &[Strategy::Safe, Strategy::Default]
+    } else {
+        std::slice::from_ref(&strategy)
+    };
+    for &phase in phases {
+        // FPUs a move left short, and their neighbours, try more spacious SAFE goals next
+        // time (so that the neighbours can make room).
+        let mut retry = vec![false; g.len()];
+        for round in 0..MAX_MOVES {
+            let plan = strategy_move(g, verifier, &at, fixed, phase, &retry)?;
+            let net = plan.mv.net();
+            for (p, d) in at.iter_mut().zip(&net) {
+                *p = [p[0] + d[0], p[1] + d[1]];
+            }
+            let short = plan
+                .results
+                .iter()
+                .filter(|r| r.outcome == Outcome::Stopped)
+                .count();
+            let moved = net.iter().any(|d| *d != [0, 0]);
+            retry = vec![false; g.len()];
+            for (i, p) in plan.results.iter().enumerate() {
+                if p.outcome == Outcome::Stopped {
+                    retry[i] = true;
+                    for &j in &g.reach[i] {
+                        retry[j] = true;
+                    }
+                }
+            }
+            if moved {
+                moves.push(plan);
+            }
+            if short == 0 || (!moved && round > 0) || phase == Strategy::Space {
+                break;
+            }
+        }
+    }
+    let safe = at
+        .iter()
+        .map(|&p| kinematics::is_safe(super::verify::angles_of(p)))
+        .collect();
+    Ok(Recovery {
+        free,
+        start: first,
+        moves,
+        end: at,
+        safe,
+    })
+}
+
+/// One move of a strategy from `at`.
+fn strategy_move(
+    g: &Geometry,
+    verifier: &Verifier,
+    at: &[[i32; 2]],
+    fixed: &[bool],
+    strategy: Strategy,
+    retry: &[bool],
+) -> Result<Plan, RecoveryError> {
+    let t0 = std::time::Instant::now();
     let safe_steps = (SAFE_BETA_DEG * kinematics::BETA_STEPS_PER_DEGREE).floor() as i32;
     let goals: Vec<[i32; 2]> = (0..g.len())
         .map(|i| {
             let p = at[i];
+            if retry[i] && !matches!(strategy, Strategy::Space | Strategy::Default) {
+                return most_spacious(g, at, i, safe_steps);
+            }
             match strategy {
-                Strategy::Space | Strategy::Default => p,
+                Strategy::Space => p,
+                Strategy::Default => DATUM,
                 Strategy::Safe => [p[0], p[1].clamp(-safe_steps, safe_steps)],
                 Strategy::RSafe(seed) => {
                     let t = &g.travel[i];
@@ -175,23 +252,21 @@ pub fn recover(
                     let beta = (r(1) % (2 * safe_steps as u64 + 1)) as i32 - safe_steps;
                     [alpha, beta.clamp(t[1][0], t[1][1])]
                 }
-                Strategy::FSpace => most_spacious(g, &at, i, safe_steps),
+                Strategy::FSpace => most_spacious(g, at, i, safe_steps),
             }
         })
         .collect();
     let problem = Problem {
-        start: at.clone(),
+        start: at.to_vec(),
         goals: (0..g.len())
             .map(|i| {
                 if fixed[i] {
                     Goal::Fixed
+                } else if goals[i] == at[i] {
+                    Goal::Stay
                 } else {
                     Goal::Target {
-                        steps: if strategy == Strategy::Default {
-                            DATUM
-                        } else {
-                            goals[i]
-                        },
+                        steps: goals[i],
                         point: g.arms[i].fibre(super::verify::angles_of(goals[i])),
                     }
                 }
@@ -199,55 +274,34 @@ pub fn recover(
             .collect(),
         rejected: vec![None; g.len()],
     };
-    let plan = match strategy {
-        Strategy::Default => scrooge::plan(g, &problem, verifier, &ScroogeOptions::default())
-            .map_err(RecoveryError::Rejected)?,
-        _ => {
+    match strategy {
+        // Every goal but SPACE's is SAFE (or the datum), where no two FPUs can touch: the
+        // ideal start for a backward plan.
+        Strategy::Default | Strategy::Safe | Strategy::RSafe(_) | Strategy::FSpace => {
+            scrooge::plan(g, &problem, verifier, &ScroogeOptions::default())
+                .map_err(RecoveryError::Rejected)
+        }
+        Strategy::Space => {
             let options = DnfOptions {
-                attraction: strategy != Strategy::Space,
-                d_on: if strategy == Strategy::Space {
-                    14.0
-                } else {
-                    DnfOptions::default().d_on
-                },
-                max_segments: if strategy == Strategy::Space { 48 } else { 256 },
+                attraction: false,
+                d_on: 14.0,
+                max_segments: 48,
                 ..DnfOptions::default()
             };
             let mut agents: Vec<Agent> = (0..g.len())
-                .map(|i| {
-                    let goal = match problem.goals[i] {
-                        Goal::Target { steps, .. } => steps,
-                        _ => at[i],
-                    };
-                    Agent::new(g, i, at[i], goal, fixed[i])
-                })
+                .map(|i| Agent::new(g, i, at[i], at[i], fixed[i]))
                 .collect();
             let (mv, settled) = dnf::run(g, &mut agents, &options, g.len());
             let results = problem.results(|i| settled[i]);
-            finish(&problem, verifier, mv, results, t0).map_err(RecoveryError::Rejected)?
+            finish(&problem, verifier, mv, results, t0).map_err(RecoveryError::Rejected)
         }
-    };
-    let end: Vec<[i32; 2]> = plan
-        .mv
-        .net()
-        .iter()
-        .zip(&at)
-        .map(|(d, s)| [s[0] + d[0], s[1] + d[1]])
-        .collect();
-    let safe = end
-        .iter()
-        .map(|&p| kinematics::is_safe(super::verify::angles_of(p)))
-        .collect();
-    Ok(Recovery {
-        free,
-        start: at,
-        plan,
-        safe,
-    })
+    }
 }
 
 /// FSPACE's goal for FPU `i`: of its current angles with beta folded to SAFE and alpha
 /// turned by multiples of 30°, the one whose nearest neighbour is furthest.
+/// (Neighbours are taken where they are now, so two FPUs may pick clashing goals; the
+/// planner then keeps them apart and one of them stops short.)
 fn most_spacious(g: &Geometry, at: &[[i32; 2]], i: usize, safe_steps: i32) -> [i32; 2] {
     let a30 = (30.0 * kinematics::ALPHA_STEPS_PER_DEGREE).round() as i32;
     let mut best = (f64::NEG_INFINITY, at[i]);

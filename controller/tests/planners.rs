@@ -1,0 +1,341 @@
+//! The planners: official test cases, a real field, generated problems (property test),
+//! determinism, tampering, recovery strategies, and the speed ladder's rule safety.
+
+use std::path::PathBuf;
+
+use controller::plan::dnf::{self, DnfOptions};
+use controller::plan::engine::Geometry;
+use controller::plan::motion::{ArmState, Ladder};
+use controller::plan::pathfile::Outcome;
+use controller::plan::problem::DATUM;
+use controller::plan::recovery::{self, Strategy};
+use controller::plan::rules::{self, Limits};
+use controller::plan::scrooge::{self, ScroogeOptions};
+use controller::plan::verify::Verifier;
+use controller::plan::{Goal, Plan, Problem};
+use focal_plane::generate;
+use focal_plane::layout::Layout;
+use focal_plane::neighbours::Neighbours;
+use focal_plane::targets::TargetSet;
+use focal_plane::zones::ZoneSet;
+use proptest::prelude::*;
+use proptest::test_runner::RngSeed;
+
+fn data() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/moons")
+}
+
+struct Setup {
+    layout: Layout,
+    zones: ZoneSet,
+    geometry: Geometry,
+    verifier: Verifier,
+}
+
+impl Setup {
+    fn new(layout: Layout) -> Setup {
+        let zones = ZoneSet::from_params(&layout.params).unwrap();
+        Setup {
+            geometry: Geometry::new(&layout, zones.clone(), Limits::default()),
+            verifier: Verifier::new(&layout, zones.clone(), Limits::default()),
+            zones,
+            layout,
+        }
+    }
+
+    fn problem(&self, set: &TargetSet) -> Problem {
+        let n = self.layout.units.len();
+        let nb = Neighbours::of(&self.layout);
+        Problem::from_targets(&self.layout, &self.zones, &nb, set, vec![DATUM; n], &[])
+    }
+}
+
+/// What every plan must satisfy beyond verification: equal lengths, both rule sets on
+/// every waveform, reached FPUs end exactly on their targets, everyone else where they
+/// started.
+fn check_plan(problem: &Problem, plan: &Plan) {
+    assert!(plan.report.ok(), "{:?}", plan.report);
+    let n = plan.mv.segments();
+    assert!(n <= 256);
+    let net = plan.mv.net();
+    for (i, w) in plan.mv.waveforms.iter().enumerate() {
+        assert_eq!(w.len(), n);
+        rules::check(w, &Limits::default()).unwrap_or_else(|v| panic!("FPU {i}: {v:?}"));
+        let end = [
+            problem.start[i][0] + net[i][0],
+            problem.start[i][1] + net[i][1],
+        ];
+        match (problem.goals[i], plan.results[i].outcome) {
+            (Goal::Target { steps, .. }, Outcome::Reached) => assert_eq!(end, steps, "FPU {i}"),
+            (_, Outcome::Reached) => panic!("FPU {i} reached without a target"),
+            (Goal::Fixed, _) => assert_eq!(net[i], [0, 0], "fixed FPU {i} moved"),
+            (_, _) => {}
+        }
+    }
+}
+
+/// Scrooge's known misses on the official cases (case, reached, planned): everything
+/// else reaches every conflict-free target. DNF's floors are what it reaches today.
+const SCROOGE_SHORT: &[(&str, usize)] = &[
+    ("targets_2fp_case_1.txt", 1),
+    ("targets_19fp_case_5.txt", 17),
+    ("targets_19fp_case_7.txt", 13),
+];
+
+#[test]
+fn official_test_cases() {
+    let cases = data().join("testcases");
+    let mut names: Vec<String> = std::fs::read_dir(&cases)
+        .unwrap()
+        .filter_map(|e| e.ok()?.file_name().into_string().ok())
+        .filter(|n| n.starts_with("targets_") && !n.contains("_full"))
+        .collect();
+    names.sort();
+    assert_eq!(names.len(), 30);
+    let (mut full_scrooge, mut dnf_reached) = (0, 0);
+    for name in &names {
+        let family = name.split('_').nth(1).unwrap();
+        let s =
+            Setup::new(Layout::read(&cases.join(format!("config_{family}_cases.cfg"))).unwrap());
+        let set = TargetSet::read(&cases.join(name), &s.layout).unwrap();
+        let problem = s.problem(&set);
+        let plan = scrooge::plan(
+            &s.geometry,
+            &problem,
+            &s.verifier,
+            &ScroogeOptions::default(),
+        )
+        .unwrap_or_else(|e| panic!("{name}: {e}"));
+        check_plan(&problem, &plan);
+        match SCROOGE_SHORT.iter().find(|(n, _)| n == name) {
+            Some(&(_, r)) => assert!(plan.reached() >= r, "{name}: {}", plan.reached()),
+            None => {
+                assert_eq!(plan.reached(), problem.assigned(), "{name}");
+                full_scrooge += 1;
+            }
+        }
+        let plan = dnf::plan(&s.geometry, &problem, &s.verifier, &DnfOptions::default())
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        check_plan(&problem, &plan);
+        dnf_reached += plan.reached();
+    }
+    assert_eq!(full_scrooge, 27);
+    assert!(dnf_reached >= 150, "DNF reached {dnf_reached}");
+}
+
+#[test]
+fn scrooge_on_a_real_field() {
+    let s = Setup::new(Layout::read(&data().join("layout/mpmcfgINSfps_2016_07_25.cfg")).unwrap());
+    let set = TargetSet::read(&data().join("fields/field_1.txt"), &s.layout).unwrap();
+    let problem = s.problem(&set);
+    assert_eq!(problem.assigned(), 1004);
+    let plan = scrooge::plan(
+        &s.geometry,
+        &problem,
+        &s.verifier,
+        &ScroogeOptions::default(),
+    )
+    .unwrap();
+    check_plan(&problem, &plan);
+    assert!(plan.reached() >= 980, "reached {}", plan.reached());
+}
+
+fn small_grid(n: usize) -> Setup {
+    Setup::new(focal_plane::grid::moons_like().central(n))
+}
+
+#[test]
+fn plans_are_reproducible_and_independent_of_threads() {
+    let s = small_grid(61);
+    let set = generate::stare(&s.layout, 1.718, 6.0, 11);
+    let problem = s.problem(&set);
+    let options = ScroogeOptions::default();
+    let a = scrooge::plan(&s.geometry, &problem, &s.verifier, &options).unwrap();
+    let b = scrooge::plan(&s.geometry, &problem, &s.verifier, &options).unwrap();
+    assert_eq!(a.mv, b.mv);
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let c = one
+        .install(|| scrooge::plan(&s.geometry, &problem, &s.verifier, &options))
+        .unwrap();
+    assert_eq!(a.mv, c.mv);
+    let other = ScroogeOptions {
+        seed: 99,
+        ..options
+    };
+    let d = scrooge::plan(&s.geometry, &problem, &s.verifier, &other).unwrap();
+    check_plan(&problem, &d);
+}
+
+#[test]
+fn a_tampered_plan_is_rejected() {
+    let s = small_grid(19);
+    let set = generate::stare(&s.layout, 1.718, 8.0, 3);
+    let problem = s.problem(&set);
+    let plan = scrooge::plan(
+        &s.geometry,
+        &problem,
+        &s.verifier,
+        &ScroogeOptions::default(),
+    )
+    .unwrap();
+    // Send one reached FPU at the end into a pose touching a neighbour's target.
+    let g = &s.geometry;
+    let end = problem.end();
+    let touches = |i: usize, p: [i32; 2]| {
+        let pi = g.placed(i, [p[0] as f64, p[1] as f64]);
+        g.reach[i].iter().any(|&j| {
+            let pj = g.placed(j, [end[j][0] as f64, end[j][1] as f64]);
+            focal_plane::contact::contact(&s.zones, &pi, &pj).is_some()
+        })
+    };
+    let (i, pose) = (0..19)
+        .filter(|&i| plan.results[i].outcome == Outcome::Reached)
+        .find_map(|i| {
+            (0..41_000).step_by(700).find_map(|a| {
+                (0..12_600)
+                    .step_by(700)
+                    .map(|b| [a, b])
+                    .find(|&p| touches(i, p))
+                    .map(|p| (i, p))
+            })
+        })
+        .unwrap();
+    let mut mv = plan.mv.clone();
+    let extra = controller::plan::waveform::Move::direct(&[end[i]], &[pose], &Limits::default());
+    mv.waveforms[i].extend(extra.waveforms[0].iter().copied());
+    let len = mv.waveforms[i].len();
+    for w in &mut mv.waveforms {
+        w.resize(len, [0, 0]);
+    }
+    let report = s.verifier.verify(&problem.start, &mv);
+    assert!(
+        report.rules.is_empty() && report.limits.is_empty(),
+        "{report:?}"
+    );
+    assert!(
+        report.collisions.iter().any(|c| c.a == i || c.b == i),
+        "{report:?}"
+    );
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, rng_seed: RngSeed::Fixed(0x5EED_0601), failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// Every plan either planner returns passes verification and ends where it says.
+    #[test]
+    fn every_returned_plan_verifies(seed in 0u64..1_000_000, density in 2.0f64..9.0, dnf_too in any::<bool>()) {
+        let s = small_grid(37);
+        let set = generate::stare(&s.layout, 1.718, density, seed);
+        let problem = s.problem(&set);
+        let options = ScroogeOptions { seed, ..ScroogeOptions::default() };
+        let plan = scrooge::plan(&s.geometry, &problem, &s.verifier, &options).unwrap();
+        check_plan(&problem, &plan);
+        if dnf_too {
+            let plan = dnf::plan(&s.geometry, &problem, &s.verifier, &DnfOptions::default()).unwrap();
+            check_plan(&problem, &plan);
+        }
+    }
+
+    /// Any sequence of the ladder's legal choices is a waveform both rule sets accept.
+    #[test]
+    fn ladder_choices_always_obey_both_rule_sets(picks in proptest::collection::vec((0usize..6, -400i32..400), 1..120)) {
+        let l = Limits::default();
+        let ladder = Ladder::new(&l);
+        let mut s = ArmState::rest(0);
+        let mut steps = Vec::new();
+        let mut opts = Vec::new();
+        for (pick, goal_offset) in picks {
+            s.options(&ladder, s.pos + goal_offset, &mut opts);
+            let o = opts[pick % opts.len()];
+            steps.push(o.steps);
+            s = o.next;
+        }
+        // Brake to rest at the end, as every planned move does.
+        while s.rung != 0 {
+            let b = s.brake(&ladder);
+            steps.push(b.steps);
+            s = b.next;
+        }
+        prop_assert!(rules::ruleset5(&steps, &l).is_ok(), "{:?}: {:?}", rules::ruleset5(&steps, &l), steps);
+        prop_assert!(rules::seed_rules(&steps, &l).is_ok(), "{:?}: {:?}", rules::seed_rules(&steps, &l), steps);
+    }
+
+    /// The time-optimal choice lands exactly on any goal and reports its own duration.
+    #[test]
+    fn direct_choices_land_exactly(goal in -41_000i32..41_000) {
+        let ladder = Ladder::new(&Limits::default());
+        let mut s = ArmState::rest(0);
+        let expect = s.time_to_go(&ladder, goal);
+        let mut steps = Vec::new();
+        while !s.settled(goal) {
+            let c = s.direct(&ladder, goal);
+            steps.push(c.steps);
+            s = c.next;
+            prop_assert!(steps.len() < 400);
+        }
+        prop_assert_eq!(s.pos, goal);
+        prop_assert_eq!(steps.len() as u32, expect);
+        prop_assert!(rules::check(&steps.iter().map(|&b| [b, 0]).collect::<Vec<_>>(), &Limits::default()).is_ok());
+    }
+}
+
+#[test]
+fn recovery_from_a_collision_reaches_safe() {
+    let s = small_grid(19);
+    let g = &s.geometry;
+    // A field's end configuration with two neighbours pushed into contact.
+    let set = generate::stare(&s.layout, 1.718, 8.0, 5);
+    let problem = s.problem(&set);
+    let mut start = problem.end();
+    let (a, b) = (0, g.reach[0][0]);
+    let touching = |p: &[[i32; 2]]| {
+        let pa = g.placed(a, [p[a][0] as f64, p[a][1] as f64]);
+        let pb = g.placed(b, [p[b][0] as f64, p[b][1] as f64]);
+        focal_plane::contact::contact(&s.zones, &pa, &pb).is_some()
+    };
+    // Turn a's arms towards b until they touch.
+    let mut found = false;
+    'search: for alpha in (0..41_000).step_by(500) {
+        for beta in (0..12_600).step_by(500) {
+            start[a] = [alpha, beta];
+            if touching(&start) {
+                found = true;
+                break 'search;
+            }
+        }
+    }
+    assert!(found);
+    let fixed = vec![false; 19];
+    for strategy in [
+        Strategy::Safe,
+        Strategy::Space,
+        Strategy::FSpace,
+        Strategy::RSafe(7),
+    ] {
+        let r = recovery::recover(g, &s.verifier, &start, &fixed, strategy)
+            .unwrap_or_else(|e| panic!("{strategy:?}: {e}"));
+        assert!(
+            !r.free.is_empty(),
+            "{strategy:?}: the contact needs a free move"
+        );
+        assert!(!touching(&r.start));
+        assert!(r.moves.iter().all(|m| m.report.ok()));
+        if matches!(strategy, Strategy::Safe) {
+            assert!(
+                r.safe.iter().all(|&s| s),
+                "{strategy:?}: {:?} end {:?} start {:?} moves {} results {:?}",
+                r.safe,
+                r.end,
+                r.start,
+                r.moves.len(),
+                r.moves.iter().map(|m| m.results[5]).collect::<Vec<_>>()
+            );
+        }
+    }
+    let r = recovery::recover(g, &s.verifier, &start, &fixed, Strategy::Default).unwrap();
+    let home = r.end.iter().filter(|&&p| p == DATUM).count();
+    assert_eq!(home, 19, "{home} of 19 back at the datum");
+}
