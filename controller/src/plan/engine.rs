@@ -42,6 +42,8 @@ pub struct Geometry {
     pub limits: Limits,
     /// Per FPU, the travel limits as step counts: `[[alpha low, high], [beta low, high]]`.
     pub travel: Vec<[[i32; 2]; 2]>,
+    /// How much the fast clearance can underestimate the exact distance (mm).
+    pub slack: f64,
 }
 
 impl Geometry {
@@ -78,6 +80,7 @@ impl Geometry {
             })
             .collect();
         Geometry {
+            slack: contact::clearance_margin(&zones),
             arms,
             travel,
             zones,
@@ -118,7 +121,9 @@ impl Geometry {
             return coarse;
         }
         let fast = contact::clearance(&self.zones, a, b);
-        if fast >= need {
+        // The capsules overestimate the zones by at most `slack`: below `need − slack`
+        // the exact distance cannot reach `need` either.
+        if fast >= need || fast + self.slack < need {
             fast
         } else {
             contact::distance(&self.zones, a, b)
@@ -181,6 +186,12 @@ pub struct Agent {
     /// Choices to replay segment by segment (from an earlier run), as long as they stay
     /// safe; the first refusal hands the agent back to the policy for good.
     pub script: Option<Vec<[ArmStep; 2]>>,
+    /// Given way to throughout (a policy may treat it as always urgent).
+    pub priority: bool,
+    /// Doing exactly what it did in the run its script comes from (following the script,
+    /// or fixed then as now). Scripted choices were compatible then; while every
+    /// neighbour is faithful too they still are, and need no check.
+    pub faithful: bool,
 }
 
 impl Agent {
@@ -198,6 +209,8 @@ impl Agent {
             refusals: 0,
             evade_until: 0,
             script: None,
+            priority: false,
+            faithful: false,
         }
     }
 
@@ -352,6 +365,7 @@ fn decide_colour<P: Policy>(
     };
     let decisions: Vec<Decision> = colour
         .par_iter()
+        .with_min_len(24)
         .map_init(Vec::new, |buf, &i| decide(&view, policy, i, buf))
         .collect();
     for (&i, d) in colour.iter().zip(decisions) {
@@ -365,6 +379,7 @@ fn decide_colour<P: Policy>(
         a.refusals += u32::from(!d.first);
         if d.unscripted {
             a.script = None;
+            a.faithful = false;
         }
         if options.evade_after > 0 && a.blocked >= options.evade_after {
             let extra = draw(options.seed, i as u64, k as u64) % (options.evade_for as u64 + 1);
@@ -433,6 +448,20 @@ fn decide<P: Policy>(
     };
     let mut unscripted = false;
     if let Some(c) = a.script.as_ref().and_then(|s| s.get(view.segment)) {
+        let unchanged = a.faithful && g.reach[i].iter().all(|&j| view.agents[j].faithful);
+        if unchanged {
+            let motion = (*c != default).then(|| {
+                let future = future_of(&g.ladder, c);
+                let track = Track::new(g, i, a.at(), &future);
+                (future, track)
+            });
+            return Decision {
+                next: [c[0].next, c[1].next],
+                motion,
+                ..keep
+            }
+            .first();
+        }
         if let Ok(motion) = accept(c) {
             return Decision {
                 next: [c[0].next, c[1].next],

@@ -53,7 +53,7 @@ impl Default for ScroogeOptions {
         ScroogeOptions {
             markov: Some(0.8),
             seed: 1,
-            rounds: 4,
+            rounds: 5,
             max_segments: 256,
             evade_after: 4,
             evade_for: 9,
@@ -90,7 +90,13 @@ fn energy(view: &View<'_>, i: usize, c: &[ArmStep; 2]) -> f64 {
         .iter()
         .map(|&j| {
             let other = view.agents[j].track.placed(1);
-            let d = focal_plane::contact::clearance(&g.zones, &me, other).max(0.05);
+            // Far neighbours barely count: their cheap bound is close enough.
+            let coarse = focal_plane::contact::bound(&g.zones, &me, other);
+            let d = if coarse > 3.0 {
+                coarse
+            } else {
+                focal_plane::contact::clearance(&g.zones, &me, other).max(0.05)
+            };
             1.0 / (d * d)
         })
         .sum()
@@ -149,6 +155,9 @@ impl Policy for Scrooge {
         if a.fixed || a.settled() {
             return false;
         }
+        if a.priority {
+            return true;
+        }
         let ladder = &view.geometry.ladder;
         let need = a.state[0]
             .time_to_go(ladder, a.goal[0])
@@ -168,6 +177,11 @@ pub fn plan(
     let n = g.len();
     let mut dropped = vec![false; n];
     let mut scripts: Vec<Option<Vec<[ArmStep; 2]>>> = vec![None; n];
+    let mut priority = vec![false; n];
+    // Fixed in the previous round (all fixed FPUs count as unchanged in the first).
+    let mut was_fixed: Vec<bool> = (0..n)
+        .map(|i| !matches!(problem.goals[i], Goal::Target { .. }))
+        .collect();
     let mut round = 0;
     let backward = loop {
         let mut agents: Vec<Agent> = (0..n)
@@ -177,9 +191,15 @@ pub fn plan(
                     Goal::Target { steps, .. } if !dropped[i] => {
                         let mut a = Agent::new(g, i, steps, s, false);
                         a.script = scripts[i].take();
+                        a.faithful = a.script.is_some();
+                        a.priority = priority[i];
                         a
                     }
-                    _ => Agent::new(g, i, s, s, true),
+                    _ => {
+                        let mut a = Agent::new(g, i, s, s, true);
+                        a.faithful = was_fixed[i];
+                        a
+                    }
                 }
             })
             .collect();
@@ -209,10 +229,25 @@ pub fn plan(
                 scripts[i] = Some(taken[i].clone());
             }
         }
-        // Each round drops at least one target, so this ends.
+        // A first failure earns priority in the next round (it decides first, and whoever
+        // refuses it evades); a second one drops targets. From the last round on every
+        // round drops at least one target, so this ends.
         let last = round + 1 >= options.rounds.max(1);
-        for i in drops(g, &stuck, last) {
-            dropped[i] = true;
+        let again: Vec<usize> = stuck.iter().copied().filter(|&i| priority[i]).collect();
+        if last {
+            for i in drops(g, &stuck, true) {
+                dropped[i] = true;
+            }
+        } else {
+            for i in drops(g, &again, false) {
+                dropped[i] = true;
+            }
+        }
+        for &i in &stuck {
+            priority[i] = true;
+        }
+        for (w, a) in was_fixed.iter_mut().zip(&agents) {
+            *w = a.fixed;
         }
         round += 1;
     };
