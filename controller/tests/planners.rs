@@ -170,6 +170,32 @@ fn plans_are_reproducible_and_independent_of_threads() {
 }
 
 #[test]
+fn a_plan_survives_its_path_file() {
+    let s = small_grid(19);
+    let set = generate::stare(&s.layout, 1.718, 8.0, 4);
+    let problem = s.problem(&set);
+    let plan = scrooge::plan(
+        &s.geometry,
+        &problem,
+        &s.verifier,
+        &ScroogeOptions::default(),
+    )
+    .unwrap();
+    let text = plan
+        .to_path_file(&s.layout, &problem, "generated:test")
+        .to_json();
+    let back = controller::plan::pathfile::PathFile::from_json(&text).unwrap();
+    let (start, mv) = back.to_move(&s.layout).unwrap();
+    assert_eq!(start, problem.start);
+    assert_eq!(mv, plan.mv);
+    assert!(s.verifier.verify(&start, &mv).ok());
+    // A path file for another layout is refused by name.
+    let other = small_grid(7);
+    let e = back.to_move(&other.layout).unwrap_err();
+    assert!(e.0.contains("not in layout"), "{e}");
+}
+
+#[test]
 fn a_tampered_plan_is_rejected() {
     let s = small_grid(19);
     let set = generate::stare(&s.layout, 1.718, 8.0, 3);

@@ -37,6 +37,49 @@ struct Pending {
     from: Sender,
 }
 
+/// Frames not yet ready, earliest first (then in queueing order).
+#[derive(Debug, Clone)]
+struct ByReady(Pending);
+
+impl PartialEq for ByReady {
+    fn eq(&self, o: &Self) -> bool {
+        (self.0.ready_at, self.0.order) == (o.0.ready_at, o.0.order)
+    }
+}
+impl Eq for ByReady {}
+impl PartialOrd for ByReady {
+    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for ByReady {
+    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+        // Reversed: BinaryHeap is a max-heap.
+        (o.0.ready_at, o.0.order).cmp(&(self.0.ready_at, self.0.order))
+    }
+}
+
+/// Ready frames in arbitration order: lowest identifier first, then queueing order.
+#[derive(Debug, Clone)]
+struct ByPriority(Pending);
+
+impl PartialEq for ByPriority {
+    fn eq(&self, o: &Self) -> bool {
+        (self.0.frame.raw_id(), self.0.order) == (o.0.frame.raw_id(), o.0.order)
+    }
+}
+impl Eq for ByPriority {}
+impl PartialOrd for ByPriority {
+    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for ByPriority {
+    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+        (o.0.frame.raw_id(), o.0.order).cmp(&(self.0.frame.raw_id(), self.0.order))
+    }
+}
+
 /// Counters of one bus.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct BusStats {
@@ -48,10 +91,13 @@ pub struct BusStats {
     pub max_queue: usize,
 }
 
-/// One bus.
+/// One bus. Frames wait in two heaps — not yet ready by time, ready by arbitration
+/// priority — so that a full upload (tens of thousands of queued frames per bus) costs
+/// O(log n) per frame.
 #[derive(Debug, Clone, Default)]
 pub struct CanBus {
-    queue: Vec<Pending>,
+    waiting: std::collections::BinaryHeap<ByReady>,
+    ready: std::collections::BinaryHeap<ByPriority>,
     busy_until: Ticks,
     order: u64,
     /// Counters.
@@ -62,21 +108,25 @@ impl CanBus {
     /// Queues a frame that is ready to send at `ready_at`.
     pub fn enqueue(&mut self, ready_at: Ticks, frame: CanFrame, from: Sender) {
         self.order += 1;
-        self.queue.push(Pending {
+        self.waiting.push(ByReady(Pending {
             ready_at,
             order: self.order,
             frame,
             from,
-        });
-        self.stats.max_queue = self.stats.max_queue.max(self.queue.len());
+        }));
+        self.stats.max_queue = self.stats.max_queue.max(self.queued());
     }
 
-    /// When the bus next has something to do, if anything.
+    /// When the bus next has something to do, if anything: the earliest time a queued
+    /// frame is ready and the bus is idle.
     pub fn next_event(&self) -> Option<Ticks> {
-        self.queue
-            .iter()
-            .map(|p| p.ready_at.max(self.busy_until))
-            .min()
+        if !self.ready.is_empty() {
+            // Ready frames became ready no later than the start of the frame on the bus.
+            return Some(self.busy_until);
+        }
+        self.waiting
+            .peek()
+            .map(|p| p.0.ready_at.max(self.busy_until))
     }
 
     /// If a frame can start at `now`, arbitrates and returns it with the time its last bit
@@ -85,14 +135,11 @@ impl CanBus {
         if now < self.busy_until {
             return None;
         }
-        let winner = self
-            .queue
-            .iter()
-            .enumerate()
-            .filter(|(_, p)| p.ready_at <= now)
-            .min_by_key(|(_, p)| (p.frame.raw_id(), p.order))
-            .map(|(i, _)| i)?;
-        let p = self.queue.swap_remove(winner);
+        while self.waiting.peek().is_some_and(|p| p.0.ready_at <= now) {
+            let p = self.waiting.pop().expect("peeked").0;
+            self.ready.push(ByPriority(p));
+        }
+        let p = self.ready.pop()?.0;
         let done = now + frame_ticks(&p.frame);
         self.busy_until = done;
         self.stats.frames += 1;
@@ -102,6 +149,6 @@ impl CanBus {
 
     /// Frames waiting.
     pub fn queued(&self) -> usize {
-        self.queue.len()
+        self.waiting.len() + self.ready.len()
     }
 }

@@ -1,1 +1,6 @@
-//! The `fps` command line (filled by the harness issue).
+//! The `fps` command line's library: loading layouts and targets, planning, and the
+//! observation cycle on the simulated grid, with its report.
+
+pub mod observe;
+pub mod report;
+pub mod setup;

@@ -93,6 +93,42 @@ impl std::fmt::Display for PathFileError {
 impl std::error::Error for PathFileError {}
 
 impl PathFile {
+    /// The start step counts and the move, in `layout` order: every unit of the layout
+    /// must appear exactly once.
+    pub fn to_move(
+        &self,
+        layout: &focal_plane::layout::Layout,
+    ) -> Result<(Vec<[i32; 2]>, super::waveform::Move), PathFileError> {
+        let n = layout.units.len();
+        let len = self.fpus.first().map_or(0, |f| f.segments.len());
+        let mut start = vec![None; n];
+        let mut waveforms = vec![Vec::new(); n];
+        for f in &self.fpus {
+            let i = layout.index_of(f.fpu).ok_or_else(|| {
+                PathFileError(format!("FPU {} is not in layout {}", f.fpu, layout.source))
+            })?;
+            if start[i].is_some() {
+                return Err(PathFileError(format!("FPU {} appears twice", f.fpu)));
+            }
+            start[i] = Some(f.start_steps);
+            waveforms[i] = f.segments.clone();
+        }
+        let start = start
+            .into_iter()
+            .enumerate()
+            .map(|(i, s)| {
+                s.ok_or_else(|| {
+                    PathFileError(format!(
+                        "FPU {} of layout {} has no path",
+                        layout.units[i].id, layout.source
+                    ))
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        debug_assert!(waveforms.iter().all(|w| w.len() == len));
+        Ok((start, super::waveform::Move { waveforms }))
+    }
+
     /// The JSON text.
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).expect("path files always serialise")

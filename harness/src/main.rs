@@ -1,0 +1,234 @@
+//! `fps`: the MOONS-like fibre positioner system from the command line.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use controller::plan::pathfile::PathFile;
+use harness::observe::{self, ObserveOptions};
+use harness::report;
+use harness::setup::{Instrument, Planner};
+
+#[derive(Parser)]
+#[command(
+    name = "fps",
+    version,
+    about = "Fibre positioner system: simulated observations, planning, verification"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// A full observation on the simulated grid in virtual time: initialise, datum,
+    /// conflict check, plan, verify, upload, SYNC execute, metrology, reverse.
+    Observe {
+        /// PAF layout (default: the generated MOONS-like grid).
+        #[arg(long)]
+        layout: Option<PathBuf>,
+        /// Target file (default: a generated STARE field).
+        #[arg(long)]
+        targets: Option<PathBuf>,
+        /// Density of the generated field (targets per arcmin²).
+        #[arg(long, default_value_t = 5.0)]
+        density: f64,
+        /// Planner.
+        #[arg(long, value_enum, default_value_t = Planner::Scrooge)]
+        planner: Planner,
+        /// Seed of the field, the simulator and the planner.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Report folder (summary.json, paths.json, focal-plane.svg).
+        #[arg(long, default_value = "fps-report")]
+        report: PathBuf,
+    },
+    /// Plan a target file (or a generated field) into a verified path file.
+    Plan {
+        /// PAF layout (default: the generated MOONS-like grid).
+        #[arg(long)]
+        layout: Option<PathBuf>,
+        /// Target file (default: a generated STARE field).
+        #[arg(long)]
+        targets: Option<PathBuf>,
+        /// Density of the generated field (targets per arcmin²).
+        #[arg(long, default_value_t = 5.0)]
+        density: f64,
+        /// Planner.
+        #[arg(long, value_enum, default_value_t = Planner::Scrooge)]
+        planner: Planner,
+        /// Seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Path file to write.
+        #[arg(long, default_value = "paths.json")]
+        out: PathBuf,
+        /// Also write an SVG of the end configuration here.
+        #[arg(long)]
+        svg: Option<PathBuf>,
+    },
+    /// Verify a path file independently (exact contact test, limits, motor rules).
+    Verify {
+        /// The path file.
+        paths: PathBuf,
+        /// PAF layout it was planned for (default: the generated MOONS-like grid).
+        #[arg(long)]
+        layout: Option<PathBuf>,
+    },
+}
+
+fn run(cli: Cli) -> Result<(), String> {
+    match cli.command {
+        Command::Observe {
+            layout,
+            targets,
+            density,
+            planner,
+            seed,
+            report: dir,
+        } => {
+            let inst = Instrument::load(layout.as_deref())?;
+            let set = inst.targets(targets.as_deref(), density, seed)?;
+            let options = ObserveOptions {
+                planner,
+                seed,
+                ..ObserveOptions::default()
+            };
+            let (obs, problem, plan) =
+                observe::observe(&inst, &set, &options).map_err(|e| e.to_string())?;
+            let v = &obs.virtual_s;
+            println!("observation of {} FPUs ({})", obs.fpus, obs.layout);
+            println!(
+                "  targets {}: {} dropped in conflict, {} out of reach, {} planned",
+                obs.targets, obs.conflict_rejected, obs.unreachable, obs.planned
+            );
+            println!(
+                "  on target {} of {} planned ({:.2} %){}",
+                obs.reached,
+                obs.planned,
+                100.0 * obs.reached as f64 / obs.planned.max(1) as f64,
+                obs.pairs.map_or(String::new(), |(b, n)| format!(
+                    ", XSWITCH pairs both on target {b} of {n}"
+                ))
+            );
+            println!(
+                "  planning {:.2} s, verification {:.2} s ({:?}, {} segments)",
+                obs.planning_s, obs.verification_s, obs.planner, obs.segments
+            );
+            println!(
+                "  virtual time: initialise {:.2} s, datum {:.2} s, upload {:.2} s, move {:.2} s, reverse {:.2} s, total {:.2} s",
+                v.initialise, v.datum, v.upload, v.execute, v.reverse, v.total
+            );
+            println!(
+                "  metrology: {} of {} within 50 µm, mean {:.1} µm, max {:.1} µm; contacts {}; back at datum {}; time-outs {}",
+                obs.metrology.on_target,
+                obs.metrology.measured,
+                obs.metrology.mean_um,
+                obs.metrology.max_um,
+                obs.contacts,
+                obs.back_at_datum,
+                obs.timeouts
+            );
+            println!(
+                "  wall time {:.2} s ({:.0}× faster than real time); report in {}",
+                obs.wall_s,
+                v.total / obs.wall_s.max(1e-9),
+                dir.display()
+            );
+            report::write(&dir, &inst, &obs, &problem, &plan)?;
+            if obs.contacts > 0 {
+                return Err(format!("{} contacts in the simulated world", obs.contacts));
+            }
+            Ok(())
+        }
+        Command::Plan {
+            layout,
+            targets,
+            density,
+            planner,
+            seed,
+            out,
+            svg,
+        } => {
+            let inst = Instrument::load(layout.as_deref())?;
+            let set = inst.targets(targets.as_deref(), density, seed)?;
+            let problem = inst.problem(&set);
+            let plan = inst
+                .plan(&problem, planner, seed)
+                .map_err(|e| e.to_string())?;
+            println!(
+                "{planner:?}: {} of {} planned FPUs on target, {} segments, planning {:.2} s, verification {:.2} s",
+                plan.reached(),
+                problem.assigned(),
+                plan.mv.segments(),
+                plan.planning.as_secs_f64(),
+                plan.verification.as_secs_f64()
+            );
+            let file = plan.to_path_file(&inst.layout, &problem, &inst.layout.source);
+            std::fs::write(&out, file.to_json()).map_err(|e| format!("{}: {e}", out.display()))?;
+            if let Some(p) = svg {
+                let text = report::focal_plane_svg(&inst, &problem, &plan, &inst.layout.source);
+                std::fs::write(&p, text).map_err(|e| format!("{}: {e}", p.display()))?;
+            }
+            Ok(())
+        }
+        Command::Verify { paths, layout } => {
+            let inst = Instrument::load(layout.as_deref())?;
+            let text =
+                std::fs::read_to_string(&paths).map_err(|e| format!("{}: {e}", paths.display()))?;
+            let file =
+                PathFile::from_json(&text).map_err(|e| format!("{}: {e}", paths.display()))?;
+            let (start, mv) = file
+                .to_move(&inst.layout)
+                .map_err(|e| format!("{}: {e}", paths.display()))?;
+            let report = inst.verifier.verify(&start, &mv);
+            let id = |i: usize| inst.layout.units[i].id;
+            for c in &report.collisions {
+                println!(
+                    "collision: FPUs {} and {} in segment {} at {:.2}",
+                    id(c.a),
+                    id(c.b),
+                    c.segment,
+                    c.at
+                );
+            }
+            for (i, k) in &report.limits {
+                println!("limit breach: FPU {} after segment {k}", id(*i));
+            }
+            for (i, v) in &report.rules {
+                println!(
+                    "motor rule {:?}: FPU {} segment {} {}",
+                    v.rule,
+                    id(*i),
+                    v.segment,
+                    if v.arm == 0 { "alpha" } else { "beta" }
+                );
+            }
+            if let Some(s) = &report.shape {
+                println!("shape: {s}");
+            }
+            if report.ok() {
+                println!(
+                    "{}: {} FPUs, {} segments: verified, no contact, within limits, both rule sets hold",
+                    paths.display(),
+                    mv.waveforms.len(),
+                    mv.segments()
+                );
+                Ok(())
+            } else {
+                Err(format!("{}: verification failed", paths.display()))
+            }
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("fps: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
