@@ -1,0 +1,102 @@
+//! `fps observe` end to end in virtual time, and the command line's plan / verify pair.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use harness::observe::{self, ObserveOptions};
+use harness::setup::{Instrument, Planner};
+
+fn data() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/moons")
+}
+
+fn check(obs: &observe::Observation) {
+    assert_eq!(obs.contacts, 0, "{obs:?}");
+    assert_eq!(obs.timeouts, 0, "{obs:?}");
+    assert_eq!(obs.back_at_datum, obs.fpus, "{obs:?}");
+    assert_eq!(obs.metrology.measured, obs.reached);
+    // The simulated gearboxes and metrology noise stay within 50 µm of the target.
+    assert_eq!(obs.metrology.on_target, obs.reached, "{:?}", obs.metrology);
+    assert!(obs.virtual_s.execute > 0.0 && obs.virtual_s.reverse > 0.0);
+}
+
+#[test]
+fn observe_a_small_generated_grid() {
+    let inst = Instrument::of(focal_plane::grid::moons_like().central(37)).unwrap();
+    let set = inst.targets(None, 6.0, 3).unwrap();
+    for planner in [Planner::Scrooge, Planner::Dnf] {
+        let options = ObserveOptions {
+            planner,
+            ..ObserveOptions::default()
+        };
+        let (obs, _, plan) = observe::observe(&inst, &set, &options).unwrap();
+        check(&obs);
+        assert_eq!(obs.reached, plan.reached());
+        if planner == Planner::Scrooge {
+            assert!(obs.reached * 100 >= obs.planned * 90, "{obs:?}");
+        }
+    }
+}
+
+#[test]
+fn observe_a_real_field_on_the_real_layout() {
+    let inst = Instrument::load(Some(&data().join("layout/mpmcfgINSfps_2016_07_25.cfg"))).unwrap();
+    let set = inst
+        .targets(Some(&data().join("fields/field_4.txt")), 0.0, 1)
+        .unwrap();
+    let (obs, _, _) = observe::observe(&inst, &set, &ObserveOptions::default()).unwrap();
+    check(&obs);
+    assert_eq!(obs.fpus, 1051);
+    assert!(obs.reached * 100 >= obs.planned * 97, "{obs:?}");
+    // 64 s of moves plus the upload, all in a fraction of that.
+    assert!(obs.virtual_s.total > 60.0);
+}
+
+fn fps() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_fps"))
+}
+
+#[test]
+fn plan_then_verify_a_test_case_and_refuse_a_tampered_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases = data().join("testcases");
+    let layout = cases.join("config_19fp_cases.cfg");
+    let paths = dir.path().join("paths.json");
+    let out = fps()
+        .args(["plan", "--layout"])
+        .arg(&layout)
+        .arg("--targets")
+        .arg(cases.join("targets_19fp_case_3.txt"))
+        .arg("--out")
+        .arg(&paths)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("18 of 18"));
+    let out = fps().arg("verify").arg(&paths).arg("--layout").arg(&layout).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("verified"));
+    // A segment beyond the motor limits is named.
+    let text = std::fs::read_to_string(&paths).unwrap();
+    let mut file = controller::plan::pathfile::PathFile::from_json(&text).unwrap();
+    let f = file.fpus.iter_mut().find(|f| !f.segments.is_empty()).unwrap();
+    f.segments[0] = [400, 0];
+    std::fs::write(&paths, file.to_json()).unwrap();
+    let out = fps().arg("verify").arg(&paths).arg("--layout").arg(&layout).output().unwrap();
+    assert!(!out.status.success());
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("motor rule") && stdout.contains("segment 0"), "{stdout}");
+    // Bad input: a missing file is named, nothing panics.
+    let out = fps().args(["verify", "no-such-file.json"]).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no-such-file.json"));
+}
+
+#[test]
+fn help_everywhere() {
+    for sub in [&["--help"][..], &["observe", "--help"], &["plan", "--help"], &["verify", "--help"]] {
+        let out = fps().args(sub).output().unwrap();
+        assert!(out.status.success());
+        assert!(String::from_utf8_lossy(&out.stdout).contains("Usage"));
+    }
+}
