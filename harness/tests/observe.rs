@@ -71,30 +71,65 @@ fn plan_then_verify_a_test_case_and_refuse_a_tampered_file() {
         .arg(&paths)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(String::from_utf8_lossy(&out.stdout).contains("18 of 18"));
-    let out = fps().arg("verify").arg(&paths).arg("--layout").arg(&layout).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = fps()
+        .arg("verify")
+        .arg(&paths)
+        .arg("--layout")
+        .arg(&layout)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(String::from_utf8_lossy(&out.stdout).contains("verified"));
     // A segment beyond the motor limits is named.
     let text = std::fs::read_to_string(&paths).unwrap();
     let mut file = controller::plan::pathfile::PathFile::from_json(&text).unwrap();
-    let f = file.fpus.iter_mut().find(|f| !f.segments.is_empty()).unwrap();
+    let f = file
+        .fpus
+        .iter_mut()
+        .find(|f| !f.segments.is_empty())
+        .unwrap();
     f.segments[0] = [400, 0];
     std::fs::write(&paths, file.to_json()).unwrap();
-    let out = fps().arg("verify").arg(&paths).arg("--layout").arg(&layout).output().unwrap();
+    let out = fps()
+        .arg("verify")
+        .arg(&paths)
+        .arg("--layout")
+        .arg(&layout)
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(stdout.contains("motor rule") && stdout.contains("segment 0"), "{stdout}");
+    assert!(
+        stdout.contains("motor rule") && stdout.contains("segment 0"),
+        "{stdout}"
+    );
     // Bad input: a missing file is named, nothing panics.
-    let out = fps().args(["verify", "no-such-file.json"]).output().unwrap();
+    let out = fps()
+        .args(["verify", "no-such-file.json"])
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("no-such-file.json"));
 }
 
 #[test]
 fn help_everywhere() {
-    for sub in [&["--help"][..], &["observe", "--help"], &["plan", "--help"], &["verify", "--help"]] {
+    for sub in [
+        &["--help"][..],
+        &["observe", "--help"],
+        &["plan", "--help"],
+        &["verify", "--help"],
+    ] {
         let out = fps().args(sub).output().unwrap();
         assert!(out.status.success());
         assert!(String::from_utf8_lossy(&out.stdout).contains("Usage"));
