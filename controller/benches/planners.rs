@@ -10,14 +10,13 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use controller::plan::Problem;
 use controller::plan::dnf::{self, DnfOptions};
 use controller::plan::engine::Geometry;
-use controller::plan::pathfile::Outcome;
 use controller::plan::problem::{DATUM, Why};
 use controller::plan::rules::Limits;
 use controller::plan::scrooge::{self, ScroogeOptions};
 use controller::plan::verify::Verifier;
-use controller::plan::{Plan, Problem};
 use focal_plane::generate;
 use focal_plane::layout::Layout;
 use focal_plane::neighbours::Neighbours;
@@ -61,26 +60,6 @@ impl Bench {
     }
 }
 
-fn pairs_reached(b: &Bench, set: &TargetSet, plan: &Plan) -> Option<(usize, usize)> {
-    let mut pairs: std::collections::BTreeMap<u32, Vec<usize>> = Default::default();
-    for t in &set.targets {
-        if let (Some(p), Some(i)) = (t.pair, b.layout.index_of(t.fpu)) {
-            pairs.entry(p).or_default().push(i);
-        }
-    }
-    if pairs.is_empty() {
-        return None;
-    }
-    let both = pairs
-        .values()
-        .filter(|v| {
-            v.iter()
-                .all(|&i| plan.results[i].outcome == Outcome::Reached)
-        })
-        .count();
-    Some((both, pairs.len()))
-}
-
 fn row(name: &str, b: &Bench, set: &TargetSet, planner: &str) {
     let problem = b.problem(set);
     let assigned = set.targets.len();
@@ -108,9 +87,11 @@ fn row(name: &str, b: &Bench, set: &TargetSet, planner: &str) {
     match result {
         Ok(plan) => {
             let kept = problem.assigned().max(1);
-            let pairs = pairs_reached(b, set, &plan).map_or("–".to_string(), |(k, n)| {
-                format!("{:.1} % ({k}/{n})", 100.0 * k as f64 / n as f64)
-            });
+            let pairs = plan
+                .pairs(&b.layout, set)
+                .map_or("–".to_string(), |(k, n)| {
+                    format!("{:.1} % ({k}/{n})", 100.0 * k as f64 / n as f64)
+                });
             println!(
                 "| {name} | {planner} | {assigned} | {rejected} | {unreachable} | {:.2} % ({}/{}) | {pairs} | {} | {} | {:.2} | {:.2} | {:.2} |",
                 100.0 * plan.reached() as f64 / kept as f64,

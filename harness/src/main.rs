@@ -20,47 +20,41 @@ struct Cli {
     command: Command,
 }
 
+/// Where the layout and the targets come from, and how to plan.
+#[derive(clap::Args)]
+struct Field {
+    /// PAF layout (default: the generated MOONS-like grid).
+    #[arg(long)]
+    layout: Option<PathBuf>,
+    /// Target file (default: a generated STARE field).
+    #[arg(long)]
+    targets: Option<PathBuf>,
+    /// Density of the generated field (targets per arcmin²).
+    #[arg(long, default_value_t = 5.0)]
+    density: f64,
+    /// Planner.
+    #[arg(long, value_enum, default_value_t = Planner::Scrooge)]
+    planner: Planner,
+    /// Seed of the field, the simulator and the planner.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// A full observation on the simulated grid in virtual time: initialise, datum,
     /// conflict check, plan, verify, upload, SYNC execute, metrology, reverse.
     Observe {
-        /// PAF layout (default: the generated MOONS-like grid).
-        #[arg(long)]
-        layout: Option<PathBuf>,
-        /// Target file (default: a generated STARE field).
-        #[arg(long)]
-        targets: Option<PathBuf>,
-        /// Density of the generated field (targets per arcmin²).
-        #[arg(long, default_value_t = 5.0)]
-        density: f64,
-        /// Planner.
-        #[arg(long, value_enum, default_value_t = Planner::Scrooge)]
-        planner: Planner,
-        /// Seed of the field, the simulator and the planner.
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
+        #[command(flatten)]
+        field: Field,
         /// Report folder (summary.json, paths.json, focal-plane.svg).
         #[arg(long, default_value = "fps-report")]
         report: PathBuf,
     },
     /// Plan a target file (or a generated field) into a verified path file.
     Plan {
-        /// PAF layout (default: the generated MOONS-like grid).
-        #[arg(long)]
-        layout: Option<PathBuf>,
-        /// Target file (default: a generated STARE field).
-        #[arg(long)]
-        targets: Option<PathBuf>,
-        /// Density of the generated field (targets per arcmin²).
-        #[arg(long, default_value_t = 5.0)]
-        density: f64,
-        /// Planner.
-        #[arg(long, value_enum, default_value_t = Planner::Scrooge)]
-        planner: Planner,
-        /// Seed.
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
+        #[command(flatten)]
+        field: Field,
         /// Path file to write.
         #[arg(long, default_value = "paths.json")]
         out: PathBuf,
@@ -78,21 +72,21 @@ enum Command {
     },
 }
 
+impl Field {
+    fn load(&self) -> Result<(Instrument, focal_plane::targets::TargetSet), String> {
+        let inst = Instrument::load(self.layout.as_deref())?;
+        let set = inst.targets(self.targets.as_deref(), self.density, self.seed)?;
+        Ok((inst, set))
+    }
+}
+
 fn run(cli: Cli) -> Result<(), String> {
     match cli.command {
-        Command::Observe {
-            layout,
-            targets,
-            density,
-            planner,
-            seed,
-            report: dir,
-        } => {
-            let inst = Instrument::load(layout.as_deref())?;
-            let set = inst.targets(targets.as_deref(), density, seed)?;
+        Command::Observe { field, report: dir } => {
+            let (inst, set) = field.load()?;
             let options = ObserveOptions {
-                planner,
-                seed,
+                planner: field.planner,
+                seed: field.seed,
                 ..ObserveOptions::default()
             };
             let (obs, problem, plan) =
@@ -142,20 +136,12 @@ fn run(cli: Cli) -> Result<(), String> {
             }
             Ok(())
         }
-        Command::Plan {
-            layout,
-            targets,
-            density,
-            planner,
-            seed,
-            out,
-            svg,
-        } => {
-            let inst = Instrument::load(layout.as_deref())?;
-            let set = inst.targets(targets.as_deref(), density, seed)?;
+        Command::Plan { field, out, svg } => {
+            let (inst, set) = field.load()?;
+            let planner = field.planner;
             let problem = inst.problem(&set);
             let plan = inst
-                .plan(&problem, planner, seed)
+                .plan(&problem, planner, field.seed)
                 .map_err(|e| e.to_string())?;
             println!(
                 "{planner:?}: {} of {} planned FPUs on target, {} segments, planning {:.2} s, verification {:.2} s",

@@ -140,26 +140,7 @@ impl VirtualLink {
     /// Moves bytes both ways in 1 ms steps until the driver has nothing pending (or
     /// `limit_ms` passed); returns the virtual milliseconds spent.
     pub fn run_until_idle(&mut self, limit_ms: u64) -> u64 {
-        let (d, g) = (&mut self.driver, &mut self.grid);
-        let start = g.now;
-        loop {
-            for gw in 0..d.gateways() {
-                let out = d.take_outgoing(gw);
-                if !out.is_empty() {
-                    g.client_send(gw, &out);
-                }
-            }
-            g.advance(MS);
-            for gw in 0..d.gateways() {
-                let bytes = g.client_take(gw);
-                d.receive(gw, &bytes);
-            }
-            d.set_time(g.now / MS);
-            d.expire();
-            if d.idle() || (g.now - start) / MS >= limit_ms {
-                return (g.now - start) / MS;
-            }
-        }
+        run_until_idle(&mut self.driver, &mut self.grid, limit_ms)
     }
 
     fn expect(&self, phase: &str, state: GridState) -> Result<(), ObserveError> {
@@ -174,23 +155,29 @@ impl VirtualLink {
     }
 }
 
-fn pairs(inst: &Instrument, set: &TargetSet, plan: &Plan) -> Option<(usize, usize)> {
-    let mut by_pair: std::collections::BTreeMap<u32, Vec<usize>> = Default::default();
-    for t in &set.targets {
-        if let (Some(p), Some(i)) = (t.pair, inst.layout.index_of(t.fpu)) {
-            by_pair.entry(p).or_default().push(i);
+/// Joins a driver and a grid in virtual time: bytes move both ways in 1 ms steps until
+/// the driver has nothing pending (or `limit_ms` passed); returns the virtual
+/// milliseconds spent.
+pub fn run_until_idle(d: &mut Driver, g: &mut Grid, limit_ms: u64) -> u64 {
+    let start = g.now;
+    loop {
+        for gw in 0..d.gateways() {
+            let out = d.take_outgoing(gw);
+            if !out.is_empty() {
+                g.client_send(gw, &out);
+            }
+        }
+        g.advance(MS);
+        for gw in 0..d.gateways() {
+            let bytes = g.client_take(gw);
+            d.receive(gw, &bytes);
+        }
+        d.set_time(g.now / MS);
+        d.expire();
+        if d.idle() || (g.now - start) / MS >= limit_ms {
+            return (g.now - start) / MS;
         }
     }
-    (!by_pair.is_empty()).then(|| {
-        let both = by_pair
-            .values()
-            .filter(|v| {
-                v.iter()
-                    .all(|&i| plan.results[i].outcome == Outcome::Reached)
-            })
-            .count();
-        (both, by_pair.len())
-    })
 }
 
 /// Runs a full observation of `set` on a simulated grid of `inst`'s layout.
@@ -306,7 +293,7 @@ pub fn observe(
         unreachable: count(Why::OutOfReach),
         planned: problem.assigned(),
         reached: plan.reached(),
-        pairs: pairs(inst, set, &plan),
+        pairs: plan.pairs(&inst.layout, set),
         segments: plan.mv.segments(),
         planning_s: plan.planning.as_secs_f64(),
         verification_s: plan.verification.as_secs_f64(),

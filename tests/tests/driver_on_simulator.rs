@@ -7,37 +7,15 @@ use controller::plan::waveform::Move;
 use focal_plane::layout::Layout;
 use fpu_firmware::wire::{Code, ErrorCode, FpuState, Request};
 use gateway_sim::{Fault, Grid, GridConfig, Scope};
+use harness::observe::run_until_idle;
 
+/// Simulator ticks per millisecond.
 const MS: u64 = 10_000;
 
 fn real_layout() -> Layout {
     let p = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../../shared/data/moons/layout/mpmcfgINSfps_2016_07_25.cfg");
     Layout::read(&p).unwrap()
-}
-
-/// Moves bytes both ways and advances virtual time by 1 ms steps until the driver is
-/// idle (or `limit_ms` passes). Returns the virtual ms spent.
-fn run_until_idle(d: &mut Driver, g: &mut Grid, limit_ms: u64) -> u64 {
-    let start = g.now;
-    loop {
-        for gw in 0..d.gateways() {
-            let out = d.take_outgoing(gw);
-            if !out.is_empty() {
-                g.client_send(gw, &out);
-            }
-        }
-        g.advance(MS);
-        for gw in 0..d.gateways() {
-            let bytes = g.client_take(gw);
-            d.receive(gw, &bytes);
-        }
-        d.set_time(g.now / MS);
-        d.expire();
-        if d.idle() || (g.now - start) / MS >= limit_ms {
-            return (g.now - start) / MS;
-        }
-    }
 }
 
 #[test]

@@ -216,6 +216,27 @@ impl Plan {
             .count()
     }
 
+    /// XSWITCH pairs of `set` with both fibres on target, and all its pairs; `None` when
+    /// the set has no pairs.
+    pub fn pairs(&self, layout: &Layout, set: &TargetSet) -> Option<(usize, usize)> {
+        let mut by_pair: std::collections::BTreeMap<u32, Vec<usize>> = Default::default();
+        for t in &set.targets {
+            if let (Some(p), Some(i)) = (t.pair, layout.index_of(t.fpu)) {
+                by_pair.entry(p).or_default().push(i);
+            }
+        }
+        (!by_pair.is_empty()).then(|| {
+            let both = by_pair
+                .values()
+                .filter(|v| {
+                    v.iter()
+                        .all(|&i| self.results[i].outcome == Outcome::Reached)
+                })
+                .count();
+            (both, by_pair.len())
+        })
+    }
+
     /// The path file of this plan.
     pub fn to_path_file(&self, layout: &Layout, problem: &Problem, source: &str) -> PathFile {
         let fpus = layout

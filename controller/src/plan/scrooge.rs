@@ -120,7 +120,20 @@ impl Policy for Scrooge {
         }
         // Stable: the time-optimal pair stays ahead of its equals.
         combos.sort_by_key(|c| (c.1, c.2));
-        if a.evade_until > view.segment {
+        // Phobia instead of greed: while evading, or for a blocked FPU of the Markov chain
+        // with probability 1 − greed.
+        let phobic = a.evade_until > view.segment
+            || self.markov.is_some_and(|greed| {
+                a.blocked > 0 && {
+                    let mut rng = ChaCha8Rng::seed_from_u64(
+                        self.seed
+                            ^ (view.segment as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+                            ^ (i as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F),
+                    );
+                    rng.random::<f64>() >= greed
+                }
+            });
+        if phobic {
             let mut by_energy: Vec<([ArmStep; 2], f64)> = combos
                 .iter()
                 .map(|c| (c.0, energy(view, i, &c.0)))
@@ -128,24 +141,6 @@ impl Policy for Scrooge {
             by_energy.sort_by(|x, y| x.1.total_cmp(&y.1));
             out.extend(by_energy.into_iter().map(|c| c.0));
             return;
-        }
-        if let Some(greed) = self.markov
-            && a.blocked > 0
-        {
-            let mut rng = ChaCha8Rng::seed_from_u64(
-                self.seed
-                    ^ (view.segment as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-                    ^ (i as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F),
-            );
-            if rng.random::<f64>() >= greed {
-                let mut by_energy: Vec<([ArmStep; 2], f64)> = combos
-                    .iter()
-                    .map(|c| (c.0, energy(view, i, &c.0)))
-                    .collect();
-                by_energy.sort_by(|x, y| x.1.total_cmp(&y.1));
-                out.extend(by_energy.into_iter().map(|c| c.0));
-                return;
-            }
         }
         out.extend(combos.into_iter().map(|c| c.0));
     }
