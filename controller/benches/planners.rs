@@ -112,7 +112,7 @@ fn row(name: &str, b: &Bench, set: &TargetSet, planner: &str) {
 
 fn header() {
     println!(
-        "| set | planner | targets | conflict-rejected | unreachable | reached | XSWITCH pairs both reached | collisions | segments | planning s | verification s | total s |"
+        "| set | planner | targets | conflict-rejected | unreachable | reached | XSWITCH pairs both reached (of all pairs; of pairs with both targets kept) | collisions | segments | planning s | verification s | total s |"
     );
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
 }

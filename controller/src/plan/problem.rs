@@ -219,12 +219,34 @@ impl Plan {
     /// XSWITCH pairs of `set` with both fibres on target, and all its pairs; `None` when
     /// the set has no pairs.
     pub fn pairs(&self, layout: &Layout, set: &TargetSet) -> Option<(usize, usize)> {
+        self.pairs_where(layout, set, |_| true)
+    }
+
+    /// Like [`Plan::pairs`], over the pairs both of whose targets `problem` kept.
+    pub fn kept_pairs(
+        &self,
+        layout: &Layout,
+        set: &TargetSet,
+        problem: &Problem,
+    ) -> Option<(usize, usize)> {
+        self.pairs_where(layout, set, |i| {
+            matches!(problem.goals[i], Goal::Target { .. })
+        })
+    }
+
+    fn pairs_where(
+        &self,
+        layout: &Layout,
+        set: &TargetSet,
+        keep: impl Fn(usize) -> bool,
+    ) -> Option<(usize, usize)> {
         let mut by_pair: std::collections::BTreeMap<u32, Vec<usize>> = Default::default();
         for t in &set.targets {
             if let (Some(p), Some(i)) = (t.pair, layout.index_of(t.fpu)) {
                 by_pair.entry(p).or_default().push(i);
             }
         }
+        by_pair.retain(|_, v| v.iter().all(|&i| keep(i)));
         (!by_pair.is_empty()).then(|| {
             let both = by_pair
                 .values()
