@@ -109,6 +109,9 @@ pub struct Grid {
     pub layout: Layout,
     /// Every FPU, by driver id (layout index).
     pub nodes: Vec<Node>,
+    /// The logic analyser: per FPU, when the first step pulse of its latest move falls
+    /// due (exact, not rounded to the world tick). Clear it to measure the next start.
+    pub first_steps: Vec<Option<Ticks>>,
     /// Buses, gateway-major (`gateway * 5 + bus`).
     pub buses: Vec<CanBus>,
     /// Gateways.
@@ -268,6 +271,7 @@ impl Grid {
         }
         Ok(Grid {
             now: 0,
+            first_steps: vec![None; nodes.len()],
             nodes,
             buses: vec![CanBus::default(); gateways * BUSES_PER_GATEWAY],
             gateways: (0..gateways)
@@ -449,8 +453,12 @@ impl Grid {
                                 .collect()
                         };
                         for i in targets {
+                            let was_moving = self.nodes[i].moving();
                             self.nodes[i].receive(&frame);
                             self.poll_node(i, outgoing);
+                            if !was_moving && self.nodes[i].moving() {
+                                self.first_steps[i] = self.nodes[i].next_step();
+                            }
                         }
                     }
                 }

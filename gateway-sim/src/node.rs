@@ -265,6 +265,18 @@ impl Node {
         self.firmware = Some(Firmware::boot(self.can_id, self.config, &mut board));
     }
 
+    /// Whether the firmware is executing a move.
+    pub fn moving(&self) -> bool {
+        self.firmware
+            .as_ref()
+            .is_some_and(|f| f.state() == fpu_firmware::wire::FpuState::Moving)
+    }
+
+    /// When the firmware's next step pulse falls due.
+    pub fn next_step(&self) -> Option<Ticks> {
+        self.firmware.as_ref().and_then(|f| f.next_wakeup())
+    }
+
     /// Whether the firmware drives its motors or has work queued.
     pub fn busy(&self) -> bool {
         self.firmware

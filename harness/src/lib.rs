@@ -4,3 +4,4 @@
 pub mod observe;
 pub mod report;
 pub mod setup;
+pub mod sync;

@@ -8,6 +8,7 @@ use controller::plan::pathfile::PathFile;
 use harness::observe::{self, ObserveOptions};
 use harness::report;
 use harness::setup::{Instrument, Planner};
+use harness::sync;
 
 #[derive(Parser)]
 #[command(
@@ -61,6 +62,28 @@ enum Command {
         /// Also write an SVG of the end configuration here.
         #[arg(long)]
         svg: Option<PathBuf>,
+    },
+    /// Sync-timing campaign: SYNC-triggered starts of every FPU, the spread of their
+    /// first step pulses per run, a histogram, runs over a threshold flagged.
+    SyncTest {
+        /// SYNC-triggered starts.
+        #[arg(long, default_value_t = 300)]
+        runs: usize,
+        /// Flag runs whose spread exceeds this (ms).
+        #[arg(long, default_value_t = 1.0)]
+        threshold_ms: f64,
+        /// Break the trigger line to gateway 1 or 2.
+        #[arg(long)]
+        broken_line: Option<usize>,
+        /// PAF layout (default: the generated MOONS-like grid).
+        #[arg(long)]
+        layout: Option<PathBuf>,
+        /// Seed of the simulator.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Report folder (sync.json, sync-histogram.svg).
+        #[arg(long, default_value = "fps-report")]
+        report: PathBuf,
     },
     /// Verify a path file independently (exact contact test, limits, motor rules).
     Verify {
@@ -156,6 +179,53 @@ fn run(cli: Cli) -> Result<(), String> {
             if let Some(p) = svg {
                 let text = report::focal_plane_svg(&inst, &problem, &plan, &inst.layout.source);
                 std::fs::write(&p, text).map_err(|e| format!("{}: {e}", p.display()))?;
+            }
+            Ok(())
+        }
+        Command::SyncTest {
+            runs,
+            threshold_ms,
+            broken_line,
+            layout,
+            seed,
+            report: dir,
+        } => {
+            let inst = Instrument::load(layout.as_deref())?;
+            let options = sync::SyncOptions {
+                runs,
+                threshold_us: threshold_ms * 1000.0,
+                broken_line,
+                seed,
+            };
+            let c = sync::campaign(&inst, &options).map_err(|e| e.to_string())?;
+            for r in c.runs.iter().filter(|r| r.flagged).take(20) {
+                println!(
+                    "run {}: spread {:.1} µs, {} started, {} did not start",
+                    r.run, r.spread_us, r.started, r.missing
+                );
+            }
+            println!(
+                "{} runs of {} FPUs: worst spread {:.1} µs, median {:.1} µs, mean {:.1} µs; {} runs flagged (over {threshold_ms} ms or FPUs not started)",
+                c.runs.len(),
+                c.fpus,
+                c.worst_us,
+                c.median_us,
+                c.mean_us,
+                c.flagged
+            );
+            print!("{}", sync::histogram_text(&c));
+            std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+            let put = |name: &str, text: String| {
+                let p = dir.join(name);
+                std::fs::write(&p, text).map_err(|e| format!("{}: {e}", p.display()))
+            };
+            put(
+                "sync.json",
+                serde_json::to_string_pretty(&c).map_err(|e| e.to_string())?,
+            )?;
+            put("sync-histogram.svg", sync::histogram_svg(&c))?;
+            if c.flagged > 0 {
+                return Err(format!("{} of {} runs flagged", c.flagged, c.runs.len()));
             }
             Ok(())
         }

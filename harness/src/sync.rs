@@ -1,0 +1,213 @@
+//! Sync-timing campaigns: many SYNC-triggered starts of every FPU, each FPU's first step
+//! pulse timed by the simulator's logic analyser (exact virtual time), the spread per run,
+//! a histogram, and runs flagged over a threshold — or with FPUs that never started, which
+//! is how a broken trigger line shows.
+
+use controller::driver::{Driver, DriverConfig, GridState};
+use fpu_firmware::wire::Request;
+use gateway_sim::{Grid, GridConfig};
+use serde::Serialize;
+
+use crate::observe::{ObserveError, run_until_idle};
+use crate::setup::Instrument;
+
+/// Simulator ticks per microsecond.
+const TICKS_PER_US: f64 = 10.0;
+
+/// Options of a campaign.
+#[derive(Debug, Clone, Copy)]
+pub struct SyncOptions {
+    /// SYNC-triggered starts.
+    pub runs: usize,
+    /// A run whose spread exceeds this is flagged (µs).
+    pub threshold_us: f64,
+    /// Break the trigger line to this gateway (1 or 2; gateway 0 fires its own buses).
+    pub broken_line: Option<usize>,
+    /// Seed of the simulator (trigger jitter, gateway latencies).
+    pub seed: u64,
+}
+
+impl Default for SyncOptions {
+    fn default() -> Self {
+        SyncOptions {
+            runs: 300,
+            threshold_us: 1000.0,
+            broken_line: None,
+            seed: 1,
+        }
+    }
+}
+
+/// One start.
+#[derive(Debug, Clone, Serialize)]
+pub struct SyncRun {
+    /// Run number (from 0).
+    pub run: usize,
+    /// Latest minus earliest first step (µs) among the FPUs that started.
+    pub spread_us: f64,
+    /// FPUs that started.
+    pub started: usize,
+    /// FPUs that did not start.
+    pub missing: usize,
+    /// Over the threshold, or FPUs missing.
+    pub flagged: bool,
+}
+
+/// A whole campaign.
+#[derive(Debug, Clone, Serialize)]
+pub struct Campaign {
+    /// FPUs in the grid.
+    pub fpus: usize,
+    /// Threshold (µs).
+    pub threshold_us: f64,
+    /// Every run.
+    pub runs: Vec<SyncRun>,
+    /// Worst spread (µs).
+    pub worst_us: f64,
+    /// Mean spread (µs).
+    pub mean_us: f64,
+    /// Median spread (µs).
+    pub median_us: f64,
+    /// Runs flagged.
+    pub flagged: usize,
+    /// Histogram of the spreads: bin width (µs) and counts from 0.
+    pub bin_us: f64,
+    /// Counts per bin.
+    pub histogram: Vec<usize>,
+}
+
+/// Runs a campaign on a simulated grid of `inst`'s layout.
+pub fn campaign(inst: &Instrument, o: &SyncOptions) -> Result<Campaign, ObserveError> {
+    let n = inst.layout.units.len();
+    let mut config = GridConfig {
+        seed: o.seed,
+        ..GridConfig::default()
+    };
+    if let Some(g) = o.broken_line {
+        if !(1..=2).contains(&g) {
+            return Err(ObserveError(format!(
+                "--broken-line {g}: only the lines to gateways 1 and 2 exist (gateway 0 fires its own buses)"
+            )));
+        }
+        config.broken_line[g] = true;
+    }
+    let mut g = Grid::new(inst.layout.clone(), config).map_err(|e| ObserveError(e.to_string()))?;
+    let mut d = Driver::new(DriverConfig::new(n));
+    d.connect();
+    for f in 0..n {
+        d.send(f, Request::PingFpu);
+        d.send(f, Request::FindDatum(Default::default()));
+    }
+    run_until_idle(&mut d, &mut g, 60_000);
+    if d.summary() != GridState::AtDatum {
+        return Err(ObserveError(format!(
+            "initialise: the grid is {:?}, expected AtDatum",
+            d.summary()
+        )));
+    }
+    // The same short alpha move everywhere (every FPU at the same angles: no contact).
+    for f in 0..n {
+        d.config_motion(f, &[[62, 0]])
+            .map_err(|e| ObserveError(format!("upload: {e:?}")))?;
+    }
+    run_until_idle(&mut d, &mut g, 10_000);
+    let mut runs = Vec::with_capacity(o.runs);
+    for run in 0..o.runs {
+        g.first_steps.iter_mut().for_each(|t| *t = None);
+        d.sync(1);
+        run_until_idle(&mut d, &mut g, 2_000);
+        let times: Vec<u64> = g.first_steps.iter().flatten().copied().collect();
+        let spread = match (times.iter().min(), times.iter().max()) {
+            (Some(lo), Some(hi)) => (hi - lo) as f64 / TICKS_PER_US,
+            _ => 0.0,
+        };
+        let missing = n - times.len();
+        runs.push(SyncRun {
+            run,
+            spread_us: spread,
+            started: times.len(),
+            missing,
+            flagged: spread > o.threshold_us || missing > 0,
+        });
+        for f in 0..n {
+            d.send(f, Request::RepeatMotion);
+        }
+        run_until_idle(&mut d, &mut g, 2_000);
+    }
+    Ok(summarise(n, o.threshold_us, runs))
+}
+
+fn summarise(fpus: usize, threshold_us: f64, runs: Vec<SyncRun>) -> Campaign {
+    let mut s: Vec<f64> = runs.iter().map(|r| r.spread_us).collect();
+    s.sort_by(f64::total_cmp);
+    let worst = s.last().copied().unwrap_or(0.0);
+    let mean = s.iter().sum::<f64>() / s.len().max(1) as f64;
+    let median = s.get(s.len() / 2).copied().unwrap_or(0.0);
+    let bin = (worst.max(threshold_us) / 20.0).max(1.0);
+    let mut histogram = vec![0; 21];
+    for v in &s {
+        histogram[((v / bin) as usize).min(20)] += 1;
+    }
+    Campaign {
+        fpus,
+        threshold_us,
+        flagged: runs.iter().filter(|r| r.flagged).count(),
+        runs,
+        worst_us: worst,
+        mean_us: mean,
+        median_us: median,
+        bin_us: bin,
+        histogram,
+    }
+}
+
+/// The histogram as text, one bin a line.
+pub fn histogram_text(c: &Campaign) -> String {
+    let top = c.histogram.iter().copied().max().unwrap_or(1).max(1);
+    let mut out = String::new();
+    for (k, &count) in c.histogram.iter().enumerate() {
+        if count == 0 {
+            continue;
+        }
+        let bar = "#".repeat((count * 50).div_ceil(top));
+        out.push_str(&format!(
+            "{:>8.1}–{:<8.1} µs {count:>5} {bar}\n",
+            k as f64 * c.bin_us,
+            (k + 1) as f64 * c.bin_us
+        ));
+    }
+    out
+}
+
+/// The histogram as an SVG bar chart, the threshold marked.
+pub fn histogram_svg(c: &Campaign) -> String {
+    let (w, h, pad) = (640.0, 320.0, 40.0);
+    let bins = c.histogram.len() as f64;
+    let top = c.histogram.iter().copied().max().unwrap_or(1).max(1) as f64;
+    let bw = (w - 2.0 * pad) / bins;
+    let mut body = String::new();
+    for (k, &count) in c.histogram.iter().enumerate() {
+        let bh = (h - 2.0 * pad) * count as f64 / top;
+        body.push_str(&format!(
+            r##"<rect x="{:.1}" y="{:.1}" width="{:.1}" height="{bh:.1}" fill="#4060c0"/>"##,
+            pad + k as f64 * bw,
+            h - pad - bh,
+            bw * 0.9
+        ));
+    }
+    let tx = pad + (c.threshold_us / c.bin_us) * bw;
+    format!(
+        r##"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}"><rect width="{w}" height="{h}" fill="white"/>{body}<line x1="{tx:.1}" y1="{pad}" x2="{tx:.1}" y2="{:.1}" stroke="#d00" stroke-dasharray="4"/><text x="{pad}" y="24" font-size="14">SYNC spread over {} runs of {} FPUs: worst {:.1} µs, median {:.1} µs, {} flagged (red: threshold {:.0} µs)</text><text x="{pad}" y="{:.1}" font-size="12">0</text><text x="{:.1}" y="{:.1}" font-size="12" text-anchor="end">{:.0} µs</text></svg>"##,
+        h - pad,
+        c.runs.len(),
+        c.fpus,
+        c.worst_us,
+        c.median_us,
+        c.flagged,
+        c.threshold_us,
+        h - pad + 16.0,
+        w - pad,
+        h - pad + 16.0,
+        bins * c.bin_us
+    )
+}

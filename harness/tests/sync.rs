@@ -1,0 +1,58 @@
+//! Sync-timing campaigns with and without a broken trigger line.
+
+use harness::setup::Instrument;
+use harness::sync::{self, SyncOptions};
+
+#[test]
+fn spread_is_measured_and_a_broken_line_is_detected() {
+    let inst = Instrument::load(None).unwrap();
+    let ok = sync::campaign(
+        &inst,
+        &SyncOptions {
+            runs: 12,
+            ..SyncOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(ok.runs.len(), 12);
+    assert!(ok.runs.iter().all(|r| r.started == 1062 && r.missing == 0));
+    // The simulated lines and buses spread the starts, but well within the 1 ms budget.
+    assert!(ok.worst_us > 0.0 && ok.worst_us < 1000.0, "{}", ok.worst_us);
+    assert_eq!(ok.flagged, 0);
+    assert_eq!(ok.histogram.iter().sum::<usize>(), 12);
+    assert!(sync::histogram_svg(&ok).contains("<rect"));
+    // Runs differ: the trigger jitter is drawn per run.
+    assert!(ok.runs.windows(2).any(|w| w[0].spread_us != w[1].spread_us));
+
+    let broken = sync::campaign(
+        &inst,
+        &SyncOptions {
+            runs: 3,
+            broken_line: Some(1),
+            ..SyncOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(broken.flagged, 3);
+    assert!(broken.runs.iter().all(|r| r.missing > 0 && r.started > 0));
+    // A tight threshold flags every run of a healthy grid too.
+    let tight = sync::campaign(
+        &inst,
+        &SyncOptions {
+            runs: 2,
+            threshold_us: 1.0,
+            ..SyncOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(tight.flagged, 2);
+    let e = sync::campaign(
+        &inst,
+        &SyncOptions {
+            broken_line: Some(0),
+            ..SyncOptions::default()
+        },
+    )
+    .unwrap_err();
+    assert!(e.0.contains("gateways 1 and 2"), "{e}");
+}
