@@ -4,7 +4,8 @@
 //! one generated set of each kind).
 //!
 //! Reached % counts FPUs on target among those the conflict check left a target; pairs
-//! counts XSWITCH pairs with both fibres on target among all pairs of the set. Every plan
+//! counts XSWITCH pairs with both fibres on target among all pairs of the set, then among
+//! the pairs both of whose targets the conflict check kept. Every plan
 //! is independently verified; a plan that fails is printed as REJECTED with its findings.
 
 use std::path::{Path, PathBuf};
@@ -87,11 +88,18 @@ fn row(name: &str, b: &Bench, set: &TargetSet, planner: &str) {
     match result {
         Ok(plan) => {
             let kept = problem.assigned().max(1);
-            let pairs = plan
-                .pairs(&b.layout, set)
-                .map_or("–".to_string(), |(k, n)| {
-                    format!("{:.1} % ({k}/{n})", 100.0 * k as f64 / n as f64)
-                });
+            let pct = |(k, n): (usize, usize)| {
+                format!("{:.1} % ({k}/{n})", 100.0 * k as f64 / n.max(1) as f64)
+            };
+            let pairs = match (
+                plan.pairs(&b.layout, set),
+                plan.kept_pairs(&b.layout, set, &problem),
+            ) {
+                (Some(all), kept) => {
+                    format!("{}; {}", pct(all), kept.map_or("–".into(), pct))
+                }
+                _ => "–".to_string(),
+            };
             println!(
                 "| {name} | {planner} | {assigned} | {rejected} | {unreachable} | {:.2} % ({}/{}) | {pairs} | {} | {} | {:.2} | {:.2} | {:.2} |",
                 100.0 * plan.reached() as f64 / kept as f64,
