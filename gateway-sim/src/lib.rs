@@ -16,6 +16,7 @@
 
 pub mod backend;
 pub mod bus;
+pub mod cli;
 pub mod faults;
 pub mod gateway;
 pub mod grid;

@@ -1,139 +1,15 @@
 //! `gateway-sim`: the simulated grid as a server for external clients (the MOONS grid
 //! driver, or our controller), in real time.
 
-use std::net::IpAddr;
-use std::path::PathBuf;
-
 use clap::Parser;
-use focal_plane::layout::Layout;
-use gateway_sim::{Backend, Grid, GridConfig, server};
-
-/// Simulated MOONS fibre positioner hardware: EtherCAN gateways on TCP, CAN buses, and an
-/// FPU running the real firmware for every positioner of the layout.
-#[derive(Parser, Debug)]
-#[command(version, about)]
-struct Args {
-    /// ESO PAF layout file (default: the built-in MOONS-like grid).
-    #[arg(long)]
-    layout: Option<PathBuf>,
-    /// Simulate only the N positioners nearest the field centre.
-    #[arg(long)]
-    fpus: Option<usize>,
-    /// Address to listen on (loopback by default).
-    #[arg(long, default_value = "127.0.0.1")]
-    bind: IpAddr,
-    /// TCP port of gateway 0; gateway g listens on PORT + g (0: ephemeral ports).
-    #[arg(long, default_value_t = 4700)]
-    port: u16,
-    /// Seed of every random draw (gateway jitter, metrology noise).
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
-    /// CAN backend: the in-process bus model (timing, arbitration), or Linux SocketCAN with
-    /// the gateway and every FPU on real interfaces (see --interfaces).
-    #[arg(long, default_value = "in-process", value_parser = ["in-process", "socketcan"])]
-    backend: String,
-    /// SocketCAN interfaces, one per bus in order (gateway 0 bus 0 first), comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "vcan0")]
-    interfaces: Vec<String>,
-    /// Fault script to play against the grid (see `gateway_sim::parse_script`).
-    #[arg(long)]
-    faults: Option<PathBuf>,
-    /// Log level (error, warn, info, debug, trace).
-    #[arg(long, default_value = "info")]
-    log_level: tracing::Level,
-}
+use gateway_sim::cli::{self, Args};
 
 #[tokio::main(flavor = "current_thread")]
 async fn main() {
     let args = Args::parse();
-    tracing_subscriber::fmt()
-        .with_max_level(args.log_level)
-        .with_target(false)
-        .init();
-    let layout = match &args.layout {
-        Some(p) => match Layout::read(p) {
-            Ok(l) => l,
-            Err(e) => {
-                eprintln!("gateway-sim: {e}");
-                std::process::exit(2);
-            }
-        },
-        None => focal_plane::grid::moons_like(),
-    };
-    let layout = match args.fpus {
-        Some(n) => layout.central(n),
-        None => layout,
-    };
-    let config = GridConfig {
-        seed: args.seed,
-        ..GridConfig::default()
-    };
-    let faults = match &args.faults {
-        None => Vec::new(),
-        Some(path) => {
-            let script = std::fs::read_to_string(path)
-                .map_err(|e| e.to_string())
-                .and_then(|t| gateway_sim::parse_script(&t).map_err(|e| e.to_string()));
-            match script {
-                Ok(f) => {
-                    println!(
-                        "gateway-sim: {} faults scheduled from {}",
-                        f.len(),
-                        path.display()
-                    );
-                    f
-                }
-                Err(e) => fail(format!("{}: {e}", path.display())),
-            }
-        }
-    };
-    if args.backend == "socketcan" {
-        #[cfg(target_os = "linux")]
-        {
-            let grid = gateway_sim::vcan::VcanGrid::new(&layout, config, &args.interfaces)
-                .unwrap_or_else(|e| fail(e.to_string()));
-            return run(grid, &args, faults, layout.units.len(), &layout.source).await;
-        }
-        #[cfg(not(target_os = "linux"))]
-        fail("the SocketCAN backend needs Linux".into());
-    }
-    let source = layout.source.clone();
-    let n = layout.units.len();
-    let grid = Grid::new(layout, config).unwrap_or_else(|e| fail(e.to_string()));
-    run(grid, &args, faults, n, &source).await
-}
-
-fn fail(message: String) -> ! {
-    eprintln!("gateway-sim: {message}");
-    std::process::exit(2)
-}
-
-async fn run<B: Backend>(
-    mut grid: B,
-    args: &Args,
-    faults: Vec<(gateway_sim::Trigger, gateway_sim::Fault)>,
-    fpus: usize,
-    source: &str,
-) {
-    for (trigger, fault) in faults {
-        grid.schedule_fault(trigger, fault);
-    }
-    let listeners = server::bind(&grid, args.bind, args.port)
-        .await
-        .unwrap_or_else(|e| fail(format!("cannot listen on {}:{}: {e}", args.bind, args.port)));
-    println!(
-        "gateway-sim: {fpus} FPUs of {source} on {} gateways, {} backend",
-        grid.gateways(),
-        args.backend
-    );
-    for (g, l) in listeners.iter().enumerate() {
-        if let Ok(a) = l.local_addr() {
-            println!("gateway {g} listening on {a}");
-        }
-    }
-    let (_stop_tx, stop_rx) = tokio::sync::oneshot::channel();
-    tokio::select! {
-        _ = server::serve(grid, listeners, stop_rx) => {}
-        _ = tokio::signal::ctrl_c() => println!("gateway-sim: stopped"),
+    cli::init_logging(args.log_level);
+    if let Err(e) = cli::run(args).await {
+        eprintln!("gateway-sim: {e}");
+        std::process::exit(2);
     }
 }

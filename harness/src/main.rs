@@ -85,6 +85,9 @@ enum Command {
         #[arg(long, default_value = "fps-report")]
         report: PathBuf,
     },
+    /// Serve the simulated grid to external clients in real time (the real MOONS grid
+    /// driver, or any EtherCAN client): gateways on TCP ports PORT..PORT+2.
+    Sim(gateway_sim::cli::Args),
     /// Verify a path file independently (exact contact test, limits, motor rules).
     Verify {
         /// The path file.
@@ -228,6 +231,14 @@ fn run(cli: Cli) -> Result<(), String> {
                 return Err(format!("{} of {} runs flagged", c.flagged, c.runs.len()));
             }
             Ok(())
+        }
+        Command::Sim(args) => {
+            gateway_sim::cli::init_logging(args.log_level);
+            tokio::runtime::Builder::new_current_thread()
+                .enable_all()
+                .build()
+                .map_err(|e| e.to_string())?
+                .block_on(gateway_sim::cli::run(args))
         }
         Command::Verify { paths, layout } => {
             let inst = Instrument::load(layout.as_deref())?;

@@ -123,12 +123,61 @@ fn plan_then_verify_a_test_case_and_refuse_a_tampered_file() {
 }
 
 #[test]
+fn sim_serves_gateways_until_stopped() {
+    use std::io::{BufRead, BufReader};
+    let mut child = fps()
+        .args(["sim", "--fpus", "7", "--port", "0"])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // 7 FPUs sit on one gateway; the header says how many there are.
+    let mut gateways = None;
+    let mut listening = Vec::new();
+    for line in BufReader::new(child.stdout.take().unwrap()).lines() {
+        let line = line.unwrap();
+        if let Some(n) = line
+            .split(" on ")
+            .nth(1)
+            .and_then(|r| r.strip_suffix(" gateways, in-process backend"))
+        {
+            gateways = n.parse::<usize>().ok();
+        }
+        if let Some(addr) = line
+            .strip_prefix("gateway ")
+            .and_then(|l| l.split(" listening on ").nth(1))
+        {
+            listening.push(addr.to_string());
+        }
+        if gateways.is_some_and(|g| listening.len() == g) {
+            break;
+        }
+    }
+    assert_eq!(gateways, Some(1));
+    assert_eq!(listening.len(), 1, "{listening:?}");
+    // A client can connect.
+    for a in &listening {
+        std::net::TcpStream::connect(a).unwrap();
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    // Bad input is named, nothing panics.
+    let out = fps()
+        .args(["sim", "--layout", "nowhere.cfg"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("nowhere.cfg"));
+}
+
+#[test]
 fn help_everywhere() {
     for sub in [
         &["--help"][..],
         &["observe", "--help"],
         &["plan", "--help"],
         &["verify", "--help"],
+        &["sim", "--help"],
+        &["sync-test", "--help"],
     ] {
         let out = fps().args(sub).output().unwrap();
         assert!(out.status.success());
