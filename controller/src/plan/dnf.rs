@@ -17,6 +17,7 @@
 
 use std::time::Instant;
 
+use focal_plane::contact::Placed;
 use focal_plane::geometry::Point;
 use focal_plane::zones::{Core, ZoneKind};
 
@@ -111,8 +112,7 @@ impl KeyPoints {
 }
 
 /// Key points of one placed FPU in the focal plane: fibre, metrology, elbow, datum.
-fn key_points(g: &Geometry, kp: &KeyPoints, i: usize, steps: [f64; 2]) -> [Point; 4] {
-    let p = g.placed(i, steps);
+fn key_points(kp: &KeyPoints, p: &Placed) -> [Point; 4] {
     [
         p.beta.apply(Point::default()),
         p.beta.apply(kp.metrology),
@@ -159,9 +159,9 @@ impl Dnf {
     fn repulsive_gradient(&self, view: &View<'_>, i: usize) -> ([f64; 2], usize) {
         let g = view.geometry;
         let a = &view.agents[i];
-        let at = a.at();
-        let me = [at[0] as f64, at[1] as f64];
-        let mine = key_points(g, &self.kp, i, me);
+        // The tracks hold the placements already: now for this FPU, after the
+        // neighbour's committed next segment for the others.
+        let mine = key_points(&self.kp, a.track.placed(0));
         let centre = g.arms[i].centre;
         let elbow = mine[2];
         let per_alpha = (1.0 / focal_plane::kinematics::ALPHA_STEPS_PER_DEGREE).to_radians();
@@ -182,7 +182,7 @@ impl Dnf {
         let mut close = 0;
         for &j in &g.reach[i] {
             let b = &view.agents[j];
-            let other = key_points(g, &self.kp, j, b.track.pos(1));
+            let other = key_points(&self.kp, b.track.placed(1));
             let mut near = false;
             for &(ki, kj) in &PAIRS {
                 let diff = mine[ki] - other[kj];

@@ -179,8 +179,6 @@ pub struct Agent {
     pub next: [ArmState; 2],
     /// Consecutive segments in which the policy's first choice was refused.
     pub blocked: u32,
-    /// Segments in which the policy's first choice was refused, over the whole run.
-    pub refusals: u32,
     /// Until this segment the agent evades: it was blocked too long.
     pub evade_until: usize,
     /// Choices to replay segment by segment (from an earlier run), as long as they stay
@@ -206,7 +204,6 @@ impl Agent {
             track: Track::new(g, i, at, &[]),
             next: state,
             blocked: 0,
-            refusals: 0,
             evade_until: 0,
             script: None,
             priority: false,
@@ -376,7 +373,6 @@ fn decide_colour<P: Policy>(
             a.track = track;
         }
         a.blocked = if d.first { 0 } else { a.blocked + 1 };
-        a.refusals += u32::from(!d.first);
         if d.unscripted {
             a.script = None;
             a.faithful = false;
@@ -504,35 +500,6 @@ impl Decision {
             ..self
         }
     }
-}
-
-/// For debugging: the policy's choices for agent `i` and, for each, the first neighbour
-/// that refuses it (`Some(usize::MAX)` for the travel limits).
-pub fn explain<P: Policy>(view: &View<'_>, policy: &P, i: usize) -> Vec<([i32; 2], Option<usize>)> {
-    let g = view.geometry;
-    let a = &view.agents[i];
-    let mut buf = Vec::new();
-    policy.propose(view, i, &mut buf);
-    let direct = [
-        a.state[0].direct(&g.ladder, a.goal[0]),
-        a.state[1].direct(&g.ladder, a.goal[1]),
-    ];
-    buf.insert(0, direct);
-    buf.iter()
-        .map(|c| {
-            let future = future_of(&g.ladder, c);
-            let who = if !within_travel(g, i, a.at(), &future) {
-                Some(usize::MAX)
-            } else {
-                let track = Track::new(g, i, a.at(), &future);
-                g.reach[i]
-                    .iter()
-                    .copied()
-                    .find(|&j| !pair_safe(g, &track, &view.agents[j].track))
-            };
-            ([c[0].steps, c[1].steps], who)
-        })
-        .collect()
 }
 
 /// This segment's steps followed by braking to rest.
