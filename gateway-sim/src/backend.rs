@@ -42,3 +42,28 @@ impl Backend for crate::Grid {
         std::mem::take(&mut self.disconnects)
     }
 }
+
+/// A grid shared with the code that runs the simulation (to measure it with metrology,
+/// inject faults or look at contacts while it is being served).
+impl<B: Backend> Backend for std::sync::Arc<std::sync::Mutex<B>> {
+    fn gateways(&self) -> usize {
+        self.lock().expect("grid lock").gateways()
+    }
+    fn catch_up(&mut self, elapsed: Ticks) {
+        self.lock().expect("grid lock").catch_up(elapsed)
+    }
+    fn client_send(&mut self, g: usize, bytes: &[u8]) {
+        self.lock().expect("grid lock").client_send(g, bytes)
+    }
+    fn client_take(&mut self, g: usize) -> Vec<u8> {
+        self.lock().expect("grid lock").client_take(g)
+    }
+    fn schedule_fault(&mut self, trigger: Trigger, fault: Fault) {
+        self.lock()
+            .expect("grid lock")
+            .schedule_fault(trigger, fault)
+    }
+    fn take_disconnects(&mut self) -> Vec<usize> {
+        self.lock().expect("grid lock").take_disconnects()
+    }
+}

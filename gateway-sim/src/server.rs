@@ -1,14 +1,16 @@
-//! Real-time mode: each gateway listens on TCP, virtual time follows the wall clock.
+//! Serving the gateways: on TCP (real-time mode) or on any byte streams (in-memory pipes).
 //!
-//! One task owns the grid. Socket tasks hand it the bytes they read; every millisecond it
-//! advances the simulation to the wall clock and writes what each gateway produced back to
-//! its connection. One client per gateway, as on the hardware: a second connection is
-//! accepted and closed at once (and logged), so the client sees a clean refusal.
+//! One task owns the grid. Connection tasks hand it the bytes they read; every millisecond
+//! it advances the simulation to tokio's clock and writes what each gateway produced back
+//! to its connection. On TCP one client per gateway, as on the hardware: a second
+//! connection is accepted and closed at once (and logged), so the client sees a clean
+//! refusal. Under a paused tokio clock (`start_paused`) with in-memory streams the whole
+//! exchange runs in virtual time: the clock jumps whenever every task waits.
 
 use std::net::SocketAddr;
 use std::time::Duration;
 
-use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
 use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::mpsc;
 use tokio::time::{Instant, MissedTickBehavior};
@@ -56,14 +58,42 @@ pub async fn bind(
 
 /// Serves the grid on the listeners until `stop` fires (or forever).
 pub async fn serve<B: Backend>(
-    mut grid: B,
+    grid: B,
     listeners: Vec<TcpListener>,
-    mut stop: tokio::sync::oneshot::Receiver<()>,
+    stop: tokio::sync::oneshot::Receiver<()>,
 ) -> B {
-    let (tx, mut rx) = mpsc::unbounded_channel::<ToGrid>();
+    let (tx, rx) = mpsc::unbounded_channel::<ToGrid>();
     for (gateway, listener) in listeners.into_iter().enumerate() {
         tokio::spawn(accept_loop(gateway, listener, tx.clone()));
     }
+    run(grid, rx, stop).await
+}
+
+/// Serves the grid on already connected byte streams, one per gateway in order (e.g. the
+/// server ends of `tokio::io::duplex` pipes), until `stop` fires or every stream closed.
+pub async fn serve_streams<B, S>(
+    grid: B,
+    streams: Vec<S>,
+    stop: tokio::sync::oneshot::Receiver<()>,
+) -> B
+where
+    B: Backend,
+    S: AsyncRead + AsyncWrite + Send + 'static,
+{
+    let (tx, rx) = mpsc::unbounded_channel::<ToGrid>();
+    for (gateway, stream) in streams.into_iter().enumerate().take(grid.gateways()) {
+        tokio::spawn(connection(gateway, stream, tx.clone()));
+    }
+    drop(tx);
+    run(grid, rx, stop).await
+}
+
+/// The grid's own task: bytes in, clock forward, bytes out.
+async fn run<B: Backend>(
+    mut grid: B,
+    mut rx: mpsc::UnboundedReceiver<ToGrid>,
+    mut stop: tokio::sync::oneshot::Receiver<()>,
+) -> B {
     let mut clients: Vec<Option<mpsc::UnboundedSender<Vec<u8>>>> = vec![None; grid.gateways()];
     let start = Instant::now();
     let mut tick = tokio::time::interval(Duration::from_millis(1));
@@ -127,6 +157,7 @@ async fn accept_loop(gateway: usize, listener: TcpListener, tx: mpsc::UnboundedS
             continue;
         }
         let _ = stream.set_nodelay(true);
+        let stream: TcpStream = stream;
         let tx = tx.clone();
         let busy = busy.clone();
         tokio::spawn(async move {
@@ -136,8 +167,15 @@ async fn accept_loop(gateway: usize, listener: TcpListener, tx: mpsc::UnboundedS
     }
 }
 
-async fn connection(gateway: usize, stream: TcpStream, tx: mpsc::UnboundedSender<ToGrid>) {
-    let (mut read, mut write) = stream.into_split();
+/// One client connection: what it sends goes to the grid, what the grid sends back is
+/// written to it. When the grid drops its sender (a TCP-disconnect fault) the whole
+/// connection ends, so the client sees the stream close.
+async fn connection<S: AsyncRead + AsyncWrite>(
+    gateway: usize,
+    stream: S,
+    tx: mpsc::UnboundedSender<ToGrid>,
+) {
+    let (mut read, mut write) = tokio::io::split(stream);
     let (out_tx, mut out_rx) = mpsc::unbounded_channel::<Vec<u8>>();
     if tx
         .send(ToGrid::Connected {
@@ -148,30 +186,41 @@ async fn connection(gateway: usize, stream: TcpStream, tx: mpsc::UnboundedSender
     {
         return;
     }
-    let writer = tokio::spawn(async move {
-        while let Some(bytes) = out_rx.recv().await {
-            if write.write_all(&bytes).await.is_err() {
-                break;
-            }
-        }
-    });
     let mut buf = [0u8; 4096];
     loop {
-        match read.read(&mut buf).await {
-            Ok(0) | Err(_) => break,
-            Ok(n) => {
-                if tx
-                    .send(ToGrid::Bytes {
-                        gateway,
-                        bytes: buf[..n].to_vec(),
-                    })
-                    .is_err()
-                {
-                    break;
+        tokio::select! {
+            got = read.read(&mut buf) => match got {
+                Ok(0) | Err(_) => break,
+                Ok(n) => {
+                    let bytes = buf[..n].to_vec();
+                    if tx.send(ToGrid::Bytes { gateway, bytes }).is_err() {
+                        break;
+                    }
                 }
-            }
+            },
+            out = out_rx.recv() => match out {
+                Some(bytes) => {
+                    if write.write_all(&bytes).await.is_err() {
+                        break;
+                    }
+                }
+                None => break,
+            },
         }
     }
+    let _ = write.shutdown().await;
     let _ = tx.send(ToGrid::Closed { gateway });
-    writer.abort();
+}
+
+/// The simulator behind in-memory pipes: the client ends (one per gateway, for the
+/// controller) and the task serving the grid on the other ends until `stop` fires. Under
+/// a paused tokio clock this runs in virtual time.
+pub fn in_memory<B: Backend + Send + 'static>(
+    grid: B,
+    stop: tokio::sync::oneshot::Receiver<()>,
+) -> (Vec<tokio::io::DuplexStream>, tokio::task::JoinHandle<B>) {
+    let (clients, servers): (Vec<_>, Vec<_>) = (0..grid.gateways())
+        .map(|_| tokio::io::duplex(1 << 16))
+        .unzip();
+    (clients, tokio::spawn(serve_streams(grid, servers, stop)))
 }

@@ -218,14 +218,19 @@ pub fn observe(
         .plan(&problem, options.planner, options.seed)
         .map_err(|e| ObserveError(format!("planning: {e}")))?;
 
-    for (f, w) in plan.mv.waveforms.iter().enumerate() {
-        link.driver.config_motion(f, w).map_err(|(seg, steps)| {
-            ObserveError(format!(
-                "FPU {}: segment {seg} has {steps} steps, more than the protocol carries",
-                inst.layout.units[f].id
-            ))
-        })?;
-    }
+    let table: Vec<(usize, &[[i32; 2]])> = plan
+        .mv
+        .waveforms
+        .iter()
+        .enumerate()
+        .map(|(f, w)| (f, w.as_slice()))
+        .collect();
+    link.driver.upload(&table).map_err(|(f, seg, steps)| {
+        ObserveError(format!(
+            "FPU {}: segment {seg} has {steps} steps, more than the protocol carries",
+            inst.layout.units[f].id
+        ))
+    })?;
     phases.upload = secs(link.run_until_idle(60_000));
     if plan.mv.segments() > 0 {
         link.expect("upload", GridState::ReadyForward)?;

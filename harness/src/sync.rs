@@ -106,10 +106,10 @@ pub fn campaign(inst: &Instrument, o: &SyncOptions) -> Result<Campaign, ObserveE
         )));
     }
     // The same short alpha move everywhere (every FPU at the same angles: no contact).
-    for f in 0..n {
-        d.config_motion(f, &[[62, 0]])
-            .map_err(|e| ObserveError(format!("upload: {e:?}")))?;
-    }
+    let one: &[[i32; 2]] = &[[62, 0]];
+    let table: Vec<(usize, &[[i32; 2]])> = (0..n).map(|f| (f, one)).collect();
+    d.upload(&table)
+        .map_err(|e| ObserveError(format!("upload: {e:?}")))?;
     run_until_idle(&mut d, &mut g, 10_000);
     let mut runs = Vec::with_capacity(o.runs);
     for run in 0..o.runs {

@@ -50,9 +50,13 @@ fn ping_datum_upload_and_move_the_whole_real_grid() {
         rules::check(w, &Limits::default()).unwrap();
     }
     let t0 = g.now;
-    for (f, w) in mv.waveforms.iter().enumerate() {
-        d.config_motion(f, w).unwrap();
-    }
+    let table: Vec<(usize, &[[i32; 2]])> = mv
+        .waveforms
+        .iter()
+        .enumerate()
+        .map(|(f, w)| (f, w.as_slice()))
+        .collect();
+    d.upload(&table).unwrap();
     let upload_ms = run_until_idle(&mut d, &mut g, 10_000);
     assert_eq!(d.summary(), GridState::ReadyForward);
     assert!(d.fpus.iter().all(|m| m.segments as usize == mv.segments()
@@ -107,8 +111,8 @@ fn a_silent_fpu_times_out_and_a_collision_is_counted() {
     assert_eq!(d.fpus[3].timeouts, 1);
     // A step count beyond the 14-bit field is refused before anything is queued.
     assert_eq!(
-        d.config_motion(0, &[[62, 0], [20_000, 0]]),
-        Err((1, 20_000))
+        d.upload(&[(0, &[[62, 0], [20_000, 0]])]),
+        Err((0, 1, 20_000))
     );
     assert!(d.take_outgoing(0).is_empty());
     assert!(d.events.iter().any(|e| matches!(
@@ -125,9 +129,13 @@ fn a_silent_fpu_times_out_and_a_collision_is_counted() {
     }
     run_until_idle(&mut d, &mut g, 1000);
     let mv = Move::direct(&[[0, 0]; 7], &[[8_000, 2_000]; 7], &Limits::default());
-    for (f, w) in mv.waveforms.iter().enumerate() {
-        d.config_motion(f, w).unwrap();
-    }
+    let table: Vec<(usize, &[[i32; 2]])> = mv
+        .waveforms
+        .iter()
+        .enumerate()
+        .map(|(f, w)| (f, w.as_slice()))
+        .collect();
+    d.upload(&table).unwrap();
     run_until_idle(&mut d, &mut g, 5000);
     g.schedule_fault(
         gateway_sim::Trigger::At(g.now + 500 * MS),

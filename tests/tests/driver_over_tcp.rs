@@ -1,6 +1,8 @@
 //! The controller's TCP driver against the simulator's TCP server, in real time.
 
-use controller::driver::{DriverConfig, DriverError, NetDriver};
+use controller::driver::{
+    DatumOptions, Dispatch, DriverConfig, DriverError, GridDriver, UploadOptions,
+};
 use controller::plan::rules::Limits;
 use controller::plan::waveform::Move;
 use fpu_firmware::wire::FpuState;
@@ -30,22 +32,23 @@ async fn start(
 #[tokio::test]
 async fn ping_datum_upload_and_move_over_tcp() {
     let (addrs, stop) = start(19, vec![]).await;
-    let mut d = NetDriver::connect(&addrs, DriverConfig::new(19))
+    let mut d = GridDriver::connect_tcp(&addrs, DriverConfig::new(19))
         .await
         .unwrap();
-    d.ping_all().await.unwrap();
+    d.ping(&[]).await.unwrap();
     assert!(
         d.core
             .fpus
             .iter()
             .all(|m| m.state == FpuState::Uninitialized)
     );
-    d.find_datum_all().await.unwrap();
+    d.find_datum(&DatumOptions::default(), &[]).await.unwrap();
     let mv = Move::direct(&[[0, 0]; 19], &[[3_000, 1_500]; 19], &Limits::default());
     // A waveform breaking the rules is refused before anything is sent.
     let mut bad = mv.waveforms.clone();
     bad[4][0] = [125, 0];
-    match d.config_motion(&bad).await {
+    let bad: Vec<(usize, Vec<[i32; 2]>)> = bad.into_iter().enumerate().collect();
+    match d.config_motion(&bad, UploadOptions::default()).await {
         Err(DriverError::InvalidWaveform { fpu: 4, violation }) => assert_eq!(violation.segment, 0),
         other => panic!("{other:?}"),
     }
@@ -53,16 +56,17 @@ async fn ping_datum_upload_and_move_over_tcp() {
         d.core.fpus.iter().all(|m| m.state == FpuState::AtDatum),
         "nothing was sent"
     );
-    d.config_motion(&mv.waveforms).await.unwrap();
-    d.execute().await.unwrap();
+    let table: Vec<(usize, Vec<[i32; 2]>)> = mv.waveforms.iter().cloned().enumerate().collect();
+    d.config_motion(&table, UploadOptions::default())
+        .await
+        .unwrap();
+    d.execute(Dispatch::Sync, &[]).await.unwrap();
     assert!(d.core.fpus.iter().all(|m| m.steps == [3_000, 1_500]));
     // The same move again is refused: the FPUs are RESTING, not ready.
-    match d.execute().await {
-        Err(DriverError::Rejected { error, .. }) => {
-            assert_eq!(error, fpu_firmware::wire::ErrorCode::WaveformNotReady)
-        }
-        other => panic!("{other:?}"),
-    }
+    assert_eq!(
+        d.execute(Dispatch::Sync, &[]).await,
+        Err(DriverError::NoMovableFpus)
+    );
     stop.send(()).unwrap();
 }
 
@@ -77,13 +81,16 @@ async fn a_collision_mid_move_is_reported_as_such() {
         },
     )];
     let (addrs, stop) = start(7, faults).await;
-    let mut d = NetDriver::connect(&addrs, DriverConfig::new(7))
+    let mut d = GridDriver::connect_tcp(&addrs, DriverConfig::new(7))
         .await
         .unwrap();
-    d.find_datum_all().await.unwrap();
+    d.find_datum(&DatumOptions::default(), &[]).await.unwrap();
     let mv = Move::direct(&[[0, 0]; 7], &[[2_000, 1_000]; 7], &Limits::default());
-    d.config_motion(&mv.waveforms).await.unwrap();
-    match d.execute().await {
+    let table: Vec<(usize, Vec<[i32; 2]>)> = mv.waveforms.iter().cloned().enumerate().collect();
+    d.config_motion(&table, UploadOptions::default())
+        .await
+        .unwrap();
+    match d.execute(Dispatch::Sync, &[]).await {
         Err(DriverError::Collision(fpus)) => assert_eq!(fpus, [0, 1]),
         other => panic!("{other:?}"),
     }
@@ -93,8 +100,12 @@ async fn a_collision_mid_move_is_reported_as_such() {
 #[tokio::test]
 async fn an_unreachable_gateway_is_a_clear_error() {
     let addr: std::net::SocketAddr = "127.0.0.1:9".parse().unwrap();
-    match NetDriver::connect(&[addr], DriverConfig::new(3)).await {
+    match GridDriver::connect_tcp(&[addr], DriverConfig::new(3)).await {
         Err(DriverError::NoConnection { gateway: 0, .. }) => {}
+        other => panic!("{:?}", other.map(|_| ())),
+    }
+    match GridDriver::connect_tcp(&[addr], DriverConfig::new(400)).await {
+        Err(DriverError::InsufficientGateways { need: 2, given: 1 }) => {}
         other => panic!("{:?}", other.map(|_| ())),
     }
 }

@@ -7,6 +7,7 @@ use fpu_firmware::wire::{
     SegmentWord,
 };
 
+use super::delay::RepeatDelays;
 use super::mirror::{FpuMirror, GridState, Pending, summary};
 use super::timeouts::timeout_ms;
 
@@ -19,6 +20,10 @@ pub struct DriverConfig {
     pub confirm_every: usize,
     /// The minimum step count that fills a pause's magnitude field.
     pub pause_filler: u16,
+    /// DELY spacing of commands on one bus (ms, spec §2.6).
+    pub min_bus_repeat_delay_ms: u8,
+    /// DELY spacing of commands to one FPU (ms).
+    pub min_fpu_repeat_delay_ms: u8,
 }
 
 impl DriverConfig {
@@ -28,6 +33,8 @@ impl DriverConfig {
             fpus,
             confirm_every: 25,
             pause_filler: 62,
+            min_bus_repeat_delay_ms: 0,
+            min_fpu_repeat_delay_ms: 1,
         }
     }
 }
@@ -64,7 +71,13 @@ pub struct Driver {
     pub fpus: Vec<FpuMirror>,
     config: DriverConfig,
     decoders: Vec<Decoder>,
+    delays: Vec<RepeatDelays>,
     outgoing: Vec<Vec<u8>>,
+    broadcast_seq: u8,
+    /// Frames queued for the gateways (DELY and SYNC frames included).
+    pub frames_sent: u64,
+    /// Frames received from the gateways.
+    pub frames_received: u64,
     now_ms: u64,
     /// What happened since the caller last took it.
     pub events: Vec<Event>,
@@ -78,7 +91,11 @@ impl Driver {
             fpus: vec![FpuMirror::default(); config.fpus],
             config,
             decoders: (0..gateways).map(|_| Decoder::new()).collect(),
+            delays: vec![RepeatDelays::default(); gateways],
             outgoing: vec![Vec::new(); gateways],
+            broadcast_seq: 0,
+            frames_sent: 0,
+            frames_received: 0,
             now_ms: 0,
             events: Vec::new(),
         }
@@ -98,7 +115,47 @@ impl Driver {
         let mut out = heapless::Vec::new();
         if ethercan::encode(raw, &mut out).is_ok() {
             self.outgoing[gateway].extend_from_slice(&out);
+            self.frames_sent += 1;
         }
+    }
+
+    /// A DELY frame before a command to `can_id` (`None`: broadcast) on `bus`, if the
+    /// repeat delays ask for one.
+    fn pace(&mut self, gateway: usize, bus: u8, can_id: Option<u8>) {
+        let delay = self.delays[gateway].before(
+            bus as usize,
+            can_id,
+            self.config.min_bus_repeat_delay_ms,
+            self.config.min_fpu_repeat_delay_ms,
+        );
+        if delay > 0 {
+            self.queue_raw(gateway, &[ethercan::address::DELY, 0x77, 0x07, delay]);
+        }
+    }
+
+    /// Drops every queued command not yet written (an abort pre-empts them).
+    pub fn discard_outgoing(&mut self) {
+        for o in &mut self.outgoing {
+            o.clear();
+        }
+    }
+
+    /// The earliest deadline of a pending command.
+    pub fn next_deadline_ms(&self) -> Option<u64> {
+        self.fpus
+            .iter()
+            .flat_map(|m| m.pending.iter().map(|p| p.deadline_ms))
+            .min()
+    }
+
+    /// The driver's clock (ms).
+    pub fn now_ms(&self) -> u64 {
+        self.now_ms
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &DriverConfig {
+        &self.config
     }
 
     /// Bytes to write to gateway `g`'s connection.
@@ -134,6 +191,7 @@ impl Driver {
         let addr = CanAddress::of(fpu).expect("driver ids fit the grid");
         let node = NodeId::new(addr.can_id).expect("1..=76");
         let raw = ethercan::raw_request(addr.bus, node, seq, request);
+        self.pace(addr.gateway as usize, addr.bus, Some(addr.can_id));
         self.queue_raw(addr.gateway as usize, &raw);
         if expects_reply {
             let code = request.code();
@@ -146,45 +204,95 @@ impl Driver {
         }
     }
 
-    /// Uploads a waveform to one FPU: the first and last segments and every
-    /// `confirm_every`-th ask for a reply (and take a new sequence number); the others
-    /// reuse the current one. A step count that does not fit the 14-bit field is refused
-    /// before anything is queued (the motor rules, checked by the caller, are stricter).
-    pub fn config_motion(&mut self, fpu: usize, waveform: &[[i32; 2]]) -> Result<(), (usize, i32)> {
-        if let Some((k, v)) = waveform
-            .iter()
-            .enumerate()
-            .flat_map(|(k, s)| s.iter().map(move |&v| (k, v)))
-            .find(|&(_, v)| SegmentWord::from_steps(v, 0).is_none())
-        {
-            return Err((k, v));
+    /// Queues a whole upload without waiting between rounds: segment k goes to every
+    /// FPU of `table` before segment k + 1 (so consecutive frames address different FPUs
+    /// and every bus stays busy). A step count that does not fit the 14-bit field is
+    /// refused, naming the FPU, before anything is queued (the motor rules, checked by the
+    /// caller, are stricter).
+    pub fn upload(&mut self, table: &[(usize, &[[i32; 2]])]) -> Result<(), (usize, usize, i32)> {
+        for &(f, w) in table {
+            if let Some((k, v)) = oversized(w) {
+                return Err((f, k, v));
+            }
         }
-        let n = waveform.len();
-        for (k, s) in waveform.iter().enumerate() {
-            let (first, last) = (k == 0, k + 1 == n);
-            let confirm = first
-                || last
-                || (self.config.confirm_every > 0 && k % self.config.confirm_every == 0);
-            let word = |v: i32| {
-                SegmentWord::from_steps(v, self.config.pause_filler).expect("checked above")
-            };
-            let request = Request::ConfigMotion {
-                flags: SegmentFlags {
-                    first,
-                    last,
-                    confirm,
-                },
-                alpha: word(s[0]),
-                beta: word(s[1]),
-            };
-            let seq = if confirm || self.fpus[fpu].seq == 0 {
-                self.next_seq(fpu)
-            } else {
-                self.fpus[fpu].seq
-            };
-            self.send_with(fpu, seq, request, confirm);
+        let n = table.iter().map(|(_, w)| w.len()).max().unwrap_or(0);
+        for k in 0..n {
+            for &(f, w) in table {
+                if k < w.len() {
+                    self.segment(f, w, k);
+                }
+            }
         }
         Ok(())
+    }
+
+    /// Queues segment `k` of `waveform` to one FPU. The first and last segments and every
+    /// `confirm_every`-th ask for a reply (and take a new sequence number); the others
+    /// reuse the current one (spec §3.2). Step counts must fit the field
+    /// ([`oversized`]).
+    pub fn segment(&mut self, fpu: usize, waveform: &[[i32; 2]], k: usize) {
+        let n = waveform.len();
+        let s = waveform[k];
+        let (first, last) = (k == 0, k + 1 == n);
+        let confirm = self.confirms(k, n);
+        let word = |v: i32| SegmentWord::from_steps(v, self.config.pause_filler).expect("checked");
+        let request = Request::ConfigMotion {
+            flags: SegmentFlags {
+                first,
+                last,
+                confirm,
+            },
+            alpha: word(s[0]),
+            beta: word(s[1]),
+        };
+        let seq = if confirm || self.fpus[fpu].seq == 0 {
+            self.next_seq(fpu)
+        } else {
+            self.fpus[fpu].seq
+        };
+        self.send_with(fpu, seq, request, confirm);
+    }
+
+    /// Whether segment `k` of `n` asks for a reply.
+    pub fn confirms(&self, k: usize, n: usize) -> bool {
+        k == 0
+            || k + 1 == n
+            || (self.config.confirm_every > 0 && k.is_multiple_of(self.config.confirm_every))
+    }
+
+    /// Broadcasts a command to every FPU of one bus (CAN id 0) with the shared broadcast
+    /// sequence number; each FPU of the grid on that bus gets it pending.
+    pub fn broadcast(&mut self, gateway: usize, bus: u8, request: Request) {
+        self.broadcast_seq = if self.broadcast_seq == 255 {
+            1
+        } else {
+            self.broadcast_seq + 1
+        };
+        let seq = self.broadcast_seq;
+        let raw = ethercan::raw_request(bus, fpu_firmware::wire::BROADCAST, seq, request);
+        self.pace(gateway, bus, None);
+        self.queue_raw(gateway, &raw);
+        let code = request.code();
+        let deadline_ms = self.now_ms + timeout_ms(code, false);
+        for (f, m) in self.fpus.iter_mut().enumerate() {
+            if CanAddress::of(f).is_some_and(|a| a.gateway as usize == gateway && a.bus == bus) {
+                m.pending.push(Pending {
+                    code,
+                    seq,
+                    deadline_ms,
+                });
+            }
+        }
+    }
+
+    /// The populated buses: `(gateway, bus)` of every FPU, without repeats.
+    pub fn buses(&self) -> Vec<(usize, u8)> {
+        let mut v: Vec<(usize, u8)> = (0..self.fpus.len())
+            .filter_map(CanAddress::of)
+            .map(|a| (a.gateway as usize, a.bus))
+            .collect();
+        v.dedup();
+        v
     }
 
     /// Fires a SYNC slot at gateway 0 (1: EXECUTE, 0: ABORT): every FPU answers, so every
@@ -242,6 +350,7 @@ impl Driver {
             let Some(raw) = self.decoders[g].push(b) else {
                 continue;
             };
+            self.frames_received += 1;
             let fpu = (raw.len() >= 3 && (raw[0] as usize) < BUSES_PER_GATEWAY)
                 .then(|| {
                     CanAddress {
@@ -314,7 +423,8 @@ impl Driver {
                 ..
             } => m.firmware = Some((major, minor, patch)),
             ReplyBody::SerialNumber(s) => m.serial = Some(s),
-            ReplyBody::Register { .. } | ReplyBody::Integrity { .. } => {}
+            ReplyBody::Register { address, value, .. } => m.register = Some((address, value)),
+            ReplyBody::Integrity { crc32, .. } => m.crc32 = Some(crc32),
         }
         let error = reply.state_and_error().map_or(ErrorCode::Ok, |(_, e)| e);
         match (reply.command(), reply.message()) {
@@ -331,10 +441,21 @@ impl Driver {
             }
             (_, Some(MessageCode::FinishedDatum)) => m.clear_pending(Code::FindDatum),
             (_, Some(MessageCode::WarnCanOverflow)) => {
+                m.overflows += 1;
                 m.clear_pending(Code::ConfigMotion);
                 m.clear_pending(Code::ExecuteMotion);
             }
             _ => {}
         }
     }
+}
+
+/// The first `(segment, steps)` of a waveform whose step count the 14-bit field cannot
+/// carry.
+pub fn oversized(waveform: &[[i32; 2]]) -> Option<(usize, i32)> {
+    waveform
+        .iter()
+        .enumerate()
+        .flat_map(|(k, s)| s.iter().map(move |&v| (k, v)))
+        .find(|&(_, v)| SegmentWord::from_steps(v, 0).is_none())
 }

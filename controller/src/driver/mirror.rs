@@ -42,6 +42,12 @@ pub struct FpuMirror {
     pub timeouts: u32,
     /// FINISHED_MOTION outcomes that were collisions / limit breaches.
     pub collisions: u32,
+    /// CAN overflow warnings.
+    pub overflows: u32,
+    /// Last READ_REGISTER answer (address, value).
+    pub register: Option<(u16, u8)>,
+    /// Last CHECK_INTEGRITY answer.
+    pub crc32: Option<u32>,
 }
 
 impl Default for FpuMirror {
@@ -60,6 +66,9 @@ impl Default for FpuMirror {
             firmware: None,
             timeouts: 0,
             collisions: 0,
+            overflows: 0,
+            register: None,
+            crc32: None,
         }
     }
 }
@@ -140,5 +149,17 @@ pub fn summary(fpus: &[FpuMirror]) -> GridState {
         GridState::Moving
     } else {
         GridState::Finished
+    }
+}
+
+impl FpuMirror {
+    /// The serial number as text ("" until read).
+    pub fn serial_text(&self) -> String {
+        self.serial
+            .map(|s| {
+                let end = s.iter().position(|&b| b == 0).unwrap_or(6);
+                String::from_utf8_lossy(&s[..end]).into_owned()
+            })
+            .unwrap_or_default()
     }
 }

@@ -24,7 +24,8 @@ pub use frame::CanFrame;
 pub use ident::{BROADCAST, Identifier, MAX_CAN_ID, NodeId, Priority};
 pub use reply::{FirmwareDate, Reply, ReplyBody, reply_len};
 pub use request::{
-    DatumFlags, Direction, Request, RequestFrame, SegmentFlags, SegmentWord, request_len,
+    DatumFlags, Direction, MAX_STEPS_PER_SEGMENT, Request, RequestFrame, SegmentFlags, SegmentWord,
+    TICKS_PER_SEGMENT_RANGE, request_len,
 };
 pub use status::{ErrorCode, FpuState, StatusWord, WaveformError};
 pub use steps::{

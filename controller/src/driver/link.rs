@@ -1,0 +1,274 @@
+//! The driver on byte streams: one connection per gateway (TCP for real gateways, an
+//! in-memory pipe for the simulator in virtual time), reader tasks feeding the core, and
+//! waiting on the core's pending commands against tokio's clock.
+
+use std::net::SocketAddr;
+use std::time::Duration;
+
+use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
+use tokio::net::TcpStream;
+use tokio::sync::mpsc;
+use tokio::time::Instant;
+
+use super::core::{Driver, DriverConfig, Event};
+use super::error::DriverError;
+use crate::plan::rules::Limits;
+
+/// What a reader task hands the driver.
+enum Incoming {
+    Bytes(usize, Vec<u8>),
+    Closed(usize),
+}
+
+/// How often the driver repeats an upload (spec §6.4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct UploadPolicy {
+    /// Restarts from segment 0 when an FPU is not where a confirmed segment leaves it.
+    pub max_resend: u32,
+    /// Whole-call repeats after time-outs or exhausted resends, for the FPUs not ready.
+    pub max_retry: u32,
+}
+
+impl Default for UploadPolicy {
+    fn default() -> Self {
+        UploadPolicy {
+            max_resend: 10,
+            max_retry: 5,
+        }
+    }
+}
+
+type Writer = Box<dyn AsyncWrite + Send + Unpin>;
+
+/// A connected grid.
+pub struct GridDriver {
+    /// The core (mirrors, pending commands, framing).
+    pub core: Driver,
+    /// The motor rules waveforms are checked against before upload.
+    pub limits: Limits,
+    /// Resend and retry counts of uploads.
+    pub upload: UploadPolicy,
+    writers: Vec<Option<Writer>>,
+    incoming: mpsc::UnboundedReceiver<Incoming>,
+    start: Instant,
+}
+
+impl GridDriver {
+    /// Connects to every gateway over TCP (in the driver's gateway order) and sends the
+    /// SYNC configuration.
+    pub async fn connect_tcp(
+        addresses: &[SocketAddr],
+        config: DriverConfig,
+    ) -> Result<GridDriver, DriverError> {
+        let need = Driver::new(config).gateways();
+        if addresses.len() < need {
+            return Err(DriverError::InsufficientGateways {
+                need,
+                given: addresses.len(),
+            });
+        }
+        let mut streams = Vec::new();
+        for (gateway, addr) in addresses.iter().enumerate().take(need) {
+            let stream = TcpStream::connect(addr)
+                .await
+                .map_err(|e| DriverError::NoConnection {
+                    gateway,
+                    reason: format!("{addr}: {e}"),
+                })?;
+            let _ = stream.set_nodelay(true);
+            streams.push(stream);
+        }
+        GridDriver::over(streams, config).await
+    }
+
+    /// Drives the grid over connected byte streams, one per gateway in order.
+    pub async fn over<S>(streams: Vec<S>, config: DriverConfig) -> Result<GridDriver, DriverError>
+    where
+        S: AsyncRead + AsyncWrite + Send + 'static,
+    {
+        let mut core = Driver::new(config);
+        if streams.len() < core.gateways() {
+            return Err(DriverError::InsufficientGateways {
+                need: core.gateways(),
+                given: streams.len(),
+            });
+        }
+        let (tx, incoming) = mpsc::unbounded_channel();
+        let mut writers: Vec<Option<Writer>> = Vec::new();
+        for (gateway, stream) in streams.into_iter().enumerate().take(core.gateways()) {
+            let (mut read, write) = tokio::io::split(stream);
+            writers.push(Some(Box::new(write)));
+            let tx = tx.clone();
+            tokio::spawn(async move {
+                let mut buf = vec![0u8; 8192];
+                loop {
+                    match read.read(&mut buf).await {
+                        Ok(0) | Err(_) => {
+                            let _ = tx.send(Incoming::Closed(gateway));
+                            break;
+                        }
+                        Ok(n) => {
+                            if tx
+                                .send(Incoming::Bytes(gateway, buf[..n].to_vec()))
+                                .is_err()
+                            {
+                                break;
+                            }
+                        }
+                    }
+                }
+            });
+        }
+        core.connect();
+        let mut d = GridDriver {
+            core,
+            limits: Limits::default(),
+            upload: UploadPolicy::default(),
+            writers,
+            incoming,
+            start: Instant::now(),
+        };
+        d.flush().await?;
+        Ok(d)
+    }
+
+    /// Milliseconds since the driver connected (tokio's clock: virtual when paused).
+    pub fn now_ms(&self) -> u64 {
+        self.start.elapsed().as_millis() as u64
+    }
+
+    /// Writes what the core queued.
+    pub(super) async fn flush(&mut self) -> Result<(), DriverError> {
+        for g in 0..self.writers.len() {
+            let out = self.core.take_outgoing(g);
+            if out.is_empty() {
+                continue;
+            }
+            let Some(w) = self.writers[g].as_mut() else {
+                return Err(lost(g, "connection closed"));
+            };
+            w.write_all(&out)
+                .await
+                .map_err(|e| lost(g, &e.to_string()))?;
+            w.flush().await.map_err(|e| lost(g, &e.to_string()))?;
+        }
+        Ok(())
+    }
+
+    fn take(&mut self, msg: Incoming) -> Result<(), DriverError> {
+        match msg {
+            Incoming::Bytes(g, bytes) => {
+                self.core.receive(g, &bytes);
+                Ok(())
+            }
+            Incoming::Closed(g) => {
+                self.writers[g] = None;
+                Err(lost(g, "the gateway closed the connection"))
+            }
+        }
+    }
+
+    /// Sends what is queued and processes replies until nothing is pending (expiring
+    /// overdue commands on the way); then reports the FPUs whose commands timed out.
+    pub async fn settle(&mut self) -> Result<(), DriverError> {
+        self.core.events.clear();
+        self.settle_keeping_events().await
+    }
+
+    /// As [`GridDriver::settle`], keeping the events gathered so far.
+    pub(super) async fn settle_keeping_events(&mut self) -> Result<(), DriverError> {
+        loop {
+            self.flush().await?;
+            self.core.set_time(self.now_ms());
+            self.core.expire();
+            if self.core.idle() {
+                break;
+            }
+            let deadline = self.core.next_deadline_ms().unwrap_or(self.now_ms() + 1);
+            let at = self.start + Duration::from_millis(deadline);
+            tokio::select! {
+                msg = self.incoming.recv() => match msg {
+                    Some(m) => self.take(m)?,
+                    None => return Err(lost(0, "every connection closed")),
+                },
+                _ = tokio::time::sleep_until(at) => {}
+            }
+            // Take whatever else has arrived before looking at the clock again.
+            while let Ok(m) = self.incoming.try_recv() {
+                self.take(m)?;
+            }
+        }
+        let timed_out = self.timed_out();
+        if !timed_out.is_empty() {
+            return Err(DriverError::Timeout(timed_out));
+        }
+        let overflowed = self.overflowed();
+        if !overflowed.is_empty() {
+            return Err(DriverError::CanOverflow(overflowed));
+        }
+        Ok(())
+    }
+
+    /// FPUs that warned of a CAN buffer overflow since the events were last cleared.
+    pub(super) fn overflowed(&self) -> Vec<usize> {
+        let mut v: Vec<usize> = self
+            .core
+            .events
+            .iter()
+            .filter_map(|e| match e {
+                Event::Reply { fpu, reply }
+                    if reply.message()
+                        == Some(fpu_firmware::wire::MessageCode::WarnCanOverflow) =>
+                {
+                    Some(*fpu)
+                }
+                _ => None,
+            })
+            .collect();
+        v.sort_unstable();
+        v.dedup();
+        v
+    }
+
+    /// FPUs whose commands timed out since the events were last cleared.
+    pub(super) fn timed_out(&self) -> Vec<usize> {
+        let mut v: Vec<usize> = self
+            .core
+            .events
+            .iter()
+            .filter_map(|e| match e {
+                Event::Timeout { fpu, .. } => Some(*fpu),
+                _ => None,
+            })
+            .collect();
+        v.sort_unstable();
+        v.dedup();
+        v
+    }
+
+    /// Processes replies for `ms` of the driver's clock (pending commands keep their
+    /// deadlines), e.g. to let a motion run before aborting it.
+    pub async fn run_for(&mut self, ms: u64) -> Result<(), DriverError> {
+        let until = self.start + Duration::from_millis(self.now_ms() + ms);
+        loop {
+            self.flush().await?;
+            tokio::select! {
+                msg = self.incoming.recv() => match msg {
+                    Some(m) => self.take(m)?,
+                    None => return Err(lost(0, "every connection closed")),
+                },
+                _ = tokio::time::sleep_until(until) => break,
+            }
+        }
+        self.core.set_time(self.now_ms());
+        self.core.expire();
+        Ok(())
+    }
+}
+
+fn lost(gateway: usize, reason: &str) -> DriverError {
+    DriverError::NoConnection {
+        gateway,
+        reason: reason.to_string(),
+    }
+}

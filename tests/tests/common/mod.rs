@@ -1,0 +1,69 @@
+//! The async grid driver against the simulator over in-memory pipes, in virtual time
+//! (tokio's paused clock jumps whenever every task waits).
+
+#![allow(dead_code)]
+
+use std::sync::{Arc, Mutex};
+
+use controller::driver::{DriverConfig, GridDriver};
+use focal_plane::layout::Layout;
+use gateway_sim::{Fault, Grid, GridConfig, Trigger, server};
+
+/// A simulated grid being served, and the driver connected to it.
+pub struct Rig {
+    /// The driver.
+    pub driver: GridDriver,
+    /// The grid, shared with the serving task.
+    pub grid: Arc<Mutex<Grid>>,
+    stop: Option<tokio::sync::oneshot::Sender<()>>,
+}
+
+impl Rig {
+    /// A rig on `layout` with faults scheduled before the driver connects.
+    pub async fn new(layout: Layout, faults: Vec<(Trigger, Fault)>) -> Rig {
+        let mut grid = Grid::new(layout, GridConfig::default()).unwrap();
+        for (t, f) in faults {
+            grid.schedule_fault(t, f);
+        }
+        let n = grid.nodes.len();
+        let grid = Arc::new(Mutex::new(grid));
+        let (stop, rx) = tokio::sync::oneshot::channel();
+        let (pipes, _server) = server::in_memory(grid.clone(), rx);
+        let driver = GridDriver::over(pipes, DriverConfig::new(n)).await.unwrap();
+        Rig {
+            driver,
+            grid,
+            stop: Some(stop),
+        }
+    }
+
+    /// A rig on the `n` central FPUs of the generated grid.
+    pub async fn central(n: usize, faults: Vec<(Trigger, Fault)>) -> Rig {
+        Rig::new(focal_plane::grid::moons_like().central(n), faults).await
+    }
+
+    /// Applies a fault now.
+    pub fn fault(&self, fault: Fault) {
+        self.grid.lock().unwrap().apply(fault);
+    }
+
+    /// Simulator ticks (100 ns) now.
+    pub fn now(&self) -> u64 {
+        self.grid.lock().unwrap().now
+    }
+}
+
+impl Drop for Rig {
+    fn drop(&mut self) {
+        if let Some(s) = self.stop.take() {
+            let _ = s.send(());
+        }
+    }
+}
+
+/// The real MOONS layout.
+pub fn real_layout() -> Layout {
+    let p = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/data/moons/layout/mpmcfgINSfps_2016_07_25.cfg");
+    Layout::read(&p).unwrap()
+}
