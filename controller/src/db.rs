@@ -82,6 +82,15 @@ pub struct FpuRecord {
     pub retries: [[u32; 2]; 2],
     /// Lifetime counters.
     pub counters: Counters,
+    /// Counts to add to the firmware's step counters to get the true position: zero
+    /// after a datum, set when metrology restores an FPU whose counters were reset.
+    #[serde(default)]
+    pub offset: [i32; 2],
+    /// The firmware was referenced (datumed) when this record was written: if it is not
+    /// any more, its counters restarted (a power cycle) and only a point record still
+    /// holding them can be trusted.
+    #[serde(default)]
+    pub referenced: bool,
 }
 
 impl FpuRecord {
@@ -96,6 +105,8 @@ impl FpuRecord {
             waveform: None,
             retries: [[0; 2]; 2],
             counters: Counters::default(),
+            offset: [0, 0],
+            referenced: false,
         }
     }
 }
@@ -263,6 +274,37 @@ impl StatusDb {
         Ok(())
     }
 
+    /// Changes records in one durable transaction: `change` sees each serial's record (a
+    /// fresh one at `fresh` angles if there is none).
+    pub fn update(
+        &self,
+        serials: &[&str],
+        fresh: (f64, f64),
+        mut change: impl FnMut(usize, &mut FpuRecord),
+    ) -> Result<(), DbError> {
+        let mut wtxn = self.env.write_txn()?;
+        for (k, &serial) in serials.iter().enumerate() {
+            let mut r = self
+                .fpus
+                .get(&wtxn, serial)?
+                .unwrap_or_else(|| FpuRecord::new(serial, fresh.0, fresh.1));
+            change(k, &mut r);
+            self.fpus.put(&mut wtxn, serial, &r)?;
+        }
+        wtxn.commit()?;
+        Ok(())
+    }
+
+    /// Every record, by serial number.
+    pub fn all(&self) -> Result<Vec<FpuRecord>, DbError> {
+        let rtxn = self.env.read_txn()?;
+        let mut out = Vec::new();
+        for item in self.fpus.iter(&rtxn)? {
+            out.push(item?.1);
+        }
+        Ok(out)
+    }
+
     /// Compares what the firmware counts with what the database tracks.
     pub fn check(
         &self,
@@ -289,7 +331,10 @@ impl StatusDb {
     /// Appends to an FPU's health log.
     pub fn log_health(&self, serial: &str, entry: &HealthEntry) -> Result<(), DbError> {
         let mut wtxn = self.env.write_txn()?;
-        let key = format!("{serial}/{:012}", entry.at_s);
+        // Entries of the same second keep their order by a running number.
+        let prefix = format!("{serial}/{:012}-", entry.at_s);
+        let same_second = self.health.prefix_iter(&wtxn, &prefix)?.count();
+        let key = format!("{prefix}{same_second:06}");
         self.health.put(&mut wtxn, &key, entry)?;
         wtxn.commit()?;
         Ok(())

@@ -36,47 +36,45 @@ pub struct FpuKnowledge {
     /// The database disagreed with the firmware (power failure, moved while offline):
     /// unknown until metrology restores it.
     pub unknown: bool,
+    /// Counts to add to the firmware's counters for the true position (non-zero after
+    /// metrology restored an FPU whose counters were reset; zero after a datum).
+    pub offset: [i32; 2],
 }
 
-/// Conventional angles of a mirror's counts.
-fn angles(m: &FpuMirror) -> (f64, f64) {
+/// Conventional angles of a mirror's counts, corrected by the known offset.
+fn angles(m: &FpuMirror, k: &FpuKnowledge) -> (f64, f64) {
     (
-        focal_plane::kinematics::alpha_deg(m.steps[0]),
-        focal_plane::kinematics::beta_deg(m.steps[1]),
+        focal_plane::kinematics::alpha_deg(m.steps[0] + k.offset[0]),
+        focal_plane::kinematics::beta_deg(m.steps[1] + k.offset[1]),
     )
 }
 
 /// Derives the flags.
 pub fn status(fpus: &[FpuMirror], knowledge: &[FpuKnowledge]) -> FpsStatus {
-    let working: Vec<&FpuMirror> = fpus
+    let none = FpuKnowledge::default();
+    let working: Vec<(&FpuMirror, &FpuKnowledge)> = fpus
         .iter()
-        .zip(
-            knowledge
-                .iter()
-                .chain(std::iter::repeat(&FpuKnowledge::default())),
-        )
+        .zip(knowledge.iter().chain(std::iter::repeat(&none)))
         .filter(|(m, k)| !k.fixed && m.state != FpuState::Locked)
-        .map(|(m, _)| m)
         .collect();
     let known = fpus
         .iter()
-        .zip(
-            knowledge
-                .iter()
-                .chain(std::iter::repeat(&FpuKnowledge::default())),
-        )
+        .zip(knowledge.iter().chain(std::iter::repeat(&none)))
         .all(|(m, k)| k.fixed || (!k.unknown && m.state != FpuState::Unknown));
-    let initialised = working.iter().all(|m| m.status.referenced());
-    let safe = known && working.iter().all(|m| angles(m).1.abs() <= SAFE_BETA_DEG);
+    let initialised = working.iter().all(|(m, _)| m.status.referenced());
+    let safe = known
+        && working
+            .iter()
+            .all(|(m, k)| angles(m, k).1.abs() <= SAFE_BETA_DEG);
     let can_calibrate = known
         && working.windows(2).all(|w| {
-            let (a, b) = (angles(w[0]), angles(w[1]));
+            let (a, b) = (angles(w[0].0, w[0].1), angles(w[1].0, w[1].1));
             (a.0 - b.0).abs() <= CALIBRATE_TOLERANCE_DEG
                 && (a.1 - b.1).abs() <= CALIBRATE_TOLERANCE_DEG
         });
     let can_reverse = known
         && !working.is_empty()
-        && working.iter().all(|m| {
+        && working.iter().all(|(m, _)| {
             m.status.waveform_valid()
                 && matches!(m.state, FpuState::Resting | FpuState::ReadyReverse)
         });

@@ -12,6 +12,7 @@
 //! The controller shares only the protocol (`fpu-firmware`) and the instrument model
 //! (`focal-plane`) with the simulator.
 
+pub mod control;
 pub mod db;
 pub mod driver;
 pub mod fps;

@@ -74,6 +74,7 @@ fn flags_follow_the_fpus() {
     k[1] = FpuKnowledge {
         fixed: true,
         unknown: true,
+        offset: [0, 0],
     };
     let mut parked = parked.clone();
     parked[1] = fpu(FpuState::Locked, 20.0, 140.0, false, false);

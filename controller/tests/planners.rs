@@ -362,6 +362,6 @@ fn recovery_from_a_collision_reaches_safe() {
         }
     }
     let r = recovery::recover(g, &s.verifier, &start, &fixed, Strategy::Default).unwrap();
-    let home = r.end.iter().filter(|&&p| p == DATUM).count();
-    assert_eq!(home, 19, "{home} of 19 back at the datum");
+    let home = r.end.iter().filter(|&&p| p == recovery::NEAR_DATUM).count();
+    assert_eq!(home, 19, "{home} of 19 back just short of the datum");
 }

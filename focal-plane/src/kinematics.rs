@@ -179,6 +179,78 @@ impl Arms {
     }
 }
 
+/// Distance (mm) from the fibre, towards the elbow, of the metrology target on the beta
+/// arm: with the fibre it gives the arm's direction, hence both angles unambiguously.
+pub const METROLOGY_BASELINE_MM: f64 = 8.0;
+
+impl Arms {
+    /// The metrology target on the beta arm.
+    pub fn metrology_target(&self, a: ArmAngles) -> Point {
+        self.fibre(a) - unit_vector(self.beta_direction(a)) * METROLOGY_BASELINE_MM
+    }
+
+    /// Arm angles from a metrology measurement of the fibre and the metrology target:
+    /// the two points give the beta arm's direction, hence the elbow and both angles;
+    /// a few Gauss–Newton steps then fit both points at once. `None` if the measurement
+    /// is no configuration of this FPU (more than 0.5 mm off). Where a travel range spans
+    /// a full turn, angles within 0.5° beyond its low end are read at that end.
+    pub fn from_metrology(&self, fibre: Point, target: Point) -> Option<ArmAngles> {
+        let axis = fibre - target;
+        if axis.norm() < 1e-6 {
+            return None;
+        }
+        let beta_dir = axis.angle_deg();
+        let elbow = fibre - unit_vector(beta_dir) * self.l2;
+        let alpha_dir = (elbow - self.centre).angle_deg();
+        // Angles wrap into their travel range, the unreachable gap split evenly on both
+        // sides (noise can put an arm at a limit a hair beyond it).
+        let low = |(lo, hi): (f64, f64)| lo - ((360.0 - (hi - lo)) / 2.0).max(0.5);
+        let mut a = ArmAngles {
+            alpha: wrap_into(
+                ALPHA_ZERO_DIRECTION + self.orientation - alpha_dir,
+                low(self.alpha_limits),
+            ),
+            beta: wrap_into(alpha_dir + 180.0 - beta_dir, low(self.beta_limits)),
+        };
+        let residual = |a: ArmAngles| {
+            let (f, t) = (self.fibre(a) - fibre, self.metrology_target(a) - target);
+            [f.x, f.y, t.x, t.y]
+        };
+        for _ in 0..6 {
+            let r = residual(a);
+            let h = 1e-4;
+            let ja = residual(ArmAngles {
+                alpha: a.alpha + h,
+                ..a
+            });
+            let jb = residual(ArmAngles {
+                beta: a.beta + h,
+                ..a
+            });
+            let (mut aa, mut ab, mut bb, mut ar, mut br) = (0.0, 0.0, 0.0, 0.0, 0.0);
+            for k in 0..4 {
+                let (da, db) = ((ja[k] - r[k]) / h, (jb[k] - r[k]) / h);
+                aa += da * da;
+                ab += da * db;
+                bb += db * db;
+                ar += da * r[k];
+                br += db * r[k];
+            }
+            let det = aa * bb - ab * ab;
+            if det.abs() < 1e-12 {
+                break;
+            }
+            a.alpha -= (bb * ar - ab * br) / det;
+            a.beta -= (aa * br - ab * ar) / det;
+        }
+        let r = residual(a);
+        if r.iter().map(|v| v * v).sum::<f64>().sqrt() > 0.5 {
+            return None;
+        }
+        Some(a)
+    }
+}
+
 /// `deg` shifted by whole turns into `[low, low + 360)`.
 fn wrap_into(deg: f64, low: f64) -> f64 {
     low + (deg - low).rem_euclid(360.0)

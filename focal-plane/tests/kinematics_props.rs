@@ -31,3 +31,35 @@ proptest! {
         prop_assert!(found >= 1);
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: 2000,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x5EED_0010),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    })]
+
+    /// Metrology of the fibre and the beta-arm target gives both angles back, exactly
+    /// without noise and within 0.5° with 12 µm of noise on each point — also at the
+    /// folded position, where the fibre alone cannot tell beta apart.
+    #[test]
+    fn metrology_of_two_points_gives_both_angles(
+        // A travel range of a full turn is ambiguous at its ends: within 0.5° of the top
+        // the datum end is taken.
+        alpha in -180.0f64..179.5,
+        beta in -180.0f64..150.0,
+        orientation in -10.0f64..10.0,
+        noise in proptest::array::uniform4(-0.012f64..0.012),
+    ) {
+        let arms = Arms::new(&grid::published_params(), Point::new(12.0, -40.0), orientation);
+        let a = focal_plane::kinematics::ArmAngles { alpha, beta };
+        let (f, t) = (arms.fibre(a), arms.metrology_target(a));
+        let exact = arms.from_metrology(f, t).unwrap();
+        prop_assert!((exact.alpha - alpha).abs() < 1e-6 && (exact.beta - beta).abs() < 1e-6, "{exact:?}");
+        let noisy = arms
+            .from_metrology(f + Point::new(noise[0], noise[1]), t + Point::new(noise[2], noise[3]))
+            .unwrap();
+        prop_assert!((noisy.alpha - alpha).abs() < 0.5 && (noisy.beta - beta).abs() < 0.5, "{noisy:?} vs {a:?}");
+    }
+}

@@ -9,8 +9,14 @@ use crate::faults::{Fault, Trigger};
 pub trait Backend {
     /// Gateways, hence TCP listeners.
     fn gateways(&self) -> usize;
-    /// Lets the grid catch up with `elapsed` ticks of wall time since the server started.
-    fn catch_up(&mut self, elapsed: Ticks);
+    /// The grid's clock when a server starts serving it (a grid served again, e.g. to a
+    /// restarted controller, goes on from where it was).
+    fn now(&self) -> Ticks {
+        0
+    }
+    /// Lets the grid catch up with the clock time `t` (its time when serving started plus
+    /// the wall or tokio time since).
+    fn catch_up(&mut self, t: Ticks);
     /// Bytes from gateway `g`'s client.
     fn client_send(&mut self, g: usize, bytes: &[u8]);
     /// Bytes for gateway `g`'s client.
@@ -25,9 +31,12 @@ impl Backend for crate::Grid {
     fn gateways(&self) -> usize {
         self.gateways.len()
     }
-    fn catch_up(&mut self, elapsed: Ticks) {
-        // Virtual time never runs backwards, even if the grid was advanced before serving.
-        self.run_until(elapsed.max(self.now));
+    fn now(&self) -> Ticks {
+        self.now
+    }
+    fn catch_up(&mut self, t: Ticks) {
+        // Virtual time never runs backwards.
+        self.run_until(t.max(self.now));
     }
     fn client_send(&mut self, g: usize, bytes: &[u8]) {
         crate::Grid::client_send(self, g, bytes)
@@ -49,8 +58,11 @@ impl<B: Backend> Backend for std::sync::Arc<std::sync::Mutex<B>> {
     fn gateways(&self) -> usize {
         self.lock().expect("grid lock").gateways()
     }
-    fn catch_up(&mut self, elapsed: Ticks) {
-        self.lock().expect("grid lock").catch_up(elapsed)
+    fn now(&self) -> Ticks {
+        self.lock().expect("grid lock").now()
+    }
+    fn catch_up(&mut self, t: Ticks) {
+        self.lock().expect("grid lock").catch_up(t)
     }
     fn client_send(&mut self, g: usize, bytes: &[u8]) {
         self.lock().expect("grid lock").client_send(g, bytes)

@@ -592,23 +592,32 @@ impl Grid {
     /// What the metrology camera measures: every fibre's focal-plane position, with
     /// seeded Gaussian noise of `sigma_mm` (the MOONS repeatability is ~0.012 mm).
     pub fn metrology(&mut self, sigma_mm: f64) -> Vec<focal_plane::Point> {
+        self.metrology_targets(sigma_mm)
+            .into_iter()
+            .map(|m| m[0])
+            .collect()
+    }
+
+    /// Both metrology points of every FPU — the fibre and the target on its beta arm —
+    /// each with seeded Gaussian noise of `sigma_mm`: enough for both arm angles.
+    pub fn metrology_targets(&mut self, sigma_mm: f64) -> Vec<[focal_plane::Point; 2]> {
         let mut out = Vec::with_capacity(self.nodes.len());
         for (i, n) in self.nodes.iter().enumerate() {
             let u = &self.layout.units[i];
             let arms =
                 focal_plane::kinematics::Arms::new(&self.layout.params, u.centre, u.orientation);
-            let p = arms.fibre(n.physical.angles());
-            // Box–Muller from two uniform draws.
-            let (u1, u2): (f64, f64) = (
-                self.rng.random::<f64>().max(f64::MIN_POSITIVE),
-                self.rng.random(),
-            );
-            let r = sigma_mm * (-2.0 * u1.ln()).sqrt();
-            let t = std::f64::consts::TAU * u2;
-            out.push(focal_plane::Point::new(
-                p.x + r * t.cos(),
-                p.y + r * t.sin(),
-            ));
+            let a = n.physical.angles();
+            let mut noisy = |p: focal_plane::Point| {
+                // Box–Muller from two uniform draws.
+                let (u1, u2): (f64, f64) = (
+                    self.rng.random::<f64>().max(f64::MIN_POSITIVE),
+                    self.rng.random(),
+                );
+                let r = sigma_mm * (-2.0 * u1.ln()).sqrt();
+                let t = std::f64::consts::TAU * u2;
+                focal_plane::Point::new(p.x + r * t.cos(), p.y + r * t.sin())
+            };
+            out.push([noisy(arms.fibre(a)), noisy(arms.metrology_target(a))]);
         }
         out
     }

@@ -96,6 +96,8 @@ async fn run<B: Backend>(
 ) -> B {
     let mut clients: Vec<Option<mpsc::UnboundedSender<Vec<u8>>>> = vec![None; grid.gateways()];
     let start = Instant::now();
+    let base = grid.now();
+    let wall_ticks = |start: Instant| base + wall_ticks(start);
     let mut tick = tokio::time::interval(Duration::from_millis(1));
     tick.set_missed_tick_behavior(MissedTickBehavior::Skip);
     loop {

@@ -33,8 +33,8 @@ struct Field {
     /// Density of the generated field (targets per arcmin²).
     #[arg(long, default_value_t = 5.0)]
     density: f64,
-    /// Planner.
-    #[arg(long, value_enum, default_value_t = Planner::Scrooge)]
+    /// Planner: scrooge or dnf.
+    #[arg(long, default_value_t = Planner::Scrooge)]
     planner: Planner,
     /// Seed of the field, the simulator and the planner.
     #[arg(long, default_value_t = 1)]

@@ -378,7 +378,15 @@ impl Driver {
     /// Updates a mirror from a reply (spec §4.3).
     fn apply(&mut self, fpu: usize, reply: &Reply) {
         let m = &mut self.fpus[fpu];
-        m.status = reply.status;
+        match reply.body {
+            // Only status bits 0..2 fit beside a serial number: keep the others.
+            ReplyBody::SerialNumber(_) => {
+                m.status = fpu_firmware::wire::StatusWord::from_bits(
+                    (m.status.bits() & !0b111) | (reply.status.bits() & 0b111),
+                )
+            }
+            _ => m.status = reply.status,
+        }
         if let Some((state, error)) = reply.state_and_error() {
             m.state = state;
             m.last_error = error;

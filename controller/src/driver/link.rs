@@ -272,3 +272,11 @@ fn lost(gateway: usize, reason: &str) -> DriverError {
         reason: reason.to_string(),
     }
 }
+
+impl GridDriver {
+    /// Sends the SYNC configuration again (a gateway that lost power forgot it).
+    pub async fn configure_sync(&mut self) -> Result<(), DriverError> {
+        self.core.connect();
+        self.flush().await
+    }
+}

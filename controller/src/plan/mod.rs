@@ -3,6 +3,7 @@
 
 pub mod dnf;
 pub mod engine;
+pub mod instrument;
 pub mod motion;
 pub mod pathfile;
 pub mod problem;

@@ -10,7 +10,9 @@
 //!   furthest from its neighbours, and goes there;
 //! - SAFE: each FPU folds its beta arm to the nearest SAFE angle (|β| ≤ 20°);
 //! - RSAFE: each FPU goes to a random SAFE configuration (bounces FPUs out of deadlock);
-//! - DEFAULT: back to the datum.
+//! - DEFAULT: back to just short of the datum (alpha and beta 1° above it), where a
+//!   datum search starts: stopping short keeps an arm whose position is known only to
+//!   metrology accuracy off the switch below the datum.
 //!
 //! SPACE runs on DNF (repulsion only); the others have goals where no two FPUs can touch
 //! (SAFE, or the datum), the ideal start of a backward plan, so they run on Scrooge.
@@ -24,7 +26,7 @@ use focal_plane::kinematics::{self, SAFE_BETA_DEG};
 use super::dnf::{self, DnfOptions};
 use super::engine::{Agent, Geometry, draw};
 use super::pathfile::Outcome;
-use super::problem::{DATUM, Goal, Plan, Problem, Rejected, finish};
+use super::problem::{Goal, Plan, Problem, Rejected, finish};
 use super::scrooge::{self, ScroogeOptions};
 use super::verify::Verifier;
 
@@ -39,7 +41,7 @@ pub enum Strategy {
     Safe,
     /// Random SAFE angles, from a seed.
     RSafe(u64),
-    /// Back to the datum.
+    /// Back to just short of the datum.
     Default,
 }
 
@@ -58,6 +60,9 @@ pub struct Recovery {
     /// FPUs that are SAFE at the end.
     pub safe: Vec<bool>,
 }
+
+/// DEFAULT's goal: 1° above the datum on both arms (114 alpha, 42 beta steps).
+pub const NEAR_DATUM: [i32; 2] = [114, 42];
 
 /// Most moves a recovery makes.
 pub const MAX_MOVES: usize = 4;
@@ -242,7 +247,7 @@ fn strategy_move(
             }
             match strategy {
                 Strategy::Space => p,
-                Strategy::Default => DATUM,
+                Strategy::Default => NEAR_DATUM,
                 Strategy::Safe => [p[0], p[1].clamp(-safe_steps, safe_steps)],
                 Strategy::RSafe(seed) => {
                     let t = &g.travel[i];

@@ -9,6 +9,55 @@ use controller::driver::{DriverConfig, GridDriver};
 use focal_plane::layout::Layout;
 use gateway_sim::{Fault, Grid, GridConfig, Trigger, server};
 
+/// A simulated grid that drivers can connect to, one after the other (a restarted
+/// controller connects anew; the grid's clock goes on).
+pub struct Sim {
+    /// The grid, shared with the serving tasks.
+    pub grid: Arc<Mutex<Grid>>,
+    stops: Vec<tokio::sync::oneshot::Sender<()>>,
+}
+
+impl Sim {
+    /// A grid on `layout` with faults scheduled.
+    pub fn new(layout: Layout, faults: Vec<(Trigger, Fault)>) -> Sim {
+        let mut grid = Grid::new(layout, GridConfig::default()).unwrap();
+        for (t, f) in faults {
+            grid.schedule_fault(t, f);
+        }
+        Sim {
+            grid: Arc::new(Mutex::new(grid)),
+            stops: Vec::new(),
+        }
+    }
+
+    /// A new driver connected over new pipes.
+    pub async fn connect(&mut self) -> GridDriver {
+        let n = self.grid.lock().unwrap().nodes.len();
+        let (stop, rx) = tokio::sync::oneshot::channel();
+        let (pipes, _server) = server::in_memory(self.grid.clone(), rx);
+        self.stops.push(stop);
+        GridDriver::over(pipes, DriverConfig::new(n)).await.unwrap()
+    }
+
+    /// Applies a fault now.
+    pub fn fault(&self, fault: Fault) {
+        self.grid.lock().unwrap().apply(fault);
+    }
+
+    /// What the metrology camera sees now (12 µm noise): fibre and beta-arm target.
+    pub fn metrology(&self) -> Vec<[focal_plane::Point; 2]> {
+        self.grid.lock().unwrap().metrology_targets(0.012)
+    }
+}
+
+impl Drop for Sim {
+    fn drop(&mut self) {
+        for s in self.stops.drain(..) {
+            let _ = s.send(());
+        }
+    }
+}
+
 /// A simulated grid being served, and the driver connected to it.
 pub struct Rig {
     /// The driver.

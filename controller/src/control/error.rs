@@ -1,0 +1,82 @@
+//! Why a controller operation did not happen or did not finish.
+
+use crate::db::DbError;
+use crate::driver::DriverError;
+use crate::fps::Refusal;
+use crate::plan::problem::Rejected;
+use crate::plan::recovery::RecoveryError;
+
+/// A controller failure.
+#[derive(Debug)]
+pub enum ControlError {
+    /// The FPS state machine does not allow the operation now.
+    Refused(Refusal),
+    /// The grid driver failed (the error class names the FPUs).
+    Driver(DriverError),
+    /// The status database failed.
+    Db(DbError),
+    /// The motion failed the independent verification and no override was given.
+    Unverified(String),
+    /// A fixed FPU (locked or broken) would have to move.
+    FixedWouldMove(usize),
+    /// Serial numbers the database cannot key by.
+    Serials(String),
+    /// Recovery cannot separate the FPUs.
+    Recovery(RecoveryError),
+    /// A planner found no verified plan.
+    Planning(Rejected),
+    /// The collision circuit of an FPU stays closed however far it is freed.
+    StillColliding(usize),
+    /// An FPU is too far from the datum for the firmware's search (move there first).
+    TooFarForDatum {
+        /// FPU.
+        fpu: usize,
+        /// Its position (steps from the datum).
+        at: [i32; 2],
+    },
+}
+
+impl std::fmt::Display for ControlError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ControlError::Refused(r) => r.fmt(f),
+            ControlError::Driver(e) => write!(f, "grid driver: {e}"),
+            ControlError::Db(e) => e.fmt(f),
+            ControlError::Unverified(why) => write!(
+                f,
+                "the motion failed the independent verification, nothing was sent: {why}"
+            ),
+            ControlError::FixedWouldMove(fpu) => {
+                write!(
+                    f,
+                    "FPU {fpu} is fixed (locked or broken) but the motion moves it"
+                )
+            }
+            ControlError::Serials(why) => write!(f, "serial numbers: {why}"),
+            ControlError::Recovery(e) => write!(f, "recovery: {e}"),
+            ControlError::Planning(e) => write!(f, "planning: {e}"),
+            ControlError::TooFarForDatum { fpu, at } => write!(
+                f,
+                "FPU {fpu} is {at:?} steps from the datum, beyond the firmware's search: initialise moves it there first"
+            ),
+            ControlError::StillColliding(fpu) => write!(
+                f,
+                "FPU {fpu}: the collision circuit stays closed after the largest free move"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for ControlError {}
+
+impl From<DriverError> for ControlError {
+    fn from(e: DriverError) -> Self {
+        ControlError::Driver(e)
+    }
+}
+
+impl From<DbError> for ControlError {
+    fn from(e: DbError) -> Self {
+        ControlError::Db(e)
+    }
+}

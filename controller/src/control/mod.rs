@@ -1,0 +1,120 @@
+//! The FPS controller: the grid driver, the status database and the instrument model
+//! together, behind the FPS state machine (seed Table 2, Figure 8).
+//!
+//! Every operation is admitted by the state machine first; every motion must pass the
+//! independent path verification from the positions the controller trusts (an
+//! engineering override exists, is logged, and is off by default); the database is
+//! written, durably, before each move (the envelope of the whole path), after it (the
+//! measured counts) and when the controller stops. Positions are the firmware's counts
+//! plus a per-FPU offset, zero after a datum and set when metrology restores an FPU whose
+//! counters were reset (a power failure).
+//!
+//! * [`start`] — recall at start: consistency of the firmware with the database,
+//!   interrupted uploads and moves.
+//! * [`moves`] — verified moves, reverse, calibration moves.
+//! * [`recover`] — metrology, datum, initialisation, recovery after faults.
+
+mod error;
+mod moves;
+mod recover;
+mod start;
+
+use std::sync::Arc;
+
+use crate::db::StatusDb;
+use crate::driver::GridDriver;
+use crate::fps::{self, FpsStatus, FpuKnowledge, Operation};
+use crate::plan::instrument::Instrument;
+
+pub use error::ControlError;
+pub use moves::MoveReport;
+pub use recover::{MeasureReport, RecoverReport};
+pub use start::StartReport;
+
+/// The controller of one grid.
+pub struct Controller {
+    /// The grid driver.
+    pub driver: GridDriver,
+    /// The status database.
+    pub db: StatusDb,
+    /// The instrument model (layout, planning geometry, verifier).
+    pub instrument: Arc<Instrument>,
+    /// What the controller knows of each FPU beyond its mirror.
+    pub knowledge: Vec<FpuKnowledge>,
+    /// Serial numbers, by driver id.
+    pub serials: Vec<String>,
+    /// Lets an unverified motion run. Off by default; every use is logged.
+    pub engineering_override: bool,
+    /// What the controller did, in order (also logged with `tracing`).
+    pub journal: Vec<String>,
+}
+
+impl Controller {
+    /// Number of FPUs.
+    pub fn len(&self) -> usize {
+        self.knowledge.len()
+    }
+
+    /// Whether the grid has no FPUs.
+    pub fn is_empty(&self) -> bool {
+        self.knowledge.is_empty()
+    }
+
+    /// True positions (counts + offsets), in steps from the datum.
+    pub fn positions(&self) -> Vec<[i32; 2]> {
+        self.driver
+            .core
+            .fpus
+            .iter()
+            .zip(&self.knowledge)
+            .map(|(m, k)| [m.steps[0] + k.offset[0], m.steps[1] + k.offset[1]])
+            .collect()
+    }
+
+    /// The FPS flags.
+    pub fn status(&self) -> FpsStatus {
+        fps::status(&self.driver.core.fpus, &self.knowledge)
+    }
+
+    /// Whether `op` is allowed now.
+    pub fn admit(&self, op: Operation) -> Result<(), ControlError> {
+        fps::admit(op, self.status()).map_err(ControlError::Refused)
+    }
+
+    /// Fixed obstacles: locked in the layout, locked now, or not answering.
+    pub fn fixed(&self) -> Vec<bool> {
+        self.knowledge.iter().map(|k| k.fixed).collect()
+    }
+
+    fn note(&mut self, line: String) {
+        tracing::info!("{line}");
+        self.journal.push(line);
+    }
+
+    fn serial_refs(&self, fpus: &[usize]) -> Vec<&str> {
+        fpus.iter().map(|&f| self.serials[f].as_str()).collect()
+    }
+
+    /// Pings every FPU and writes the measured positions of the known ones: what the
+    /// controller does when it stops.
+    pub async fn shutdown(mut self) -> Result<(), ControlError> {
+        let _ = self.driver.ping(&[]).await;
+        let known = self.known_answering();
+        self.collapse(&known, false)?;
+        self.note("shutdown: positions stored".into());
+        Ok(())
+    }
+
+    /// Known FPUs that answered their last command.
+    fn known_answering(&self) -> Vec<usize> {
+        (0..self.len())
+            .filter(|&f| !self.knowledge[f].unknown && self.answers(f))
+            .collect()
+    }
+
+    /// Whether the FPU's last command was answered (it is powered and connected).
+    fn answers(&self, f: usize) -> bool {
+        let m = &self.driver.core.fpus[f];
+        m.state != fpu_firmware::wire::FpuState::Unknown && m.pending.is_empty()
+    }
+}

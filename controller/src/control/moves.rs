@@ -1,0 +1,305 @@
+//! Verified moves: the state machine admits, the independent verifier checks the whole
+//! motion from the trusted positions, the database takes the path's envelope, then the
+//! upload and the SYNC execute; afterwards the measured counts collapse the envelopes.
+
+use focal_plane::kinematics;
+use fpu_firmware::wire::FpuState;
+use serde::Serialize;
+
+use super::{ControlError, Controller};
+use crate::db::Interval;
+use crate::driver::{Dispatch, DriverError, UploadOptions, UploadReport};
+use crate::fps::Operation;
+use crate::plan::waveform::Move;
+
+/// What a move took.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct MoveReport {
+    /// Segments.
+    pub segments: usize,
+    /// FPUs addressed.
+    pub fpus: usize,
+    /// Upload: resends, retries and driver milliseconds.
+    pub upload_ms: u64,
+    /// Upload restarts and whole-call repeats.
+    pub upload_repeats: (u32, u32),
+    /// Driver milliseconds of the motion.
+    pub motion_ms: u64,
+    /// Whether the verification was overridden.
+    pub overridden: bool,
+}
+
+/// The envelope of a path from `start`: the range each arm passes through (steps).
+pub fn envelope(start: [i32; 2], waveform: &[[i32; 2]]) -> [[i32; 2]; 2] {
+    let mut at = start;
+    let mut env = [[start[0], start[0]], [start[1], start[1]]];
+    for s in waveform {
+        for k in 0..2 {
+            at[k] += s[k];
+            env[k] = [env[k][0].min(at[k]), env[k][1].max(at[k])];
+        }
+    }
+    env
+}
+
+impl Controller {
+    /// Runs a planned move to the targets (the FPS must be INITIALISED).
+    pub async fn move_to(&mut self, mv: &Move, label: &str) -> Result<MoveReport, ControlError> {
+        self.run_move(mv, Operation::Move, label).await
+    }
+
+    /// Moves every working FPU by the same amounts (all FPUs at the same angles cannot
+    /// touch): the calibration move of seed Table 2, CAN CALIBRATE.
+    pub async fn calibrate(&mut self, delta: [i32; 2]) -> Result<MoveReport, ControlError> {
+        let fixed = self.fixed();
+        let start = self.positions();
+        let target: Vec<[i32; 2]> = (0..self.len())
+            .map(|f| {
+                if fixed[f] {
+                    start[f]
+                } else {
+                    [start[f][0] + delta[0], start[f][1] + delta[1]]
+                }
+            })
+            .collect();
+        let mv = Move::direct(&start, &target, &self.driver.limits);
+        self.run_move(&mv, Operation::Calibrate, "calibration")
+            .await
+    }
+
+    /// The move checks, the database envelope, upload and SYNC execute.
+    pub(super) async fn run_move(
+        &mut self,
+        mv: &Move,
+        op: Operation,
+        label: &str,
+    ) -> Result<MoveReport, ControlError> {
+        self.admit(op)?;
+        let n = self.len();
+        if mv.waveforms.len() != n {
+            return Err(ControlError::Unverified(format!(
+                "the move has {} waveforms for {n} FPUs",
+                mv.waveforms.len()
+            )));
+        }
+        let fixed = self.fixed();
+        if let Some(f) = (0..n).find(|&f| fixed[f] && mv.waveforms[f].iter().any(|s| *s != [0, 0]))
+        {
+            return Err(ControlError::FixedWouldMove(f));
+        }
+        let start = self.positions();
+        let mut report = MoveReport {
+            segments: mv.segments(),
+            ..MoveReport::default()
+        };
+        let verdict = self.instrument.verifier.verify(&start, mv);
+        if !verdict.ok() {
+            let why = describe(&verdict);
+            if !self.engineering_override {
+                self.note(format!("{label}: refused, verification failed: {why}"));
+                return Err(ControlError::Unverified(why));
+            }
+            tracing::warn!("{label}: ENGINEERING OVERRIDE: running an unverified motion: {why}");
+            self.journal.push(format!(
+                "{label}: engineering override: unverified motion run: {why}"
+            ));
+            report.overridden = true;
+        }
+        let movers: Vec<usize> = (0..n).filter(|&f| !fixed[f]).collect();
+        report.fpus = movers.len();
+        // Unreferenced FPUs (restored by metrology after a power failure) and aborted
+        // ones are enabled first.
+        for &f in &movers {
+            if matches!(
+                self.driver.core.fpus[f].state,
+                FpuState::Uninitialized | FpuState::Aborted
+            ) {
+                self.driver.enable_move(f).await?;
+            }
+        }
+        let allow_uninitialized = movers
+            .iter()
+            .any(|&f| !self.driver.core.fpus[f].status.referenced());
+        // Before anything moves: every FPU's tracked interval grows to its path.
+        let serials = self.serial_refs(&movers);
+        self.db.update(&serials, (0.0, 0.0), |k, r| {
+            let f = movers[k];
+            let e = envelope(start[f], &mv.waveforms[f]);
+            let deg = |arm: usize, v: [i32; 2]| {
+                let d = |s| {
+                    if arm == 0 {
+                        kinematics::alpha_deg(s)
+                    } else {
+                        kinematics::beta_deg(s)
+                    }
+                };
+                Interval {
+                    lo: d(v[0]),
+                    hi: d(v[1]),
+                }
+            };
+            r.alpha = r.alpha.union(deg(0, e[0]));
+            r.beta = r.beta.union(deg(1, e[1]));
+            r.waveform = Some((mv.waveforms[f].clone(), false));
+        })?;
+        self.note(format!(
+            "{label}: envelope of {} FPUs written, uploading {} segments",
+            movers.len(),
+            mv.segments()
+        ));
+        let table: Vec<(usize, Vec<[i32; 2]>)> = movers
+            .iter()
+            .map(|&f| (f, mv.waveforms[f].clone()))
+            .collect();
+        let up: UploadReport = self
+            .driver
+            .config_motion(
+                &table,
+                UploadOptions {
+                    allow_uninitialized,
+                },
+            )
+            .await?;
+        report.upload_ms = up.elapsed_ms;
+        report.upload_repeats = (up.resends, up.retries);
+        self.execute_loaded(label, &mut report).await?;
+        Ok(report)
+    }
+
+    /// SYNC execute of what is loaded, then the database.
+    async fn execute_loaded(
+        &mut self,
+        label: &str,
+        report: &mut MoveReport,
+    ) -> Result<(), ControlError> {
+        // A gateway that lost power forgot its SYNC configuration: refresh it.
+        self.driver.configure_sync().await?;
+        self.note(format!("{label}: executing"));
+        let referenced: Vec<bool> = self
+            .driver
+            .core
+            .fpus
+            .iter()
+            .map(|m| m.status.referenced())
+            .collect();
+        let t0 = self.driver.now_ms();
+        let result = self.driver.execute(Dispatch::Sync, &[]).await;
+        report.motion_ms = self.driver.now_ms() - t0;
+        self.after_motion(label, &result, &referenced).await?;
+        result.map_err(ControlError::from)
+    }
+
+    /// After a motion, whatever its outcome: fresh counts; known FPUs that answer have
+    /// their intervals collapsed; FPUs whose counts left their envelope (power failure)
+    /// become UNKNOWN.
+    async fn after_motion(
+        &mut self,
+        label: &str,
+        result: &Result<(), DriverError>,
+        referenced: &[bool],
+    ) -> Result<(), ControlError> {
+        let _ = self.driver.ping(&[]).await;
+        let mut fine = Vec::new();
+        for (f, &was_referenced) in referenced.iter().enumerate() {
+            if self.knowledge[f].unknown || self.knowledge[f].fixed {
+                continue;
+            }
+            if !self.answers(f) {
+                self.knowledge[f].unknown = true;
+                self.note(format!(
+                    "{label}: FPU {f} does not answer: UNKNOWN, its envelope kept"
+                ));
+                continue;
+            }
+            // A collision or an abort clears the reference too, but leaves the FPU in its
+            // own state; a reboot leaves it UNINITIALIZED.
+            let m = &self.driver.core.fpus[f];
+            if was_referenced && !m.status.referenced() && m.state == FpuState::Uninitialized {
+                self.knowledge[f].unknown = true;
+                self.note(format!(
+                    "{label}: FPU {f} lost its reference (power cycle): UNKNOWN"
+                ));
+                self.log_health(f, "power cycled during a move: unknown")?;
+                continue;
+            }
+            let Some(r) = self.db.get(&self.serials[f])? else {
+                continue;
+            };
+            let p = self.positions()[f];
+            let (a, b) = (kinematics::alpha_deg(p[0]), kinematics::beta_deg(p[1]));
+            if r.alpha.contains(a, crate::db::TOLERANCE_DEG)
+                && r.beta.contains(b, crate::db::TOLERANCE_DEG)
+            {
+                fine.push(f);
+            } else {
+                self.knowledge[f].unknown = true;
+                self.note(format!(
+                    "{label}: FPU {f} counts {:?} left the path's envelope (power failure?): UNKNOWN",
+                    self.driver.core.fpus[f].steps
+                ));
+                self.log_health(f, "counts outside the path envelope after a move: unknown")?;
+            }
+        }
+        self.collapse(&fine, true)?;
+        if let Err(e) = result {
+            let serials = self.serial_refs(&e.fpus());
+            let collided = matches!(e, DriverError::Collision(_) | DriverError::LimitBreach(_));
+            let timed_out = matches!(e, DriverError::Timeout(_));
+            self.db.update(&serials, (0.0, 0.0), |_, r| {
+                r.counters.collisions += u64::from(collided);
+                r.counters.timeouts += u64::from(timed_out);
+            })?;
+            for f in e.fpus() {
+                self.log_health(f, &format!("{label}: {e}"))?;
+            }
+            self.note(format!("{label}: {e}"));
+        }
+        Ok(())
+    }
+
+    /// Plays the last move backwards (CAN REVERSE).
+    pub async fn reverse(&mut self) -> Result<MoveReport, ControlError> {
+        self.admit(Operation::Reverse)?;
+        let start = self.positions();
+        let fixed = self.fixed();
+        let movers: Vec<usize> = (0..self.len()).filter(|&f| !fixed[f]).collect();
+        let serials = self.serial_refs(&movers);
+        self.db.update(&serials, (0.0, 0.0), |k, r| {
+            let f = movers[k];
+            if let Some((w, reversed)) = &mut r.waveform {
+                let back: Vec<[i32; 2]> = w.iter().rev().map(|s| [-s[0], -s[1]]).collect();
+                let e = envelope(start[f], &back);
+                r.alpha = r.alpha.union(Interval {
+                    lo: kinematics::alpha_deg(e[0][0]),
+                    hi: kinematics::alpha_deg(e[0][1]),
+                });
+                r.beta = r.beta.union(Interval {
+                    lo: kinematics::beta_deg(e[1][0]),
+                    hi: kinematics::beta_deg(e[1][1]),
+                });
+                *reversed = !*reversed;
+            }
+        })?;
+        self.driver.reverse(&movers).await?;
+        let mut report = MoveReport {
+            fpus: movers.len(),
+            ..MoveReport::default()
+        };
+        self.execute_loaded("reverse", &mut report).await?;
+        Ok(report)
+    }
+}
+
+/// One line naming what a failed verification found.
+fn describe(r: &crate::plan::verify::Report) -> String {
+    if let Some(c) = r.collisions.first() {
+        return format!("{} collision(s), first {c:?}", r.collisions.len());
+    }
+    if let Some((f, s)) = r.limits.first() {
+        return format!("FPU {f} leaves its travel limits at segment {s}");
+    }
+    if let Some((f, v)) = r.rules.first() {
+        return format!("FPU {f}: waveform breaks {v:?}");
+    }
+    r.shape.clone().unwrap_or_default()
+}

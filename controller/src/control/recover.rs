@@ -1,0 +1,351 @@
+//! Metrology, datum, initialisation and recovery (seed §4.2, Figure 13).
+//!
+//! After a fault the FPUs in OBSTACLE_ERROR are backed out with the firmware's free
+//! commands until the collision circuit (or the limit switch) opens, protection goes back
+//! on, aborted FPUs are enabled, and a verified recovery move of the planners brings the
+//! grid to SAFE; from SAFE the datum can be found. After a power failure the FPUs whose
+//! counters were reset are UNKNOWN until metrology measures them.
+
+use focal_plane::Point;
+use focal_plane::kinematics;
+use fpu_firmware::wire::{Direction, FpuState};
+use serde::Serialize;
+
+use super::{ControlError, Controller};
+use crate::db::Interval;
+use crate::driver::{CLOCKWISE_BETA_FLOOR, DatumOptions, SearchMode};
+use crate::fps::Operation;
+use crate::plan::problem::steps_of;
+use crate::plan::recovery::{self, Strategy};
+
+/// A metrology point further than this from where the counts put it means the counts are
+/// wrong (five times the camera's 12 µm repeatability).
+pub const METROLOGY_AGREEMENT_MM: f64 = 0.06;
+
+/// How far from the datum (alpha, beta steps) a datum search is started directly: well
+/// inside the firmware's search limits (500 / 2500 steps).
+pub const DATUM_REACH: [i32; 2] = [300, 2_000];
+
+/// Free commands per arm and direction allowed since the last datum (each moves 10
+/// steps): beyond this the FPU is left for an engineer.
+pub const MAX_FREE_COMMANDS: u32 = 200;
+
+/// What a metrology measurement changed.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct MeasureReport {
+    /// UNKNOWN FPUs restored (now KNOWN, counts offset to the measured position).
+    pub restored: Vec<usize>,
+    /// KNOWN FPUs whose counts disagreed with the measurement (lost steps): corrected.
+    pub corrected: Vec<(usize, [i32; 2])>,
+    /// FPUs whose fibre the measurement cannot explain (out of reach).
+    pub unexplained: Vec<usize>,
+}
+
+/// What a recovery did.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct RecoverReport {
+    /// Free commands sent, per FPU.
+    pub freed: Vec<(usize, u32)>,
+    /// FPUs enabled after an abort.
+    pub enabled: Vec<usize>,
+    /// Recovery moves run.
+    pub moves: usize,
+    /// Whether the FPS is SAFE at the end.
+    pub safe: bool,
+}
+
+impl Controller {
+    /// Takes a metrology measurement (each FPU's fibre and beta-arm target): UNKNOWN
+    /// FPUs become KNOWN at the measured angles (the firmware's counts get an offset);
+    /// KNOWN FPUs whose counts put either point further than [`METROLOGY_AGREEMENT_MM`]
+    /// from where it was seen (lost steps) are corrected and reported.
+    pub async fn measure(&mut self, seen: &[[Point; 2]]) -> Result<MeasureReport, ControlError> {
+        let _ = self.driver.ping(&[]).await;
+        let mut report = MeasureReport::default();
+        let at = self.positions();
+        for f in 0..self.len().min(seen.len()) {
+            if self.knowledge[f].fixed && self.driver.core.fpus[f].state == FpuState::Unknown {
+                continue;
+            }
+            let arms = self.instrument.geometry.arms[f];
+            let Some(mut angles) = arms.from_metrology(seen[f][0], seen[f][1]) else {
+                report.unexplained.push(f);
+                continue;
+            };
+            // Where alpha's travel spans a full turn both ends are the same pose: the
+            // turn is the one nearer to where the FPU is believed to be.
+            let hint = match self.db.get(&self.serials[f])? {
+                Some(r) => (r.alpha.lo + r.alpha.hi) / 2.0,
+                None => kinematics::alpha_deg(at[f][0]),
+            };
+            let (lo, hi) = arms.alpha_limits;
+            angles.alpha = [angles.alpha - 360.0, angles.alpha, angles.alpha + 360.0]
+                .into_iter()
+                .filter(|a| *a >= lo - 1.0 && *a <= hi + 1.0)
+                .min_by(|a, b| (a - hint).abs().total_cmp(&(b - hint).abs()))
+                .unwrap_or(angles.alpha);
+            // An arm at its travel limit can be seen a hair beyond it: that is noise.
+            let travel = self.instrument.geometry.travel[f];
+            let measured = steps_of(angles);
+            let measured = [
+                clamp_near(measured[0], travel[0], kinematics::ALPHA_STEPS_PER_DEGREE),
+                clamp_near(measured[1], travel[1], kinematics::BETA_STEPS_PER_DEGREE),
+            ];
+            let counts = self.driver.core.fpus[f].steps;
+            let offset = [measured[0] - counts[0], measured[1] - counts[1]];
+            if self.knowledge[f].unknown {
+                self.knowledge[f].unknown = false;
+                self.knowledge[f].offset = offset;
+                report.restored.push(f);
+                self.log_health(f, "restored by metrology")?;
+                continue;
+            }
+            let believed = crate::plan::verify::angles_of(at[f]);
+            let off = arms
+                .fibre(believed)
+                .distance(seen[f][0])
+                .max(arms.metrology_target(believed).distance(seen[f][1]));
+            if off > METROLOGY_AGREEMENT_MM {
+                self.knowledge[f].offset = offset;
+                let delta = [measured[0] - at[f][0], measured[1] - at[f][1]];
+                report.corrected.push((f, delta));
+                self.log_health(
+                    f,
+                    &format!("metrology disagrees with the counts by {delta:?} steps: corrected"),
+                )?;
+            }
+        }
+        let changed: Vec<usize> = report
+            .restored
+            .iter()
+            .copied()
+            .chain(report.corrected.iter().map(|c| c.0))
+            .collect();
+        self.collapse(&changed, false)?;
+        self.note(format!(
+            "metrology: {} restored, {} corrected, {} unexplained",
+            report.restored.len(),
+            report.corrected.len(),
+            report.unexplained.len()
+        ));
+        Ok(report)
+    }
+
+    /// Finds the datum of every working FPU (the FPS must be KNOWN and SAFE, and every
+    /// FPU within the firmware's search range of the datum: [`Controller::initialise`]
+    /// moves there first). The beta direction comes from each FPU's true position.
+    pub async fn datum(&mut self) -> Result<(), ControlError> {
+        self.admit(Operation::Datum)?;
+        let at = self.positions();
+        let fixed = self.fixed();
+        if let Some(f) = (0..self.len()).find(|&f| !fixed[f] && beyond_reach(at[f])) {
+            return Err(ControlError::TooFarForDatum { fpu: f, at: at[f] });
+        }
+        let movers: Vec<usize> = (0..self.len()).filter(|&f| !fixed[f]).collect();
+        let options = DatumOptions {
+            modes: movers
+                .iter()
+                .map(|&f| {
+                    // Clockwise from anywhere above the beta switch band (as the count
+                    // protection allows), anti-clockwise from below it.
+                    let mode = if at[f][1] >= CLOCKWISE_BETA_FLOOR {
+                        SearchMode::Clockwise
+                    } else {
+                        SearchMode::AntiClockwise
+                    };
+                    (f, mode)
+                })
+                .collect(),
+            // The counts may carry an offset; the direction was chosen from true positions.
+            no_count_protection: true,
+            ..DatumOptions::default()
+        };
+        let serials = self.serial_refs(&movers);
+        self.db.update(&serials, (0.0, 0.0), |_, r| {
+            r.alpha = r.alpha.union(Interval::at(kinematics::ALPHA_DATUM_DEG));
+            r.beta = r.beta.union(Interval::at(0.0));
+        })?;
+        self.note(format!("datum: {} FPUs", movers.len()));
+        let result = self.driver.find_datum(&options, &movers).await;
+        let _ = self.driver.ping(&[]).await;
+        let done: Vec<usize> = movers
+            .iter()
+            .copied()
+            .filter(|&f| self.driver.core.fpus[f].state == FpuState::AtDatum)
+            .collect();
+        for &f in &done {
+            self.knowledge[f].offset = [0, 0];
+            self.knowledge[f].unknown = false;
+        }
+        let serials = self.serial_refs(&done);
+        self.db.update(&serials, (0.0, 0.0), |_, r| {
+            r.alpha = Interval::at(kinematics::ALPHA_DATUM_DEG);
+            r.beta = Interval::at(0.0);
+            r.offset = [0, 0];
+            r.retries = [[0; 2]; 2];
+            r.referenced = true;
+            r.counters.datums += 1;
+        })?;
+        for &f in &done {
+            self.log_health(f, "datum")?;
+        }
+        result.map_err(ControlError::from)
+    }
+
+    /// Initialisation at the start of the night: datum if SAFE and within the firmware's
+    /// search range of the datum; otherwise a verified recovery move first (to SAFE, then
+    /// to the datum position: the DEFAULT strategy). Needs every working FPU KNOWN
+    /// (measure first).
+    pub async fn initialise(&mut self) -> Result<RecoverReport, ControlError> {
+        self.admit(Operation::Recover)?;
+        let mut report = RecoverReport::default();
+        let at = self.positions();
+        let fixed = self.fixed();
+        let far = (0..self.len()).any(|f| !fixed[f] && beyond_reach(at[f]));
+        if !self.status().safe || far {
+            report = self.recover(Strategy::Default).await?;
+        }
+        self.datum().await?;
+        report.safe = self.status().safe;
+        Ok(report)
+    }
+
+    /// Recovery after a fault: free, protect, enable, then a verified move of `strategy`.
+    pub async fn recover(&mut self, strategy: Strategy) -> Result<RecoverReport, ControlError> {
+        let _ = self.driver.ping(&[]).await;
+        self.admit(Operation::Recover)?;
+        let mut report = RecoverReport::default();
+        let obstacles: Vec<usize> = (0..self.len())
+            .filter(|&f| self.driver.core.fpus[f].state == FpuState::ObstacleError)
+            .collect();
+        for &f in &obstacles {
+            let sent = self.free(f).await?;
+            report.freed.push((f, sent));
+        }
+        if !obstacles.is_empty() {
+            self.driver.enable_beta_collision_protection().await?;
+            self.driver.enable_alpha_limit_protection().await?;
+        }
+        for f in 0..self.len() {
+            if self.driver.core.fpus[f].state == FpuState::Aborted && !self.knowledge[f].fixed {
+                self.driver.enable_move(f).await?;
+                report.enabled.push(f);
+            }
+        }
+        let known = self.known_answering();
+        self.collapse(&known, false)?;
+        let inst = self.instrument.clone();
+        let rec = recovery::recover(
+            &inst.geometry,
+            &inst.verifier,
+            &self.positions(),
+            &self.fixed(),
+            strategy,
+        )
+        .map_err(ControlError::Recovery)?;
+        if let Some(&(f, _)) = rec.free.first() {
+            // Touching in the model, yet no collision reported: the model and the grid
+            // disagree; nothing the free commands may do.
+            return Err(ControlError::StillColliding(f));
+        }
+        for (k, plan) in rec.moves.iter().enumerate() {
+            self.run_move(
+                &plan.mv,
+                Operation::Recover,
+                &format!("recovery move {}", k + 1),
+            )
+            .await?;
+            report.moves += 1;
+        }
+        report.safe = self.status().safe;
+        self.note(format!(
+            "recovery {strategy:?}: {} FPUs freed, {} enabled, {} moves, SAFE: {}",
+            report.freed.len(),
+            report.enabled.len(),
+            report.moves,
+            report.safe
+        ));
+        Ok(report)
+    }
+
+    /// Backs one FPU out of its collision or limit breach with free commands until the
+    /// collision circuit (or the limit switch) opens, plus one more for margin.
+    async fn free(&mut self, f: usize) -> Result<u32, ControlError> {
+        let status = self.driver.core.fpus[f].status;
+        let at = self.positions()[f];
+        let limit = status.alpha_limit() && !status.collision();
+        // Beta folds towards zero (away from the neighbours); alpha turns back inside.
+        let (arm, dir) = if limit {
+            let mid = (self.instrument.geometry.travel[f][0][0]
+                + self.instrument.geometry.travel[f][0][1])
+                / 2;
+            (
+                0,
+                if at[0] > mid {
+                    Direction::Clockwise
+                } else {
+                    Direction::AntiClockwise
+                },
+            )
+        } else {
+            (
+                1,
+                if at[1] > 0 {
+                    Direction::Clockwise
+                } else {
+                    Direction::AntiClockwise
+                },
+            )
+        };
+        let d = usize::from(dir == Direction::Clockwise);
+        let used = self
+            .db
+            .get(&self.serials[f])?
+            .map_or(0, |r| r.retries[arm][d]);
+        let mut sent = 0;
+        let mut clear_after = None;
+        while used + sent < MAX_FREE_COMMANDS {
+            let s = if arm == 1 {
+                self.driver.free_beta_collision(f, dir).await?
+            } else {
+                self.driver.free_alpha_limit_breach(f, dir).await?
+            };
+            sent += 1;
+            let closed = if arm == 1 {
+                s.collision()
+            } else {
+                s.alpha_switch() || s.alpha_limit()
+            };
+            if !closed && clear_after.is_none() {
+                clear_after = Some(sent);
+            }
+            if clear_after.is_some_and(|c| sent > c) {
+                break;
+            }
+        }
+        let serial = self.serials[f].clone();
+        self.db
+            .update(&[&serial], (0.0, 0.0), |_, r| r.retries[arm][d] += sent)?;
+        self.note(format!("free: FPU {f} arm {arm} {dir:?} × {sent}"));
+        if clear_after.is_none() {
+            self.log_health(f, "free commands exhausted: collision circuit still closed")?;
+            return Err(ControlError::StillColliding(f));
+        }
+        Ok(sent)
+    }
+}
+
+/// Whether a position is beyond the datum search's reach.
+fn beyond_reach(p: [i32; 2]) -> bool {
+    p[0].abs() > DATUM_REACH[0] || p[1].abs() > DATUM_REACH[1]
+}
+
+/// `v` moved into `range` if it lies less than a degree outside it.
+fn clamp_near(v: i32, range: [i32; 2], steps_per_degree: f64) -> i32 {
+    let slack = steps_per_degree.round() as i32;
+    if v >= range[0] - slack && v <= range[1] + slack {
+        v.clamp(range[0], range[1])
+    } else {
+        v
+    }
+}

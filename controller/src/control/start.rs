@@ -1,0 +1,247 @@
+//! Recall at start: the controller pings the grid, waits for motions it did not start
+//! (a predecessor was killed mid-move) to finish, reads the serial numbers and compares
+//! every FPU's counts with the database. What it finds is reported, never silently
+//! overwritten: a count outside the tracked interval makes the FPU UNKNOWN.
+
+use std::sync::Arc;
+
+use focal_plane::kinematics;
+use fpu_firmware::wire::FpuState;
+use serde::Serialize;
+
+use super::{ControlError, Controller};
+use crate::db::{Interval, StatusDb, TOLERANCE_DEG};
+use crate::driver::{DriverError, GridDriver};
+use crate::fps::FpuKnowledge;
+use crate::plan::instrument::Instrument;
+
+/// How long start waits for motions already running (ms).
+const WAIT_FOR_MOTION_MS: u64 = 90_000;
+
+/// What the recall found.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct StartReport {
+    /// FPUs in the grid.
+    pub fpus: usize,
+    /// FPUs that did not answer (no power, no connection): fixed and unknown.
+    pub silent: Vec<usize>,
+    /// FPUs the database does not know yet: unknown until metrology.
+    pub new: Vec<usize>,
+    /// FPUs whose counts lie outside the tracked interval (moved or power-cycled while
+    /// the controller was down): unknown until metrology.
+    pub mismatched: Vec<usize>,
+    /// FPUs that were still moving when the controller started (a motion started by a
+    /// predecessor); start waited for them.
+    pub were_moving: Vec<usize>,
+    /// FPUs whose database record still held a whole path's envelope (the predecessor
+    /// stopped before the move's end was written) and whose counts lie inside it.
+    pub interrupted_moves: Vec<usize>,
+    /// FPUs holding a partial waveform (an upload was interrupted).
+    pub interrupted_uploads: Vec<usize>,
+    /// Locked FPUs and FPUs the layout marks locked: fixed obstacles.
+    pub fixed: Vec<usize>,
+}
+
+impl StartReport {
+    /// Whether every working FPU is known.
+    pub fn all_known(&self) -> bool {
+        self.new.is_empty() && self.mismatched.is_empty() && self.silent.is_empty()
+    }
+}
+
+impl Controller {
+    /// Takes over a connected grid with its database.
+    pub async fn start(
+        mut driver: GridDriver,
+        db: StatusDb,
+        instrument: Arc<Instrument>,
+    ) -> Result<(Controller, StartReport), ControlError> {
+        let n = driver.core.fpus.len();
+        if instrument.layout.units.len() != n {
+            return Err(ControlError::Serials(format!(
+                "the layout has {} FPUs, the driver {n}",
+                instrument.layout.units.len()
+            )));
+        }
+        let mut report = StartReport {
+            fpus: n,
+            ..StartReport::default()
+        };
+        tolerate_timeouts(driver.ping(&[]).await)?;
+        // Motions a predecessor started run on; wait for them before trusting counts.
+        let busy = |d: &GridDriver| {
+            (0..n)
+                .filter(|&f| {
+                    matches!(
+                        d.core.fpus[f].state,
+                        FpuState::Moving | FpuState::DatumSearch
+                    )
+                })
+                .collect::<Vec<_>>()
+        };
+        report.were_moving = busy(&driver);
+        let t0 = driver.now_ms();
+        while !busy(&driver).is_empty() && driver.now_ms() - t0 < WAIT_FOR_MOTION_MS {
+            driver.run_for(250).await?;
+            let still = busy(&driver);
+            tolerate_timeouts(driver.ping(&still).await)?;
+        }
+        tolerate_timeouts(driver.ping(&[]).await)?;
+        let silent: Vec<usize> = (0..n)
+            .filter(|&f| driver.core.fpus[f].state == FpuState::Unknown)
+            .collect();
+        let answering: Vec<usize> = (0..n).filter(|f| !silent.contains(f)).collect();
+        let _ = driver.firmware_versions(&answering).await;
+        tolerate_timeouts(driver.serial_numbers(&answering).await.map(|_| ()))?;
+        let serials: Vec<String> = driver.core.fpus.iter().map(|m| m.serial_text()).collect();
+        check_serials(&serials, &silent)?;
+
+        let mut knowledge = vec![FpuKnowledge::default(); n];
+        for f in 0..n {
+            let m = &driver.core.fpus[f];
+            let k = &mut knowledge[f];
+            k.fixed = instrument.layout.units[f].locked || m.state == FpuState::Locked;
+            if k.fixed {
+                report.fixed.push(f);
+            }
+            if silent.contains(&f) {
+                k.fixed = true;
+                k.unknown = true;
+                report.silent.push(f);
+                continue;
+            }
+            if m.state == FpuState::Loading {
+                report.interrupted_uploads.push(f);
+            }
+            let Some(r) = db.get(&serials[f])? else {
+                k.unknown = true;
+                report.new.push(f);
+                continue;
+            };
+            let counted = [m.steps[0] + r.offset[0], m.steps[1] + r.offset[1]];
+            let (a, b) = (
+                kinematics::alpha_deg(counted[0]),
+                kinematics::beta_deg(counted[1]),
+            );
+            let point = r.alpha == Interval::at(r.alpha.lo) && r.beta == Interval::at(r.beta.lo);
+            // Counters that restarted since (reference lost) mean nothing inside an
+            // envelope: the FPU may have stopped anywhere on its path.
+            let restarted = r.referenced && !m.status.referenced() && !point;
+            if !restarted && r.alpha.contains(a, TOLERANCE_DEG) && r.beta.contains(b, TOLERANCE_DEG)
+            {
+                k.offset = r.offset;
+                if !point {
+                    report.interrupted_moves.push(f);
+                }
+            } else {
+                k.unknown = true;
+                report.mismatched.push(f);
+            }
+        }
+        let mut c = Controller {
+            driver,
+            db,
+            instrument,
+            knowledge,
+            serials,
+            engineering_override: false,
+            journal: Vec::new(),
+        };
+        for &f in &report.mismatched {
+            let r = c.db.get(&c.serials[f])?.expect("checked above");
+            let m = &c.driver.core.fpus[f];
+            let line = format!(
+                "start: FPU {f} ({}) counts {:?} ({:?}) lie outside the tracked alpha {:.2}..{:.2}°, beta {:.2}..{:.2}°: UNKNOWN until measured",
+                c.serials[f], m.steps, m.state, r.alpha.lo, r.alpha.hi, r.beta.lo, r.beta.hi
+            );
+            tracing::warn!("{line}");
+            c.journal.push(line);
+            c.log_health(f, "mismatch at start: unknown until measured")?;
+        }
+        // A move the predecessor did not see to its end: it ran (the counts lie in its
+        // envelope), so it counts, and the intervals collapse to where the FPUs are.
+        let moved = report.interrupted_moves.clone();
+        c.collapse(&moved, true)?;
+        c.note(format!(
+            "start: {n} FPUs, {} silent, {} new, {} mismatched, {} were moving, {} interrupted moves, {} interrupted uploads",
+            report.silent.len(),
+            report.new.len(),
+            report.mismatched.len(),
+            report.were_moving.len(),
+            report.interrupted_moves.len(),
+            report.interrupted_uploads.len()
+        ));
+        Ok((c, report))
+    }
+
+    /// Collapses the intervals of `fpus` to their positions (counting a move if `moved`).
+    pub(super) fn collapse(&mut self, fpus: &[usize], moved: bool) -> Result<(), ControlError> {
+        let at = self.positions();
+        let serials = self.serial_refs(fpus);
+        let knowledge = &self.knowledge;
+        let mirrors = &self.driver.core.fpus;
+        self.db.update(&serials, (0.0, 0.0), |k, r| {
+            let f = fpus[k];
+            r.referenced = mirrors[f].status.referenced();
+            if moved {
+                r.counters.moves += 1;
+                if let Some((w, _)) = &r.waveform {
+                    for s in w {
+                        r.counters.steps[0] += s[0].unsigned_abs() as u64;
+                        r.counters.steps[1] += s[1].unsigned_abs() as u64;
+                    }
+                }
+            }
+            r.alpha = Interval::at(kinematics::alpha_deg(at[f][0]));
+            r.beta = Interval::at(kinematics::beta_deg(at[f][1]));
+            r.offset = knowledge[f].offset;
+        })?;
+        Ok(())
+    }
+
+    /// Appends to an FPU's health log.
+    pub(super) fn log_health(&self, f: usize, event: &str) -> Result<(), ControlError> {
+        let counters = self
+            .db
+            .get(&self.serials[f])?
+            .map(|r| r.counters)
+            .unwrap_or_default();
+        let entry = crate::db::HealthEntry {
+            at_s: std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_secs()),
+            event: event.to_string(),
+            counters,
+        };
+        self.db.log_health(&self.serials[f], &entry)?;
+        Ok(())
+    }
+}
+
+/// Silent FPUs are found by their missing replies; only other failures stop the start.
+fn tolerate_timeouts(r: Result<(), DriverError>) -> Result<(), ControlError> {
+    match r {
+        Ok(()) | Err(DriverError::Timeout(_)) => Ok(()),
+        Err(e) => Err(e.into()),
+    }
+}
+
+fn check_serials(serials: &[String], silent: &[usize]) -> Result<(), ControlError> {
+    let mut seen = std::collections::HashMap::new();
+    for (f, s) in serials.iter().enumerate() {
+        if silent.contains(&f) {
+            continue;
+        }
+        if s.is_empty() {
+            return Err(ControlError::Serials(format!(
+                "FPU {f} has no serial number"
+            )));
+        }
+        if let Some(other) = seen.insert(s.as_str(), f) {
+            return Err(ControlError::Serials(format!(
+                "FPUs {other} and {f} both have serial number {s}"
+            )));
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,144 @@
+//! The instrument as the controller sees it: a layout with everything planning and
+//! verification need, built once, and the planners by name.
+
+use std::path::Path;
+
+use super::dnf::{self, DnfOptions};
+use super::engine::Geometry;
+use super::problem::{DATUM, Rejected};
+use super::rules::Limits;
+use super::scrooge::{self, ScroogeOptions};
+use super::verify::Verifier;
+use super::{Plan, Problem};
+use focal_plane::generate;
+use focal_plane::layout::Layout;
+use focal_plane::neighbours::Neighbours;
+use focal_plane::targets::TargetSet;
+use focal_plane::zones::ZoneSet;
+
+/// The plate scale of the generated default (arcsec/mm, the MOONS value).
+pub const DEFAULT_PLATE_SCALE: f64 = 1.718;
+
+/// Which planner.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Planner {
+    /// Backward greedy / Markov chain (seed §3.3).
+    Scrooge,
+    /// Navigation function with tiptoe (seed §3.1–3.2).
+    Dnf,
+}
+
+impl std::str::FromStr for Planner {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Planner, String> {
+        match s {
+            "scrooge" => Ok(Planner::Scrooge),
+            "dnf" => Ok(Planner::Dnf),
+            other => Err(format!("unknown planner `{other}` (scrooge or dnf)")),
+        }
+    }
+}
+
+impl std::fmt::Display for Planner {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Planner::Scrooge => "scrooge",
+            Planner::Dnf => "dnf",
+        })
+    }
+}
+
+/// A layout with everything planning and verification need.
+pub struct Instrument {
+    /// The layout.
+    pub layout: Layout,
+    /// Its zones.
+    pub zones: ZoneSet,
+    /// Its neighbour graph.
+    pub neighbours: Neighbours,
+    /// The planners' geometry.
+    pub geometry: Geometry,
+    /// The independent verifier.
+    pub verifier: Verifier,
+}
+
+impl Instrument {
+    /// The generated MOONS-like grid, or the PAF layout at `path`.
+    pub fn load(path: Option<&Path>) -> Result<Instrument, String> {
+        let layout = match path {
+            None => focal_plane::grid::moons_like(),
+            Some(p) => Layout::read(p).map_err(|e| format!("{}: {e}", p.display()))?,
+        };
+        Instrument::of(layout)
+    }
+
+    /// For a layout.
+    pub fn of(layout: Layout) -> Result<Instrument, String> {
+        let zones =
+            ZoneSet::from_params(&layout.params).map_err(|e| format!("{}: {e}", layout.source))?;
+        Ok(Instrument {
+            neighbours: Neighbours::of(&layout),
+            geometry: Geometry::new(&layout, zones.clone(), Limits::default()),
+            verifier: Verifier::new(&layout, zones.clone(), Limits::default()),
+            zones,
+            layout,
+        })
+    }
+
+    /// The target file at `path` (MOONS text forms or our JSON), or a generated STARE
+    /// field of `density` targets per arcmin².
+    pub fn targets(
+        &self,
+        path: Option<&Path>,
+        density: f64,
+        seed: u64,
+    ) -> Result<TargetSet, String> {
+        match path {
+            Some(p) => TargetSet::read(p, &self.layout).map_err(|e| e.to_string()),
+            None => {
+                let scale = self
+                    .layout
+                    .params
+                    .plate_scale
+                    .unwrap_or(DEFAULT_PLATE_SCALE);
+                Ok(generate::stare(&self.layout, scale, density, seed))
+            }
+        }
+    }
+
+    /// The problem of moving every FPU from the datum to `set`.
+    pub fn problem(&self, set: &TargetSet) -> Problem {
+        let n = self.layout.units.len();
+        let fixed: Vec<usize> = (0..n).filter(|&i| self.layout.units[i].locked).collect();
+        Problem::from_targets(
+            &self.layout,
+            &self.zones,
+            &self.neighbours,
+            set,
+            vec![DATUM; n],
+            &fixed,
+        )
+    }
+
+    /// Plans and verifies.
+    pub fn plan(&self, problem: &Problem, planner: Planner, seed: u64) -> Result<Plan, Rejected> {
+        match planner {
+            Planner::Scrooge => scrooge::plan(
+                &self.geometry,
+                problem,
+                &self.verifier,
+                &ScroogeOptions {
+                    seed,
+                    ..ScroogeOptions::default()
+                },
+            ),
+            Planner::Dnf => dnf::plan(
+                &self.geometry,
+                problem,
+                &self.verifier,
+                &DnfOptions::default(),
+            ),
+        }
+    }
+}

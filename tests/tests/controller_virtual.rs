@@ -1,0 +1,259 @@
+//! The FPS controller (driver + status database + state machine + recovery) against the
+//! simulator in virtual time: a night from a fresh database to a restart, the
+//! verification gate, a collision recovered to SAFE, a gateway power failure mid-move
+//! recovered through metrology, and a second controller refused.
+
+mod common;
+
+use std::sync::Arc;
+
+use common::Sim;
+use controller::control::{ControlError, Controller};
+use controller::db::{DbError, StatusDb};
+use controller::driver::DriverError;
+use controller::fps::Operation;
+use controller::plan::instrument::{Instrument, Planner};
+use controller::plan::recovery::Strategy;
+use controller::plan::rules::Limits;
+use controller::plan::waveform::Move;
+use focal_plane::kinematics;
+use gateway_sim::{Fault, Scope, Trigger};
+
+fn instrument(n: usize) -> Arc<Instrument> {
+    Arc::new(Instrument::of(focal_plane::grid::moons_like().central(n)).unwrap())
+}
+
+async fn started(sim: &mut Sim, inst: &Arc<Instrument>, dir: &std::path::Path) -> Controller {
+    let driver = sim.connect().await;
+    let db = StatusDb::open(dir).unwrap();
+    Controller::start(driver, db, inst.clone()).await.unwrap().0
+}
+
+/// A controller on a fresh database, measured and initialised.
+async fn initialised(sim: &mut Sim, inst: &Arc<Instrument>, dir: &std::path::Path) -> Controller {
+    let mut c = started(sim, inst, dir).await;
+    c.measure(&sim.metrology()).await.unwrap();
+    c.initialise().await.unwrap();
+    c
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_night_from_a_fresh_database_to_a_restart() {
+    let inst = instrument(37);
+    let mut sim = Sim::new(inst.layout.clone(), vec![]);
+    let dir = tempfile::tempdir().unwrap();
+    let driver = sim.connect().await;
+    let db = StatusDb::open(dir.path()).unwrap();
+    let (mut c, report) = Controller::start(driver, db, inst.clone()).await.unwrap();
+    assert_eq!(
+        report.new.len(),
+        37,
+        "a fresh database knows nobody: {report:?}"
+    );
+    assert!(!c.status().known);
+    match c.datum().await {
+        Err(ControlError::Refused(r)) => {
+            assert_eq!((r.operation, r.needs), (Operation::Datum, "KNOWN"))
+        }
+        other => panic!("{other:?}"),
+    }
+    let m = c.measure(&sim.metrology()).await.unwrap();
+    assert_eq!(m.restored.len(), 37);
+    assert!(c.status().known && c.status().safe && !c.status().initialised);
+    c.initialise().await.unwrap();
+    assert!(c.status().initialised);
+
+    let set = inst.targets(None, 20.0, 3).unwrap();
+    let problem = inst.problem(&set);
+    let plan = inst.plan(&problem, Planner::Scrooge, 3).unwrap();
+    assert!(plan.reached() > 20, "{} reached", plan.reached());
+    let report = c.move_to(&plan.mv, "observation").await.unwrap();
+    assert_eq!(report.fpus, 37);
+    // Every FPU sits where the plan ends, and metrology agrees with the counts.
+    let net = plan.mv.net();
+    let planned: Vec<[i32; 2]> = (problem.start.iter().zip(&net))
+        .map(|(s, d)| [s[0] + d[0], s[1] + d[1]])
+        .collect();
+    assert_eq!(c.positions(), planned);
+    let check = c.measure(&sim.metrology()).await.unwrap();
+    assert!(
+        check.corrected.is_empty() && check.restored.is_empty(),
+        "{check:?}"
+    );
+    assert!(c.status().can_reverse);
+    c.reverse().await.unwrap();
+    assert!(c.positions().iter().all(|p| *p == [0, 0]));
+    let journal = c.journal.clone();
+    assert!(
+        journal.iter().any(|l| l.contains("envelope")),
+        "{journal:?}"
+    );
+    c.shutdown().await.unwrap();
+
+    // Restart on the same database: everybody known, nothing lost.
+    let driver = sim.connect().await;
+    let db = StatusDb::open(dir.path()).unwrap();
+    let (c, report) = Controller::start(driver, db, inst.clone()).await.unwrap();
+    assert!(report.all_known(), "{report:?}");
+    assert!(
+        c.status().known && c.status().initialised,
+        "{:?} {:?}",
+        c.status(),
+        c.driver
+            .core
+            .fpus
+            .iter()
+            .map(|m| (m.state, m.status.referenced()))
+            .collect::<Vec<_>>()
+    );
+    let moved = (0..37)
+        .find(|&f| plan.mv.waveforms[f].iter().any(|s| *s != [0, 0]))
+        .unwrap();
+    let r = c.db.get(&c.serials[moved]).unwrap().unwrap();
+    assert_eq!((r.counters.moves, r.counters.datums), (2, 1), "{r:?}");
+    assert!(r.counters.steps[0] > 0);
+    let log = c.db.health_log(&c.serials[moved]).unwrap();
+    assert!(log.iter().any(|e| e.event == "restored by metrology"));
+    assert!(log.iter().any(|e| e.event == "datum"));
+}
+
+#[tokio::test(start_paused = true)]
+async fn an_unverified_motion_is_refused_unless_overridden_and_a_second_controller_is_refused() {
+    let inst = instrument(7);
+    let mut sim = Sim::new(inst.layout.clone(), vec![]);
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = initialised(&mut sim, &inst, dir.path()).await;
+    // FPU 0 alone turned past its alpha travel limit (159°).
+    // A locked FPU is a fixed obstacle: a move of it is refused.
+    c.driver.lock(3).await.unwrap();
+    c.knowledge[3].fixed = true;
+    let mut t = c.positions();
+    t[3] = [1_000, 0];
+    let mv = Move::direct(&c.positions(), &t, &Limits::default());
+    assert!(matches!(
+        c.move_to(&mv, "locked").await,
+        Err(ControlError::FixedWouldMove(3))
+    ));
+    // FPU 0 alone turned past its beta travel limit (150°).
+    let mut target = vec![[0, 0]; 7];
+    target[0] = [0, kinematics::beta_steps(152.0)];
+    let mv = Move::direct(&[[0, 0]; 7], &target, &Limits::default());
+    match c.move_to(&mv, "too far").await {
+        Err(ControlError::Unverified(why)) => assert!(why.contains("FPU 0"), "{why}"),
+        other => panic!("{other:?}"),
+    }
+    assert!(c.positions().iter().all(|p| *p == [0, 0]), "nothing moved");
+    // The override runs it, logged — and the hardware protection (the collision circuit
+    // also fires beyond the beta range) stops the arm: why verification matters.
+    c.engineering_override = true;
+    match c.move_to(&mv, "too far").await {
+        Err(ControlError::Driver(DriverError::Collision(v))) => assert_eq!(v, [0]),
+        other => panic!("{other:?}"),
+    }
+    assert!(c.journal.iter().any(|l| l.contains("engineering override")));
+    let p = c.positions()[0];
+    assert!(
+        p[1] > kinematics::beta_steps(149.0),
+        "moved up to the limit: {p:?}"
+    );
+    c.engineering_override = false;
+    // The database belongs to this controller.
+    match StatusDb::open(dir.path()) {
+        Err(DbError::Locked(_)) => {}
+        other => panic!("{:?}", other.map(|_| ())),
+    }
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_collision_mid_move_is_freed_and_recovered_to_safe() {
+    let inst = instrument(7);
+    let faults = vec![(
+        Trigger::OnReplyCode(2),
+        Fault::ForceContact {
+            a: 0,
+            b: 1,
+            on: true,
+        },
+    )];
+    let mut sim = Sim::new(inst.layout.clone(), faults);
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = initialised(&mut sim, &inst, dir.path()).await;
+    let delta = [4_000, kinematics::beta_steps(60.0)];
+    match c.calibrate(delta).await {
+        // The neighbours that drive on into the stopped pair collide too.
+        Err(ControlError::Driver(DriverError::Collision(v))) => {
+            assert!(v.starts_with(&[0, 1]), "{v:?}")
+        }
+        other => panic!("{other:?}"),
+    }
+    let r = c.db.get(&c.serials[0]).unwrap().unwrap();
+    assert_eq!(r.counters.collisions, 1);
+    assert!(!c.status().safe);
+    // While the circuit stays closed, the free commands cannot clear it.
+    sim.fault(Fault::ForceContact {
+        a: 0,
+        b: 1,
+        on: false,
+    });
+    let report = c.recover(Strategy::Safe).await.unwrap();
+    let freed: Vec<usize> = report.freed.iter().map(|f| f.0).collect();
+    assert!(freed.starts_with(&[0, 1]), "{freed:?}");
+    assert!(report.moves >= 1 && report.safe, "{report:?}");
+    assert!(c.status().safe);
+    match c.datum().await {
+        Err(ControlError::TooFarForDatum { .. }) => {}
+        other => panic!("{other:?}"),
+    }
+    c.initialise().await.unwrap();
+    assert!(c.status().initialised);
+    assert!(c.positions().iter().all(|p| *p == [0, 0]));
+    let r = c.db.get(&c.serials[0]).unwrap().unwrap();
+    assert_eq!(r.retries, [[0; 2]; 2], "a datum resets the free counters");
+}
+
+#[tokio::test(start_paused = true)]
+async fn power_failure_of_one_gateway_mid_move_unknown_metrology_known_safe() {
+    // 450 FPUs: 380 on gateway 0, 70 on gateway 1.
+    let inst = instrument(450);
+    let mut sim = Sim::new(inst.layout.clone(), vec![]);
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = initialised(&mut sim, &inst, dir.path()).await;
+    let now = sim.grid.lock().unwrap().now;
+    // The move starts after the upload (~0.3 s) and lasts 3.5 s; power goes 1.5 s in.
+    let ms = 10_000;
+    sim.grid.lock().unwrap().schedule_fault(
+        Trigger::At(now + 1_500 * ms),
+        Fault::PowerOff(Scope::Gateway(1)),
+    );
+    sim.grid.lock().unwrap().schedule_fault(
+        Trigger::At(now + 3_000 * ms),
+        Fault::PowerOn(Scope::Gateway(1)),
+    );
+    let delta = [6_000, kinematics::beta_steps(50.0)];
+    let got = c.calibrate(delta).await;
+    let on_gw1: Vec<usize> = (380..450).collect();
+    match got {
+        Err(ControlError::Driver(DriverError::Timeout(v))) => assert_eq!(v, on_gw1),
+        other => panic!("{other:?}"),
+    }
+    assert!(!c.status().known);
+    assert!(on_gw1.iter().all(|&f| c.knowledge[f].unknown));
+    assert!((0..380).all(|f| !c.knowledge[f].unknown && c.positions()[f] == delta));
+    match c.recover(Strategy::Safe).await {
+        Err(ControlError::Refused(r)) => assert_eq!(r.needs, "KNOWN"),
+        other => panic!("{other:?}"),
+    }
+    let m = c.measure(&sim.metrology()).await.unwrap();
+    assert_eq!(m.restored, on_gw1);
+    assert!(c.status().known && !c.status().safe);
+    // Each restored FPU was caught part way along its path.
+    for &f in &on_gw1 {
+        let p = c.positions()[f];
+        assert!(p[0] > 0 && p[0] < delta[0], "FPU {f} at {p:?}");
+    }
+    let report = c.initialise().await.unwrap();
+    assert!(report.moves >= 1);
+    assert!(c.status().initialised && c.status().safe);
+    assert!(c.positions().iter().all(|p| *p == [0, 0]));
+    assert!(sim.grid.lock().unwrap().world.contacts.is_empty());
+}
