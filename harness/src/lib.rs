@@ -1,6 +1,8 @@
-//! The `fps` command line's library: loading layouts and targets, planning, and the
-//! observation cycle on the simulated grid, with its report.
+//! The `fps` command line's library: loading layouts and targets, planning, the
+//! observation cycle through the FPS controller (on the in-process simulator in virtual or
+//! real time, or on external gateways), sync-timing campaigns, and their reports.
 
+pub mod link;
 pub mod observe;
 pub mod report;
 pub mod setup;

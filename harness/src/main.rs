@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use controller::plan::pathfile::PathFile;
-use harness::observe::{self, ObserveOptions};
+use harness::observe::{self, Gateways, ObserveOptions};
 use harness::report;
 use harness::setup::{Instrument, Planner};
 use harness::sync;
@@ -43,14 +43,33 @@ struct Field {
 
 #[derive(Subcommand)]
 enum Command {
-    /// A full observation on the simulated grid in virtual time: initialise, datum,
-    /// conflict check, plan, verify, upload, SYNC execute, metrology, reverse.
+    /// A full observation through the FPS controller: start (status database recall),
+    /// initialise, datum, conflict check, plan, verify, upload, SYNC execute, metrology,
+    /// reverse. By default on the in-process simulator in virtual time.
     Observe {
         #[command(flatten)]
         field: Field,
         /// Report folder (summary.json, paths.json, focal-plane.svg).
         #[arg(long, default_value = "fps-report")]
         report: PathBuf,
+        /// Status database directory (default: a fresh temporary one). A second
+        /// controller on the same directory is refused.
+        #[arg(long)]
+        db: Option<PathBuf>,
+        /// External gateways, comma-separated host:port in gateway order (real hardware
+        /// or `fps sim`), in real time; no metrology camera.
+        #[arg(long, value_delimiter = ',')]
+        gateways: Vec<std::net::SocketAddr>,
+        /// Run the in-process simulator in real time instead of virtual time.
+        #[arg(long)]
+        real_time: bool,
+        /// Take the counts of FPUs the database does not know as true (needed on
+        /// external gateways without metrology; never used for FPUs that contradict it).
+        #[arg(long)]
+        adopt_counts: bool,
+        /// Log level of the controller's journal (error, warn, info, debug, trace).
+        #[arg(long, default_value = "warn")]
+        log_level: tracing::Level,
     },
     /// Plan a target file (or a generated field) into a verified path file.
     Plan {
@@ -108,15 +127,40 @@ impl Field {
 
 fn run(cli: Cli) -> Result<(), String> {
     match cli.command {
-        Command::Observe { field, report: dir } => {
+        Command::Observe {
+            field,
+            report: dir,
+            db,
+            gateways,
+            real_time,
+            adopt_counts,
+            log_level,
+        } => {
+            gateway_sim::cli::init_logging(log_level);
             let (inst, set) = field.load()?;
+            let external = !gateways.is_empty();
             let options = ObserveOptions {
                 planner: field.planner,
                 seed: field.seed,
+                db,
+                gateways: if external {
+                    Gateways::Tcp(gateways)
+                } else {
+                    Gateways::Simulated
+                },
+                adopt_counts,
                 ..ObserveOptions::default()
             };
-            let (obs, problem, plan) =
-                observe::observe(&inst, &set, &options).map_err(|e| e.to_string())?;
+            let runtime = if real_time || external {
+                observe::real_time_runtime()
+            } else {
+                observe::virtual_runtime()
+            }
+            .map_err(|e| e.to_string())?;
+            let inst = std::sync::Arc::new(inst);
+            let (obs, problem, plan) = runtime
+                .block_on(observe::observe(inst.clone(), &set, &options))
+                .map_err(|e| e.to_string())?;
             let v = &obs.virtual_s;
             println!("observation of {} FPUs ({})", obs.fpus, obs.layout);
             println!(
@@ -136,29 +180,57 @@ fn run(cli: Cli) -> Result<(), String> {
                 "  planning {:.2} s, verification {:.2} s ({:?}, {} segments)",
                 obs.planning_s, obs.verification_s, obs.planner, obs.segments
             );
+            let st = &obs.start;
+            if !(st.interrupted_moves.is_empty()
+                && st.interrupted_uploads.is_empty()
+                && st.mismatched.is_empty())
+            {
+                println!(
+                    "  start: {} interrupted moves (ended inside their envelopes), {} interrupted uploads discarded, {} FPUs contradicting the database (measured)",
+                    st.interrupted_moves.len(),
+                    st.interrupted_uploads.len(),
+                    st.mismatched.len()
+                );
+            }
             println!(
-                "  virtual time: initialise {:.2} s, datum {:.2} s, upload {:.2} s, move {:.2} s, reverse {:.2} s, total {:.2} s",
-                v.initialise, v.datum, v.upload, v.execute, v.reverse, v.total
+                "  {} time: start {:.2} s, initialise {:.2} s, upload {:.2} s, move {:.2} s, reverse {:.2} s, total {:.2} s",
+                if real_time || external {
+                    "wall"
+                } else {
+                    "virtual"
+                },
+                v.initialise,
+                v.datum,
+                v.upload,
+                v.execute,
+                v.reverse,
+                v.total
             );
+            match &obs.metrology {
+                Some(m) => println!(
+                    "  metrology: {} of {} within 50 µm, mean {:.1} µm, max {:.1} µm; contacts {}; back at datum {}; time-outs {}",
+                    m.on_target,
+                    m.measured,
+                    m.mean_um,
+                    m.max_um,
+                    obs.contacts.unwrap_or(0),
+                    obs.back_at_datum,
+                    obs.timeouts
+                ),
+                None => println!(
+                    "  no metrology camera; back at datum {}; time-outs {}",
+                    obs.back_at_datum, obs.timeouts
+                ),
+            }
             println!(
-                "  metrology: {} of {} within 50 µm, mean {:.1} µm, max {:.1} µm; contacts {}; back at datum {}; time-outs {}",
-                obs.metrology.on_target,
-                obs.metrology.measured,
-                obs.metrology.mean_um,
-                obs.metrology.max_um,
-                obs.contacts,
-                obs.back_at_datum,
-                obs.timeouts
-            );
-            println!(
-                "  wall time {:.2} s ({:.0}× faster than real time); report in {}",
+                "  wall time {:.2} s ({:.1}× real time); report in {}",
                 obs.wall_s,
                 v.total / obs.wall_s.max(1e-9),
                 dir.display()
             );
             report::write(&dir, &inst, &obs, &problem, &plan)?;
-            if obs.contacts > 0 {
-                return Err(format!("{} contacts in the simulated world", obs.contacts));
+            if let Some(k) = obs.contacts.filter(|&k| k > 0) {
+                return Err(format!("{k} contacts in the simulated world"));
             }
             Ok(())
         }

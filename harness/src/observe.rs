@@ -1,26 +1,42 @@
-//! A full observation on the simulated grid in virtual time: initialise (ping, serial
-//! numbers), datum, conflict check, plan, verify, upload, SYNC execute, metrology check,
-//! reverse, execute — the grid driver speaking the real protocol to the simulator's
-//! gateways, the clock advanced by the simulation.
+//! A full observation through the FPS controller: start (recall from the status
+//! database), metrology or adopted counts for FPUs it does not know, initialise (datum,
+//! moving near the datum first where needed), conflict check, plan, verify, upload, SYNC
+//! execute, metrology check, reverse, shutdown.
+//!
+//! The grid is the in-process simulator behind in-memory pipes — in virtual time when the
+//! tokio clock is paused ([`virtual_runtime`]), in real time otherwise — or external
+//! gateways over TCP (real hardware, or `fps sim`), where no metrology camera is at hand.
 
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-use controller::driver::{Driver, DriverConfig, GridState};
+use controller::control::{Controller, StartReport};
+use controller::db::StatusDb;
+use controller::driver::{DriverConfig, GridDriver};
 use controller::plan::pathfile::Outcome;
 use controller::plan::problem::Why;
 use controller::plan::{Goal, Plan, Problem};
+use focal_plane::Point;
 use focal_plane::targets::TargetSet;
-use fpu_firmware::wire::Request;
-use gateway_sim::{Grid, GridConfig};
+use gateway_sim::{Fault, Grid, GridConfig, Trigger};
 use serde::Serialize;
 
 use crate::setup::{Instrument, Planner};
 
-/// Simulator ticks per millisecond (100 ns ticks).
-const MS: u64 = 10_000;
+/// Where the grid is.
+#[derive(Debug, Clone, Default)]
+pub enum Gateways {
+    /// The in-process simulator (metrology available).
+    #[default]
+    Simulated,
+    /// External gateways, one address per gateway in order.
+    Tcp(Vec<SocketAddr>),
+}
 
 /// Options of an observation.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct ObserveOptions {
     /// Which planner.
     pub planner: Planner,
@@ -30,6 +46,14 @@ pub struct ObserveOptions {
     pub metrology_sigma_mm: f64,
     /// A fibre within this of its target counts as on target (mm).
     pub on_target_mm: f64,
+    /// The status database directory (default: a fresh temporary one).
+    pub db: Option<PathBuf>,
+    /// The grid.
+    pub gateways: Gateways,
+    /// Take the counts of FPUs the database does not know as true (no metrology).
+    pub adopt_counts: bool,
+    /// Faults to schedule in the in-process simulator.
+    pub faults: Vec<(Trigger, Fault)>,
 }
 
 impl Default for ObserveOptions {
@@ -39,16 +63,20 @@ impl Default for ObserveOptions {
             seed: 1,
             metrology_sigma_mm: 0.012,
             on_target_mm: 0.05,
+            db: None,
+            gateways: Gateways::Simulated,
+            adopt_counts: false,
+            faults: Vec::new(),
         }
     }
 }
 
-/// Virtual time of each phase (s).
+/// Driver-clock time of each phase (s): virtual in virtual time.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct Phases {
-    /// Ping and serial numbers of every FPU.
+    /// Start: ping, serial numbers, recall.
     pub initialise: f64,
-    /// Datum search.
+    /// Datum search (and any move to the datum before it).
     pub datum: f64,
     /// Waveform upload.
     pub upload: f64,
@@ -84,6 +112,8 @@ pub struct Observation {
     pub planner: Planner,
     /// Seed.
     pub seed: u64,
+    /// What the controller found at start.
+    pub start: StartReport,
     /// Targets in the set.
     pub targets: usize,
     /// Targets dropped by the conflict check.
@@ -102,18 +132,20 @@ pub struct Observation {
     pub planning_s: f64,
     /// Verification wall time (s).
     pub verification_s: f64,
-    /// Virtual time of each phase.
+    /// Driver-clock time of each phase.
     pub virtual_s: Phases,
     /// Wall time of the whole observation (s).
     pub wall_s: f64,
-    /// Metrology after the move.
-    pub metrology: Metrology,
-    /// Contacts the simulated world saw (must be 0).
-    pub contacts: usize,
+    /// Metrology after the move (in-process simulator only).
+    pub metrology: Option<Metrology>,
+    /// Contacts the simulated world saw (in-process simulator only; must be 0).
+    pub contacts: Option<usize>,
     /// FPUs back at step counts 0 / 0 after the reverse move.
     pub back_at_datum: usize,
     /// Driver time-outs.
     pub timeouts: u32,
+    /// The controller's journal.
+    pub journal: Vec<String>,
 }
 
 /// Why an observation stopped.
@@ -128,164 +160,184 @@ impl std::fmt::Display for ObserveError {
 
 impl std::error::Error for ObserveError {}
 
-/// The driver and the simulated grid, joined byte for byte in virtual time.
-pub struct VirtualLink {
-    /// The controller's driver.
-    pub driver: Driver,
-    /// The simulated grid.
-    pub grid: Grid,
+fn fail(phase: &str) -> impl Fn(controller::control::ControlError) -> ObserveError + '_ {
+    move |e| ObserveError(format!("{phase}: {e}"))
 }
 
-impl VirtualLink {
-    /// Moves bytes both ways in 1 ms steps until the driver has nothing pending (or
-    /// `limit_ms` passed); returns the virtual milliseconds spent.
-    pub fn run_until_idle(&mut self, limit_ms: u64) -> u64 {
-        run_until_idle(&mut self.driver, &mut self.grid, limit_ms)
-    }
-
-    fn expect(&self, phase: &str, state: GridState) -> Result<(), ObserveError> {
-        let s = self.driver.summary();
-        if s == state {
-            Ok(())
-        } else {
-            Err(ObserveError(format!(
-                "{phase}: the grid is {s:?}, expected {state:?}"
-            )))
-        }
-    }
+/// A current-thread runtime whose clock is paused: time jumps whenever every task waits,
+/// so the in-process simulator runs in virtual time.
+pub fn virtual_runtime() -> std::io::Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .start_paused(true)
+        .build()
 }
 
-/// Joins a driver and a grid in virtual time: bytes move both ways in 1 ms steps until
-/// the driver has nothing pending (or `limit_ms` passed); returns the virtual
-/// milliseconds spent.
-pub fn run_until_idle(d: &mut Driver, g: &mut Grid, limit_ms: u64) -> u64 {
-    let start = g.now;
-    loop {
-        for gw in 0..d.gateways() {
-            let out = d.take_outgoing(gw);
-            if !out.is_empty() {
-                g.client_send(gw, &out);
-            }
-        }
-        g.advance(MS);
-        for gw in 0..d.gateways() {
-            let bytes = g.client_take(gw);
-            d.receive(gw, &bytes);
-        }
-        d.set_time(g.now / MS);
-        d.expire();
-        if d.idle() || (g.now - start) / MS >= limit_ms {
-            return (g.now - start) / MS;
-        }
-    }
+/// A current-thread runtime on the wall clock.
+pub fn real_time_runtime() -> std::io::Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
 }
 
-/// Runs a full observation of `set` on a simulated grid of `inst`'s layout.
-pub fn observe(
-    inst: &Instrument,
+/// The in-process simulator, served on pipes.
+struct Simulated {
+    grid: Arc<Mutex<Grid>>,
+    _stop: tokio::sync::oneshot::Sender<()>,
+}
+
+/// Runs a full observation of `set` (inside a tokio runtime: [`virtual_runtime`] for
+/// virtual time).
+pub async fn observe(
+    inst: Arc<Instrument>,
     set: &TargetSet,
     options: &ObserveOptions,
 ) -> Result<(Observation, Problem, Plan), ObserveError> {
     let wall = Instant::now();
     let n = inst.layout.units.len();
-    let config = GridConfig {
-        seed: options.seed,
-        ..GridConfig::default()
+    let config = DriverConfig::new(n);
+    let (driver, sim) = match &options.gateways {
+        Gateways::Simulated => {
+            let mut grid = Grid::new(
+                inst.layout.clone(),
+                GridConfig {
+                    seed: options.seed,
+                    ..GridConfig::default()
+                },
+            )
+            .map_err(|e| ObserveError(e.to_string()))?;
+            for (t, f) in &options.faults {
+                grid.schedule_fault(*t, f.clone());
+            }
+            let grid = Arc::new(Mutex::new(grid));
+            let (stop, rx) = tokio::sync::oneshot::channel();
+            let (pipes, _server) = gateway_sim::server::in_memory(grid.clone(), rx);
+            let driver = GridDriver::over(pipes, config)
+                .await
+                .map_err(|e| ObserveError(e.to_string()))?;
+            (driver, Some(Simulated { grid, _stop: stop }))
+        }
+        Gateways::Tcp(addresses) => (
+            GridDriver::connect_tcp(addresses, config)
+                .await
+                .map_err(|e| ObserveError(e.to_string()))?,
+            None,
+        ),
     };
-    let grid = Grid::new(inst.layout.clone(), config).map_err(|e| ObserveError(e.to_string()))?;
-    let mut link = VirtualLink {
-        driver: Driver::new(DriverConfig::new(n)),
-        grid,
+    let metrology = |sim: &Option<Simulated>| -> Option<Vec<[Point; 2]>> {
+        sim.as_ref().map(|s| {
+            s.grid
+                .lock()
+                .expect("grid lock")
+                .metrology_targets(options.metrology_sigma_mm)
+        })
     };
+    let _temporary;
+    let dir = match &options.db {
+        Some(d) => d.clone(),
+        None => {
+            let t = tempfile::tempdir().map_err(|e| ObserveError(format!("database: {e}")))?;
+            let p = t.path().to_path_buf();
+            _temporary = t;
+            p
+        }
+    };
+    let db = StatusDb::open(&dir).map_err(|e| ObserveError(e.to_string()))?;
     let mut phases = Phases::default();
     let secs = |ms: u64| ms as f64 / 1000.0;
 
-    link.driver.connect();
-    for f in 0..n {
-        link.driver.send(f, Request::PingFpu);
-        link.driver.send(f, Request::ReadSerialNumber);
+    let (mut c, start) = Controller::start(driver, db, inst.clone())
+        .await
+        .map_err(fail("start"))?;
+    if !start.silent.is_empty() {
+        return Err(ObserveError(format!(
+            "start: {} FPUs do not answer (first {})",
+            start.silent.len(),
+            start.silent[0]
+        )));
     }
-    phases.initialise = secs(link.run_until_idle(10_000));
-    link.expect("initialise", GridState::Uninitialized)?;
-    for f in 0..n {
-        link.driver.send(f, Request::FindDatum(Default::default()));
+    if !start.new.is_empty() && options.adopt_counts && sim.is_none() {
+        c.adopt_counts(&start.new).map_err(fail("start"))?;
     }
-    phases.datum = secs(link.run_until_idle(120_000));
-    link.expect("datum", GridState::AtDatum)?;
+    if !c.status().known {
+        let seen = metrology(&sim).ok_or_else(|| {
+            ObserveError(format!(
+                "start: {} FPUs new to the database and {} whose counts contradict it, and no metrology camera: pass --adopt-counts for new ones on a grid at its power-on datum",
+                start.new.len(),
+                start.mismatched.len()
+            ))
+        })?;
+        c.measure(&seen).await.map_err(fail("metrology"))?;
+    }
+    phases.initialise = secs(c.driver.now_ms());
+    let t = c.driver.now_ms();
+    c.initialise().await.map_err(fail("initialise"))?;
+    phases.datum = secs(c.driver.now_ms() - t);
 
-    let problem = inst.problem(set);
+    let problem = problem_from(&inst, set, &c.positions(), &c.fixed());
     let plan = inst
         .plan(&problem, options.planner, options.seed)
         .map_err(|e| ObserveError(format!("planning: {e}")))?;
-
-    let table: Vec<(usize, &[[i32; 2]])> = plan
-        .mv
-        .waveforms
+    let moved = c
+        .move_to(&plan.mv, "observation")
+        .await
+        .map_err(fail("observation move"))?;
+    phases.upload = secs(moved.upload_ms);
+    phases.execute = secs(moved.motion_ms);
+    let net = plan.mv.net();
+    let planned: Vec<[i32; 2]> = problem
+        .start
         .iter()
-        .enumerate()
-        .map(|(f, w)| (f, w.as_slice()))
+        .zip(&net)
+        .map(|(s, d)| [s[0] + d[0], s[1] + d[1]])
         .collect();
-    link.driver.upload(&table).map_err(|(f, seg, steps)| {
-        ObserveError(format!(
-            "FPU {}: segment {seg} has {steps} steps, more than the protocol carries",
-            inst.layout.units[f].id
-        ))
-    })?;
-    phases.upload = secs(link.run_until_idle(60_000));
-    if plan.mv.segments() > 0 {
-        link.expect("upload", GridState::ReadyForward)?;
-    }
-    link.driver.sync(1);
-    phases.execute = secs(link.run_until_idle(120_000));
-    link.expect("execute", GridState::Finished)?;
-    let end = {
-        let net = plan.mv.net();
-        (0..n)
-            .map(|i| {
-                [
-                    problem.start[i][0] + net[i][0],
-                    problem.start[i][1] + net[i][1],
-                ]
-            })
-            .collect::<Vec<_>>()
-    };
-    if let Some(f) = (0..n).find(|&f| link.driver.fpus[f].steps != end[f]) {
+    if let Some(f) = (0..n).find(|&f| c.positions()[f] != planned[f]) {
         return Err(ObserveError(format!(
-            "FPU {} reports step counts {:?}, the plan ends at {:?}",
-            inst.layout.units[f].id, link.driver.fpus[f].steps, end[f]
+            "FPU {} is at {:?} steps, the plan ends at {:?}",
+            inst.layout.units[f].id,
+            c.positions()[f],
+            planned[f]
         )));
     }
-
-    let seen = link.grid.metrology(options.metrology_sigma_mm);
-    let mut m = Metrology::default();
-    let mut sum = 0.0;
-    for (i, at) in seen.iter().enumerate() {
-        if let (Goal::Target { point, .. }, Outcome::Reached) =
-            (problem.goals[i], plan.results[i].outcome)
-        {
-            let d = at.distance(point) * 1000.0;
-            m.measured += 1;
-            sum += d;
-            m.max_um = m.max_um.max(d);
-            m.on_target += usize::from(d <= options.on_target_mm * 1000.0);
+    let seen = metrology(&sim);
+    let m = seen.as_ref().map(|seen| {
+        let mut m = Metrology::default();
+        let mut sum = 0.0;
+        for (i, at) in seen.iter().enumerate() {
+            if let (Goal::Target { point, .. }, Outcome::Reached) =
+                (problem.goals[i], plan.results[i].outcome)
+            {
+                let d = at[0].distance(point) * 1000.0;
+                m.measured += 1;
+                sum += d;
+                m.max_um = m.max_um.max(d);
+                m.on_target += usize::from(d <= options.on_target_mm * 1000.0);
+            }
+        }
+        m.mean_um = if m.measured > 0 {
+            sum / m.measured as f64
+        } else {
+            0.0
+        };
+        m
+    });
+    if let Some(seen) = &seen {
+        let check = c.measure(seen).await.map_err(fail("metrology check"))?;
+        if !check.corrected.is_empty() {
+            return Err(ObserveError(format!(
+                "metrology: {} FPUs are not where their counts say (first {:?})",
+                check.corrected.len(),
+                check.corrected[0]
+            )));
         }
     }
-    m.mean_um = if m.measured > 0 {
-        sum / m.measured as f64
-    } else {
-        0.0
-    };
-
-    let t = link.grid.now;
-    for f in 0..n {
-        link.driver.send(f, Request::ReverseMotion);
-    }
-    link.run_until_idle(10_000);
-    link.driver.sync(1);
-    link.run_until_idle(120_000);
-    phases.reverse = (link.grid.now - t) as f64 / MS as f64 / 1000.0;
-    link.expect("reverse", GridState::Finished)?;
-    phases.total = link.grid.now as f64 / MS as f64 / 1000.0;
+    let back = c.reverse().await.map_err(fail("reverse"))?;
+    phases.reverse = secs(back.upload_ms + back.motion_ms);
+    phases.total = secs(c.driver.now_ms());
+    let back_at_datum = c.positions().iter().filter(|p| **p == [0, 0]).count();
+    let timeouts = c.driver.core.fpus.iter().map(|m| m.timeouts).sum();
+    let journal = c.journal.clone();
+    c.shutdown().await.map_err(fail("shutdown"))?;
 
     let count = |w: Why| problem.rejected.iter().filter(|r| **r == Some(w)).count();
     let obs = Observation {
@@ -293,6 +345,7 @@ pub fn observe(
         fpus: n,
         planner: options.planner,
         seed: options.seed,
+        start,
         targets: set.targets.len(),
         conflict_rejected: count(Why::TargetConflict),
         unreachable: count(Why::OutOfReach),
@@ -305,14 +358,25 @@ pub fn observe(
         virtual_s: phases,
         wall_s: wall.elapsed().as_secs_f64(),
         metrology: m,
-        contacts: link.grid.world.contacts.len(),
-        back_at_datum: link
-            .driver
-            .fpus
-            .iter()
-            .filter(|f| f.steps == [0, 0])
-            .count(),
-        timeouts: link.driver.fpus.iter().map(|f| f.timeouts).sum(),
+        contacts: sim
+            .as_ref()
+            .map(|s| s.grid.lock().expect("grid lock").world.contacts.len()),
+        back_at_datum,
+        timeouts,
+        journal,
     };
     Ok((obs, problem, plan))
+}
+
+/// The problem of moving every FPU from `start` to `set`; `fixed` FPUs stay.
+fn problem_from(inst: &Instrument, set: &TargetSet, start: &[[i32; 2]], fixed: &[bool]) -> Problem {
+    let fixed: Vec<usize> = (0..fixed.len()).filter(|&i| fixed[i]).collect();
+    Problem::from_targets(
+        &inst.layout,
+        &inst.zones,
+        &inst.neighbours,
+        set,
+        start.to_vec(),
+        &fixed,
+    )
 }

@@ -8,7 +8,8 @@ use fpu_firmware::wire::Request;
 use gateway_sim::{Grid, GridConfig};
 use serde::Serialize;
 
-use crate::observe::{ObserveError, run_until_idle};
+use crate::link::run_until_idle;
+use crate::observe::ObserveError;
 use crate::setup::Instrument;
 
 /// Simulator ticks per microsecond.

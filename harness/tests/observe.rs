@@ -11,25 +11,44 @@ fn data() -> PathBuf {
 }
 
 fn check(obs: &observe::Observation) {
-    assert_eq!(obs.contacts, 0, "{obs:?}");
+    assert_eq!(obs.contacts, Some(0), "{obs:?}");
     assert_eq!(obs.timeouts, 0, "{obs:?}");
     assert_eq!(obs.back_at_datum, obs.fpus, "{obs:?}");
-    assert_eq!(obs.metrology.measured, obs.reached);
+    let m = obs.metrology.as_ref().unwrap();
+    assert_eq!(m.measured, obs.reached);
     // The simulated gearboxes and metrology noise stay within 50 µm of the target.
-    assert_eq!(obs.metrology.on_target, obs.reached, "{:?}", obs.metrology);
+    assert_eq!(m.on_target, obs.reached, "{m:?}");
     assert!(obs.virtual_s.execute > 0.0 && obs.virtual_s.reverse > 0.0);
+}
+
+fn run(
+    inst: Instrument,
+    set: &focal_plane::targets::TargetSet,
+    options: &ObserveOptions,
+) -> (
+    observe::Observation,
+    controller::plan::Problem,
+    controller::plan::Plan,
+) {
+    observe::virtual_runtime()
+        .unwrap()
+        .block_on(observe::observe(std::sync::Arc::new(inst), set, options))
+        .unwrap()
 }
 
 #[test]
 fn observe_a_small_generated_grid() {
-    let inst = Instrument::of(focal_plane::grid::moons_like().central(37)).unwrap();
-    let set = inst.targets(None, 6.0, 3).unwrap();
+    let layout = focal_plane::grid::moons_like().central(37);
+    let set = Instrument::of(layout.clone())
+        .unwrap()
+        .targets(None, 6.0, 3)
+        .unwrap();
     for planner in [Planner::Scrooge, Planner::Dnf] {
         let options = ObserveOptions {
             planner,
             ..ObserveOptions::default()
         };
-        let (obs, _, plan) = observe::observe(&inst, &set, &options).unwrap();
+        let (obs, _, plan) = run(Instrument::of(layout.clone()).unwrap(), &set, &options);
         check(&obs);
         assert_eq!(obs.reached, plan.reached());
         if planner == Planner::Scrooge {
@@ -44,7 +63,7 @@ fn observe_a_real_field_on_the_real_layout() {
     let set = inst
         .targets(Some(&data().join("fields/field_4.txt")), 0.0, 1)
         .unwrap();
-    let (obs, _, _) = observe::observe(&inst, &set, &ObserveOptions::default()).unwrap();
+    let (obs, _, _) = run(inst, &set, &ObserveOptions::default());
     check(&obs);
     assert_eq!(obs.fpus, 1051);
     assert!(obs.reached * 100 >= obs.planned * 97, "{obs:?}");

@@ -7,7 +7,7 @@ use controller::plan::waveform::Move;
 use focal_plane::layout::Layout;
 use fpu_firmware::wire::{Code, ErrorCode, FpuState, Request};
 use gateway_sim::{Fault, Grid, GridConfig, Scope};
-use harness::observe::run_until_idle;
+use harness::link::run_until_idle;
 
 /// Simulator ticks per millisecond.
 const MS: u64 = 10_000;

@@ -36,7 +36,8 @@ pub struct StartReport {
     /// FPUs whose database record still held a whole path's envelope (the predecessor
     /// stopped before the move's end was written) and whose counts lie inside it.
     pub interrupted_moves: Vec<usize>,
-    /// FPUs holding a partial waveform (an upload was interrupted).
+    /// FPUs holding a waveform nobody will execute (an upload, or the move after it, was
+    /// interrupted): discarded with ABORT_MOTION (→ RESTING).
     pub interrupted_uploads: Vec<usize>,
     /// Locked FPUs and FPUs the layout marks locked: fixed obstacles.
     pub fixed: Vec<usize>,
@@ -110,7 +111,10 @@ impl Controller {
                 report.silent.push(f);
                 continue;
             }
-            if m.state == FpuState::Loading {
+            if matches!(
+                m.state,
+                FpuState::Loading | FpuState::ReadyForward | FpuState::ReadyReverse
+            ) {
                 report.interrupted_uploads.push(f);
             }
             let Some(r) = db.get(&serials[f])? else {
@@ -158,6 +162,19 @@ impl Controller {
             c.journal.push(line);
             c.log_health(f, "mismatch at start: unknown until measured")?;
         }
+        // Waveforms loaded by a predecessor are of a plan nobody holds any more.
+        for &f in &report.interrupted_uploads {
+            c.driver
+                .core
+                .send(f, fpu_firmware::wire::Request::AbortMotion);
+        }
+        if !report.interrupted_uploads.is_empty() {
+            tolerate_timeouts(c.driver.settle().await)?;
+            c.note(format!(
+                "start: {} FPUs held waveforms of an interrupted upload: discarded",
+                report.interrupted_uploads.len()
+            ));
+        }
         // A move the predecessor did not see to its end: it ran (the counts lie in its
         // envelope), so it counts, and the intervals collapse to where the FPUs are.
         let moved = report.interrupted_moves.clone();
@@ -196,6 +213,30 @@ impl Controller {
             r.beta = Interval::at(kinematics::beta_deg(at[f][1]));
             r.offset = knowledge[f].offset;
         })?;
+        Ok(())
+    }
+
+    /// Takes the firmware's counts as the truth for FPUs the database does not know yet
+    /// (a simulator or a freshly assembled grid, all at their power-on datum) — never for
+    /// FPUs whose counts contradict the database, which only metrology can restore.
+    pub fn adopt_counts(&mut self, new: &[usize]) -> Result<(), ControlError> {
+        let known: Vec<&str> = new.iter().map(|&f| self.serials[f].as_str()).collect();
+        for (&f, serial) in new.iter().zip(&known) {
+            if self.db.get(serial)?.is_some() {
+                return Err(ControlError::Serials(format!(
+                    "FPU {f} ({serial}) is in the database: only metrology may restore it"
+                )));
+            }
+        }
+        for &f in new {
+            self.knowledge[f].unknown = false;
+            self.knowledge[f].offset = [0, 0];
+        }
+        self.collapse(new, false)?;
+        self.note(format!(
+            "start: the counts of {} new FPUs adopted",
+            new.len()
+        ));
         Ok(())
     }
 
