@@ -14,7 +14,7 @@ pub const SAFE_BETA_DEG: f64 = 20.0;
 pub const CALIBRATE_TOLERANCE_DEG: f64 = 0.1;
 
 /// The flags of Table 2.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 pub struct FpsStatus {
     /// Every working FPU datumed since its last reset.
     pub initialised: bool,

@@ -4,6 +4,7 @@
 
 pub mod link;
 pub mod observe;
+pub mod ops;
 pub mod report;
 pub mod setup;
 pub mod sync;

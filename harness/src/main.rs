@@ -6,9 +6,9 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use controller::plan::pathfile::PathFile;
 use harness::observe::{self, Gateways, ObserveOptions};
-use harness::report;
 use harness::setup::{Instrument, Planner};
 use harness::sync;
+use harness::{ops, report};
 
 #[derive(Parser)]
 #[command(
@@ -107,6 +107,35 @@ enum Command {
     /// Serve the simulated grid to external clients in real time (the real MOONS grid
     /// driver, or any EtherCAN client): gateways on TCP ports PORT..PORT+2.
     Sim(gateway_sim::cli::Args),
+    /// The controller's view of a grid: what start finds in the status database and the
+    /// firmware (interrupted moves and uploads, mismatches), the FPS flags, positions.
+    Status {
+        #[command(flatten)]
+        grid: External,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Initialise, then move every FPU by the same angles (a calibration move).
+    Calibrate {
+        #[command(flatten)]
+        grid: External,
+        /// Alpha turn (degrees).
+        #[arg(long, allow_negative_numbers = true)]
+        alpha_deg: f64,
+        /// Beta turn (degrees).
+        #[arg(long, allow_negative_numbers = true)]
+        beta_deg: f64,
+        /// Take the counts of FPUs the database does not know as true.
+        #[arg(long)]
+        adopt_counts: bool,
+    },
+    /// Recover after a fault: free collisions and limit breaches, move to SAFE and near
+    /// the datum with verified moves, find the datum.
+    Recover {
+        #[command(flatten)]
+        grid: External,
+    },
     /// Verify a path file independently (exact contact test, limits, motor rules).
     Verify {
         /// The path file.
@@ -115,6 +144,47 @@ enum Command {
         #[arg(long)]
         layout: Option<PathBuf>,
     },
+}
+
+/// A grid on external gateways, and the controller's status database.
+#[derive(clap::Args)]
+struct External {
+    /// Gateways, comma-separated host:port in gateway order.
+    #[arg(long, value_delimiter = ',', required = true)]
+    gateways: Vec<std::net::SocketAddr>,
+    /// Status database directory.
+    #[arg(long)]
+    db: PathBuf,
+    /// PAF layout (default: the generated MOONS-like grid).
+    #[arg(long)]
+    layout: Option<PathBuf>,
+    /// Only the N positioners nearest the field centre (as `fps sim --fpus`).
+    #[arg(long)]
+    fpus: Option<usize>,
+    /// Log level of the controller's journal (error, warn, info, debug, trace).
+    #[arg(long, default_value = "info")]
+    log_level: tracing::Level,
+}
+
+impl External {
+    fn instrument(&self) -> Result<std::sync::Arc<Instrument>, String> {
+        gateway_sim::cli::init_logging(self.log_level);
+        let inst = Instrument::load(self.layout.as_deref())?;
+        let inst = match self.fpus {
+            Some(n) => Instrument::of(inst.layout.central(n))?,
+            None => inst,
+        };
+        Ok(std::sync::Arc::new(inst))
+    }
+
+    fn block_on<T>(
+        &self,
+        f: impl std::future::Future<Output = Result<T, String>>,
+    ) -> Result<T, String> {
+        observe::real_time_runtime()
+            .map_err(|e| e.to_string())?
+            .block_on(f)
+    }
 }
 
 impl Field {
@@ -311,6 +381,62 @@ fn run(cli: Cli) -> Result<(), String> {
                 .build()
                 .map_err(|e| e.to_string())?
                 .block_on(gateway_sim::cli::run(args))
+        }
+        Command::Status { grid, json } => {
+            let inst = grid.instrument()?;
+            let s = grid.block_on(ops::status(&inst, &grid.gateways, &grid.db))?;
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&s).map_err(|e| e.to_string())?
+                );
+            } else {
+                let st = &s.start;
+                println!(
+                    "{} FPUs: {} silent, {} new, {} contradicting the database, {} were moving, {} interrupted moves, {} interrupted uploads discarded, {} fixed",
+                    st.fpus,
+                    st.silent.len(),
+                    st.new.len(),
+                    st.mismatched.len(),
+                    st.were_moving.len(),
+                    st.interrupted_moves.len(),
+                    st.interrupted_uploads.len(),
+                    st.fixed.len()
+                );
+                println!("FPS: {:?}", s.fps);
+            }
+            Ok(())
+        }
+        Command::Calibrate {
+            grid,
+            alpha_deg,
+            beta_deg,
+            adopt_counts,
+        } => {
+            let inst = grid.instrument()?;
+            let delta = [
+                (alpha_deg * focal_plane::kinematics::ALPHA_STEPS_PER_DEGREE).round() as i32,
+                (beta_deg * focal_plane::kinematics::BETA_STEPS_PER_DEGREE).round() as i32,
+            ];
+            let at = grid.block_on(ops::calibrate(
+                &inst,
+                &grid.gateways,
+                &grid.db,
+                adopt_counts,
+                delta,
+            ))?;
+            println!(
+                "calibration move done: {} FPUs, first at {:?} steps",
+                at.len(),
+                at.first()
+            );
+            Ok(())
+        }
+        Command::Recover { grid } => {
+            let inst = grid.instrument()?;
+            let s = grid.block_on(ops::recover(&inst, &grid.gateways, &grid.db))?;
+            println!("recovered: {s:?}");
+            Ok(())
         }
         Command::Verify { paths, layout } => {
             let inst = Instrument::load(layout.as_deref())?;

@@ -1,6 +1,7 @@
 //! Verified moves: the state machine admits, the independent verifier checks the whole
-//! motion from the trusted positions, the database takes the path's envelope, then the
-//! upload and the SYNC execute; afterwards the measured counts collapse the envelopes.
+//! motion from the trusted positions, the upload, then the database takes the path's
+//! envelope (durably, before anything moves) and the SYNC execute; afterwards the
+//! measured counts collapse the envelopes.
 
 use focal_plane::kinematics;
 use fpu_firmware::wire::FpuState;
@@ -120,7 +121,28 @@ impl Controller {
         let allow_uninitialized = movers
             .iter()
             .any(|&f| !self.driver.core.fpus[f].status.referenced());
-        // Before anything moves: every FPU's tracked interval grows to its path.
+        self.note(format!(
+            "{label}: uploading {} segments to {} FPUs",
+            mv.segments(),
+            movers.len()
+        ));
+        let table: Vec<(usize, Vec<[i32; 2]>)> = movers
+            .iter()
+            .map(|&f| (f, mv.waveforms[f].clone()))
+            .collect();
+        let up: UploadReport = self
+            .driver
+            .config_motion(
+                &table,
+                UploadOptions {
+                    allow_uninitialized,
+                },
+            )
+            .await?;
+        report.upload_ms = up.elapsed_ms;
+        report.upload_repeats = (up.resends, up.retries);
+        // Uploaded; before anything moves, every FPU's tracked interval grows to its path
+        // (an upload cut short leaves the database as it was).
         let serials = self.serial_refs(&movers);
         self.db.update(&serials, (0.0, 0.0), |k, r| {
             let f = movers[k];
@@ -143,25 +165,9 @@ impl Controller {
             r.waveform = Some((mv.waveforms[f].clone(), false));
         })?;
         self.note(format!(
-            "{label}: envelope of {} FPUs written, uploading {} segments",
-            movers.len(),
-            mv.segments()
+            "{label}: envelopes of {} FPUs written",
+            movers.len()
         ));
-        let table: Vec<(usize, Vec<[i32; 2]>)> = movers
-            .iter()
-            .map(|&f| (f, mv.waveforms[f].clone()))
-            .collect();
-        let up: UploadReport = self
-            .driver
-            .config_motion(
-                &table,
-                UploadOptions {
-                    allow_uninitialized,
-                },
-            )
-            .await?;
-        report.upload_ms = up.elapsed_ms;
-        report.upload_repeats = (up.resends, up.retries);
         self.execute_loaded(label, &mut report).await?;
         Ok(report)
     }

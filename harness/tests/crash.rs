@@ -1,0 +1,216 @@
+//! A real process kill of the controller mid-upload and mid-move, then a restart on the
+//! same status database against the same (real-time) simulator process; and a second
+//! controller on the same database or the same grid refused.
+
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::Duration;
+
+const FPUS: &str = "380";
+
+fn fps() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_fps"))
+}
+
+/// `fps sim` on an ephemeral port, killed on drop.
+struct Sim {
+    child: Child,
+    address: String,
+}
+
+impl Sim {
+    fn start() -> Sim {
+        let mut child = fps()
+            .args(["sim", "--fpus", FPUS, "--port", "0", "--log-level", "warn"])
+            .stdout(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let out = BufReader::new(child.stdout.take().unwrap());
+        let mut address = None;
+        for line in out.lines() {
+            let line = line.unwrap();
+            if let Some(a) = line.strip_prefix("gateway 0 listening on ") {
+                address = Some(a.trim().to_string());
+                break;
+            }
+        }
+        Sim {
+            child,
+            address: address.expect("the simulator prints its address"),
+        }
+    }
+}
+
+impl Drop for Sim {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn controller(sim: &Sim, db: &std::path::Path, args: &[&str]) -> Command {
+    let mut c = fps();
+    c.args(args)
+        .args(["--gateways", &sim.address, "--fpus", FPUS, "--db"])
+        .arg(db);
+    c
+}
+
+/// Spawns `cmd` and returns once a line of its log contains `pattern`.
+fn spawn_until(mut cmd: Command, pattern: &'static str) -> Child {
+    let mut child = cmd
+        .args(["--log-level", "info"])
+        .stderr(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let err = BufReader::new(child.stderr.take().unwrap());
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        let mut seen = Vec::new();
+        for line in err.lines().map_while(Result::ok) {
+            if line.contains(pattern) {
+                let _ = tx.send(Ok(()));
+            }
+            seen.push(line);
+        }
+        let _ = tx.send(Err(seen.join("\n")));
+    });
+    match rx.recv_timeout(Duration::from_secs(60)) {
+        Ok(Ok(())) => child,
+        Ok(Err(log)) => panic!("no log line with {pattern:?}:\n{log}"),
+        Err(_) => panic!("no log line with {pattern:?} within a minute"),
+    }
+}
+
+fn status(sim: &Sim, db: &std::path::Path) -> serde_json::Value {
+    let out = controller(sim, db, &["status", "--json", "--log-level", "warn"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+fn all_at(v: &serde_json::Value, at: [i64; 2]) -> bool {
+    v["positions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|p| p[0].as_i64() == Some(at[0]) && p[1].as_i64() == Some(at[1]))
+}
+
+const CALIBRATE: [&str; 6] = [
+    "calibrate",
+    "--alpha-deg",
+    "120",
+    "--beta-deg",
+    "10",
+    "--adopt-counts",
+];
+/// 120° and 10° in steps.
+const DELTA: [i64; 2] = [13_668, 843];
+
+#[test]
+fn killed_mid_move_the_restart_finds_the_move_done_inside_its_envelope() {
+    let sim = Sim::start();
+    let db = tempfile::tempdir().unwrap();
+    let mut child = spawn_until(
+        controller(&sim, db.path(), &CALIBRATE),
+        "calibration: executing",
+    );
+    std::thread::sleep(Duration::from_secs(2));
+    child.kill().unwrap();
+    child.wait().unwrap();
+
+    let s = status(&sim, db.path());
+    let n: usize = FPUS.parse().unwrap();
+    assert_eq!(
+        s["start"]["were_moving"].as_array().unwrap().len(),
+        n,
+        "{}",
+        s["start"]
+    );
+    assert_eq!(s["start"]["interrupted_moves"].as_array().unwrap().len(), n);
+    assert!(s["start"]["mismatched"].as_array().unwrap().is_empty());
+    assert_eq!(s["fps"]["known"], true);
+    assert!(all_at(&s, DELTA), "{}", s["positions"]);
+    let r = &s["records"][0];
+    assert_eq!(
+        r["counters"]["moves"], 1,
+        "the interrupted move counted once: {r}"
+    );
+    assert_eq!(r["counters"]["datums"], 1);
+    assert!(r["waveform"].is_array(), "the waveform is kept");
+
+    let out = controller(&sim, db.path(), &["recover", "--log-level", "warn"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s = status(&sim, db.path());
+    assert!(all_at(&s, [0, 0]), "{}", s["positions"]);
+    assert_eq!(s["fps"]["initialised"], true);
+    assert_eq!(s["records"][0]["counters"]["datums"], 2);
+}
+
+#[test]
+fn killed_mid_upload_the_restart_discards_the_partial_waveforms_and_a_second_controller_is_refused()
+{
+    let sim = Sim::start();
+    let db = tempfile::tempdir().unwrap();
+    // The first confirmation round (25 of 59 segments) is on its way after ~0.1 s, the
+    // whole upload takes ~0.6 s.
+    let mut child = spawn_until(controller(&sim, db.path(), &CALIBRATE), "uploading");
+    std::thread::sleep(Duration::from_millis(200));
+    child.kill().unwrap();
+    child.wait().unwrap();
+
+    let s = status(&sim, db.path());
+    assert!(
+        !s["start"]["interrupted_uploads"]
+            .as_array()
+            .unwrap()
+            .is_empty(),
+        "{}",
+        s["start"]
+    );
+    assert!(
+        s["start"]["interrupted_moves"]
+            .as_array()
+            .unwrap()
+            .is_empty()
+    );
+    assert_eq!(s["fps"]["known"], true);
+    assert!(all_at(&s, [0, 0]), "nothing moved");
+    assert_eq!(s["records"][0]["counters"]["moves"], 0);
+
+    // The restarted calibration runs to its end; meanwhile a second controller is
+    // refused, on the same database and on the same grid with another database.
+    let mut child = spawn_until(
+        controller(&sim, db.path(), &CALIBRATE),
+        "calibration: executing",
+    );
+    let same_db = controller(&sim, db.path(), &["status"]).output().unwrap();
+    assert!(!same_db.status.success());
+    let text = String::from_utf8_lossy(&same_db.stderr);
+    assert!(text.contains("in use by another controller"), "{text}");
+    let other = tempfile::tempdir().unwrap();
+    let same_grid = controller(&sim, other.path(), &["status"])
+        .output()
+        .unwrap();
+    assert!(!same_grid.status.success());
+    let text = String::from_utf8_lossy(&same_grid.stderr);
+    assert!(text.contains("gateway 0"), "{text}");
+    assert!(child.wait().unwrap().success());
+    let s = status(&sim, db.path());
+    assert!(all_at(&s, DELTA), "{}", s["positions"]);
+    assert_eq!(s["records"][0]["counters"]["moves"], 1);
+}
