@@ -1,13 +1,16 @@
 //! The control software of a MOONS-like fibre positioner system.
 //!
+//! * [`driver`] — the grid driver: a sans-IO core (commands to framed bytes, replies into
+//!   a mirror of every FPU, pending commands and time-outs, the grid summary) and
+//!   [`driver::GridDriver`], the spec §7.3 operations over any tokio byte stream.
 //! * [`db`] — the LMDB status database: tracked position intervals, waveforms, counters,
-//!   health log; consistency with the firmware on start; one controller at a time.
-//! * [`driver`] — the grid driver's core without I/O: commands to framed bytes, replies
-//!   into a mirror of every FPU, pending commands and time-outs, the grid summary.
+//!   health log; one controller at a time.
 //! * [`fps`] — the FPS state machine (seed Table 2): which operation is allowed when.
-//! * [`plan`] — what a move is made of: motor rules and waveforms, independent
-//!   verification of a whole move, and the path-file format. (The planners themselves,
-//!   the grid driver, the status database and the FPS state machine come next.)
+//! * [`control`] — the FPS controller: driver, database and instrument model together;
+//!   start-up recall, verified moves, metrology, datum, initialisation, recovery.
+//! * [`plan`] — moves of the whole grid: the instrument model for planning, the planners
+//!   (Scrooge, DNF, recovery strategies), motor rules and waveforms, the independent
+//!   verification, path files.
 //!
 //! The controller shares only the protocol (`fpu-firmware`) and the instrument model
 //! (`focal-plane`) with the simulator.

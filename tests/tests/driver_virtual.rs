@@ -48,6 +48,14 @@ async fn full_cycle_on_the_real_grid_initialise_datum_upload_execute_reverse_exe
     assert_eq!(n, 1051);
     d.initialize_grid().await.unwrap();
     assert_eq!(d.grid_state(), GridState::Uninitialized);
+    // Command throughput: a PING to every FPU, all answered.
+    let t0 = d.now_ms();
+    d.ping(&[]).await.unwrap();
+    let ms = (d.now_ms() - t0).max(1);
+    eprintln!(
+        "ping of {n} FPUs answered in {ms} ms virtual: {:.0} commands/s",
+        n as f64 * 1000.0 / ms as f64
+    );
     let serials = d.serial_numbers(&[]).await.unwrap();
     assert_eq!(serials[17], "S00017");
     assert!(d.core.fpus.iter().all(|m| m.firmware.is_some()));
