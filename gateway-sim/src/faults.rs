@@ -8,7 +8,8 @@ use crate::node::Node;
 use crate::world::World;
 
 /// One fault.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Fault {
     /// Conductive parts of two neighbouring FPUs touch (or stop touching).
     ForceContact {
@@ -82,7 +83,8 @@ pub enum Fault {
 }
 
 /// Which FPUs a power fault hits.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Scope {
     /// One FPU.
     Fpu(usize),
@@ -95,13 +97,21 @@ pub enum Scope {
 }
 
 /// When a scheduled fault fires.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Trigger {
     /// At this virtual time.
     At(Ticks),
     /// When the first frame from an FPU with this code (e.g. 25 FINISHED_MOTION, or 2 the
     /// EXECUTE reply) is delivered on any bus.
     OnReplyCode(u8),
+    /// `delay` ticks after that first frame (e.g. 1.5 s into a move).
+    AfterReplyCode {
+        /// The reply code.
+        code: u8,
+        /// Ticks after it.
+        delay: Ticks,
+    },
 }
 
 /// A fault script line that cannot be read: its line number and what is wrong.
@@ -128,6 +138,7 @@ impl std::error::Error for ScriptError {}
 /// at 1500         power-off        fpu 12        # ms of virtual time
 /// at 1500         power-off        bus 1 3       # gateway 1, bus 3
 /// on 25           power-off        gateway 1     # when the first reply with code 25 arrives
+/// on 2+1500       power-on         gateway 1     # 1.5 s after the first EXECUTE reply
 /// at 3000         power-on         grid
 /// at 2500         contact          3 4           # FPUs 3 and 4 touch; `release 3 4` parts them
 /// at 2000         stuck            5 beta        # `unstick 5 beta`
@@ -183,10 +194,30 @@ pub fn parse_script(text: &str) -> Result<Vec<(Trigger, Fault)>, ScriptError> {
                     .checked_mul(10_000)
                     .ok_or_else(|| err(format!("time {} ms is too large", w[1])))?,
             ),
-            "on" => match num(1, "reply code")? {
-                c @ 0..=31 => Trigger::OnReplyCode(c as u8),
-                c => return Err(err(format!("reply code {c} is not a 5-bit code"))),
-            },
+            "on" => {
+                // `on CODE` or `on CODE+MS`.
+                let (code, delay) = match w[1].split_once('+') {
+                    Some((c, d)) => (c, Some(d)),
+                    None => (w[1], None),
+                };
+                let code = match code.parse::<u64>() {
+                    Ok(c @ 0..=31) => c as u8,
+                    _ => return Err(err(format!("reply code `{code}` is not a 5-bit code"))),
+                };
+                match delay {
+                    None => Trigger::OnReplyCode(code),
+                    Some(d) => Trigger::AfterReplyCode {
+                        code,
+                        delay: d
+                            .parse::<u64>()
+                            .ok()
+                            .and_then(|ms| ms.checked_mul(10_000))
+                            .ok_or_else(|| {
+                                err(format!("delay `{d}` is not a whole number of ms"))
+                            })?,
+                    },
+                }
+            }
             other => return Err(err(format!("`{other}`: a line starts with `at` or `on`"))),
         };
         let scope = |k: usize| -> Result<Scope, ScriptError> {
@@ -236,6 +267,9 @@ pub fn parse_script(text: &str) -> Result<Vec<(Trigger, Fault)>, ScriptError> {
             "trigger-delay" => Fault::TriggerDelay {
                 gateway: num(3, "gateway")? as usize,
                 ticks: num(4, "delay (µs)")? * 10,
+            },
+            "tcp-disconnect" => Fault::TcpDisconnect {
+                gateway: num(3, "gateway")? as usize,
             },
             "can-overflow" => Fault::CanOverflow {
                 fpu: num(3, "FPU")? as usize,

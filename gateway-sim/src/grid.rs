@@ -127,12 +127,15 @@ pub struct Grid {
     order: u64,
     next_tick: Ticks,
     rng: ChaCha8Rng,
+    /// The metrology camera's own noise stream: measuring never changes what the grid
+    /// does next (a replay without the measurements stays identical).
+    metrology_rng: ChaCha8Rng,
     /// Frames delivered on the buses, in order, with their bus and time (for recording).
     pub frame_log: Option<Vec<(Ticks, usize, CanFrame)>>,
     /// Every input, for recording: client bytes and applied faults with their times.
     pub input_log: Vec<Input>,
     scheduled: Vec<Fault>,
-    on_reply: Vec<(u8, Fault)>,
+    on_reply: Vec<(u8, Ticks, Fault)>,
     frame_loss: Vec<(f64, f64)>,
     /// Frames dropped or corrupted by injected faults.
     pub frames_lost: u64,
@@ -144,7 +147,8 @@ pub struct Grid {
 
 /// An input to the grid from outside, as recorded: everything a replay needs besides the
 /// layout and the configuration (which holds the seed).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Input {
     /// Bytes from a client.
     Client {
@@ -174,7 +178,7 @@ pub enum Input {
 }
 
 /// A run as recorded: its inputs in order and its end.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Recording {
     /// The inputs.
     pub inputs: Vec<Input>,
@@ -279,6 +283,7 @@ impl Grid {
                 .collect(),
             world,
             rng: ChaCha8Rng::seed_from_u64(config.seed),
+            metrology_rng: ChaCha8Rng::seed_from_u64(config.seed ^ 0x6d65_7472_6f6c_6f67),
             config,
             layout,
             by_address,
@@ -427,9 +432,15 @@ impl Grid {
                 }
                 if let SenderKey::Node(_) = from {
                     let code = frame.payload().get(1).map(|c| c & 0x1F);
-                    if let Some(k) = self.on_reply.iter().position(|(c, _)| Some(*c) == code) {
-                        let (_, fault) = self.on_reply.remove(k);
-                        self.apply_now(fault);
+                    if let Some(k) = self.on_reply.iter().position(|(c, _, _)| Some(*c) == code) {
+                        let (_, delay, fault) = self.on_reply.remove(k);
+                        if delay == 0 {
+                            self.apply_now(fault);
+                        } else {
+                            self.scheduled.push(fault);
+                            let index = self.scheduled.len() - 1;
+                            self.schedule(self.now + delay, Event::Fault { index });
+                        }
                     }
                 }
                 if let Some(log) = self.frame_log.as_mut() {
@@ -515,7 +526,8 @@ impl Grid {
                 let index = self.scheduled.len() - 1;
                 self.schedule(t.max(self.now), Event::Fault { index });
             }
-            Trigger::OnReplyCode(code) => self.on_reply.push((code, fault)),
+            Trigger::OnReplyCode(code) => self.on_reply.push((code, 0, fault)),
+            Trigger::AfterReplyCode { code, delay } => self.on_reply.push((code, delay, fault)),
         }
     }
 
@@ -610,8 +622,8 @@ impl Grid {
             let mut noisy = |p: focal_plane::Point| {
                 // Box–Muller from two uniform draws.
                 let (u1, u2): (f64, f64) = (
-                    self.rng.random::<f64>().max(f64::MIN_POSITIVE),
-                    self.rng.random(),
+                    self.metrology_rng.random::<f64>().max(f64::MIN_POSITIVE),
+                    self.metrology_rng.random(),
                 );
                 let r = sigma_mm * (-2.0 * u1.ln()).sqrt();
                 let t = std::f64::consts::TAU * u2;

@@ -277,6 +277,13 @@ impl VcanGrid {
             let due = match self.scheduled[k].0 {
                 Trigger::At(t) => t <= now,
                 Trigger::OnReplyCode(c) => reply_codes.contains(&c),
+                Trigger::AfterReplyCode { code, delay } => {
+                    if reply_codes.contains(&code) {
+                        // Due `delay` after the reply: becomes a timed fault.
+                        self.scheduled[k].0 = Trigger::At(now + delay);
+                    }
+                    false
+                }
             };
             if !due {
                 k += 1;

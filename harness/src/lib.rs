@@ -6,5 +6,6 @@ pub mod link;
 pub mod observe;
 pub mod ops;
 pub mod report;
+pub mod scenario;
 pub mod setup;
 pub mod sync;

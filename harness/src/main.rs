@@ -8,7 +8,7 @@ use controller::plan::pathfile::PathFile;
 use harness::observe::{self, Gateways, ObserveOptions};
 use harness::setup::{Instrument, Planner};
 use harness::sync;
-use harness::{ops, report};
+use harness::{ops, report, scenario};
 
 #[derive(Parser)]
 #[command(
@@ -135,6 +135,27 @@ enum Command {
     Recover {
         #[command(flatten)]
         grid: External,
+    },
+    /// Run a scenario (TOML: grid, move, fault timeline, expectations) through the FPS
+    /// controller on the simulator in virtual time; exit status 1 if an expectation fails.
+    /// The library is in harness/scenarios.
+    Scenario {
+        /// Scenario files.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Record the run (the simulator's inputs and every frame) for `fps replay`; with
+        /// several files, one recording per file named after it in this folder.
+        #[arg(long)]
+        record: Option<PathBuf>,
+        /// Write each outcome (JSON) into this folder.
+        #[arg(long)]
+        report: Option<PathBuf>,
+    },
+    /// Re-run a recorded scenario on a fresh simulator and compare every frame: reports the
+    /// first divergence (exit status 1), or that the run was reproduced exactly.
+    Replay {
+        /// A recording written by `fps scenario --record`.
+        recording: PathBuf,
     },
     /// Verify a path file independently (exact contact test, limits, motor rules).
     Verify {
@@ -437,6 +458,92 @@ fn run(cli: Cli) -> Result<(), String> {
             let s = grid.block_on(ops::recover(&inst, &grid.gateways, &grid.db))?;
             println!("recovered: {s:?}");
             Ok(())
+        }
+        Command::Scenario {
+            files,
+            record,
+            report: out,
+        } => {
+            let runtime = observe::virtual_runtime().map_err(|e| e.to_string())?;
+            let mut failed = 0;
+            for file in &files {
+                let (s, text) = scenario::load(file)?;
+                let base = file.parent().unwrap_or(std::path::Path::new("."));
+                let (o, rec) =
+                    match runtime.block_on(scenario::run(&s, &text, base, record.is_some())) {
+                        Ok(r) => r,
+                        Err(e) => {
+                            println!("{}: ERROR — {e}", file.display());
+                            failed += 1;
+                            continue;
+                        }
+                    };
+                println!(
+                    "{}: {} — move {}{}, {} unknown, recovered {}, {:.1} s virtual",
+                    file.display(),
+                    if o.passed() { "PASS" } else { "FAIL" },
+                    o.result,
+                    if o.named.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" ({} FPUs named)", o.named.len())
+                    },
+                    o.unknown,
+                    o.recovered,
+                    o.virtual_s
+                );
+                for f in &o.failures {
+                    println!("  expected: {f}");
+                }
+                failed += usize::from(!o.passed());
+                let stem = file
+                    .file_stem()
+                    .map_or("scenario".into(), |s| s.to_string_lossy().into_owned());
+                if let (Some(r), Some(rec)) = (&record, rec) {
+                    let path = if files.len() == 1 && r.extension().is_some() {
+                        r.clone()
+                    } else {
+                        std::fs::create_dir_all(r).map_err(|e| format!("{}: {e}", r.display()))?;
+                        r.join(format!("{stem}.recording.json"))
+                    };
+                    let text = serde_json::to_string(&rec).map_err(|e| e.to_string())?;
+                    std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+                    println!(
+                        "  recorded {} frames to {}",
+                        rec.frames.len(),
+                        path.display()
+                    );
+                }
+                if let Some(dir) = &out {
+                    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+                    let p = dir.join(format!("{stem}.json"));
+                    let text = serde_json::to_string_pretty(&o).map_err(|e| e.to_string())?;
+                    std::fs::write(&p, text).map_err(|e| format!("{}: {e}", p.display()))?;
+                }
+            }
+            if failed > 0 {
+                return Err(format!("{failed} of {} scenarios failed", files.len()));
+            }
+            Ok(())
+        }
+        Command::Replay { recording } => {
+            let text = std::fs::read_to_string(&recording)
+                .map_err(|e| format!("{}: {e}", recording.display()))?;
+            let rec: scenario::ScenarioRecording = serde_json::from_str(&text)
+                .map_err(|e| format!("{}: not a recording: {e}", recording.display()))?;
+            match scenario::replay(&rec)? {
+                Ok(n) => {
+                    println!("{}: {n} frames replayed, identical", recording.display());
+                    Ok(())
+                }
+                Err(d) => Err(format!(
+                    "{}: first divergence at frame {}: recorded {:?}, replayed {:?}",
+                    recording.display(),
+                    d.frame,
+                    d.recorded,
+                    d.replayed
+                )),
+            }
         }
         Command::Verify { paths, layout } => {
             let inst = Instrument::load(layout.as_deref())?;

@@ -47,6 +47,8 @@ pub struct Controller {
     pub engineering_override: bool,
     /// What the controller did, in order (also logged with `tracing`).
     pub journal: Vec<String>,
+    /// The last move loaded (what REVERSE plays backwards).
+    last_move: Option<crate::plan::Move>,
 }
 
 impl Controller {
@@ -93,6 +95,15 @@ impl Controller {
 
     fn serial_refs(&self, fpus: &[usize]) -> Vec<&str> {
         fpus.iter().map(|&f| self.serials[f].as_str()).collect()
+    }
+
+    /// Locks an FPU (LOCK_UNIT): from now on a fixed obstacle every plan must avoid.
+    pub async fn lock(&mut self, fpu: usize) -> Result<(), ControlError> {
+        self.driver.lock(fpu).await?;
+        self.knowledge[fpu].fixed = true;
+        self.note(format!("FPU {fpu} locked: a fixed obstacle"));
+        self.log_health(fpu, "locked")?;
+        Ok(())
     }
 
     /// Pings every FPU and writes the measured positions of the known ones: what the

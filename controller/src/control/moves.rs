@@ -130,6 +130,7 @@ impl Controller {
             .iter()
             .map(|&f| (f, mv.waveforms[f].clone()))
             .collect();
+        self.last_move = Some(mv.clone());
         let up: UploadReport = self
             .driver
             .config_motion(
@@ -263,10 +264,43 @@ impl Controller {
         Ok(())
     }
 
-    /// Plays the last move backwards (CAN REVERSE).
+    /// The verification gate: `Ok(false)` if the motion verifies from `start`, `Ok(true)`
+    /// if it does not but the engineering override lets it run (logged), else refused.
+    fn gate(&mut self, start: &[[i32; 2]], mv: &Move, label: &str) -> Result<bool, ControlError> {
+        let verdict = self.instrument.verifier.verify(start, mv);
+        if verdict.ok() {
+            return Ok(false);
+        }
+        let why = describe(&verdict);
+        if !self.engineering_override {
+            self.note(format!("{label}: refused, verification failed: {why}"));
+            return Err(ControlError::Unverified(why));
+        }
+        tracing::warn!("{label}: ENGINEERING OVERRIDE: running an unverified motion: {why}");
+        self.journal.push(format!(
+            "{label}: engineering override: unverified motion run: {why}"
+        ));
+        Ok(true)
+    }
+
+    /// Plays the last move backwards (CAN REVERSE), after verifying the reversed motion
+    /// from where the FPUs truly are (metrology may have corrected a position since).
     pub async fn reverse(&mut self) -> Result<MoveReport, ControlError> {
         self.admit(Operation::Reverse)?;
         let start = self.positions();
+        let Some(forward) = self.last_move.clone() else {
+            return Err(ControlError::Unverified(
+                "no move of this controller session to reverse".into(),
+            ));
+        };
+        let backward = Move {
+            waveforms: forward
+                .waveforms
+                .iter()
+                .map(|w| w.iter().rev().map(|s| [-s[0], -s[1]]).collect())
+                .collect(),
+        };
+        let overridden = self.gate(&start, &backward, "reverse")?;
         let fixed = self.fixed();
         let movers: Vec<usize> = (0..self.len()).filter(|&f| !fixed[f]).collect();
         let serials = self.serial_refs(&movers);
@@ -289,6 +323,8 @@ impl Controller {
         self.driver.reverse(&movers).await?;
         let mut report = MoveReport {
             fpus: movers.len(),
+            segments: backward.segments(),
+            overridden,
             ..MoveReport::default()
         };
         self.execute_loaded("reverse", &mut report).await?;

@@ -150,6 +150,7 @@ impl Controller {
             serials,
             engineering_override: false,
             journal: Vec::new(),
+            last_move: None,
         };
         for &f in &report.mismatched {
             let r = c.db.get(&c.serials[f])?.expect("checked above");

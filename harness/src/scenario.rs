@@ -1,0 +1,718 @@
+//! Scenarios: a grid, a move, a timeline of faults and what must happen — run through
+//! the FPS controller against the in-process simulator in virtual time, and judged.
+//!
+//! The format (TOML; every key but `name`, `grid`, `motion` and `expect` may be left out):
+//!
+//! ```toml
+//! name = "collision mid-move"
+//! description = "two neighbours touch half a second into a calibration move"
+//!
+//! # Top-level keys come before the first [table].
+//! broken = [5]          # FPUs locked before the move: fixed obstacles
+//! # Faults in the fault-script syntax of gateway-sim (`gateway_sim::parse_script`);
+//! # `at MS` counts from the start of the move (upload included), `on CODE+MS` from the
+//! # first FPU reply with that code (2: EXECUTE_MOTION, i.e. the motion started).
+//! faults = ["on 2+500 contact 0 1"]
+//! after_move = ["release 0 1"]     # faults applied when the move call returned
+//! # crash = { after_ms = 3000 }    # the controller dies that long into the move and
+//! #                                # restarts on the same status database
+//!
+//! [grid]
+//! fpus = 7              # the N FPUs nearest the centre of the generated grid …
+//! # layout = "path.cfg" # … or of a PAF layout (relative to the scenario file)
+//! seed = 1              # simulator seed (gateway jitter, gearboxes, metrology noise)
+//!
+//! [motion]              # either a planned observation …
+//! # targets = { density = 20.0, seed = 3, planner = "scrooge" }
+//! calibrate = { alpha_deg = 40.0, beta_deg = 60.0 }   # … or every FPU by the same angles
+//!
+//! [expect]
+//! move = "collision"    # ok, collision, limit-breach, timeout, aborted, no-connection,
+//!                       # can-overflow, step-timing, max-retries, crash (the planned
+//!                       # crash happened), refused, unverified
+//! named = [0, 1]        # FPUs the error must name (ranges as "380-449")
+//! unknown = 0           # FPUs UNKNOWN after the move
+//! metrology_corrected = []   # FPUs whose counts metrology must find wrong
+//! upload_repeated = false    # the upload needed resends or retries
+//! interrupted_moves = false  # the restart after a crash finds a move inside its envelope
+//! interrupted_uploads = false
+//! fixed_unmoved = [5]   # FPUs that must not have moved
+//! contacts = 0          # geometric contacts the simulated world saw
+//! recovered = true      # afterwards KNOWN, SAFE and INITIALISED (datum found)
+//! ```
+//!
+//! After the move the runner restarts the controller if it crashed or lost its
+//! connection, measures with metrology (restoring UNKNOWN FPUs, finding lost steps), goes
+//! home — the move reversed if it ran to its end, otherwise recovery (free commands, a
+//! verified SAFE move) — and initialises (near the datum, datum found), then checks the
+//! status database against the grid. `contacts` counts every contact the world saw, the
+//! forced ones of a `contact` fault included.
+
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use controller::control::{ControlError, Controller, StartReport};
+use controller::db::{StatusDb, TOLERANCE_DEG};
+use controller::driver::{DriverConfig, DriverError, GridDriver};
+use controller::plan::recovery::Strategy;
+use focal_plane::kinematics;
+use gateway_sim::{Fault, Grid, GridConfig, Recording, Trigger};
+use serde::{Deserialize, Serialize};
+
+use crate::setup::{Instrument, Planner};
+
+/// A scenario file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Name.
+    pub name: String,
+    /// What it shows.
+    #[serde(default)]
+    pub description: String,
+    /// The grid.
+    pub grid: GridSpec,
+    /// The move.
+    pub motion: MotionSpec,
+    /// FPUs locked before the move.
+    #[serde(default)]
+    pub broken: Vec<usize>,
+    /// Fault-script lines scheduled at the start of the move.
+    #[serde(default)]
+    pub faults: Vec<String>,
+    /// Fault-script faults (without a time) applied after the move.
+    #[serde(default)]
+    pub after_move: Vec<String>,
+    /// A controller crash mid-move.
+    pub crash: Option<Crash>,
+    /// What must happen.
+    pub expect: Expect,
+}
+
+/// The grid of a scenario.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GridSpec {
+    /// Only the N FPUs nearest the centre.
+    pub fpus: Option<usize>,
+    /// A PAF layout (default: the generated grid).
+    pub layout: Option<PathBuf>,
+    /// Simulator seed.
+    #[serde(default = "one")]
+    pub seed: u64,
+}
+
+fn one() -> u64 {
+    1
+}
+
+/// The move of a scenario.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MotionSpec {
+    /// A planned observation of a generated field.
+    pub targets: Option<TargetsSpec>,
+    /// Every FPU by the same angles.
+    pub calibrate: Option<CalibrateSpec>,
+}
+
+/// A generated field and its planner.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TargetsSpec {
+    /// Targets per arcmin².
+    pub density: f64,
+    /// Field and planner seed.
+    #[serde(default = "one")]
+    pub seed: u64,
+    /// Planner (scrooge, dnf).
+    #[serde(default = "scrooge")]
+    pub planner: String,
+}
+
+fn scrooge() -> String {
+    "scrooge".into()
+}
+
+/// A calibration move.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrateSpec {
+    /// Alpha turn (degrees).
+    pub alpha_deg: f64,
+    /// Beta turn (degrees).
+    pub beta_deg: f64,
+}
+
+/// A controller crash.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Crash {
+    /// Driver milliseconds after the move started.
+    pub after_ms: u64,
+}
+
+/// FPU ids: a number or a range "a-b".
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum Ids {
+    /// One FPU.
+    One(usize),
+    /// A range, both ends included.
+    Range(String),
+}
+
+fn expand(ids: &[Ids]) -> Result<Vec<usize>, String> {
+    let mut out = Vec::new();
+    for i in ids {
+        match i {
+            Ids::One(f) => out.push(*f),
+            Ids::Range(r) => {
+                let (a, b) = r
+                    .split_once('-')
+                    .and_then(|(a, b)| {
+                        Some((
+                            a.trim().parse::<usize>().ok()?,
+                            b.trim().parse::<usize>().ok()?,
+                        ))
+                    })
+                    .ok_or_else(|| format!("`{r}` is not an FPU range like \"380-449\""))?;
+                out.extend(a..=b);
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// What must happen.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Expect {
+    /// The move's result class.
+    #[serde(rename = "move")]
+    pub result: String,
+    /// FPUs the error must name.
+    #[serde(default)]
+    pub named: Vec<Ids>,
+    /// FPUs UNKNOWN after the move.
+    #[serde(default)]
+    pub unknown: usize,
+    /// FPUs metrology must find off their counts.
+    #[serde(default)]
+    pub metrology_corrected: Vec<Ids>,
+    /// The upload needed resends or retries.
+    #[serde(default)]
+    pub upload_repeated: bool,
+    /// The restart found a move inside its envelope.
+    #[serde(default)]
+    pub interrupted_moves: bool,
+    /// The restart found half-loaded waveforms.
+    #[serde(default)]
+    pub interrupted_uploads: bool,
+    /// FPUs that must not move.
+    #[serde(default)]
+    pub fixed_unmoved: Vec<Ids>,
+    /// Geometric contacts the world saw.
+    #[serde(default)]
+    pub contacts: usize,
+    /// KNOWN, SAFE and INITIALISED at the end.
+    #[serde(default = "yes")]
+    pub recovered: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// What happened.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Outcome {
+    /// Scenario name.
+    pub name: String,
+    /// The move's result class.
+    pub result: String,
+    /// The error, in words.
+    pub error: Option<String>,
+    /// FPUs the error named.
+    pub named: Vec<usize>,
+    /// FPUs UNKNOWN after the move.
+    pub unknown: usize,
+    /// Upload restarts and repeats.
+    pub upload_repeats: (u32, u32),
+    /// The restart's findings (after a crash or lost connection).
+    pub restart: Option<StartReport>,
+    /// FPUs metrology found off their counts.
+    pub metrology_corrected: Vec<usize>,
+    /// Geometric contacts the world saw.
+    pub contacts: usize,
+    /// KNOWN, SAFE, INITIALISED at the end.
+    pub recovered: bool,
+    /// Why recovery or initialisation failed.
+    pub recovery_error: Option<String>,
+    /// FPUs outside SAFE at the end (position in steps).
+    pub not_safe: Vec<(usize, [i32; 2])>,
+    /// Database records that disagree with the grid at the end.
+    pub database_mismatches: Vec<usize>,
+    /// The controller's journal.
+    pub journal: Vec<String>,
+    /// Expectations not met (empty: passed).
+    pub failures: Vec<String>,
+    /// Virtual seconds the scenario took.
+    pub virtual_s: f64,
+}
+
+impl Outcome {
+    /// Whether every expectation held.
+    pub fn passed(&self) -> bool {
+        self.failures.is_empty()
+    }
+}
+
+/// A run recorded for replay: the scenario, and the simulator's inputs and frames.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ScenarioRecording {
+    /// Format version.
+    pub version: u32,
+    /// The scenario file's text.
+    pub scenario: String,
+    /// Where it was read (layouts are relative to it).
+    pub base: PathBuf,
+    /// The simulator's inputs.
+    pub recording: Recording,
+    /// Every CAN frame delivered: time (ticks), global bus, identifier, payload.
+    pub frames: Vec<(u64, usize, u16, Vec<u8>)>,
+}
+
+/// Reads a scenario file.
+pub fn load(path: &Path) -> Result<(Scenario, String), String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let s = parse(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok((s, text))
+}
+
+/// Parses and checks a scenario.
+pub fn parse(text: &str) -> Result<Scenario, String> {
+    let s: Scenario = toml::from_str(text).map_err(|e| e.to_string())?;
+    if s.motion.targets.is_some() == s.motion.calibrate.is_some() {
+        return Err("[motion] needs exactly one of `targets` and `calibrate`".into());
+    }
+    faults(&s)?;
+    after_move(&s)?;
+    for ids in [
+        &s.expect.named,
+        &s.expect.metrology_corrected,
+        &s.expect.fixed_unmoved,
+    ] {
+        expand(ids)?;
+    }
+    if let Some(t) = &s.motion.targets {
+        t.planner.parse::<Planner>()?;
+    }
+    Ok(s)
+}
+
+fn faults(s: &Scenario) -> Result<Vec<(Trigger, Fault)>, String> {
+    gateway_sim::parse_script(&s.faults.join("\n")).map_err(|e| format!("faults: {e}"))
+}
+
+fn after_move(s: &Scenario) -> Result<Vec<Fault>, String> {
+    let lines: Vec<String> = s.after_move.iter().map(|l| format!("at 0 {l}")).collect();
+    Ok(gateway_sim::parse_script(&lines.join("\n"))
+        .map_err(|e| format!("after_move: {e}"))?
+        .into_iter()
+        .map(|(_, f)| f)
+        .collect())
+}
+
+/// The class name of a controller error, as scenarios name it.
+pub fn class(e: &ControlError) -> String {
+    match e {
+        ControlError::Driver(d) => match d {
+            DriverError::Collision(_) => "collision",
+            DriverError::LimitBreach(_) => "limit-breach",
+            DriverError::Timeout(_) => "timeout",
+            DriverError::Aborted(_) => "aborted",
+            DriverError::NoConnection { .. } => "no-connection",
+            DriverError::CanOverflow(_) => "can-overflow",
+            DriverError::StepTiming(_) => "step-timing",
+            DriverError::MaxRetries(_) => "max-retries",
+            _ => "driver",
+        }
+        .into(),
+        ControlError::Refused(_) => "refused".into(),
+        ControlError::Unverified(_) => "unverified".into(),
+        _ => "controller".into(),
+    }
+}
+
+/// The simulated grid of a scenario run.
+struct Rig {
+    grid: Arc<Mutex<Grid>>,
+    stops: Vec<tokio::sync::oneshot::Sender<()>>,
+}
+
+impl Rig {
+    async fn connect(&mut self) -> Result<GridDriver, String> {
+        let n = self.grid.lock().expect("grid").nodes.len();
+        let (stop, rx) = tokio::sync::oneshot::channel();
+        let (pipes, _) = gateway_sim::server::in_memory(self.grid.clone(), rx);
+        self.stops.push(stop);
+        GridDriver::over(pipes, DriverConfig::new(n))
+            .await
+            .map_err(|e| e.to_string())
+    }
+}
+
+fn layout_of(s: &Scenario, base: &Path) -> Result<focal_plane::layout::Layout, String> {
+    let layout = match &s.grid.layout {
+        Some(p) => {
+            let p = base.join(p);
+            focal_plane::layout::Layout::read(&p).map_err(|e| format!("{}: {e}", p.display()))?
+        }
+        None => focal_plane::grid::moons_like(),
+    };
+    Ok(match s.grid.fpus {
+        Some(n) => layout.central(n),
+        None => layout,
+    })
+}
+
+/// Runs a scenario (inside a paused tokio runtime: [`crate::observe::virtual_runtime`]);
+/// `base` is the directory layouts are relative to. With `record`, the simulator logs
+/// every frame for [`replay`].
+pub async fn run(
+    s: &Scenario,
+    text: &str,
+    base: &Path,
+    record: bool,
+) -> Result<(Outcome, Option<ScenarioRecording>), String> {
+    let layout = layout_of(s, base)?;
+    let inst = Arc::new(Instrument::of(layout.clone())?);
+    let config = GridConfig {
+        seed: s.grid.seed,
+        ..GridConfig::default()
+    };
+    let mut grid = Grid::new(layout, config).map_err(|e| e.to_string())?;
+    if record {
+        grid.frame_log = Some(Vec::new());
+    }
+    let mut rig = Rig {
+        grid: Arc::new(Mutex::new(grid)),
+        stops: Vec::new(),
+    };
+    let dir = tempfile::tempdir().map_err(|e| e.to_string())?;
+    let open = |dir: &Path| StatusDb::open(dir).map_err(|e| e.to_string());
+    let step = |phase: &'static str| move |e: ControlError| format!("{phase}: {e}");
+    let mut out = Outcome {
+        name: s.name.clone(),
+        ..Outcome::default()
+    };
+
+    let driver = rig.connect().await?;
+    let (mut c, _) = Controller::start(driver, open(dir.path())?, inst.clone())
+        .await
+        .map_err(step("start"))?;
+    let seen = rig.grid.lock().expect("grid").metrology_targets(0.012);
+    c.measure(&seen).await.map_err(step("metrology"))?;
+    c.initialise().await.map_err(step("initialise"))?;
+    for &f in &s.broken {
+        c.lock(f).await.map_err(step("lock"))?;
+    }
+    let before = c.positions();
+
+    let mv = match (&s.motion.targets, &s.motion.calibrate) {
+        (Some(t), _) => {
+            let planner: Planner = t.planner.parse()?;
+            let set = inst.targets(None, t.density, t.seed)?;
+            let fixed: Vec<usize> = (0..c.len()).filter(|&f| c.knowledge[f].fixed).collect();
+            let problem = controller::plan::Problem::from_targets(
+                &inst.layout,
+                &inst.zones,
+                &inst.neighbours,
+                &set,
+                c.positions(),
+                &fixed,
+            );
+            inst.plan(&problem, planner, t.seed)
+                .map_err(|e| format!("planning: {e}"))?
+                .mv
+        }
+        (_, Some(k)) => {
+            let delta = [
+                (k.alpha_deg * kinematics::ALPHA_STEPS_PER_DEGREE).round() as i32,
+                (k.beta_deg * kinematics::BETA_STEPS_PER_DEGREE).round() as i32,
+            ];
+            let start = c.positions();
+            let target: Vec<[i32; 2]> = (0..c.len())
+                .map(|f| {
+                    if c.knowledge[f].fixed {
+                        start[f]
+                    } else {
+                        [start[f][0] + delta[0], start[f][1] + delta[1]]
+                    }
+                })
+                .collect();
+            controller::plan::Move::direct(&start, &target, &c.driver.limits)
+        }
+        _ => unreachable!("checked by parse"),
+    };
+
+    {
+        let mut g = rig.grid.lock().expect("grid");
+        let now = g.now;
+        for (t, f) in faults(s)? {
+            let t = match t {
+                Trigger::At(at) => Trigger::At(now + at),
+                other => other,
+            };
+            g.schedule_fault(t, f);
+        }
+    }
+    let mut restart = false;
+    let result = match s.crash {
+        Some(crash) => {
+            let limit = Duration::from_millis(crash.after_ms);
+            match tokio::time::timeout(limit, c.move_to(&mv, "scenario move")).await {
+                Ok(r) => r.map(|_| ()),
+                Err(_) => {
+                    restart = true;
+                    out.result = "crash".into();
+                    Ok(())
+                }
+            }
+        }
+        None => c.move_to(&mv, "scenario move").await.map(|r| {
+            out.upload_repeats = r.upload_repeats;
+        }),
+    };
+    if let Err(e) = &result {
+        out.result = class(e);
+        out.error = Some(e.to_string());
+        if let ControlError::Driver(d) = e {
+            out.named = d.fpus();
+        }
+        restart |= matches!(e, ControlError::Driver(DriverError::NoConnection { .. }));
+    } else if out.result.is_empty() {
+        out.result = "ok".into();
+    }
+    out.unknown = c.knowledge.iter().filter(|k| k.unknown && !k.fixed).count();
+    {
+        let mut g = rig.grid.lock().expect("grid");
+        for f in after_move(s)? {
+            g.apply(f);
+        }
+    }
+    let mut journal = Vec::new();
+    if restart {
+        journal.append(&mut c.journal);
+        let fixed: Vec<usize> = s.broken.clone();
+        drop(c);
+        let driver = rig.connect().await?;
+        let (again, report) = Controller::start(driver, open(dir.path())?, inst.clone())
+            .await
+            .map_err(step("restart"))?;
+        c = again;
+        for f in fixed {
+            c.knowledge[f].fixed = true;
+        }
+        out.restart = Some(report);
+    }
+
+    let seen = rig.grid.lock().expect("grid").metrology_targets(0.012);
+    let m = c.measure(&seen).await.map_err(step("metrology"))?;
+    out.metrology_corrected = m.corrected.iter().map(|c| c.0).collect();
+    // After a move that ran to its end the way home is the move reversed (verified
+    // already); otherwise collided FPUs are freed and everyone goes to SAFE. Initialise
+    // then returns near the datum and finds it.
+    let reversed = out.result == "ok" && c.status().can_reverse && c.reverse().await.is_ok();
+    let home = if reversed {
+        Ok(())
+    } else {
+        // (A reverse the verification refuses — metrology moved an FPU's true start —
+        // falls back to recovery as well.)
+        c.recover(Strategy::Safe).await.map(|_| ())
+    };
+    let recovery = match home {
+        Ok(()) => c.initialise().await.map(|_| ()),
+        Err(e) => Err(e),
+    };
+    if let Err(e) = recovery {
+        out.recovery_error = Some(e.to_string());
+    }
+    let st = c.status();
+    out.recovered = out.recovery_error.is_none() && st.known && st.safe && st.initialised;
+    let at = c.positions();
+    out.not_safe = (0..c.len())
+        .filter(|&f| !kinematics::is_safe(controller::plan::verify::angles_of(at[f])))
+        .map(|f| (f, at[f]))
+        .collect();
+    for (f, p) in at.iter().enumerate() {
+        if c.knowledge[f].fixed {
+            continue;
+        }
+        let ok =
+            c.db.get(&c.serials[f])
+                .map_err(|e| e.to_string())?
+                .is_some_and(|r| {
+                    r.alpha.contains(kinematics::alpha_deg(p[0]), TOLERANCE_DEG)
+                        && r.beta.contains(kinematics::beta_deg(p[1]), TOLERANCE_DEG)
+                        && r.offset == c.knowledge[f].offset
+                });
+        if !ok {
+            out.database_mismatches.push(f);
+        }
+    }
+    out.contacts = rig.grid.lock().expect("grid").world.contacts.len();
+    out.virtual_s = c.driver.now_ms() as f64 / 1000.0;
+    journal.append(&mut c.journal);
+    out.journal = journal;
+    c.shutdown().await.map_err(step("shutdown"))?;
+
+    judge(s, &mut out, &before, &at)?;
+    let recording = record.then(|| {
+        let g = rig.grid.lock().expect("grid");
+        ScenarioRecording {
+            version: 1,
+            scenario: text.to_string(),
+            base: base.to_path_buf(),
+            recording: g.recording(),
+            frames: frames_of(g.frame_log.as_deref().unwrap_or(&[])),
+        }
+    });
+    Ok((out, recording))
+}
+
+fn frames_of(
+    log: &[(u64, usize, fpu_firmware::wire::CanFrame)],
+) -> Vec<(u64, usize, u16, Vec<u8>)> {
+    log.iter()
+        .map(|(t, bus, f)| (*t, *bus, f.raw_id(), f.payload().to_vec()))
+        .collect()
+}
+
+fn judge(
+    s: &Scenario,
+    out: &mut Outcome,
+    before: &[[i32; 2]],
+    after: &[[i32; 2]],
+) -> Result<(), String> {
+    let e = &s.expect;
+    let mut fail = |what: String| out.failures.push(what);
+    if out.result != e.result {
+        fail(format!(
+            "move: expected {}, got {} ({:?})",
+            e.result, out.result, out.error
+        ));
+    }
+    let named = expand(&e.named)?;
+    let missing: Vec<usize> = named
+        .iter()
+        .copied()
+        .filter(|f| !out.named.contains(f))
+        .collect();
+    if !missing.is_empty() {
+        fail(format!(
+            "the error should name FPUs {missing:?}, it named {:?}",
+            out.named
+        ));
+    }
+    if out.unknown != e.unknown {
+        fail(format!(
+            "{} FPUs UNKNOWN after the move, expected {}",
+            out.unknown, e.unknown
+        ));
+    }
+    let corrected = expand(&e.metrology_corrected)?;
+    if corrected != out.metrology_corrected {
+        fail(format!(
+            "metrology corrected {:?}, expected {corrected:?}",
+            out.metrology_corrected
+        ));
+    }
+    let repeated = out.upload_repeats != (0, 0);
+    if repeated != e.upload_repeated {
+        fail(format!(
+            "upload repeats {:?}, expected repeated = {}",
+            out.upload_repeats, e.upload_repeated
+        ));
+    }
+    let restart = out.restart.clone().unwrap_or_default();
+    if e.interrupted_moves == restart.interrupted_moves.is_empty() {
+        fail(format!(
+            "interrupted moves at restart {:?}",
+            restart.interrupted_moves.len()
+        ));
+    }
+    if e.interrupted_uploads == restart.interrupted_uploads.is_empty() {
+        fail(format!(
+            "interrupted uploads at restart {:?}",
+            restart.interrupted_uploads.len()
+        ));
+    }
+    for f in expand(&e.fixed_unmoved)? {
+        if before.get(f) != after.get(f) {
+            fail(format!(
+                "fixed FPU {f} moved from {:?} to {:?}",
+                before.get(f),
+                after.get(f)
+            ));
+        }
+    }
+    if out.contacts != e.contacts {
+        fail(format!(
+            "{} contacts in the world, expected {}",
+            out.contacts, e.contacts
+        ));
+    }
+    if out.recovered != e.recovered {
+        fail(format!(
+            "recovered = {}, expected {} ({})",
+            out.recovered,
+            e.recovered,
+            out.recovery_error.as_deref().unwrap_or("")
+        ));
+    }
+    if !out.database_mismatches.is_empty() {
+        fail(format!(
+            "database disagrees with the grid on {:?}",
+            out.database_mismatches
+        ));
+    }
+    Ok(())
+}
+
+/// The first difference between a recorded run and its replay.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Divergence {
+    /// Index of the frame.
+    pub frame: usize,
+    /// Recorded (time, bus, id, payload), if any.
+    pub recorded: Option<(u64, usize, u16, Vec<u8>)>,
+    /// Replayed, if any.
+    pub replayed: Option<(u64, usize, u16, Vec<u8>)>,
+}
+
+/// Re-runs a recording's simulator inputs on a fresh grid and compares every frame;
+/// `Ok(frames)` if identical, else the first divergence.
+pub fn replay(r: &ScenarioRecording) -> Result<Result<usize, Divergence>, String> {
+    let s = parse(&r.scenario)?;
+    let layout = layout_of(&s, &r.base)?;
+    let config = GridConfig {
+        seed: s.grid.seed,
+        ..GridConfig::default()
+    };
+    let g = Grid::replay(layout, config, &r.recording).map_err(|e| e.to_string())?;
+    let again = frames_of(g.frame_log.as_deref().unwrap_or(&[]));
+    let n = again.len().max(r.frames.len());
+    for k in 0..n {
+        if again.get(k) != r.frames.get(k) {
+            return Ok(Err(Divergence {
+                frame: k,
+                recorded: r.frames.get(k).cloned(),
+                replayed: again.get(k).cloned(),
+            }));
+        }
+    }
+    Ok(Ok(n))
+}

@@ -1,0 +1,146 @@
+//! The scenario library passes its expectations; a recording replays without divergence
+//! and a tampered one reports its first divergence; malformed scenarios are named.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use harness::observe::virtual_runtime;
+use harness::scenario::{self, ScenarioRecording};
+
+fn library() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios")
+}
+
+fn files() -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(library())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    v.sort();
+    v
+}
+
+fn run(path: &Path, record: bool) -> (scenario::Outcome, Option<ScenarioRecording>) {
+    let (s, text) = scenario::load(path).unwrap();
+    virtual_runtime()
+        .unwrap()
+        .block_on(scenario::run(&s, &text, &library(), record))
+        .unwrap()
+}
+
+#[test]
+fn every_library_scenario_passes() {
+    let files = files();
+    let names: Vec<String> = files
+        .iter()
+        .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
+        .collect();
+    for needed in [
+        "collision-mid-move",
+        "pincer",
+        "broken-fpu",
+        "gateway-power-failure",
+        "grid-power-failure",
+        "crash-mid-upload",
+        "crash-mid-move",
+        "tcp-drop",
+        "frame-loss",
+        "step-loss",
+        "broken-trigger",
+    ] {
+        assert!(names.iter().any(|n| n == needed), "library lacks {needed}");
+    }
+    for f in &files {
+        let (o, _) = run(f, false);
+        assert!(
+            o.passed(),
+            "{}: {:?}\n{:#?}",
+            f.display(),
+            o.failures,
+            o.journal
+        );
+    }
+}
+
+#[test]
+fn a_recording_replays_identically_and_a_tampered_one_diverges_where_it_was_changed() {
+    let (o, rec) = run(&library().join("collision-mid-move.toml"), true);
+    assert!(o.passed());
+    let rec = rec.unwrap();
+    assert!(rec.frames.len() > 500);
+    assert_eq!(scenario::replay(&rec).unwrap(), Ok(rec.frames.len()));
+
+    // One recorded frame changed: the replay reports exactly that frame.
+    let mut tampered = rec.clone();
+    let k = tampered.frames.len() / 2;
+    tampered.frames[k].3[0] ^= 0x40;
+    let d = scenario::replay(&tampered).unwrap().unwrap_err();
+    assert_eq!(d.frame, k);
+    assert_eq!(d.replayed.as_ref(), rec.frames.get(k));
+
+    // One input byte changed (a different command sent): the run itself diverges.
+    let mut tampered = rec.clone();
+    let input = tampered
+        .recording
+        .inputs
+        .iter_mut()
+        .rev()
+        .find_map(|i| match i {
+            gateway_sim::Input::Client { bytes, .. } if bytes.len() > 8 => Some(bytes),
+            _ => None,
+        })
+        .unwrap();
+    let at = input
+        .iter()
+        .rposition(|&b| b == 0x03)
+        .unwrap_or(input.len() - 1);
+    input.truncate(at.saturating_sub(4));
+    assert!(scenario::replay(&tampered).unwrap().is_err());
+
+    // Through the command line: a file on disk, identical, then tampered.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.json");
+    std::fs::write(&path, serde_json::to_string(&rec).unwrap()).unwrap();
+    let ok = fps().arg("replay").arg(&path).output().unwrap();
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    assert!(String::from_utf8_lossy(&ok.stdout).contains("identical"));
+    let mut bad = rec;
+    bad.frames[3].2 ^= 1;
+    std::fs::write(&path, serde_json::to_string(&bad).unwrap()).unwrap();
+    let out = fps().arg("replay").arg(&path).output().unwrap();
+    assert!(!out.status.success());
+    let text = String::from_utf8_lossy(&out.stderr);
+    assert!(text.contains("first divergence at frame 3"), "{text}");
+}
+
+fn fps() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_fps"))
+}
+
+#[test]
+fn malformed_scenarios_are_named() {
+    let base = "name = \"x\"\n[grid]\nfpus = 7\n[motion]\ncalibrate = { alpha_deg = 1.0, beta_deg = 1.0 }\n[expect]\nmove = \"ok\"\n";
+    assert!(scenario::parse(base).is_ok());
+    let unknown = base.replace("fpus = 7", "fpus = 7\ncolour = 3");
+    let e = scenario::parse(&unknown).unwrap_err();
+    assert!(e.contains("colour"), "{e}");
+    let bad_fault = format!("faults = [\"at 10 contact 1\"]\n{base}");
+    let e = scenario::parse(&bad_fault).unwrap_err();
+    assert!(e.contains("faults") && e.contains("line 1"), "{e}");
+    let both = base.replace("[motion]\n", "[motion]\ntargets = { density = 5.0 }\n");
+    assert!(scenario::parse(&both).unwrap_err().contains("exactly one"));
+    let range = base.replace("move = \"ok\"", "move = \"ok\"\nnamed = [\"4-x\"]");
+    assert!(scenario::parse(&range).unwrap_err().contains("4-x"));
+    // The command line names the file.
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("broken.toml");
+    std::fs::write(&p, unknown).unwrap();
+    let out = fps().arg("scenario").arg(&p).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("broken.toml"));
+}
