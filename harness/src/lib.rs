@@ -2,6 +2,8 @@
 //! observation cycle through the FPS controller (on the in-process simulator in virtual or
 //! real time, or on external gateways), sync-timing campaigns, and their reports.
 
+pub mod conformance;
+pub mod fpu;
 pub mod link;
 pub mod observe;
 pub mod ops;

@@ -157,6 +157,39 @@ enum Command {
         /// A recording written by `fps scenario --record`.
         recording: PathBuf,
     },
+    /// Send one command to one FPU (or a CAN broadcast to one bus) through the gateways
+    /// and print every decoded reply and message, with no driver-side checks. Commands:
+    /// ping, reset, version, serial, write-serial SN, lock, unlock, enable-move,
+    /// datum [cw|acw|auto] [both|alpha|beta] [no-timeout], segment A B [first] [last]
+    /// [confirm], execute, abort, reverse, repeat, free-beta cw|acw, free-alpha cw|acw,
+    /// protect-beta, protect-alpha, reset-steps A B, ustep L, ticks N, steps MIN MAX,
+    /// register ADDR, integrity.
+    Fpu {
+        #[command(flatten)]
+        grid: Gateway,
+        /// Driver id of the FPU.
+        #[arg(long, conflicts_with = "broadcast")]
+        fpu: Option<usize>,
+        /// Broadcast to GATEWAY:BUS instead.
+        #[arg(long, value_parser = parse_bus)]
+        broadcast: Option<(usize, u8)>,
+        /// The command and its arguments.
+        #[arg(required = true, num_args = 1.., allow_hyphen_values = true)]
+        command: Vec<String>,
+    },
+    /// The command × state conformance suite of spec §5.2 through the gateways: every
+    /// command in every state an operator can set up, a pass/fail table; exit status 1 on
+    /// any failure. Uses up to 24 FPUs at once (the same small moves from the datum).
+    Conformance {
+        #[command(flatten)]
+        grid: Gateway,
+        /// FPUs to use (driver ids; default: the first 24).
+        #[arg(long, value_delimiter = ',')]
+        under: Vec<usize>,
+        /// Write every cell as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// Verify a path file independently (exact contact test, limits, motor rules).
     Verify {
         /// The path file.
@@ -165,6 +198,47 @@ enum Command {
         #[arg(long)]
         layout: Option<PathBuf>,
     },
+}
+
+/// Gateways to talk to directly (no status database).
+#[derive(clap::Args)]
+struct Gateway {
+    /// Gateways, comma-separated host:port in gateway order.
+    #[arg(long, value_delimiter = ',', required = true)]
+    gateways: Vec<std::net::SocketAddr>,
+    /// FPUs in the grid (driver ids 0..N; default: the generated MOONS-like grid's).
+    #[arg(long)]
+    fpus: Option<usize>,
+}
+
+impl Gateway {
+    fn connect(&self) -> Result<(tokio::runtime::Runtime, controller::driver::GridDriver), String> {
+        let n = self
+            .fpus
+            .unwrap_or_else(|| focal_plane::grid::moons_like().units.len());
+        let rt = observe::real_time_runtime().map_err(|e| e.to_string())?;
+        let d = rt
+            .block_on(controller::driver::GridDriver::connect_tcp(
+                &self.gateways,
+                controller::driver::DriverConfig::new(n),
+            ))
+            .map_err(|e| e.to_string())?;
+        Ok((rt, d))
+    }
+}
+
+fn parse_bus(s: &str) -> Result<(usize, u8), String> {
+    let (g, b) = s.split_once(':').ok_or("GATEWAY:BUS, e.g. 0:3")?;
+    let g = g
+        .parse()
+        .map_err(|_| format!("gateway `{g}` is not a number"))?;
+    let b: u8 = b
+        .parse()
+        .map_err(|_| format!("bus `{b}` is not a number"))?;
+    if b > 4 {
+        return Err(format!("bus {b}: a gateway has buses 0..4"));
+    }
+    Ok((g, b))
 }
 
 /// A grid on external gateways, and the controller's status database.
@@ -543,6 +617,55 @@ fn run(cli: Cli) -> Result<(), String> {
                     d.recorded,
                     d.replayed
                 )),
+            }
+        }
+        Command::Fpu {
+            grid,
+            fpu,
+            broadcast,
+            command,
+        } => {
+            let request = harness::fpu::parse(&command)?;
+            let to = match (fpu, broadcast) {
+                (Some(f), _) => harness::fpu::Target::Fpu(f),
+                (_, Some((g, b))) => harness::fpu::Target::Bus(g, b),
+                _ => return Err("give --fpu ID or --broadcast GATEWAY:BUS".into()),
+            };
+            let (rt, mut d) = grid.connect()?;
+            for line in rt.block_on(harness::fpu::send(&mut d, to, request))? {
+                println!("{line}");
+            }
+            Ok(())
+        }
+        Command::Conformance { grid, under, json } => {
+            let (rt, mut d) = grid.connect()?;
+            let fpus: Vec<usize> = if under.is_empty() {
+                (0..d.core.fpus.len().min(24)).collect()
+            } else {
+                under
+            };
+            let cells = rt.block_on(harness::conformance::run(&mut d, &fpus))?;
+            print!("{}", harness::conformance::table(&cells));
+            let failed: Vec<_> = cells.iter().filter(|c| !c.pass).collect();
+            for c in &failed {
+                println!(
+                    "FAIL {} in {} (FPU {}): expected {}, got {}",
+                    c.command, c.state, c.fpu, c.expected, c.got
+                );
+            }
+            if let Some(p) = json {
+                let text = serde_json::to_string_pretty(&cells).map_err(|e| e.to_string())?;
+                std::fs::write(&p, text).map_err(|e| format!("{}: {e}", p.display()))?;
+            }
+            if failed.is_empty() {
+                println!("{} cells: all conform to spec §5.2", cells.len());
+                Ok(())
+            } else {
+                Err(format!(
+                    "{} of {} cells do not conform",
+                    failed.len(),
+                    cells.len()
+                ))
             }
         }
         Command::Verify { paths, layout } => {

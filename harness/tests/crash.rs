@@ -2,52 +2,16 @@
 //! same status database against the same (real-time) simulator process; and a second
 //! controller on the same database or the same grid refused.
 
+mod common;
+
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
 use std::time::Duration;
 
+use common::{Sim, fps};
+
 const FPUS: &str = "380";
-
-fn fps() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_fps"))
-}
-
-/// `fps sim` on an ephemeral port, killed on drop.
-struct Sim {
-    child: Child,
-    address: String,
-}
-
-impl Sim {
-    fn start() -> Sim {
-        let mut child = fps()
-            .args(["sim", "--fpus", FPUS, "--port", "0", "--log-level", "warn"])
-            .stdout(Stdio::piped())
-            .spawn()
-            .unwrap();
-        let out = BufReader::new(child.stdout.take().unwrap());
-        let mut address = None;
-        for line in out.lines() {
-            let line = line.unwrap();
-            if let Some(a) = line.strip_prefix("gateway 0 listening on ") {
-                address = Some(a.trim().to_string());
-                break;
-            }
-        }
-        Sim {
-            child,
-            address: address.expect("the simulator prints its address"),
-        }
-    }
-}
-
-impl Drop for Sim {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
 
 fn controller(sim: &Sim, db: &std::path::Path, args: &[&str]) -> Command {
     let mut c = fps();
@@ -117,7 +81,7 @@ const DELTA: [i64; 2] = [13_668, 843];
 
 #[test]
 fn killed_mid_move_the_restart_finds_the_move_done_inside_its_envelope() {
-    let sim = Sim::start();
+    let sim = Sim::start(FPUS);
     let db = tempfile::tempdir().unwrap();
     let mut child = spawn_until(
         controller(&sim, db.path(), &CALIBRATE),
@@ -164,7 +128,7 @@ fn killed_mid_move_the_restart_finds_the_move_done_inside_its_envelope() {
 #[test]
 fn killed_mid_upload_the_restart_discards_the_partial_waveforms_and_a_second_controller_is_refused()
 {
-    let sim = Sim::start();
+    let sim = Sim::start(FPUS);
     let db = tempfile::tempdir().unwrap();
     // The first confirmation round (25 of 59 segments) is on its way after ~0.1 s, the
     // whole upload takes ~0.6 s.

@@ -197,6 +197,13 @@ fn help_everywhere() {
         &["verify", "--help"],
         &["sim", "--help"],
         &["sync-test", "--help"],
+        &["status", "--help"],
+        &["calibrate", "--help"],
+        &["recover", "--help"],
+        &["scenario", "--help"],
+        &["replay", "--help"],
+        &["fpu", "--help"],
+        &["conformance", "--help"],
     ] {
         let out = fps().args(sub).output().unwrap();
         assert!(out.status.success());

@@ -175,6 +175,12 @@ impl GridDriver {
         self.settle_keeping_events().await
     }
 
+    /// As [`GridDriver::settle`], keeping the events gathered so far (the caller looks at
+    /// every reply of a batch in `core.events`).
+    pub async fn settle_events(&mut self) -> Result<(), DriverError> {
+        self.settle_keeping_events().await
+    }
+
     /// As [`GridDriver::settle`], keeping the events gathered so far.
     pub(super) async fn settle_keeping_events(&mut self) -> Result<(), DriverError> {
         loop {

@@ -1,0 +1,236 @@
+//! `fps fpu`: one command to one FPU (or a broadcast to a bus) through any gateway, and
+//! every reply decoded — for firmware developers. No driver-side checks: the FPU decides.
+
+use controller::driver::{Event, GridDriver};
+use fpu_firmware::wire::{
+    DatumFlags, Direction, MAX_STEPS_PER_SEGMENT, Reply, ReplyBody, Request, SegmentFlags,
+    SegmentWord, TICKS_PER_SEGMENT_RANGE,
+};
+
+/// The commands by name, with their arguments.
+pub const USAGE: &str = "ping | reset | version | serial | write-serial SN | lock | unlock | \
+enable-move | datum [cw|acw|auto] [both|alpha|beta] [no-timeout] | \
+segment ALPHA BETA [first] [last] [confirm] | execute | abort | reverse | repeat | \
+free-beta cw|acw | free-alpha cw|acw | protect-beta | protect-alpha | \
+reset-steps ALPHA BETA | ustep 1|2|4|8 | ticks N | steps MIN MAX | register ADDR | integrity";
+
+fn num<T: std::str::FromStr>(w: &[&str], k: usize, what: &str) -> Result<T, String> {
+    let s = w.get(k).ok_or_else(|| format!("`{}` needs {what}", w[0]))?;
+    s.parse()
+        .map_err(|_| format!("`{}`: {what} `{s}` is not a number", w[0]))
+}
+
+fn direction(w: &[&str]) -> Result<Direction, String> {
+    match w.get(1).copied() {
+        Some("cw") => Ok(Direction::Clockwise),
+        Some("acw") => Ok(Direction::AntiClockwise),
+        other => Err(format!("`{}` needs cw or acw, not {other:?}", w[0])),
+    }
+}
+
+/// Parses a command line like `datum acw beta` into a request.
+pub fn parse(words: &[String]) -> Result<Request, String> {
+    let w: Vec<&str> = words.iter().map(String::as_str).collect();
+    let Some(&name) = w.first() else {
+        return Err(format!("no command; one of: {USAGE}"));
+    };
+    let flag = |f: &str| w[1..].contains(&f);
+    Ok(match name {
+        "ping" => Request::PingFpu,
+        "reset" => Request::ResetFpu,
+        "version" => Request::GetFirmwareVersion,
+        "serial" => Request::ReadSerialNumber,
+        "write-serial" => {
+            let s = w.get(1).ok_or("`write-serial` needs a serial number")?;
+            if s.is_empty() || s.len() > 6 || !s.bytes().all(|b| (32..=126).contains(&b)) {
+                return Err(format!(
+                    "serial number `{s}`: 1 to 6 printable ASCII characters"
+                ));
+            }
+            let mut b = [0u8; 6];
+            b[..s.len()].copy_from_slice(s.as_bytes());
+            Request::WriteSerialNumber(b)
+        }
+        "lock" => Request::LockUnit,
+        "unlock" => Request::UnlockUnit,
+        "enable-move" => Request::EnableMove,
+        "datum" => Request::FindDatum(DatumFlags {
+            skip_alpha: flag("beta"),
+            skip_beta: flag("alpha"),
+            auto: flag("auto"),
+            beta_anticlockwise: flag("acw"),
+            no_timeout: flag("no-timeout"),
+        }),
+        "segment" => {
+            let (a, b): (i32, i32) = (num(&w, 1, "alpha steps")?, num(&w, 2, "beta steps")?);
+            let word = |v: i32| {
+                SegmentWord::from_steps(v, 62)
+                    .ok_or_else(|| format!("{v} steps do not fit a segment (|steps| < 16384)"))
+            };
+            Request::ConfigMotion {
+                flags: SegmentFlags {
+                    first: flag("first"),
+                    last: flag("last"),
+                    confirm: flag("confirm"),
+                },
+                alpha: word(a)?,
+                beta: word(b)?,
+            }
+        }
+        "execute" => Request::ExecuteMotion,
+        "abort" => Request::AbortMotion,
+        "reverse" => Request::ReverseMotion,
+        "repeat" => Request::RepeatMotion,
+        "free-beta" => Request::FreeBetaCollision(direction(&w)?),
+        "free-alpha" => Request::FreeAlphaLimitBreach(direction(&w)?),
+        "protect-beta" => Request::EnableBetaCollisionProtection,
+        "protect-alpha" => Request::EnableAlphaLimitProtection,
+        "reset-steps" => Request::ResetStepCounter {
+            alpha: num(&w, 1, "alpha count")?,
+            beta: num(&w, 2, "beta count")?,
+        },
+        "ustep" => match num::<u8>(&w, 1, "level")? {
+            l @ (1 | 2 | 4 | 8) => Request::SetUstepLevel(l),
+            l => return Err(format!("microstep level {l}: 1, 2, 4 or 8")),
+        },
+        "ticks" => {
+            let t: u32 = num(&w, 1, "ticks")?;
+            let (lo, hi) = TICKS_PER_SEGMENT_RANGE;
+            if !(lo..=hi).contains(&t) {
+                return Err(format!("ticks per segment {t}: {lo}..={hi}"));
+            }
+            Request::SetTicksPerSegment(t)
+        }
+        "steps" => {
+            let (min, max): (u16, u16) = (num(&w, 1, "minimum")?, num(&w, 2, "maximum")?);
+            if min == 0 || min > max || max > MAX_STEPS_PER_SEGMENT {
+                return Err(format!(
+                    "steps per segment {min}..{max}: need 1 ≤ min ≤ max ≤ {MAX_STEPS_PER_SEGMENT}"
+                ));
+            }
+            Request::SetStepsPerSegment { min, max }
+        }
+        "register" => {
+            let s = w.get(1).ok_or("`register` needs an address")?;
+            let address = match s.strip_prefix("0x") {
+                Some(h) => u16::from_str_radix(h, 16),
+                None => s.parse(),
+            }
+            .map_err(|_| format!("register address `{s}` is not a number"))?;
+            Request::ReadRegister { address }
+        }
+        "integrity" => Request::CheckIntegrity,
+        other => return Err(format!("unknown command `{other}`; one of: {USAGE}")),
+    })
+}
+
+/// One line per reply.
+pub fn describe(fpu: usize, r: &Reply) -> String {
+    let what = match (r.command(), r.message()) {
+        (Some(c), _) => format!("{c:?}"),
+        (_, Some(m)) => format!("{m:?}"),
+        _ => format!("code {}", r.code),
+    };
+    let body = match r.body {
+        ReplyBody::Standard {
+            state,
+            error,
+            alpha,
+            beta,
+        } => {
+            format!("state {state:?}, error {error:?}, counts alpha {alpha} beta {beta}")
+        }
+        ReplyBody::ConfigMotion {
+            state,
+            error,
+            segments,
+            waveform_error,
+        } => format!(
+            "state {state:?}, error {error:?}, {segments} segments stored, waveform {waveform_error:?}"
+        ),
+        ReplyBody::Register {
+            state,
+            error,
+            address,
+            value,
+        } => {
+            format!("state {state:?}, error {error:?}, register {address:#06x} = {value:#04x}")
+        }
+        ReplyBody::Integrity {
+            state,
+            error,
+            crc32,
+        } => {
+            format!("state {state:?}, error {error:?}, CRC32 {crc32:#010x}")
+        }
+        ReplyBody::Datum {
+            state,
+            error,
+            alpha_deviation,
+            beta_deviation,
+        } => format!(
+            "state {state:?}, error {error:?}, datum deviations alpha {alpha_deviation} beta {beta_deviation}"
+        ),
+        ReplyBody::FirmwareVersion {
+            major,
+            minor,
+            patch,
+            date,
+        } => {
+            format!("firmware {major}.{minor}.{patch}, built {date:?}")
+        }
+        ReplyBody::SerialNumber(s) => {
+            let end = s.iter().position(|&b| b == 0).unwrap_or(6);
+            format!("serial number {:?}", String::from_utf8_lossy(&s[..end]))
+        }
+    };
+    format!(
+        "FPU {fpu}: {what} (seq {}): {body}; status {:#06x}",
+        r.seq,
+        r.status.bits()
+    )
+}
+
+/// Sends `request` to `fpu`, or to every FPU of `(gateway, bus)`, and returns every reply
+/// and message until nothing is pending (motions and datum searches included).
+pub async fn send(d: &mut GridDriver, to: Target, request: Request) -> Result<Vec<String>, String> {
+    d.core.events.clear();
+    match to {
+        Target::Fpu(f) => {
+            d.select(&[f]).map_err(|e| e.to_string())?;
+            d.core.send(f, request);
+        }
+        Target::Bus(g, b) => {
+            if !d.core.buses().contains(&(g, b)) {
+                return Err(format!("gateway {g} bus {b} has no FPUs"));
+            }
+            d.core.broadcast(g, b, request);
+        }
+    }
+    let settled = d.settle_events().await;
+    let mut lines: Vec<String> = d
+        .core
+        .events
+        .iter()
+        .map(|e| match e {
+            Event::Reply { fpu, reply } => describe(*fpu, reply),
+            Event::Timeout { fpu, code } => format!("FPU {fpu}: no reply to {code:?} in time"),
+            Event::Unexpected { gateway, raw } => {
+                format!("gateway {gateway}: unexpected message {raw:02x?}")
+            }
+        })
+        .collect();
+    if let Err(e) = settled {
+        lines.push(format!("driver: {e}"));
+    }
+    Ok(lines)
+}
+
+/// Where `fps fpu` sends.
+#[derive(Debug, Clone, Copy)]
+pub enum Target {
+    /// One FPU (driver id).
+    Fpu(usize),
+    /// A CAN broadcast to one bus of one gateway.
+    Bus(usize, u8),
+}

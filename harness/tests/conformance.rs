@@ -1,0 +1,81 @@
+//! The §5.2 conformance suite through a gateway of the simulator (virtual time): our
+//! firmware passes every cell; and `fps fpu` / `fps conformance` over TCP.
+
+mod common;
+
+use std::sync::{Arc, Mutex};
+
+use common::{Sim, fps};
+
+use controller::driver::{DriverConfig, GridDriver};
+use gateway_sim::{Grid, GridConfig};
+use harness::conformance;
+use harness::observe::virtual_runtime;
+
+#[test]
+fn the_simulated_firmware_passes_every_cell_of_the_table() {
+    let cells = virtual_runtime().unwrap().block_on(async {
+        let n = 24;
+        let grid = Grid::new(
+            focal_plane::grid::moons_like().central(n),
+            GridConfig::default(),
+        )
+        .unwrap();
+        let grid = Arc::new(Mutex::new(grid));
+        let (_stop, rx) = tokio::sync::oneshot::channel();
+        let (pipes, _) = gateway_sim::server::in_memory(grid, rx);
+        let mut d = GridDriver::over(pipes, DriverConfig::new(n)).await.unwrap();
+        let fpus: Vec<usize> = (0..n).collect();
+        conformance::run(&mut d, &fpus).await.unwrap()
+    });
+    assert_eq!(cells.len(), conformance::STATES.len() * 24);
+    let failed: Vec<&conformance::Cell> = cells.iter().filter(|c| !c.pass).collect();
+    assert!(
+        failed.is_empty(),
+        "{}\n{failed:#?}",
+        conformance::table(&cells)
+    );
+}
+
+#[test]
+fn fps_fpu_and_fps_conformance_over_tcp() {
+    let sim = Sim::start("24");
+    // The subcommand, the gateways, then its own arguments (a command line ends `fps fpu`).
+    let run = |args: &[&str]| {
+        fps()
+            .arg(args[0])
+            .args(["--gateways", &sim.address, "--fpus", "24"])
+            .args(&args[1..])
+            .output()
+            .unwrap()
+    };
+    let out = run(&["fpu", "--fpu", "3", "datum"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("FPU 3: FindDatum") && text.contains("FinishedDatum (seq 1): state AtDatum"),
+        "{text}"
+    );
+    let out = run(&["fpu", "--broadcast", "0:0", "ping"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        text.lines().filter(|l| l.contains("PingFpu")).count(),
+        24,
+        "{text}"
+    );
+    let out = run(&["fpu", "--fpu", "3", "ustep", "3"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("1, 2, 4 or 8"));
+    let out = run(&["conformance"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.contains("240 cells: all conform"), "{text}");
+}
