@@ -7,6 +7,7 @@ pub mod fpu;
 pub mod link;
 pub mod observe;
 pub mod ops;
+pub mod progress;
 pub mod report;
 pub mod scenario;
 pub mod setup;

@@ -314,6 +314,7 @@ fn run(cli: Cli) -> Result<(), String> {
                     Gateways::Simulated
                 },
                 adopt_counts,
+                progress: harness::progress::wanted(),
                 ..ObserveOptions::default()
             };
             let runtime = if real_time || external {

@@ -54,6 +54,8 @@ pub struct ObserveOptions {
     pub adopt_counts: bool,
     /// Faults to schedule in the in-process simulator.
     pub faults: Vec<(Trigger, Fault)>,
+    /// Draw progress bars on standard error.
+    pub progress: bool,
 }
 
 impl Default for ObserveOptions {
@@ -67,6 +69,7 @@ impl Default for ObserveOptions {
             gateways: Gateways::Simulated,
             adopt_counts: false,
             faults: Vec::new(),
+            progress: false,
         }
     }
 }
@@ -243,6 +246,9 @@ pub async fn observe(
         }
     };
     let db = StatusDb::open(&dir).map_err(|e| ObserveError(e.to_string()))?;
+    if options.progress {
+        crate::progress::show(driver.progress());
+    }
     let mut phases = Phases::default();
     let secs = |ms: u64| ms as f64 / 1000.0;
 
@@ -275,9 +281,15 @@ pub async fn observe(
     phases.datum = secs(c.driver.now_ms() - t);
 
     let problem = problem_from(&inst, set, &c.positions(), &c.fixed());
+    let spinner = if options.progress {
+        crate::progress::spinner("planning and verification")
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
     let plan = inst
         .plan(&problem, options.planner, options.seed)
         .map_err(|e| ObserveError(format!("planning: {e}")))?;
+    spinner.finish_and_clear();
     let moved = c
         .move_to(&plan.mv, "observation")
         .await

@@ -40,6 +40,9 @@ pub async fn open(
     let driver = GridDriver::connect_tcp(gateways, DriverConfig::new(n))
         .await
         .map_err(|e| e.to_string())?;
+    if crate::progress::wanted() {
+        crate::progress::show(driver.progress());
+    }
     let (mut c, report) = Controller::start(driver, db, inst.clone())
         .await
         .map_err(|e| format!("start: {e}"))?;

@@ -40,6 +40,18 @@ impl Default for UploadPolicy {
 
 type Writer = Box<dyn AsyncWrite + Send + Unpin>;
 
+/// How far the running operation is, for progress displays: `done` of `total` (segments
+/// of an upload, FPUs whose motion or datum search finished).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Progress {
+    /// The operation: "upload", "motion", "datum".
+    pub what: &'static str,
+    /// Done so far.
+    pub done: u64,
+    /// Of.
+    pub total: u64,
+}
+
 /// A connected grid.
 pub struct GridDriver {
     /// The core (mirrors, pending commands, framing).
@@ -51,6 +63,10 @@ pub struct GridDriver {
     writers: Vec<Option<Writer>>,
     incoming: mpsc::UnboundedReceiver<Incoming>,
     start: Instant,
+    progress: tokio::sync::watch::Sender<Progress>,
+    /// While waiting: the operation whose progress is the number of FPUs no longer
+    /// waiting for a command of this code.
+    tracking: Option<(&'static str, fpu_firmware::wire::Code, u64)>,
 }
 
 impl GridDriver {
@@ -127,9 +143,36 @@ impl GridDriver {
             writers,
             incoming,
             start: Instant::now(),
+            progress: tokio::sync::watch::Sender::new(Progress::default()),
+            tracking: None,
         };
         d.flush().await?;
         Ok(d)
+    }
+
+    /// Progress of the running operation (a display reads it; nothing waits on it).
+    pub fn progress(&self) -> tokio::sync::watch::Receiver<Progress> {
+        self.progress.subscribe()
+    }
+
+    pub(super) fn report(&self, what: &'static str, done: u64, total: u64) {
+        self.progress.send_replace(Progress { what, done, total });
+    }
+
+    /// Reports, while waiting, how many of `total` FPUs no longer wait for `code`.
+    pub(super) fn track(&mut self, what: &'static str, code: fpu_firmware::wire::Code, total: usize) {
+        self.tracking = Some((what, code, total as u64));
+        self.report(what, 0, total as u64);
+    }
+
+    fn tick_progress(&self) {
+        if let Some((what, code, total)) = self.tracking {
+            let waiting = self.core.fpus.iter().filter(|m| m.is_pending(code)).count() as u64;
+            let done = total.saturating_sub(waiting);
+            if self.progress.borrow().done != done {
+                self.report(what, done, total);
+            }
+        }
     }
 
     /// Milliseconds since the driver connected (tokio's clock: virtual when paused).
@@ -203,6 +246,10 @@ impl GridDriver {
             while let Ok(m) = self.incoming.try_recv() {
                 self.take(m)?;
             }
+            self.tick_progress();
+        }
+        if let Some((what, _, total)) = self.tracking.take() {
+            self.report(what, total, total);
         }
         let timed_out = self.timed_out();
         if !timed_out.is_empty() {

@@ -18,7 +18,7 @@ mod upload;
 pub use core::{Driver, DriverConfig, Event, oversized};
 pub use delay::RepeatDelays;
 pub use error::DriverError;
-pub use link::{GridDriver, UploadPolicy};
+pub use link::{GridDriver, Progress, UploadPolicy};
 pub use mirror::{FpuMirror, GridState, Pending};
 pub use ops::{ArmSelection, CLOCKWISE_BETA_FLOOR, DatumOptions, Dispatch, SearchMode};
 pub use timeouts::timeout_ms;

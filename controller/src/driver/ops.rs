@@ -300,6 +300,7 @@ impl GridDriver {
             };
             self.core.send(f, Request::FindDatum(flags));
         }
+        self.track("datum", Code::FindDatum, unlocked.len());
         self.settle().await?;
         let want: &[FpuState] = match options.arms {
             ArmSelection::Both => &[S::AtDatum],
@@ -351,6 +352,7 @@ impl GridDriver {
 
     /// Waits until the motions of `moving` (from [`GridDriver::start_execute`]) finished.
     pub async fn wait_motion(&mut self, moving: &[usize]) -> Result<(), DriverError> {
+        self.track("motion", Code::ExecuteMotion, moving.len());
         self.settle_keeping_events().await?;
         outcome(&self.core.fpus, moving, &[S::Resting])
     }

@@ -162,6 +162,7 @@ impl GridDriver {
                 continue;
             }
             self.settle().await.map_err(Attempt::Failed)?;
+            self.report("upload", k as u64 + 1, n as u64);
             let mut wrong = Vec::new();
             for &row in todo {
                 let fpu = table[row].0;
