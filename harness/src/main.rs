@@ -594,6 +594,16 @@ fn run(cli: Cli) -> Result<(), String> {
                     let p = dir.join(format!("{stem}.json"));
                     let text = serde_json::to_string_pretty(&o).map_err(|e| e.to_string())?;
                     std::fs::write(&p, text).map_err(|e| format!("{}: {e}", p.display()))?;
+                    if !o.named.is_empty() && !o.after_move.is_empty() {
+                        let inst = scenario::instrument(&s, base)?;
+                        let title = format!(
+                            "{}: {} (red: named FPUs, orange: their neighbours)",
+                            s.name, o.result
+                        );
+                        let svg = report::snapshot_svg(&inst, &o.after_move, &o.named, &title);
+                        let p = dir.join(format!("{stem}-snapshot.svg"));
+                        std::fs::write(&p, svg).map_err(|e| format!("{}: {e}", p.display()))?;
+                    }
                 }
             }
             if failed > 0 {

@@ -15,7 +15,11 @@ pub fn wanted() -> bool {
 }
 
 fn bar(p: &Progress) -> ProgressBar {
-    let unit = if p.what == "upload" { "segments" } else { "FPUs" };
+    let unit = if p.what == "upload" {
+        "segments"
+    } else {
+        "FPUs"
+    };
     let b = ProgressBar::new(p.total);
     b.set_style(
         ProgressStyle::with_template(&format!(
@@ -37,7 +41,9 @@ pub fn show(mut rx: watch::Receiver<Progress>) -> tokio::task::JoinHandle<()> {
             if p.total == 0 {
                 continue;
             }
-            let same = current.as_ref().is_some_and(|(w, b)| *w == p.what && b.length() == Some(p.total));
+            let same = current
+                .as_ref()
+                .is_some_and(|(w, b)| *w == p.what && b.length() == Some(p.total));
             if !same {
                 if let Some((_, b)) = current.take() {
                     b.finish();
@@ -60,7 +66,9 @@ pub fn spinner(message: &'static str) -> ProgressBar {
         return ProgressBar::hidden();
     }
     let s = ProgressBar::new_spinner();
-    s.set_style(ProgressStyle::with_template("{spinner} {msg} {elapsed}").expect("a valid template"));
+    s.set_style(
+        ProgressStyle::with_template("{spinner} {msg} {elapsed}").expect("a valid template"),
+    );
     s.set_message(message);
     s.enable_steady_tick(Duration::from_millis(100));
     s

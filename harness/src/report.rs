@@ -49,7 +49,68 @@ pub fn focal_plane_svg(inst: &Instrument, problem: &Problem, plan: &Plan, title:
     pic.render(2000)
 }
 
-/// Writes `summary.json`, `paths.json` and `focal-plane.svg` into `dir`.
+/// The planned paths: every FPU's fibre track over the move, coloured by outcome, on the
+/// FPUs drawn faintly at their start, with the targets.
+pub fn paths_svg(inst: &Instrument, problem: &Problem, plan: &Plan, title: &str) -> String {
+    let mut pic = Picture::new(title);
+    for (i, u) in inst.layout.units.iter().enumerate() {
+        pic.fpu(
+            &inst.geometry.arms[i],
+            &inst.zones,
+            angles_of(problem.start[i]),
+            "#c8c8c8",
+            &u.id.to_string(),
+        );
+    }
+    for (i, w) in plan.mv.waveforms.iter().enumerate() {
+        if w.iter().all(|s| *s == [0, 0]) {
+            continue;
+        }
+        let mut at = problem.start[i];
+        let arms = &inst.geometry.arms[i];
+        let mut track = vec![arms.fibre(angles_of(at))];
+        for s in w {
+            at = [at[0] + s[0], at[1] + s[1]];
+            track.push(arms.fibre(angles_of(at)));
+        }
+        pic.path(&track, colour(plan.results[i].outcome), 0.25);
+    }
+    for g in &problem.goals {
+        if let Goal::Target { point, .. } = g {
+            pic.point(*point, 0.4, "#000");
+        }
+    }
+    pic.render(2000)
+}
+
+/// A collision snapshot: the FPUs at `at` (steps), those named drawn red with their
+/// zones, their neighbours orange, everyone else grey.
+pub fn snapshot_svg(inst: &Instrument, at: &[[i32; 2]], named: &[usize], title: &str) -> String {
+    let mut pic = Picture::new(title);
+    let near: Vec<usize> = named
+        .iter()
+        .flat_map(|&f| inst.neighbours.nearest[f].iter().copied())
+        .collect();
+    for (i, u) in inst.layout.units.iter().enumerate() {
+        let c = if named.contains(&i) {
+            "#d02020"
+        } else if near.contains(&i) {
+            "#e08000"
+        } else {
+            "#b0b0b0"
+        };
+        pic.fpu(
+            &inst.geometry.arms[i],
+            &inst.zones,
+            angles_of(at[i]),
+            c,
+            &u.id.to_string(),
+        );
+    }
+    pic.render(2000)
+}
+
+/// Writes `summary.json`, `paths.json`, `focal-plane.svg` and `paths.svg` into `dir`.
 pub fn write(
     dir: &Path,
     inst: &Instrument,
@@ -78,5 +139,14 @@ pub fn write(
     put(
         "focal-plane.svg",
         focal_plane_svg(inst, problem, plan, &title),
+    )?;
+    put(
+        "paths.svg",
+        paths_svg(
+            inst,
+            problem,
+            plan,
+            &format!("{}: planned fibre paths", inst.layout.source),
+        ),
     )
 }

@@ -260,6 +260,9 @@ pub struct Outcome {
     pub failures: Vec<String>,
     /// Virtual seconds the scenario took.
     pub virtual_s: f64,
+    /// Where the controller had the FPUs when the move call returned (for the snapshot).
+    #[serde(skip)]
+    pub after_move: Vec<[i32; 2]>,
 }
 
 impl Outcome {
@@ -376,6 +379,11 @@ fn layout_of(s: &Scenario, base: &Path) -> Result<focal_plane::layout::Layout, S
         Some(n) => layout.central(n),
         None => layout,
     })
+}
+
+/// The instrument of a scenario (for its pictures).
+pub fn instrument(s: &Scenario, base: &Path) -> Result<Instrument, String> {
+    Instrument::of(layout_of(s, base)?)
 }
 
 /// Runs a scenario (inside a paused tokio runtime: [`crate::observe::virtual_runtime`]);
@@ -497,6 +505,7 @@ pub async fn run(
         out.result = "ok".into();
     }
     out.unknown = c.knowledge.iter().filter(|k| k.unknown && !k.fixed).count();
+    out.after_move = c.positions();
     {
         let mut g = rig.grid.lock().expect("grid");
         for f in after_move(s)? {

@@ -72,7 +72,7 @@ async fn full_cycle_on_the_real_grid_initialise_datum_upload_execute_reverse_exe
         .config_motion(&table(&mv), UploadOptions::default())
         .await
         .unwrap();
-    assert_eq!((report.resends, report.retries), (0, 0));
+    assert_eq!((report.resends, report.fpus_resent), (0, 0));
     assert_eq!(d.grid_state(), GridState::ReadyForward);
     // The bus-limited minimum: the busiest bus (76 FPUs) carries every segment frame of
     // 7 bytes and the confirmations of 6 bytes, at their worst-case stuffed lengths.
@@ -374,7 +374,7 @@ async fn lost_frames_are_resent_and_a_can_overflow_is_reported() {
         .unwrap();
     eprintln!("upload with frame loss: {report:?}");
     assert!(
-        report.resends + report.retries > 0,
+        report.resends > 0 && report.fpus_resent > 0,
         "frames were lost, so something was repeated"
     );
     assert_eq!(rig.driver.grid_state(), GridState::ReadyForward);
@@ -478,4 +478,32 @@ async fn step_timing_errors_are_their_own_class() {
     let got = rig.driver.execute(Dispatch::Sync, &[]).await;
     assert_eq!(got, Err(DriverError::StepTiming(vec![0])));
     let _ = MS;
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_full_table_of_256_segments_uploads_and_runs() {
+    let mut rig = datumed(3, vec![]).await;
+    let mut w = vec![[62, 0]; 256];
+    w[255] = [0, 0];
+    let table: Vec<(usize, Vec<[i32; 2]>)> = (0..3).map(|f| (f, w.clone())).collect();
+    let got = rig
+        .driver
+        .config_motion(&table, UploadOptions::default())
+        .await;
+    let m = &rig.driver.core.fpus[0];
+    assert!(
+        got.is_ok(),
+        "{got:?}: {:?} {} segments, waveform {:?}",
+        m.state,
+        m.segments,
+        m.waveform_status
+    );
+    rig.driver.execute(Dispatch::Sync, &[]).await.unwrap();
+    assert!(
+        rig.driver
+            .core
+            .fpus
+            .iter()
+            .all(|m| m.steps == [62 * 255, 0])
+    );
 }

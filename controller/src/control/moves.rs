@@ -20,9 +20,9 @@ pub struct MoveReport {
     pub segments: usize,
     /// FPUs addressed.
     pub fpus: usize,
-    /// Upload: resends, retries and driver milliseconds.
+    /// Upload driver milliseconds.
     pub upload_ms: u64,
-    /// Upload restarts and whole-call repeats.
+    /// Upload passes after the first, and FPUs re-sent in them.
     pub upload_repeats: (u32, u32),
     /// Driver milliseconds of the motion.
     pub motion_ms: u64,
@@ -141,7 +141,7 @@ impl Controller {
             )
             .await?;
         report.upload_ms = up.elapsed_ms;
-        report.upload_repeats = (up.resends, up.retries);
+        report.upload_repeats = (up.resends, up.fpus_resent);
         // Uploaded; before anything moves, every FPU's tracked interval grows to its path
         // (an upload cut short leaves the database as it was).
         let serials = self.serial_refs(&movers);

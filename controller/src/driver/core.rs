@@ -253,10 +253,12 @@ impl Driver {
         self.send_with(fpu, seq, request, confirm);
     }
 
-    /// Whether segment `k` of `n` asks for a reply.
+    /// Whether segment `k` of `n` asks for a reply (also the second to last of a full
+    /// 256-segment table, whose one-byte count saturates at 255).
     pub fn confirms(&self, k: usize, n: usize) -> bool {
         k == 0
             || k + 1 == n
+            || (n > 255 && k + 2 == n)
             || (self.config.confirm_every > 0 && k.is_multiple_of(self.config.confirm_every))
     }
 

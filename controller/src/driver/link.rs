@@ -23,18 +23,14 @@ enum Incoming {
 /// How often the driver repeats an upload (spec §6.4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct UploadPolicy {
-    /// Restarts from segment 0 when an FPU is not where a confirmed segment leaves it.
+    /// Passes that re-send, from segment 0, the FPUs a confirmed round found wrong or
+    /// silent (the MOONS driver: 10 restarts of everyone, then 5 repeats of the call).
     pub max_resend: u32,
-    /// Whole-call repeats after time-outs or exhausted resends, for the FPUs not ready.
-    pub max_retry: u32,
 }
 
 impl Default for UploadPolicy {
     fn default() -> Self {
-        UploadPolicy {
-            max_resend: 10,
-            max_retry: 5,
-        }
+        UploadPolicy { max_resend: 15 }
     }
 }
 
@@ -160,7 +156,12 @@ impl GridDriver {
     }
 
     /// Reports, while waiting, how many of `total` FPUs no longer wait for `code`.
-    pub(super) fn track(&mut self, what: &'static str, code: fpu_firmware::wire::Code, total: usize) {
+    pub(super) fn track(
+        &mut self,
+        what: &'static str,
+        code: fpu_firmware::wire::Code,
+        total: usize,
+    ) {
         self.tracking = Some((what, code, total as u64));
         self.report(what, 0, total as u64);
     }

@@ -25,26 +25,22 @@ pub struct UploadOptions {
 /// What an upload took.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct UploadReport {
-    /// Restarts from segment 0.
+    /// Passes after the first (each re-sends, from segment 0, only the FPUs that were
+    /// not where a confirmed round should have left them, or did not answer).
     pub resends: u32,
-    /// Whole-call repeats.
-    pub retries: u32,
+    /// FPUs re-sent, summed over the passes.
+    pub fpus_resent: u32,
     /// Driver milliseconds from the first frame to the last confirmation.
     pub elapsed_ms: u64,
-}
-
-/// Why one upload attempt stopped.
-enum Attempt {
-    /// FPUs that are not where a confirmed round should have left them.
-    Resend(Vec<usize>),
-    /// Time-outs or a lost connection.
-    Failed(DriverError),
 }
 
 impl GridDriver {
     /// Uploads `table` (driver id, waveform) after checking it; nothing is sent if any
     /// check fails. Locked FPUs are fixed obstacles: they are never addressed and do not
-    /// block the call.
+    /// block the call. An FPU found wrong at a confirmed round (a lost frame) or silent
+    /// drops out of the pass and starts again from segment 0 in the next one, up to
+    /// [`super::UploadPolicy::max_resend`] passes; the others carry on, so one lost frame
+    /// costs one FPU's upload, not the grid's.
     pub async fn config_motion(
         &mut self,
         table: &[(usize, Vec<[i32; 2]>)],
@@ -55,42 +51,23 @@ impl GridDriver {
         let mut report = UploadReport::default();
         let mut todo: Vec<usize> = (0..table.len()).collect();
         loop {
-            let mut resends = 0;
-            let err = loop {
-                match self.attempt(table, &todo).await {
-                    Ok(()) => {
-                        report.elapsed_ms = self.now_ms() - start;
-                        return Ok(report);
-                    }
-                    Err(Attempt::Resend(_)) if resends < self.upload.max_resend => {
-                        resends += 1;
-                        report.resends += 1;
-                    }
-                    Err(Attempt::Resend(fpus)) => break DriverError::MaxRetries(fpus),
-                    Err(Attempt::Failed(e @ DriverError::WaveformRejected { .. })) => {
-                        return Err(e);
-                    }
-                    Err(Attempt::Failed(e)) => break e,
-                }
-            };
-            let retryable = matches!(err, DriverError::Timeout(_) | DriverError::MaxRetries(_));
-            if !retryable || report.retries >= self.upload.max_retry {
-                return Err(err);
-            }
-            report.retries += 1;
-            // Re-ping so the mirrors are fresh, then repeat for the FPUs not yet ready.
-            self.ping(&todo.iter().map(|&k| table[k].0).collect::<Vec<_>>())
-                .await
-                .ok();
-            todo.retain(|&k| {
-                let (f, w) = &table[k];
-                let m = &self.core.fpus[*f];
-                !(m.state == S::ReadyForward && m.segments as usize == w.len())
-            });
-            if todo.is_empty() {
+            let (wrong, silent) = self.attempt(table, &todo).await?;
+            if wrong.is_empty() && silent.is_empty() {
                 report.elapsed_ms = self.now_ms() - start;
                 return Ok(report);
             }
+            let fpus = |rows: &[usize]| rows.iter().map(|&r| table[r].0).collect::<Vec<_>>();
+            if report.resends >= self.upload.max_resend {
+                return Err(if wrong.is_empty() {
+                    DriverError::Timeout(fpus(&silent))
+                } else {
+                    DriverError::MaxRetries(fpus(&[wrong, silent].concat()))
+                });
+            }
+            todo = [wrong, silent].concat();
+            todo.sort_unstable();
+            report.resends += 1;
+            report.fpus_resent += todo.len() as u32;
         }
     }
 
@@ -146,46 +123,72 @@ impl GridDriver {
         Ok(())
     }
 
-    /// One pass over the segments for the table rows in `todo`.
+    /// One pass over the segments for the table rows in `todo`: the rows that went
+    /// wrong and the rows that fell silent drop out on the way and are returned.
     async fn attempt(
         &mut self,
         table: &[(usize, Vec<[i32; 2]>)],
         todo: &[usize],
-    ) -> Result<(), Attempt> {
+    ) -> Result<(Vec<usize>, Vec<usize>), DriverError> {
         let n = table[todo[0]].1.len();
+        let mut active = todo.to_vec();
+        let (mut wrong, mut silent) = (Vec::new(), Vec::new());
         for k in 0..n {
-            for &row in todo {
+            for &row in &active {
                 let (f, w) = &table[row];
                 self.core.segment(*f, w, k);
             }
             if !self.core.confirms(k, n) {
                 continue;
             }
-            self.settle().await.map_err(Attempt::Failed)?;
-            self.report("upload", k as u64 + 1, n as u64);
-            let mut wrong = Vec::new();
-            for &row in todo {
+            match self.settle().await {
+                Ok(()) => {}
+                Err(DriverError::Timeout(fpus)) => {
+                    active.retain(|&row| {
+                        let gone = fpus.contains(&table[row].0);
+                        if gone {
+                            silent.push(row);
+                        }
+                        !gone
+                    });
+                }
+                Err(e) => return Err(e),
+            }
+            let mut still = Vec::new();
+            for &row in &active {
                 let fpu = table[row].0;
                 let m = &self.core.fpus[fpu];
                 if m.waveform_status != WaveformError::Ok {
-                    return Err(Attempt::Failed(DriverError::WaveformRejected {
+                    return Err(DriverError::WaveformRejected {
                         fpu,
                         status: m.waveform_status,
-                    }));
+                    });
                 }
                 let fine = if k + 1 == n {
-                    m.state == S::ReadyForward && m.segments as usize == n
+                    m.state == S::ReadyForward && stored(m.segments, n)
                 } else {
-                    m.state == S::Loading
+                    m.state == S::Loading && m.segments as usize == k + 1
                 };
-                if !fine {
-                    wrong.push(fpu);
+                if fine {
+                    still.push(row);
+                } else {
+                    wrong.push(row);
                 }
             }
-            if !wrong.is_empty() {
-                return Err(Attempt::Resend(wrong));
+            active = still;
+            self.report("upload", k as u64 + 1, n as u64);
+            if active.is_empty() {
+                break;
             }
         }
-        Ok(())
+        Ok((wrong, silent))
     }
+}
+
+/// Whether the reply's segment count says `n` segments are stored. The count is one
+/// byte: a full 256-segment table reads 255, so the core also confirms segment 254 of
+/// such a table (which must read 255 exactly) and the last one must leave the FPU
+/// READY_FORWARD — together they prove all 256 arrived.
+fn stored(count: u8, n: usize) -> bool {
+    count as usize == n.min(255)
 }
