@@ -112,6 +112,9 @@ pub struct Grid {
     /// The logic analyser: per FPU, when the first step pulse of its latest move falls
     /// due (exact, not rounded to the world tick). Clear it to measure the next start.
     pub first_steps: Vec<Option<Ticks>>,
+    /// The wall-clock instant the simulator processed each of those starts (in real-time
+    /// mode the process's own lag and jitter show here).
+    pub first_steps_wall: Vec<Option<std::time::Instant>>,
     /// Buses, gateway-major (`gateway * 5 + bus`).
     pub buses: Vec<CanBus>,
     /// Gateways.
@@ -276,6 +279,7 @@ impl Grid {
         Ok(Grid {
             now: 0,
             first_steps: vec![None; nodes.len()],
+            first_steps_wall: vec![None; nodes.len()],
             nodes,
             buses: vec![CanBus::default(); gateways * BUSES_PER_GATEWAY],
             gateways: (0..gateways)
@@ -469,6 +473,7 @@ impl Grid {
                             self.poll_node(i, outgoing);
                             if !was_moving && self.nodes[i].moving() {
                                 self.first_steps[i] = self.nodes[i].next_step();
+                                self.first_steps_wall[i] = Some(std::time::Instant::now());
                             }
                         }
                     }

@@ -103,6 +103,10 @@ enum Command {
         /// Report folder (sync.json, sync-histogram.svg).
         #[arg(long, default_value = "fps-report")]
         report: PathBuf,
+        /// Run the simulator in real time and time each start by the wall clock when the
+        /// process handled it: the spread of this process itself, scheduling included.
+        #[arg(long)]
+        real_time: bool,
     },
     /// Serve the simulated grid to external clients in real time (the real MOONS grid
     /// driver, or any EtherCAN client): gateways on TCP ports PORT..PORT+2.
@@ -430,6 +434,7 @@ fn run(cli: Cli) -> Result<(), String> {
             layout,
             seed,
             report: dir,
+            real_time,
         } => {
             let inst = Instrument::load(layout.as_deref())?;
             let options = sync::SyncOptions {
@@ -438,7 +443,14 @@ fn run(cli: Cli) -> Result<(), String> {
                 broken_line,
                 seed,
             };
-            let c = sync::campaign(&inst, &options).map_err(|e| e.to_string())?;
+            let c = if real_time {
+                observe::real_time_runtime()
+                    .map_err(|e| e.to_string())?
+                    .block_on(sync::campaign_real_time(&inst, &options))
+            } else {
+                sync::campaign(&inst, &options)
+            }
+            .map_err(|e| e.to_string())?;
             for r in c.runs.iter().filter(|r| r.flagged).take(20) {
                 println!(
                     "run {}: spread {:.1} µs, {} started, {} did not start",

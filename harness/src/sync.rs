@@ -80,19 +80,8 @@ pub struct Campaign {
 /// Runs a campaign on a simulated grid of `inst`'s layout.
 pub fn campaign(inst: &Instrument, o: &SyncOptions) -> Result<Campaign, ObserveError> {
     let n = inst.layout.units.len();
-    let mut config = GridConfig {
-        seed: o.seed,
-        ..GridConfig::default()
-    };
-    if let Some(g) = o.broken_line {
-        if !(1..=2).contains(&g) {
-            return Err(ObserveError(format!(
-                "--broken-line {g}: only the lines to gateways 1 and 2 exist (gateway 0 fires its own buses)"
-            )));
-        }
-        config.broken_line[g] = true;
-    }
-    let mut g = Grid::new(inst.layout.clone(), config).map_err(|e| ObserveError(e.to_string()))?;
+    let mut g =
+        Grid::new(inst.layout.clone(), grid_config(o)?).map_err(|e| ObserveError(e.to_string()))?;
     let mut d = Driver::new(DriverConfig::new(n));
     d.connect();
     for f in 0..n {
@@ -136,6 +125,85 @@ pub fn campaign(inst: &Instrument, o: &SyncOptions) -> Result<Campaign, ObserveE
         run_until_idle(&mut d, &mut g, 2_000);
     }
     Ok(summarise(n, o.threshold_us, runs))
+}
+
+/// The real-time variant: the simulator served in real time over pipes to the async
+/// driver, and each FPU's start timed by the wall clock at the moment the simulator
+/// processed it — the spread the process itself achieves (its scheduling included), not
+/// the modelled hardware's. Runs inside a tokio runtime on the wall clock.
+pub async fn campaign_real_time(
+    inst: &Instrument,
+    o: &SyncOptions,
+) -> Result<Campaign, ObserveError> {
+    use controller::driver::{DatumOptions, Dispatch, GridDriver, UploadOptions};
+    use std::sync::{Arc, Mutex};
+    let n = inst.layout.units.len();
+    let grid =
+        Grid::new(inst.layout.clone(), grid_config(o)?).map_err(|e| ObserveError(e.to_string()))?;
+    let grid = Arc::new(Mutex::new(grid));
+    let (_stop, rx) = tokio::sync::oneshot::channel();
+    let (pipes, _) = gateway_sim::server::in_memory(grid.clone(), rx);
+    let fail = |e: controller::driver::DriverError| ObserveError(e.to_string());
+    let mut d = GridDriver::over(pipes, DriverConfig::new(n))
+        .await
+        .map_err(fail)?;
+    d.ping(&[]).await.map_err(fail)?;
+    d.find_datum(&DatumOptions::default(), &[])
+        .await
+        .map_err(fail)?;
+    let table: Vec<(usize, Vec<[i32; 2]>)> = (0..n).map(|f| (f, vec![[62, 0]])).collect();
+    d.config_motion(&table, UploadOptions::default())
+        .await
+        .map_err(fail)?;
+    let mut runs = Vec::with_capacity(o.runs);
+    for run in 0..o.runs {
+        grid.lock()
+            .expect("grid")
+            .first_steps_wall
+            .iter_mut()
+            .for_each(|t| *t = None);
+        // A broken line leaves FPUs that never start: their motions time out, which is
+        // what the run then reports.
+        let _ = d.execute(Dispatch::Sync, &[]).await;
+        let times: Vec<std::time::Instant> = grid
+            .lock()
+            .expect("grid")
+            .first_steps_wall
+            .iter()
+            .flatten()
+            .copied()
+            .collect();
+        let spread = match (times.iter().min(), times.iter().max()) {
+            (Some(lo), Some(hi)) => hi.duration_since(*lo).as_secs_f64() * 1e6,
+            _ => 0.0,
+        };
+        let missing = n - times.len();
+        runs.push(SyncRun {
+            run,
+            spread_us: spread,
+            started: times.len(),
+            missing,
+            flagged: spread > o.threshold_us || missing > 0,
+        });
+        let _ = d.repeat(&[]).await;
+    }
+    Ok(summarise(n, o.threshold_us, runs))
+}
+
+fn grid_config(o: &SyncOptions) -> Result<GridConfig, ObserveError> {
+    let mut config = GridConfig {
+        seed: o.seed,
+        ..GridConfig::default()
+    };
+    if let Some(g) = o.broken_line {
+        if !(1..=2).contains(&g) {
+            return Err(ObserveError(format!(
+                "--broken-line {g}: only the lines to gateways 1 and 2 exist (gateway 0 fires its own buses)"
+            )));
+        }
+        config.broken_line[g] = true;
+    }
+    Ok(config)
 }
 
 fn summarise(fpus: usize, threshold_us: f64, runs: Vec<SyncRun>) -> Campaign {

@@ -56,3 +56,27 @@ fn spread_is_measured_and_a_broken_line_is_detected() {
     .unwrap_err();
     assert!(e.0.contains("gateways 1 and 2"), "{e}");
 }
+
+#[test]
+fn the_real_time_variant_times_the_process_itself() {
+    let inst = Instrument::of(focal_plane::grid::moons_like().central(450)).unwrap();
+    let rt = harness::observe::real_time_runtime().unwrap();
+    let ok = rt
+        .block_on(sync::campaign_real_time(
+            &inst,
+            &SyncOptions {
+                runs: 3,
+                threshold_us: 1e6,
+                ..SyncOptions::default()
+            },
+        ))
+        .unwrap();
+    assert!(
+        ok.runs.iter().all(|r| r.started == 450 && r.missing == 0),
+        "{:?}",
+        ok.runs
+    );
+    // The wall-clock spread is real: the process handles the starts one after another.
+    assert!(ok.worst_us > 0.0);
+    assert_eq!(ok.flagged, 0);
+}
