@@ -11,54 +11,23 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use controller::plan::Problem;
 use controller::plan::dnf::{self, DnfOptions};
-use controller::plan::engine::Geometry;
-use controller::plan::problem::{DATUM, Why};
-use controller::plan::rules::Limits;
+use controller::plan::instrument::Instrument;
+use controller::plan::problem::Why;
 use controller::plan::scrooge::{self, ScroogeOptions};
-use controller::plan::verify::Verifier;
 use focal_plane::generate;
 use focal_plane::layout::Layout;
-use focal_plane::neighbours::Neighbours;
 use focal_plane::targets::TargetSet;
-use focal_plane::zones::ZoneSet;
 
 fn data() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/moons")
 }
 
-struct Bench {
-    layout: Layout,
-    zones: ZoneSet,
-    neighbours: Neighbours,
-    geometry: Geometry,
-    verifier: Verifier,
-}
+/// The instrument a row plans on.
+type Bench = Instrument;
 
-impl Bench {
-    fn new(layout: Layout) -> Bench {
-        let zones = ZoneSet::from_params(&layout.params).expect("zones");
-        Bench {
-            neighbours: Neighbours::of(&layout),
-            geometry: Geometry::new(&layout, zones.clone(), Limits::default()),
-            verifier: Verifier::new(&layout, zones.clone(), Limits::default()),
-            zones,
-            layout,
-        }
-    }
-
-    fn problem(&self, set: &TargetSet) -> Problem {
-        let n = self.layout.units.len();
-        Problem::from_targets(
-            &self.layout,
-            &self.zones,
-            &self.neighbours,
-            set,
-            vec![DATUM; n],
-            &[],
-        )
-    }
+fn bench(layout: Layout) -> Bench {
+    Instrument::of(layout).expect("a layout with zones")
 }
 
 fn row(name: &str, b: &Bench, set: &TargetSet, planner: &str) {
@@ -142,7 +111,7 @@ fn main() {
         test_cases(&root);
         return;
     }
-    let real = Bench::new(read_layout(
+    let real = bench(read_layout(
         &root.join("layout/mpmcfgINSfps_2016_07_25.cfg"),
     ));
     let fields = if quick { 1..=3 } else { 1..=9 };
@@ -187,7 +156,7 @@ fn test_cases(root: &Path) {
     names.sort();
     for name in names {
         let family = name.split('_').nth(1).expect("family").to_string();
-        let b = Bench::new(read_layout(
+        let b = bench(read_layout(
             &cases.join(format!("config_{family}_cases.cfg")),
         ));
         let set = match TargetSet::read(&cases.join(&name), &b.layout) {

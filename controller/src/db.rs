@@ -94,6 +94,17 @@ pub struct FpuRecord {
 }
 
 impl FpuRecord {
+    /// Counts the recorded waveform as executed once: one move, its steps.
+    pub fn count_move(&mut self) {
+        self.counters.moves += 1;
+        if let Some((w, _)) = &self.waveform {
+            for s in w {
+                self.counters.steps[0] += s[0].unsigned_abs() as u64;
+                self.counters.steps[1] += s[1].unsigned_abs() as u64;
+            }
+        }
+    }
+
     /// A new record at known angles, with the MOONS default limits.
     pub fn new(serial: &str, alpha: f64, beta: f64) -> FpuRecord {
         FpuRecord {
@@ -258,13 +269,7 @@ impl StatusDb {
                 .get(&wtxn, serial)?
                 .unwrap_or_else(|| FpuRecord::new(serial, alpha, beta));
             if moved {
-                r.counters.moves += 1;
-                if let Some((w, _)) = &r.waveform {
-                    for s in w {
-                        r.counters.steps[0] += s[0].unsigned_abs() as u64;
-                        r.counters.steps[1] += s[1].unsigned_abs() as u64;
-                    }
-                }
+                r.count_move();
             }
             r.alpha = Interval::at(alpha);
             r.beta = Interval::at(beta);

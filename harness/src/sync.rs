@@ -54,6 +54,20 @@ pub struct SyncRun {
     pub flagged: bool,
 }
 
+impl SyncRun {
+    /// A run where `started` of `fpus` FPUs started within `spread_us`.
+    fn of(run: usize, spread_us: f64, started: usize, fpus: usize, threshold_us: f64) -> SyncRun {
+        let missing = fpus - started;
+        SyncRun {
+            run,
+            spread_us,
+            started,
+            missing,
+            flagged: spread_us > threshold_us || missing > 0,
+        }
+    }
+}
+
 /// A whole campaign.
 #[derive(Debug, Clone, Serialize)]
 pub struct Campaign {
@@ -111,14 +125,7 @@ pub fn campaign(inst: &Instrument, o: &SyncOptions) -> Result<Campaign, ObserveE
             (Some(lo), Some(hi)) => (hi - lo) as f64 / TICKS_PER_US,
             _ => 0.0,
         };
-        let missing = n - times.len();
-        runs.push(SyncRun {
-            run,
-            spread_us: spread,
-            started: times.len(),
-            missing,
-            flagged: spread > o.threshold_us || missing > 0,
-        });
+        runs.push(SyncRun::of(run, spread, times.len(), n, o.threshold_us));
         for f in 0..n {
             d.send(f, Request::RepeatMotion);
         }
@@ -177,14 +184,7 @@ pub async fn campaign_real_time(
             (Some(lo), Some(hi)) => hi.duration_since(*lo).as_secs_f64() * 1e6,
             _ => 0.0,
         };
-        let missing = n - times.len();
-        runs.push(SyncRun {
-            run,
-            spread_us: spread,
-            started: times.len(),
-            missing,
-            flagged: spread > o.threshold_us || missing > 0,
-        });
+        runs.push(SyncRun::of(run, spread, times.len(), n, o.threshold_us));
         let _ = d.repeat(&[]).await;
     }
     Ok(summarise(n, o.threshold_us, runs))

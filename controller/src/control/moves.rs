@@ -93,19 +93,7 @@ impl Controller {
             segments: mv.segments(),
             ..MoveReport::default()
         };
-        let verdict = self.instrument.verifier.verify(&start, mv);
-        if !verdict.ok() {
-            let why = describe(&verdict);
-            if !self.engineering_override {
-                self.note(format!("{label}: refused, verification failed: {why}"));
-                return Err(ControlError::Unverified(why));
-            }
-            tracing::warn!("{label}: ENGINEERING OVERRIDE: running an unverified motion: {why}");
-            self.journal.push(format!(
-                "{label}: engineering override: unverified motion run: {why}"
-            ));
-            report.overridden = true;
-        }
+        report.overridden = self.gate(&start, mv, label)?;
         let movers: Vec<usize> = (0..n).filter(|&f| !fixed[f]).collect();
         report.fpus = movers.len();
         // Unreferenced FPUs (restored by metrology after a power failure) and aborted

@@ -202,13 +202,7 @@ impl Controller {
             let f = fpus[k];
             r.referenced = mirrors[f].status.referenced();
             if moved {
-                r.counters.moves += 1;
-                if let Some((w, _)) = &r.waveform {
-                    for s in w {
-                        r.counters.steps[0] += s[0].unsigned_abs() as u64;
-                        r.counters.steps[1] += s[1].unsigned_abs() as u64;
-                    }
-                }
+                r.count_move();
             }
             r.alpha = Interval::at(kinematics::alpha_deg(at[f][0]));
             r.beta = Interval::at(kinematics::beta_deg(at[f][1]));
