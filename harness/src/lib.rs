@@ -8,6 +8,7 @@ pub mod link;
 pub mod observe;
 pub mod ops;
 pub mod progress;
+pub mod record;
 pub mod report;
 pub mod scenario;
 pub mod setup;

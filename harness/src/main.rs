@@ -70,6 +70,9 @@ enum Command {
         /// Log level of the controller's journal (error, warn, info, debug, trace).
         #[arg(long, default_value = "warn")]
         log_level: tracing::Level,
+        /// Record the run (the simulator's inputs and every CAN frame) for `fps replay`.
+        #[arg(long)]
+        record: Option<PathBuf>,
     },
     /// Plan a target file (or a generated field) into a verified path file.
     Plan {
@@ -304,6 +307,7 @@ fn run(cli: Cli) -> Result<(), String> {
             real_time,
             adopt_counts,
             log_level,
+            record,
         } => {
             gateway_sim::cli::init_logging(log_level);
             let (inst, set) = field.load()?;
@@ -319,6 +323,14 @@ fn run(cli: Cli) -> Result<(), String> {
                 },
                 adopt_counts,
                 progress: harness::progress::wanted(),
+                record: record.as_ref().map(|_| harness::record::Source::Observe {
+                    layout: field
+                        .layout
+                        .as_ref()
+                        .map(|p| std::fs::canonicalize(p).unwrap_or_else(|_| p.clone())),
+                    central: None,
+                    seed: field.seed,
+                }),
                 ..ObserveOptions::default()
             };
             let runtime = if real_time || external {
@@ -399,6 +411,17 @@ fn run(cli: Cli) -> Result<(), String> {
                 dir.display()
             );
             report::write(&dir, &inst, &obs, &problem, &plan)?;
+            if let (Some(path), Some(rec)) = (&record, &obs.recording) {
+                let text = serde_json::to_string(rec).map_err(|e| e.to_string())?;
+                std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+                println!(
+                    "  recorded {} frames to {}",
+                    rec.frames.len(),
+                    path.display()
+                );
+            } else if record.is_some() {
+                println!("  nothing recorded: recording needs the in-process simulator");
+            }
             if let Some(k) = obs.contacts.filter(|&k| k > 0) {
                 return Err(format!("{k} contacts in the simulated world"));
             }
@@ -626,9 +649,9 @@ fn run(cli: Cli) -> Result<(), String> {
         Command::Replay { recording } => {
             let text = std::fs::read_to_string(&recording)
                 .map_err(|e| format!("{}: {e}", recording.display()))?;
-            let rec: scenario::ScenarioRecording = serde_json::from_str(&text)
+            let rec: harness::record::RunRecording = serde_json::from_str(&text)
                 .map_err(|e| format!("{}: not a recording: {e}", recording.display()))?;
-            match scenario::replay(&rec)? {
+            match harness::record::replay(&rec)? {
                 Ok(n) => {
                     println!("{}: {n} frames replayed, identical", recording.display());
                     Ok(())

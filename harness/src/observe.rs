@@ -56,6 +56,9 @@ pub struct ObserveOptions {
     pub faults: Vec<(Trigger, Fault)>,
     /// Draw progress bars on standard error.
     pub progress: bool,
+    /// Record the in-process simulator's inputs and frames, for `fps replay`, naming
+    /// the run as this (its layout and seed must be the run's).
+    pub record: Option<crate::record::Source>,
 }
 
 impl Default for ObserveOptions {
@@ -70,6 +73,7 @@ impl Default for ObserveOptions {
             adopt_counts: false,
             faults: Vec::new(),
             progress: false,
+            record: None,
         }
     }
 }
@@ -149,6 +153,9 @@ pub struct Observation {
     pub timeouts: u32,
     /// The controller's journal.
     pub journal: Vec<String>,
+    /// The run's recording, if asked for.
+    #[serde(skip)]
+    pub recording: Option<crate::record::RunRecording>,
 }
 
 /// Why an observation stopped.
@@ -211,6 +218,9 @@ pub async fn observe(
             .map_err(|e| ObserveError(e.to_string()))?;
             for (t, f) in &options.faults {
                 grid.schedule_fault(*t, f.clone());
+            }
+            if options.record.is_some() {
+                grid.frame_log = Some(Vec::new());
             }
             let grid = Arc::new(Mutex::new(grid));
             let (stop, rx) = tokio::sync::oneshot::channel();
@@ -376,6 +386,13 @@ pub async fn observe(
         back_at_datum,
         timeouts,
         journal,
+        recording: match (&options.record, &sim) {
+            (Some(source), Some(s)) => Some(crate::record::RunRecording::capture(
+                &s.grid.lock().expect("grid lock"),
+                source.clone(),
+            )),
+            _ => None,
+        },
     };
     Ok((obs, problem, plan))
 }

@@ -57,9 +57,10 @@ use controller::db::{StatusDb, TOLERANCE_DEG};
 use controller::driver::{DriverConfig, DriverError, GridDriver};
 use controller::plan::recovery::Strategy;
 use focal_plane::kinematics;
-use gateway_sim::{Fault, Grid, GridConfig, Recording, Trigger};
+use gateway_sim::{Fault, Grid, GridConfig, Trigger};
 use serde::{Deserialize, Serialize};
 
+use crate::record::{RunRecording, Source};
 use crate::setup::{Instrument, Planner};
 
 /// A scenario file.
@@ -272,21 +273,6 @@ impl Outcome {
     }
 }
 
-/// A run recorded for replay: the scenario, and the simulator's inputs and frames.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct ScenarioRecording {
-    /// Format version.
-    pub version: u32,
-    /// The scenario file's text.
-    pub scenario: String,
-    /// Where it was read (layouts are relative to it).
-    pub base: PathBuf,
-    /// The simulator's inputs.
-    pub recording: Recording,
-    /// Every CAN frame delivered: time (ticks), global bus, identifier, payload.
-    pub frames: Vec<(u64, usize, u16, Vec<u8>)>,
-}
-
 /// Reads a scenario file.
 pub fn load(path: &Path) -> Result<(Scenario, String), String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
@@ -367,7 +353,7 @@ impl Rig {
     }
 }
 
-fn layout_of(s: &Scenario, base: &Path) -> Result<focal_plane::layout::Layout, String> {
+pub(crate) fn layout_of(s: &Scenario, base: &Path) -> Result<focal_plane::layout::Layout, String> {
     let layout = match &s.grid.layout {
         Some(p) => {
             let p = base.join(p);
@@ -394,7 +380,7 @@ pub async fn run(
     text: &str,
     base: &Path,
     record: bool,
-) -> Result<(Outcome, Option<ScenarioRecording>), String> {
+) -> Result<(Outcome, Option<RunRecording>), String> {
     let layout = layout_of(s, base)?;
     let inst = Arc::new(Instrument::of(layout.clone())?);
     let config = GridConfig {
@@ -580,24 +566,13 @@ pub async fn run(
 
     judge(s, &mut out, &before, &at)?;
     let recording = record.then(|| {
-        let g = rig.grid.lock().expect("grid");
-        ScenarioRecording {
-            version: 1,
-            scenario: text.to_string(),
+        let source = Source::Scenario {
+            text: text.to_string(),
             base: base.to_path_buf(),
-            recording: g.recording(),
-            frames: frames_of(g.frame_log.as_deref().unwrap_or(&[])),
-        }
+        };
+        RunRecording::capture(&rig.grid.lock().expect("grid"), source)
     });
     Ok((out, recording))
-}
-
-fn frames_of(
-    log: &[(u64, usize, fpu_firmware::wire::CanFrame)],
-) -> Vec<(u64, usize, u16, Vec<u8>)> {
-    log.iter()
-        .map(|(t, bus, f)| (*t, *bus, f.raw_id(), f.payload().to_vec()))
-        .collect()
 }
 
 fn judge(
@@ -689,39 +664,4 @@ fn judge(
         ));
     }
     Ok(())
-}
-
-/// The first difference between a recorded run and its replay.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Divergence {
-    /// Index of the frame.
-    pub frame: usize,
-    /// Recorded (time, bus, id, payload), if any.
-    pub recorded: Option<(u64, usize, u16, Vec<u8>)>,
-    /// Replayed, if any.
-    pub replayed: Option<(u64, usize, u16, Vec<u8>)>,
-}
-
-/// Re-runs a recording's simulator inputs on a fresh grid and compares every frame;
-/// `Ok(frames)` if identical, else the first divergence.
-pub fn replay(r: &ScenarioRecording) -> Result<Result<usize, Divergence>, String> {
-    let s = parse(&r.scenario)?;
-    let layout = layout_of(&s, &r.base)?;
-    let config = GridConfig {
-        seed: s.grid.seed,
-        ..GridConfig::default()
-    };
-    let g = Grid::replay(layout, config, &r.recording).map_err(|e| e.to_string())?;
-    let again = frames_of(g.frame_log.as_deref().unwrap_or(&[]));
-    let n = again.len().max(r.frames.len());
-    for k in 0..n {
-        if again.get(k) != r.frames.get(k) {
-            return Ok(Err(Divergence {
-                frame: k,
-                recorded: r.frames.get(k).cloned(),
-                replayed: again.get(k).cloned(),
-            }));
-        }
-    }
-    Ok(Ok(n))
 }

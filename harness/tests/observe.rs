@@ -210,3 +210,29 @@ fn help_everywhere() {
         assert!(String::from_utf8_lossy(&out.stdout).contains("Usage"));
     }
 }
+
+#[test]
+fn an_observation_is_recorded_and_replays_identically() {
+    let inst = Instrument::of(focal_plane::grid::moons_like().central(37)).unwrap();
+    let set = inst.targets(None, 6.0, 2).unwrap();
+    let options = ObserveOptions {
+        record: Some(harness::record::Source::Observe {
+            layout: None,
+            central: Some(37),
+            seed: 1,
+        }),
+        ..ObserveOptions::default()
+    };
+    let (obs, _, _) = run(inst, &set, &options);
+    let rec = obs.recording.expect("recorded");
+    assert!(rec.frames.len() > 1000);
+    assert_eq!(harness::record::replay(&rec).unwrap(), Ok(rec.frames.len()));
+    let mut other_seed = rec.clone();
+    other_seed.source = harness::record::Source::Observe {
+        layout: None,
+        central: Some(37),
+        seed: 2,
+    };
+    // A different seed is a different simulator: the replay finds where it departs.
+    assert!(harness::record::replay(&other_seed).unwrap().is_err());
+}

@@ -5,7 +5,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use harness::observe::virtual_runtime;
-use harness::scenario::{self, ScenarioRecording};
+use harness::record::{self, RunRecording};
+use harness::scenario;
 
 fn library() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios")
@@ -21,7 +22,7 @@ fn files() -> Vec<PathBuf> {
     v
 }
 
-fn run(path: &Path, record: bool) -> (scenario::Outcome, Option<ScenarioRecording>) {
+fn run(path: &Path, record: bool) -> (scenario::Outcome, Option<RunRecording>) {
     let (s, text) = scenario::load(path).unwrap();
     virtual_runtime()
         .unwrap()
@@ -69,13 +70,13 @@ fn a_recording_replays_identically_and_a_tampered_one_diverges_where_it_was_chan
     assert!(o.passed());
     let rec = rec.unwrap();
     assert!(rec.frames.len() > 500);
-    assert_eq!(scenario::replay(&rec).unwrap(), Ok(rec.frames.len()));
+    assert_eq!(record::replay(&rec).unwrap(), Ok(rec.frames.len()));
 
     // One recorded frame changed: the replay reports exactly that frame.
     let mut tampered = rec.clone();
     let k = tampered.frames.len() / 2;
     tampered.frames[k].3[0] ^= 0x40;
-    let d = scenario::replay(&tampered).unwrap().unwrap_err();
+    let d = record::replay(&tampered).unwrap().unwrap_err();
     assert_eq!(d.frame, k);
     assert_eq!(d.replayed.as_ref(), rec.frames.get(k));
 
@@ -96,7 +97,7 @@ fn a_recording_replays_identically_and_a_tampered_one_diverges_where_it_was_chan
         .rposition(|&b| b == 0x03)
         .unwrap_or(input.len() - 1);
     input.truncate(at.saturating_sub(4));
-    assert!(scenario::replay(&tampered).unwrap().is_err());
+    assert!(record::replay(&tampered).unwrap().is_err());
 
     // Through the command line: a file on disk, identical, then tampered.
     let dir = tempfile::tempdir().unwrap();
