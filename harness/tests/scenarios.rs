@@ -145,3 +145,43 @@ fn malformed_scenarios_are_named() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("broken.toml"));
 }
+
+mod never_panic {
+    use proptest::prelude::*;
+    use proptest::test_runner::{Config, RngSeed};
+
+    proptest! {
+        #![proptest_config(Config {
+            cases: 300,
+            rng_seed: RngSeed::Fixed(0x5CE0_0001),
+            failure_persistence: None,
+            ..Config::default()
+        })]
+
+        /// A library scenario with a line dropped or garbled parses, or names what is
+        /// wrong; it never panics.
+        #[test]
+        fn damaged_scenarios_parse_or_name_the_problem(
+            file in 0usize..11,
+            line in 0usize..40,
+            junk in "[ -~]{0,12}",
+        ) {
+            let files = super::files();
+            let text = std::fs::read_to_string(&files[file % files.len()]).unwrap();
+            let mut lines: Vec<&str> = text.lines().collect();
+            let k = line % lines.len();
+            lines[k] = &junk;
+            if let Err(e) = harness::scenario::parse(&lines.join("\n")) {
+                prop_assert!(!e.is_empty());
+            }
+        }
+
+        /// `fps fpu` command lines: a request or an error, never a panic.
+        #[test]
+        fn fpu_command_lines_parse_or_fail_cleanly(words in proptest::collection::vec("[a-z0-9x-]{0,8}", 0..5)) {
+            if let Err(e) = harness::fpu::parse(&words) {
+                prop_assert!(!e.is_empty());
+            }
+        }
+    }
+}
