@@ -148,13 +148,13 @@ fn expected(state: FpuState, code: Code) -> (Vec<ErrorCode>, Vec<FpuState>) {
             _ => (vec![E::Ok], vec![]),
         },
         Code::RepeatMotion => match state {
-            ReadyReverse | Resting => ok_or(true, vec![ReadyForward], E::Ok),
+            ReadyReverse | Resting => (vec![E::Ok], vec![ReadyForward]),
             ReadyForward | Locked => (vec![E::Ignored], same),
             // An aborted waveform is invalid: "no valid waveform: err 5".
             _ => (vec![E::InvalidCommand, E::WaveformNotReady], same),
         },
         Code::ReverseMotion => match state {
-            ReadyForward | Resting => ok_or(true, vec![ReadyReverse], E::Ok),
+            ReadyForward | Resting => (vec![E::Ok], vec![ReadyReverse]),
             ReadyReverse | Locked => (vec![E::Ignored], same),
             _ => (vec![E::InvalidCommand, E::WaveformNotReady], same),
         },
@@ -268,6 +268,10 @@ async fn set_up(d: &mut GridDriver, fpus: &[usize], state: FpuState) -> Result<(
     match state {
         Locked => all(d, fpus, Request::LockUnit).await?,
         DatumSearch => {
+            // From the end of the small move the search travels ~250 steps (~0.5 s).
+            upload(d)?;
+            d.settle().await.map_err(|e| e.to_string())?;
+            all(d, fpus, Request::ExecuteMotion).await?;
             for &f in fpus {
                 d.core.send(f, Request::FindDatum(DatumFlags::default()));
             }
@@ -288,7 +292,8 @@ async fn set_up(d: &mut GridDriver, fpus: &[usize], state: FpuState) -> Result<(
                 for &f in fpus {
                     d.core.send(f, Request::ExecuteMotion);
                 }
-                d.run_for(200).await.map_err(|e| e.to_string())?;
+                // Caught early in its 0.5 s of motion.
+                d.run_for(100).await.map_err(|e| e.to_string())?;
                 match state {
                     Moving => {}
                     Aborted => all(d, fpus, Request::AbortMotion).await?,

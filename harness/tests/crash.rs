@@ -24,7 +24,7 @@ fn controller(sim: &Sim, db: &std::path::Path, args: &[&str]) -> Command {
 /// Spawns `cmd` and returns once a line of its log contains `pattern`.
 fn spawn_until(mut cmd: Command, pattern: &'static str) -> Child {
     let mut child = cmd
-        .args(["--log-level", "info"])
+        .args(["--log-level", "debug"])
         .stderr(Stdio::piped())
         .stdout(Stdio::null())
         .spawn()
@@ -130,10 +130,12 @@ fn killed_mid_upload_the_restart_discards_the_partial_waveforms_and_a_second_con
 {
     let sim = Sim::start(FPUS);
     let db = tempfile::tempdir().unwrap();
-    // The first confirmation round (25 of 59 segments) is on its way after ~0.1 s, the
-    // whole upload takes ~0.6 s.
-    let mut child = spawn_until(controller(&sim, db.path(), &CALIBRATE), "uploading");
-    std::thread::sleep(Duration::from_millis(200));
+    // Killed once the first segment is confirmed (every FPU LOADING), while the next
+    // round of 24 is on its way; the whole upload takes ~0.6 s.
+    let mut child = spawn_until(
+        controller(&sim, db.path(), &CALIBRATE),
+        "upload: 1 of 59 segments confirmed",
+    );
     child.kill().unwrap();
     child.wait().unwrap();
 

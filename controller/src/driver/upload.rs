@@ -177,6 +177,11 @@ impl GridDriver {
             }
             active = still;
             self.report("upload", k as u64 + 1, n as u64);
+            tracing::debug!(
+                "upload: {} of {n} segments confirmed by {} FPUs",
+                k + 1,
+                active.len()
+            );
             if active.is_empty() {
                 break;
             }
