@@ -12,6 +12,15 @@ use harness::link::run_until_idle;
 /// Simulator ticks per millisecond.
 const MS: u64 = 10_000;
 
+/// Every FPU's waveform of a move, as the core uploads them.
+fn table(mv: &Move) -> Vec<(usize, &[[i32; 2]])> {
+    mv.waveforms
+        .iter()
+        .enumerate()
+        .map(|(f, w)| (f, w.as_slice()))
+        .collect()
+}
+
 fn real_layout() -> Layout {
     let p = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../../shared/data/moons/layout/mpmcfgINSfps_2016_07_25.cfg");
@@ -50,13 +59,7 @@ fn ping_datum_upload_and_move_the_whole_real_grid() {
         rules::check(w, &Limits::default()).unwrap();
     }
     let t0 = g.now;
-    let table: Vec<(usize, &[[i32; 2]])> = mv
-        .waveforms
-        .iter()
-        .enumerate()
-        .map(|(f, w)| (f, w.as_slice()))
-        .collect();
-    d.upload(&table).unwrap();
+    d.upload(&table(&mv)).unwrap();
     let upload_ms = run_until_idle(&mut d, &mut g, 10_000);
     assert_eq!(d.summary(), GridState::ReadyForward);
     assert!(d.fpus.iter().all(|m| m.segments as usize == mv.segments()
@@ -129,13 +132,7 @@ fn a_silent_fpu_times_out_and_a_collision_is_counted() {
     }
     run_until_idle(&mut d, &mut g, 1000);
     let mv = Move::direct(&[[0, 0]; 7], &[[8_000, 2_000]; 7], &Limits::default());
-    let table: Vec<(usize, &[[i32; 2]])> = mv
-        .waveforms
-        .iter()
-        .enumerate()
-        .map(|(f, w)| (f, w.as_slice()))
-        .collect();
-    d.upload(&table).unwrap();
+    d.upload(&table(&mv)).unwrap();
     run_until_idle(&mut d, &mut g, 5000);
     g.schedule_fault(
         gateway_sim::Trigger::At(g.now + 500 * MS),
