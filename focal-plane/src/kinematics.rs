@@ -43,6 +43,14 @@ pub fn beta_deg(steps: i32) -> f64 {
     steps as f64 / BETA_STEPS_PER_DEGREE + BETA_DATUM_DEG
 }
 
+/// A turn of both arms (degrees) in motor steps, e.g. for a calibration move.
+pub fn turn_steps(alpha_deg: f64, beta_deg: f64) -> [i32; 2] {
+    [
+        (alpha_deg * ALPHA_STEPS_PER_DEGREE).round() as i32,
+        (beta_deg * BETA_STEPS_PER_DEGREE).round() as i32,
+    ]
+}
+
 /// Nearest alpha step count of an angle.
 pub fn alpha_steps(deg: f64) -> i32 {
     ((deg - ALPHA_DATUM_DEG) * ALPHA_STEPS_PER_DEGREE).round() as i32

@@ -32,3 +32,24 @@ pub fn run_until_idle(d: &mut Driver, g: &mut Grid, limit_ms: u64) -> u64 {
         }
     }
 }
+
+/// The async driver connected to a simulated grid over fresh in-memory pipes (the grid is
+/// served by a new task; a grid served again goes on from its own clock). Dropping — or
+/// firing — the returned sender stops that task.
+pub async fn connect_simulated(
+    grid: &std::sync::Arc<std::sync::Mutex<Grid>>,
+) -> Result<
+    (
+        controller::driver::GridDriver,
+        tokio::sync::oneshot::Sender<()>,
+    ),
+    controller::driver::DriverError,
+> {
+    let n = grid.lock().expect("grid lock").nodes.len();
+    let (stop, rx) = tokio::sync::oneshot::channel();
+    let (pipes, _) = gateway_sim::server::in_memory(grid.clone(), rx);
+    let driver =
+        controller::driver::GridDriver::over(pipes, controller::driver::DriverConfig::new(n))
+            .await?;
+    Ok((driver, stop))
+}

@@ -545,10 +545,7 @@ fn run(cli: Cli) -> Result<(), String> {
             adopt_counts,
         } => {
             let inst = grid.instrument()?;
-            let delta = [
-                (alpha_deg * focal_plane::kinematics::ALPHA_STEPS_PER_DEGREE).round() as i32,
-                (beta_deg * focal_plane::kinematics::BETA_STEPS_PER_DEGREE).round() as i32,
-            ];
+            let delta = focal_plane::kinematics::turn_steps(alpha_deg, beta_deg);
             let at = grid.block_on(ops::calibrate(
                 &inst,
                 &grid.gateways,

@@ -223,9 +223,7 @@ pub async fn observe(
                 grid.frame_log = Some(Vec::new());
             }
             let grid = Arc::new(Mutex::new(grid));
-            let (stop, rx) = tokio::sync::oneshot::channel();
-            let (pipes, _server) = gateway_sim::server::in_memory(grid.clone(), rx);
-            let driver = GridDriver::over(pipes, config)
+            let (driver, stop) = crate::link::connect_simulated(&grid)
                 .await
                 .map_err(|e| ObserveError(e.to_string()))?;
             (driver, Some(Simulated { grid, _stop: stop }))
@@ -290,7 +288,7 @@ pub async fn observe(
     c.initialise().await.map_err(fail("initialise"))?;
     phases.datum = secs(c.driver.now_ms() - t);
 
-    let problem = problem_from(&inst, set, &c.positions(), &c.fixed());
+    let problem = inst.problem_at(set, &c.positions(), &c.fixed());
     let spinner = if options.progress {
         crate::progress::spinner("planning and verification")
     } else {
@@ -395,17 +393,4 @@ pub async fn observe(
         },
     };
     Ok((obs, problem, plan))
-}
-
-/// The problem of moving every FPU from `start` to `set`; `fixed` FPUs stay.
-fn problem_from(inst: &Instrument, set: &TargetSet, start: &[[i32; 2]], fixed: &[bool]) -> Problem {
-    let fixed: Vec<usize> = (0..fixed.len()).filter(|&i| fixed[i]).collect();
-    Problem::from_targets(
-        &inst.layout,
-        &inst.zones,
-        &inst.neighbours,
-        set,
-        start.to_vec(),
-        &fixed,
-    )
 }

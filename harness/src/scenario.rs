@@ -54,7 +54,7 @@ use std::time::Duration;
 
 use controller::control::{ControlError, Controller, StartReport};
 use controller::db::{StatusDb, TOLERANCE_DEG};
-use controller::driver::{DriverConfig, DriverError, GridDriver};
+use controller::driver::{DriverError, GridDriver};
 use controller::plan::recovery::Strategy;
 use focal_plane::kinematics;
 use gateway_sim::{Fault, Grid, GridConfig, Trigger};
@@ -343,13 +343,11 @@ struct Rig {
 
 impl Rig {
     async fn connect(&mut self) -> Result<GridDriver, String> {
-        let n = self.grid.lock().expect("grid").nodes.len();
-        let (stop, rx) = tokio::sync::oneshot::channel();
-        let (pipes, _) = gateway_sim::server::in_memory(self.grid.clone(), rx);
-        self.stops.push(stop);
-        GridDriver::over(pipes, DriverConfig::new(n))
+        let (driver, stop) = crate::link::connect_simulated(&self.grid)
             .await
-            .map_err(|e| e.to_string())
+            .map_err(|e| e.to_string())?;
+        self.stops.push(stop);
+        Ok(driver)
     }
 }
 
@@ -365,6 +363,25 @@ pub(crate) fn layout_of(s: &Scenario, base: &Path) -> Result<focal_plane::layout
         Some(n) => layout.central(n),
         None => layout,
     })
+}
+
+/// A scenario's move: a verified plan, or the calibration move (the controller builds
+/// it and admits it as CAN CALIBRATE).
+enum Motion {
+    Planned(controller::plan::Move),
+    Calibrate([i32; 2]),
+}
+
+impl Motion {
+    async fn run(
+        &self,
+        c: &mut Controller,
+    ) -> Result<controller::control::MoveReport, ControlError> {
+        match self {
+            Motion::Planned(mv) => c.move_to(mv, "scenario move").await,
+            Motion::Calibrate(delta) => c.calibrate(*delta).await,
+        }
+    }
 }
 
 /// The instrument of a scenario (for its pictures).
@@ -415,40 +432,15 @@ pub async fn run(
     }
     let before = c.positions();
 
-    let mv = match (&s.motion.targets, &s.motion.calibrate) {
+    let motion = match (&s.motion.targets, &s.motion.calibrate) {
         (Some(t), _) => {
             let planner: Planner = t.planner.parse()?;
             let set = inst.targets(None, t.density, t.seed)?;
-            let fixed: Vec<usize> = (0..c.len()).filter(|&f| c.knowledge[f].fixed).collect();
-            let problem = controller::plan::Problem::from_targets(
-                &inst.layout,
-                &inst.zones,
-                &inst.neighbours,
-                &set,
-                c.positions(),
-                &fixed,
-            );
-            inst.plan(&problem, planner, t.seed)
-                .map_err(|e| format!("planning: {e}"))?
-                .mv
+            let problem = inst.problem_at(&set, &c.positions(), &c.fixed());
+            let plan = inst.plan(&problem, planner, t.seed);
+            Motion::Planned(plan.map_err(|e| format!("planning: {e}"))?.mv)
         }
-        (_, Some(k)) => {
-            let delta = [
-                (k.alpha_deg * kinematics::ALPHA_STEPS_PER_DEGREE).round() as i32,
-                (k.beta_deg * kinematics::BETA_STEPS_PER_DEGREE).round() as i32,
-            ];
-            let start = c.positions();
-            let target: Vec<[i32; 2]> = (0..c.len())
-                .map(|f| {
-                    if c.knowledge[f].fixed {
-                        start[f]
-                    } else {
-                        [start[f][0] + delta[0], start[f][1] + delta[1]]
-                    }
-                })
-                .collect();
-            controller::plan::Move::direct(&start, &target, &c.driver.limits)
-        }
+        (_, Some(k)) => Motion::Calibrate(kinematics::turn_steps(k.alpha_deg, k.beta_deg)),
         _ => unreachable!("checked by parse"),
     };
 
@@ -467,7 +459,7 @@ pub async fn run(
     let result = match s.crash {
         Some(crash) => {
             let limit = Duration::from_millis(crash.after_ms);
-            match tokio::time::timeout(limit, c.move_to(&mv, "scenario move")).await {
+            match tokio::time::timeout(limit, motion.run(&mut c)).await {
                 Ok(r) => r.map(|_| ()),
                 Err(_) => {
                     restart = true;
@@ -476,7 +468,7 @@ pub async fn run(
                 }
             }
         }
-        None => c.move_to(&mv, "scenario move").await.map(|r| {
+        None => motion.run(&mut c).await.map(|r| {
             out.upload_repeats = r.upload_repeats;
         }),
     };

@@ -142,18 +142,14 @@ pub async fn campaign_real_time(
     inst: &Instrument,
     o: &SyncOptions,
 ) -> Result<Campaign, ObserveError> {
-    use controller::driver::{DatumOptions, Dispatch, GridDriver, UploadOptions};
+    use controller::driver::{DatumOptions, Dispatch, UploadOptions};
     use std::sync::{Arc, Mutex};
     let n = inst.layout.units.len();
     let grid =
         Grid::new(inst.layout.clone(), grid_config(o)?).map_err(|e| ObserveError(e.to_string()))?;
     let grid = Arc::new(Mutex::new(grid));
-    let (_stop, rx) = tokio::sync::oneshot::channel();
-    let (pipes, _) = gateway_sim::server::in_memory(grid.clone(), rx);
     let fail = |e: controller::driver::DriverError| ObserveError(e.to_string());
-    let mut d = GridDriver::over(pipes, DriverConfig::new(n))
-        .await
-        .map_err(fail)?;
+    let (mut d, _stop) = crate::link::connect_simulated(&grid).await.map_err(fail)?;
     d.ping(&[]).await.map_err(fail)?;
     d.find_datum(&DatumOptions::default(), &[])
         .await

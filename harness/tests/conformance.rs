@@ -7,7 +7,6 @@ use std::sync::{Arc, Mutex};
 
 use common::{Sim, fps};
 
-use controller::driver::{DriverConfig, GridDriver};
 use gateway_sim::{Grid, GridConfig};
 use harness::conformance;
 use harness::observe::virtual_runtime;
@@ -22,9 +21,7 @@ fn the_simulated_firmware_passes_every_cell_of_the_table() {
         )
         .unwrap();
         let grid = Arc::new(Mutex::new(grid));
-        let (_stop, rx) = tokio::sync::oneshot::channel();
-        let (pipes, _) = gateway_sim::server::in_memory(grid, rx);
-        let mut d = GridDriver::over(pipes, DriverConfig::new(n)).await.unwrap();
+        let (mut d, _stop) = harness::link::connect_simulated(&grid).await.unwrap();
         let fpus: Vec<usize> = (0..n).collect();
         conformance::run(&mut d, &fpus).await.unwrap()
     });

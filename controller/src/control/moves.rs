@@ -194,6 +194,7 @@ impl Controller {
         referenced: &[bool],
     ) -> Result<(), ControlError> {
         let _ = self.driver.ping(&[]).await;
+        let at = self.positions();
         let mut fine = Vec::new();
         for (f, &was_referenced) in referenced.iter().enumerate() {
             if self.knowledge[f].unknown || self.knowledge[f].fixed {
@@ -220,7 +221,7 @@ impl Controller {
             let Some(r) = self.db.get(&self.serials[f])? else {
                 continue;
             };
-            let p = self.positions()[f];
+            let p = at[f];
             let (a, b) = (kinematics::alpha_deg(p[0]), kinematics::beta_deg(p[1]));
             if r.alpha.contains(a, crate::db::TOLERANCE_DEG)
                 && r.beta.contains(b, crate::db::TOLERANCE_DEG)

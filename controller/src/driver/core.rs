@@ -327,12 +327,20 @@ impl Driver {
     }
 
     /// Expires overdue commands (spec §7.2).
+    /// Runs on every pass of a wait loop, so it allocates only when something is late.
     pub fn expire(&mut self) {
         let now = self.now_ms;
         for (fpu, m) in self.fpus.iter_mut().enumerate() {
-            let (late, keep): (Vec<Pending>, Vec<Pending>) =
-                m.pending.iter().partition(|p| p.deadline_ms <= now);
-            m.pending = keep;
+            if m.pending.iter().all(|p| p.deadline_ms > now) {
+                continue;
+            }
+            let late: Vec<Pending> = m
+                .pending
+                .iter()
+                .copied()
+                .filter(|p| p.deadline_ms <= now)
+                .collect();
+            m.pending.retain(|p| p.deadline_ms > now);
             for p in late {
                 m.timeouts += 1;
                 match p.code {

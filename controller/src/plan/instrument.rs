@@ -107,16 +107,24 @@ impl Instrument {
         }
     }
 
-    /// The problem of moving every FPU from the datum to `set`.
+    /// The problem of moving every FPU from the datum to `set` (FPUs the layout marks
+    /// locked stay where they are).
     pub fn problem(&self, set: &TargetSet) -> Problem {
         let n = self.layout.units.len();
-        let fixed: Vec<usize> = (0..n).filter(|&i| self.layout.units[i].locked).collect();
+        let fixed: Vec<bool> = self.layout.units.iter().map(|u| u.locked).collect();
+        self.problem_at(set, &vec![DATUM; n], &fixed)
+    }
+
+    /// The problem of moving every FPU from `start` (steps) to `set`; `fixed` FPUs are
+    /// obstacles that stay.
+    pub fn problem_at(&self, set: &TargetSet, start: &[[i32; 2]], fixed: &[bool]) -> Problem {
+        let fixed: Vec<usize> = (0..fixed.len()).filter(|&i| fixed[i]).collect();
         Problem::from_targets(
             &self.layout,
             &self.zones,
             &self.neighbours,
             set,
-            vec![DATUM; n],
+            start.to_vec(),
             &fixed,
         )
     }

@@ -5,9 +5,9 @@
 
 use std::sync::{Arc, Mutex};
 
-use controller::driver::{DriverConfig, GridDriver};
+use controller::driver::GridDriver;
 use focal_plane::layout::Layout;
-use gateway_sim::{Fault, Grid, GridConfig, Trigger, server};
+use gateway_sim::{Fault, Grid, GridConfig, Trigger};
 
 /// A simulated grid that drivers can connect to, one after the other (a restarted
 /// controller connects anew; the grid's clock goes on).
@@ -32,11 +32,9 @@ impl Sim {
 
     /// A new driver connected over new pipes.
     pub async fn connect(&mut self) -> GridDriver {
-        let n = self.grid.lock().unwrap().nodes.len();
-        let (stop, rx) = tokio::sync::oneshot::channel();
-        let (pipes, _server) = server::in_memory(self.grid.clone(), rx);
+        let (driver, stop) = harness::link::connect_simulated(&self.grid).await.unwrap();
         self.stops.push(stop);
-        GridDriver::over(pipes, DriverConfig::new(n)).await.unwrap()
+        driver
     }
 
     /// Applies a fault now.
@@ -64,25 +62,18 @@ pub struct Rig {
     pub driver: GridDriver,
     /// The grid, shared with the serving task.
     pub grid: Arc<Mutex<Grid>>,
-    stop: Option<tokio::sync::oneshot::Sender<()>>,
+    _sim: Sim,
 }
 
 impl Rig {
     /// A rig on `layout` with faults scheduled before the driver connects.
     pub async fn new(layout: Layout, faults: Vec<(Trigger, Fault)>) -> Rig {
-        let mut grid = Grid::new(layout, GridConfig::default()).unwrap();
-        for (t, f) in faults {
-            grid.schedule_fault(t, f);
-        }
-        let n = grid.nodes.len();
-        let grid = Arc::new(Mutex::new(grid));
-        let (stop, rx) = tokio::sync::oneshot::channel();
-        let (pipes, _server) = server::in_memory(grid.clone(), rx);
-        let driver = GridDriver::over(pipes, DriverConfig::new(n)).await.unwrap();
+        let mut sim = Sim::new(layout, faults);
+        let driver = sim.connect().await;
         Rig {
             driver,
-            grid,
-            stop: Some(stop),
+            grid: sim.grid.clone(),
+            _sim: sim,
         }
     }
 
@@ -99,14 +90,6 @@ impl Rig {
     /// Simulator ticks (100 ns) now.
     pub fn now(&self) -> u64 {
         self.grid.lock().unwrap().now
-    }
-}
-
-impl Drop for Rig {
-    fn drop(&mut self) {
-        if let Some(s) = self.stop.take() {
-            let _ = s.send(());
-        }
     }
 }
 
