@@ -9,7 +9,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
 use std::time::Duration;
 
-use common::{Sim, fps};
+use common::{Sim, fps, succeed};
 
 const FPUS: &str = "380";
 
@@ -49,15 +49,12 @@ fn spawn_until(mut cmd: Command, pattern: &'static str) -> Child {
 }
 
 fn status(sim: &Sim, db: &std::path::Path) -> serde_json::Value {
-    let out = controller(sim, db, &["status", "--json", "--log-level", "warn"])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
+    let out = succeed(&mut controller(
+        sim,
+        db,
+        &["status", "--json", "--log-level", "warn"],
+    ));
+    serde_json::from_str(&out).unwrap()
 }
 
 fn all_at(v: &serde_json::Value, at: [i64; 2]) -> bool {
@@ -111,14 +108,11 @@ fn killed_mid_move_the_restart_finds_the_move_done_inside_its_envelope() {
     assert_eq!(r["counters"]["datums"], 1);
     assert!(r["waveform"].is_array(), "the waveform is kept");
 
-    let out = controller(&sim, db.path(), &["recover", "--log-level", "warn"])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeed(&mut controller(
+        &sim,
+        db.path(),
+        &["recover", "--log-level", "warn"],
+    ));
     let s = status(&sim, db.path());
     assert!(all_at(&s, [0, 0]), "{}", s["positions"]);
     assert_eq!(s["fps"]["initialised"], true);

@@ -1,8 +1,10 @@
 //! `fps observe` end to end in virtual time, and the command line's plan / verify pair.
 
 use std::path::PathBuf;
-use std::process::Command;
 
+mod common;
+
+use common::{fps, succeed};
 use harness::observe::{self, ObserveOptions};
 use harness::setup::{Instrument, Planner};
 
@@ -71,44 +73,24 @@ fn observe_a_real_field_on_the_real_layout() {
     assert!(obs.virtual_s.total > 60.0);
 }
 
-fn fps() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_fps"))
-}
-
 #[test]
 fn plan_then_verify_a_test_case_and_refuse_a_tampered_file() {
     let dir = tempfile::tempdir().unwrap();
     let cases = data().join("testcases");
     let layout = cases.join("config_19fp_cases.cfg");
     let paths = dir.path().join("paths.json");
-    let out = fps()
-        .args(["plan", "--layout"])
-        .arg(&layout)
-        .arg("--targets")
-        .arg(cases.join("targets_19fp_case_3.txt"))
-        .arg("--out")
-        .arg(&paths)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let planned = succeed(
+        fps()
+            .args(["plan", "--layout"])
+            .arg(&layout)
+            .arg("--targets")
+            .arg(cases.join("targets_19fp_case_3.txt"))
+            .arg("--out")
+            .arg(&paths),
     );
-    assert!(String::from_utf8_lossy(&out.stdout).contains("18 of 18"));
-    let out = fps()
-        .arg("verify")
-        .arg(&paths)
-        .arg("--layout")
-        .arg(&layout)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert!(String::from_utf8_lossy(&out.stdout).contains("verified"));
+    assert!(planned.contains("18 of 18"));
+    let verified = succeed(fps().arg("verify").arg(&paths).arg("--layout").arg(&layout));
+    assert!(verified.contains("verified"));
     // A segment beyond the motor limits is named.
     let text = std::fs::read_to_string(&paths).unwrap();
     let mut file = controller::plan::pathfile::PathFile::from_json(&text).unwrap();

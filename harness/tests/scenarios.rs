@@ -2,8 +2,10 @@
 //! and a tampered one reports its first divergence; malformed scenarios are named.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
+mod common;
+
+use common::fps;
 use harness::observe::virtual_runtime;
 use harness::record::{self, RunRecording};
 use harness::scenario;
@@ -117,10 +119,6 @@ fn a_recording_replays_identically_and_a_tampered_one_diverges_where_it_was_chan
     assert!(!out.status.success());
     let text = String::from_utf8_lossy(&out.stderr);
     assert!(text.contains("first divergence at frame 3"), "{text}");
-}
-
-fn fps() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_fps"))
 }
 
 #[test]

@@ -47,3 +47,15 @@ impl Drop for Sim {
         let _ = self.child.wait();
     }
 }
+
+/// Runs `cmd`, asserts that it succeeded (showing its standard error if not), and returns
+/// its standard output.
+pub fn succeed(cmd: &mut Command) -> String {
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
