@@ -6,22 +6,27 @@
 //! or a convex polygon, padded by the layout's `SAFETY` (an exact Minkowski sum with a
 //! disc, not a scaled polygon).
 //!
-//! Two FPUs collide when *like* zones overlap (seed §2.1: same kind and height): each zone
-//! piece has its own level ([`Levels`]) and meets only the same piece of a neighbour. The
-//! real data back this reading: on the nine real fields the targets' own parities leave
-//! about 0.5 % of FPUs overlapping under it, against ~14 % when the beta arm also meets
-//! the metrology zones (see the conflict tests and the issue notes).
+//! Two FPUs collide when *like* zones overlap (seed §2.1: same kind and height). Zone (i)
+//! of the seed is "the fibre holder and metrology target area" (optionally with the fibre
+//! snag zone): by default ([`HeadReading::Union`]) the fibre holder, both metrology pieces
+//! and the snag zone are one zone at one level, so a fibre holder meets a neighbour's
+//! metrology area — a missed contact breaks hardware, an extra conflict costs one target.
+//! The beta arm and the datum actuator (zones ii, iii) meet only their like. The older,
+//! finer reading ([`HeadReading::Pieces`]: every piece at its own level) is kept for
+//! comparison only. The real data back the like-zone reading: on the nine real fields the
+//! targets' own parities leave about 0.5 % of FPUs overlapping under it, against ~14 % when
+//! the beta arm also meets the metrology zones (see the conflict tests and the issue notes).
 //!
 //! Layout files of two generations name the zones differently; the mapping is our reading
 //! of their keyword comments (the MOONS Shared Library design document they cite is not
 //! public):
 //!
-//! | zone | 2016 grid (`TB3` present) | 2015 test cases (`W4` present) | level |
+//! | zone | 2016 grid (`TB3` present) | 2015 test cases (`W4` present) | level (pieces reading) |
 //! | --- | --- | --- | --- |
-//! | fibre holder | circle ⌀ `MINDIST` at the fibre | same | `FIBRE` |
-//! | metrology rectangle | `B1` × `WIDTH2` from the fibre | from `−B2` (overhang) to `B1`, `W4` wide | `METROLOGY` |
-//! | metrology triangle | `TB2` long on a `TW1` base after the rectangle | `TB2` long on the rectangle's base | `METROLOGY_TIP` |
-//! | fibre snag | – | triangle `B3` long on a `W3` base after the metrology triangle | `SNAG` |
+//! | fibre holder | circle ⌀ `MINDIST` at the fibre | same | `HEAD` (`FIBRE`) |
+//! | metrology rectangle | `B1` × `WIDTH2` from the fibre | from `−B2` (overhang) to `B1`, `W4` wide | `HEAD` (`METROLOGY`) |
+//! | metrology triangle | `TB2` long on a `TW1` base after the rectangle | `TB2` long on the rectangle's base | `HEAD` (`METROLOGY_TIP`) |
+//! | fibre snag | – | triangle `B3` long on a `W3` base after the metrology triangle | `HEAD` (`SNAG`) |
 //! | beta arm | triangle `TB3` long on a `TW2` base at the elbow | rectangle from `B1` to `L2 − B4` (`B4` is the safe part at the elbow), `WIDTH2` wide | `BETA_ARM` |
 //! | datum actuator | rectangle `DL` × `DW` ending at the elbow | rectangle `D1` × `DW` protruding `D2` beyond the elbow | `DATUM` |
 //! | alpha arm | rectangle centre → elbow, `WIDTH1` wide | same | `ALPHA` |
@@ -40,6 +45,8 @@ pub const MAX_CAPSULES: usize = 6;
 pub struct Levels(pub u8);
 
 impl Levels {
+    /// Zone (i), the fibre holder and metrology target area (and fibre snag) as one.
+    pub const HEAD: Levels = Levels(1);
     /// The fibre holder.
     pub const FIBRE: Levels = Levels(1);
     /// The metrology rectangle.
@@ -226,6 +233,17 @@ fn triangle(x0: f64, x1: f64, width: f64) -> Core {
     Core::Polygon(v)
 }
 
+/// How zone (i) is read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum HeadReading {
+    /// One zone: fibre holder ∪ metrology area (∪ fibre snag), the seed's zone (i).
+    #[default]
+    Union,
+    /// Every piece at its own level: a fibre holder never meets a metrology area. Not
+    /// safe for planning; kept to compare the readings on real data.
+    Pieces,
+}
+
 /// Why zones could not be built.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ZoneError {
@@ -244,8 +262,18 @@ impl std::fmt::Display for ZoneError {
 impl std::error::Error for ZoneError {}
 
 impl ZoneSet {
-    /// Builds the zones from layout parameters (either generation, see the module docs).
+    /// Builds the zones from layout parameters (either generation, see the module docs),
+    /// zone (i) as one zone.
     pub fn from_params(p: &PositionerParams) -> Result<ZoneSet, ZoneError> {
+        ZoneSet::read_as(p, HeadReading::Union)
+    }
+
+    /// Builds the zones with zone (i) read as `head`.
+    pub fn read_as(p: &PositionerParams, head: HeadReading) -> Result<ZoneSet, ZoneError> {
+        let level = |piece: Levels| match head {
+            HeadReading::Union => Levels::HEAD,
+            HeadReading::Pieces => piece,
+        };
         let get = |k: &str| -> Result<f64, ZoneError> {
             let v = *p.all.get(k).ok_or_else(|| ZoneError {
                 keyword: k.to_string(),
@@ -265,7 +293,7 @@ impl ZoneSet {
         let mut zones = vec![Zone::new(
             ZoneKind::Fibre,
             Frame::Beta,
-            Levels::FIBRE,
+            level(Levels::FIBRE),
             Core::Point(Point::default()),
             p.min_dist / 2.0 + pad,
         )];
@@ -273,10 +301,14 @@ impl ZoneSet {
         if p.all.contains_key("TB3") {
             let (b1, tb2, tw1) = (get("B1")?, get("TB2")?, get("TW1")?);
             let (tb3, tw2, dl, dw) = (get("TB3")?, get("TW2")?, get("DL")?, get("DW")?);
-            zones.push(beta(Metrology, Levels::METROLOGY, rect(0.0, b1, p.width2)));
             zones.push(beta(
                 Metrology,
-                Levels::METROLOGY_TIP,
+                level(Levels::METROLOGY),
+                rect(0.0, b1, p.width2),
+            ));
+            zones.push(beta(
+                Metrology,
+                level(Levels::METROLOGY_TIP),
                 triangle(b1, b1 + tb2, tw1),
             ));
             zones.push(beta(BetaArm, Levels::BETA_ARM, triangle(l2, l2 - tb3, tw2)));
@@ -285,15 +317,19 @@ impl ZoneSet {
             let (b1, b2, b3, b4) = (get("B1")?, get("B2")?, get("B3")?, get("B4")?);
             let (tb2, w3, w4) = (get("TB2")?, get("W3")?, get("W4")?);
             let (d1, d2, dw) = (get("D1")?, get("D2")?, get("DW")?);
-            zones.push(beta(Metrology, Levels::METROLOGY, rect(-b2, b1, w4)));
+            zones.push(beta(Metrology, level(Levels::METROLOGY), rect(-b2, b1, w4)));
             zones.push(beta(
                 Metrology,
-                Levels::METROLOGY_TIP,
+                level(Levels::METROLOGY_TIP),
                 triangle(b1, b1 + tb2, w4),
             ));
             if b3 > 0.0 && w3 > 0.0 {
                 let x = b1 + tb2;
-                zones.push(beta(FibreSnag, Levels::SNAG, triangle(x, x + b3, w3)));
+                zones.push(beta(
+                    FibreSnag,
+                    level(Levels::SNAG),
+                    triangle(x, x + b3, w3),
+                ));
             }
             if l2 - b4 > b1 {
                 zones.push(beta(BetaArm, Levels::BETA_ARM, rect(b1, l2 - b4, p.width2)));

@@ -22,20 +22,84 @@ fn angles(alpha: f64, beta: f64) -> ArmAngles {
     ArmAngles { alpha, beta }
 }
 
+/// Zone (i), the fibre holder and metrology target area, is one zone: any of its pieces
+/// meets any of a neighbour's; the beta arm, datum actuator and alpha arm meet only their
+/// like (seed §2.1).
 #[test]
 fn zones_meet_only_the_same_zone_of_a_neighbour() {
-    let zs = zones();
-    for (i, a) in zs.zones.iter().enumerate() {
-        for (j, b) in zs.zones.iter().enumerate() {
-            assert_eq!(
-                a.levels.meets(b.levels),
-                i == j,
-                "{:?} / {:?}",
-                a.kind,
-                b.kind
-            );
+    let head = |k: ZoneKind| {
+        matches!(
+            k,
+            ZoneKind::Fibre | ZoneKind::Metrology | ZoneKind::FibreSnag
+        )
+    };
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/moons");
+    let old = Layout::read(&root.join("testcases/config_2fp_cases.cfg")).unwrap();
+    let z15 = ZoneSet::from_params(&old.params).unwrap();
+    for zs in [zones(), &z15] {
+        for (i, a) in zs.zones.iter().enumerate() {
+            for (j, b) in zs.zones.iter().enumerate() {
+                let like = i == j || (head(a.kind) && head(b.kind));
+                assert_eq!(
+                    a.levels.meets(b.levels),
+                    like,
+                    "{:?} / {:?}",
+                    a.kind,
+                    b.kind
+                );
+            }
         }
     }
+    // The finer reading keeps every piece apart.
+    let pieces = ZoneSet::read_as(
+        &grid::published_params(),
+        focal_plane::zones::HeadReading::Pieces,
+    )
+    .unwrap();
+    for (i, a) in pieces.zones.iter().enumerate() {
+        for (j, b) in pieces.zones.iter().enumerate() {
+            assert_eq!(a.levels.meets(b.levels), i == j);
+        }
+    }
+}
+
+/// A fibre holder inside a neighbour's metrology area is a contact: the case the finer
+/// reading missed (the independent check found such overlaps up to 0.96 mm deep in earlier
+/// plans). A brute-force search over the neighbour's angles finds such configurations, and
+/// the union calls every one a contact of zone (i).
+#[test]
+fn a_fibre_holder_in_a_neighbours_metrology_area_is_a_contact() {
+    let zs = zones();
+    let pieces = ZoneSet::read_as(
+        &grid::published_params(),
+        focal_plane::zones::HeadReading::Pieces,
+    )
+    .unwrap();
+    let a = arms_at(0.0, 0.0);
+    let b = arms_at(25.0, 0.0);
+    let at = a.inverse(Point::new(16.0, 1.0), Parity::Right).unwrap();
+    let pa = Placed::new(&a, at);
+    let mut missed = 0;
+    let mut fibre_in_metrology = false;
+    for i in 0..72 {
+        for j in 0..36 {
+            let ab = angles(-180.0 + 5.0 * i as f64, -175.0 + 10.0 * j as f64);
+            let pb = Placed::new(&b, ab);
+            if contact::contact(&pieces, &pa, &pb).is_some() {
+                continue;
+            }
+            if let Some((za, zb)) = contact::contact(zs, &pa, &pb) {
+                missed += 1;
+                let head = |k| matches!(k, ZoneKind::Fibre | ZoneKind::Metrology);
+                assert!(head(za) && head(zb), "{za:?} / {zb:?}");
+                fibre_in_metrology |= za != zb;
+            }
+        }
+    }
+    assert!(
+        missed > 0 && fibre_in_metrology,
+        "the finer reading misses fibre-holder contacts"
+    );
 }
 
 #[test]

@@ -64,6 +64,10 @@ fn flipped(set: &TargetSet) -> TargetSet {
 #[test]
 fn real_fields_parse_and_their_conflicts_are_reported() {
     let m = real();
+    // The parity convention is calibrated with every zone piece at its own level (the
+    // finest reading); zone (i) as one zone is the next test.
+    let pieces =
+        ZoneSet::read_as(&m.layout.params, focal_plane::zones::HeadReading::Pieces).unwrap();
     for k in 1..=9 {
         let set = TargetSet::read(&data(&format!("fields/field_{k}.txt")), &m.layout).unwrap();
         assert!(
@@ -74,7 +78,7 @@ fn real_fields_parse_and_their_conflicts_are_reported() {
         let check = |s: &TargetSet, free| {
             conflict::check(
                 &m.layout,
-                &m.zones,
+                &pieces,
                 &m.neighbours,
                 s,
                 CheckOptions {
@@ -109,8 +113,8 @@ fn real_fields_parse_and_their_conflicts_are_reported() {
         );
         // The zone model and the parity convention, calibrated on the real data: the
         // fields were prepared by conflict-checking software, and with their own parities
-        // at most 1 % of FPUs overlap under our reading, ten times fewer than with the
-        // opposite parity; and every target is reachable.
+        // at most 1 % of FPUs overlap under the like-zone reading, ten times fewer than with
+        // the opposite parity; and every target is reachable.
         assert!(
             as_given.in_conflict() * 100 <= set.targets.len(),
             "field {k}: {} in conflict",
@@ -337,4 +341,53 @@ fn free_parity_avoids_a_conflict_a_fixed_one_has() {
     let free = found.expect("a conflicting parity choice with a clear alternative exists");
     assert_eq!(free.clear(), 2);
     assert_eq!(fixed.targets.len(), 2);
+}
+
+/// Zone (i) read as one zone (fibre holder ∪ metrology area) against every piece at its
+/// own level: the union can only add overlaps, and on the real fields — prepared by the
+/// MOONS conflict-checking software — it adds only a few (printed for the issue notes).
+#[test]
+fn zone_i_as_one_zone_on_the_real_fields() {
+    use focal_plane::zones::HeadReading;
+    let m = real();
+    let pieces = ZoneSet::read_as(&m.layout.params, HeadReading::Pieces).unwrap();
+    for k in 1..=9 {
+        let set = TargetSet::read(&data(&format!("fields/field_{k}.txt")), &m.layout).unwrap();
+        let check = |zones: &ZoneSet| {
+            conflict::check(
+                &m.layout,
+                zones,
+                &m.neighbours,
+                &set,
+                CheckOptions::default(),
+            )
+        };
+        let (union, apart) = (check(&m.zones), check(&pieces));
+        let head_pairs = union
+            .pairs
+            .iter()
+            .filter(|p| p.zones.0 != p.zones.1)
+            .count();
+        eprintln!(
+            "field {k}: zone (i) as one zone: {} FPUs in conflict ({} pairs, {head_pairs} of them fibre holder against metrology area); pieces apart: {} FPUs ({} pairs)",
+            union.in_conflict(),
+            union.pairs.len(),
+            apart.in_conflict(),
+            apart.pairs.len()
+        );
+        assert!(union.in_conflict() >= apart.in_conflict(), "field {k}");
+        for p in &apart.pairs {
+            assert!(
+                union.pairs.iter().any(|q| (q.a, q.b) == (p.a, p.b)),
+                "field {k}: pair {}-{} overlaps apart but not as one zone",
+                p.a,
+                p.b
+            );
+        }
+        assert!(
+            union.in_conflict() * 25 <= set.targets.len(),
+            "field {k}: {} in conflict as one zone",
+            union.in_conflict()
+        );
+    }
 }
