@@ -12,7 +12,8 @@ fn main() {
     let n = layout.units.len();
     let zones = ZoneSet::from_params(&layout.params).unwrap();
     let t = Instant::now();
-    let v = Verifier::new(&layout, zones, Limits::default());
+    let arms = focal_plane::kinematics::Arms::of_layout(&layout);
+    let v = Verifier::new(&layout, arms, zones, Limits::default());
     println!(
         "verifier for {n} FPUs built in {:.3} s",
         t.elapsed().as_secs_f64()

@@ -108,7 +108,8 @@ fn direct_moves_are_equally_long_and_reverse_exactly() {
 fn verifier(n: usize) -> (focal_plane::layout::Layout, Verifier) {
     let layout = grid::moons_like().central(n);
     let zones = ZoneSet::from_params(&layout.params).unwrap();
-    let v = Verifier::new(&layout, zones, L);
+    let arms = focal_plane::kinematics::Arms::of_layout(&layout);
+    let v = Verifier::new(&layout, arms, zones, L);
     (layout, v)
 }
 

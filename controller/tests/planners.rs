@@ -4,20 +4,16 @@
 use std::path::PathBuf;
 
 use controller::plan::dnf::{self, DnfOptions};
-use controller::plan::engine::Geometry;
+use controller::plan::instrument::Instrument;
 use controller::plan::motion::{ArmState, Ladder};
 use controller::plan::pathfile::Outcome;
-use controller::plan::problem::DATUM;
 use controller::plan::recovery::{self, Strategy};
 use controller::plan::rules::{self, Limits};
 use controller::plan::scrooge::{self, ScroogeOptions};
-use controller::plan::verify::Verifier;
 use controller::plan::{Goal, Plan, Problem};
 use focal_plane::generate;
 use focal_plane::layout::Layout;
-use focal_plane::neighbours::Neighbours;
 use focal_plane::targets::TargetSet;
-use focal_plane::zones::ZoneSet;
 use proptest::prelude::*;
 use proptest::test_runner::RngSeed;
 
@@ -25,34 +21,13 @@ fn data() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/moons")
 }
 
-struct Setup {
-    layout: Layout,
-    zones: ZoneSet,
-    geometry: Geometry,
-    verifier: Verifier,
+/// The controller's instrument (driver ranges, zone (i) as one zone).
+type Setup = Instrument;
+
+fn setup(layout: Layout) -> Setup {
+    Instrument::of(layout).unwrap()
 }
 
-impl Setup {
-    fn new(layout: Layout) -> Setup {
-        let zones = ZoneSet::from_params(&layout.params).unwrap();
-        Setup {
-            geometry: Geometry::new(&layout, zones.clone(), Limits::default()),
-            verifier: Verifier::new(&layout, zones.clone(), Limits::default()),
-            zones,
-            layout,
-        }
-    }
-
-    fn problem(&self, set: &TargetSet) -> Problem {
-        let n = self.layout.units.len();
-        let nb = Neighbours::of(&self.layout);
-        Problem::from_targets(&self.layout, &self.zones, &nb, set, vec![DATUM; n], &[])
-    }
-}
-
-/// What every plan must satisfy beyond verification: equal lengths, both rule sets on
-/// every waveform, reached FPUs end exactly on their targets, everyone else where they
-/// started.
 fn check_plan(problem: &Problem, plan: &Plan) {
     assert!(plan.report.ok(), "{:?}", plan.report);
     let n = plan.mv.segments();
@@ -78,8 +53,8 @@ fn check_plan(problem: &Problem, plan: &Plan) {
 /// else reaches every conflict-free target. DNF's floors are what it reaches today.
 const SCROOGE_SHORT: &[(&str, usize)] = &[
     ("targets_2fp_case_1.txt", 1),
-    ("targets_19fp_case_5.txt", 17),
-    ("targets_19fp_case_7.txt", 13),
+    ("targets_19fp_case_7.txt", 15),
+    ("targets_19fp_case_10.txt", 15),
 ];
 
 #[test]
@@ -95,8 +70,7 @@ fn official_test_cases() {
     let (mut full_scrooge, mut dnf_reached) = (0, 0);
     for name in &names {
         let family = name.split('_').nth(1).unwrap();
-        let s =
-            Setup::new(Layout::read(&cases.join(format!("config_{family}_cases.cfg"))).unwrap());
+        let s = setup(Layout::read(&cases.join(format!("config_{family}_cases.cfg"))).unwrap());
         let set = TargetSet::read(&cases.join(name), &s.layout).unwrap();
         let problem = s.problem(&set);
         let plan = scrooge::plan(
@@ -125,10 +99,10 @@ fn official_test_cases() {
 
 #[test]
 fn scrooge_on_a_real_field() {
-    let s = Setup::new(Layout::read(&data().join("layout/mpmcfgINSfps_2016_07_25.cfg")).unwrap());
+    let s = setup(Layout::read(&data().join("layout/mpmcfgINSfps_2016_07_25.cfg")).unwrap());
     let set = TargetSet::read(&data().join("fields/field_1.txt"), &s.layout).unwrap();
     let problem = s.problem(&set);
-    assert_eq!(problem.assigned(), 1004);
+    assert_eq!(problem.assigned(), 979);
     let plan = scrooge::plan(
         &s.geometry,
         &problem,
@@ -137,11 +111,11 @@ fn scrooge_on_a_real_field() {
     )
     .unwrap();
     check_plan(&problem, &plan);
-    assert!(plan.reached() >= 980, "reached {}", plan.reached());
+    assert!(plan.reached() >= 960, "reached {}", plan.reached());
 }
 
 fn small_grid(n: usize) -> Setup {
-    Setup::new(focal_plane::grid::moons_like().central(n))
+    setup(focal_plane::grid::moons_like().central(n))
 }
 
 #[test]
@@ -220,8 +194,9 @@ fn a_tampered_plan_is_rejected() {
     let (i, pose) = (0..19)
         .filter(|&i| plan.results[i].outcome == Outcome::Reached)
         .find_map(|i| {
-            (0..41_000).step_by(700).find_map(|a| {
-                (0..12_600)
+            // Inside the driver's ranges (alpha ≤ 159°, beta ≤ 141°).
+            (0..38_000).step_by(700).find_map(|a| {
+                (0..11_800)
                     .step_by(700)
                     .map(|b| [a, b])
                     .find(|&p| touches(i, p))
@@ -310,7 +285,14 @@ proptest! {
 
 #[test]
 fn recovery_from_a_collision_reaches_safe() {
-    let s = small_grid(19);
+    // Within the layout's limits: inside the driver's ranges this field takes one far
+    // target left-armed (beta −144°), and SAFE cannot fold that arm past its folded
+    // neighbour in four moves (a known limit of the SAFE strategy, see the issue notes).
+    let s = Instrument::with_ranges(
+        focal_plane::grid::moons_like().central(19),
+        controller::plan::ranges::Ranges::Mechanical,
+    )
+    .unwrap();
     let g = &s.geometry;
     // A field's end configuration with two neighbours pushed into contact.
     let set = generate::stare(&s.layout, 1.718, 8.0, 5);

@@ -126,6 +126,9 @@ impl Choice {
 
 /// Checks a target set.
 ///
+/// A target is taken with the parity the set gives, or with the other one where the
+/// given one is outside the travel limits (it is unreachable only if both are).
+///
 /// Parities the set leaves free are chosen by coordinate ascent: starting from the given
 /// parity (or the right-armed one), each FPU with a choice switches when that strictly
 /// increases its smallest like-zone distance to its neighbours' current configurations,
@@ -138,7 +141,26 @@ pub fn check(
     set: &TargetSet,
     options: CheckOptions,
 ) -> ConflictReport {
-    let arms: Vec<Arms> = Arms::of_layout(layout);
+    check_arms(
+        layout,
+        &Arms::of_layout(layout),
+        zones,
+        neighbours,
+        set,
+        options,
+    )
+}
+
+/// [`check`] with the given arms (one per unit, in layout order), e.g. limited to
+/// narrower travel ranges than the layout's: a target outside them is unreachable.
+pub fn check_arms(
+    layout: &Layout,
+    arms: &[Arms],
+    zones: &ZoneSet,
+    neighbours: &Neighbours,
+    set: &TargetSet,
+    options: CheckOptions,
+) -> ConflictReport {
     let mut choice: Vec<Choice> = vec![Choice::Rest(options.rest); layout.units.len()];
     for t in &set.targets {
         let Some(i) = layout.index_of(t.fpu) else {
@@ -150,10 +172,19 @@ pub fn check(
             Some(Parity::Left) => vec![Parity::Left, Parity::Right],
             _ => vec![Parity::Right, Parity::Left],
         };
-        let opts: Vec<(Parity, ArmAngles)> = parities
+        let mut opts: Vec<(Parity, ArmAngles)> = parities
             .iter()
             .filter_map(|&p| arms[i].inverse(t.position(), p).map(|a| (p, a)))
             .collect();
+        // A given parity outside the travel ranges (narrower ones than the set was prepared
+        // for, say): the other parity, where it reaches, rather than losing the target.
+        if let (true, Some(p)) = (opts.is_empty(), t.parity) {
+            opts.extend(
+                arms[i]
+                    .inverse(t.position(), p.other())
+                    .map(|a| (p.other(), a)),
+            );
+        }
         choice[i] = if opts.is_empty() {
             Choice::Unreachable
         } else {

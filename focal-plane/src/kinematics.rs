@@ -71,6 +71,16 @@ pub enum Parity {
     Right,
 }
 
+impl Parity {
+    /// The other parity.
+    pub fn other(self) -> Parity {
+        match self {
+            Parity::Left => Parity::Right,
+            Parity::Right => Parity::Left,
+        }
+    }
+}
+
 /// Arm angles in conventional degrees.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ArmAngles {
@@ -142,6 +152,16 @@ impl Arms {
     /// The fibre (end of the beta arm), seed eq. 1.
     pub fn fibre(&self, a: ArmAngles) -> Point {
         self.elbow(a) + unit_vector(self.beta_direction(a)) * self.l2
+    }
+
+    /// The same arms with their limits narrowed to the given ranges (degrees).
+    pub fn restricted(self, alpha: (f64, f64), beta: (f64, f64)) -> Arms {
+        let cut = |a: (f64, f64), b: (f64, f64)| (a.0.max(b.0), a.1.min(b.1));
+        Arms {
+            alpha_limits: cut(self.alpha_limits, alpha),
+            beta_limits: cut(self.beta_limits, beta),
+            ..self
+        }
     }
 
     /// Whether angles are inside the travel limits.

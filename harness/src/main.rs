@@ -4,7 +4,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use controller::plan::pathfile::PathFile;
+use controller::plan::outcomes::Claim;
+use controller::plan::pathfile::{Outcome, PathFile};
+use controller::plan::ranges::Ranges;
 use harness::observe::{self, Gateways, ObserveOptions};
 use harness::setup::{Instrument, Planner};
 use harness::sync;
@@ -39,6 +41,12 @@ struct Field {
     /// Seed of the field, the simulator and the planner.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Travel ranges plans keep to: `driver` (the MOONS grid driver's default safe
+    /// ranges, spec §6.1: alpha −180.2..159°, beta −179.3..141°, within the layout's
+    /// limits) or `mechanical` (the layout's limits; the real driver refuses such paths).
+    /// With a status database, its per-FPU limits replace the driver's defaults.
+    #[arg(long, default_value = "driver")]
+    ranges: Ranges,
 }
 
 #[derive(Subcommand)]
@@ -204,6 +212,9 @@ enum Command {
         /// PAF layout it was planned for (default: the generated MOONS-like grid).
         #[arg(long)]
         layout: Option<PathBuf>,
+        /// Travel ranges the paths must keep to: `driver` (default) or `mechanical`.
+        #[arg(long, default_value = "driver")]
+        ranges: Ranges,
     },
 }
 
@@ -291,7 +302,7 @@ impl External {
 
 impl Field {
     fn load(&self) -> Result<(Instrument, focal_plane::targets::TargetSet), String> {
-        let inst = Instrument::load(self.layout.as_deref())?;
+        let inst = Instrument::load_with(self.layout.as_deref(), self.ranges.clone())?;
         let set = inst.targets(self.targets.as_deref(), self.density, self.seed)?;
         Ok((inst, set))
     }
@@ -711,8 +722,12 @@ fn run(cli: Cli) -> Result<(), String> {
                 ))
             }
         }
-        Command::Verify { paths, layout } => {
-            let inst = Instrument::load(layout.as_deref())?;
+        Command::Verify {
+            paths,
+            layout,
+            ranges,
+        } => {
+            let inst = Instrument::load_with(layout.as_deref(), ranges)?;
             let text =
                 std::fs::read_to_string(&paths).map_err(|e| format!("{}: {e}", paths.display()))?;
             let file =
@@ -720,8 +735,26 @@ fn run(cli: Cli) -> Result<(), String> {
             let (start, mv) = file
                 .to_move(&inst.layout)
                 .map_err(|e| format!("{}: {e}", paths.display()))?;
-            let report = inst.verifier.verify(&start, &mv);
+            let mut claims = vec![
+                Claim {
+                    outcome: Outcome::NotAssigned,
+                    target: None,
+                };
+                start.len()
+            ];
+            for f in &file.fpus {
+                if let Some(i) = inst.layout.index_of(f.fpu) {
+                    claims[i] = Claim {
+                        outcome: f.outcome,
+                        target: f.target.map(|t| focal_plane::Point::new(t.x_mm, t.y_mm)),
+                    };
+                }
+            }
+            let report = inst.verifier.verify_claims(&start, &mv, &claims);
             let id = |i: usize| inst.layout.units[i].id;
+            for (i, why) in &report.outcomes {
+                println!("outcome: FPU {} {why}", id(*i));
+            }
             for c in &report.collisions {
                 println!(
                     "collision: FPUs {} and {} in segment {} at {:.2}",
@@ -748,10 +781,16 @@ fn run(cli: Cli) -> Result<(), String> {
             }
             if report.ok() {
                 println!(
-                    "{}: {} FPUs, {} segments: verified, no contact, within limits, both rule sets hold",
+                    "{}: {} FPUs, {} segments: verified, no contact, within {}, both rule sets hold, every outcome label true ({} on target within {} µm)",
                     paths.display(),
                     mv.waveforms.len(),
-                    mv.segments()
+                    mv.segments(),
+                    inst.ranges.name(),
+                    claims
+                        .iter()
+                        .filter(|c| c.outcome == Outcome::Reached)
+                        .count(),
+                    inst.layout.params.tolerance_um
                 );
                 Ok(())
             } else {

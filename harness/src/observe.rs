@@ -288,13 +288,15 @@ pub async fn observe(
     c.initialise().await.map_err(fail("initialise"))?;
     phases.datum = secs(c.driver.now_ms() - t);
 
-    let problem = inst.problem_at(set, &c.positions(), &c.fixed());
+    // The controller's instrument: within the per-FPU limits of its status database.
+    let problem = c.instrument.problem_at(set, &c.positions(), &c.fixed());
     let spinner = if options.progress {
         crate::progress::spinner("planning and verification")
     } else {
         indicatif::ProgressBar::hidden()
     };
-    let plan = inst
+    let plan = c
+        .instrument
         .plan(&problem, options.planner, options.seed)
         .map_err(|e| ObserveError(format!("planning: {e}")))?;
     spinner.finish_and_clear();

@@ -436,8 +436,8 @@ pub async fn run(
         (Some(t), _) => {
             let planner: Planner = t.planner.parse()?;
             let set = inst.targets(None, t.density, t.seed)?;
-            let problem = inst.problem_at(&set, &c.positions(), &c.fixed());
-            let plan = inst.plan(&problem, planner, t.seed);
+            let problem = c.instrument.problem_at(&set, &c.positions(), &c.fixed());
+            let plan = c.instrument.plan(&problem, planner, t.seed);
             Motion::Planned(plan.map_err(|e| format!("planning: {e}"))?.mv)
         }
         (_, Some(k)) => Motion::Calibrate(kinematics::turn_steps(k.alpha_deg, k.beta_deg)),

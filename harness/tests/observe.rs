@@ -18,8 +18,9 @@ fn check(obs: &observe::Observation) {
     assert_eq!(obs.back_at_datum, obs.fpus, "{obs:?}");
     let m = obs.metrology.as_ref().unwrap();
     assert_eq!(m.measured, obs.reached);
-    // The simulated gearboxes and metrology noise stay within 50 µm of the target.
-    assert_eq!(m.on_target, obs.reached, "{m:?}");
+    // The simulated gearboxes and metrology noise (12 µm) stay within 50 µm of the target:
+    // a radial error over 50 µm is a 4σ event, about one in 6000 FPUs, so allow 0.2 %.
+    assert!(m.on_target * 1000 >= obs.reached * 998, "{m:?}");
     assert!(obs.virtual_s.execute > 0.0 && obs.virtual_s.reverse > 0.0);
 }
 
@@ -88,11 +89,46 @@ fn plan_then_verify_a_test_case_and_refuse_a_tampered_file() {
             .arg("--out")
             .arg(&paths),
     );
-    assert!(planned.contains("18 of 18"));
+    // "N of N planned FPUs on target".
+    let counts: Vec<&str> = planned
+        .split(" planned")
+        .next()
+        .unwrap()
+        .rsplit(": ")
+        .next()
+        .unwrap()
+        .split(" of ")
+        .collect();
+    assert!(counts.len() == 2 && counts[0] == counts[1], "{planned}");
     let verified = succeed(fps().arg("verify").arg(&paths).arg("--layout").arg(&layout));
     assert!(verified.contains("verified"));
-    // A segment beyond the motor limits is named.
+    // A "reached" FPU whose steps end 34 µm from its target is named.
     let text = std::fs::read_to_string(&paths).unwrap();
+    let mut file = controller::plan::pathfile::PathFile::from_json(&text).unwrap();
+    let f = file
+        .fpus
+        .iter_mut()
+        .find(|f| f.outcome == controller::plan::pathfile::Outcome::Reached)
+        .unwrap();
+    let id = f.fpu;
+    f.target.as_mut().unwrap().x_mm += 0.034;
+    let off = dir.path().join("off.json");
+    std::fs::write(&off, file.to_json()).unwrap();
+    let out = fps()
+        .arg("verify")
+        .arg(&off)
+        .arg("--layout")
+        .arg(&layout)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains(&format!("FPU {id} labelled reached but ends 3"))
+            && stdout.contains("µm from its target (tolerance 20.0 µm)"),
+        "{stdout}"
+    );
+    // A segment beyond the motor limits is named.
     let mut file = controller::plan::pathfile::PathFile::from_json(&text).unwrap();
     let f = file
         .fpus

@@ -13,6 +13,7 @@ use controller::db::{DbError, StatusDb};
 use controller::driver::DriverError;
 use controller::fps::Operation;
 use controller::plan::instrument::{Instrument, Planner};
+use controller::plan::ranges::Ranges;
 use controller::plan::recovery::Strategy;
 use controller::plan::rules::Limits;
 use controller::plan::waveform::Move;
@@ -256,4 +257,44 @@ async fn power_failure_of_one_gateway_mid_move_unknown_metrology_known_safe() {
     assert!(c.status().initialised && c.status().safe);
     assert!(c.positions().iter().all(|p| *p == [0, 0]));
     assert!(sim.grid.lock().unwrap().world.contacts.is_empty());
+}
+
+/// Per-FPU limits recorded in the status database are the ranges the controller plans and
+/// verifies in: an FPU whose alpha range an engineer narrowed cannot be sent past it.
+#[tokio::test(start_paused = true)]
+async fn per_fpu_limits_of_the_database_bound_plans_and_moves() {
+    let inst = instrument(7);
+    let mut sim = Sim::new(inst.layout.clone(), vec![]);
+    let dir = tempfile::tempdir().unwrap();
+    let c = initialised(&mut sim, &inst, dir.path()).await;
+    assert_eq!(c.instrument.ranges, Ranges::Driver);
+    let serial = c.serials[3].clone();
+    let mut r = c.db.get(&serial).unwrap().unwrap();
+    r.alpha_limits = (-180.2, -90.0);
+    c.db.put(&[r]).unwrap();
+    c.shutdown().await.unwrap();
+
+    let mut c = started(&mut sim, &inst, dir.path()).await;
+    assert!(matches!(c.instrument.ranges, Ranges::PerFpu(_)));
+    assert_eq!(
+        c.instrument.verifier.arms()[3].alpha_limits,
+        (-180.0, -90.0),
+        "narrowed within the layout's limits"
+    );
+    assert_eq!(
+        c.instrument.verifier.arms()[2].alpha_limits,
+        (-180.0, 159.0)
+    );
+    // FPU 3 to alpha −60°: refused by the gate; the same turn of FPU 2 runs.
+    let mut to = c.positions();
+    to[3][0] = kinematics::alpha_steps(-60.0);
+    let mv = Move::direct(&c.positions(), &to, &Limits::default());
+    match c.move_to(&mv, "past the recorded limit").await {
+        Err(ControlError::Unverified(why)) => assert!(why.contains("limit"), "{why}"),
+        other => panic!("{other:?}"),
+    }
+    let mut to = c.positions();
+    to[2][0] = kinematics::alpha_steps(-60.0);
+    let mv = Move::direct(&c.positions(), &to, &Limits::default());
+    c.move_to(&mv, "within the limits").await.unwrap();
 }

@@ -21,6 +21,8 @@ pub enum ControlError {
     FixedWouldMove(usize),
     /// Serial numbers the database cannot key by.
     Serials(String),
+    /// Per-FPU travel ranges of the database that cannot be used.
+    Ranges(String),
     /// Recovery cannot separate the FPUs.
     Recovery(RecoveryError),
     /// A planner found no verified plan.
@@ -53,6 +55,7 @@ impl std::fmt::Display for ControlError {
                 )
             }
             ControlError::Serials(why) => write!(f, "serial numbers: {why}"),
+            ControlError::Ranges(why) => write!(f, "travel ranges in the status database: {why}"),
             ControlError::Recovery(e) => write!(f, "recovery: {e}"),
             ControlError::Planning(e) => write!(f, "planning: {e}"),
             ControlError::TooFarForDatum { fpu, at } => write!(

@@ -332,5 +332,8 @@ fn describe(r: &crate::plan::verify::Report) -> String {
     if let Some((f, v)) = r.rules.first() {
         return format!("FPU {f}: waveform breaks {v:?}");
     }
+    if let Some((f, why)) = r.outcomes.first() {
+        return format!("FPU {f} {why}");
+    }
     r.shape.clone().unwrap_or_default()
 }

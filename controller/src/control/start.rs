@@ -14,6 +14,33 @@ use crate::db::{Interval, StatusDb, TOLERANCE_DEG};
 use crate::driver::{DriverError, GridDriver};
 use crate::fps::FpuKnowledge;
 use crate::plan::instrument::Instrument;
+use crate::plan::ranges::{DRIVER_ALPHA, DRIVER_BETA, Ranges};
+
+/// The instrument within the per-FPU limits the database records, where it records any
+/// that differ from the driver's defaults (an explicit choice of other ranges is kept).
+fn with_recorded_ranges(
+    instrument: Arc<Instrument>,
+    db: &StatusDb,
+    serials: &[String],
+) -> Result<Arc<Instrument>, ControlError> {
+    if instrument.ranges != Ranges::Driver {
+        return Ok(instrument);
+    }
+    let default = [DRIVER_ALPHA, DRIVER_BETA];
+    let mut per = vec![default; serials.len()];
+    for (f, serial) in serials.iter().enumerate() {
+        if let Some(r) = db.get(serial)? {
+            per[f] = [r.alpha_limits, r.beta_limits];
+        }
+    }
+    if per.iter().all(|r| *r == default) {
+        return Ok(instrument);
+    }
+    let narrowed = instrument
+        .within(Ranges::PerFpu(per))
+        .map_err(ControlError::Ranges)?;
+    Ok(Arc::new(narrowed))
+}
 
 /// How long start waits for motions already running (ms).
 const WAIT_FOR_MOTION_MS: u64 = 90_000;
@@ -142,6 +169,7 @@ impl Controller {
                 report.mismatched.push(f);
             }
         }
+        let instrument = with_recorded_ranges(instrument, &db, &serials)?;
         let mut c = Controller {
             driver,
             db,

@@ -67,7 +67,7 @@ impl Default for DnfOptions {
             pincer: 0,
             tiptoe_segments: 12,
             tiptoe_rung: 2,
-            max_segments: 256,
+            max_segments: super::waveform::MAX_SEGMENTS,
             attraction: true,
             evade_after: 4,
             evade_for: 12,

@@ -47,11 +47,11 @@ pub struct Geometry {
 }
 
 impl Geometry {
-    /// For a layout.
-    pub fn new(layout: &Layout, zones: ZoneSet, limits: Limits) -> Geometry {
+    /// For a layout whose units have `arms` (their travel limits are the ranges plans
+    /// stay inside).
+    pub fn new(layout: &Layout, arms: Vec<Arms>, zones: ZoneSet, limits: Limits) -> Geometry {
         let reach = Neighbours::of(layout).reach;
         let colours = colour(&reach);
-        let arms = Arms::of_layout(layout);
         let travel = arms
             .iter()
             .map(|a| {
@@ -179,6 +179,9 @@ pub struct Agent {
     pub next: [ArmState; 2],
     /// Consecutive segments in which the policy's first choice was refused.
     pub blocked: u32,
+    /// Step counts it may move in, per arm `[low, high]`: its travel ranges, widened to
+    /// where it starts and where it heads (an FPU beyond a range must be able to return).
+    pub bounds: [[i32; 2]; 2],
     /// Until this segment the agent evades: it was blocked too long.
     pub evade_until: usize,
     /// Choices to replay segment by segment (from an earlier run), as long as they stay
@@ -196,10 +199,18 @@ impl Agent {
     /// At rest at `at`, heading for `goal`.
     pub fn new(g: &Geometry, i: usize, at: [i32; 2], goal: [i32; 2], fixed: bool) -> Agent {
         let state = [ArmState::rest(at[0]), ArmState::rest(at[1])];
+        let t = g.travel[i];
+        let bounds = [0, 1].map(|arm| {
+            [
+                t[arm][0].min(at[arm]).min(goal[arm]),
+                t[arm][1].max(at[arm]).max(goal[arm]),
+            ]
+        });
         Agent {
             state,
             goal,
             fixed,
+            bounds,
             future: Vec::new(),
             track: Track::new(g, i, at, &[]),
             next: state,
@@ -433,7 +444,7 @@ fn decide<P: Policy>(
             return Ok(None);
         }
         let future = future_of(&g.ladder, c);
-        if !within_travel(g, i, a.at(), &future) {
+        if !within_bounds(&a.bounds, a.at(), &future) {
             return Err(None);
         }
         let track = Track::new(g, i, a.at(), &future);
@@ -520,10 +531,9 @@ pub fn future_of(ladder: &Ladder, c: &[ArmStep; 2]) -> Vec<[i32; 2]> {
     f
 }
 
-/// Whether a future stays inside FPU `i`'s travel limits.
-fn within_travel(g: &Geometry, i: usize, at: [i32; 2], future: &[[i32; 2]]) -> bool {
+/// Whether a future stays inside an agent's bounds.
+fn within_bounds(t: &[[i32; 2]; 2], at: [i32; 2], future: &[[i32; 2]]) -> bool {
     let mut p = at;
-    let t = &g.travel[i];
     future.iter().all(|s| {
         p = [p[0] + s[0], p[1] + s[1]];
         (0..2).all(|arm| (t[arm][0]..=t[arm][1]).contains(&p[arm]))

@@ -6,6 +6,7 @@ use std::path::Path;
 use super::dnf::{self, DnfOptions};
 use super::engine::Geometry;
 use super::problem::{DATUM, Rejected};
+use super::ranges::Ranges;
 use super::rules::Limits;
 use super::scrooge::{self, ScroogeOptions};
 use super::verify::Verifier;
@@ -61,29 +62,52 @@ pub struct Instrument {
     pub geometry: Geometry,
     /// The independent verifier.
     pub verifier: Verifier,
+    /// The travel ranges plans and verification keep to.
+    pub ranges: Ranges,
 }
 
 impl Instrument {
-    /// The generated MOONS-like grid, or the PAF layout at `path`.
+    /// The generated MOONS-like grid, or the PAF layout at `path`, within the driver's
+    /// default safe ranges.
     pub fn load(path: Option<&Path>) -> Result<Instrument, String> {
+        Instrument::load_with(path, Ranges::Driver)
+    }
+
+    /// Like [`Instrument::load`], within `ranges`.
+    pub fn load_with(path: Option<&Path>, ranges: Ranges) -> Result<Instrument, String> {
         let layout = match path {
             None => focal_plane::grid::moons_like(),
             Some(p) => Layout::read(p).map_err(|e| format!("{}: {e}", p.display()))?,
         };
-        Instrument::of(layout)
+        Instrument::with_ranges(layout, ranges)
     }
 
-    /// For a layout.
+    /// For a layout, within the driver's default safe ranges.
     pub fn of(layout: Layout) -> Result<Instrument, String> {
+        Instrument::with_ranges(layout, Ranges::Driver)
+    }
+
+    /// For a layout, within `ranges`.
+    pub fn with_ranges(layout: Layout, ranges: Ranges) -> Result<Instrument, String> {
         let zones =
             ZoneSet::from_params(&layout.params).map_err(|e| format!("{}: {e}", layout.source))?;
+        let arms = ranges
+            .arms(&layout)
+            .map_err(|e| format!("{}: {e}", layout.source))?;
         Ok(Instrument {
             neighbours: Neighbours::of(&layout),
-            geometry: Geometry::new(&layout, zones.clone(), Limits::default()),
-            verifier: Verifier::new(&layout, zones.clone(), Limits::default()),
+            geometry: Geometry::new(&layout, arms.clone(), zones.clone(), Limits::default()),
+            verifier: Verifier::new(&layout, arms, zones.clone(), Limits::default()),
             zones,
             layout,
+            ranges,
         })
+    }
+
+    /// The same instrument within other ranges (e.g. the status database's per-FPU
+    /// limits).
+    pub fn within(&self, ranges: Ranges) -> Result<Instrument, String> {
+        Instrument::with_ranges(self.layout.clone(), ranges)
     }
 
     /// The target file at `path` (MOONS text forms or our JSON), or a generated STARE
@@ -121,6 +145,7 @@ impl Instrument {
         let fixed: Vec<usize> = (0..fixed.len()).filter(|&i| fixed[i]).collect();
         Problem::from_targets(
             &self.layout,
+            &self.geometry.arms,
             &self.zones,
             &self.neighbours,
             set,

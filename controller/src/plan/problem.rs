@@ -5,12 +5,13 @@ use std::time::{Duration, Instant};
 
 use focal_plane::conflict::{self, CheckOptions, Verdict};
 use focal_plane::geometry::Point;
-use focal_plane::kinematics::{self, ArmAngles};
+use focal_plane::kinematics::{self, ArmAngles, Arms};
 use focal_plane::layout::Layout;
 use focal_plane::neighbours::Neighbours;
 use focal_plane::targets::TargetSet;
 use focal_plane::zones::ZoneSet;
 
+use super::outcomes::Claim;
 use super::pathfile::{FpuPath, Outcome, PathFile, TargetPoint};
 use super::verify::{Report, Verifier};
 use super::waveform::Move;
@@ -55,6 +56,8 @@ pub struct Problem {
     pub goals: Vec<Goal>,
     /// Targets dropped before planning (unreachable or conflicting), per FPU.
     pub rejected: Vec<Option<Why>>,
+    /// The fibre target each FPU was given, kept or dropped (mm).
+    pub wanted: Vec<Option<Point>>,
 }
 
 /// Steps of conventional angles.
@@ -72,9 +75,11 @@ impl Problem {
     /// Every FPU from `start` to the targets of `set`, after the conflict check: of each
     /// overlapping group the FPU with most overlaps is dropped first (then the lower
     /// priority, then the higher id) until no overlap remains; unreachable targets are
-    /// dropped; `fixed` lists layout indices that must not move.
+    /// dropped (outside `arms`' limits, the ranges plans keep to); `fixed` lists layout
+    /// indices that must not move.
     pub fn from_targets(
         layout: &Layout,
+        arms: &[Arms],
         zones: &ZoneSet,
         neighbours: &Neighbours,
         set: &TargetSet,
@@ -90,7 +95,7 @@ impl Problem {
             },
             free_all_parities: false,
         };
-        let report = conflict::check(layout, zones, neighbours, set, options);
+        let report = conflict::check_arms(layout, arms, zones, neighbours, set, options);
         let mut goals = vec![Goal::Stay; n];
         let mut rejected = vec![None; n];
         let mut overlaps: Vec<Vec<usize>> = vec![Vec::new(); n];
@@ -101,6 +106,7 @@ impl Problem {
                 .find(|t| t.fpu == id)
                 .map(|t| (t.position(), t.priority))
         };
+        let wanted: Vec<Option<Point>> = (0..n).map(|i| point_of(i).map(|p| p.0)).collect();
         for (i, v) in report.verdicts.iter().enumerate() {
             match v {
                 Verdict::Unassigned => rejected[i] = Some(Why::NoTarget),
@@ -136,10 +142,12 @@ impl Problem {
             goals[i] = Goal::Fixed;
             rejected[i] = Some(Why::Fixed);
         }
+        drop_targets_on_resting(arms, zones, neighbours, &start, &mut goals, &mut rejected);
         Problem {
             start,
             goals,
             rejected,
+            wanted,
         }
     }
 
@@ -180,6 +188,42 @@ impl Problem {
             .iter()
             .filter(|g| matches!(g, Goal::Target { .. }))
             .count()
+    }
+}
+
+/// An FPU that stays where it starts (its target dropped, or none, or fixed) may stand on
+/// a neighbour's target: that target cannot be reached either. Drops such targets until
+/// none is left (each drop can only free others).
+fn drop_targets_on_resting(
+    arms: &[Arms],
+    zones: &ZoneSet,
+    neighbours: &Neighbours,
+    start: &[[i32; 2]],
+    goals: &mut [Goal],
+    rejected: &mut [Option<Why>],
+) {
+    use focal_plane::contact::{self, Placed};
+    let placed = |i: usize, steps: [i32; 2]| Placed::new(&arms[i], super::verify::angles_of(steps));
+    loop {
+        let mut dropped = false;
+        for i in 0..goals.len() {
+            let Goal::Target { steps, .. } = goals[i] else {
+                continue;
+            };
+            let me = placed(i, steps);
+            let blocked = neighbours.reach[i].iter().any(|&j| {
+                !matches!(goals[j], Goal::Target { .. })
+                    && contact::contact(zones, &me, &placed(j, start[j])).is_some()
+            });
+            if blocked {
+                goals[i] = Goal::Stay;
+                rejected[i] = Some(Why::TargetConflict);
+                dropped = true;
+            }
+        }
+        if !dropped {
+            break;
+        }
     }
 }
 
@@ -269,12 +313,13 @@ impl Plan {
                 fpu: u.id,
                 start_steps: problem.start[i],
                 target: match problem.goals[i] {
-                    Goal::Target { point, .. } => Some(TargetPoint {
-                        x_mm: point.x,
-                        y_mm: point.y,
-                    }),
-                    _ => None,
-                },
+                    Goal::Target { point, .. } => Some(point),
+                    _ => problem.wanted[i],
+                }
+                .map(|p| TargetPoint {
+                    x_mm: p.x,
+                    y_mm: p.y,
+                }),
                 outcome: self.results[i].outcome,
                 segments: self.mv.waveforms[i].clone(),
             })
@@ -300,10 +345,11 @@ impl std::fmt::Display for Rejected {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "the plan failed independent verification: {} collisions, {} limit breaches, {} rule violations{}",
+            "the plan failed independent verification: {} collisions, {} limit breaches, {} rule violations, {} false outcome labels{}",
             self.report.collisions.len(),
             self.report.limits.len(),
             self.report.rules.len(),
+            self.report.outcomes.len(),
             self.report
                 .shape
                 .as_ref()
@@ -324,7 +370,19 @@ pub fn finish(
 ) -> Result<Plan, Rejected> {
     let planning = t0.elapsed();
     let t1 = Instant::now();
-    let report = verifier.verify(&problem.start, &mv);
+    let claims: Vec<Claim> = results
+        .iter()
+        .zip(&problem.goals)
+        .zip(&problem.wanted)
+        .map(|((r, g), w)| Claim {
+            outcome: r.outcome,
+            target: match g {
+                Goal::Target { point, .. } => Some(*point),
+                _ => *w,
+            },
+        })
+        .collect();
+    let report = verifier.verify_claims(&problem.start, &mv, &claims);
     let verification = t1.elapsed();
     if !report.ok() {
         return Err(Rejected { report });

@@ -112,9 +112,10 @@ fn nearest(g: &Geometry, at: &[[i32; 2]], i: usize, p: [i32; 2]) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
-fn in_travel(g: &Geometry, i: usize, p: [i32; 2]) -> bool {
+/// Whether `p` is inside FPU `i`'s travel ranges, or no further outside than `from`.
+fn in_travel(g: &Geometry, i: usize, from: [i32; 2], p: [i32; 2]) -> bool {
     let t = &g.travel[i];
-    (0..2).all(|k| (t[k][0]..=t[k][1]).contains(&p[k]))
+    (0..2).all(|k| (t[k][0].min(from[k])..=t[k][1].max(from[k])).contains(&p[k]))
 }
 
 /// Free moves separating every touching pair, smallest first (beta before alpha).
@@ -143,7 +144,7 @@ pub fn free_moves(
                 }
                 for d in [[0, size], [0, -size], [size, 0], [-size, 0]] {
                     let p = [at[who][0] + d[0], at[who][1] + d[1]];
-                    if in_travel(g, who, p) && nearest(g, at, who, p) >= FREE_CLEARANCE {
+                    if in_travel(g, who, at[who], p) && nearest(g, at, who, p) >= FREE_CLEARANCE {
                         best = Some((who, d));
                         break 'search;
                     }
@@ -278,6 +279,7 @@ fn strategy_move(
             })
             .collect(),
         rejected: vec![None; g.len()],
+        wanted: vec![None; g.len()],
     };
     match strategy {
         // Every goal but SPACE's is SAFE (or the datum), where no two FPUs can touch: the
@@ -313,7 +315,7 @@ fn most_spacious(g: &Geometry, at: &[[i32; 2]], i: usize, safe_steps: i32) -> [i
     for k in -3..=3 {
         for beta in [-safe_steps, 0, safe_steps] {
             let p = [at[i][0] + k * a30, beta];
-            if !in_travel(g, i, p) {
+            if !in_travel(g, i, at[i], p) {
                 continue;
             }
             let d = nearest(g, at, i, p);

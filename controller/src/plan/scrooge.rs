@@ -54,7 +54,7 @@ impl Default for ScroogeOptions {
             markov: Some(0.8),
             seed: 1,
             rounds: 5,
-            max_segments: 256,
+            max_segments: super::waveform::MAX_SEGMENTS,
             evade_after: 4,
             evade_for: 9,
             urgency_slack: 30,

@@ -17,8 +17,9 @@ use focal_plane::zones::ZoneSet;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::outcomes::{Claim, contradiction};
 use super::rules::{self, Limits, Violation};
-use super::waveform::Move;
+use super::waveform::{MAX_SEGMENTS, Move};
 
 /// What verification found.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -31,6 +32,9 @@ pub struct Report {
     pub rules: Vec<(usize, Violation)>,
     /// Waveforms of the wrong length, or too many segments.
     pub shape: Option<String>,
+    /// FPUs whose end contradicts their outcome label (e.g. "reached" but off target).
+    #[serde(default)]
+    pub outcomes: Vec<(usize, String)>,
 }
 
 /// A contact found by verification.
@@ -53,6 +57,7 @@ impl Report {
             && self.limits.is_empty()
             && self.rules.is_empty()
             && self.shape.is_none()
+            && self.outcomes.is_empty()
     }
 }
 
@@ -62,6 +67,10 @@ pub struct Verifier {
     zones: ZoneSet,
     pairs: Vec<(usize, usize)>,
     limits: Limits,
+    /// Most segments a move may have.
+    pub max_segments: usize,
+    /// The positioning tolerance (mm): the layout's `TOLER`.
+    tolerance_mm: f64,
 }
 
 /// Conventional angles of step counts.
@@ -73,16 +82,18 @@ pub fn angles_of(steps: [i32; 2]) -> ArmAngles {
 }
 
 impl Verifier {
-    /// For a layout and its zones.
-    pub fn new(layout: &Layout, zones: ZoneSet, limits: Limits) -> Verifier {
+    /// For a layout whose units have `arms` (their travel limits are the ranges a move
+    /// must stay inside) and its zones.
+    pub fn new(layout: &Layout, arms: Vec<Arms>, zones: ZoneSet, limits: Limits) -> Verifier {
         let neighbours = Neighbours::of(layout);
-        let arms = Arms::of_layout(layout);
         let pairs = neighbours.pairs().collect();
         Verifier {
             arms,
             zones,
             pairs,
             limits,
+            max_segments: MAX_SEGMENTS,
+            tolerance_mm: layout.params.tolerance_um / 1000.0,
         }
     }
 
@@ -90,8 +101,11 @@ impl Verifier {
     pub fn verify(&self, start: &[[i32; 2]], mv: &Move) -> Report {
         let mut report = Report::default();
         let n = mv.segments();
-        if n > 256 {
-            report.shape = Some(format!("{n} segments: the firmware holds at most 256"));
+        if n > self.max_segments {
+            report.shape = Some(format!(
+                "{n} segments: at most {} (the real grid driver cannot upload a 256th, spec §6.2; the firmware holds 256)",
+                self.max_segments
+            ));
         }
         if mv.waveforms.len() != start.len() || mv.waveforms.iter().any(|w| w.len() != n) {
             report.shape = Some("every FPU of a move needs a waveform of the same length".into());
@@ -111,7 +125,7 @@ impl Verifier {
             for (k, s) in w.iter().enumerate() {
                 p = [p[0] + s[0], p[1] + s[1]];
                 v.push(p);
-                if !self.within_limits(i, p) && !report.limits.iter().any(|l| l.0 == i) {
+                if !self.within_limits(i, start[i], p) && !report.limits.iter().any(|l| l.0 == i) {
                     report.limits.push((i, k));
                 }
             }
@@ -134,8 +148,52 @@ impl Verifier {
         report
     }
 
-    fn within_limits(&self, i: usize, p: [i32; 2]) -> bool {
-        self.arms[i].within_limits(angles_of(p))
+    /// Verifies `mv` from `start` and checks every FPU's end against its claimed outcome
+    /// (one claim per FPU, layout order).
+    pub fn verify_claims(&self, start: &[[i32; 2]], mv: &Move, claims: &[Claim]) -> Report {
+        let mut report = self.verify(start, mv);
+        if report.shape.is_some() && mv.waveforms.len() != start.len() {
+            return report;
+        }
+        if claims.len() != start.len() {
+            report.shape = Some(format!(
+                "{} outcome labels for {} FPUs",
+                claims.len(),
+                start.len()
+            ));
+            return report;
+        }
+        let net = mv.net();
+        for (i, claim) in claims.iter().enumerate() {
+            let end = [start[i][0] + net[i][0], start[i][1] + net[i][1]];
+            let moved = mv.waveforms[i].iter().any(|s| *s != [0, 0]);
+            if let Some(why) = contradiction(
+                &self.arms[i],
+                *claim,
+                start[i],
+                end,
+                moved,
+                self.tolerance_mm,
+            ) {
+                report.outcomes.push((i, why));
+            }
+        }
+        report
+    }
+
+    /// Whether FPU `i` at `p` is inside its ranges, or no further outside than it started
+    /// (a move back from beyond a range must be possible).
+    fn within_limits(&self, i: usize, start: [i32; 2], p: [i32; 2]) -> bool {
+        let (a, s) = (angles_of(p), angles_of(start));
+        let inside =
+            |x: f64, from: f64, (lo, hi): (f64, f64)| (lo.min(from)..=hi.max(from)).contains(&x);
+        inside(a.alpha, s.alpha, self.arms[i].alpha_limits)
+            && inside(a.beta, s.beta, self.arms[i].beta_limits)
+    }
+
+    /// The arms verification checks against (their limits are the allowed ranges).
+    pub fn arms(&self) -> &[Arms] {
+        &self.arms
     }
 
     /// First contact of a pair over the whole move.

@@ -4,6 +4,11 @@ use serde::{Deserialize, Serialize};
 
 use super::rules::{Limits, SEED_CHANGE, SEED_START};
 
+/// Most segments of a planned move: the firmware holds 256, but the real MOONS grid driver
+/// cannot upload a 256th (it compares the reply's one-byte segment count with the number
+/// of segments, spec §6.2), so plans stop at 255.
+pub const MAX_SEGMENTS: usize = 255;
+
 /// One FPU's waveform: `[alpha, beta]` steps per segment.
 pub type Waveform = Vec<[i32; 2]>;
 

@@ -1,0 +1,59 @@
+//! The outcome labels of a move checked against where it really ends: an FPU labelled
+//! `reached` must end with its fibre within the layout's tolerance (`TOLER`) of its target,
+//! and every other label must be true too, so a path file cannot claim what its steps do
+//! not do.
+
+use focal_plane::geometry::Point;
+use focal_plane::kinematics::{Arms, Parity};
+
+use super::pathfile::Outcome;
+use super::verify::angles_of;
+
+/// What a path claims for one FPU.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Claim {
+    /// The outcome label.
+    pub outcome: Outcome,
+    /// The fibre target, if any (mm).
+    pub target: Option<Point>,
+}
+
+/// Why an FPU's label is false, or `None` if it holds. `end` and `start` are step counts;
+/// `moved` whether any segment has steps; `tolerance_mm` the positioning tolerance.
+pub fn contradiction(
+    arms: &Arms,
+    claim: Claim,
+    start: [i32; 2],
+    end: [i32; 2],
+    moved: bool,
+    tolerance_mm: f64,
+) -> Option<String> {
+    let miss = |t: Point| arms.fibre(angles_of(end)).distance(t);
+    let um = |d: f64| d * 1000.0;
+    match (claim.outcome, claim.target) {
+        (Outcome::Reached, None) => Some("labelled reached but has no target".into()),
+        (Outcome::Reached, Some(t)) if miss(t) > tolerance_mm => Some(format!(
+            "labelled reached but ends {:.1} µm from its target (tolerance {:.1} µm)",
+            um(miss(t)),
+            um(tolerance_mm)
+        )),
+        (Outcome::Stopped, None) => {
+            Some("labelled stopped short of a target it does not have".into())
+        }
+        (Outcome::Stopped, Some(t)) if miss(t) <= tolerance_mm => Some(format!(
+            "labelled stopped but ends on its target ({:.1} µm)",
+            um(miss(t))
+        )),
+        (Outcome::NotAssigned, Some(_)) => Some("labelled not assigned but has a target".into()),
+        (Outcome::Unreachable, None) => Some("labelled unreachable but has no target".into()),
+        (Outcome::Unreachable, Some(t))
+            if [Parity::Right, Parity::Left]
+                .iter()
+                .any(|&p| arms.inverse(t, p).is_some()) =>
+        {
+            Some("labelled unreachable but its target is within reach and limits".into())
+        }
+        (Outcome::Fixed, _) if moved || end != start => Some("labelled fixed but moves".into()),
+        _ => None,
+    }
+}
