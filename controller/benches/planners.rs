@@ -1,7 +1,8 @@
 //! Planner benchmark: Scrooge and DNF on the nine real MOONS fields, the official test
 //! cases, and generated STARE and XSWITCH (10″, 30″) sets; one table row per set and
 //! planner (`cargo bench -p controller --bench planners`; `-- --quick` for fields 1–3 and
-//! one generated set of each kind).
+//! one generated set of each kind; `-- --planner dnf` or `-- --planner scrooge` for one
+//! planner only; `-- --fields-only` for the nine real fields alone).
 //!
 //! Reached % counts FPUs on target among those the conflict check left a target; pairs
 //! counts XSWITCH pairs with both fibres on target among all pairs of the set, then among
@@ -98,9 +99,23 @@ fn read_layout(p: &Path) -> Layout {
     Layout::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
+/// The planners to run (`--planner NAME`, default both).
+fn planners() -> Vec<&'static str> {
+    let args: Vec<String> = std::env::args().collect();
+    match args.iter().position(|a| a == "--planner") {
+        Some(k) => match args.get(k + 1).map(String::as_str) {
+            Some("dnf") => vec!["dnf"],
+            Some("scrooge") => vec!["scrooge"],
+            other => panic!("--planner takes scrooge or dnf, not {other:?}"),
+        },
+        None => vec!["scrooge", "dnf"],
+    }
+}
+
 fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
     let cases_only = std::env::args().any(|a| a == "--cases");
+    let fields_only = std::env::args().any(|a| a == "--fields-only");
     let root = data();
     println!(
         "planner benchmark on {} threads (EPFL 2017 on the real fields: DNF 72.0 %, DNF + priority layer 88.6 %)\n",
@@ -118,15 +133,18 @@ fn main() {
     for f in fields {
         let set = TargetSet::read(&root.join(format!("fields/field_{f}.txt")), &real.layout)
             .expect("field");
-        for planner in ["scrooge", "dnf"] {
+        for &planner in &planners() {
             row(&format!("field {f}"), &real, &set, planner);
         }
+    }
+    if fields_only {
+        return;
     }
     let scale = 1.718;
     let seeds: &[u64] = if quick { &[1] } else { &[1, 2, 3] };
     for &seed in seeds {
         let stare = generate::stare(&real.layout, scale, 5.0, seed);
-        for planner in ["scrooge", "dnf"] {
+        for &planner in &planners() {
             row(
                 &format!("STARE 5/arcmin² seed {seed}"),
                 &real,
@@ -136,7 +154,7 @@ fn main() {
         }
         for sep in [10.0, 30.0] {
             let x = generate::xswitch(&real.layout, scale, 2.0, sep, seed);
-            for planner in ["scrooge", "dnf"] {
+            for &planner in &planners() {
                 row(&format!("XSWITCH {sep}″ seed {seed}"), &real, &x, planner);
             }
         }
@@ -166,7 +184,7 @@ fn test_cases(root: &Path) {
                 continue;
             }
         };
-        for planner in ["scrooge", "dnf"] {
+        for &planner in &planners() {
             row(&name, &b, &set, planner);
         }
     }
