@@ -46,12 +46,7 @@ fn row(name: &str, b: &Bench, set: &TargetSet, planner: &str) {
         .count();
     let t = Instant::now();
     let result = match planner {
-        "scrooge" => scrooge::plan(
-            &b.geometry,
-            &problem,
-            &b.verifier,
-            &ScroogeOptions::default(),
-        ),
+        "scrooge" => scrooge::plan(&b.geometry, &problem, &b.verifier, &tuned()),
         _ => dnf::plan(&b.geometry, &problem, &b.verifier, &DnfOptions::default()),
     };
     let wall = t.elapsed().as_secs_f64();
@@ -86,6 +81,27 @@ fn row(name: &str, b: &Bench, set: &TargetSet, planner: &str) {
             "| {name} | {planner} | {assigned} | {rejected} | {unreachable} | REJECTED: {e} | | | | | | {wall:.2} |"
         ),
     }
+}
+
+fn tuned() -> ScroogeOptions {
+    let mut o = ScroogeOptions::default();
+    let get = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
+    if let Some(v) = get("S_ROUNDS") {
+        o.rounds = v as usize;
+    }
+    if let Some(v) = get("S_SLACK") {
+        o.urgency_slack = v as usize;
+    }
+    if let Some(v) = get("S_EVA") {
+        o.evade_after = v as u32;
+    }
+    if let Some(v) = get("S_EVF") {
+        o.evade_for = v as usize;
+    }
+    if let Some(v) = get("S_GREED") {
+        o.markov = if v >= 1.0 { None } else { Some(v) };
+    }
+    o
 }
 
 fn header() {

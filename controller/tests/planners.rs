@@ -12,6 +12,7 @@ use controller::plan::rules::{self, Limits};
 use controller::plan::scrooge::{self, ScroogeOptions};
 use controller::plan::{Goal, Plan, Problem};
 use focal_plane::generate;
+use focal_plane::kinematics;
 use focal_plane::layout::Layout;
 use focal_plane::targets::TargetSet;
 use proptest::prelude::*;
@@ -28,10 +29,13 @@ fn setup(layout: Layout) -> Setup {
     Instrument::of(layout).unwrap()
 }
 
-fn check_plan(problem: &Problem, plan: &Plan) {
+/// A returned plan verifies, fits the driver's 255 segments, obeys both rule sets, ends
+/// every reached FPU on its target (with the given parity's steps, or the other parity's
+/// fibre position within 20 µm) and leaves fixed FPUs alone.
+fn check_plan(s: &Setup, problem: &Problem, plan: &Plan) {
     assert!(plan.report.ok(), "{:?}", plan.report);
     let n = plan.mv.segments();
-    assert!(n <= 256);
+    assert!(n <= controller::plan::waveform::MAX_SEGMENTS);
     let net = plan.mv.net();
     for (i, w) in plan.mv.waveforms.iter().enumerate() {
         assert_eq!(w.len(), n);
@@ -41,7 +45,18 @@ fn check_plan(problem: &Problem, plan: &Plan) {
             problem.start[i][1] + net[i][1],
         ];
         match (problem.goals[i], plan.results[i].outcome) {
-            (Goal::Target { steps, .. }, Outcome::Reached) => assert_eq!(end, steps, "FPU {i}"),
+            (Goal::Target { steps, point }, Outcome::Reached) if end != steps => {
+                let at = s.geometry.arms[i].fibre(controller::plan::verify::angles_of(end));
+                assert!(
+                    at.distance(point) <= 0.020,
+                    "FPU {i} ends {at:?}, target {point:?}"
+                );
+                assert!(
+                    (kinematics::beta_deg(end[1]) > 0.0) != (kinematics::beta_deg(steps[1]) > 0.0),
+                    "FPU {i}: off its steps only with the other parity"
+                );
+            }
+            (Goal::Target { .. }, Outcome::Reached) => {}
             (_, Outcome::Reached) => panic!("FPU {i} reached without a target"),
             (Goal::Fixed, _) => assert_eq!(net[i], [0, 0], "fixed FPU {i} moved"),
             (_, _) => {}
@@ -80,7 +95,7 @@ fn official_test_cases() {
             &ScroogeOptions::default(),
         )
         .unwrap_or_else(|e| panic!("{name}: {e}"));
-        check_plan(&problem, &plan);
+        check_plan(&s, &problem, &plan);
         match SCROOGE_SHORT.iter().find(|(n, _)| n == name) {
             Some(&(_, r)) => assert!(plan.reached() >= r, "{name}: {}", plan.reached()),
             None => {
@@ -90,7 +105,7 @@ fn official_test_cases() {
         }
         let plan = dnf::plan(&s.geometry, &problem, &s.verifier, &DnfOptions::default())
             .unwrap_or_else(|e| panic!("{name}: {e}"));
-        check_plan(&problem, &plan);
+        check_plan(&s, &problem, &plan);
         dnf_reached += plan.reached();
     }
     assert_eq!(full_scrooge, 27);
@@ -110,8 +125,21 @@ fn scrooge_on_a_real_field() {
         &ScroogeOptions::default(),
     )
     .unwrap();
-    check_plan(&problem, &plan);
+    check_plan(&s, &problem, &plan);
     assert!(plan.reached() >= 960, "reached {}", plan.reached());
+    // Deadlocked FPUs try the other parity before their targets are dropped; on this
+    // field some of them make it that way.
+    let net = plan.mv.net();
+    let flipped = (0..s.layout.units.len())
+        .filter(|&i| match problem.goals[i] {
+            Goal::Target { steps, .. } => {
+                plan.results[i].outcome == Outcome::Reached
+                    && problem.start[i][1] + net[i][1] != steps[1]
+            }
+            _ => false,
+        })
+        .count();
+    assert!(flipped > 0, "no target reached with the other parity");
 }
 
 fn small_grid(n: usize) -> Setup {
@@ -140,7 +168,7 @@ fn plans_are_reproducible_and_independent_of_threads() {
         ..options
     };
     let d = scrooge::plan(&s.geometry, &problem, &s.verifier, &other).unwrap();
-    check_plan(&problem, &d);
+    check_plan(&s, &problem, &d);
 }
 
 #[test]
@@ -233,10 +261,10 @@ proptest! {
         let problem = s.problem(&set);
         let options = ScroogeOptions { seed, ..ScroogeOptions::default() };
         let plan = scrooge::plan(&s.geometry, &problem, &s.verifier, &options).unwrap();
-        check_plan(&problem, &plan);
+        check_plan(&s, &problem, &plan);
         if dnf_too {
             let plan = dnf::plan(&s.geometry, &problem, &s.verifier, &DnfOptions::default()).unwrap();
-            check_plan(&problem, &plan);
+            check_plan(&s, &problem, &plan);
         }
     }
 

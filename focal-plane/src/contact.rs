@@ -95,9 +95,9 @@ fn zone_pose(placed: &Placed, z: &Zone) -> parry2d_f64::math::Pose {
 }
 
 fn pairs(zs: &ZoneSet) -> impl Iterator<Item = (&Zone, &Zone)> {
-    zs.zones
+    zs.checks
         .iter()
-        .flat_map(move |a| zs.zones.iter().map(move |b| (a, b)))
+        .flat_map(move |a| zs.checks.iter().map(move |b| (a, b)))
         .filter(|(a, b)| a.levels.meets(b.levels))
 }
 
@@ -143,6 +143,13 @@ pub fn bound(zs: &ZoneSet, a: &Placed, b: &Placed) -> f64 {
 /// The fast clearance (mm): like-zone capsule separation, negative when capsules overlap.
 /// Never larger than [`distance`].
 pub fn clearance(zs: &ZoneSet, a: &Placed, b: &Placed) -> f64 {
+    clearance_above(zs, a, b, f64::INFINITY)
+}
+
+/// [`clearance`] for callers that only need to know whether it reaches `need`: the same
+/// value whenever it is below `need`, otherwise some lower bound of the separation that is
+/// at least `need` (zone pairs whose outer capsules are `need` apart are not refined).
+pub fn clearance_above(zs: &ZoneSet, a: &Placed, b: &Placed, need: f64) -> f64 {
     // Bounding circles first, nearest pair first: a pair whose circles cannot beat the
     // best so far is skipped, which leaves the result unchanged but prunes most pairs.
     let mut order: heapless::Vec<(f64, &Zone, &Zone), 64> = heapless::Vec::new();
@@ -174,7 +181,17 @@ pub fn clearance(zs: &ZoneSet, a: &Placed, b: &Placed) -> f64 {
         if coarse >= best {
             break;
         }
-        let (wa, wb) = (world(a.frame(za.frame), za), world(b.frame(zb.frame), zb));
+        let (fa, fb) = (a.frame(za.frame), b.frame(zb.frame));
+        if need.is_finite() {
+            let ((p0, p1, ra), (q0, q1, rb)) = (za.outer, zb.outer);
+            let outer =
+                segment_distance(fa.apply(p0), fa.apply(p1), fb.apply(q0), fb.apply(q1)) - ra - rb;
+            if outer >= need {
+                best = best.min(outer);
+                continue;
+            }
+        }
+        let (wa, wb) = (world(fa, za), world(fb, zb));
         for &(p0, p1, ra) in &wa[..za.capsules.len()] {
             for &(q0, q1, rb) in &wb[..zb.capsules.len()] {
                 best = best.min(segment_distance(p0, p1, q0, q1) - ra - rb);
@@ -292,8 +309,13 @@ pub fn swept_contact(
         let pa = Placed::new(arms_a, move_a.at(t));
         let pb = Placed::new(arms_b, move_b.at(t));
         // The fast clearance is a valid lower bound and much cheaper; fall back to the
-        // exact distance only when it is too small to make progress.
-        let fast = clearance(zs, &pa, &pb);
+        // exact distance only when it is too small to make progress. Separated by more
+        // than the rest of the sweep can close, the pair is clear to the end.
+        let rest = v * (1.0 - t);
+        let fast = clearance_above(zs, &pa, &pb, rest + 2.0 * CONTACT_EPSILON);
+        if fast > rest + CONTACT_EPSILON {
+            return None;
+        }
         let d = if fast > 1e-3 {
             fast
         } else {

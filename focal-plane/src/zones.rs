@@ -38,7 +38,10 @@ use crate::geometry::Point;
 use crate::layout::PositionerParams;
 
 /// Most capsules covering one zone.
-pub const MAX_CAPSULES: usize = 6;
+pub const MAX_CAPSULES: usize = 8;
+
+/// Most slabs a polygon is cut into for its capsules.
+const MAX_SLABS: usize = 6;
 
 /// A set of heights, as bits; zones meet when their sets intersect.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -88,6 +91,8 @@ pub enum ZoneKind {
     Datum,
     /// The alpha arm.
     AlphaArm,
+    /// Zone (i) as one convex zone: fibre holder ∪ metrology area (∪ fibre snag).
+    Head,
 }
 
 /// Which arm a zone moves with.
@@ -130,6 +135,8 @@ pub struct Zone {
     /// A circle containing all capsules (centre in the zone's frame, radius), for early
     /// rejection.
     pub bound: (Point, f64),
+    /// One capsule containing all capsules: a bound between the circle and the capsules.
+    pub outer: (Point, Point, f64),
     shape: ZoneShape,
 }
 
@@ -155,6 +162,7 @@ impl Zone {
         };
         let (capsules, slack) = bounding_capsules(&core, radius);
         let bound = bounding_circle(&capsules);
+        let outer = outer_capsule(&capsules);
         Zone {
             kind,
             frame,
@@ -164,6 +172,7 @@ impl Zone {
             capsules,
             slack,
             bound,
+            outer,
             shape,
         }
     }
@@ -196,8 +205,13 @@ impl Zone {
 /// The complete zone set of an FPU type, plus the numbers the motion bounds need.
 #[derive(Debug, Clone)]
 pub struct ZoneSet {
-    /// The zones.
+    /// The zones, piece by piece (as drawn and as the layout names them).
     pub zones: Vec<Zone>,
+    /// The zones as the contact tests see them: the same, except that the pieces of zone
+    /// (i) are one convex zone where their union is convex (it is for both layout
+    /// generations), which makes every test cheaper without changing its answer by more
+    /// than [`HEAD_MERGE_TOLERANCE`].
+    pub checks: Vec<Zone>,
     /// Beta arm length (mm): the elbow in the beta frame is at (l2, 0).
     pub l2: f64,
     /// Alpha arm length (mm).
@@ -343,14 +357,19 @@ impl ZoneSet {
             rect(0.0, p.length1, p.width1),
             pad,
         ));
+        let checks = match merge_head(&zones, pad) {
+            Some(head) => std::iter::once(head)
+                .chain(zones.iter().filter(|z| z.levels != Levels::HEAD).cloned())
+                .collect(),
+            None => zones.clone(),
+        };
+        let all = || zones.iter().chain(&checks);
         let elbow = Point::new(l2, 0.0);
-        let beta_extent_from_elbow = zones
-            .iter()
+        let beta_extent_from_elbow = all()
             .filter(|z| z.frame == Frame::Beta)
             .map(|z| max_distance_from(&z.core, elbow) + z.radius)
             .fold(0.0, f64::max);
-        let alpha_extent = zones
-            .iter()
+        let alpha_extent = all()
             .filter(|z| z.frame == Frame::Alpha)
             .map(|z| z.extent_from_origin())
             .fold(0.0, f64::max);
@@ -359,7 +378,7 @@ impl ZoneSet {
             Frame::Beta => 1,
         };
         let frame_bounds = [Frame::Alpha, Frame::Beta].map(|f| {
-            let caps: Vec<(Point, Point, f64)> = zones
+            let caps: Vec<(Point, Point, f64)> = checks
                 .iter()
                 .filter(|z| z.frame == f)
                 .flat_map(|z| z.capsules.iter().copied())
@@ -371,8 +390,8 @@ impl ZoneSet {
             }
         });
         let mut frames_meet = [[false; 2]; 2];
-        for a in &zones {
-            for b in &zones {
+        for a in &checks {
+            for b in &checks {
                 if a.levels.meets(b.levels) {
                     frames_meet[index(a.frame)][index(b.frame)] = true;
                 }
@@ -380,6 +399,7 @@ impl ZoneSet {
         }
         Ok(ZoneSet {
             zones,
+            checks,
             l2,
             l1: p.length1,
             beta_extent_from_elbow,
@@ -387,6 +407,96 @@ impl ZoneSet {
             frame_bounds,
             frames_meet,
         })
+    }
+}
+
+/// How far (mm) the merged zone (i) may reach beyond the union of its pieces: the fibre
+/// holder's circle is replaced by a circumscribed 32-gon (0.01 mm for MINDIST 4 mm).
+pub const HEAD_MERGE_TOLERANCE: f64 = 0.02;
+
+/// Zone (i)'s pieces (all at [`Levels::HEAD`], all padded by `pad`) as one convex zone,
+/// if the convex hull of their cores adds nothing beyond [`HEAD_MERGE_TOLERANCE`] to
+/// their union (checked on a 0.05 mm grid over the hull).
+fn merge_head(zones: &[Zone], pad: f64) -> Option<Zone> {
+    let pieces: Vec<&Zone> = zones.iter().filter(|z| z.levels == Levels::HEAD).collect();
+    if pieces.len() < 2 || pieces.iter().any(|z| z.frame != Frame::Beta) {
+        return None;
+    }
+    let sides = 32;
+    let mut points = Vec::new();
+    for z in &pieces {
+        match &z.core {
+            Core::Point(c) => {
+                let r = (z.radius - pad) / (std::f64::consts::PI / sides as f64).cos();
+                points.extend((0..sides).map(|k| {
+                    let t = 2.0 * std::f64::consts::PI * k as f64 / sides as f64;
+                    *c + Point::new(t.cos(), t.sin()) * r
+                }));
+            }
+            Core::Polygon(v) => points.extend(v.iter().copied()),
+        }
+    }
+    let pts: Vec<Vector> = points.iter().map(|p| Vector::new(p.x, p.y)).collect();
+    let hull: Vec<Point> = ConvexPolygon::from_convex_hull(&pts)?
+        .points()
+        .iter()
+        .map(|v| Point::new(v.x, v.y))
+        .collect();
+    let excess = |q: Point| {
+        pieces
+            .iter()
+            .map(|z| match &z.core {
+                Core::Point(c) => q.distance(*c) - (z.radius - pad),
+                Core::Polygon(v) => distance_to_polygon(v, q),
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    let (x0, x1, y0, y1) = bounds(&hull);
+    let step = 0.05;
+    let (nx, ny) = (((x1 - x0) / step) as usize, ((y1 - y0) / step) as usize);
+    for i in 0..=nx {
+        for j in 0..=ny {
+            let q = Point::new(x0 + i as f64 * step, y0 + j as f64 * step);
+            if distance_to_polygon(&hull, q) == 0.0 && excess(q) > HEAD_MERGE_TOLERANCE {
+                return None;
+            }
+        }
+    }
+    let mut head = Zone::new(
+        ZoneKind::Head,
+        Frame::Beta,
+        Levels::HEAD,
+        Core::Polygon(hull),
+        pad,
+    );
+    // The pieces' own capsules hug the zone better than slabs of the hull do; grown by
+    // the merge tolerance they contain the hull too.
+    let capsules: Vec<(Point, Point, f64)> = pieces
+        .iter()
+        .flat_map(|z| z.capsules.iter())
+        .map(|&(a, b, r)| (a, b, r + HEAD_MERGE_TOLERANCE))
+        .collect();
+    if capsules.len() <= MAX_CAPSULES {
+        head.slack = pieces.iter().map(|z| z.slack).fold(0.0, f64::max) + HEAD_MERGE_TOLERANCE;
+        head.bound = bounding_circle(&capsules);
+        head.outer = outer_capsule(&capsules);
+        head.capsules = capsules;
+    }
+    Some(head)
+}
+
+impl ZoneSet {
+    /// The same zones with the contact tests on zone (i)'s pieces (at one level, so still
+    /// their union) rather than the merged convex zone: exact where the merged zone may be
+    /// up to [`HEAD_MERGE_TOLERANCE`] cautious. The judges (the simulated world, path
+    /// verification) use this; the planners the merged, cheaper, more cautious one, so a
+    /// plan never fails verification for the difference. The bounds derived from the
+    /// merged set stay valid (they contain the pieces).
+    pub fn exact(&self) -> ZoneSet {
+        ZoneSet {
+            checks: self.zones.clone(),
+            ..self.clone()
+        }
     }
 }
 
@@ -409,7 +519,7 @@ fn bounding_capsules(core: &Core, radius: f64) -> (Vec<(Point, Point, f64)>, f64
     let (lx, ly) = ((x1 - x0).max(1e-9), (y1 - y0).max(1e-9));
     let slabs = (2.0 * lx.max(ly) / lx.min(ly))
         .ceil()
-        .clamp(1.0, MAX_CAPSULES as f64) as usize;
+        .clamp(1.0, MAX_SLABS as f64) as usize;
     let mut capsules = Vec::new();
     let mut slack: f64 = 0.0;
     for k in 0..slabs {
@@ -433,6 +543,21 @@ fn bounding_capsules(core: &Core, radius: f64) -> (Vec<(Point, Point, f64)>, f64
         slack = slack.max(sl);
     }
     (capsules, slack)
+}
+
+/// One capsule containing `capsules`: its segment spans theirs along x at their mean y,
+/// its radius reaches every one (distance to a segment is convex along a segment, so the
+/// ends of each capsule's segment decide).
+fn outer_capsule(capsules: &[(Point, Point, f64)]) -> (Point, Point, f64) {
+    let ends: Vec<Point> = capsules.iter().flat_map(|&(a, b, _)| [a, b]).collect();
+    let (x0, x1, y0, y1) = bounds(&ends);
+    let y = (y0 + y1) / 2.0;
+    let (a, b) = (Point::new(x0, y), Point::new(x1, y));
+    let r = capsules
+        .iter()
+        .map(|&(p, q, r)| point_segment_distance(p, a, b).max(point_segment_distance(q, a, b)) + r)
+        .fold(0.0, f64::max);
+    (a, b, r)
 }
 
 /// A circle around the capsules' bounding box.

@@ -90,9 +90,14 @@ fn a_fibre_holder_in_a_neighbours_metrology_area_is_a_contact() {
             }
             if let Some((za, zb)) = contact::contact(zs, &pa, &pb) {
                 missed += 1;
-                let head = |k| matches!(k, ZoneKind::Fibre | ZoneKind::Metrology);
-                assert!(head(za) && head(zb), "{za:?} / {zb:?}");
-                fibre_in_metrology |= za != zb;
+                assert!(
+                    za == ZoneKind::Head && zb == ZoneKind::Head,
+                    "{za:?} / {zb:?}"
+                );
+                // Where the pieces are: a fibre holder against a metrology area.
+                let fibre_b = pb.to_world(focal_plane::zones::Frame::Beta, Point::default());
+                let fibre_a = pa.to_world(focal_plane::zones::Frame::Beta, Point::default());
+                fibre_in_metrology |= fibre_a.distance(fibre_b) > 5.0;
             }
         }
     }
@@ -145,7 +150,7 @@ fn folded_neighbours_never_touch_and_shared_targets_do() {
     let (pa, pb) = (Placed::new(&a, ta), Placed::new(&b, tb));
     assert_eq!(
         contact::contact(zs, &pa, &pb).map(|c| c.0),
-        Some(ZoneKind::Fibre)
+        Some(ZoneKind::Head)
     );
     assert_eq!(contact::distance(zs, &pa, &pb), 0.0);
     assert!(contact::clearance(zs, &pa, &pb) <= 0.0);
@@ -221,5 +226,61 @@ proptest! {
             let gap = contact::distance(zs, &Placed::new(&a, ma.at(t)), &Placed::new(&b, mb.at(t)));
             prop_assert!(gap <= contact::CONTACT_EPSILON, "gap {gap} at {t}");
         }
+    }
+}
+
+/// The contact tests see zone (i) as one convex zone where its pieces' union is convex (the
+/// 2016 grid's; the 2015 test cases' metrology overhang and snag zone are not, and stay
+/// pieces at one level); merging changes no distance by more than the merge tolerance, and
+/// only ever towards caution.
+#[test]
+fn merged_zone_i_agrees_with_its_pieces() {
+    use focal_plane::zones::HEAD_MERGE_TOLERANCE;
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/moons");
+    let old = Layout::read(&root.join("testcases/config_2fp_cases.cfg")).unwrap();
+    for (params, merges) in [
+        (grid::published_params(), true),
+        (old.params.clone(), false),
+    ] {
+        let merged = ZoneSet::from_params(&params).unwrap();
+        assert_eq!(
+            merged.checks.iter().any(|z| z.kind == ZoneKind::Head),
+            merges,
+            "zone (i) merged"
+        );
+        let mut pieces = merged.clone();
+        pieces.checks = pieces.zones.clone();
+        let a = Arms::new(&params, Point::new(0.0, 0.0), 0.0);
+        let b = Arms::new(&params, Point::new(25.0, 0.0), 0.0);
+        let mut rng = 0x1234_5678_u64;
+        let mut next = || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut near = 0;
+        for _ in 0..4000 {
+            let pa = Placed::new(&a, angles(-180.0 + 360.0 * next(), -180.0 + 330.0 * next()));
+            let pb = Placed::new(&b, angles(-180.0 + 360.0 * next(), -180.0 + 330.0 * next()));
+            let (dm, dp) = (
+                contact::distance(&merged, &pa, &pb),
+                contact::distance(&pieces, &pa, &pb),
+            );
+            assert!(dm <= dp + 1e-6, "merged {dm} > pieces {dp}");
+            assert!(dm >= dp - HEAD_MERGE_TOLERANCE, "merged {dm} ≪ pieces {dp}");
+            if dp > 0.0 {
+                assert!(contact::clearance(&merged, &pa, &pb) <= dm + 1e-6);
+            }
+            if dp < 1.0 {
+                near += 1;
+                assert_eq!(
+                    contact::contact(&merged, &pa, &pb).is_some(),
+                    dm <= 0.0,
+                    "contact and distance agree"
+                );
+            }
+        }
+        assert!(near > 50, "{near} configurations near contact");
     }
 }

@@ -5,6 +5,7 @@ use std::sync::OnceLock;
 
 use focal_plane::conflict::{self, CheckOptions, Verdict};
 use focal_plane::generate;
+use focal_plane::geometry::Point;
 use focal_plane::grid;
 use focal_plane::kinematics::{Arms, Parity};
 use focal_plane::layout::Layout;
@@ -284,63 +285,61 @@ fn xswitch_pairs_sit_on_two_fpus_at_the_separation() {
 
 #[test]
 fn free_parity_avoids_a_conflict_a_fixed_one_has() {
-    // Two neighbours whose targets sit close together: one parity pair overlaps, the
-    // checker finds one that does not.
-    let m = generated();
-    let (i, j) = (0..m.layout.units.len())
-        .find_map(|i| m.neighbours.nearest[i].first().map(|&j| (i, j)))
-        .unwrap();
+    // Two neighbours with targets in their common patrol area (seeded draws): for some,
+    // the given parities overlap and the checker finds a pair that does not.
+    let m = model(grid::moons_like().central(7));
+    let (i, j) = (0, m.neighbours.nearest[0][0]);
     let (ci, cj) = (m.layout.units[i].centre, m.layout.units[j].centre);
-    let mid = (ci + cj) * 0.5;
-    let dir = (cj - ci) * (1.0 / 25.0);
-    let mut fixed = TargetSet::new(&m.layout);
+    let mut rng = 0x9E37_79B9_u64;
+    let mut next = || {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        (rng >> 11) as f64 / (1u64 << 53) as f64
+    };
     let mut found = None;
-    'search: for gap in [5.0, 6.0, 7.0, 8.0] {
-        for pa in [Parity::Left, Parity::Right] {
-            for pb in [Parity::Left, Parity::Right] {
-                let ti = mid - dir * (gap / 2.0);
-                let tj = mid + dir * (gap / 2.0);
-                let mut s = TargetSet::new(&m.layout);
-                for (k, t, p) in [(i, ti, pa), (j, tj, pb)] {
-                    s.targets.push(focal_plane::targets::Target {
-                        fpu: m.layout.units[k].id,
-                        x_mm: t.x,
-                        y_mm: t.y,
-                        parity: Some(p),
-                        priority: 1,
-                        pair: None,
-                    });
-                }
-                let r = conflict::check(
-                    &m.layout,
-                    &m.zones,
-                    &m.neighbours,
-                    &s,
-                    CheckOptions::default(),
-                );
-                if r.in_conflict() == 2 {
-                    let free = conflict::check(
-                        &m.layout,
-                        &m.zones,
-                        &m.neighbours,
-                        &s,
-                        CheckOptions {
-                            free_all_parities: true,
-                            ..CheckOptions::default()
-                        },
-                    );
-                    if free.in_conflict() == 0 {
-                        fixed = s;
-                        found = Some(free);
-                        break 'search;
-                    }
-                }
-            }
+    for _ in 0..4000 {
+        let mid = (ci + cj) * 0.5;
+        let at = |r: f64, t: f64| mid + Point::new(t.cos(), t.sin()) * r;
+        let (ti, tj) = (
+            at(9.0 * next(), 6.3 * next()),
+            at(9.0 * next(), 6.3 * next()),
+        );
+        let (pa, pb) = (
+            [Parity::Left, Parity::Right][(next() * 2.0) as usize],
+            [Parity::Left, Parity::Right][(next() * 2.0) as usize],
+        );
+        let mut s = TargetSet::new(&m.layout);
+        for (k, t, p) in [(i, ti, pa), (j, tj, pb)] {
+            s.targets.push(focal_plane::targets::Target {
+                fpu: m.layout.units[k].id,
+                x_mm: t.x,
+                y_mm: t.y,
+                parity: Some(p),
+                priority: 1,
+                pair: None,
+            });
+        }
+        let check = |free| {
+            conflict::check(
+                &m.layout,
+                &m.zones,
+                &m.neighbours,
+                &s,
+                CheckOptions {
+                    free_all_parities: free,
+                    ..CheckOptions::default()
+                },
+            )
+        };
+        let (given, free) = (check(false), check(true));
+        if given.unreachable() == 0 && given.in_conflict() == 2 && free.in_conflict() == 0 {
+            found = Some(free);
+            break;
         }
     }
     let free = found.expect("a conflicting parity choice with a clear alternative exists");
     assert_eq!(free.clear(), 2);
-    assert_eq!(fixed.targets.len(), 2);
 }
 
 /// Zone (i) read as one zone (fibre holder ∪ metrology area) against every piece at its

@@ -207,8 +207,10 @@ impl Parts {
         if CanAddress::of(n.saturating_sub(1)).is_none() {
             return Err(GridError::TooManyFpus(n));
         }
-        let zones =
-            ZoneSet::from_params(&layout.params).map_err(|e| GridError::Zones(e.to_string()))?;
+        // The world judges contact on zone (i)'s exact union, not the planners' merged zone.
+        let zones = ZoneSet::from_params(&layout.params)
+            .map_err(|e| GridError::Zones(e.to_string()))?
+            .exact();
         let neighbours = Neighbours::of(layout);
         let voltages = voltage::assign(layout, &neighbours)
             .map_err(|e| GridError::Voltages(format!("{e:?}")))?;

@@ -120,7 +120,7 @@ impl Geometry {
         if coarse >= need {
             return coarse;
         }
-        let fast = contact::clearance(&self.zones, a, b);
+        let fast = contact::clearance_above(&self.zones, a, b, need);
         // The capsules overestimate the zones by at most `slack`: below `need − slack`
         // the exact distance cannot reach `need` either.
         if fast >= need || fast + self.slack < need {

@@ -97,7 +97,7 @@ impl Instrument {
         Ok(Instrument {
             neighbours: Neighbours::of(&layout),
             geometry: Geometry::new(&layout, arms.clone(), zones.clone(), Limits::default()),
-            verifier: Verifier::new(&layout, arms, zones.clone(), Limits::default()),
+            verifier: Verifier::new(&layout, arms, zones.exact(), Limits::default()),
             zones,
             layout,
             ranges,

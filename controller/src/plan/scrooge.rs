@@ -21,6 +21,8 @@ use std::time::Instant;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use focal_plane::kinematics::Parity;
+
 use super::engine::{self, Agent, Geometry, Policy, RunOptions, View};
 use super::motion::{ArmState, ArmStep, Ladder};
 use super::problem::{Goal, Plan, Problem, Rejected, finish};
@@ -173,6 +175,16 @@ pub fn plan(
     let mut dropped = vec![false; n];
     let mut scripts: Vec<Option<Vec<[ArmStep; 2]>>> = vec![None; n];
     let mut priority = vec![false; n];
+    // Target step counts, per FPU: the problem's, or the other parity's after a flip.
+    let mut goal: Vec<Option<[i32; 2]>> = problem
+        .goals
+        .iter()
+        .map(|g| match g {
+            Goal::Target { steps, .. } => Some(*steps),
+            _ => None,
+        })
+        .collect();
+    let mut flipped = vec![false; n];
     // Fixed in the previous round (all fixed FPUs count as unchanged in the first).
     let mut was_fixed: Vec<bool> = (0..n)
         .map(|i| !matches!(problem.goals[i], Goal::Target { .. }))
@@ -182,8 +194,8 @@ pub fn plan(
         let mut agents: Vec<Agent> = (0..n)
             .map(|i| {
                 let s = problem.start[i];
-                match problem.goals[i] {
-                    Goal::Target { steps, .. } if !dropped[i] => {
+                match goal[i] {
+                    Some(steps) if !dropped[i] => {
                         let mut a = Agent::new(g, i, steps, s, false);
                         a.script = scripts[i].take();
                         a.faithful = a.script.is_some();
@@ -214,6 +226,16 @@ pub fn plan(
         };
         let taken = engine::run(g, &mut agents, &policy, run);
         let stuck: Vec<usize> = (0..n).filter(|&i| !agents[i].settled()).collect();
+        if std::env::var("SCROOGE_DEBUG").is_ok() {
+            eprintln!(
+                "round {round}: {} segments, {} stuck, {} dropped, {} flipped, {:.2} s",
+                taken.first().map_or(0, Vec::len),
+                stuck.len(),
+                dropped.iter().filter(|&&d| d).count(),
+                flipped.iter().filter(|&&d| d).count(),
+                t0.elapsed().as_secs_f64()
+            );
+        }
         if stuck.is_empty() {
             break taken;
         }
@@ -228,7 +250,31 @@ pub fn plan(
         // refuses it evades); a second one drops targets. From the last round on every
         // round drops at least one target, so this ends.
         let last = round + 1 >= options.rounds.max(1);
-        let again: Vec<usize> = stuck.iter().copied().filter(|&i| priority[i]).collect();
+        let mut again: Vec<usize> = stuck.iter().copied().filter(|&i| priority[i]).collect();
+        // Before a target is dropped, its other parity gets one chance: the arm comes in
+        // from the other side.
+        if !last {
+            again.retain(|&i| {
+                if flipped[i] {
+                    return true;
+                }
+                let ends: Vec<[i32; 2]> = (0..n)
+                    .map(|j| match goal[j] {
+                        Some(s) if !dropped[j] => s,
+                        _ => problem.start[j],
+                    })
+                    .collect();
+                match other_parity(g, problem, i, &ends) {
+                    Some(steps) => {
+                        goal[i] = Some(steps);
+                        flipped[i] = true;
+                        scripts[i] = None;
+                        false
+                    }
+                    None => true,
+                }
+            });
+        }
         if last {
             for i in drops(g, &stuck, true) {
                 dropped[i] = true;
@@ -253,6 +299,28 @@ pub fn plan(
     let mv = reverse(&backward, n);
     let results = problem.results(|i| !dropped[i]);
     finish(problem, verifier, mv, results, t0)
+}
+
+/// FPU `i`'s target with the other beta parity, if that is inside its ranges and clear of
+/// every neighbour at `ends` (their planned end positions).
+fn other_parity(g: &Geometry, problem: &Problem, i: usize, ends: &[[i32; 2]]) -> Option<[i32; 2]> {
+    let Goal::Target { steps, point } = problem.goals[i] else {
+        return None;
+    };
+    let now = super::verify::angles_of(ends[i]);
+    let parity = if now.beta >= 0.0 {
+        Parity::Left
+    } else {
+        Parity::Right
+    };
+    let _ = steps;
+    let flipped = super::problem::steps_of(g.arms[i].inverse(point, parity)?);
+    let me = g.placed(i, [flipped[0] as f64, flipped[1] as f64]);
+    let clear = g.reach[i].iter().all(|&j| {
+        let other = g.placed(j, [ends[j][0] as f64, ends[j][1] as f64]);
+        focal_plane::contact::contact(&g.zones, &me, &other).is_none()
+    });
+    clear.then_some(flipped)
 }
 
 /// Deadlocked FPUs whose targets are dropped: on the last round all of them, else one per
