@@ -226,16 +226,14 @@ pub fn plan(
         };
         let taken = engine::run(g, &mut agents, &policy, run);
         let stuck: Vec<usize> = (0..n).filter(|&i| !agents[i].settled()).collect();
-        if std::env::var("SCROOGE_DEBUG").is_ok() {
-            eprintln!(
-                "round {round}: {} segments, {} stuck, {} dropped, {} flipped, {:.2} s",
-                taken.first().map_or(0, Vec::len),
-                stuck.len(),
-                dropped.iter().filter(|&&d| d).count(),
-                flipped.iter().filter(|&&d| d).count(),
-                t0.elapsed().as_secs_f64()
-            );
-        }
+        tracing::debug!(
+            round,
+            segments = taken.first().map_or(0, Vec::len),
+            stuck = stuck.len(),
+            dropped = dropped.iter().filter(|&&d| d).count(),
+            flipped = flipped.iter().filter(|&&f| f).count(),
+            "scrooge round"
+        );
         if stuck.is_empty() {
             break taken;
         }
@@ -304,7 +302,7 @@ pub fn plan(
 /// FPU `i`'s target with the other beta parity, if that is inside its ranges and clear of
 /// every neighbour at `ends` (their planned end positions).
 fn other_parity(g: &Geometry, problem: &Problem, i: usize, ends: &[[i32; 2]]) -> Option<[i32; 2]> {
-    let Goal::Target { steps, point } = problem.goals[i] else {
+    let Goal::Target { point, .. } = problem.goals[i] else {
         return None;
     };
     let now = super::verify::angles_of(ends[i]);
@@ -313,7 +311,6 @@ fn other_parity(g: &Geometry, problem: &Problem, i: usize, ends: &[[i32; 2]]) ->
     } else {
         Parity::Right
     };
-    let _ = steps;
     let flipped = super::problem::steps_of(g.arms[i].inverse(point, parity)?);
     let me = g.placed(i, [flipped[0] as f64, flipped[1] as f64]);
     let clear = g.reach[i].iter().all(|&j| {
