@@ -108,7 +108,10 @@ impl Policy for Scrooge {
     fn propose(&self, view: &View<'_>, i: usize, out: &mut Vec<[ArmStep; 2]>) {
         let a = &view.agents[i];
         let ladder = &view.geometry.ladder;
-        if a.settled() {
+        // A settled FPU stays, unless it stands in an urgent neighbour's way: then it
+        // makes room (evades by phobia) and comes back.
+        let making_room = a.evade_until > view.segment;
+        if a.settled() && !making_room {
             out.push([a.state[0].brake(ladder), a.state[1].brake(ladder)]);
             return;
         }
@@ -248,29 +251,48 @@ pub fn plan(
         // refuses it evades); a second one drops targets. From the last round on every
         // round drops at least one target, so this ends.
         let last = round + 1 >= options.rounds.max(1);
+        let neighbour_flips = false;
         let mut again: Vec<usize> = stuck.iter().copied().filter(|&i| priority[i]).collect();
         // Before a target is dropped, its other parity gets one chance: the arm comes in
         // from the other side.
         if !last {
             again.retain(|&i| {
-                if flipped[i] {
-                    return true;
-                }
                 let ends: Vec<[i32; 2]> = (0..n)
                     .map(|j| match goal[j] {
                         Some(s) if !dropped[j] => s,
                         _ => problem.start[j],
                     })
                     .collect();
-                match other_parity(g, problem, i, &ends) {
-                    Some(steps) => {
-                        goal[i] = Some(steps);
-                        flipped[i] = true;
-                        scripts[i] = None;
-                        false
-                    }
-                    None => true,
+                // Itself first; once that was tried, the nearest neighbour on a target.
+                let mut candidates = vec![i];
+                if flipped[i] && neighbour_flips {
+                    let mut near: Vec<(f64, usize)> = g.reach[i]
+                        .iter()
+                        .filter(|&&j| goal[j].is_some() && !dropped[j] && !flipped[j])
+                        .map(|&j| {
+                            let p = |k: usize| g.placed(k, [ends[k][0] as f64, ends[k][1] as f64]);
+                            (focal_plane::contact::clearance(&g.zones, &p(i), &p(j)), j)
+                        })
+                        .collect();
+                    near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                    candidates = near.into_iter().map(|(_, j)| j).collect();
                 }
+                for c in candidates {
+                    if flipped[c] {
+                        continue;
+                    }
+                    if let Some(steps) = other_parity(g, problem, c, &ends) {
+                        goal[c] = Some(steps);
+                        flipped[c] = true;
+                        scripts[c] = None;
+                        scripts[i] = None;
+                        return false;
+                    }
+                    if c == i {
+                        flipped[i] = true;
+                    }
+                }
+                true
             });
         }
         if last {
