@@ -22,7 +22,7 @@ use focal_plane::geometry::Point;
 use focal_plane::zones::{Core, ZoneKind};
 
 use super::engine::{self, Agent, Geometry, Policy, RunOptions, View};
-use super::motion::ArmStep;
+use super::motion::{ArmState, ArmStep, Ladder};
 use super::problem::{Goal, Plan, Problem, Rejected, finish};
 use super::verify::Verifier;
 use super::waveform::Move;
@@ -55,6 +55,9 @@ pub struct DnfOptions {
     pub evade_after: u32,
     /// …for this many segments plus a random share of as many again.
     pub evade_for: usize,
+    /// Beta waits folded until alpha needs at most this many segments more than beta
+    /// (`None`: both arms head for the target at once).
+    pub beta_lead: Option<u32>,
 }
 
 impl Default for DnfOptions {
@@ -71,6 +74,7 @@ impl Default for DnfOptions {
             attraction: true,
             evade_after: 4,
             evade_for: 12,
+            beta_lead: Some(4),
         }
     }
 }
@@ -203,6 +207,22 @@ impl Dnf {
     }
 }
 
+impl Dnf {
+    /// Attraction of arm states: the segments still needed. With a beta lead the FPU is
+    /// done when the later arm is, and beta (which sweeps the neighbours) is kept still
+    /// until it is needed to finish with alpha.
+    fn attraction(&self, ladder: &Ladder, goal: [i32; 2], x: ArmState, y: ArmState) -> f64 {
+        let (ta, tb) = (x.time_to_go(ladder, goal[0]), y.time_to_go(ladder, goal[1]));
+        match self.o.beta_lead {
+            None => (ta + tb) as f64,
+            Some(m) => {
+                let done = ta.max(tb + m) as f64;
+                done + 0.5 * ta as f64 + 0.05 * f64::from(y.rung.unsigned_abs())
+            }
+        }
+    }
+}
+
 impl Policy for Dnf {
     fn propose(&self, view: &View<'_>, i: usize, out: &mut Vec<[ArmStep; 2]>) {
         let a = &view.agents[i];
@@ -236,8 +256,7 @@ impl Policy for Dnf {
         for &x in &opts[0] {
             for &y in &opts[1] {
                 let attract = if attraction {
-                    (x.next.time_to_go(ladder, a.goal[0]) + y.next.time_to_go(ladder, a.goal[1]))
-                        as f64
+                    self.attraction(ladder, a.goal, x.next, y.next)
                 } else {
                     0.0
                 };
