@@ -58,13 +58,16 @@ pub struct DnfOptions {
     /// Beta waits folded until alpha needs at most this many segments more than beta
     /// (`None`: both arms head for the target at once).
     pub beta_lead: Option<u32>,
+    /// An FPU at rest waits until it needs this many segments less than are left
+    /// (`None`: everyone sets off at once).
+    pub start_slack: Option<u32>,
 }
 
 impl Default for DnfOptions {
     fn default() -> Self {
         DnfOptions {
             lambda_attract: 1.0,
-            lambda_repel: 16.0,
+            lambda_repel: 1.0,
             d_on: 9.0,
             d_safe: 2.0,
             pincer: 0,
@@ -74,7 +77,8 @@ impl Default for DnfOptions {
             attraction: true,
             evade_after: 4,
             evade_for: 12,
-            beta_lead: Some(4),
+            beta_lead: Some(0),
+            start_slack: Some(15),
         }
     }
 }
@@ -141,6 +145,8 @@ const PAIRS: [(usize, usize); 10] = [
 
 struct Dnf {
     o: DnfOptions,
+    /// The segment the waiting FPUs time their start against.
+    deadline: usize,
     kp: KeyPoints,
 }
 
@@ -223,6 +229,21 @@ impl Dnf {
     }
 }
 
+impl Dnf {
+    /// Whether agent `i`, needing `need` more segments, stays at rest for now: it has
+    /// time to spare and, set off late, it does not stand in the way of those with far
+    /// to go.
+    fn waits(&self, view: &View<'_>, i: usize, need: u32) -> bool {
+        let Some(slack) = self.o.start_slack else {
+            return false;
+        };
+        let a = &view.agents[i];
+        let at_rest = a.state[0].rung == 0 && a.state[1].rung == 0;
+        let left = self.deadline.saturating_sub(view.segment);
+        at_rest && (need + slack) as usize <= left
+    }
+}
+
 impl Policy for Dnf {
     fn propose(&self, view: &View<'_>, i: usize, out: &mut Vec<[ArmStep; 2]>) {
         let a = &view.agents[i];
@@ -236,6 +257,10 @@ impl Policy for Dnf {
         // A blocked FPU gives way for a while: attraction off, like SPACE.
         let attraction = self.o.attraction && a.evade_until <= view.segment;
         let tiptoe = attraction && to_go[0].max(to_go[1]) <= self.o.tiptoe_segments;
+        if attraction && self.waits(view, i, to_go[0].max(to_go[1])) {
+            out.push(brake);
+            return;
+        }
         let (grad, close) = if tiptoe {
             ([0.0, 0.0], 0)
         } else {
@@ -293,6 +318,26 @@ pub fn plan(
     finish(problem, verifier, mv, results, t0)
 }
 
+/// The segment waiting FPUs time their start against: when the longest move would end if
+/// nothing were in its way (so that it sets off at once), at most when everyone brakes.
+fn deadline(g: &Geometry, agents: &[Agent], o: &DnfOptions, brake_from: usize) -> usize {
+    if o.start_slack.is_none() {
+        return brake_from;
+    }
+    let need = agents
+        .iter()
+        .filter(|a| !a.fixed)
+        .map(|a| {
+            (0..2)
+                .map(|k| a.state[k].time_to_go(&g.ladder, a.goal[k]))
+                .max()
+                .unwrap_or(0)
+        })
+        .max()
+        .unwrap_or(0);
+    brake_from.min(need as usize)
+}
+
 /// Runs DNF agents forwards; every FPU brakes to rest before the segment limit. Returns
 /// the move and which agents ended settled on their goals.
 pub(crate) fn run(
@@ -301,15 +346,17 @@ pub(crate) fn run(
     options: &DnfOptions,
     n: usize,
 ) -> (Move, Vec<bool>) {
+    let brake_from = options
+        .max_segments
+        .saturating_sub(g.ladder.top() as usize + 1);
     let policy = Dnf {
         o: *options,
         kp: KeyPoints::of(g),
+        deadline: deadline(g, agents, options, brake_from),
     };
     let run = RunOptions {
         max_segments: options.max_segments,
-        brake_from: options
-            .max_segments
-            .saturating_sub(g.ladder.top() as usize + 1),
+        brake_from,
         patience: 16,
         evade_after: options.evade_after,
         evade_for: options.evade_for,
