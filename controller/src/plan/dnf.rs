@@ -22,7 +22,7 @@ use focal_plane::geometry::Point;
 use focal_plane::zones::{Core, ZoneKind};
 
 use super::engine::{self, Agent, Geometry, Policy, RunOptions, View};
-use super::motion::{ArmState, ArmStep, Ladder};
+use super::motion::{ArmState, ArmStep};
 use super::problem::{Goal, Plan, Problem, Rejected, finish};
 use super::verify::Verifier;
 use super::waveform::Move;
@@ -145,6 +145,8 @@ const PAIRS: [(usize, usize); 10] = [
 
 struct Dnf {
     o: DnfOptions,
+    /// The segment from which everyone brakes.
+    brake_from: usize,
     /// The segment the waiting FPUs time their start against.
     deadline: usize,
     kp: KeyPoints,
@@ -217,8 +219,7 @@ impl Dnf {
     /// Attraction of arm states: the segments still needed. With a beta lead the FPU is
     /// done when the later arm is, and beta (which sweeps the neighbours) is kept still
     /// until it is needed to finish with alpha.
-    fn attraction(&self, ladder: &Ladder, goal: [i32; 2], x: ArmState, y: ArmState) -> f64 {
-        let (ta, tb) = (x.time_to_go(ladder, goal[0]), y.time_to_go(ladder, goal[1]));
+    fn attraction(&self, ta: u32, tb: u32, y: ArmState) -> f64 {
         match self.o.beta_lead {
             None => (ta + tb) as f64,
             Some(m) => {
@@ -256,8 +257,14 @@ impl Policy for Dnf {
         let to_go = [0, 1].map(|k| a.state[k].time_to_go(ladder, a.goal[k]));
         // A blocked FPU gives way for a while: attraction off, like SPACE.
         let attraction = self.o.attraction && a.evade_until <= view.segment;
-        let tiptoe = attraction && to_go[0].max(to_go[1]) <= self.o.tiptoe_segments;
-        if attraction && self.waits(view, i, to_go[0].max(to_go[1])) {
+        let need = to_go[0].max(to_go[1]);
+        let tiptoe = attraction && need <= self.o.tiptoe_segments;
+        if attraction && need as usize > self.brake_from.saturating_sub(view.segment) {
+            // Too late to arrive: it stops for good rather than wander in others' way.
+            out.push(brake);
+            return;
+        }
+        if attraction && self.waits(view, i, need) {
             out.push(brake);
             return;
         }
@@ -277,11 +284,18 @@ impl Policy for Dnf {
                 o.retain(|o| o.next.rung.abs() <= self.o.tiptoe_rung);
             }
         }
+        // Each arm's segments to go after each of its choices, computed once.
+        let times = [0, 1].map(|k| {
+            opts[k]
+                .iter()
+                .map(|o| o.next.time_to_go(ladder, a.goal[k]))
+                .collect::<Vec<u32>>()
+        });
         let mut scored: Vec<([ArmStep; 2], f64)> = Vec::with_capacity(25);
-        for &x in &opts[0] {
-            for &y in &opts[1] {
+        for (&x, &ta) in opts[0].iter().zip(&times[0]) {
+            for (&y, &tb) in opts[1].iter().zip(&times[1]) {
                 let attract = if attraction {
-                    self.attraction(ladder, a.goal, x.next, y.next)
+                    self.attraction(ta, tb, y.next)
                 } else {
                     0.0
                 };
@@ -353,6 +367,7 @@ pub(crate) fn run(
         o: *options,
         kp: KeyPoints::of(g),
         deadline: deadline(g, agents, options, brake_from),
+        brake_from,
     };
     let run = RunOptions {
         max_segments: options.max_segments,
