@@ -5,15 +5,36 @@
 //! the repulsion between key points (fibre holder, metrology zone, elbow, datum actuator:
 //! the ten pairs of the seed's eq. 3) is differentiated by chain derivatives of the
 //! kinematics into motor demands (∂Ψ/∂α, ∂Ψ/∂β), and the moves on the speed ladder are
-//! ranked by how far they descend: the attraction as the segments still needed to reach
-//! the target, the repulsion linearised along the demand. An FPU with two or more
-//! neighbours inside the switch-on distance D is caught in a pincer and frozen (it only
-//! brakes). Within `tiptoe_segments` of its target the repulsion is switched off and the
-//! FPU heads straight in, slowly; the engine's braking check is the tiptoe collision zone
-//! (larger than the stopping distance) and stops any FPU whose zone would overlap.
+//! ranked by how far they descend: the attraction in time, the repulsion linearised along
+//! the demand. The engine takes the best move that keeps the FPU able to brake without
+//! touching anyone, so plans are collision-free by construction.
+//!
+//! The attraction is the segment in which the FPU would be done, i.e. when its later arm
+//! arrives, with ties going to alpha progress and to a beta arm that stays still. So an
+//! FPU turns alpha first with beta folded (where it sweeps little of its neighbours'
+//! patrol areas) and unfolds beta only when it must to finish with alpha (`beta_lead`).
+//! Without it both arms race to their targets and unfolded betas block those still
+//! turning: about 58 % of the real fields' targets are reached, with it about 76 %.
+//!
+//! Time is the other resource: a fresh field's longest alpha turns take about two thirds
+//! of the 255 segments. An FPU at rest waits to set off until it needs `start_slack`
+//! segments less than the longest move would take unobstructed, so that FPUs arrive
+//! together near the end instead of the short moves parking unfolded early in the way of
+//! the long ones (about 88 %). An FPU that can no longer arrive before everyone brakes
+//! stops for good rather than wander in others' way.
+//!
+//! An FPU refused its best move `evade_after` segments in a row gives way for a while
+//! (attraction off, repulsion only, like SPACE). Within `tiptoe_segments` of its target
+//! the repulsion is switched off and the FPU heads straight in, slowly; the engine's
+//! braking check is the tiptoe collision zone (larger than the stopping distance) and
+//! stops any FPU whose zone would overlap. The seed's pincer freeze (an FPU with two or
+//! more neighbours inside the switch-on distance D only brakes) is available but off:
+//! the braking check already excludes pincer collisions, and freezing costs targets.
 //!
 //! The repulsive term is eq. 2's min(0, (r² − D²)/(r² − d²)), squared so that it grows
-//! from 0 at D to infinity at d.
+//! from 0 at D to infinity at d. With the engine guaranteeing safety it only has to steer
+//! FPUs apart; a light weight (λ = 1 segment) does that best, a heavy one makes them
+//! dawdle.
 
 use std::time::Instant;
 
@@ -55,11 +76,13 @@ pub struct DnfOptions {
     pub evade_after: u32,
     /// …for this many segments plus a random share of as many again.
     pub evade_for: usize,
-    /// Beta waits folded until alpha needs at most this many segments more than beta
-    /// (`None`: both arms head for the target at once).
+    /// Beta stays still until alpha needs at most this many segments more than beta
+    /// (`None`: both arms head for the target at once, attraction as their sum of
+    /// segments to go).
     pub beta_lead: Option<u32>,
-    /// An FPU at rest waits until it needs this many segments less than are left
-    /// (`None`: everyone sets off at once).
+    /// An FPU at rest waits until it needs at most this many segments less than are left
+    /// before the longest move would end unobstructed (`None`: everyone sets off at
+    /// once).
     pub start_slack: Option<u32>,
 }
 
@@ -128,6 +151,12 @@ fn key_points(kp: &KeyPoints, p: &Placed) -> [Point; 4] {
         p.beta.apply(kp.datum),
     ]
 }
+
+/// Weight of alpha's own segments to go in the attraction, beside the completion time.
+const ALPHA_PROGRESS: f64 = 0.5;
+/// Cost per rung of beta speed in the attraction: small, it only breaks ties, yet without
+/// it beta unfolds at once and half the targets are lost.
+const BETA_MOTION: f64 = 0.05;
 
 /// The key-point pairs of eq. 3 (indices into [`key_points`]).
 const PAIRS: [(usize, usize); 10] = [
@@ -213,24 +242,22 @@ impl Dnf {
         }
         (grad, close)
     }
-}
 
-impl Dnf {
-    /// Attraction of arm states: the segments still needed. With a beta lead the FPU is
-    /// done when the later arm is, and beta (which sweeps the neighbours) is kept still
-    /// until it is needed to finish with alpha.
+    /// Attraction of a choice, from each arm's segments to go after it (`ta`, `tb`) and
+    /// beta's state after it. With a beta lead the FPU is done when its later arm is;
+    /// among choices done equally soon alpha progress counts, and a beta arm that moves
+    /// (sweeping the neighbours' patrol areas) costs a little, so beta stays folded
+    /// until alpha's remaining turn calls for it.
     fn attraction(&self, ta: u32, tb: u32, y: ArmState) -> f64 {
         match self.o.beta_lead {
             None => (ta + tb) as f64,
             Some(m) => {
                 let done = ta.max(tb + m) as f64;
-                done + 0.5 * ta as f64 + 0.05 * f64::from(y.rung.unsigned_abs())
+                done + ALPHA_PROGRESS * ta as f64 + BETA_MOTION * f64::from(y.rung.unsigned_abs())
             }
         }
     }
-}
 
-impl Dnf {
     /// Whether agent `i`, needing `need` more segments, stays at rest for now: it has
     /// time to spare and, set off late, it does not stand in the way of those with far
     /// to go.
