@@ -94,7 +94,7 @@ fn official_test_cases() {
         dnf_reached += plan.reached();
     }
     assert_eq!(full_scrooge, 27);
-    assert!(dnf_reached >= 150, "DNF reached {dnf_reached}");
+    assert!(dnf_reached >= 200, "DNF reached {dnf_reached}");
 }
 
 #[test]
