@@ -5,15 +5,36 @@
 //! the repulsion between key points (fibre holder, metrology zone, elbow, datum actuator:
 //! the ten pairs of the seed's eq. 3) is differentiated by chain derivatives of the
 //! kinematics into motor demands (∂Ψ/∂α, ∂Ψ/∂β), and the moves on the speed ladder are
-//! ranked by how far they descend: the attraction as the segments still needed to reach
-//! the target, the repulsion linearised along the demand. An FPU with two or more
-//! neighbours inside the switch-on distance D is caught in a pincer and frozen (it only
-//! brakes). Within `tiptoe_segments` of its target the repulsion is switched off and the
-//! FPU heads straight in, slowly; the engine's braking check is the tiptoe collision zone
-//! (larger than the stopping distance) and stops any FPU whose zone would overlap.
+//! ranked by how far they descend: the attraction in time, the repulsion linearised along
+//! the demand. The engine takes the best move that keeps the FPU able to brake without
+//! touching anyone, so plans are collision-free by construction.
+//!
+//! The attraction is the segment in which the FPU would be done, i.e. when its later arm
+//! arrives, with ties going to alpha progress and to a beta arm that stays still. So an
+//! FPU turns alpha first with beta folded (where it sweeps little of its neighbours'
+//! patrol areas) and unfolds beta only when it must to finish with alpha (`beta_lead`).
+//! Without it both arms race to their targets and unfolded betas block those still
+//! turning: about 58 % of the real fields' targets are reached, with it about 76 %.
+//!
+//! Time is the other resource: a fresh field's longest alpha turns take about two thirds
+//! of the 255 segments. An FPU at rest waits to set off until it needs `start_slack`
+//! segments less than the longest move would take unobstructed, so that FPUs arrive
+//! together near the end instead of the short moves parking unfolded early in the way of
+//! the long ones (about 88 %). An FPU that can no longer arrive before everyone brakes
+//! stops for good rather than wander in others' way.
+//!
+//! An FPU refused its best move `evade_after` segments in a row gives way for a while
+//! (attraction off, repulsion only, like SPACE). Within `tiptoe_segments` of its target
+//! the repulsion is switched off and the FPU heads straight in, slowly; the engine's
+//! braking check is the tiptoe collision zone (larger than the stopping distance) and
+//! stops any FPU whose zone would overlap. The seed's pincer freeze (an FPU with two or
+//! more neighbours inside the switch-on distance D only brakes) is available but off:
+//! the braking check already excludes pincer collisions, and freezing costs targets.
 //!
 //! The repulsive term is eq. 2's min(0, (r² − D²)/(r² − d²)), squared so that it grows
-//! from 0 at D to infinity at d.
+//! from 0 at D to infinity at d. With the engine guaranteeing safety it only has to steer
+//! FPUs apart; a light weight (λ = 1 segment) does that best, a heavy one makes them
+//! dawdle.
 
 use std::time::Instant;
 
@@ -22,7 +43,7 @@ use focal_plane::geometry::Point;
 use focal_plane::zones::{Core, ZoneKind};
 
 use super::engine::{self, Agent, Geometry, Policy, RunOptions, View};
-use super::motion::ArmStep;
+use super::motion::{ArmState, ArmStep};
 use super::problem::{Goal, Plan, Problem, Rejected, finish};
 use super::verify::Verifier;
 use super::waveform::Move;
@@ -55,13 +76,21 @@ pub struct DnfOptions {
     pub evade_after: u32,
     /// …for this many segments plus a random share of as many again.
     pub evade_for: usize,
+    /// Beta stays still until alpha needs at most this many segments more than beta
+    /// (`None`: both arms head for the target at once, attraction as their sum of
+    /// segments to go).
+    pub beta_lead: Option<u32>,
+    /// An FPU at rest waits until it needs at most this many segments less than are left
+    /// before the longest move would end unobstructed (`None`: everyone sets off at
+    /// once).
+    pub start_slack: Option<u32>,
 }
 
 impl Default for DnfOptions {
     fn default() -> Self {
         DnfOptions {
             lambda_attract: 1.0,
-            lambda_repel: 16.0,
+            lambda_repel: 1.0,
             d_on: 9.0,
             d_safe: 2.0,
             pincer: 0,
@@ -71,6 +100,8 @@ impl Default for DnfOptions {
             attraction: true,
             evade_after: 4,
             evade_for: 12,
+            beta_lead: Some(0),
+            start_slack: Some(15),
         }
     }
 }
@@ -121,6 +152,12 @@ fn key_points(kp: &KeyPoints, p: &Placed) -> [Point; 4] {
     ]
 }
 
+/// Weight of alpha's own segments to go in the attraction, beside the completion time.
+const ALPHA_PROGRESS: f64 = 0.5;
+/// Cost per rung of beta speed in the attraction: small, it only breaks ties, yet without
+/// it beta unfolds at once and half the targets are lost.
+const BETA_MOTION: f64 = 0.05;
+
 /// The key-point pairs of eq. 3 (indices into [`key_points`]).
 const PAIRS: [(usize, usize); 10] = [
     (0, 0),
@@ -137,6 +174,10 @@ const PAIRS: [(usize, usize); 10] = [
 
 struct Dnf {
     o: DnfOptions,
+    /// The segment from which everyone brakes.
+    brake_from: usize,
+    /// The segment the waiting FPUs time their start against.
+    deadline: usize,
     kp: KeyPoints,
 }
 
@@ -201,6 +242,34 @@ impl Dnf {
         }
         (grad, close)
     }
+
+    /// Attraction of a choice, from each arm's segments to go after it (`ta`, `tb`) and
+    /// beta's state after it. With a beta lead the FPU is done when its later arm is;
+    /// among choices done equally soon alpha progress counts, and a beta arm that moves
+    /// (sweeping the neighbours' patrol areas) costs a little, so beta stays folded
+    /// until alpha's remaining turn calls for it.
+    fn attraction(&self, ta: u32, tb: u32, y: ArmState) -> f64 {
+        match self.o.beta_lead {
+            None => (ta + tb) as f64,
+            Some(m) => {
+                let done = ta.max(tb + m) as f64;
+                done + ALPHA_PROGRESS * ta as f64 + BETA_MOTION * f64::from(y.rung.unsigned_abs())
+            }
+        }
+    }
+
+    /// Whether agent `i`, needing `need` more segments, stays at rest for now: it has
+    /// time to spare and, set off late, it does not stand in the way of those with far
+    /// to go.
+    fn waits(&self, view: &View<'_>, i: usize, need: u32) -> bool {
+        let Some(slack) = self.o.start_slack else {
+            return false;
+        };
+        let a = &view.agents[i];
+        let at_rest = a.state[0].rung == 0 && a.state[1].rung == 0;
+        let left = self.deadline.saturating_sub(view.segment);
+        at_rest && (need + slack) as usize <= left
+    }
 }
 
 impl Policy for Dnf {
@@ -215,7 +284,17 @@ impl Policy for Dnf {
         let to_go = [0, 1].map(|k| a.state[k].time_to_go(ladder, a.goal[k]));
         // A blocked FPU gives way for a while: attraction off, like SPACE.
         let attraction = self.o.attraction && a.evade_until <= view.segment;
-        let tiptoe = attraction && to_go[0].max(to_go[1]) <= self.o.tiptoe_segments;
+        let need = to_go[0].max(to_go[1]);
+        let tiptoe = attraction && need <= self.o.tiptoe_segments;
+        if attraction && need as usize > self.brake_from.saturating_sub(view.segment) {
+            // Too late to arrive: it stops for good rather than wander in others' way.
+            out.push(brake);
+            return;
+        }
+        if attraction && self.waits(view, i, need) {
+            out.push(brake);
+            return;
+        }
         let (grad, close) = if tiptoe {
             ([0.0, 0.0], 0)
         } else {
@@ -232,12 +311,18 @@ impl Policy for Dnf {
                 o.retain(|o| o.next.rung.abs() <= self.o.tiptoe_rung);
             }
         }
+        // Each arm's segments to go after each of its choices, computed once.
+        let times = [0, 1].map(|k| {
+            opts[k]
+                .iter()
+                .map(|o| o.next.time_to_go(ladder, a.goal[k]))
+                .collect::<Vec<u32>>()
+        });
         let mut scored: Vec<([ArmStep; 2], f64)> = Vec::with_capacity(25);
-        for &x in &opts[0] {
-            for &y in &opts[1] {
+        for (&x, &ta) in opts[0].iter().zip(&times[0]) {
+            for (&y, &tb) in opts[1].iter().zip(&times[1]) {
                 let attract = if attraction {
-                    (x.next.time_to_go(ladder, a.goal[0]) + y.next.time_to_go(ladder, a.goal[1]))
-                        as f64
+                    self.attraction(ta, tb, y.next)
                 } else {
                     0.0
                 };
@@ -274,6 +359,26 @@ pub fn plan(
     finish(problem, verifier, mv, results, t0)
 }
 
+/// The segment waiting FPUs time their start against: when the longest move would end if
+/// nothing were in its way (so that it sets off at once), at most when everyone brakes.
+fn deadline(g: &Geometry, agents: &[Agent], o: &DnfOptions, brake_from: usize) -> usize {
+    if o.start_slack.is_none() {
+        return brake_from;
+    }
+    let need = agents
+        .iter()
+        .filter(|a| !a.fixed)
+        .map(|a| {
+            (0..2)
+                .map(|k| a.state[k].time_to_go(&g.ladder, a.goal[k]))
+                .max()
+                .unwrap_or(0)
+        })
+        .max()
+        .unwrap_or(0);
+    brake_from.min(need as usize)
+}
+
 /// Runs DNF agents forwards; every FPU brakes to rest before the segment limit. Returns
 /// the move and which agents ended settled on their goals.
 pub(crate) fn run(
@@ -282,15 +387,18 @@ pub(crate) fn run(
     options: &DnfOptions,
     n: usize,
 ) -> (Move, Vec<bool>) {
+    let brake_from = options
+        .max_segments
+        .saturating_sub(g.ladder.top() as usize + 1);
     let policy = Dnf {
         o: *options,
         kp: KeyPoints::of(g),
+        deadline: deadline(g, agents, options, brake_from),
+        brake_from,
     };
     let run = RunOptions {
         max_segments: options.max_segments,
-        brake_from: options
-            .max_segments
-            .saturating_sub(g.ladder.top() as usize + 1),
+        brake_from,
         patience: 16,
         evade_after: options.evade_after,
         evade_for: options.evade_for,
