@@ -31,7 +31,7 @@ fn bench(layout: Layout) -> Bench {
     Instrument::of(layout).expect("a layout with zones")
 }
 
-fn row(name: &str, b: &Bench, set: &TargetSet, planner: &str) {
+fn row(name: &str, b: &Bench, set: &TargetSet, planner: &str, before: Option<(f64, f64)>) {
     let problem = b.problem(set);
     let assigned = set.targets.len();
     let rejected = problem
@@ -46,7 +46,12 @@ fn row(name: &str, b: &Bench, set: &TargetSet, planner: &str) {
         .count();
     let t = Instant::now();
     let result = match planner {
-        "scrooge" => scrooge::plan(&b.geometry, &problem, &b.verifier, &tuned()),
+        "scrooge" => scrooge::plan(
+            &b.geometry,
+            &problem,
+            &b.verifier,
+            &ScroogeOptions::default(),
+        ),
         _ => dnf::plan(&b.geometry, &problem, &b.verifier, &DnfOptions::default()),
     };
     let wall = t.elapsed().as_secs_f64();
@@ -65,8 +70,9 @@ fn row(name: &str, b: &Bench, set: &TargetSet, planner: &str) {
                 }
                 _ => "–".to_string(),
             };
+            let before = before.map_or("–".to_string(), |(p, s)| format!("{p:.2} % in {s:.2} s"));
             println!(
-                "| {name} | {planner} | {assigned} | {rejected} | {unreachable} | {:.2} % ({}/{}) | {pairs} | {} | {} | {:.2} | {:.2} | {:.2} |",
+                "| {name} | {planner} | {assigned} | {rejected} | {unreachable} | {:.2} % ({}/{}) | {pairs} | {} | {} | {:.2} | {:.2} | {:.2} | {before} |",
                 100.0 * plan.reached() as f64 / kept as f64,
                 plan.reached(),
                 problem.assigned(),
@@ -78,37 +84,33 @@ fn row(name: &str, b: &Bench, set: &TargetSet, planner: &str) {
             );
         }
         Err(e) => println!(
-            "| {name} | {planner} | {assigned} | {rejected} | {unreachable} | REJECTED: {e} | | | | | | {wall:.2} |"
+            "| {name} | {planner} | {assigned} | {rejected} | {unreachable} | REJECTED: {e} | | | | | | {wall:.2} | |"
         ),
     }
 }
 
-fn tuned() -> ScroogeOptions {
-    let mut o = ScroogeOptions::default();
-    let get = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
-    if let Some(v) = get("S_ROUNDS") {
-        o.rounds = v as usize;
-    }
-    if let Some(v) = get("S_SLACK") {
-        o.urgency_slack = v as usize;
-    }
-    if let Some(v) = get("S_EVA") {
-        o.evade_after = v as u32;
-    }
-    if let Some(v) = get("S_EVF") {
-        o.evade_for = v as usize;
-    }
-    if let Some(v) = get("S_GREED") {
-        o.markov = if v >= 1.0 { None } else { Some(v) };
-    }
-    o
-}
+/// The figures of the planners before the second round of issue 12 (recorded in the
+/// README, same machine): reached % of conflict-free targets and plan + verify seconds,
+/// per real field — under the older, less cautious reading (zone (i) in pieces, the
+/// layout's mechanical limits, up to 256 segments), so they flatter the old planners.
+const BEFORE: [(f64, f64, f64, f64); 9] = [
+    // (Scrooge %, Scrooge s, DNF %, DNF s)
+    (99.10, 5.22, 57.27, 4.15),
+    (97.77, 9.02, 58.20, 4.45),
+    (98.98, 6.33, 59.67, 3.46),
+    (97.68, 7.83, 59.17, 3.55),
+    (97.01, 8.09, 58.40, 3.57),
+    (99.00, 5.53, 59.94, 3.66),
+    (97.95, 6.73, 57.33, 4.06),
+    (98.70, 5.40, 55.30, 3.78),
+    (98.34, 6.37, 58.58, 3.82),
+];
 
 fn header() {
     println!(
-        "| set | planner | targets | conflict-rejected | unreachable | reached | XSWITCH pairs both reached (of all pairs; of pairs with both targets kept) | collisions | segments | planning s | verification s | total s |"
+        "| set | planner | targets | conflict-rejected | unreachable | reached | XSWITCH pairs both reached (of all pairs; of pairs with both targets kept) | collisions | segments | planning s | verification s | total s | before |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
 }
 
 fn read_layout(p: &Path) -> Layout {
@@ -150,7 +152,13 @@ fn main() {
         let set = TargetSet::read(&root.join(format!("fields/field_{f}.txt")), &real.layout)
             .expect("field");
         for &planner in &planners() {
-            row(&format!("field {f}"), &real, &set, planner);
+            let (sp, ss, dp, ds) = BEFORE[f - 1];
+            let before = if planner == "scrooge" {
+                (sp, ss)
+            } else {
+                (dp, ds)
+            };
+            row(&format!("field {f}"), &real, &set, planner, Some(before));
         }
     }
     if fields_only {
@@ -166,12 +174,19 @@ fn main() {
                 &real,
                 &stare,
                 planner,
+                None,
             );
         }
         for sep in [10.0, 30.0] {
             let x = generate::xswitch(&real.layout, scale, 2.0, sep, seed);
             for &planner in &planners() {
-                row(&format!("XSWITCH {sep}″ seed {seed}"), &real, &x, planner);
+                row(
+                    &format!("XSWITCH {sep}″ seed {seed}"),
+                    &real,
+                    &x,
+                    planner,
+                    None,
+                );
             }
         }
     }
@@ -201,7 +216,7 @@ fn test_cases(root: &Path) {
             }
         };
         for &planner in &planners() {
-            row(&name, &b, &set, planner);
+            row(&name, &b, &set, planner, None);
         }
     }
 }

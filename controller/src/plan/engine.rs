@@ -307,7 +307,11 @@ pub fn run<P: Policy>(
                     agents,
                     segment: k,
                 };
-                (0..agents.len()).map(|i| policy.urgent(&view, i)).collect()
+                (0..agents.len())
+                    .into_par_iter()
+                    .with_min_len(64)
+                    .map(|i| policy.urgent(&view, i))
+                    .collect()
             };
             // Urgent agents first; whoever stands in an urgent agent's way evades.
             for pass in [true, false] {
