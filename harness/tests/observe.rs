@@ -5,6 +5,7 @@ use std::path::PathBuf;
 mod common;
 
 use common::{fps, succeed};
+use controller::plan::pathfile::PathFile;
 use harness::observe::{self, ObserveOptions};
 use harness::setup::{Instrument, Planner};
 
@@ -102,9 +103,23 @@ fn plan_then_verify_a_test_case_and_refuse_a_tampered_file() {
     assert!(counts.len() == 2 && counts[0] == counts[1], "{planned}");
     let verified = succeed(fps().arg("verify").arg(&paths).arg("--layout").arg(&layout));
     assert!(verified.contains("verified"));
+    // `fps verify` of a damaged copy fails and says why on standard output.
+    let refused = |file: &PathFile| {
+        let damaged = dir.path().join("damaged.json");
+        std::fs::write(&damaged, file.to_json()).unwrap();
+        let out = fps()
+            .arg("verify")
+            .arg(&damaged)
+            .arg("--layout")
+            .arg(&layout)
+            .output()
+            .unwrap();
+        assert!(!out.status.success());
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
     // A "reached" FPU whose steps end 34 µm from its target is named.
     let text = std::fs::read_to_string(&paths).unwrap();
-    let mut file = controller::plan::pathfile::PathFile::from_json(&text).unwrap();
+    let mut file = PathFile::from_json(&text).unwrap();
     let f = file
         .fpus
         .iter_mut()
@@ -112,40 +127,21 @@ fn plan_then_verify_a_test_case_and_refuse_a_tampered_file() {
         .unwrap();
     let id = f.fpu;
     f.target.as_mut().unwrap().x_mm += 0.034;
-    let off = dir.path().join("off.json");
-    std::fs::write(&off, file.to_json()).unwrap();
-    let out = fps()
-        .arg("verify")
-        .arg(&off)
-        .arg("--layout")
-        .arg(&layout)
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stdout = refused(&file);
     assert!(
         stdout.contains(&format!("FPU {id} labelled reached but ends 3"))
             && stdout.contains("µm from its target (tolerance 20.0 µm)"),
         "{stdout}"
     );
     // A segment beyond the motor limits is named.
-    let mut file = controller::plan::pathfile::PathFile::from_json(&text).unwrap();
+    let mut file = PathFile::from_json(&text).unwrap();
     let f = file
         .fpus
         .iter_mut()
         .find(|f| !f.segments.is_empty())
         .unwrap();
     f.segments[0] = [400, 0];
-    std::fs::write(&paths, file.to_json()).unwrap();
-    let out = fps()
-        .arg("verify")
-        .arg(&paths)
-        .arg("--layout")
-        .arg(&layout)
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stdout = refused(&file);
     assert!(
         stdout.contains("motor rule") && stdout.contains("segment 0"),
         "{stdout}"

@@ -3,6 +3,7 @@
 
 pub mod dnf;
 pub mod engine;
+pub mod geometry;
 pub mod instrument;
 pub mod motion;
 pub mod outcomes;

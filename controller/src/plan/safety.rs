@@ -8,7 +8,7 @@
 
 use focal_plane::contact::Placed;
 
-use super::engine::Geometry;
+use super::geometry::Geometry;
 
 /// Clearance (mm) kept on top of the bound, for rounding.
 pub const EPSILON_MM: f64 = 1e-3;
