@@ -68,7 +68,8 @@ fn check_plan(s: &Setup, problem: &Problem, plan: &Plan) {
 /// else reaches every conflict-free target. DNF's floors are what it reaches today.
 const SCROOGE_SHORT: &[(&str, usize)] = &[
     ("targets_2fp_case_1.txt", 1),
-    ("targets_19fp_case_7.txt", 15),
+    ("targets_2fp_case_3.txt", 1),
+    ("targets_19fp_case_7.txt", 17),
     ("targets_19fp_case_10.txt", 15),
 ];
 
@@ -108,7 +109,7 @@ fn official_test_cases() {
         check_plan(&s, &problem, &plan);
         dnf_reached += plan.reached();
     }
-    assert_eq!(full_scrooge, 27);
+    assert_eq!(full_scrooge, 26);
     assert!(dnf_reached >= 200, "DNF reached {dnf_reached}");
 }
 
@@ -117,7 +118,7 @@ fn scrooge_on_a_real_field() {
     let s = setup(Layout::read(&data().join("layout/mpmcfgINSfps_2016_07_25.cfg")).unwrap());
     let set = TargetSet::read(&data().join("fields/field_1.txt"), &s.layout).unwrap();
     let problem = s.problem(&set);
-    assert_eq!(problem.assigned(), 979);
+    assert_eq!(problem.assigned(), 980);
     let plan = scrooge::plan(
         &s.geometry,
         &problem,

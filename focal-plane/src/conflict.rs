@@ -90,6 +90,9 @@ pub struct CheckOptions {
     pub rest: ArmAngles,
     /// Ignore the parities in the set and choose all of them.
     pub free_all_parities: bool,
+    /// Keep the set's parities, except where one overlaps a neighbour and the other
+    /// parity does not: a target is worth more than the parity it was prepared with.
+    pub free_in_conflict: bool,
 }
 
 impl Default for CheckOptions {
@@ -100,6 +103,7 @@ impl Default for CheckOptions {
                 beta: 0.0,
             },
             free_all_parities: false,
+            free_in_conflict: false,
         }
     }
 }
@@ -162,12 +166,18 @@ pub fn check_arms(
     options: CheckOptions,
 ) -> ConflictReport {
     let mut choice: Vec<Choice> = vec![Choice::Rest(options.rest); layout.units.len()];
+    // Parities the set gives, which only an overlap may change.
+    let mut given = vec![false; layout.units.len()];
     for t in &set.targets {
         let Some(i) = layout.index_of(t.fpu) else {
             continue;
         };
         // A given parity comes first: freed, it is the starting point of the search.
         let parities = match t.parity {
+            Some(p) if options.free_in_conflict && !options.free_all_parities => {
+                given[i] = true;
+                vec![p, p.other()]
+            }
             Some(p) if !options.free_all_parities => vec![p],
             Some(Parity::Left) => vec![Parity::Left, Parity::Right],
             _ => vec![Parity::Right, Parity::Left],
@@ -220,6 +230,9 @@ pub fn check_arms(
             // create an overlap (every distance of the FPU grows past its old minimum), so the
             // search ends no worse than where it started.
             let current = score(opts[*pick].1);
+            if given[i] && current > 0.0 {
+                continue;
+            }
             let other = 1 - *pick;
             if score(opts[other].1) > current {
                 let best = other;

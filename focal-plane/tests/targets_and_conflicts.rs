@@ -334,12 +334,68 @@ fn free_parity_avoids_a_conflict_a_fixed_one_has() {
         };
         let (given, free) = (check(false), check(true));
         if given.unreachable() == 0 && given.in_conflict() == 2 && free.in_conflict() == 0 {
+            // Freeing only the parities in conflict finds a clear choice too.
+            let in_conflict = conflict::check(
+                &m.layout,
+                &m.zones,
+                &m.neighbours,
+                &s,
+                CheckOptions {
+                    free_in_conflict: true,
+                    ..CheckOptions::default()
+                },
+            );
+            assert!(in_conflict.in_conflict() < 2, "{:?}", in_conflict.pairs);
             found = Some(free);
             break;
         }
     }
     let free = found.expect("a conflicting parity choice with a clear alternative exists");
     assert_eq!(free.clear(), 2);
+}
+
+/// On the real fields, freeing only the parities in conflict resolves overlaps and never
+/// changes the parity of an FPU that was clear with the file's.
+#[test]
+fn parities_change_only_where_they_overlap() {
+    let m = real();
+    for k in [1, 5, 8] {
+        let set = TargetSet::read(&data(&format!("fields/field_{k}.txt")), &m.layout).unwrap();
+        let check = |free_in_conflict| {
+            conflict::check(
+                &m.layout,
+                &m.zones,
+                &m.neighbours,
+                &set,
+                CheckOptions {
+                    free_in_conflict,
+                    ..CheckOptions::default()
+                },
+            )
+        };
+        let (given, freed) = (check(false), check(true));
+        assert!(freed.in_conflict() < given.in_conflict(), "field {k}");
+        let parity = |v: &Verdict| match v {
+            Verdict::Clear { parity, .. } | Verdict::Conflict { parity, .. } => Some(*parity),
+            _ => None,
+        };
+        let mut changed = 0;
+        for (a, b) in given.verdicts.iter().zip(&freed.verdicts) {
+            if parity(a) != parity(b) {
+                changed += 1;
+                assert!(
+                    matches!(a, Verdict::Conflict { .. }),
+                    "field {k}: a clear FPU changed parity"
+                );
+            }
+        }
+        eprintln!(
+            "field {k}: {} in conflict with the file's parities, {} after changing {changed}",
+            given.in_conflict(),
+            freed.in_conflict()
+        );
+        assert!(changed > 0);
+    }
 }
 
 /// Zone (i) read as one zone (fibre holder ∪ metrology area) against every piece at its

@@ -94,6 +94,7 @@ impl Problem {
                 beta: kinematics::beta_deg(rest[1]),
             },
             free_all_parities: false,
+            free_in_conflict: true,
         };
         let report = conflict::check_arms(layout, arms, zones, neighbours, set, options);
         let mut goals = vec![Goal::Stay; n];
