@@ -220,6 +220,9 @@ pub fn run<P: Policy>(
     steps
 }
 
+/// Colours with fewer FPUs than this still moving are decided on the calling thread.
+const SERIAL_BELOW: usize = 16;
+
 #[allow(clippy::too_many_arguments)]
 fn decide_colour<P: Policy>(
     g: &Geometry,
@@ -235,11 +238,28 @@ fn decide_colour<P: Policy>(
         agents,
         segment: k,
     };
-    let decisions: Vec<Decision> = colour
-        .par_iter()
-        .with_min_len(24)
-        .map_init(Vec::new, |buf, &i| decide(&view, policy, i, buf))
-        .collect();
+    // Most of a move, few FPUs of a colour have anything to decide: waking the thread pool
+    // for them costs more than deciding them here (the results are the same either way).
+    let busy = colour
+        .iter()
+        .filter(|&&i| {
+            let a = &view.agents[i];
+            !a.fixed && (!a.settled() || a.evade_until > k)
+        })
+        .count();
+    let decisions: Vec<Decision> = if busy < SERIAL_BELOW {
+        let mut buf = Vec::new();
+        colour
+            .iter()
+            .map(|&i| decide(&view, policy, i, &mut buf))
+            .collect()
+    } else {
+        colour
+            .par_iter()
+            .with_min_len(24)
+            .map_init(Vec::new, |buf, &i| decide(&view, policy, i, buf))
+            .collect()
+    };
     for (&i, d) in colour.iter().zip(decisions) {
         let a = &mut agents[i];
         a.next = d.next;
