@@ -304,8 +304,26 @@ pub fn plan(
                 dropped[i] = true;
             }
         }
+        // A first failure earns priority — but among deadlocked neighbours failing for the
+        // first time, taken in index order, not for one that a neighbour without priority
+        // yet outranks by a longer trip: when both of a mutually blocking pair go first,
+        // neither yields.
+        let trip = |i: usize| {
+            motion_trip(
+                &g.ladder,
+                goal[i].unwrap_or(problem.start[i]),
+                problem.start[i],
+            )
+        };
         for &i in &stuck {
-            priority[i] = true;
+            let first = !priority[i];
+            let outranked = first
+                && g.reach[i].iter().any(|&j| {
+                    !priority[j] && stuck.binary_search(&j).is_ok() && (trip(j), j) > (trip(i), i)
+                });
+            if !outranked {
+                priority[i] = true;
+            }
         }
         for (w, a) in was_fixed.iter_mut().zip(&agents) {
             *w = a.fixed;
@@ -319,6 +337,14 @@ pub fn plan(
     let mv = reverse(&backward, n);
     let results = problem.results(|i| !dropped[i]);
     finish(problem, verifier, mv, results, t0)
+}
+
+/// Segments an FPU at rest at `from` needs to reach `to` on its own.
+fn motion_trip(l: &Ladder, from: [i32; 2], to: [i32; 2]) -> u32 {
+    (0..2)
+        .map(|k| ArmState::rest(from[k]).time_to_go(l, to[k]))
+        .max()
+        .unwrap_or(0)
 }
 
 /// FPU `i`'s target with the other beta parity, if that is inside its ranges and clear of
