@@ -765,7 +765,16 @@ fn run(cli: Cli) -> Result<(), String> {
                 );
             }
             for (i, k) in &report.limits {
-                println!("limit breach: FPU {} after segment {k}", id(*i));
+                let arms = &inst.verifier.arms()[*i];
+                println!(
+                    "limit breach: FPU {} leaves {} (alpha {:.1}..{:.1}°, beta {:.1}..{:.1}°) after segment {k}",
+                    id(*i),
+                    inst.ranges.name(),
+                    arms.alpha_limits.0,
+                    arms.alpha_limits.1,
+                    arms.beta_limits.0,
+                    arms.beta_limits.1
+                );
             }
             for (i, v) in &report.rules {
                 println!(
