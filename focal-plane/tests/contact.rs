@@ -7,6 +7,7 @@ use focal_plane::layout::Layout;
 use focal_plane::zones::{ZoneKind, ZoneSet};
 use focal_plane::{Point, grid};
 use proptest::prelude::*;
+use rand::{RngExt, SeedableRng};
 use proptest::test_runner::RngSeed;
 
 fn zones() -> &'static ZoneSet {
@@ -252,13 +253,8 @@ fn merged_zone_i_agrees_with_its_pieces() {
         pieces.checks = pieces.zones.clone();
         let a = Arms::new(&params, Point::new(0.0, 0.0), 0.0);
         let b = Arms::new(&params, Point::new(25.0, 0.0), 0.0);
-        let mut rng = 0x1234_5678_u64;
-        let mut next = || {
-            rng ^= rng << 13;
-            rng ^= rng >> 7;
-            rng ^= rng << 17;
-            (rng >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x1234_5678);
+        let mut next = || rng.random::<f64>();
         let mut near = 0;
         for _ in 0..4000 {
             let pa = Placed::new(&a, angles(-180.0 + 360.0 * next(), -180.0 + 330.0 * next()));

@@ -12,6 +12,7 @@ use focal_plane::layout::Layout;
 use focal_plane::neighbours::Neighbours;
 use focal_plane::targets::{TargetSet, VERSION};
 use focal_plane::zones::ZoneSet;
+use rand::{RngExt, SeedableRng};
 
 fn data(rel: &str) -> PathBuf {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -290,13 +291,8 @@ fn free_parity_avoids_a_conflict_a_fixed_one_has() {
     let m = model(grid::moons_like().central(7));
     let (i, j) = (0, m.neighbours.nearest[0][0]);
     let (ci, cj) = (m.layout.units[i].centre, m.layout.units[j].centre);
-    let mut rng = 0x9E37_79B9_u64;
-    let mut next = || {
-        rng ^= rng << 13;
-        rng ^= rng >> 7;
-        rng ^= rng << 17;
-        (rng >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x9E37_79B9);
+    let mut next = || rng.random::<f64>();
     let mut found = None;
     for _ in 0..4000 {
         let mid = (ci + cj) * 0.5;
