@@ -7,8 +7,8 @@ use focal_plane::layout::Layout;
 use focal_plane::zones::{ZoneKind, ZoneSet};
 use focal_plane::{Point, grid};
 use proptest::prelude::*;
-use rand::{RngExt, SeedableRng};
 use proptest::test_runner::RngSeed;
+use rand::{RngExt, SeedableRng};
 
 fn zones() -> &'static ZoneSet {
     static ZONES: std::sync::OnceLock<ZoneSet> = std::sync::OnceLock::new();
