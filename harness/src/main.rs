@@ -446,10 +446,11 @@ fn run(cli: Cli) -> Result<(), String> {
                 .plan(&problem, planner, field.seed)
                 .map_err(|e| e.to_string())?;
             println!(
-                "{planner:?}: {} of {} planned FPUs on target, {} segments, planning {:.2} s, verification {:.2} s",
+                "{planner:?}: {} of {} planned FPUs on target, {} segments within {}, planning {:.2} s, verification {:.2} s",
                 plan.reached(),
                 problem.assigned(),
                 plan.mv.segments(),
+                inst.ranges.name(),
                 plan.planning.as_secs_f64(),
                 plan.verification.as_secs_f64()
             );
