@@ -111,15 +111,19 @@ fn interval_safe(
         let mid = (k0 + k1) / 2;
         return interval_safe(g, a, b, k0, mid, sep) && interval_safe(g, a, b, mid, k1, sep);
     }
-    segment_safe(g, (a.fpu, a.pos(k0), da), (b.fpu, b.pos(k0), db))
+    segment_safe(g, (a.fpu, a.pos(k0), da), (b.fpu, b.pos(k0), db), k0, sep)
 }
 
 /// One segment, cut into eighths, when every element in it runs evenly over the whole
 /// segment (a short element's timing depends on the direction the move is played in).
+/// The separations at the segment's ends (boundaries `k0`, `k0 + 1`) come from the
+/// caller's cache.
 fn segment_safe(
     g: &Geometry,
     a: (usize, [f64; 2], [f64; 2]),
     b: (usize, [f64; 2], [f64; 2]),
+    k0: usize,
+    sep: &mut impl FnMut(usize, f64) -> f64,
 ) -> bool {
     let min = g.limits.min as f64;
     let even = |d: [f64; 2]| d.iter().all(|&s| s == 0.0 || s.abs() >= min);
@@ -131,6 +135,9 @@ fn segment_safe(
     let travel = (g.displacement(a.2) + g.displacement(b.2)) / pieces as f64;
     let need = travel / 2.0 + EPSILON_MM;
     (0..=pieces).all(|p| {
+        if p == 0 || p == pieces {
+            return sep(k0 + p / pieces, need) >= need;
+        }
         let t = p as f64 / pieces as f64;
         let d = g.separation(
             &g.placed(a.0, at(a.1, a.2, t)),
