@@ -9,10 +9,16 @@
 //! blocked FPU choose by *phobia* instead (lowest energy, the seed's eq. 5: Σ 1/D² over its
 //! neighbours) with probability 1 − greed, which dissolves most standoffs.
 //!
+//! An FPU settled on its goal that stands in an urgent neighbour's way makes room: it
+//! evades by phobia and comes back.
+//!
 //! An FPU still away from its start at the end is deadlocked: in forward time it could not
-//! leave the start for its target. Resolution drops the target of one FPU per deadlocked
-//! group — the one with the most deadlocked neighbours, so that as many as possible stay on
-//! target — and plans again; whatever is still deadlocked after the last round is dropped.
+//! leave the start for its target. Resolution plans again, every unaffected FPU replaying
+//! its choices: a first failure earns priority (among deadlocked neighbours failing for the
+//! first time, only the one with the longest trip, so that the other yields), a second one
+//! tries the target with the other beta parity, a third drops the target of one FPU per
+//! deadlocked group — the one with the most deadlocked neighbours, so that as many as
+//! possible stay on target; whatever is still deadlocked after the last round is dropped.
 //! Every random draw is a function of (seed, round, segment, FPU), so plans are reproducible
 //! and independent of the number of threads.
 
@@ -248,51 +254,32 @@ pub fn plan(
             }
         }
         // A first failure earns priority in the next round (it decides first, and whoever
-        // refuses it evades); a second one drops targets. From the last round on every
-        // round drops at least one target, so this ends.
+        // refuses it evades); a second one tries the other parity, a third drops targets.
+        // From the last round on every round drops at least one target, so this ends.
         let last = round + 1 >= options.rounds.max(1);
-        let neighbour_flips = false;
         let mut again: Vec<usize> = stuck.iter().copied().filter(|&i| priority[i]).collect();
         // Before a target is dropped, its other parity gets one chance: the arm comes in
         // from the other side.
         if !last {
             again.retain(|&i| {
+                if flipped[i] {
+                    return true;
+                }
+                flipped[i] = true;
                 let ends: Vec<[i32; 2]> = (0..n)
                     .map(|j| match goal[j] {
                         Some(s) if !dropped[j] => s,
                         _ => problem.start[j],
                     })
                     .collect();
-                // Itself first; once that was tried, the nearest neighbour on a target.
-                let mut candidates = vec![i];
-                if flipped[i] && neighbour_flips {
-                    let mut near: Vec<(f64, usize)> = g.reach[i]
-                        .iter()
-                        .filter(|&&j| goal[j].is_some() && !dropped[j] && !flipped[j])
-                        .map(|&j| {
-                            let p = |k: usize| g.placed(k, [ends[k][0] as f64, ends[k][1] as f64]);
-                            (focal_plane::contact::clearance(&g.zones, &p(i), &p(j)), j)
-                        })
-                        .collect();
-                    near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-                    candidates = near.into_iter().map(|(_, j)| j).collect();
-                }
-                for c in candidates {
-                    if flipped[c] {
-                        continue;
-                    }
-                    if let Some(steps) = other_parity(g, problem, c, &ends) {
-                        goal[c] = Some(steps);
-                        flipped[c] = true;
-                        scripts[c] = None;
+                match other_parity(g, problem, i, &ends) {
+                    Some(steps) => {
+                        goal[i] = Some(steps);
                         scripts[i] = None;
-                        return false;
+                        false
                     }
-                    if c == i {
-                        flipped[i] = true;
-                    }
+                    None => true,
                 }
-                true
             });
         }
         if last {
