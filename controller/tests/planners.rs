@@ -110,7 +110,7 @@ fn official_test_cases() {
         dnf_reached += plan.reached();
     }
     assert_eq!(full_scrooge, 26);
-    assert!(dnf_reached >= 200, "DNF reached {dnf_reached}");
+    assert!(dnf_reached >= 210, "DNF reached {dnf_reached}");
 }
 
 #[test]
@@ -127,7 +127,7 @@ fn scrooge_on_a_real_field() {
     )
     .unwrap();
     check_plan(&s, &problem, &plan);
-    assert!(plan.reached() >= 960, "reached {}", plan.reached());
+    assert!(plan.reached() >= 970, "reached {}", plan.reached());
     // Deadlocked FPUs try the other parity before their targets are dropped; on this
     // field some of them make it that way.
     let net = plan.mv.net();
@@ -141,6 +141,22 @@ fn scrooge_on_a_real_field() {
         })
         .count();
     assert!(flipped > 0, "no target reached with the other parity");
+}
+
+/// DNF at the seed's level on a real field: at least 80 % of the conflict-free targets.
+#[test]
+fn dnf_on_a_real_field() {
+    let s = setup(Layout::read(&data().join("layout/mpmcfgINSfps_2016_07_25.cfg")).unwrap());
+    let set = TargetSet::read(&data().join("fields/field_5.txt"), &s.layout).unwrap();
+    let problem = s.problem(&set);
+    let plan = dnf::plan(&s.geometry, &problem, &s.verifier, &DnfOptions::default()).unwrap();
+    check_plan(&s, &problem, &plan);
+    assert!(
+        plan.reached() * 100 >= problem.assigned() * 80,
+        "DNF reached {} of {}",
+        plan.reached(),
+        problem.assigned()
+    );
 }
 
 fn small_grid(n: usize) -> Setup {
