@@ -4,7 +4,6 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use controller::plan::outcomes::Claim;
 use controller::plan::pathfile::{Outcome, PathFile};
 use controller::plan::ranges::Ranges;
 use harness::observe::{self, Gateways, ObserveOptions};
@@ -736,21 +735,7 @@ fn run(cli: Cli) -> Result<(), String> {
             let (start, mv) = file
                 .to_move(&inst.layout)
                 .map_err(|e| format!("{}: {e}", paths.display()))?;
-            let mut claims = vec![
-                Claim {
-                    outcome: Outcome::NotAssigned,
-                    target: None,
-                };
-                start.len()
-            ];
-            for f in &file.fpus {
-                if let Some(i) = inst.layout.index_of(f.fpu) {
-                    claims[i] = Claim {
-                        outcome: f.outcome,
-                        target: f.target.map(|t| focal_plane::Point::new(t.x_mm, t.y_mm)),
-                    };
-                }
-            }
+            let claims = file.claims(&inst.layout);
             let report = inst.verifier.verify_claims(&start, &mv, &claims);
             let id = |i: usize| inst.layout.units[i].id;
             for (i, why) in &report.outcomes {

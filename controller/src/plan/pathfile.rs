@@ -129,6 +129,29 @@ impl PathFile {
         Ok((start, super::waveform::Move { waveforms }))
     }
 
+    /// What the file claims for every unit of `layout`, in layout order (units it does not
+    /// list claim nothing: not assigned, no target).
+    pub fn claims(&self, layout: &focal_plane::layout::Layout) -> Vec<super::outcomes::Claim> {
+        let mut claims = vec![
+            super::outcomes::Claim {
+                outcome: Outcome::NotAssigned,
+                target: None,
+            };
+            layout.units.len()
+        ];
+        for f in &self.fpus {
+            if let Some(i) = layout.index_of(f.fpu) {
+                claims[i] = super::outcomes::Claim {
+                    outcome: f.outcome,
+                    target: f
+                        .target
+                        .map(|t| focal_plane::geometry::Point::new(t.x_mm, t.y_mm)),
+                };
+            }
+        }
+        claims
+    }
+
     /// The JSON text.
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).expect("path files always serialise")

@@ -183,6 +183,14 @@ impl Problem {
             .collect()
     }
 
+    /// The fibre target FPU `i` was given (the kept goal's, else the dropped one's).
+    pub fn target(&self, i: usize) -> Option<Point> {
+        match self.goals[i] {
+            Goal::Target { point, .. } => Some(point),
+            _ => self.wanted[i],
+        }
+    }
+
     /// FPUs with a target to plan for.
     pub fn assigned(&self) -> usize {
         self.goals
@@ -194,7 +202,7 @@ impl Problem {
 
 /// An FPU that stays where it starts (its target dropped, or none, or fixed) may stand on
 /// a neighbour's target: that target cannot be reached either. Drops such targets until
-/// none is left (each drop can only free others).
+/// none is left (each drop leaves one more FPU resting, which may stand on another).
 fn drop_targets_on_resting(
     arms: &[Arms],
     zones: &ZoneSet,
@@ -313,11 +321,7 @@ impl Plan {
             .map(|(i, u)| FpuPath {
                 fpu: u.id,
                 start_steps: problem.start[i],
-                target: match problem.goals[i] {
-                    Goal::Target { point, .. } => Some(point),
-                    _ => problem.wanted[i],
-                }
-                .map(|p| TargetPoint {
+                target: problem.target(i).map(|p| TargetPoint {
                     x_mm: p.x,
                     y_mm: p.y,
                 }),
@@ -373,14 +377,10 @@ pub fn finish(
     let t1 = Instant::now();
     let claims: Vec<Claim> = results
         .iter()
-        .zip(&problem.goals)
-        .zip(&problem.wanted)
-        .map(|((r, g), w)| Claim {
+        .enumerate()
+        .map(|(i, r)| Claim {
             outcome: r.outcome,
-            target: match g {
-                Goal::Target { point, .. } => Some(*point),
-                _ => *w,
-            },
+            target: problem.target(i),
         })
         .collect();
     let report = verifier.verify_claims(&problem.start, &mv, &claims);
