@@ -11,6 +11,8 @@ pub mod pathfile;
 pub mod problem;
 pub mod ranges;
 pub mod recovery;
+pub mod rescue;
+pub mod routes;
 pub mod rules;
 pub mod safety;
 pub mod scrooge;

@@ -1,10 +1,10 @@
 //! The planners' conservative pair test over committed motions.
 //!
-//! Every arm moves monotonically over a track (one segment, then braking), and no zone
-//! point moves further than [`Geometry::displacement`], so if the like-zone separation at
-//! both ends of an interval is at least half the pair's combined displacement over it, the
-//! zones cannot meet inside it, whatever the timing within the interval. Intervals that
-//! fail are halved, down to eighths of one segment where both FPUs run evenly.
+//! No zone point moves further than [`Geometry::displacement`] of the steps its arms run,
+//! so if the like-zone separation at both ends of an interval is at least half the pair's
+//! combined path over it (the steps each arm runs, whatever their direction), the zones
+//! cannot meet inside it, whatever the timing within the interval. Intervals that fail are
+//! halved, down to eighths of one segment where both FPUs run evenly.
 
 use focal_plane::contact::Placed;
 
@@ -20,6 +20,8 @@ pub struct Track {
     fpu: usize,
     pos: Vec<[f64; 2]>,
     placed: Vec<Placed>,
+    /// Steps each arm has run by each boundary, in either direction.
+    path: Vec<[f64; 2]>,
 }
 
 impl Track {
@@ -33,11 +35,40 @@ impl Track {
             pos.push(p);
         }
         let placed = pos.iter().map(|&q| g.placed(i, q)).collect();
+        Track::of(i, pos, placed)
+    }
+
+    fn of(fpu: usize, pos: Vec<[f64; 2]>, placed: Vec<Placed>) -> Track {
+        let mut run = [0.0, 0.0];
+        let mut path = Vec::with_capacity(pos.len());
+        path.push(run);
+        for w in pos.windows(2) {
+            run = [
+                run[0] + (w[1][0] - w[0][0]).abs(),
+                run[1] + (w[1][1] - w[0][1]).abs(),
+            ];
+            path.push(run);
+        }
         Track {
-            fpu: i,
+            fpu,
             pos,
             placed,
+            path,
         }
+    }
+
+    /// The same motion `delay` segments later (resting at the start until then), padded at
+    /// rest to `len` segments; no placement is computed again.
+    pub fn delayed(&self, delay: usize, len: usize) -> Track {
+        let n = len.max(delay + self.segments()) + 1;
+        let mut pos = Vec::with_capacity(n);
+        let mut placed = Vec::with_capacity(n);
+        for k in 0..n {
+            let from = k.saturating_sub(delay);
+            pos.push(self.pos(from));
+            placed.push(*self.placed(from));
+        }
+        Track::of(self.fpu, pos, placed)
     }
 
     /// One segment later.
@@ -45,6 +76,10 @@ impl Track {
         if self.pos.len() > 1 {
             self.pos.remove(0);
             self.placed.remove(0);
+            let first = self.path.remove(0);
+            for p in &mut self.path {
+                *p = [p[0] - first[0], p[1] - first[1]];
+            }
         }
     }
 
@@ -62,14 +97,17 @@ impl Track {
     pub fn placed(&self, k: usize) -> &Placed {
         &self.placed[k.min(self.placed.len() - 1)]
     }
+
+    /// Steps each arm runs between boundaries `k0` and `k1`, in either direction.
+    fn path(&self, k0: usize, k1: usize) -> [f64; 2] {
+        let at = |k: usize| self.path[k.min(self.path.len() - 1)];
+        let (p, q) = (at(k0), at(k1));
+        [q[0] - p[0], q[1] - p[1]]
+    }
 }
 
 /// Whether two committed motions keep the FPUs apart.
 pub fn pair_safe(g: &Geometry, a: &Track, b: &Track) -> bool {
-    let h = a.segments().max(b.segments());
-    if h == 0 {
-        return true;
-    }
     let mut cache = [f64::NAN; 16];
     let mut sep = |k: usize, need: f64| -> f64 {
         let c = cache.get(k).copied().unwrap_or(f64::NAN);
@@ -82,7 +120,23 @@ pub fn pair_safe(g: &Geometry, a: &Track, b: &Track) -> bool {
         }
         d
     };
-    interval_safe(g, a, b, 0, h, &mut sep)
+    pair_safe_with(g, a, b, &mut sep)
+}
+
+/// [`pair_safe`] with the separation of the placements at boundary `k` taken from
+/// `sep(k, need)` (exact below `need`, else any value ≥ `need`): callers that test many
+/// tracks sharing placements reuse their separations.
+pub fn pair_safe_with(
+    g: &Geometry,
+    a: &Track,
+    b: &Track,
+    sep: &mut impl FnMut(usize, f64) -> f64,
+) -> bool {
+    let h = a.segments().max(b.segments());
+    if h == 0 {
+        return true;
+    }
+    interval_safe(g, a, b, 0, h, sep)
 }
 
 fn interval_safe(
@@ -93,12 +147,7 @@ fn interval_safe(
     k1: usize,
     sep: &mut impl FnMut(usize, f64) -> f64,
 ) -> bool {
-    let delta = |t: &Track| {
-        let (p, q) = (t.pos(k0), t.pos(k1));
-        [q[0] - p[0], q[1] - p[1]]
-    };
-    let (da, db) = (delta(a), delta(b));
-    let travel = g.displacement(da) + g.displacement(db);
+    let travel = g.displacement(a.path(k0, k1)) + g.displacement(b.path(k0, k1));
     if travel == 0.0 {
         // Both still: apart now means apart throughout (a touching start is not ours to fix).
         return true;
@@ -111,7 +160,17 @@ fn interval_safe(
         let mid = (k0 + k1) / 2;
         return interval_safe(g, a, b, k0, mid, sep) && interval_safe(g, a, b, mid, k1, sep);
     }
-    segment_safe(g, (a.fpu, a.pos(k0), da), (b.fpu, b.pos(k0), db), k0, sep)
+    let delta = |t: &Track| {
+        let (p, q) = (t.pos(k0), t.pos(k1));
+        [q[0] - p[0], q[1] - p[1]]
+    };
+    segment_safe(
+        g,
+        (a.fpu, a.pos(k0), delta(a)),
+        (b.fpu, b.pos(k0), delta(b)),
+        k0,
+        sep,
+    )
 }
 
 /// One segment, cut into eighths, when every element in it runs evenly over the whole

@@ -18,7 +18,9 @@
 //! first time, only the one with the longest trip, so that the other yields), a second one
 //! tries the target with the other beta parity, a third drops the target of one FPU per
 //! deadlocked group — the one with the most deadlocked neighbours, so that as many as
-//! possible stay on target; whatever is still deadlocked after the last round is dropped.
+//! possible stay on target; whatever is still deadlocked after the last round is dropped
+//! and handed to the rescue (`rescue`), which searches each one a timed route of its own
+//! against everyone else's finished plan.
 //! Every random draw is a function of (seed, round, segment, FPU), so plans are reproducible
 //! and independent of the number of threads.
 
@@ -32,6 +34,7 @@ use focal_plane::kinematics::Parity;
 use super::engine::{self, Agent, Geometry, Policy, RunOptions, View};
 use super::motion::{ArmState, ArmStep, Ladder};
 use super::problem::{Goal, Plan, Problem, Rejected, finish};
+use super::rescue::{Stranded, rescue};
 use super::verify::Verifier;
 use super::waveform::Move;
 
@@ -321,7 +324,25 @@ pub fn plan(
         .iter()
         .map(|w| w.iter().map(|c| [c[0].steps, c[1].steps]).collect())
         .collect();
-    let mv = reverse(&backward, n);
+    let mut mv = reverse(&backward, n);
+    let stranded: Vec<Stranded> = (0..n)
+        .filter(|&i| dropped[i])
+        .filter_map(|i| {
+            let given = goal[i]?;
+            let mut ends = vec![given];
+            ends.extend(other_parity(g, problem, i, &problem.end()).filter(|&o| o != given));
+            Some(Stranded { fpu: i, ends })
+        })
+        .collect();
+    let rescued = rescue(g, &problem.start, &mut mv, &stranded, options.max_segments);
+    tracing::debug!(
+        stranded = stranded.len(),
+        rescued = rescued.len(),
+        "scrooge rescue"
+    );
+    for (i, _) in rescued {
+        dropped[i] = false;
+    }
     let results = problem.results(|i| !dropped[i]);
     finish(problem, verifier, mv, results, t0)
 }

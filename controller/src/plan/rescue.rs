@@ -1,0 +1,338 @@
+//! Rescue: a last pass over the FPUs a planner left short of their targets.
+//!
+//! The reactive planners decide segment by segment and can miss the one moment a route
+//! is open: an FPU waits for a neighbour that leaves too late, or both arms moving at once
+//! sweep where one after the other would pass. With every other FPU's planned motion held
+//! fixed, each stranded FPU in turn searches its own timed route from where it rests to
+//! its target — both arms together, alpha first or beta first, each arm on its rule-abiding
+//! profile, started at every possible segment (latest first, so that it waits at the start
+//! where there is room) — and takes the first one the pair test finds clear of every
+//! neighbour. Everyone else's waveform stays as it was, so nothing that was safe becomes
+//! unsafe, and the independent verification still judges the result.
+
+use focal_plane::contact::Placed;
+
+use super::geometry::Geometry;
+use super::routes::route_around;
+use rayon::prelude::*;
+
+use super::safety::{Track, pair_safe_with};
+use super::waveform::{Move, Waveform, profile};
+
+/// The orders in which a stranded FPU's arms may run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Order {
+    /// Both at once, finishing together.
+    Together,
+    /// Alpha to its target, then beta.
+    AlphaFirst,
+    /// Beta to its target, then alpha.
+    BetaFirst,
+}
+
+/// One arm order's waveform from `from` to `to`, without leading pauses.
+fn route(g: &Geometry, from: [i32; 2], to: [i32; 2], order: Order) -> Waveform {
+    let a = profile(to[0] - from[0], &g.limits);
+    let b = profile(to[1] - from[1], &g.limits);
+    match order {
+        Order::Together => {
+            let n = a.len().max(b.len());
+            let pad = |p: &[i32]| {
+                let mut v = vec![0; n - p.len()];
+                v.extend_from_slice(p);
+                v
+            };
+            pad(&a)
+                .into_iter()
+                .zip(pad(&b))
+                .map(|(x, y)| [x, y])
+                .collect()
+        }
+        Order::AlphaFirst => a
+            .iter()
+            .map(|&x| [x, 0])
+            .chain(b.iter().map(|&y| [0, y]))
+            .collect(),
+        Order::BetaFirst => b
+            .iter()
+            .map(|&y| [0, y])
+            .chain(a.iter().map(|&x| [x, 0]))
+            .collect(),
+    }
+}
+
+/// An FPU left short of its target: where it may end (step counts of its target, in order
+/// of preference: one per beta parity it may use).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Stranded {
+    /// Layout index.
+    pub fpu: usize,
+    /// Its target's step counts, preferred first.
+    pub ends: Vec<[i32; 2]>,
+}
+
+/// Tries to bring each FPU of `stranded` (resting at `start` throughout `mv`) to its
+/// target within `max_segments`, against the motion of every other FPU in `mv`, which may
+/// grow by leading pauses for all, up to `max_segments`; where no route is clear, a
+/// neighbour in the way may be routed again after it. Returns the FPUs rescued and the
+/// ends they reach, in the order of `stranded` within each pass; the result does not
+/// depend on the number of threads.
+pub fn rescue(
+    g: &Geometry,
+    start: &[[i32; 2]],
+    mv: &mut Move,
+    stranded: &[Stranded],
+    max_segments: usize,
+) -> Vec<(usize, [i32; 2])> {
+    let mut rescued: Vec<(usize, [i32; 2])> = Vec::new();
+    let mut done = vec![false; g.len()];
+    // A stranded FPU may rest on another one's target, so it is tried again once a
+    // neighbour has been rescued, until a pass rescues no one.
+    let mut changed = vec![true; g.len()];
+    loop {
+        let news = |s: usize| changed[s] || g.reach[s].iter().any(|&j| changed[j]);
+        let tries: Vec<&Stranded> = stranded
+            .iter()
+            .filter(|st| !done[st.fpu] && news(st.fpu))
+            .collect();
+        // Searched side by side against the move as it stands; taken in order, and
+        // searched again where an earlier one of this pass has moved a neighbour.
+        let found: Vec<Found> = tries
+            .par_iter()
+            .map(|st| search(g, start, mv, st, max_segments))
+            .collect();
+        let mut now = vec![false; g.len()];
+        for (st, f) in tries.iter().zip(found) {
+            let s = st.fpu;
+            let stale = g.reach[s].iter().any(|&j| now[j]);
+            let f = if stale {
+                search(g, start, mv, st, max_segments)
+            } else {
+                f
+            };
+            let moved = match f {
+                Ok((w, end)) => {
+                    place(mv, s, w);
+                    Some((end, None))
+                }
+                Err(refusals) => detour(g, start, mv, st, &refusals, max_segments),
+            };
+            if let Some((end, also)) = moved {
+                rescued.push((s, end));
+                done[s] = true;
+                now[s] = true;
+                if let Some(j) = also {
+                    now[j] = true;
+                }
+            }
+        }
+        if !now.contains(&true) {
+            return rescued;
+        }
+        changed = now;
+    }
+}
+
+/// A route and the end it reaches, or how often each neighbour refused.
+type Found = Result<(Waveform, [i32; 2]), Vec<usize>>;
+
+/// The first clear route of FPU `st.fpu` to one of its ends.
+fn search(
+    g: &Geometry,
+    start: &[[i32; 2]],
+    mv: &Move,
+    st: &Stranded,
+    max_segments: usize,
+) -> Found {
+    let mut refusals = vec![0; g.reach[st.fpu].len()];
+    for &end in &st.ends {
+        match find_route(g, start, mv, st.fpu, end, max_segments) {
+            Ok(w) => return Ok((w, end)),
+            Err(r) => refusals.iter_mut().zip(r).for_each(|(a, b)| *a += b),
+        }
+    }
+    Err(refusals)
+}
+
+/// Neighbours asked to make way for one stranded FPU (those that refused it most).
+const DETOURS: usize = 3;
+
+/// Where no route is clear, a neighbour that refused it stands aside: routed again after
+/// the stranded FPU (it must reach its own end again, or nothing changes). Returns the end
+/// reached and the neighbour re-routed.
+fn detour(
+    g: &Geometry,
+    start: &[[i32; 2]],
+    mv: &mut Move,
+    st: &Stranded,
+    refusals: &[usize],
+    max_segments: usize,
+) -> Option<([i32; 2], Option<usize>)> {
+    let s = st.fpu;
+    let mut blockers: Vec<(usize, usize)> = g.reach[s]
+        .iter()
+        .copied()
+        .zip(refusals.iter().copied())
+        .filter(|&(_, r)| r > 0)
+        .collect();
+    blockers.sort_by_key(|&(j, r)| (std::cmp::Reverse(r), j));
+    for &(j, _) in blockers.iter().take(DETOURS) {
+        let own = end_of(start[j], &mv.waveforms[j]);
+        if own == start[j] {
+            continue;
+        }
+        for &end in &st.ends {
+            let mut trial = mv.clone();
+            trial.waveforms[j].iter_mut().for_each(|x| *x = [0, 0]);
+            let Ok(w) = find_route(g, start, &trial, s, end, max_segments) else {
+                continue;
+            };
+            place(&mut trial, s, w);
+            if let Ok(wj) = find_route(g, start, &trial, j, own, max_segments) {
+                place(&mut trial, j, wj);
+                *mv = trial;
+                return Some((end, Some(j)));
+            }
+        }
+    }
+    None
+}
+
+/// Sets FPU `s`'s waveform to `w`, growing the move by leading pauses if `w` is longer.
+fn place(mv: &mut Move, s: usize, w: Waveform) {
+    if w.len() > mv.segments() {
+        let extra = w.len() - mv.segments();
+        for wf in &mut mv.waveforms {
+            wf.splice(0..0, std::iter::repeat_n([0, 0], extra));
+        }
+    }
+    mv.waveforms[s] = w;
+}
+
+/// The routes FPU `s` may take from its start to `end`: each arm order straight there, and
+/// the shortest way around its neighbours standing at their starts and at their ends.
+fn routes(g: &Geometry, start: &[[i32; 2]], mv: &Move, s: usize, end: [i32; 2]) -> Vec<Waveform> {
+    let mut v: Vec<Waveform> = [Order::Together, Order::AlphaFirst, Order::BetaFirst]
+        .into_iter()
+        .map(|o| route(g, start[s], end, o))
+        .collect();
+    let at_start: Vec<Placed> = g.reach[s]
+        .iter()
+        .map(|&j| g.placed(j, [start[j][0] as f64, start[j][1] as f64]))
+        .collect();
+    let at_end: Vec<Placed> = g.reach[s]
+        .iter()
+        .map(|&j| {
+            let e = end_of(start[j], &mv.waveforms[j]);
+            g.placed(j, [e[0] as f64, e[1] as f64])
+        })
+        .collect();
+    // Around both at once: clear whenever each neighbour stands at its start or its end,
+    // which is most of the time. (Around either alone adds almost nothing.)
+    let obstacles: Vec<Placed> = at_start.into_iter().chain(at_end).collect();
+    if let Some(w) = route_around(g, s, start[s], end, obstacles)
+        && !v.contains(&w)
+    {
+        v.push(w);
+    }
+    v
+}
+
+/// The first clear route of FPU `s` from its start to `end`: each of its routes in turn,
+/// started as late as possible first. Without one, how often each neighbour (in the order
+/// of `g.reach[s]`) refused.
+fn find_route(
+    g: &Geometry,
+    start: &[[i32; 2]],
+    mv: &Move,
+    s: usize,
+    end: [i32; 2],
+    max_segments: usize,
+) -> Result<Waveform, Vec<usize>> {
+    let len = mv.segments();
+    let mut refused = vec![0; g.reach[s].len()];
+    for r in routes(g, start, mv, s, end) {
+        if r.len() > max_segments {
+            continue;
+        }
+        // A route longer than the move makes it longer: everyone else waits at the start.
+        let total = len.max(r.len());
+        let others: Vec<Track> = g.reach[s]
+            .iter()
+            .map(|&j| {
+                let mut w = vec![[0, 0]; total - len];
+                w.extend_from_slice(&mv.waveforms[j]);
+                Track::new(g, j, start[j], &w)
+            })
+            .collect();
+        let base = Track::new(g, s, start[s], &r);
+        // Whatever the delay, boundary k places the FPU at the route's boundary
+        // k − delay: each pair of placements is measured once, for all delays.
+        let mut memo: Vec<Memo> = others.iter().map(|_| Memo::new(r.len(), total)).collect();
+        // The neighbour that refused the last candidate is asked first.
+        let mut ask: Vec<usize> = (0..others.len()).collect();
+        for delay in (0..=total - r.len()).rev() {
+            let own = base.delayed(delay, total);
+            let safe = |k: usize, memo: &mut Memo| {
+                let other = &others[k];
+                pair_safe_with(g, &own, other, &mut |b: usize, need: f64| {
+                    let m = b.saturating_sub(delay).min(r.len());
+                    memo.separation(m, b, need, || (base.placed(m), other.placed(b)), g)
+                })
+            };
+            match ask.iter().position(|&k| !safe(k, &mut memo[k])) {
+                None => {
+                    let mut w: Waveform = vec![[0, 0]; total];
+                    w[delay..delay + r.len()].copy_from_slice(&r);
+                    return Ok(w);
+                }
+                Some(p) => {
+                    refused[ask[p]] += 1;
+                    ask[..=p].rotate_right(1);
+                }
+            }
+        }
+    }
+    Err(refused)
+}
+
+/// Separations of one FPU's route placements (by route boundary) from one neighbour's
+/// (by move boundary), each measured once and kept with the `need` it was measured for.
+struct Memo {
+    width: usize,
+    seen: Vec<(f64, f64)>,
+}
+
+impl Memo {
+    fn new(route: usize, total: usize) -> Memo {
+        Memo {
+            width: total + 1,
+            seen: vec![(f64::NAN, 0.0); (route + 1) * (total + 1)],
+        }
+    }
+
+    /// The separation at route boundary `m` and move boundary `k`: exact below `need`.
+    fn separation<'a>(
+        &mut self,
+        m: usize,
+        k: usize,
+        need: f64,
+        placed: impl FnOnce() -> (&'a Placed, &'a Placed),
+        g: &Geometry,
+    ) -> f64 {
+        let slot = &mut self.seen[m * self.width + k.min(self.width - 1)];
+        let (d, asked) = *slot;
+        // Known: exact when it was below what was asked, else at least that.
+        if !d.is_nan() && (d < asked || d >= need) {
+            return d;
+        }
+        let (a, b) = placed();
+        let d = g.separation(a, b, need);
+        *slot = (d, need);
+        d
+    }
+}
+
+fn end_of(at: [i32; 2], steps: &[[i32; 2]]) -> [i32; 2] {
+    steps.iter().fold(at, |p, s| [p[0] + s[0], p[1] + s[1]])
+}

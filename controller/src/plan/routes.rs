@@ -1,0 +1,235 @@
+//! Routes of one FPU around neighbours that stand still: a shortest-time search over its
+//! own configuration space.
+//!
+//! The arms' angles are cut into stations (every [`STATION_DEG`], plus the exact start and
+//! end), and the search moves one arm one station at a time, so that the route it finds is
+//! a chain of single-arm legs: exactly what a waveform of one rule-abiding profile per leg
+//! runs, arm after arm. A move between neighbouring stations is open when the FPU's
+//! clearances from every obstacle at both ends together exceed the displacement between
+//! them, so no zone point can close the gap on the way (the bound of `safety`); the timed
+//! check against the neighbours' real motions comes after, in `rescue`.
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+use focal_plane::contact::Placed;
+use focal_plane::kinematics::{ALPHA_STEPS_PER_DEGREE, BETA_STEPS_PER_DEGREE};
+
+use super::geometry::Geometry;
+use super::safety::EPSILON_MM;
+use super::waveform::{Waveform, profile};
+
+/// Spacing of the stations (degrees).
+pub const STATION_DEG: f64 = 3.0;
+
+/// Cost of stopping one arm and starting the other (segments), on top of running time.
+const TURN: u32 = 4;
+
+/// Most stations expanded before the search gives up.
+const BUDGET: usize = 40_000;
+
+/// One arm's stations: every `step` steps inside `[lo, hi]`, and the start and the end.
+fn stations(lo: i32, hi: i32, step: f64, from: i32, to: i32) -> Vec<i32> {
+    let (lo, hi) = (lo.min(from).min(to), hi.max(from).max(to));
+    let mut v: Vec<i32> = Vec::new();
+    let mut x = lo as f64;
+    while x <= hi as f64 {
+        v.push(x.round() as i32);
+        x += step;
+    }
+    v.push(hi);
+    v.push(from);
+    v.push(to);
+    v.sort_unstable();
+    v.dedup();
+    v
+}
+
+/// The waveform of a shortest-time route of FPU `s` from `from` to `to` (step counts, at
+/// rest at both ends) that keeps clear of `obstacles` standing still, within its travel
+/// ranges; `None` when the stations open to it do not connect the two ends.
+pub fn route_around(
+    g: &Geometry,
+    s: usize,
+    from: [i32; 2],
+    to: [i32; 2],
+    obstacles: Vec<Placed>,
+) -> Option<Waveform> {
+    Stations::new(g, s, from, to, obstacles).route()
+}
+
+/// One FPU's stations between two rests, with its clearance at each from the obstacles
+/// (measured on first need).
+struct Stations<'a> {
+    g: &'a Geometry,
+    s: usize,
+    axes: [Vec<i32>; 2],
+    start: [usize; 2],
+    goal: [usize; 2],
+    obstacles: Vec<Placed>,
+    clear: Vec<f64>,
+    cap: f64,
+}
+
+impl<'a> Stations<'a> {
+    fn new(
+        g: &'a Geometry,
+        s: usize,
+        from: [i32; 2],
+        to: [i32; 2],
+        obstacles: Vec<Placed>,
+    ) -> Stations<'a> {
+        let t = g.travel[s];
+        let per = [ALPHA_STEPS_PER_DEGREE, BETA_STEPS_PER_DEGREE];
+        let axes = [0, 1].map(|k| stations(t[k][0], t[k][1], STATION_DEG * per[k], from[k], to[k]));
+        let find = |axis: usize, v: i32| axes[axis].binary_search(&v).expect("a station");
+        let start = [find(0, from[0]), find(1, from[1])];
+        let goal = [find(0, to[0]), find(1, to[1])];
+        let cells = axes[0].len() * axes[1].len();
+        let cap = 2.0
+            * [
+                g.displacement([STATION_DEG * per[0], 0.0]),
+                g.displacement([0.0, STATION_DEG * per[1]]),
+            ]
+            .into_iter()
+            .fold(0.0, f64::max);
+        Stations {
+            g,
+            s,
+            axes,
+            start,
+            goal,
+            clear: vec![f64::NAN; cells],
+            obstacles,
+            cap,
+        }
+    }
+
+    fn index(&self, c: [usize; 2]) -> usize {
+        c[0] * self.axes[1].len() + c[1]
+    }
+
+    /// Clearance (capped) at station `c`.
+    fn clearance(&mut self, c: [usize; 2]) -> f64 {
+        let k = self.index(c);
+        if self.clear[k].is_nan() {
+            let me = self.g.placed(
+                self.s,
+                [self.axes[0][c[0]] as f64, self.axes[1][c[1]] as f64],
+            );
+            let cap = self.cap;
+            self.clear[k] = self
+                .obstacles
+                .iter()
+                .map(|o| self.g.separation(&me, o, cap).min(cap))
+                .fold(cap, f64::min);
+        }
+        self.clear[k]
+    }
+
+    fn route(&mut self) -> Option<Waveform> {
+        if self.clearance(self.start) <= 0.0 || self.clearance(self.goal) <= 0.0 {
+            return None;
+        }
+        let size = [self.axes[0].len(), self.axes[1].len()];
+        let (goal, speed) = (self.goal, self.g.limits.max as f64);
+        // Costs in 1/16 segment: one station along an arm at full speed.
+        let cost = |axes: &[Vec<i32>; 2], axis: usize, a: usize, b: usize| -> u32 {
+            ((axes[axis][a] - axes[axis][b]).abs() as f64 / speed * 16.0).ceil() as u32
+        };
+        // Lower bound of the rest: both arms' distances at full speed, one after the other.
+        let h = |axes: &[Vec<i32>; 2], c: [usize; 2]| -> u32 {
+            cost(axes, 0, c[0], goal[0]) + cost(axes, 1, c[1], goal[1])
+        };
+        // State: station and the axis of the last move (2: none yet).
+        let states = size[0] * size[1] * 3;
+        let mut best = vec![u32::MAX; states];
+        let mut came: Vec<usize> = vec![usize::MAX; states];
+        let mut heap = BinaryHeap::new();
+        let s0 = self.index(self.start) * 3 + 2;
+        best[s0] = 0;
+        heap.push(Reverse((h(&self.axes, self.start), 0u32, s0)));
+        let mut expanded = 0;
+        let mut reached = None;
+        while let Some(Reverse((_, d, st))) = heap.pop() {
+            if d > best[st] {
+                continue;
+            }
+            let cell = st / 3;
+            let c = [cell / size[1], cell % size[1]];
+            if c == goal {
+                reached = Some(st);
+                break;
+            }
+            expanded += 1;
+            if expanded > BUDGET {
+                return None;
+            }
+            let last = st % 3;
+            let here = self.clearance(c);
+            for (axis, delta) in [(0, -1i64), (0, 1), (1, -1), (1, 1)] {
+                let v = c[axis] as i64 + delta;
+                if v < 0 || v >= size[axis] as i64 {
+                    continue;
+                }
+                let mut n = c;
+                n[axis] = v as usize;
+                // Clear when the clearances at both ends together exceed the displacement
+                // between them: no zone point can close the gap from both sides.
+                let mut d_steps = [0.0, 0.0];
+                d_steps[axis] = (self.axes[axis][n[axis]] - self.axes[axis][c[axis]]) as f64;
+                let gap = self.g.displacement(d_steps) + 2.0 * EPSILON_MM;
+                if here + self.clearance(n) < gap {
+                    continue;
+                }
+                let turn = if last != 2 && last != axis {
+                    TURN * 16
+                } else {
+                    0
+                };
+                let nd = d + cost(&self.axes, axis, c[axis], n[axis]) + turn;
+                let ns = self.index(n) * 3 + axis;
+                if nd < best[ns] {
+                    best[ns] = nd;
+                    came[ns] = st;
+                    heap.push(Reverse((nd + h(&self.axes, n), nd, ns)));
+                }
+            }
+        }
+        // Back from the goal: the stations passed, then the legs between the turning points.
+        let mut path = Vec::new();
+        let mut st = reached?;
+        while st != usize::MAX {
+            let cell = st / 3;
+            path.push([self.axes[0][cell / size[1]], self.axes[1][cell % size[1]]]);
+            st = came[st];
+        }
+        path.reverse();
+        Some(legs(self.g, &path))
+    }
+}
+
+/// The waveform running a chain of single-arm moves: one profile per straight stretch
+/// (consecutive moves of the same arm in the same direction).
+fn legs(g: &Geometry, path: &[[i32; 2]]) -> Waveform {
+    let mut w = Waveform::new();
+    let mut k = 0;
+    while k + 1 < path.len() {
+        let axis = if path[k + 1][0] != path[k][0] { 0 } else { 1 };
+        let dir = (path[k + 1][axis] - path[k][axis]).signum();
+        let mut e = k + 1;
+        while e + 1 < path.len()
+            && path[e + 1][1 - axis] == path[e][1 - axis]
+            && (path[e + 1][axis] - path[e][axis]).signum() == dir
+        {
+            e += 1;
+        }
+        for x in profile(path[e][axis] - path[k][axis], &g.limits) {
+            let mut seg = [0, 0];
+            seg[axis] = x;
+            w.push(seg);
+        }
+        k = e;
+    }
+    w
+}

@@ -1,0 +1,146 @@
+//! The rescue pass and its configuration-space routes, judged by the independent verifier.
+
+use std::path::PathBuf;
+
+use controller::plan::instrument::Instrument;
+use controller::plan::rescue::{Stranded, rescue};
+use controller::plan::routes::route_around;
+use controller::plan::rules;
+use controller::plan::scrooge::{self, ScroogeOptions};
+use controller::plan::waveform::{MAX_SEGMENTS, Move};
+use controller::plan::{Goal, Problem};
+use focal_plane::layout::Layout;
+use focal_plane::targets::TargetSet;
+
+fn data() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/moons")
+}
+
+fn real() -> Instrument {
+    Instrument::of(Layout::read(&data().join("layout/mpmcfgINSfps_2016_07_25.cfg")).unwrap())
+        .unwrap()
+}
+
+fn target_steps(p: &Problem, i: usize) -> Option<[i32; 2]> {
+    match p.goals[i] {
+        Goal::Target { steps, .. } => Some(steps),
+        _ => None,
+    }
+}
+
+/// Routes from the datum around neighbours standing on their targets obey both rule sets,
+/// end exactly on the target, and pass the verifier with the neighbours standing there.
+#[test]
+fn routes_around_standing_neighbours_are_lawful_and_clear() {
+    let b = real();
+    let set = TargetSet::read(&data().join("fields/field_1.txt"), &b.layout).unwrap();
+    let p = b.problem(&set);
+    let g = &b.geometry;
+    let end = p.end();
+    let at = |j: usize, steps: [i32; 2]| g.placed(j, [steps[0] as f64, steps[1] as f64]);
+    let (mut tried, mut found) = (0, 0);
+    for s in (0..g.len()).step_by(23) {
+        let Some(to) = target_steps(&p, s) else {
+            continue;
+        };
+        // Only where both ends are free: a neighbour's target may cover this datum.
+        let free = |steps: [i32; 2]| {
+            g.reach[s].iter().all(|&j| {
+                focal_plane::contact::contact(&g.zones, &at(s, steps), &at(j, end[j])).is_none()
+            })
+        };
+        if !free(p.start[s]) || !free(to) {
+            continue;
+        }
+        tried += 1;
+        let obstacles = g.reach[s].iter().map(|&j| at(j, end[j])).collect();
+        let Some(w) = route_around(g, s, p.start[s], to, obstacles) else {
+            continue;
+        };
+        found += 1;
+        rules::check(&w, &g.limits).unwrap_or_else(|v| panic!("FPU {s}: {v:?}"));
+        assert!(w.len() <= MAX_SEGMENTS, "FPU {s}: {} segments", w.len());
+        // Everyone else stands on their ends throughout; FPU s runs its route.
+        let mut mv = Move {
+            waveforms: vec![vec![[0, 0]; w.len()]; g.len()],
+        };
+        mv.waveforms[s] = w;
+        let mut start = end.clone();
+        start[s] = p.start[s];
+        assert_eq!(mv.net()[s], [to[0] - start[s][0], to[1] - start[s][1]]);
+        let report = b.verifier.verify(&start, &mv);
+        assert!(report.collisions.is_empty(), "FPU {s}: {report:?}");
+    }
+    assert!(tried >= 20, "only {tried} FPUs tried");
+    // Arriving last among standing neighbours is often impossible (17 of 29 find a way
+    // today); what is found must be right.
+    assert!(found * 2 >= tried, "routes for {found} of {tried}");
+}
+
+/// A small official case planned by Scrooge, with `take` of its FPUs held back at the
+/// start (those whose absence keeps the move safe): the move, the stranded and the problem.
+fn stranded_case(take: usize) -> (Instrument, Problem, Move, Vec<Stranded>) {
+    let cases = data().join("testcases");
+    let b = Instrument::of(Layout::read(&cases.join("config_19fp_cases.cfg")).unwrap()).unwrap();
+    let set = TargetSet::read(&cases.join("targets_19fp_case_3.txt"), &b.layout).unwrap();
+    let p = b.problem(&set);
+    let plan = scrooge::plan(&b.geometry, &p, &b.verifier, &ScroogeOptions::default()).unwrap();
+    assert_eq!(plan.reached(), 19);
+    let mut mv = plan.mv.clone();
+    let mut stranded = Vec::new();
+    for s in 0..b.geometry.len() {
+        if stranded.len() == take {
+            break;
+        }
+        let mut trial = mv.clone();
+        trial.waveforms[s].iter_mut().for_each(|x| *x = [0, 0]);
+        if b.verifier.verify(&p.start, &trial).ok() {
+            mv = trial;
+            stranded.push(Stranded {
+                fpu: s,
+                ends: vec![target_steps(&p, s).unwrap()],
+            });
+        }
+    }
+    assert_eq!(stranded.len(), take, "not enough FPUs can be held back");
+    (b, p, mv, stranded)
+}
+
+/// Held-back FPUs are brought to their targets, and the whole move still verifies.
+#[test]
+fn rescue_brings_held_back_fpus_in_safely() {
+    let (b, p, mut mv, stranded) = stranded_case(3);
+    let rescued = rescue(&b.geometry, &p.start, &mut mv, &stranded, MAX_SEGMENTS);
+    assert!(!rescued.is_empty(), "nobody rescued");
+    let net = mv.net();
+    for (s, end) in &rescued {
+        assert_eq!(
+            [p.start[*s][0] + net[*s][0], p.start[*s][1] + net[*s][1]],
+            *end
+        );
+    }
+    for st in &stranded {
+        if !rescued.iter().any(|r| r.0 == st.fpu) {
+            assert_eq!(net[st.fpu], [0, 0], "FPU {} moved unrescued", st.fpu);
+        }
+    }
+    assert!(mv.segments() <= MAX_SEGMENTS);
+    let report = b.verifier.verify(&p.start, &mv);
+    assert!(report.ok(), "{report:?}");
+}
+
+/// The rescue searches side by side but decides in order: one thread or two, one result.
+#[test]
+fn rescue_is_independent_of_threads() {
+    let (b, p, mv, stranded) = stranded_case(4);
+    let mut a = mv.clone();
+    let ra = rescue(&b.geometry, &p.start, &mut a, &stranded, MAX_SEGMENTS);
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let mut c = mv.clone();
+    let rc = one.install(|| rescue(&b.geometry, &p.start, &mut c, &stranded, MAX_SEGMENTS));
+    assert_eq!(ra, rc);
+    assert_eq!(a, c);
+}
