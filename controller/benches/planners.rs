@@ -1,5 +1,5 @@
 //! Planner benchmark: Scrooge and DNF on the nine real MOONS fields, the official test
-//! cases, and generated STARE and XSWITCH (10″, 30″) sets; one table row per set and
+//! cases, and generated STARE (5 and 10 per arcmin²) and XSWITCH (10″, 30″) sets; one table row per set and
 //! planner (`cargo bench -p controller --bench planners`; `-- --quick` for fields 1–3 and
 //! one generated set of each kind; `-- --planner dnf` or `-- --planner scrooge` for one
 //! planner only; `-- --fields-only` for the nine real fields alone).
@@ -167,15 +167,17 @@ fn main() {
     let scale = 1.718;
     let seeds: &[u64] = if quick { &[1] } else { &[1, 2, 3] };
     for &seed in seeds {
-        let stare = generate::stare(&real.layout, scale, 5.0, seed);
-        for &planner in &planners() {
-            row(
-                &format!("STARE 5/arcmin² seed {seed}"),
-                &real,
-                &stare,
-                planner,
-                None,
-            );
+        for density in [5.0, 10.0] {
+            let stare = generate::stare(&real.layout, scale, density, seed);
+            for &planner in &planners() {
+                row(
+                    &format!("STARE {density}/arcmin² seed {seed}"),
+                    &real,
+                    &stare,
+                    planner,
+                    None,
+                );
+            }
         }
         for sep in [10.0, 30.0] {
             let x = generate::xswitch(&real.layout, scale, 2.0, sep, seed);
