@@ -16,7 +16,7 @@ use super::geometry::Geometry;
 use super::routes::route_around;
 use rayon::prelude::*;
 
-use super::safety::{Track, pair_safe_with};
+use super::safety::{EPSILON_MM, Track, pair_safe_with};
 use super::waveform::{Move, Waveform, profile};
 
 /// The orders in which a stranded FPU's arms may run.
@@ -251,6 +251,17 @@ fn find_route(
 ) -> Result<Waveform, Vec<usize>> {
     let len = mv.segments();
     let mut refused = vec![0; g.reach[s].len()];
+    // Every route ends resting on `end` while the neighbours rest on theirs: where one of
+    // those covers it, no route can work.
+    let on_end = g.placed(s, [end[0] as f64, end[1] as f64]);
+    for (k, &j) in g.reach[s].iter().enumerate() {
+        let e = end_of(start[j], &mv.waveforms[j]);
+        let there = g.placed(j, [e[0] as f64, e[1] as f64]);
+        if g.separation(&on_end, &there, EPSILON_MM) < EPSILON_MM {
+            refused[k] += 1;
+            return Err(refused);
+        }
+    }
     for r in routes(g, start, mv, s, end) {
         if r.len() > max_segments {
             continue;
