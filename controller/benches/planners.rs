@@ -1,8 +1,9 @@
 //! Planner benchmark: Scrooge and DNF on the nine real MOONS fields, the official test
-//! cases, and generated STARE (5 and 10 per arcmin²) and XSWITCH (10″, 30″) sets; one table row per set and
-//! planner (`cargo bench -p controller --bench planners`; `-- --quick` for fields 1–3 and
-//! one generated set of each kind; `-- --planner dnf` or `-- --planner scrooge` for one
-//! planner only; `-- --fields-only` for the nine real fields alone).
+//! cases, and generated STARE (5 and 10 per arcmin²) and XSWITCH (10″, 30″) sets; one
+//! table row per set and planner (`cargo bench -p controller --bench planners`;
+//! `-- --quick` for fields 1–3 and one generated set of each kind; `-- --planner dnf` or
+//! `-- --planner scrooge` for one planner only; `-- --fields-only` for the nine real
+//! fields alone).
 //!
 //! Reached % counts FPUs on target among those the conflict check left a target; pairs
 //! counts XSWITCH pairs with both fibres on target among all pairs of the set, then among

@@ -3,19 +3,20 @@
 //! The reactive planners decide segment by segment and can miss the one moment a route
 //! is open: an FPU waits for a neighbour that leaves too late, or both arms moving at once
 //! sweep where one after the other would pass. With every other FPU's planned motion held
-//! fixed, each stranded FPU in turn searches its own timed route from where it rests to
-//! its target — both arms together, alpha first or beta first, each arm on its rule-abiding
-//! profile, started at every possible segment (latest first, so that it waits at the start
-//! where there is room) — and takes the first one the pair test finds clear of every
-//! neighbour. Everyone else's waveform stays as it was, so nothing that was safe becomes
-//! unsafe, and the independent verification still judges the result.
+//! fixed, each stranded FPU searches its own timed route from where it rests to its
+//! target: both arms together, alpha first or beta first, each arm on its rule-abiding
+//! profile, and the shortest-time way around its neighbours standing at their starts and
+//! ends (`routes`); each started at every possible segment, latest first (so that it
+//! waits at the start, where there is room), until the pair test finds one clear of every
+//! neighbour. Where none is, a neighbour in the way is taken out and routed again after
+//! it. Nothing else changes, so nothing that was safe becomes unsafe, and the independent
+//! verification still judges the result.
 
 use focal_plane::contact::Placed;
+use rayon::prelude::*;
 
 use super::geometry::Geometry;
 use super::routes::route_around;
-use rayon::prelude::*;
-
 use super::safety::{EPSILON_MM, Track, pair_safe_with};
 use super::waveform::{Move, Waveform, profile};
 
@@ -32,32 +33,23 @@ enum Order {
 
 /// One arm order's waveform from `from` to `to`, without leading pauses.
 fn route(g: &Geometry, from: [i32; 2], to: [i32; 2], order: Order) -> Waveform {
-    let a = profile(to[0] - from[0], &g.limits);
-    let b = profile(to[1] - from[1], &g.limits);
-    match order {
-        Order::Together => {
-            let n = a.len().max(b.len());
-            let pad = |p: &[i32]| {
-                let mut v = vec![0; n - p.len()];
-                v.extend_from_slice(p);
-                v
-            };
-            pad(&a)
-                .into_iter()
-                .zip(pad(&b))
-                .map(|(x, y)| [x, y])
-                .collect()
+    let one_then_other = |first: usize| -> Waveform {
+        let mut w = Waveform::new();
+        for arm in [first, 1 - first] {
+            for x in profile(to[arm] - from[arm], &g.limits) {
+                let mut seg = [0, 0];
+                seg[arm] = x;
+                w.push(seg);
+            }
         }
-        Order::AlphaFirst => a
-            .iter()
-            .map(|&x| [x, 0])
-            .chain(b.iter().map(|&y| [0, y]))
-            .collect(),
-        Order::BetaFirst => b
-            .iter()
-            .map(|&y| [0, y])
-            .chain(a.iter().map(|&x| [x, 0]))
-            .collect(),
+        w
+    };
+    match order {
+        Order::Together => Move::direct(&[from], &[to], &g.limits)
+            .waveforms
+            .swap_remove(0),
+        Order::AlphaFirst => one_then_other(0),
+        Order::BetaFirst => one_then_other(1),
     }
 }
 
@@ -262,30 +254,40 @@ fn find_route(
             return Err(refused);
         }
     }
-    for r in routes(g, start, mv, s, end) {
-        if r.len() > max_segments {
-            continue;
-        }
-        // A route longer than the move makes it longer: everyone else waits at the start.
-        let total = len.max(r.len());
-        let others: Vec<Track> = g.reach[s]
+    // The neighbours' tracks, for a move of `total` segments: a route longer than the move
+    // makes it longer, everyone else waiting at the start.
+    let tracks = |total: usize| -> Vec<Track> {
+        g.reach[s]
             .iter()
             .map(|&j| {
                 let mut w = vec![[0, 0]; total - len];
                 w.extend_from_slice(&mv.waveforms[j]);
                 Track::new(g, j, start[j], &w)
             })
-            .collect();
+            .collect()
+    };
+    let mut others: (usize, Vec<Track>) = (len, tracks(len));
+    for r in routes(g, start, mv, s, end) {
+        if r.len() > max_segments {
+            continue;
+        }
+        let total = len.max(r.len());
+        if others.0 != total {
+            others = (total, tracks(total));
+        }
+        let others = &others.1;
         let base = Track::new(g, s, start[s], &r);
         // Whatever the delay, boundary k places the FPU at the route's boundary
-        // k − delay: each pair of placements is measured once, for all delays.
-        let mut memo: Vec<Memo> = others.iter().map(|_| Memo::new(r.len(), total)).collect();
+        // k − delay: each pair of placements is measured once, for all delays (and only
+        // for the neighbours asked).
+        let mut memo: Vec<Option<Memo>> = others.iter().map(|_| None).collect();
         // The neighbour that refused the last candidate is asked first.
         let mut ask: Vec<usize> = (0..others.len()).collect();
         for delay in (0..=total - r.len()).rev() {
             let own = base.delayed(delay, total);
-            let safe = |k: usize, memo: &mut Memo| {
+            let safe = |k: usize, memo: &mut Option<Memo>| {
                 let other = &others[k];
+                let memo = memo.get_or_insert_with(|| Memo::new(r.len(), total));
                 pair_safe_with(g, &own, other, &mut |b: usize, need: f64| {
                     let m = b.saturating_sub(delay).min(r.len());
                     memo.separation(m, b, need, || (base.placed(m), other.placed(b)), g)

@@ -20,7 +20,7 @@ pub struct Track {
     fpu: usize,
     pos: Vec<[f64; 2]>,
     placed: Vec<Placed>,
-    /// Steps each arm has run by each boundary, in either direction.
+    /// Running total of the steps each arm has run at each boundary, in either direction.
     path: Vec<[f64; 2]>,
 }
 
@@ -76,10 +76,8 @@ impl Track {
         if self.pos.len() > 1 {
             self.pos.remove(0);
             self.placed.remove(0);
-            let first = self.path.remove(0);
-            for p in &mut self.path {
-                *p = [p[0] - first[0], p[1] - first[1]];
-            }
+            // Only differences of the running totals are ever read.
+            self.path.remove(0);
         }
     }
 

@@ -325,12 +325,13 @@ pub fn plan(
         .map(|w| w.iter().map(|c| [c[0].steps, c[1].steps]).collect())
         .collect();
     let mut mv = reverse(&backward, n);
+    let wanted_ends = problem.end();
     let stranded: Vec<Stranded> = (0..n)
         .filter(|&i| dropped[i])
         .filter_map(|i| {
             let given = goal[i]?;
             let mut ends = vec![given];
-            ends.extend(other_parity(g, problem, i, &problem.end()).filter(|&o| o != given));
+            ends.extend(other_parity(g, problem, i, &wanted_ends).filter(|&o| o != given));
             Some(Stranded { fpu: i, ends })
         })
         .collect();
