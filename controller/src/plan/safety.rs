@@ -191,16 +191,88 @@ fn segment_safe(
     let at = |from: [f64; 2], d: [f64; 2], t: f64| [from[0] + t * d[0], from[1] + t * d[1]];
     let travel = (g.displacement(a.2) + g.displacement(b.2)) / pieces as f64;
     let need = travel / 2.0 + EPSILON_MM;
-    (0..=pieces).all(|p| {
-        if p == 0 || p == pieces {
-            return sep(k0 + p / pieces, need) >= need;
-        }
+    // The separation changes by at most `travel` from one piece to the next, so a piece
+    // with room to spare vouches for the next few: they pass without being measured (the
+    // verdict is the same as measuring every piece).
+    let spare = |d: f64| ((d - need) / travel).floor().max(0.0) as usize;
+    let (first, last) = (sep(k0, need), sep(k0 + 1, need));
+    if first < need || last < need {
+        return false;
+    }
+    let end = pieces - spare(last).min(pieces);
+    let mut p = 1 + spare(first);
+    while p < end {
         let t = p as f64 / pieces as f64;
         let d = g.separation(
             &g.placed(a.0, at(a.1, a.2, t)),
             &g.placed(b.0, at(b.1, b.2, t)),
             need,
         );
-        d >= need
-    })
+        if d < need {
+            return false;
+        }
+        p += 1 + spare(d);
+    }
+    true
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    use super::*;
+    use crate::plan::instrument::Instrument;
+
+    type Motion = (usize, [f64; 2], [f64; 2]);
+
+    /// The eighths measured one by one, none skipped.
+    fn every_piece(g: &Geometry, a: Motion, b: Motion) -> bool {
+        let pieces = 8;
+        let travel = (g.displacement(a.2) + g.displacement(b.2)) / pieces as f64;
+        let need = travel / 2.0 + EPSILON_MM;
+        (0..=pieces).all(|p| {
+            let t = p as f64 / pieces as f64;
+            let at = |x: Motion| g.placed(x.0, [x.1[0] + t * x.2[0], x.1[1] + t * x.2[1]]);
+            g.separation(&at(a), &at(b), need) >= need
+        })
+    }
+
+    /// Skipping the pieces a roomy neighbour vouches for never changes the verdict, over
+    /// random one-segment motions of neighbouring FPUs within 3 mm of each other at both
+    /// ends (seeded).
+    #[test]
+    fn skipped_pieces_never_change_the_verdict() {
+        let b = Instrument::of(focal_plane::grid::moons_like().central(19)).unwrap();
+        let g = &b.geometry;
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let (mut safe, mut unsafe_) = (0, 0);
+        while safe + unsafe_ < 5_000 {
+            let i = rng.random_range(0..g.len());
+            let j = g.reach[i][rng.random_range(0..g.reach[i].len())];
+            let mut motion = |k: usize| -> Motion {
+                let pos = [0, 1].map(|arm| {
+                    let [lo, hi] = g.travel[k][arm];
+                    rng.random_range(lo..=hi) as f64
+                });
+                let step = [0, 1].map(|_| {
+                    let s = rng.random_range(62..=250) as f64;
+                    if rng.random::<bool>() { s } else { -s }
+                });
+                (k, pos, step)
+            };
+            let (a, c) = (motion(i), motion(j));
+            let end = |x: Motion| g.placed(x.0, [x.1[0] + x.2[0], x.1[1] + x.2[1]]);
+            let ends = [(g.placed(i, a.1), g.placed(j, c.1)), (end(a), end(c))];
+            // Only pairs close at both ends, where the eighths decide.
+            if ends.iter().any(|e| g.separation(&e.0, &e.1, 3.0) >= 3.0) {
+                continue;
+            }
+            let mut sep = |k: usize, need: f64| g.separation(&ends[k].0, &ends[k].1, need);
+            let verdict = segment_safe(g, a, c, 0, &mut sep);
+            assert_eq!(verdict, every_piece(g, a, c), "{a:?} against {c:?}");
+            if verdict { safe += 1 } else { unsafe_ += 1 }
+        }
+        assert!(safe > 500 && unsafe_ > 500, "{safe} safe, {unsafe_} not");
+    }
 }
