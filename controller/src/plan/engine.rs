@@ -323,7 +323,8 @@ fn decide<P: Policy>(
     // `Ok(None)`: accepted, the old motion goes on; `Ok(Some(..))`: a new motion;
     // `Err(who)`: refused by a neighbour (or by the travel limits).
     type Accepted = Result<Option<(Vec<[i32; 2]>, Track)>, Option<usize>>;
-    let accept = |c: &[ArmStep; 2]| -> Accepted {
+    // `ask_first`: a neighbour to test before the others (the last one that refused).
+    let accept = |c: &[ArmStep; 2], ask_first: Option<usize>| -> Accepted {
         if *c == default {
             return Ok(None);
         }
@@ -332,7 +333,7 @@ fn decide<P: Policy>(
             return Err(None);
         }
         let track = Track::new(g, i, a.at(), &future);
-        match refuser(view, i, &track) {
+        match refuser(view, i, &track, ask_first) {
             None => Ok(Some((future, track))),
             Some(j) => Err(Some(j)),
         }
@@ -353,7 +354,7 @@ fn decide<P: Policy>(
             }
             .first();
         }
-        if let Ok(motion) = accept(c) {
+        if let Ok(motion) = accept(c, None) {
             return Decision {
                 next: [c[0].next, c[1].next],
                 motion,
@@ -366,8 +367,11 @@ fn decide<P: Policy>(
     buf.clear();
     policy.propose(view, i, buf);
     let mut blocker = None;
+    // The first choice learns who refuses it in neighbour order (that one is asked to make
+    // room); later ones only whether anyone does, so the last refuser is asked first.
+    let mut last = None;
     for (rank, c) in buf.iter().enumerate() {
-        match accept(c) {
+        match accept(c, last) {
             Ok(motion) => {
                 return Decision {
                     next: [c[0].next, c[1].next],
@@ -377,8 +381,12 @@ fn decide<P: Policy>(
                     blocker,
                 };
             }
-            Err(who) if rank == 0 => blocker = who,
-            Err(_) => {}
+            Err(who) => {
+                if rank == 0 {
+                    blocker = who;
+                }
+                last = who.or(last);
+            }
         }
     }
     Decision {
@@ -424,11 +432,19 @@ fn within_bounds(t: &[[i32; 2]; 2], at: [i32; 2], future: &[[i32; 2]]) -> bool {
     })
 }
 
-/// The first neighbour whose committed track agent `i` on `track` could touch.
-fn refuser(view: &View<'_>, i: usize, track: &Track) -> Option<usize> {
+/// A neighbour whose committed track agent `i` on `track` could touch: `ask_first` if it
+/// does, else the first in neighbour order.
+fn refuser(view: &View<'_>, i: usize, track: &Track, ask_first: Option<usize>) -> Option<usize> {
     let g = view.geometry;
+    let refuses = |j: usize| !pair_safe(g, track, &view.agents[j].track);
+    if let Some(j) = ask_first
+        && refuses(j)
+    {
+        return Some(j);
+    }
     g.reach[i]
         .iter()
         .copied()
-        .find(|&j| !pair_safe(g, track, &view.agents[j].track))
+        .filter(|&j| Some(j) != ask_first)
+        .find(|&j| refuses(j))
 }
