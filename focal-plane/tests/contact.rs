@@ -280,3 +280,28 @@ fn merged_zone_i_agrees_with_its_pieces() {
         assert!(near > 50, "{near} configurations near contact");
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: 4000,
+        rng_seed: RngSeed::Fixed(0x5EED_0004),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    })]
+
+    /// The clearance asked only whether it reaches `need` agrees with the full one below
+    /// `need`, and reaches `need` only when the full one does.
+    #[test]
+    fn clearance_above_agrees_below_need((d, x, y) in neighbour_pair(), need in prop::sample::select(vec![1e-3, 0.1, 0.5, 2.0, 10.0])) {
+        let zs = zones();
+        let pa = Placed::new(&arms_at(0.0, 0.0), x);
+        let pb = Placed::new(&arms_at(d, 0.0), y);
+        let full = contact::clearance(zs, &pa, &pb);
+        let above = contact::clearance_above(zs, &pa, &pb, need);
+        if full < need {
+            prop_assert!((above - full).abs() < 1e-9, "full {full}, above {above} for need {need}");
+        } else {
+            prop_assert!(above >= need && above <= full + 1e-9, "full {full}, above {above} for need {need}");
+        }
+    }
+}

@@ -98,8 +98,9 @@ impl Geometry {
         Placed::new(&self.arms[i], angles(steps))
     }
 
-    /// Like-zone separation (mm) of two placed FPUs, from the fast capsule clearance, or
-    /// the exact distance when the fast one is below `need`.
+    /// Like-zone separation (mm) of two placed FPUs as far as `need` decides: at least
+    /// `need` exactly when the exact distance is. It is the fast capsule clearance (a lower
+    /// bound), or the exact distance where the fast one is too close to `need` to tell.
     pub fn separation(&self, a: &Placed, b: &Placed, need: f64) -> f64 {
         let coarse = contact::bound(&self.zones, a, b);
         if coarse >= need {
@@ -112,6 +113,16 @@ impl Geometry {
             fast
         } else {
             contact::distance(&self.zones, a, b)
+        }
+    }
+
+    /// The exact like-zone separation (mm) of two placed FPUs, or `cap` where it is at
+    /// least that: for measuring room rather than deciding a test.
+    pub fn distance_up_to(&self, a: &Placed, b: &Placed, cap: f64) -> f64 {
+        if self.separation(a, b, cap) >= cap {
+            cap
+        } else {
+            contact::distance(&self.zones, a, b).min(cap)
         }
     }
 }

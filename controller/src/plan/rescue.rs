@@ -78,6 +78,10 @@ pub fn rescue(
 ) -> Vec<(usize, [i32; 2])> {
     let mut rescued: Vec<(usize, [i32; 2])> = Vec::new();
     let mut done = vec![false; g.len()];
+    let mut by_fpu: Vec<Option<&Stranded>> = vec![None; g.len()];
+    for st in stranded {
+        by_fpu[st.fpu] = Some(st);
+    }
     // A stranded FPU may rest on another one's target, so it is tried again once a
     // neighbour has been rescued, until a pass rescues no one.
     let mut changed = vec![true; g.len()];
@@ -96,33 +100,54 @@ pub fn rescue(
         let mut now = vec![false; g.len()];
         for (st, f) in tries.iter().zip(found) {
             let s = st.fpu;
+            if done[s] {
+                continue; // rescued with a neighbour's detour
+            }
             let stale = g.reach[s].iter().any(|&j| now[j]);
             let f = if stale {
                 search(g, start, mv, st, max_segments)
             } else {
                 f
             };
-            let moved = match f {
+            let pending: Vec<Option<&Stranded>> = (0..g.len())
+                .map(|j| by_fpu[j].filter(|_| !done[j]))
+                .collect();
+            match f {
                 Ok((w, end)) => {
                     place(mv, s, w);
-                    Some((end, None))
+                    rescued.push((s, end));
                 }
-                Err(refusals) => detour(g, start, mv, st, &refusals, max_segments),
-            };
-            if let Some((end, also)) = moved {
-                rescued.push((s, end));
-                done[s] = true;
-                now[s] = true;
-                if let Some(j) = also {
+                Err(refusals) => {
+                    let Some(d) = detour(g, start, mv, st, &pending, &refusals, max_segments)
+                    else {
+                        continue;
+                    };
+                    rescued.push((s, d.end));
+                    let j = d.neighbour;
+                    if pending[j].is_some() {
+                        rescued.push((j, d.neighbour_end));
+                        done[j] = true;
+                    }
                     now[j] = true;
                 }
             }
+            done[s] = true;
+            now[s] = true;
         }
         if !now.contains(&true) {
             return rescued;
         }
         changed = now;
     }
+}
+
+/// Which start of a route is tried first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Start {
+    /// As late as possible: waiting at the start, where there is room.
+    Latest,
+    /// As early as possible: clearing the way for a neighbour.
+    Earliest,
 }
 
 /// A route and the end it reaches, or how often each neighbour refused.
@@ -138,7 +163,7 @@ fn search(
 ) -> Found {
     let mut refusals = vec![0; g.reach[st.fpu].len()];
     for &end in &st.ends {
-        match find_route(g, start, mv, st.fpu, end, max_segments) {
+        match find_route(g, start, mv, st.fpu, end, max_segments, Start::Latest) {
             Ok(w) => return Ok((w, end)),
             Err(r) => refusals.iter_mut().zip(r).for_each(|(a, b)| *a += b),
         }
@@ -149,17 +174,27 @@ fn search(
 /// Neighbours asked to make way for one stranded FPU (those that refused it most).
 const DETOURS: usize = 3;
 
-/// Where no route is clear, a neighbour that refused it stands aside: routed again after
-/// the stranded FPU (it must reach its own end again, or nothing changes). Returns the end
-/// reached and the neighbour re-routed.
+/// What a detour changed: the end the stranded FPU reaches, the neighbour routed again
+/// and the end that neighbour reaches.
+struct Detoured {
+    end: [i32; 2],
+    neighbour: usize,
+    neighbour_end: [i32; 2],
+}
+
+/// Where no route is clear, a neighbour that refused it is routed again with it: after
+/// it (making way), or before it, as early as it can (leaving room it would cover). The
+/// neighbour must reach its own end again, or — where it is stranded too — one of its
+/// target's ends, so that both are rescued together.
 fn detour(
     g: &Geometry,
     start: &[[i32; 2]],
     mv: &mut Move,
     st: &Stranded,
+    pending: &[Option<&Stranded>],
     refusals: &[usize],
     max_segments: usize,
-) -> Option<([i32; 2], Option<usize>)> {
+) -> Option<Detoured> {
     let s = st.fpu;
     let mut blockers: Vec<(usize, usize)> = g.reach[s]
         .iter()
@@ -170,20 +205,45 @@ fn detour(
     blockers.sort_by_key(|&(j, r)| (std::cmp::Reverse(r), j));
     for &(j, _) in blockers.iter().take(DETOURS) {
         let own = end_of(start[j], &mv.waveforms[j]);
-        if own == start[j] {
-            continue;
-        }
+        let ends: Vec<[i32; 2]> = match pending[j] {
+            Some(other) if own == start[j] => other.ends.clone(),
+            _ if own == start[j] => continue,
+            _ => vec![own],
+        };
+        let mut cleared = mv.clone();
+        cleared.waveforms[j].iter_mut().for_each(|x| *x = [0, 0]);
         for &end in &st.ends {
-            let mut trial = mv.clone();
-            trial.waveforms[j].iter_mut().for_each(|x| *x = [0, 0]);
-            let Ok(w) = find_route(g, start, &trial, s, end, max_segments) else {
-                continue;
-            };
-            place(&mut trial, s, w);
-            if let Ok(wj) = find_route(g, start, &trial, j, own, max_segments) {
-                place(&mut trial, j, wj);
-                *mv = trial;
-                return Some((end, Some(j)));
+            for &neighbour_end in &ends {
+                for first in [s, j] {
+                    let (a, a_end, b, b_end) = if first == s {
+                        (s, end, j, neighbour_end)
+                    } else {
+                        (j, neighbour_end, s, end)
+                    };
+                    let mut trial = cleared.clone();
+                    // The stranded FPU waits at its start, where there is room; a
+                    // neighbour going first clears the way as early as it can.
+                    let when = if first == s {
+                        Start::Latest
+                    } else {
+                        Start::Earliest
+                    };
+                    let Ok(w) = find_route(g, start, &trial, a, a_end, max_segments, when) else {
+                        continue;
+                    };
+                    place(&mut trial, a, w);
+                    if let Ok(w) =
+                        find_route(g, start, &trial, b, b_end, max_segments, Start::Latest)
+                    {
+                        place(&mut trial, b, w);
+                        *mv = trial;
+                        return Some(Detoured {
+                            end,
+                            neighbour: j,
+                            neighbour_end,
+                        });
+                    }
+                }
             }
         }
     }
@@ -220,8 +280,19 @@ fn routes(g: &Geometry, start: &[[i32; 2]], mv: &Move, s: usize, end: [i32; 2]) 
         })
         .collect();
     // Around both at once: clear whenever each neighbour stands at its start or its end,
-    // which is most of the time. (Around either alone adds almost nothing.)
-    let obstacles: Vec<Placed> = at_start.into_iter().chain(at_end).collect();
+    // which is most of the time. (Around either alone adds almost nothing.) A neighbour's
+    // pose that covers the FPU's own start or end is left out: it must have left before
+    // the FPU arrives, or arrive after it leaves, which the timed check judges.
+    let here = g.placed(s, [start[s][0] as f64, start[s][1] as f64]);
+    let there = g.placed(s, [end[0] as f64, end[1] as f64]);
+    let obstacles: Vec<Placed> = at_start
+        .into_iter()
+        .chain(at_end)
+        .filter(|o| {
+            g.separation(&here, o, EPSILON_MM) >= EPSILON_MM
+                && g.separation(&there, o, EPSILON_MM) >= EPSILON_MM
+        })
+        .collect();
     if let Some(w) = route_around(g, s, start[s], end, obstacles)
         && !v.contains(&w)
     {
@@ -231,7 +302,7 @@ fn routes(g: &Geometry, start: &[[i32; 2]], mv: &Move, s: usize, end: [i32; 2]) 
 }
 
 /// The first clear route of FPU `s` from its start to `end`: each of its routes in turn,
-/// started as late as possible first. Without one, how often each neighbour (in the order
+/// started first as `when` says. Without one, how often each neighbour (in the order
 /// of `g.reach[s]`) refused.
 fn find_route(
     g: &Geometry,
@@ -240,6 +311,7 @@ fn find_route(
     s: usize,
     end: [i32; 2],
     max_segments: usize,
+    when: Start,
 ) -> Result<Waveform, Vec<usize>> {
     let len = mv.segments();
     let mut refused = vec![0; g.reach[s].len()];
@@ -283,7 +355,12 @@ fn find_route(
         let mut memo: Vec<Option<Memo>> = others.iter().map(|_| None).collect();
         // The neighbour that refused the last candidate is asked first.
         let mut ask: Vec<usize> = (0..others.len()).collect();
-        for delay in (0..=total - r.len()).rev() {
+        let delays = 0..=total - r.len();
+        let delays: Box<dyn Iterator<Item = usize>> = match when {
+            Start::Latest => Box::new(delays.rev()),
+            Start::Earliest => Box::new(delays),
+        };
+        for delay in delays {
             let own = base.delayed(delay, total);
             let safe = |k: usize, memo: &mut Option<Memo>| {
                 let other = &others[k];

@@ -109,7 +109,8 @@ impl<'a> Stations<'a> {
         c[0] * self.axes[1].len() + c[1]
     }
 
-    /// Clearance (capped) at station `c`.
+    /// Exact clearance (capped) at station `c`: the fast bound's pessimism would close the
+    /// narrow passages near targets.
     fn clearance(&mut self, c: [usize; 2]) -> f64 {
         let k = self.index(c);
         if self.clear[k].is_nan() {
@@ -121,7 +122,7 @@ impl<'a> Stations<'a> {
             self.clear[k] = self
                 .obstacles
                 .iter()
-                .map(|o| self.g.separation(&me, o, cap).min(cap))
+                .map(|o| self.g.distance_up_to(&me, o, cap))
                 .fold(cap, f64::min);
         }
         self.clear[k]
