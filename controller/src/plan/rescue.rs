@@ -16,8 +16,9 @@ use focal_plane::contact::Placed;
 use rayon::prelude::*;
 
 use super::geometry::Geometry;
-use super::routes::route_around;
-use super::safety::{EPSILON_MM, Track, pair_safe_with};
+use super::routes::{route_around, route_in_two_legs};
+use super::rules;
+use super::safety::{EPSILON_MM, Track, pair_safe_between, pair_safe_with};
 use super::waveform::{Move, Waveform, profile};
 
 /// The orders in which a stranded FPU's arms may run.
@@ -383,7 +384,127 @@ fn find_route(
             }
         }
     }
-    Err(refused)
+    match in_two_legs(g, start, mv, s, end, max_segments, &tracks, &mut refused) {
+        Some(w) => Ok(w),
+        None => Err(refused),
+    }
+}
+
+/// A route in two legs with a wait between them (`routes::route_in_two_legs`): the first
+/// leg as early as it is clear, the second as soon after it as it is clear and the wait
+/// between is too. Refusals are counted into `refused`.
+#[allow(clippy::too_many_arguments)]
+fn in_two_legs(
+    g: &Geometry,
+    start: &[[i32; 2]],
+    mv: &Move,
+    s: usize,
+    end: [i32; 2],
+    max_segments: usize,
+    tracks: &impl Fn(usize) -> Vec<Track>,
+    refused: &mut [usize],
+) -> Option<Waveform> {
+    let here = g.placed(s, [start[s][0] as f64, start[s][1] as f64]);
+    let pose = |j: usize, e: [i32; 2]| g.placed(j, [e[0] as f64, e[1] as f64]);
+    let early: Vec<Placed> = g.reach[s]
+        .iter()
+        .map(|&j| pose(j, start[j]))
+        .filter(|o| g.separation(&here, o, EPSILON_MM) >= EPSILON_MM)
+        .collect();
+    let late: Vec<Placed> = g.reach[s]
+        .iter()
+        .map(|&j| pose(j, end_of(start[j], &mv.waveforms[j])))
+        .collect();
+    let [w1, w2] = route_in_two_legs(g, s, start[s], end, early, late)?;
+    let (l1, l2) = (w1.len(), w2.len());
+    if l1 + l2 > max_segments {
+        return None;
+    }
+    let total = mv.segments().max(l1 + l2);
+    let others = tracks(total);
+    let wait_at = end_of(start[s], &w1);
+    // Each part judged on its own boundaries: leg 1 from the start of the move to its
+    // arrival, the wait, leg 2 from its departure to the end of the move.
+    let mut parts = [
+        Part::new(g, s, start[s], &w1, total, others.len()),
+        Part::new(g, s, wait_at, &[], total, others.len()),
+        Part::new(g, s, wait_at, &w2, total, others.len()),
+    ];
+    let leaves: Vec<bool> = (0..=total)
+        .map(|t2| {
+            t2 + l2 <= total && t2 >= l1 && parts[2].clear(g, &others, t2, t2, total, refused)
+        })
+        .collect();
+    for d1 in 0..=total - l1 - l2 {
+        let arrive = d1 + l1;
+        if !(arrive..=total - l2).any(|t| leaves[t]) {
+            break; // nor for any later first leg
+        }
+        if !parts[0].clear(g, &others, d1, 0, arrive, refused) {
+            continue;
+        }
+        // The shortest wait first (a longer one holds it); none at all only where the
+        // legs do not run into one move of one arm.
+        for t2 in (arrive..=total - l2).filter(|&t| leaves[t]) {
+            let mut w: Waveform = vec![[0, 0]; total];
+            w[d1..arrive].copy_from_slice(&w1);
+            w[t2..t2 + l2].copy_from_slice(&w2);
+            if t2 == arrive && rules::check(&w, &g.limits).is_err() {
+                continue;
+            }
+            if parts[1].clear(g, &others, arrive, arrive, t2, refused) {
+                return Some(w);
+            }
+            break;
+        }
+    }
+    None
+}
+
+/// One part of a route in legs, judged against the neighbours' tracks over a span of
+/// boundaries, whatever its start, with each pair of placements measured once.
+struct Part {
+    base: Track,
+    memo: Vec<Option<Memo>>,
+    total: usize,
+}
+
+impl Part {
+    fn new(g: &Geometry, s: usize, from: [i32; 2], w: &[[i32; 2]], total: usize, n: usize) -> Part {
+        Part {
+            base: Track::new(g, s, from, w),
+            memo: (0..n).map(|_| None).collect(),
+            total,
+        }
+    }
+
+    /// Whether the part, started at boundary `at`, keeps clear of every neighbour over
+    /// boundaries `k0..=k1`; a refusal is counted for the first neighbour in the way.
+    fn clear(
+        &mut self,
+        g: &Geometry,
+        others: &[Track],
+        at: usize,
+        k0: usize,
+        k1: usize,
+        refused: &mut [usize],
+    ) -> bool {
+        let len = self.base.segments();
+        let own = self.base.delayed(at, self.total);
+        for (k, other) in others.iter().enumerate() {
+            let base = &self.base;
+            let memo = self.memo[k].get_or_insert_with(|| Memo::new(len, self.total));
+            let ok = pair_safe_between(g, &own, other, k0, k1, &mut |b: usize, need: f64| {
+                let m = b.saturating_sub(at).min(len);
+                memo.separation(m, b, need, || (base.placed(m), other.placed(b)), g)
+            });
+            if !ok {
+                refused[k] += 1;
+                return false;
+            }
+        }
+        true
+    }
 }
 
 /// Separations of one FPU's route placements (by route boundary) from one neighbour's

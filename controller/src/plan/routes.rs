@@ -55,19 +55,37 @@ pub fn route_around(
     to: [i32; 2],
     obstacles: Vec<Placed>,
 ) -> Option<Waveform> {
-    Stations::new(g, s, from, to, obstacles).route()
+    let [w, _] = Stations::new(g, s, from, to, [obstacles, Vec::new()], false).route()?;
+    Some(w)
+}
+
+/// A shortest-time route in two legs: the first clear of `early` (the neighbours where they
+/// stand before they move), the second clear of `late` (where they stand after), meeting
+/// at a station clear of both, where the FPU may wait between the legs. `None` when no
+/// such pair of legs connects the ends.
+pub fn route_in_two_legs(
+    g: &Geometry,
+    s: usize,
+    from: [i32; 2],
+    to: [i32; 2],
+    early: Vec<Placed>,
+    late: Vec<Placed>,
+) -> Option<[Waveform; 2]> {
+    Stations::new(g, s, from, to, [early, late], true).route()
 }
 
 /// One FPU's stations between two rests, with its clearance at each from the obstacles
-/// (measured on first need).
+/// of each leg (measured on first need).
 struct Stations<'a> {
     g: &'a Geometry,
     s: usize,
     axes: [Vec<i32>; 2],
     start: [usize; 2],
     goal: [usize; 2],
-    obstacles: Vec<Placed>,
-    clear: Vec<f64>,
+    obstacles: [Vec<Placed>; 2],
+    clear: [Vec<f64>; 2],
+    /// Whether the route has a second leg (else every move is in the first).
+    two: bool,
     cap: f64,
 }
 
@@ -77,7 +95,8 @@ impl<'a> Stations<'a> {
         s: usize,
         from: [i32; 2],
         to: [i32; 2],
-        obstacles: Vec<Placed>,
+        obstacles: [Vec<Placed>; 2],
+        two: bool,
     ) -> Stations<'a> {
         let t = g.travel[s];
         let per = [ALPHA_STEPS_PER_DEGREE, BETA_STEPS_PER_DEGREE];
@@ -99,8 +118,9 @@ impl<'a> Stations<'a> {
             axes,
             start,
             goal,
-            clear: vec![f64::NAN; cells],
+            clear: [vec![f64::NAN; cells], vec![f64::NAN; cells]],
             obstacles,
+            two,
             cap,
         }
     }
@@ -109,27 +129,28 @@ impl<'a> Stations<'a> {
         c[0] * self.axes[1].len() + c[1]
     }
 
-    /// Exact clearance (capped) at station `c`: the fast bound's pessimism would close the
-    /// narrow passages near targets.
-    fn clearance(&mut self, c: [usize; 2]) -> f64 {
+    /// Exact clearance (capped) at station `c` in leg `leg`: the fast bound's pessimism
+    /// would close the narrow passages near targets.
+    fn clearance(&mut self, leg: usize, c: [usize; 2]) -> f64 {
         let k = self.index(c);
-        if self.clear[k].is_nan() {
+        if self.clear[leg][k].is_nan() {
             let me = self.g.placed(
                 self.s,
                 [self.axes[0][c[0]] as f64, self.axes[1][c[1]] as f64],
             );
             let cap = self.cap;
-            self.clear[k] = self
-                .obstacles
+            self.clear[leg][k] = self.obstacles[leg]
                 .iter()
                 .map(|o| self.g.distance_up_to(&me, o, cap))
                 .fold(cap, f64::min);
         }
-        self.clear[k]
+        self.clear[leg][k]
     }
 
-    fn route(&mut self) -> Option<Waveform> {
-        if self.clearance(self.start) <= 0.0 || self.clearance(self.goal) <= 0.0 {
+    /// The legs of a shortest-time route (the second empty without `two`).
+    fn route(&mut self) -> Option<[Waveform; 2]> {
+        let last_leg = usize::from(self.two);
+        if self.clearance(0, self.start) <= 0.0 || self.clearance(last_leg, self.goal) <= 0.0 {
             return None;
         }
         let size = [self.axes[0].len(), self.axes[1].len()];
@@ -142,12 +163,13 @@ impl<'a> Stations<'a> {
         let h = |axes: &[Vec<i32>; 2], c: [usize; 2]| -> u32 {
             cost(axes, 0, c[0], goal[0]) + cost(axes, 1, c[1], goal[1])
         };
-        // State: station and the axis of the last move (2: none yet).
-        let states = size[0] * size[1] * 3;
+        // State: station, leg, and the axis of the last move (2: none yet in this leg).
+        let state = |cell: usize, leg: usize, last: usize| (cell * 2 + leg) * 3 + last;
+        let states = size[0] * size[1] * 6;
         let mut best = vec![u32::MAX; states];
         let mut came: Vec<usize> = vec![usize::MAX; states];
         let mut heap = BinaryHeap::new();
-        let s0 = self.index(self.start) * 3 + 2;
+        let s0 = state(self.index(self.start), 0, 2);
         best[s0] = 0;
         heap.push(Reverse((h(&self.axes, self.start), 0u32, s0)));
         let mut expanded = 0;
@@ -156,9 +178,9 @@ impl<'a> Stations<'a> {
             if d > best[st] {
                 continue;
             }
-            let cell = st / 3;
+            let (cell, leg, last) = (st / 6, st / 3 % 2, st % 3);
             let c = [cell / size[1], cell % size[1]];
-            if c == goal {
+            if c == goal && leg == last_leg {
                 reached = Some(st);
                 break;
             }
@@ -166,8 +188,12 @@ impl<'a> Stations<'a> {
             if expanded > BUDGET {
                 return None;
             }
-            let last = st % 3;
-            let here = self.clearance(c);
+            let mut next: heapless::Vec<(usize, u32), 5> = heapless::Vec::new();
+            // The second leg may start wherever the FPU is clear of both obstacle sets.
+            if leg == 0 && self.two && self.clearance(1, c) > 0.0 {
+                let _ = next.push((state(cell, 1, 2), TURN * 16));
+            }
+            let here = self.clearance(leg, c);
             for (axis, delta) in [(0, -1i64), (0, 1), (1, -1), (1, 1)] {
                 let v = c[axis] as i64 + delta;
                 if v < 0 || v >= size[axis] as i64 {
@@ -180,7 +206,7 @@ impl<'a> Stations<'a> {
                 let mut d_steps = [0.0, 0.0];
                 d_steps[axis] = (self.axes[axis][n[axis]] - self.axes[axis][c[axis]]) as f64;
                 let gap = self.g.displacement(d_steps) + 2.0 * EPSILON_MM;
-                if here + self.clearance(n) < gap {
+                if here + self.clearance(leg, n) < gap {
                     continue;
                 }
                 let turn = if last != 2 && last != axis {
@@ -188,25 +214,35 @@ impl<'a> Stations<'a> {
                 } else {
                     0
                 };
-                let nd = d + cost(&self.axes, axis, c[axis], n[axis]) + turn;
-                let ns = self.index(n) * 3 + axis;
+                let step = cost(&self.axes, axis, c[axis], n[axis]) + turn;
+                let _ = next.push((state(self.index(n), leg, axis), step));
+            }
+            for (ns, step) in next {
+                let nd = d + step;
                 if nd < best[ns] {
                     best[ns] = nd;
                     came[ns] = st;
-                    heap.push(Reverse((nd + h(&self.axes, n), nd, ns)));
+                    let nc = ns / 6;
+                    heap.push(Reverse((
+                        nd + h(&self.axes, [nc / size[1], nc % size[1]]),
+                        nd,
+                        ns,
+                    )));
                 }
             }
         }
-        // Back from the goal: the stations passed, then the legs between the turning points.
-        let mut path = Vec::new();
+        // Back from the goal: the stations passed in each leg, then each leg's moves.
+        let mut paths: [Vec<[i32; 2]>; 2] = [Vec::new(), Vec::new()];
         let mut st = reached?;
         while st != usize::MAX {
-            let cell = st / 3;
-            path.push([self.axes[0][cell / size[1]], self.axes[1][cell % size[1]]]);
+            let cell = st / 6;
+            paths[st / 3 % 2].push([self.axes[0][cell / size[1]], self.axes[1][cell % size[1]]]);
             st = came[st];
         }
-        path.reverse();
-        Some(legs(self.g, &path))
+        Some(paths.map(|mut p| {
+            p.reverse();
+            legs(self.g, &p)
+        }))
     }
 }
 

@@ -137,6 +137,18 @@ pub fn pair_safe_with(
     interval_safe(g, a, b, 0, h, sep)
 }
 
+/// [`pair_safe_with`] over boundaries `k0..=k1` only: for motions judged piece by piece.
+pub fn pair_safe_between(
+    g: &Geometry,
+    a: &Track,
+    b: &Track,
+    k0: usize,
+    k1: usize,
+    sep: &mut impl FnMut(usize, f64) -> f64,
+) -> bool {
+    k1 <= k0 || interval_safe(g, a, b, k0, k1, sep)
+}
+
 fn interval_safe(
     g: &Geometry,
     a: &Track,
