@@ -83,7 +83,8 @@ struct Stations<'a> {
     start: [usize; 2],
     goal: [usize; 2],
     obstacles: [Vec<Placed>; 2],
-    clear: [Vec<f64>; 2],
+    /// Per leg and station: the clearance known, and whether it is exact.
+    clear: [Vec<(f64, bool)>; 2],
     /// Whether the route has a second leg (else every move is in the first).
     two: bool,
     cap: f64,
@@ -118,7 +119,10 @@ impl<'a> Stations<'a> {
             axes,
             start,
             goal,
-            clear: [vec![f64::NAN; cells], vec![f64::NAN; cells]],
+            clear: [
+                vec![(f64::NAN, false); cells],
+                vec![(f64::NAN, false); cells],
+            ],
             obstacles,
             two,
             cap,
@@ -129,28 +133,56 @@ impl<'a> Stations<'a> {
         c[0] * self.axes[1].len() + c[1]
     }
 
-    /// Exact clearance (capped) at station `c` in leg `leg`: the fast bound's pessimism
-    /// would close the narrow passages near targets.
-    fn clearance(&mut self, leg: usize, c: [usize; 2]) -> f64 {
+    /// Clearance (capped) at station `c` in leg `leg`: a lower bound within the fast
+    /// bound's slack of the exact one, or exact where `exact` asks.
+    fn clearance(&mut self, leg: usize, c: [usize; 2], exact: bool) -> f64 {
         let k = self.index(c);
-        if self.clear[leg][k].is_nan() {
-            let me = self.g.placed(
-                self.s,
-                [self.axes[0][c[0]] as f64, self.axes[1][c[1]] as f64],
-            );
-            let cap = self.cap;
-            self.clear[leg][k] = self.obstacles[leg]
-                .iter()
-                .map(|o| self.g.distance_up_to(&me, o, cap))
-                .fold(cap, f64::min);
+        let (known, is_exact) = self.clear[leg][k];
+        if !known.is_nan() && (is_exact || !exact) {
+            return known;
         }
-        self.clear[leg][k]
+        let me = self.g.placed(
+            self.s,
+            [self.axes[0][c[0]] as f64, self.axes[1][c[1]] as f64],
+        );
+        let cap = self.cap;
+        let g = self.g;
+        let d = self.obstacles[leg]
+            .iter()
+            .map(|o| {
+                if exact {
+                    g.distance_up_to(&me, o, cap)
+                } else {
+                    g.separation(&me, o, cap).min(cap)
+                }
+            })
+            .fold(cap, f64::min);
+        self.clear[leg][k] = (d, exact || d >= cap);
+        d
+    }
+
+    /// Whether the move between stations `c` and `n` in leg `leg` is open: the
+    /// clearances at both ends together exceed the displacement between them, so no zone
+    /// point can close the gap from both sides. The exact clearances are measured only
+    /// where the fast ones are too pessimistic to tell (the fast bound's slack would close
+    /// the narrow passages near targets).
+    fn open(&mut self, leg: usize, c: [usize; 2], n: [usize; 2], gap: f64) -> bool {
+        let fast = self.clearance(leg, c, false) + self.clearance(leg, n, false);
+        if fast >= gap {
+            return true;
+        }
+        if fast + 2.0 * self.g.slack < gap {
+            return false;
+        }
+        self.clearance(leg, c, true) + self.clearance(leg, n, true) >= gap
     }
 
     /// The legs of a shortest-time route (the second empty without `two`).
     fn route(&mut self) -> Option<[Waveform; 2]> {
         let last_leg = usize::from(self.two);
-        if self.clearance(0, self.start) <= 0.0 || self.clearance(last_leg, self.goal) <= 0.0 {
+        if self.clearance(0, self.start, true) <= 0.0
+            || self.clearance(last_leg, self.goal, true) <= 0.0
+        {
             return None;
         }
         let size = [self.axes[0].len(), self.axes[1].len()];
@@ -190,10 +222,9 @@ impl<'a> Stations<'a> {
             }
             let mut next: heapless::Vec<(usize, u32), 5> = heapless::Vec::new();
             // The second leg may start wherever the FPU is clear of both obstacle sets.
-            if leg == 0 && self.two && self.clearance(1, c) > 0.0 {
+            if leg == 0 && self.two && self.clearance(1, c, true) > 0.0 {
                 let _ = next.push((state(cell, 1, 2), TURN * 16));
             }
-            let here = self.clearance(leg, c);
             for (axis, delta) in [(0, -1i64), (0, 1), (1, -1), (1, 1)] {
                 let v = c[axis] as i64 + delta;
                 if v < 0 || v >= size[axis] as i64 {
@@ -201,12 +232,10 @@ impl<'a> Stations<'a> {
                 }
                 let mut n = c;
                 n[axis] = v as usize;
-                // Clear when the clearances at both ends together exceed the displacement
-                // between them: no zone point can close the gap from both sides.
                 let mut d_steps = [0.0, 0.0];
                 d_steps[axis] = (self.axes[axis][n[axis]] - self.axes[axis][c[axis]]) as f64;
                 let gap = self.g.displacement(d_steps) + 2.0 * EPSILON_MM;
-                if here + self.clearance(leg, n) < gap {
+                if !self.open(leg, c, n, gap) {
                     continue;
                 }
                 let turn = if last != 2 && last != axis {
