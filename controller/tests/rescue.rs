@@ -21,6 +21,11 @@ fn real() -> Instrument {
         .unwrap()
 }
 
+/// Every FPU may step aside but the locked or broken ones.
+fn movable(p: &Problem) -> Vec<bool> {
+    p.goals.iter().map(|g| !matches!(g, Goal::Fixed)).collect()
+}
+
 fn target_steps(p: &Problem, i: usize) -> Option<[i32; 2]> {
     match p.goals[i] {
         Goal::Target { steps, .. } => Some(steps),
@@ -110,7 +115,14 @@ fn stranded_case(take: usize) -> (Instrument, Problem, Move, Vec<Stranded>) {
 #[test]
 fn rescue_brings_held_back_fpus_in_safely() {
     let (b, p, mut mv, stranded) = stranded_case(3);
-    let rescued = rescue(&b.geometry, &p.start, &mut mv, &stranded, MAX_SEGMENTS);
+    let rescued = rescue(
+        &b.geometry,
+        &p.start,
+        &mut mv,
+        &stranded,
+        &movable(&p),
+        MAX_SEGMENTS,
+    );
     assert!(!rescued.is_empty(), "nobody rescued");
     let net = mv.net();
     for (s, end) in &rescued {
@@ -121,7 +133,12 @@ fn rescue_brings_held_back_fpus_in_safely() {
     }
     for st in &stranded {
         if !rescued.iter().any(|r| r.0 == st.fpu) {
-            assert_eq!(net[st.fpu], [0, 0], "FPU {} moved unrescued", st.fpu);
+            // It may have stepped aside for a neighbour, but is not on its target.
+            let at = [
+                p.start[st.fpu][0] + net[st.fpu][0],
+                p.start[st.fpu][1] + net[st.fpu][1],
+            ];
+            assert!(!st.ends.contains(&at), "FPU {} unrescued on target", st.fpu);
         }
     }
     assert!(mv.segments() <= MAX_SEGMENTS);
@@ -134,13 +151,29 @@ fn rescue_brings_held_back_fpus_in_safely() {
 fn rescue_is_independent_of_threads() {
     let (b, p, mv, stranded) = stranded_case(4);
     let mut a = mv.clone();
-    let ra = rescue(&b.geometry, &p.start, &mut a, &stranded, MAX_SEGMENTS);
+    let ra = rescue(
+        &b.geometry,
+        &p.start,
+        &mut a,
+        &stranded,
+        &movable(&p),
+        MAX_SEGMENTS,
+    );
     let one = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
         .unwrap();
     let mut c = mv.clone();
-    let rc = one.install(|| rescue(&b.geometry, &p.start, &mut c, &stranded, MAX_SEGMENTS));
+    let rc = one.install(|| {
+        rescue(
+            &b.geometry,
+            &p.start,
+            &mut c,
+            &stranded,
+            &movable(&p),
+            MAX_SEGMENTS,
+        )
+    });
     assert_eq!(ra, rc);
     assert_eq!(a, c);
 }

@@ -13,6 +13,7 @@
 //! verification still judges the result.
 
 use focal_plane::contact::Placed;
+use focal_plane::kinematics::{ALPHA_STEPS_PER_DEGREE, BETA_STEPS_PER_DEGREE};
 use rayon::prelude::*;
 
 use super::geometry::Geometry;
@@ -67,7 +68,8 @@ pub struct Stranded {
 /// Tries to bring each FPU of `stranded` (resting at `start` throughout `mv`) to its
 /// target within `max_segments`, against the motion of every other FPU in `mv`, which may
 /// grow by leading pauses for all, up to `max_segments`; where no route is clear, a
-/// neighbour in the way may be routed again after it. Returns the FPUs rescued and the
+/// neighbour in the way may be routed again with it, or — if it stands where it started
+/// and is `movable` (not locked or broken) — step aside. Returns the FPUs rescued and the
 /// ends they reach, in the order of `stranded` within each pass; the result does not
 /// depend on the number of threads.
 pub fn rescue(
@@ -75,6 +77,7 @@ pub fn rescue(
     start: &[[i32; 2]],
     mv: &mut Move,
     stranded: &[Stranded],
+    movable: &[bool],
     max_segments: usize,
 ) -> Vec<(usize, [i32; 2])> {
     let mut rescued: Vec<(usize, [i32; 2])> = Vec::new();
@@ -119,13 +122,14 @@ pub fn rescue(
                     rescued.push((s, end));
                 }
                 Err(refusals) => {
-                    let Some(d) = detour(g, start, mv, st, &pending, &refusals, max_segments)
+                    let Some(d) =
+                        detour(g, start, mv, st, &pending, movable, &refusals, max_segments)
                     else {
                         continue;
                     };
                     rescued.push((s, d.end));
                     let j = d.neighbour;
-                    if pending[j].is_some() {
+                    if d.then == Then::OnTarget {
                         rescued.push((j, d.neighbour_end));
                         done[j] = true;
                     }
@@ -175,24 +179,38 @@ fn search(
 /// Neighbours asked to make way for one stranded FPU (those that refused it most).
 const DETOURS: usize = 3;
 
-/// What a detour changed: the end the stranded FPU reaches, the neighbour routed again
-/// and the end that neighbour reaches.
+/// What a detour changed: the end the stranded FPU reaches, the neighbour routed again,
+/// the end that neighbour reaches and what that end is.
 struct Detoured {
     end: [i32; 2],
     neighbour: usize,
     neighbour_end: [i32; 2],
+    then: Then,
+}
+
+/// Where a neighbour routed again with a stranded FPU ends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Then {
+    /// Where it ended before.
+    AsBefore,
+    /// On its own target: it was stranded too, and is rescued with it.
+    OnTarget,
+    /// Aside, clear of the stranded FPU's way: it had nowhere to go.
+    Aside,
 }
 
 /// Where no route is clear, a neighbour that refused it is routed again with it: after
 /// it (making way), or before it, as early as it can (leaving room it would cover). The
 /// neighbour must reach its own end again, or — where it is stranded too — one of its
 /// target's ends, so that both are rescued together.
+#[allow(clippy::too_many_arguments)]
 fn detour(
     g: &Geometry,
     start: &[[i32; 2]],
     mv: &mut Move,
     st: &Stranded,
     pending: &[Option<&Stranded>],
+    movable: &[bool],
     refusals: &[usize],
     max_segments: usize,
 ) -> Option<Detoured> {
@@ -206,16 +224,25 @@ fn detour(
     blockers.sort_by_key(|&(j, r)| (std::cmp::Reverse(r), j));
     for &(j, _) in blockers.iter().take(DETOURS) {
         let own = end_of(start[j], &mv.waveforms[j]);
-        let ends: Vec<[i32; 2]> = match pending[j] {
-            Some(other) if own == start[j] => other.ends.clone(),
-            _ if own == start[j] => continue,
-            _ => vec![own],
+        // Where the neighbour may end.
+        let mut ends: Vec<([i32; 2], Then)> = match pending[j] {
+            Some(other) if own == start[j] => {
+                other.ends.iter().map(|&e| (e, Then::OnTarget)).collect()
+            }
+            _ if own == start[j] => Vec::new(),
+            _ => vec![(own, Then::AsBefore)],
         };
+        // A neighbour left standing where it started (without a target, or stranded too)
+        // may step aside first, and stay there.
+        if own == start[j] && movable[j] {
+            ends.extend(asides(g, j, own).into_iter().map(|e| (e, Then::Aside)));
+        }
         let mut cleared = mv.clone();
         cleared.waveforms[j].iter_mut().for_each(|x| *x = [0, 0]);
         for &end in &st.ends {
-            for &neighbour_end in &ends {
-                for first in [s, j] {
+            for &(neighbour_end, then) in &ends {
+                let orders: &[usize] = if then == Then::Aside { &[j] } else { &[s, j] };
+                for &first in orders {
                     let (a, a_end, b, b_end) = if first == s {
                         (s, end, j, neighbour_end)
                     } else {
@@ -242,6 +269,7 @@ fn detour(
                             end,
                             neighbour: j,
                             neighbour_end,
+                            then,
                         });
                     }
                 }
@@ -249,6 +277,32 @@ fn detour(
         }
     }
     None
+}
+
+/// Poses a neighbour standing at `at` may step aside to: its alpha arm turned by 30°, 60°
+/// or 90° either way, or its beta arm by 45° either way, within its travel.
+fn asides(g: &Geometry, j: usize, at: [i32; 2]) -> Vec<[i32; 2]> {
+    let t = g.travel[j];
+    let per = [ALPHA_STEPS_PER_DEGREE, BETA_STEPS_PER_DEGREE];
+    let turns: [(usize, f64); 8] = [
+        (0, 30.0),
+        (0, -30.0),
+        (0, 60.0),
+        (0, -60.0),
+        (0, 90.0),
+        (0, -90.0),
+        (1, 45.0),
+        (1, -45.0),
+    ];
+    let mut v: Vec<[i32; 2]> = Vec::new();
+    for (arm, deg) in turns {
+        let mut e = at;
+        e[arm] += (deg * per[arm]).round() as i32;
+        if (t[arm][0]..=t[arm][1]).contains(&e[arm]) && !v.contains(&e) {
+            v.push(e);
+        }
+    }
+    v
 }
 
 /// Sets FPU `s`'s waveform to `w`, growing the move by leading pauses if `w` is longer.

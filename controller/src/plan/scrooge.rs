@@ -335,7 +335,20 @@ pub fn plan(
             Some(Stranded { fpu: i, ends })
         })
         .collect();
-    let rescued = rescue(g, &problem.start, &mut mv, &stranded, options.max_segments);
+    // Only locked or broken FPUs may not step aside for a stranded neighbour.
+    let movable: Vec<bool> = problem
+        .goals
+        .iter()
+        .map(|goal| !matches!(goal, Goal::Fixed))
+        .collect();
+    let rescued = rescue(
+        g,
+        &problem.start,
+        &mut mv,
+        &stranded,
+        &movable,
+        options.max_segments,
+    );
     tracing::debug!(
         stranded = stranded.len(),
         rescued = rescued.len(),
