@@ -222,6 +222,10 @@ fn detour(
         .filter(|&(_, r)| r > 0)
         .collect();
     blockers.sort_by_key(|&(j, r)| (std::cmp::Reverse(r), j));
+    // Every way of routing a blocker again with the stranded FPU, in the order preferred:
+    // (blocker, the move without it, its end, what that end is, its end, who goes first).
+    let mut tries: Vec<(usize, usize, [i32; 2], Then, [i32; 2], usize)> = Vec::new();
+    let mut cleared: Vec<Move> = Vec::new();
     for &(j, _) in blockers.iter().take(DETOURS) {
         let own = end_of(start[j], &mv.waveforms[j]);
         // Where the neighbour may end.
@@ -237,46 +241,54 @@ fn detour(
         if own == start[j] && movable[j] {
             ends.extend(asides(g, j, own).into_iter().map(|e| (e, Then::Aside)));
         }
-        let mut cleared = mv.clone();
-        cleared.waveforms[j].iter_mut().for_each(|x| *x = [0, 0]);
+        if ends.is_empty() {
+            continue;
+        }
+        let mut without = mv.clone();
+        without.waveforms[j].iter_mut().for_each(|x| *x = [0, 0]);
+        cleared.push(without);
         for &end in &st.ends {
             for &(neighbour_end, then) in &ends {
                 let orders: &[usize] = if then == Then::Aside { &[j] } else { &[s, j] };
                 for &first in orders {
-                    let (a, a_end, b, b_end) = if first == s {
-                        (s, end, j, neighbour_end)
-                    } else {
-                        (j, neighbour_end, s, end)
-                    };
-                    let mut trial = cleared.clone();
-                    // The stranded FPU waits at its start, where there is room; a
-                    // neighbour going first clears the way as early as it can.
-                    let when = if first == s {
-                        Start::Latest
-                    } else {
-                        Start::Earliest
-                    };
-                    let Ok(w) = find_route(g, start, &trial, a, a_end, max_segments, when) else {
-                        continue;
-                    };
-                    place(&mut trial, a, w);
-                    if let Ok(w) =
-                        find_route(g, start, &trial, b, b_end, max_segments, Start::Latest)
-                    {
-                        place(&mut trial, b, w);
-                        *mv = trial;
-                        return Some(Detoured {
-                            end,
-                            neighbour: j,
-                            neighbour_end,
-                            then,
-                        });
-                    }
+                    tries.push((j, cleared.len() - 1, neighbour_end, then, end, first));
                 }
             }
         }
     }
-    None
+    // Tried side by side; the first in order that works is taken, so the result does not
+    // depend on the number of threads.
+    let found = tries
+        .par_iter()
+        .find_map_first(|&(j, c, neighbour_end, then, end, first)| {
+            let (a, a_end, b, b_end) = if first == s {
+                (s, end, j, neighbour_end)
+            } else {
+                (j, neighbour_end, s, end)
+            };
+            let mut trial = cleared[c].clone();
+            // The stranded FPU waits at its start, where there is room; a neighbour going
+            // first clears the way as early as it can.
+            let when = if first == s {
+                Start::Latest
+            } else {
+                Start::Earliest
+            };
+            let w = find_route(g, start, &trial, a, a_end, max_segments, when).ok()?;
+            place(&mut trial, a, w);
+            let w = find_route(g, start, &trial, b, b_end, max_segments, Start::Latest).ok()?;
+            place(&mut trial, b, w);
+            let d = Detoured {
+                end,
+                neighbour: j,
+                neighbour_end,
+                then,
+            };
+            Some((d, trial))
+        });
+    let (d, trial) = found?;
+    *mv = trial;
+    Some(d)
 }
 
 /// Poses a neighbour standing at `at` may step aside to: its alpha arm turned by 30°, 60°
