@@ -188,6 +188,20 @@ struct Detoured {
     then: Then,
 }
 
+/// One way of routing a neighbour again with a stranded FPU.
+#[derive(Debug, Clone, Copy)]
+struct Pairing {
+    neighbour: usize,
+    /// Index of the move without the neighbour's motion.
+    without: usize,
+    neighbour_end: [i32; 2],
+    then: Then,
+    /// The stranded FPU's end.
+    end: [i32; 2],
+    /// Which of the two is routed first.
+    first: usize,
+}
+
 /// Where a neighbour routed again with a stranded FPU ends.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Then {
@@ -222,9 +236,8 @@ fn detour(
         .filter(|&(_, r)| r > 0)
         .collect();
     blockers.sort_by_key(|&(j, r)| (std::cmp::Reverse(r), j));
-    // Every way of routing a blocker again with the stranded FPU, in the order preferred:
-    // (blocker, the move without it, its end, what that end is, its end, who goes first).
-    let mut tries: Vec<(usize, usize, [i32; 2], Then, [i32; 2], usize)> = Vec::new();
+    // Every way of routing a blocker again with the stranded FPU, in the order preferred.
+    let mut tries: Vec<Pairing> = Vec::new();
     let mut cleared: Vec<Move> = Vec::new();
     for &(j, _) in blockers.iter().take(DETOURS) {
         let own = end_of(start[j], &mv.waveforms[j]);
@@ -251,41 +264,54 @@ fn detour(
             for &(neighbour_end, then) in &ends {
                 let orders: &[usize] = if then == Then::Aside { &[j] } else { &[s, j] };
                 for &first in orders {
-                    tries.push((j, cleared.len() - 1, neighbour_end, then, end, first));
+                    tries.push(Pairing {
+                        neighbour: j,
+                        without: cleared.len() - 1,
+                        neighbour_end,
+                        then,
+                        end,
+                        first,
+                    });
                 }
             }
         }
     }
     // Tried side by side; the first in order that works is taken, so the result does not
     // depend on the number of threads.
-    let found = tries
-        .par_iter()
-        .find_map_first(|&(j, c, neighbour_end, then, end, first)| {
-            let (a, a_end, b, b_end) = if first == s {
-                (s, end, j, neighbour_end)
-            } else {
-                (j, neighbour_end, s, end)
-            };
-            let mut trial = cleared[c].clone();
-            // The stranded FPU waits at its start, where there is room; a neighbour going
-            // first clears the way as early as it can.
-            let when = if first == s {
-                Start::Latest
-            } else {
-                Start::Earliest
-            };
-            let w = find_route(g, start, &trial, a, a_end, max_segments, when).ok()?;
-            place(&mut trial, a, w);
-            let w = find_route(g, start, &trial, b, b_end, max_segments, Start::Latest).ok()?;
-            place(&mut trial, b, w);
-            let d = Detoured {
-                end,
-                neighbour: j,
-                neighbour_end,
-                then,
-            };
-            Some((d, trial))
-        });
+    let found = tries.par_iter().find_map_first(|p| {
+        let Pairing {
+            neighbour: j,
+            without: c,
+            neighbour_end,
+            then,
+            end,
+            first,
+        } = *p;
+        let (a, a_end, b, b_end) = if first == s {
+            (s, end, j, neighbour_end)
+        } else {
+            (j, neighbour_end, s, end)
+        };
+        let mut trial = cleared[c].clone();
+        // The stranded FPU waits at its start, where there is room; a neighbour going
+        // first clears the way as early as it can.
+        let when = if first == s {
+            Start::Latest
+        } else {
+            Start::Earliest
+        };
+        let w = find_route(g, start, &trial, a, a_end, max_segments, when).ok()?;
+        place(&mut trial, a, w);
+        let w = find_route(g, start, &trial, b, b_end, max_segments, Start::Latest).ok()?;
+        place(&mut trial, b, w);
+        let d = Detoured {
+            end,
+            neighbour: j,
+            neighbour_end,
+            then,
+        };
+        Some((d, trial))
+    });
     let (d, trial) = found?;
     *mv = trial;
     Some(d)
