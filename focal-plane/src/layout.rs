@@ -162,6 +162,20 @@ impl Layout {
         }
     }
 
+    /// [`Layout::central`] for a count a user gave: refuses 0 (an empty grid has no
+    /// voltages, buses or moves) and more units than the layout has (silently serving fewer
+    /// would hide the mistake). The error says the allowed range; callers prefix the option.
+    pub fn patch(&self, n: usize) -> Result<Layout, String> {
+        let max = self.units.len();
+        if n == 0 || n > max {
+            return Err(format!(
+                "{n} FPUs: {} has {max}, give 1..={max}",
+                self.source
+            ));
+        }
+        Ok(self.central(n))
+    }
+
     /// The unit with a layout id.
     pub fn unit(&self, id: u32) -> Option<&Unit> {
         self.units
@@ -221,11 +235,7 @@ impl PositionerParams {
             },
             all,
         };
-        for (key, v) in [("LENGTH1", params.length1), ("LENGTH2", params.length2)] {
-            if v <= 0.0 {
-                return Err(paf.error(&format!("INS.POS.{key}"), "arm length must be positive"));
-            }
-        }
+        crate::sizes::check(paf, &params)?;
         for (key, (lo, hi)) in [("LOW1", params.alpha_limits), ("LOW2", params.beta_limits)] {
             if lo >= hi {
                 return Err(paf.error(

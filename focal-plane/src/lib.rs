@@ -3,6 +3,7 @@
 //!
 //! * [`paf`] — the ESO PAF "Configuration" file format (keyword = value).
 //! * [`layout`] — positioner parameters and units read from a PAF file.
+//! * [`sizes`] — the bounds a layout's sizes are checked against when read.
 //! * [`grid`] — the built-in MOONS-like grid used when no layout file is given.
 //! * [`neighbours`] — which FPUs can touch, and the six nearest of each.
 //! * [`voltage`] — the 7-voltage collision-protection assignment.
@@ -24,6 +25,7 @@ pub mod kinematics;
 pub mod layout;
 pub mod neighbours;
 pub mod paf;
+pub mod sizes;
 pub mod svg;
 pub mod targets;
 pub mod voltage;

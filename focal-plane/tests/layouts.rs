@@ -275,3 +275,40 @@ fn safe_means_beta_within_20_degrees() {
     assert!(arms.inverse(Point::new(30.0, 0.0), Parity::Left).is_none());
     assert!(arms.inverse(Point::new(5.0, 0.0), Parity::Left).is_none());
 }
+
+/// Zone sizes are checked when the layout is read: a degenerate, absurd or negative size is
+/// named by file, line and keyword (issue 13: these panicked in the zone builder, or
+/// planned for a minute before failing).
+#[test]
+fn zone_sizes_out_of_bounds_name_file_line_and_keyword() {
+    let real = std::fs::read_to_string(data("layout/mpmcfgINSfps_2016_07_25.cfg")).unwrap();
+    for (key, bad) in [
+        ("INS.POS.WIDTH2", "0.000"),
+        ("INS.POS.LENGTH2", "1e20"),
+        ("INS.POS.SAFETY", "-10"),
+        ("INS.POS.B1", "500"),
+        ("INS.POS.TB2", "0"),
+        ("INS.POS.HIGH1", "1e9"),
+    ] {
+        let line = real
+            .lines()
+            .position(|l| l.starts_with(&format!("{key} ")))
+            .unwrap();
+        let text: Vec<String> = real
+            .lines()
+            .enumerate()
+            .map(|(i, l)| {
+                if i == line {
+                    format!("{key} {bad};")
+                } else {
+                    l.to_string()
+                }
+            })
+            .collect();
+        let paf = Paf::parse("bad.cfg", &text.join("\n")).unwrap();
+        let e = Layout::from_paf(&paf).unwrap_err();
+        assert_eq!(e.keyword.as_deref(), Some(key), "{key} {bad}: {e}");
+        assert_eq!(e.line, line + 1, "{key} {bad}: {e}");
+        assert!(e.to_string().starts_with("bad.cfg:"), "{e}");
+    }
+}
