@@ -12,12 +12,17 @@
 use std::fs::File;
 use std::path::Path;
 
-use heed::types::{SerdeJson, Str};
+use heed::types::{Bytes, SerdeJson, Str};
 use heed::{CommitOrAbort, Database, Env, EnvOpenOptions};
 use serde::{Deserialize, Serialize};
 
 /// Tolerance of the consistency check (degrees), as in the MOONS protection layer.
 pub const TOLERANCE_DEG: f64 = 0.25;
+
+/// Health-log entries kept per FPU by default: the newest 500 (a few hundred observations'
+/// worth of datums and events, about 150 KB per FPU at most); older ones are deleted as
+/// new ones are written. [`StatusDb::keep_health`] changes it.
+pub const HEALTH_KEEP: usize = 500;
 
 /// A closed interval of angles (degrees).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -158,6 +163,22 @@ pub enum DbError {
     Locked(String),
     /// LMDB or the file system.
     Storage(String),
+    /// The data file is damaged (see [`crate::dbfile`]): never mapped, nothing changed.
+    Damaged {
+        /// The file.
+        file: String,
+        /// What is wrong with it.
+        why: String,
+    },
+    /// A record does not decode: which table and key (for FPU records, the serial).
+    BadRecord {
+        /// `fpu` or `healthlog`.
+        table: &'static str,
+        /// The key (the FPU serial number, or `serial/time-n` in the health log).
+        key: String,
+        /// The decoder's complaint.
+        why: String,
+    },
 }
 
 impl std::fmt::Display for DbError {
@@ -165,6 +186,14 @@ impl std::fmt::Display for DbError {
         match self {
             DbError::Locked(d) => write!(f, "status database {d} is in use by another controller"),
             DbError::Storage(e) => write!(f, "status database: {e}"),
+            DbError::Damaged { file, why } => write!(
+                f,
+                "status database {file} is damaged, not opened: {why}; restore it from a backup, or move the database directory aside and start fresh (the FPUs are then new: measure them with metrology before moving)"
+            ),
+            DbError::BadRecord { table, key, why } => write!(
+                f,
+                "status database: the {table} record `{key}` is damaged ({why}); restore the database from a backup, or move it aside and start fresh after metrology"
+            ),
         }
     }
 }
@@ -180,11 +209,26 @@ impl From<heed::Error> for DbError {
 type Fpus = Database<'static, Str, SerdeJson<FpuRecord>>;
 type Health = Database<'static, Str, SerdeJson<HealthEntry>>;
 
+/// Decodes a stored record, naming its table and key when it does not decode (heed's own
+/// error says only what the JSON parser expected).
+fn decode<T: serde::de::DeserializeOwned>(
+    table: &'static str,
+    key: &str,
+    bytes: &[u8],
+) -> Result<T, DbError> {
+    serde_json::from_slice(bytes).map_err(|e| DbError::BadRecord {
+        table,
+        key: key.to_string(),
+        why: e.to_string(),
+    })
+}
+
 /// The open database.
 pub struct StatusDb {
     env: Env,
     fpus: Fpus,
     health: Health,
+    health_keep: usize,
     _lock: File,
 }
 
@@ -198,8 +242,14 @@ impl StatusDb {
         if lock.try_lock().is_err() {
             return Err(DbError::Locked(dir.display().to_string()));
         }
-        // SAFETY: the directory is ours alone (the lock above), and the map is never
-        // truncated behind LMDB's back.
+        let data = dir.join("data.mdb");
+        crate::dbfile::check(&data).map_err(|why| DbError::Damaged {
+            file: data.display().to_string(),
+            why,
+        })?;
+        // SAFETY: the directory is ours alone (the lock above), the file was checked
+        // against its meta pages just now, and the map is never truncated behind LMDB's
+        // back.
         let env = unsafe {
             EnvOpenOptions::new()
                 .map_size(1 << 30)
@@ -219,6 +269,7 @@ impl StatusDb {
             env,
             fpus,
             health,
+            health_keep: HEALTH_KEEP,
             _lock: lock,
         })
     }
@@ -226,7 +277,15 @@ impl StatusDb {
     /// The record of a serial number.
     pub fn get(&self, serial: &str) -> Result<Option<FpuRecord>, DbError> {
         let rtxn = self.env.read_txn()?;
-        Ok(self.fpus.get(&rtxn, serial)?)
+        self.record(&rtxn, serial)
+    }
+
+    /// A record read in `txn`, decoded with its serial named if it is damaged.
+    fn record(&self, txn: &heed::RoTxn, serial: &str) -> Result<Option<FpuRecord>, DbError> {
+        match self.fpus.remap_data_type::<Bytes>().get(txn, serial)? {
+            Some(b) => decode("fpu", serial, b).map(Some),
+            None => Ok(None),
+        }
     }
 
     /// Writes records in one durable transaction.
@@ -248,8 +307,7 @@ impl StatusDb {
         let mut wtxn = self.env.write_txn()?;
         for &(serial, alpha, beta, waveform) in moves {
             let mut r = self
-                .fpus
-                .get(&wtxn, serial)?
+                .record(&wtxn, serial)?
                 .unwrap_or_else(|| FpuRecord::new(serial, alpha.lo, beta.lo));
             r.alpha = r.alpha.union(alpha);
             r.beta = r.beta.union(beta);
@@ -265,8 +323,7 @@ impl StatusDb {
         let mut wtxn = self.env.write_txn()?;
         for &(serial, alpha, beta) in positions {
             let mut r = self
-                .fpus
-                .get(&wtxn, serial)?
+                .record(&wtxn, serial)?
                 .unwrap_or_else(|| FpuRecord::new(serial, alpha, beta));
             if moved {
                 r.count_move();
@@ -290,8 +347,7 @@ impl StatusDb {
         let mut wtxn = self.env.write_txn()?;
         for (k, &serial) in serials.iter().enumerate() {
             let mut r = self
-                .fpus
-                .get(&wtxn, serial)?
+                .record(&wtxn, serial)?
                 .unwrap_or_else(|| FpuRecord::new(serial, fresh.0, fresh.1));
             change(k, &mut r);
             self.fpus.put(&mut wtxn, serial, &r)?;
@@ -304,8 +360,9 @@ impl StatusDb {
     pub fn all(&self) -> Result<Vec<FpuRecord>, DbError> {
         let rtxn = self.env.read_txn()?;
         let mut out = Vec::new();
-        for item in self.fpus.iter(&rtxn)? {
-            out.push(item?.1);
+        for item in self.fpus.remap_data_type::<Bytes>().iter(&rtxn)? {
+            let (serial, b) = item?;
+            out.push(decode("fpu", serial, b)?);
         }
         Ok(out)
     }
@@ -333,7 +390,14 @@ impl StatusDb {
         })
     }
 
-    /// Appends to an FPU's health log.
+    /// Sets the health-log retention: at most `n` entries per FPU (at least 1), the
+    /// oldest deleted first when an entry is written.
+    pub fn keep_health(&mut self, n: usize) {
+        self.health_keep = n.max(1);
+    }
+
+    /// Appends to an FPU's health log, deleting its oldest entries beyond the retention
+    /// ([`StatusDb::keep_health`]) in the same transaction.
     pub fn log_health(&self, serial: &str, entry: &HealthEntry) -> Result<(), DbError> {
         let mut wtxn = self.env.write_txn()?;
         // Entries of the same second keep their order by a running number.
@@ -341,6 +405,20 @@ impl StatusDb {
         let same_second = self.health.prefix_iter(&wtxn, &prefix)?.count();
         let key = format!("{prefix}{same_second:06}");
         self.health.put(&mut wtxn, &key, entry)?;
+        // Keys sort by time, so the oldest come first.
+        let fpu = format!("{serial}/");
+        let raw = self.health.remap_data_type::<Bytes>();
+        let total = raw.prefix_iter(&wtxn, &fpu)?.count();
+        if total > self.health_keep {
+            let old: Vec<String> = raw
+                .prefix_iter(&wtxn, &fpu)?
+                .take(total - self.health_keep)
+                .map(|item| item.map(|(k, _)| k.to_string()))
+                .collect::<Result<_, _>>()?;
+            for k in old {
+                raw.delete(&mut wtxn, &k)?;
+            }
+        }
         wtxn.commit()?;
         Ok(())
     }
@@ -350,8 +428,13 @@ impl StatusDb {
         let rtxn = self.env.read_txn()?;
         let prefix = format!("{serial}/");
         let mut out = Vec::new();
-        for item in self.health.prefix_iter(&rtxn, &prefix)? {
-            out.push(item?.1);
+        for item in self
+            .health
+            .remap_data_type::<Bytes>()
+            .prefix_iter(&rtxn, &prefix)?
+        {
+            let (key, b) = item?;
+            out.push(decode("healthlog", key, b)?);
         }
         Ok(out)
     }

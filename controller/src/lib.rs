@@ -5,6 +5,8 @@
 //!   [`driver::GridDriver`], the spec §7.3 operations over any tokio byte stream.
 //! * [`db`] — the LMDB status database: tracked position intervals, waveforms, counters,
 //!   health log; one controller at a time.
+//! * [`dbfile`] — the check of an LMDB data file against its meta pages before it is
+//!   mapped (a truncated file would otherwise be a SIGBUS).
 //! * [`fps`] — the FPS state machine (seed Table 2): which operation is allowed when.
 //! * [`control`] — the FPS controller: driver, database and instrument model together;
 //!   start-up recall, verified moves, metrology, datum, initialisation, recovery.
@@ -17,6 +19,7 @@
 
 pub mod control;
 pub mod db;
+pub mod dbfile;
 pub mod driver;
 pub mod fps;
 pub mod plan;

@@ -114,3 +114,113 @@ fn the_health_log_keeps_its_order() {
         .collect();
     assert_eq!(log, ["power on", "collision", "datum"]);
 }
+
+/// A database with a few records and health entries, closed; returns its `data.mdb`.
+fn written(dir: &std::path::Path) -> std::path::PathBuf {
+    let db = StatusDb::open(dir).unwrap();
+    let records: Vec<FpuRecord> = (0..40)
+        .map(|i| FpuRecord::new(&format!("S{i:05}"), -180.0, 0.0))
+        .collect();
+    db.put(&records).unwrap();
+    for i in 0..200 {
+        db.log_health(
+            "S00001",
+            &HealthEntry {
+                at_s: i,
+                event: "datum".into(),
+                counters: Counters::default(),
+            },
+        )
+        .unwrap();
+    }
+    drop(db);
+    dir.join("data.mdb")
+}
+
+/// Issue 13: a truncated `data.mdb` was a SIGBUS (LMDB maps it), an empty one silently a
+/// fresh database. Both are refused before the file is mapped, naming the file and the way
+/// out, and the file is left as it was.
+#[test]
+fn a_truncated_or_empty_data_file_is_refused_before_it_is_mapped() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = written(dir.path());
+    let full = std::fs::read(&data).unwrap();
+    assert!(full.len() > 3 * 4096, "{} bytes", full.len());
+    for len in [0, 100, 4096, 6000, 8192, 12288, full.len() - 4096] {
+        std::fs::write(&data, &full[..len]).unwrap();
+        let e = match StatusDb::open(dir.path()) {
+            Err(e) => e,
+            Ok(_) => panic!("{len} bytes: opened"),
+        };
+        assert!(
+            matches!(e, controller::db::DbError::Damaged { .. }),
+            "{len}: {e}"
+        );
+        let text = e.to_string();
+        assert!(
+            text.contains("data.mdb") && text.contains("backup") && text.contains("metrology"),
+            "{len}: {text}"
+        );
+        assert_eq!(std::fs::metadata(&data).unwrap().len(), len as u64);
+    }
+    std::fs::write(&data, &full).unwrap();
+    assert!(
+        StatusDb::open(dir.path())
+            .unwrap()
+            .get("S00039")
+            .unwrap()
+            .is_some()
+    );
+}
+
+/// Issue 13: a flipped byte gave "error while decoding: expected `,`…" with no record
+/// named; the error names the table and the FPU serial.
+#[test]
+fn a_damaged_record_is_named_by_its_serial() {
+    let dir = tempfile::tempdir().unwrap();
+    {
+        let db = StatusDb::open(dir.path()).unwrap();
+        db.put(&[FpuRecord::new("S04242", -180.0, 0.0)]).unwrap();
+    }
+    let data = dir.path().join("data.mdb");
+    let mut bytes = std::fs::read(&data).unwrap();
+    let at = bytes
+        .windows(8)
+        .position(|w| w == b"\"alpha\":")
+        .expect("the record's JSON");
+    bytes[at + 7] = b';';
+    std::fs::write(&data, &bytes).unwrap();
+    let db = StatusDb::open(dir.path()).unwrap();
+    for e in [db.get("S04242").unwrap_err(), db.all().unwrap_err()] {
+        let text = e.to_string();
+        assert!(text.contains("S04242") && text.contains("fpu"), "{text}");
+    }
+}
+
+/// Issue 13: the health log grew by one entry per FPU per observation for ever. It keeps
+/// the newest entries per FPU (by time), deleting the oldest as new ones come; other FPUs'
+/// logs are untouched.
+#[test]
+fn the_health_log_keeps_only_the_newest_entries_per_fpu() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut db = StatusDb::open(dir.path()).unwrap();
+    db.keep_health(3);
+    let entry = |t: u64| HealthEntry {
+        at_s: t,
+        event: format!("event {t}"),
+        counters: Counters::default(),
+    };
+    db.log_health("S00008", &entry(1)).unwrap();
+    for t in 1..=10 {
+        db.log_health("S00007", &entry(t)).unwrap();
+    }
+    let log: Vec<u64> = db
+        .health_log("S00007")
+        .unwrap()
+        .iter()
+        .map(|h| h.at_s)
+        .collect();
+    assert_eq!(log, [8, 9, 10]);
+    assert_eq!(db.health_log("S00008").unwrap().len(), 1);
+    assert_eq!(controller::db::HEALTH_KEEP, 500);
+}
