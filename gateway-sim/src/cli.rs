@@ -61,7 +61,7 @@ pub async fn run(args: Args) -> Result<(), String> {
         None => focal_plane::grid::moons_like(),
     };
     let layout = match args.fpus {
-        Some(n) => layout.central(n),
+        Some(n) => layout.patch(n).map_err(|e| format!("--fpus {e}"))?,
         None => layout,
     };
     let config = GridConfig {
@@ -115,7 +115,7 @@ async fn serve_grid<B: Backend>(
     }
     let listeners = server::bind(&grid, args.bind, args.port)
         .await
-        .map_err(|e| format!("cannot listen on {}:{}: {e}", args.bind, args.port))?;
+        .map_err(|e| format!("cannot listen on --port {}: {e}", args.port))?;
     println!(
         "gateway-sim: {fpus} FPUs of {source} on {} gateways, {} backend",
         grid.gateways(),

@@ -45,13 +45,28 @@ pub async fn bind(
     base_port: u16,
 ) -> std::io::Result<Vec<TcpListener>> {
     let mut listeners = Vec::new();
-    for g in 0..grid.gateways() {
+    let gateways = grid.gateways();
+    for g in 0..gateways {
+        // Gateway g on base + g: a base too close to 65535 would wrap round to port 0
+        // (ephemeral) and 1, so it is refused; errors name the port that failed.
         let port = if base_port == 0 {
             0
         } else {
-            base_port + g as u16
+            u16::try_from(usize::from(base_port) + g).map_err(|_| {
+                std::io::Error::new(
+                    std::io::ErrorKind::InvalidInput,
+                    format!(
+                        "port {base_port}: gateways 0..{gateways} need ports {base_port}..{}, past 65535; give a port of at most {}",
+                        usize::from(base_port) + gateways - 1,
+                        65536 - gateways
+                    ),
+                )
+            })?
         };
-        listeners.push(TcpListener::bind((bind, port)).await?);
+        let listener = TcpListener::bind((bind, port)).await.map_err(|e| {
+            std::io::Error::new(e.kind(), format!("{bind}:{port} (gateway {g}): {e}"))
+        })?;
+        listeners.push(listener);
     }
     Ok(listeners)
 }
