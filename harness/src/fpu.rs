@@ -28,14 +28,70 @@ fn direction(w: &[&str]) -> Result<Direction, String> {
     }
 }
 
-/// Parses a command line like `datum acw beta` into a request.
+/// Checks that after the command and its `positional` arguments only words of `flags`
+/// follow, each at most once, and at most one of each group in `exclusive`: a misspelt or
+/// extra word is refused rather than ignored (it used to be dropped and the command sent).
+fn only(
+    w: &[&str],
+    positional: usize,
+    flags: &[&str],
+    exclusive: &[&[&str]],
+) -> Result<(), String> {
+    let rest = w.get(1 + positional..).unwrap_or(&[]);
+    for (k, word) in rest.iter().enumerate() {
+        if !flags.contains(word) {
+            return Err(if flags.is_empty() {
+                format!(
+                    "`{}` takes {positional} arguments; unexpected `{word}`; nothing sent",
+                    w[0]
+                )
+            } else {
+                format!(
+                    "`{}`: unknown word `{word}` (allowed: {}); nothing sent",
+                    w[0],
+                    flags.join(", ")
+                )
+            });
+        }
+        if rest[..k].contains(word) {
+            return Err(format!("`{}`: `{word}` given twice; nothing sent", w[0]));
+        }
+    }
+    for group in exclusive {
+        let given: Vec<&str> = rest.iter().copied().filter(|x| group.contains(x)).collect();
+        if given.len() > 1 {
+            return Err(format!(
+                "`{}`: {} contradict each other; nothing sent",
+                w[0],
+                given.join(" and ")
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Parses a command line like `datum acw beta` into a request. Unknown or extra words are
+/// refused.
 pub fn parse(words: &[String]) -> Result<Request, String> {
     let w: Vec<&str> = words.iter().map(String::as_str).collect();
     let Some(&name) = w.first() else {
         return Err(format!("no command; one of: {USAGE}"));
     };
+    let (positional, flags, exclusive): (usize, &[&str], &[&[&str]]) = match name {
+        "write-serial" | "free-beta" | "free-alpha" | "ustep" | "ticks" | "register" => {
+            (1, &[], &[])
+        }
+        "reset-steps" | "steps" => (2, &[], &[]),
+        "datum" => (
+            0,
+            &["cw", "acw", "auto", "both", "alpha", "beta", "no-timeout"],
+            &[&["cw", "acw", "auto"], &["both", "alpha", "beta"]],
+        ),
+        "segment" => (2, &["first", "last", "confirm"], &[]),
+        _ => (0, &[], &[]),
+    };
     let flag = |f: &str| w[1..].contains(&f);
-    Ok(match name {
+    let request = match name {
         "ping" => Request::PingFpu,
         "reset" => Request::ResetFpu,
         "version" => Request::GetFirmwareVersion,
@@ -121,7 +177,9 @@ pub fn parse(words: &[String]) -> Result<Request, String> {
         }
         "integrity" => Request::CheckIntegrity,
         other => return Err(format!("unknown command `{other}`; one of: {USAGE}")),
-    })
+    };
+    only(&w, positional, flags, exclusive)?;
+    Ok(request)
 }
 
 /// One line per reply.
@@ -191,9 +249,28 @@ pub fn describe(fpu: usize, r: &Reply) -> String {
     )
 }
 
+/// What [`send`] saw.
+#[derive(Debug, Clone, Default)]
+pub struct Sent {
+    /// One line per reply, message, time-out or driver error.
+    pub lines: Vec<String>,
+    /// Replies received (from the FPU, or from any FPU of the bus).
+    pub replies: usize,
+    /// The driver's error while waiting, if any (a lost connection).
+    pub error: Option<String>,
+}
+
+impl Sent {
+    /// Whether the command was answered and nothing went wrong on the way: `fps fpu`
+    /// exits non-zero otherwise.
+    pub fn answered(&self) -> bool {
+        self.replies > 0 && self.error.is_none()
+    }
+}
+
 /// Sends `request` to `fpu`, or to every FPU of `(gateway, bus)`, and returns every reply
 /// and message until nothing is pending (motions and datum searches included).
-pub async fn send(d: &mut GridDriver, to: Target, request: Request) -> Result<Vec<String>, String> {
+pub async fn send(d: &mut GridDriver, to: Target, request: Request) -> Result<Sent, String> {
     d.core.events.clear();
     match to {
         Target::Fpu(f) => {
@@ -220,10 +297,25 @@ pub async fn send(d: &mut GridDriver, to: Target, request: Request) -> Result<Ve
             }
         })
         .collect();
-    if let Err(e) = settled {
+    let replies = d
+        .core
+        .events
+        .iter()
+        .filter(|e| match (e, to) {
+            (Event::Reply { fpu, .. }, Target::Fpu(f)) => *fpu == f,
+            (Event::Reply { .. }, Target::Bus(..)) => true,
+            _ => false,
+        })
+        .count();
+    let error = settled.err().map(|e| e.to_string());
+    if let Some(e) = &error {
         lines.push(format!("driver: {e}"));
     }
-    Ok(lines)
+    Ok(Sent {
+        lines,
+        replies,
+        error,
+    })
 }
 
 /// Where `fps fpu` sends.

@@ -2,14 +2,17 @@
 //! observation cycle through the FPS controller (on the in-process simulator in virtual or
 //! real time, or on external gateways), sync-timing campaigns, and their reports.
 
+pub mod bounds;
 pub mod conformance;
 pub mod fpu;
 pub mod link;
 pub mod observe;
 pub mod ops;
+pub mod pathclaims;
 pub mod progress;
 pub mod record;
 pub mod report;
 pub mod scenario;
+pub mod scenario_check;
 pub mod setup;
 pub mod sync;

@@ -31,8 +31,8 @@ struct Field {
     /// Target file (default: a generated STARE field).
     #[arg(long)]
     targets: Option<PathBuf>,
-    /// Density of the generated field (targets per arcmin²).
-    #[arg(long, default_value_t = 5.0)]
+    /// Density of the generated field (targets per arcmin², 0 < D ≤ 100).
+    #[arg(long, default_value_t = 5.0, allow_negative_numbers = true, value_parser = harness::bounds::parse_density)]
     density: f64,
     /// Planner: scrooge or dnf.
     #[arg(long, default_value_t = Planner::Scrooge)]
@@ -80,6 +80,9 @@ enum Command {
         /// Record the run (the simulator's inputs and every CAN frame) for `fps replay`.
         #[arg(long)]
         record: Option<PathBuf>,
+        /// Health-log entries kept per FPU in the status database (the oldest go first).
+        #[arg(long, default_value_t = controller::db::HEALTH_KEEP, value_parser = harness::bounds::parse_keep)]
+        health_keep: usize,
     },
     /// Plan a target file (or a generated field) into a verified path file.
     Plan {
@@ -95,14 +98,14 @@ enum Command {
     /// Sync-timing campaign: SYNC-triggered starts of every FPU, the spread of their
     /// first step pulses per run, a histogram, runs over a threshold flagged.
     SyncTest {
-        /// SYNC-triggered starts.
-        #[arg(long, default_value_t = 300)]
+        /// SYNC-triggered starts (1..=100000).
+        #[arg(long, default_value_t = 300, value_parser = harness::bounds::parse_runs)]
         runs: usize,
-        /// Flag runs whose spread exceeds this (ms).
-        #[arg(long, default_value_t = 1.0)]
+        /// Flag runs whose spread exceeds this (ms, 0 < T ≤ 1000).
+        #[arg(long, default_value_t = 1.0, value_parser = harness::bounds::parse_threshold_ms)]
         threshold_ms: f64,
         /// Break the trigger line to gateway 1 or 2.
-        #[arg(long)]
+        #[arg(long, value_parser = harness::bounds::parse_broken_line)]
         broken_line: Option<usize>,
         /// PAF layout (default: the generated MOONS-like grid).
         #[arg(long)]
@@ -134,11 +137,11 @@ enum Command {
     Calibrate {
         #[command(flatten)]
         grid: External,
-        /// Alpha turn (degrees).
-        #[arg(long, allow_negative_numbers = true)]
+        /// Alpha turn (degrees, −360..=360).
+        #[arg(long, allow_negative_numbers = true, value_parser = harness::bounds::parse_turn_deg)]
         alpha_deg: f64,
-        /// Beta turn (degrees).
-        #[arg(long, allow_negative_numbers = true)]
+        /// Beta turn (degrees, −360..=360).
+        #[arg(long, allow_negative_numbers = true, value_parser = harness::bounds::parse_turn_deg)]
         beta_deg: f64,
         /// Take the counts of FPUs the database does not know as true.
         #[arg(long)]
@@ -224,7 +227,7 @@ struct Gateway {
     #[arg(long, value_delimiter = ',', required = true)]
     gateways: Vec<std::net::SocketAddr>,
     /// FPUs in the grid (driver ids 0..N; default: the generated MOONS-like grid's).
-    #[arg(long)]
+    #[arg(long, value_parser = harness::bounds::parse_fpus)]
     fpus: Option<usize>,
 }
 
@@ -276,14 +279,24 @@ struct External {
     /// Log level of the controller's journal (error, warn, info, debug, trace).
     #[arg(long, default_value = "info")]
     log_level: tracing::Level,
+    /// Health-log entries kept per FPU in the status database (the oldest go first).
+    #[arg(long, default_value_t = controller::db::HEALTH_KEEP, value_parser = harness::bounds::parse_keep)]
+    health_keep: usize,
 }
 
 impl External {
+    fn db(&self) -> ops::Db {
+        ops::Db {
+            dir: self.db.clone(),
+            health_keep: self.health_keep,
+        }
+    }
+
     fn instrument(&self) -> Result<std::sync::Arc<Instrument>, String> {
         gateway_sim::cli::init_logging(self.log_level);
         let inst = Instrument::load(self.layout.as_deref())?;
         let inst = match self.fpus {
-            Some(n) => Instrument::of(inst.layout.central(n))?,
+            Some(n) => Instrument::of(inst.layout.patch(n).map_err(|e| format!("--fpus {e}"))?)?,
             None => inst,
         };
         Ok(std::sync::Arc::new(inst))
@@ -318,6 +331,7 @@ fn run(cli: Cli) -> Result<(), String> {
             adopt_counts,
             log_level,
             record,
+            health_keep,
         } => {
             gateway_sim::cli::init_logging(log_level);
             let (inst, set) = field.load()?;
@@ -341,6 +355,7 @@ fn run(cli: Cli) -> Result<(), String> {
                     central: None,
                     seed: field.seed,
                 }),
+                health_keep,
                 ..ObserveOptions::default()
             };
             let runtime = if real_time || external {
@@ -439,6 +454,7 @@ fn run(cli: Cli) -> Result<(), String> {
         }
         Command::Plan { field, out, svg } => {
             let (inst, set) = field.load()?;
+            observe::nothing_to_move(&inst, &set).map_err(|e| e.to_string())?;
             let planner = field.planner;
             let problem = inst.problem(&set);
             let plan = inst
@@ -526,7 +542,7 @@ fn run(cli: Cli) -> Result<(), String> {
         }
         Command::Status { grid, json } => {
             let inst = grid.instrument()?;
-            let s = grid.block_on(ops::status(&inst, &grid.gateways, &grid.db))?;
+            let s = grid.block_on(ops::status(&inst, &grid.gateways, &grid.db()))?;
             if json {
                 println!(
                     "{}",
@@ -560,7 +576,7 @@ fn run(cli: Cli) -> Result<(), String> {
             let at = grid.block_on(ops::calibrate(
                 &inst,
                 &grid.gateways,
-                &grid.db,
+                &grid.db(),
                 adopt_counts,
                 delta,
             ))?;
@@ -573,7 +589,7 @@ fn run(cli: Cli) -> Result<(), String> {
         }
         Command::Recover { grid } => {
             let inst = grid.instrument()?;
-            let s = grid.block_on(ops::recover(&inst, &grid.gateways, &grid.db))?;
+            let s = grid.block_on(ops::recover(&inst, &grid.gateways, &grid.db()))?;
             println!("recovered: {s:?}");
             Ok(())
         }
@@ -659,7 +675,9 @@ fn run(cli: Cli) -> Result<(), String> {
                 .map_err(|e| format!("{}: {e}", recording.display()))?;
             let rec: harness::record::RunRecording = serde_json::from_str(&text)
                 .map_err(|e| format!("{}: not a recording: {e}", recording.display()))?;
-            match harness::record::replay(&rec)? {
+            match harness::record::replay(&rec)
+                .map_err(|e| format!("{}: {e}", recording.display()))?
+            {
                 Ok(n) => {
                     println!("{}: {n} frames replayed, identical", recording.display());
                     Ok(())
@@ -686,10 +704,18 @@ fn run(cli: Cli) -> Result<(), String> {
                 _ => return Err("give --fpu ID or --broadcast GATEWAY:BUS".into()),
             };
             let (rt, mut d) = grid.connect()?;
-            for line in rt.block_on(harness::fpu::send(&mut d, to, request))? {
+            let sent = rt.block_on(harness::fpu::send(&mut d, to, request))?;
+            for line in &sent.lines {
                 println!("{line}");
             }
-            Ok(())
+            if sent.answered() {
+                Ok(())
+            } else {
+                Err(match sent.error {
+                    Some(e) => format!("no answer: {e}"),
+                    None => "no reply from the FPU".into(),
+                })
+            }
         }
         Command::Conformance { grid, under, json } => {
             let (rt, mut d) = grid.connect()?;
@@ -732,6 +758,8 @@ fn run(cli: Cli) -> Result<(), String> {
                 std::fs::read_to_string(&paths).map_err(|e| format!("{}: {e}", paths.display()))?;
             let file =
                 PathFile::from_json(&text).map_err(|e| format!("{}: {e}", paths.display()))?;
+            harness::pathclaims::check(&file, &inst.layout)
+                .map_err(|e| format!("{}: {e}", paths.display()))?;
             let (start, mv) = file
                 .to_move(&inst.layout)
                 .map_err(|e| format!("{}: {e}", paths.display()))?;

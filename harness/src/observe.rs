@@ -59,6 +59,8 @@ pub struct ObserveOptions {
     /// Record the in-process simulator's inputs and frames, for `fps replay`, naming
     /// the run as this (its layout and seed must be the run's).
     pub record: Option<crate::record::Source>,
+    /// Health-log entries kept per FPU in the status database.
+    pub health_keep: usize,
 }
 
 impl Default for ObserveOptions {
@@ -74,6 +76,7 @@ impl Default for ObserveOptions {
             faults: Vec::new(),
             progress: false,
             record: None,
+            health_keep: controller::db::HEALTH_KEEP,
         }
     }
 }
@@ -174,6 +177,22 @@ fn fail(phase: &str) -> impl Fn(controller::control::ControlError) -> ObserveErr
     move |e| ObserveError(format!("{phase}: {e}"))
 }
 
+/// Refuses a target set no FPU can take, before anything is connected or moved: the
+/// observation would otherwise datum the whole grid and then fail on empty waveforms.
+pub fn nothing_to_move(inst: &Instrument, set: &TargetSet) -> Result<(), ObserveError> {
+    let problem = inst.problem(set);
+    if problem.assigned() > 0 {
+        return Ok(());
+    }
+    let count = |w: Why| problem.rejected.iter().filter(|r| **r == Some(w)).count();
+    Err(ObserveError(format!(
+        "nothing to observe: none of the {} targets can be reached ({} out of reach, {} in conflict); no FPU was moved",
+        set.targets.len(),
+        count(Why::OutOfReach),
+        count(Why::TargetConflict)
+    )))
+}
+
 /// A current-thread runtime whose clock is paused: time jumps whenever every task waits,
 /// so the in-process simulator runs in virtual time.
 pub fn virtual_runtime() -> std::io::Result<tokio::runtime::Runtime> {
@@ -205,6 +224,7 @@ pub async fn observe(
 ) -> Result<(Observation, Problem, Plan), ObserveError> {
     let wall = Instant::now();
     let n = inst.layout.units.len();
+    nothing_to_move(&inst, set)?;
     let config = DriverConfig::new(n);
     let (driver, sim) = match &options.gateways {
         Gateways::Simulated => {
@@ -253,7 +273,8 @@ pub async fn observe(
             p
         }
     };
-    let db = StatusDb::open(&dir).map_err(|e| ObserveError(e.to_string()))?;
+    let mut db = StatusDb::open(&dir).map_err(|e| ObserveError(e.to_string()))?;
+    db.keep_health(options.health_keep);
     if options.progress {
         crate::progress::show(driver.progress());
     }

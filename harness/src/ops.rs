@@ -3,7 +3,6 @@
 //! session leaves the database and the grid in a state the next one detects.
 
 use std::net::SocketAddr;
-use std::path::Path;
 use std::sync::Arc;
 
 use controller::control::{ControlError, Controller, StartReport};
@@ -27,15 +26,26 @@ pub struct Status {
     pub records: Vec<Option<FpuRecord>>,
 }
 
+/// The status database of a session: its directory and health-log retention.
+#[derive(Debug, Clone)]
+pub struct Db {
+    /// The directory.
+    pub dir: std::path::PathBuf,
+    /// Health-log entries kept per FPU ([`StatusDb::keep_health`]).
+    pub health_keep: usize,
+}
+
 /// Opens the database and takes over the grid.
 pub async fn open(
     inst: &Arc<Instrument>,
     gateways: &[SocketAddr],
-    db: &Path,
+    db: &Db,
     adopt_counts: bool,
 ) -> Result<(Controller, StartReport), String> {
     // The database first: a second controller is refused before it touches the grid.
-    let db = StatusDb::open(db).map_err(|e| e.to_string())?;
+    let keep = db.health_keep;
+    let mut db = StatusDb::open(&db.dir).map_err(|e| e.to_string())?;
+    db.keep_health(keep);
     let n = inst.layout.units.len();
     let driver = GridDriver::connect_tcp(gateways, DriverConfig::new(n))
         .await
@@ -60,7 +70,7 @@ fn with(phase: &'static str) -> impl Fn(ControlError) -> String {
 pub async fn status(
     inst: &Arc<Instrument>,
     gateways: &[SocketAddr],
-    db: &Path,
+    db: &Db,
 ) -> Result<Status, String> {
     let (c, start) = open(inst, gateways, db, false).await?;
     let records = c
@@ -83,7 +93,7 @@ pub async fn status(
 pub async fn calibrate(
     inst: &Arc<Instrument>,
     gateways: &[SocketAddr],
-    db: &Path,
+    db: &Db,
     adopt_counts: bool,
     delta: [i32; 2],
 ) -> Result<Vec<[i32; 2]>, String> {
@@ -99,7 +109,7 @@ pub async fn calibrate(
 pub async fn recover(
     inst: &Arc<Instrument>,
     gateways: &[SocketAddr],
-    db: &Path,
+    db: &Db,
 ) -> Result<FpsStatus, String> {
     let (mut c, _) = open(inst, gateways, db, false).await?;
     c.recover(controller::plan::recovery::Strategy::Safe)

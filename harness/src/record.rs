@@ -31,6 +31,10 @@ pub enum Source {
     },
 }
 
+/// The recording format's version: a replay refuses any other (its fields may mean
+/// something else, and "identical" would be a lie).
+pub const VERSION: u32 = 1;
+
 /// One delivered CAN frame: time (ticks), global bus, identifier, payload.
 pub type Frame = (u64, usize, u16, Vec<u8>);
 
@@ -57,7 +61,7 @@ impl RunRecording {
     /// The recording of a run on `grid` (built with its frame log on).
     pub fn capture(grid: &Grid, source: Source) -> RunRecording {
         RunRecording {
-            version: 1,
+            version: VERSION,
             source,
             recording: grid.recording(),
             frames: frames_of(grid.frame_log.as_deref().unwrap_or(&[])),
@@ -79,6 +83,12 @@ pub struct Divergence {
 /// Re-runs a recording's simulator inputs on a fresh grid and compares every frame;
 /// `Ok(frames)` if identical, else the first divergence.
 pub fn replay(r: &RunRecording) -> Result<Result<usize, Divergence>, String> {
+    if r.version != VERSION {
+        return Err(format!(
+            "`version`: {} is not supported (this replays version {VERSION})",
+            r.version
+        ));
+    }
     let (layout, seed) = match &r.source {
         Source::Scenario { text, base } => {
             let s = crate::scenario::parse(text)?;

@@ -164,7 +164,7 @@ pub enum Ids {
     Range(String),
 }
 
-fn expand(ids: &[Ids]) -> Result<Vec<usize>, String> {
+pub(crate) fn expand(ids: &[Ids]) -> Result<Vec<usize>, String> {
     let mut out = Vec::new();
     for i in ids {
         match i {
@@ -273,10 +273,13 @@ impl Outcome {
     }
 }
 
-/// Reads a scenario file.
+/// Reads a scenario file and checks it against its grid
+/// ([`crate::scenario_check::check`]); errors name the file and the key.
 pub fn load(path: &Path) -> Result<(Scenario, String), String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let s = parse(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let base = path.parent().unwrap_or(Path::new("."));
+    crate::scenario_check::check(&s, base).map_err(|e| format!("{}: {e}", path.display()))?;
     Ok((s, text))
 }
 
@@ -301,11 +304,11 @@ pub fn parse(text: &str) -> Result<Scenario, String> {
     Ok(s)
 }
 
-fn faults(s: &Scenario) -> Result<Vec<(Trigger, Fault)>, String> {
+pub(crate) fn faults(s: &Scenario) -> Result<Vec<(Trigger, Fault)>, String> {
     gateway_sim::parse_script(&s.faults.join("\n")).map_err(|e| format!("faults: {e}"))
 }
 
-fn after_move(s: &Scenario) -> Result<Vec<Fault>, String> {
+pub(crate) fn after_move(s: &Scenario) -> Result<Vec<Fault>, String> {
     let lines: Vec<String> = s.after_move.iter().map(|l| format!("at 0 {l}")).collect();
     Ok(gateway_sim::parse_script(&lines.join("\n"))
         .map_err(|e| format!("after_move: {e}"))?
@@ -360,7 +363,7 @@ pub(crate) fn layout_of(s: &Scenario, base: &Path) -> Result<focal_plane::layout
         None => focal_plane::grid::moons_like(),
     };
     Ok(match s.grid.fpus {
-        Some(n) => layout.central(n),
+        Some(n) => layout.patch(n).map_err(|e| format!("[grid] fpus = {e}"))?,
         None => layout,
     })
 }

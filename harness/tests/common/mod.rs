@@ -59,3 +59,46 @@ pub fn succeed(cmd: &mut Command) -> String {
     );
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
+
+/// Runs `cmd` with its output captured, killing it (and failing the test) if it has not
+/// finished within `secs` seconds: a hang is a failure, not a slow pass.
+pub fn within(cmd: &mut Command, secs: u64) -> std::process::Output {
+    let mut child = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(secs);
+    while child.try_wait().unwrap().is_none() {
+        if std::time::Instant::now() > deadline {
+            let _ = child.kill();
+            let out = child.wait_with_output().unwrap();
+            panic!(
+                "still running after {secs} s: {cmd:?}\n{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.wait_with_output().unwrap()
+}
+
+/// Runs `cmd` (bounded as in [`within`]), asserts that it failed and that its standard
+/// error names every one of `words`, and returns the standard error.
+pub fn refused(cmd: &mut Command, secs: u64, words: &[&str]) -> String {
+    let out = within(cmd, secs);
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(
+        !out.status.success(),
+        "{cmd:?} succeeded:\n{}\n{err}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    assert!(
+        !err.contains("panicked"),
+        "{cmd:?} panicked instead of refusing:\n{err}"
+    );
+    for w in words {
+        assert!(err.contains(w), "{cmd:?}: `{w}` not named in:\n{err}");
+    }
+    err
+}

@@ -1,0 +1,114 @@
+//! The allowed ranges of numeric inputs, for command-line options (as clap value parsers)
+//! and scenario files alike: a number outside them is refused with the range, before
+//! anything is planned or moved. NaN and infinities are never accepted.
+//!
+//! | input | allowed | why |
+//! | --- | --- | --- |
+//! | target density | 0 < d ≤ [`MAX_DENSITY`] per arcmin² | the real fields are 1–20; 100 already gives ~100 candidate targets per FPU, and much more only makes the field generator and conflict check run for ever |
+//! | turn angles | −[`MAX_TURN_DEG`] ≤ a ≤ [`MAX_TURN_DEG`] | an arm's travel is less than one turn; more cannot be a valid move, and a huge one is a waveform of billions of segments |
+//! | counts (runs) | 1 ≤ n ≤ [`MAX_RUNS`] | a campaign of more runs does not finish in a working day |
+//! | thresholds (ms) | 0 < t ≤ [`MAX_THRESHOLD_MS`] | a SYNC spread is a fraction of a millisecond |
+
+/// Densest generated field (targets per arcmin²).
+pub const MAX_DENSITY: f64 = 100.0;
+/// Largest turn of one arm (degrees).
+pub const MAX_TURN_DEG: f64 = 360.0;
+/// Most sync-test runs.
+pub const MAX_RUNS: usize = 100_000;
+/// Largest sync-spread threshold (ms).
+pub const MAX_THRESHOLD_MS: f64 = 1000.0;
+
+/// A finite number in `lo..=hi` (with `lo` itself excluded when `open_low`); the error
+/// gives the range.
+pub fn number_in(v: f64, lo: f64, hi: f64, open_low: bool) -> Result<f64, String> {
+    let low_ok = if open_low { v > lo } else { v >= lo };
+    if v.is_finite() && low_ok && v <= hi {
+        Ok(v)
+    } else {
+        let op = if open_low { "<" } else { "≤" };
+        Err(format!("{v} is outside {lo} {op} x ≤ {hi}"))
+    }
+}
+
+fn float(s: &str) -> Result<f64, String> {
+    s.trim()
+        .parse::<f64>()
+        .map_err(|_| format!("`{s}` is not a number"))
+}
+
+/// A target density (targets per arcmin²).
+pub fn density(v: f64) -> Result<f64, String> {
+    number_in(v, 0.0, MAX_DENSITY, true).map_err(|e| format!("{e} targets per arcmin²"))
+}
+
+/// A turn of one arm (degrees).
+pub fn turn_deg(v: f64) -> Result<f64, String> {
+    number_in(v, -MAX_TURN_DEG, MAX_TURN_DEG, false).map_err(|e| format!("{e} degrees"))
+}
+
+/// clap parser for a density.
+pub fn parse_density(s: &str) -> Result<f64, String> {
+    density(float(s)?)
+}
+
+/// clap parser for a turn angle.
+pub fn parse_turn_deg(s: &str) -> Result<f64, String> {
+    turn_deg(float(s)?)
+}
+
+/// clap parser for a sync-spread threshold (ms).
+pub fn parse_threshold_ms(s: &str) -> Result<f64, String> {
+    number_in(float(s)?, 0.0, MAX_THRESHOLD_MS, true).map_err(|e| format!("{e} ms"))
+}
+
+/// clap parser for a number of runs.
+pub fn parse_runs(s: &str) -> Result<usize, String> {
+    let n: usize = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a count"))?;
+    if (1..=MAX_RUNS).contains(&n) {
+        Ok(n)
+    } else {
+        Err(format!("{n} is outside 1..={MAX_RUNS}"))
+    }
+}
+
+/// clap parser for a number of FPUs given to the driver.
+pub fn parse_fpus(s: &str) -> Result<usize, String> {
+    let n: usize = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a count"))?;
+    let max = focal_plane::canmap::MAX_FPUS;
+    if (1..=max).contains(&n) {
+        Ok(n)
+    } else {
+        Err(format!("{n} is outside 1..={max}"))
+    }
+}
+
+/// Most health-log entries kept per FPU.
+pub const MAX_KEEP: usize = 1_000_000;
+
+/// clap parser for a health-log retention (entries per FPU).
+pub fn parse_keep(s: &str) -> Result<usize, String> {
+    let n: usize = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a count"))?;
+    if (1..=MAX_KEEP).contains(&n) {
+        Ok(n)
+    } else {
+        Err(format!("{n} is outside 1..={MAX_KEEP}"))
+    }
+}
+
+/// clap parser for a trigger line to break: gateway 1 or 2 (gateway 0 drives the lines).
+pub fn parse_broken_line(s: &str) -> Result<usize, String> {
+    match s.trim() {
+        "1" => Ok(1),
+        "2" => Ok(2),
+        _ => Err(format!("`{s}`: the trigger lines go to gateways 1 and 2")),
+    }
+}

@@ -1,0 +1,46 @@
+//! What a path file claims about itself, checked before `fps verify` judges its paths: a
+//! file planned for another layout, or with another segment duration, describes a
+//! different move even if every step of it happens to verify on this one.
+
+use controller::plan::pathfile::PathFile;
+use focal_plane::layout::Layout;
+use std::path::Path;
+
+/// The segment duration every waveform runs at (ms): the firmware's default ticks per
+/// segment (spec §5; `fps fpu … ticks` changes it on one FPU only, for tests).
+pub const SEGMENT_MS: f64 = 125.0;
+
+/// Whether the layout a file names is `layout`: the same source string, or (for layout
+/// files) the same file once both paths are resolved, or the same file name when the
+/// claimed path does not resolve from here (planned in another directory).
+fn same_layout(claimed: &str, layout: &Layout) -> bool {
+    let actual = &layout.source;
+    if claimed == actual {
+        return true;
+    }
+    if claimed.starts_with("generated:") || actual.starts_with("generated:") {
+        return false;
+    }
+    let (c, a) = (Path::new(claimed), Path::new(actual));
+    match (std::fs::canonicalize(c), std::fs::canonicalize(a)) {
+        (Ok(c), Ok(a)) => c == a,
+        _ => c.file_name().is_some() && c.file_name() == a.file_name(),
+    }
+}
+
+/// Checks the file's `layout` and `segment_ms` against the layout it is verified on.
+pub fn check(file: &PathFile, layout: &Layout) -> Result<(), String> {
+    if !same_layout(&file.layout, layout) {
+        return Err(format!(
+            "`layout`: planned for {:?}, but verified against {:?}; give the layout it was planned for with --layout",
+            file.layout, layout.source
+        ));
+    }
+    if file.segment_ms != SEGMENT_MS {
+        return Err(format!(
+            "`segment_ms`: {} ms, but the FPUs run {SEGMENT_MS} ms segments",
+            file.segment_ms
+        ));
+    }
+    Ok(())
+}
