@@ -57,7 +57,8 @@ pub fn init_logging(level: tracing::Level) {
 /// Serves the grid `args` describe until Ctrl-C.
 pub async fn run(args: Args) -> Result<(), String> {
     let layout = match &args.layout {
-        Some(p) => Layout::read(p).map_err(|e| format!("{}: {e}", p.display()))?,
+        // (A layout error starts with the file and line already.)
+        Some(p) => Layout::read(p).map_err(|e| e.to_string())?,
         None => focal_plane::grid::moons_like(),
     };
     let layout = match args.fpus {

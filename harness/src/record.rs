@@ -100,11 +100,14 @@ pub fn replay(r: &RunRecording) -> Result<Result<usize, Divergence>, String> {
             seed,
         } => {
             let l = match layout {
-                Some(p) => focal_plane::layout::Layout::read(p)
-                    .map_err(|e| format!("{}: {e}", p.display()))?,
+                Some(p) => focal_plane::layout::Layout::read(p).map_err(|e| e.to_string())?,
                 None => focal_plane::grid::moons_like(),
             };
-            (central.map_or(l.clone(), |n| l.central(n)), *seed)
+            let l = match central {
+                Some(n) => l.patch(*n).map_err(|e| format!("`central`: {e}"))?,
+                None => l,
+            };
+            (l, *seed)
         }
     };
     let config = GridConfig {

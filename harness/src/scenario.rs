@@ -358,7 +358,8 @@ pub(crate) fn layout_of(s: &Scenario, base: &Path) -> Result<focal_plane::layout
     let layout = match &s.grid.layout {
         Some(p) => {
             let p = base.join(p);
-            focal_plane::layout::Layout::read(&p).map_err(|e| format!("{}: {e}", p.display()))?
+            // (A layout error starts with the file and line already.)
+            focal_plane::layout::Layout::read(&p).map_err(|e| e.to_string())?
         }
         None => focal_plane::grid::moons_like(),
     };

@@ -400,3 +400,37 @@ fn a_truncated_status_database_is_refused_by_observe_without_a_crash() {
         assert_eq!(std::fs::metadata(&data).unwrap().len(), len as u64);
     }
 }
+
+#[test]
+fn a_damaged_record_is_named_by_its_fpu_serial() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("db");
+    let observe = || {
+        let mut c = fps();
+        c.args(["observe", "--density", "2", "--db"])
+            .arg(&db)
+            .arg("--report")
+            .arg(dir.path().join("r"));
+        c
+    };
+    common::succeed(&mut observe());
+    // Every copy of every record loses the `:` after "alpha" (LMDB keeps stale copies in
+    // free pages, so the live ones cannot be told apart from here).
+    let data = db.join("data.mdb");
+    let mut bytes = std::fs::read(&data).unwrap();
+    let mut flipped = 0;
+    for k in 0..bytes.len().saturating_sub(8) {
+        if &bytes[k..k + 8] == b"\"alpha\":" {
+            bytes[k + 7] = b';';
+            flipped += 1;
+        }
+    }
+    assert!(flipped > 0);
+    std::fs::write(&data, &bytes).unwrap();
+    let err = refused(
+        &mut observe(),
+        QUICK,
+        &["fpu record `S", "damaged", "backup"],
+    );
+    assert!(!err.contains("initialise"), "{err}");
+}
