@@ -19,10 +19,11 @@ use serde::{Deserialize, Serialize};
 /// Tolerance of the consistency check (degrees), as in the MOONS protection layer.
 pub const TOLERANCE_DEG: f64 = 0.25;
 
-/// Health-log entries kept per FPU by default: the newest 500 (a few hundred observations'
-/// worth of datums and events, about 150 KB per FPU at most); older ones are deleted as
-/// new ones are written. [`StatusDb::keep_health`] changes it.
-pub const HEALTH_KEEP: usize = 500;
+/// Health-log entries kept per FPU by default: the newest 100 (an observation adds about
+/// one, a datum, at ~270 bytes: at most ~30 KB per FPU, ~30 MB for the full grid, instead
+/// of growing for ever); older ones are deleted as new ones are written.
+/// [`StatusDb::keep_health`] changes it.
+pub const HEALTH_KEEP: usize = 100;
 
 /// A closed interval of angles (degrees).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

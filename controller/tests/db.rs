@@ -222,5 +222,5 @@ fn the_health_log_keeps_only_the_newest_entries_per_fpu() {
         .collect();
     assert_eq!(log, [8, 9, 10]);
     assert_eq!(db.health_log("S00008").unwrap().len(), 1);
-    assert_eq!(controller::db::HEALTH_KEEP, 500);
+    assert_eq!(controller::db::HEALTH_KEEP, 100);
 }

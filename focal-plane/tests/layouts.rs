@@ -289,6 +289,8 @@ fn zone_sizes_out_of_bounds_name_file_line_and_keyword() {
         ("INS.POS.B1", "500"),
         ("INS.POS.TB2", "0"),
         ("INS.POS.HIGH1", "1e9"),
+        ("INS.POS.LENGTH1", "1e-12"),
+        ("INS.POS.TW1", "1e-9"),
     ] {
         let line = real
             .lines()
@@ -311,4 +313,31 @@ fn zone_sizes_out_of_bounds_name_file_line_and_keyword() {
         assert_eq!(e.line, line + 1, "{key} {bad}: {e}");
         assert!(e.to_string().starts_with("bad.cfg:"), "{e}");
     }
+}
+
+/// The optional pieces of the 2015 files may be absent (0) but not sub-micron: a 1e-12 mm
+/// snag triangle was a degenerate polygon.
+#[test]
+fn optional_zone_pieces_are_absent_or_sized() {
+    let file = data("testcases/config_2fp_cases.cfg");
+    let real = std::fs::read_to_string(&file).unwrap();
+    let with = |key: &str, v: &str| -> String {
+        real.lines()
+            .map(|l| {
+                if l.starts_with(&format!("{key} ")) {
+                    format!("{key} {v};")
+                } else {
+                    l.to_string()
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    let read = |text: String| Layout::from_paf(&Paf::parse("t.cfg", &text).unwrap());
+    let layout = read(with("INS.POS.W3", "0")).unwrap();
+    focal_plane::zones::ZoneSet::from_params(&layout.params).unwrap();
+    let e = read(with("INS.POS.W3", "1e-12")).unwrap_err();
+    assert_eq!(e.keyword.as_deref(), Some("INS.POS.W3"), "{e}");
+    let e = read(with("INS.POS.B2", "-1")).unwrap_err();
+    assert_eq!(e.keyword.as_deref(), Some("INS.POS.B2"), "{e}");
 }

@@ -69,6 +69,12 @@ pub fn check(s: &Scenario, base: &Path) -> Result<(), String> {
     for &f in &s.broken {
         fpu_ok("broken", f)?;
     }
+    if s.expect.unknown > n {
+        return Err(format!(
+            "[expect] unknown = {}: the grid has only {n} FPUs",
+            s.expect.unknown
+        ));
+    }
     for (key, ids) in [
         ("[expect] named", &s.expect.named),
         (
