@@ -353,8 +353,15 @@ fn fps_fpu_refuses_unknown_words_before_sending_and_fails_without_a_reply() {
             "ping",
         ]),
         QUICK,
-        &[],
+        &["no connection"],
     );
+    // The gateway already has a client, so it closes this one: no connection, non-zero.
+    {
+        let _first = std::net::TcpStream::connect(&sim.address).unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(200));
+        refused(&mut fpu(&["--fpu", "0", "ping"]), QUICK, &["no connection"]);
+    }
+    std::thread::sleep(std::time::Duration::from_millis(200));
     refused(
         fps().args([
             "fpu",
