@@ -91,6 +91,32 @@ fn an_empty_or_oversized_grid_is_refused() {
         &["--fpus", "100000", "1062"],
     );
     let dir = tempfile::tempdir().unwrap();
+    // The controller's commands read --fpus the same way.
+    for cmd in ["status", "recover"] {
+        for n in ["0", "100000"] {
+            refused(
+                fps()
+                    .args([cmd, "--gateways", "127.0.0.1:1", "--fpus", n, "--db"])
+                    .arg(dir.path().join("db")),
+                QUICK,
+                &["--fpus", n],
+            );
+        }
+    }
+    refused(
+        fps().args([
+            "fpu",
+            "--gateways",
+            "127.0.0.1:1",
+            "--fpus",
+            "0",
+            "--fpu",
+            "0",
+            "ping",
+        ]),
+        QUICK,
+        &["--fpus", "0"],
+    );
     let s = dir.path().join("empty.toml");
     std::fs::write(
         &s,
