@@ -57,11 +57,12 @@ pub fn init_logging(level: tracing::Level) {
 /// Serves the grid `args` describe until Ctrl-C.
 pub async fn run(args: Args) -> Result<(), String> {
     let layout = match &args.layout {
-        Some(p) => Layout::read(p).map_err(|e| format!("{}: {e}", p.display()))?,
+        // (A layout error starts with the file and line already.)
+        Some(p) => Layout::read(p).map_err(|e| e.to_string())?,
         None => focal_plane::grid::moons_like(),
     };
     let layout = match args.fpus {
-        Some(n) => layout.central(n),
+        Some(n) => layout.patch(n).map_err(|e| format!("--fpus {e}"))?,
         None => layout,
     };
     let config = GridConfig {
@@ -115,7 +116,7 @@ async fn serve_grid<B: Backend>(
     }
     let listeners = server::bind(&grid, args.bind, args.port)
         .await
-        .map_err(|e| format!("cannot listen on {}:{}: {e}", args.bind, args.port))?;
+        .map_err(|e| format!("cannot listen on --port {}: {e}", args.port))?;
     println!(
         "gateway-sim: {fpus} FPUs of {source} on {} gateways, {} backend",
         grid.gateways(),
