@@ -66,8 +66,7 @@ fn check_plan(s: &Setup, problem: &Problem, plan: &Plan) {
 
 /// Scrooge's known misses on the official cases (case, reached, planned): everything
 /// else reaches every conflict-free target. DNF's floors are what it reaches today.
-const SCROOGE_SHORT: &[(&str, usize)] =
-    &[("targets_2fp_case_1.txt", 1), ("targets_2fp_case_3.txt", 1)];
+const SCROOGE_SHORT: &[(&str, usize)] = &[("targets_2fp_case_1.txt", 1)];
 
 #[test]
 fn official_test_cases() {
@@ -105,7 +104,7 @@ fn official_test_cases() {
         check_plan(&s, &problem, &plan);
         dnf_reached += plan.reached();
     }
-    assert_eq!(full_scrooge, 28);
+    assert_eq!(full_scrooge, 29);
     assert!(dnf_reached >= 210, "DNF reached {dnf_reached}");
 }
 
@@ -123,7 +122,7 @@ fn scrooge_on_a_real_field() {
     )
     .unwrap();
     check_plan(&s, &problem, &plan);
-    assert!(plan.reached() >= 976, "reached {}", plan.reached());
+    assert!(plan.reached() >= 979, "reached {}", plan.reached());
     // Deadlocked FPUs try the other parity before their targets are dropped; on this
     // field some of them make it that way.
     let net = plan.mv.net();

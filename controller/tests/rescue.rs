@@ -177,3 +177,26 @@ fn rescue_is_independent_of_threads() {
     assert_eq!(ra, rc);
     assert_eq!(a, c);
 }
+
+/// FPUs that may not move (locked or broken) keep their motion: only the stranded ones and
+/// neighbours routed again to their own ends change, and nobody else steps aside.
+#[test]
+fn fpus_that_may_not_move_never_step_aside() {
+    let (b, p, mv, stranded) = stranded_case(4);
+    let is_stranded = |i: usize| stranded.iter().any(|st| st.fpu == i);
+    let still: Vec<bool> = (0..p.start.len()).map(is_stranded).collect();
+    let before = mv.net();
+    let mut m = mv.clone();
+    rescue(
+        &b.geometry,
+        &p.start,
+        &mut m,
+        &stranded,
+        &still,
+        MAX_SEGMENTS,
+    );
+    let after = m.net();
+    for i in (0..p.start.len()).filter(|&i| !is_stranded(i)) {
+        assert_eq!(before[i], after[i], "FPU {i} ends elsewhere");
+    }
+}
