@@ -16,6 +16,7 @@ pub mod routes;
 pub mod rules;
 pub mod safety;
 pub mod scrooge;
+mod timed;
 pub mod verify;
 pub mod waveform;
 

@@ -1,0 +1,340 @@
+//! Timed routes of one FPU against everyone else's fixed motion: the candidate routes
+//! (each arm order straight in, around the neighbours in configuration space, in two legs
+//! with a wait between), each started at every segment of the move, judged by the pair
+//! test against each neighbour's track, with every pair of placements measured once.
+
+use focal_plane::contact::Placed;
+
+use super::geometry::Geometry;
+use super::routes::{route_around, route_in_two_legs};
+use super::rules;
+use super::safety::{EPSILON_MM, Track, pair_safe_between, pair_safe_with};
+use super::waveform::{Move, Waveform, profile};
+
+/// The orders in which an FPU's arms may run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Order {
+    /// Both at once, finishing together.
+    Together,
+    /// Alpha to its target, then beta.
+    AlphaFirst,
+    /// Beta to its target, then alpha.
+    BetaFirst,
+}
+
+/// One arm order's waveform from `from` to `to`, without leading pauses.
+fn route(g: &Geometry, from: [i32; 2], to: [i32; 2], order: Order) -> Waveform {
+    let one_then_other = |first: usize| -> Waveform {
+        let mut w = Waveform::new();
+        for arm in [first, 1 - first] {
+            for x in profile(to[arm] - from[arm], &g.limits) {
+                let mut seg = [0, 0];
+                seg[arm] = x;
+                w.push(seg);
+            }
+        }
+        w
+    };
+    match order {
+        Order::Together => Move::direct(&[from], &[to], &g.limits)
+            .waveforms
+            .swap_remove(0),
+        Order::AlphaFirst => one_then_other(0),
+        Order::BetaFirst => one_then_other(1),
+    }
+}
+
+/// Which start of a route is tried first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Start {
+    /// As late as possible: waiting at the start, where there is room.
+    Latest,
+    /// As early as possible: clearing the way for a neighbour.
+    Earliest,
+}
+
+/// The routes FPU `s` may take from its start to `end`: each arm order straight there, and
+/// the shortest way around its neighbours standing at their starts and at their ends.
+fn routes(g: &Geometry, start: &[[i32; 2]], mv: &Move, s: usize, end: [i32; 2]) -> Vec<Waveform> {
+    let mut v: Vec<Waveform> = [Order::Together, Order::AlphaFirst, Order::BetaFirst]
+        .into_iter()
+        .map(|o| route(g, start[s], end, o))
+        .collect();
+    let at_start: Vec<Placed> = g.reach[s]
+        .iter()
+        .map(|&j| g.placed(j, [start[j][0] as f64, start[j][1] as f64]))
+        .collect();
+    let at_end: Vec<Placed> = g.reach[s]
+        .iter()
+        .map(|&j| {
+            let e = end_of(start[j], &mv.waveforms[j]);
+            g.placed(j, [e[0] as f64, e[1] as f64])
+        })
+        .collect();
+    // Around both at once: clear whenever each neighbour stands at its start or its end,
+    // which is most of the time. (Around either alone adds almost nothing.) A neighbour's
+    // pose that covers the FPU's own start or end is left out: it must have left before
+    // the FPU arrives, or arrive after it leaves, which the timed check judges.
+    let here = g.placed(s, [start[s][0] as f64, start[s][1] as f64]);
+    let there = g.placed(s, [end[0] as f64, end[1] as f64]);
+    let obstacles: Vec<Placed> = at_start
+        .into_iter()
+        .chain(at_end)
+        .filter(|o| {
+            g.separation(&here, o, EPSILON_MM) >= EPSILON_MM
+                && g.separation(&there, o, EPSILON_MM) >= EPSILON_MM
+        })
+        .collect();
+    if let Some(w) = route_around(g, s, start[s], end, obstacles)
+        && !v.contains(&w)
+    {
+        v.push(w);
+    }
+    v
+}
+
+/// The first clear route of FPU `s` from its start to `end`: each of its routes in turn,
+/// started first as `when` says. Without one, how often each neighbour (in the order
+/// of `g.reach[s]`) refused.
+pub fn find_route(
+    g: &Geometry,
+    start: &[[i32; 2]],
+    mv: &Move,
+    s: usize,
+    end: [i32; 2],
+    max_segments: usize,
+    when: Start,
+) -> Result<Waveform, Vec<usize>> {
+    let len = mv.segments();
+    let mut refused = vec![0; g.reach[s].len()];
+    // Every route ends resting on `end` while the neighbours rest on theirs: where one of
+    // those covers it, no route can work.
+    let on_end = g.placed(s, [end[0] as f64, end[1] as f64]);
+    for (k, &j) in g.reach[s].iter().enumerate() {
+        let e = end_of(start[j], &mv.waveforms[j]);
+        let there = g.placed(j, [e[0] as f64, e[1] as f64]);
+        if g.separation(&on_end, &there, EPSILON_MM) < EPSILON_MM {
+            refused[k] += 1;
+            return Err(refused);
+        }
+    }
+    // The neighbours' tracks, for a move of `total` segments: a route longer than the move
+    // makes it longer, everyone else waiting at the start.
+    let tracks = |total: usize| -> Vec<Track> {
+        g.reach[s]
+            .iter()
+            .map(|&j| {
+                let mut w = vec![[0, 0]; total - len];
+                w.extend_from_slice(&mv.waveforms[j]);
+                Track::new(g, j, start[j], &w)
+            })
+            .collect()
+    };
+    let mut others: (usize, Vec<Track>) = (len, tracks(len));
+    for r in routes(g, start, mv, s, end) {
+        if r.len() > max_segments {
+            continue;
+        }
+        let total = len.max(r.len());
+        if others.0 != total {
+            others = (total, tracks(total));
+        }
+        let others = &others.1;
+        let base = Track::new(g, s, start[s], &r);
+        // Whatever the delay, boundary k places the FPU at the route's boundary
+        // k − delay: each pair of placements is measured once, for all delays (and only
+        // for the neighbours asked).
+        let mut memo: Vec<Option<Memo>> = others.iter().map(|_| None).collect();
+        // The neighbour that refused the last candidate is asked first.
+        let mut ask: Vec<usize> = (0..others.len()).collect();
+        let delays = 0..=total - r.len();
+        let delays: Box<dyn Iterator<Item = usize>> = match when {
+            Start::Latest => Box::new(delays.rev()),
+            Start::Earliest => Box::new(delays),
+        };
+        for delay in delays {
+            let own = base.delayed(delay, total);
+            let safe = |k: usize, memo: &mut Option<Memo>| {
+                let other = &others[k];
+                let memo = memo.get_or_insert_with(|| Memo::new(r.len(), total));
+                pair_safe_with(g, &own, other, &mut |b: usize, need: f64| {
+                    let m = b.saturating_sub(delay).min(r.len());
+                    memo.separation(m, b, need, || (base.placed(m), other.placed(b)), g)
+                })
+            };
+            match ask.iter().position(|&k| !safe(k, &mut memo[k])) {
+                None => {
+                    let mut w: Waveform = vec![[0, 0]; total];
+                    w[delay..delay + r.len()].copy_from_slice(&r);
+                    return Ok(w);
+                }
+                Some(p) => {
+                    refused[ask[p]] += 1;
+                    ask[..=p].rotate_right(1);
+                }
+            }
+        }
+    }
+    match in_two_legs(g, start, mv, s, end, max_segments, &tracks, &mut refused) {
+        Some(w) => Ok(w),
+        None => Err(refused),
+    }
+}
+
+/// A route in two legs with a wait between them (`routes::route_in_two_legs`): the first
+/// leg as early as it is clear, the second as soon after it as it is clear and the wait
+/// between is too. Refusals are counted into `refused`.
+#[allow(clippy::too_many_arguments)]
+fn in_two_legs(
+    g: &Geometry,
+    start: &[[i32; 2]],
+    mv: &Move,
+    s: usize,
+    end: [i32; 2],
+    max_segments: usize,
+    tracks: &impl Fn(usize) -> Vec<Track>,
+    refused: &mut [usize],
+) -> Option<Waveform> {
+    let here = g.placed(s, [start[s][0] as f64, start[s][1] as f64]);
+    let pose = |j: usize, e: [i32; 2]| g.placed(j, [e[0] as f64, e[1] as f64]);
+    let early: Vec<Placed> = g.reach[s]
+        .iter()
+        .map(|&j| pose(j, start[j]))
+        .filter(|o| g.separation(&here, o, EPSILON_MM) >= EPSILON_MM)
+        .collect();
+    let late: Vec<Placed> = g.reach[s]
+        .iter()
+        .map(|&j| pose(j, end_of(start[j], &mv.waveforms[j])))
+        .collect();
+    let [w1, w2] = route_in_two_legs(g, s, start[s], end, early, late)?;
+    let (l1, l2) = (w1.len(), w2.len());
+    if l1 + l2 > max_segments {
+        return None;
+    }
+    let total = mv.segments().max(l1 + l2);
+    let others = tracks(total);
+    let wait_at = end_of(start[s], &w1);
+    // Each part judged on its own boundaries: leg 1 from the start of the move to its
+    // arrival, the wait, leg 2 from its departure to the end of the move.
+    let mut parts = [
+        Part::new(g, s, start[s], &w1, total, others.len()),
+        Part::new(g, s, wait_at, &[], total, others.len()),
+        Part::new(g, s, wait_at, &w2, total, others.len()),
+    ];
+    let leaves: Vec<bool> = (0..=total)
+        .map(|t2| {
+            t2 + l2 <= total && t2 >= l1 && parts[2].clear(g, &others, t2, t2, total, refused)
+        })
+        .collect();
+    for d1 in 0..=total - l1 - l2 {
+        let arrive = d1 + l1;
+        if !(arrive..=total - l2).any(|t| leaves[t]) {
+            break; // nor for any later first leg
+        }
+        if !parts[0].clear(g, &others, d1, 0, arrive, refused) {
+            continue;
+        }
+        // The shortest wait first (a longer one holds it); none at all only where the
+        // legs do not run into one move of one arm.
+        for t2 in (arrive..=total - l2).filter(|&t| leaves[t]) {
+            let mut w: Waveform = vec![[0, 0]; total];
+            w[d1..arrive].copy_from_slice(&w1);
+            w[t2..t2 + l2].copy_from_slice(&w2);
+            if t2 == arrive && rules::check(&w, &g.limits).is_err() {
+                continue;
+            }
+            if parts[1].clear(g, &others, arrive, arrive, t2, refused) {
+                return Some(w);
+            }
+            break;
+        }
+    }
+    None
+}
+
+/// One part of a route in legs, judged against the neighbours' tracks over a span of
+/// boundaries, whatever its start, with each pair of placements measured once.
+struct Part {
+    base: Track,
+    memo: Vec<Option<Memo>>,
+    total: usize,
+}
+
+impl Part {
+    fn new(g: &Geometry, s: usize, from: [i32; 2], w: &[[i32; 2]], total: usize, n: usize) -> Part {
+        Part {
+            base: Track::new(g, s, from, w),
+            memo: (0..n).map(|_| None).collect(),
+            total,
+        }
+    }
+
+    /// Whether the part, started at boundary `at`, keeps clear of every neighbour over
+    /// boundaries `k0..=k1`; a refusal is counted for the first neighbour in the way.
+    fn clear(
+        &mut self,
+        g: &Geometry,
+        others: &[Track],
+        at: usize,
+        k0: usize,
+        k1: usize,
+        refused: &mut [usize],
+    ) -> bool {
+        let len = self.base.segments();
+        let own = self.base.delayed(at, self.total);
+        for (k, other) in others.iter().enumerate() {
+            let base = &self.base;
+            let memo = self.memo[k].get_or_insert_with(|| Memo::new(len, self.total));
+            let ok = pair_safe_between(g, &own, other, k0, k1, &mut |b: usize, need: f64| {
+                let m = b.saturating_sub(at).min(len);
+                memo.separation(m, b, need, || (base.placed(m), other.placed(b)), g)
+            });
+            if !ok {
+                refused[k] += 1;
+                return false;
+            }
+        }
+        true
+    }
+}
+
+/// Separations of one FPU's route placements (by route boundary) from one neighbour's
+/// (by move boundary), each measured once and kept with the `need` it was measured for.
+struct Memo {
+    width: usize,
+    seen: Vec<(f64, f64)>,
+}
+
+impl Memo {
+    fn new(route: usize, total: usize) -> Memo {
+        Memo {
+            width: total + 1,
+            seen: vec![(f64::NAN, 0.0); (route + 1) * (total + 1)],
+        }
+    }
+
+    /// The separation at route boundary `m` and move boundary `k`: exact below `need`.
+    fn separation<'a>(
+        &mut self,
+        m: usize,
+        k: usize,
+        need: f64,
+        placed: impl FnOnce() -> (&'a Placed, &'a Placed),
+        g: &Geometry,
+    ) -> f64 {
+        let slot = &mut self.seen[m * self.width + k.min(self.width - 1)];
+        let (d, asked) = *slot;
+        // Known: exact when it was below what was asked, else at least that.
+        if !d.is_nan() && (d < asked || d >= need) {
+            return d;
+        }
+        let (a, b) = placed();
+        let d = g.separation(a, b, need);
+        *slot = (d, need);
+        d
+    }
+}
+
+pub fn end_of(at: [i32; 2], steps: &[[i32; 2]]) -> [i32; 2] {
+    steps.iter().fold(at, |p, s| [p[0] + s[0], p[1] + s[1]])
+}
