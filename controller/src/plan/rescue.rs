@@ -270,11 +270,12 @@ fn detour(
 }
 
 /// Poses a neighbour standing at `at` may step aside to: its alpha arm turned by 30°, 60°
-/// or 90° either way, or its beta arm by 45° either way, within its travel.
+/// or 90° either way, its beta arm by 45° or 90° either way, or its alpha arm by 120°,
+/// within its travel. (Further turns rescued more on the generated sets, none fewer.)
 fn asides(g: &Geometry, j: usize, at: [i32; 2]) -> Vec<[i32; 2]> {
     let t = g.travel[j];
     let per = [ALPHA_STEPS_PER_DEGREE, BETA_STEPS_PER_DEGREE];
-    let turns: [(usize, f64); 8] = [
+    let turns: [(usize, f64); 11] = [
         (0, 30.0),
         (0, -30.0),
         (0, 60.0),
@@ -283,6 +284,9 @@ fn asides(g: &Geometry, j: usize, at: [i32; 2]) -> Vec<[i32; 2]> {
         (0, -90.0),
         (1, 45.0),
         (1, -45.0),
+        (1, 90.0),
+        (1, -90.0),
+        (0, 120.0),
     ];
     let mut v: Vec<[i32; 2]> = Vec::new();
     for (arm, deg) in turns {
