@@ -130,11 +130,7 @@ pub fn pair_safe_with(
     b: &Track,
     sep: &mut impl FnMut(usize, f64) -> f64,
 ) -> bool {
-    let h = a.segments().max(b.segments());
-    if h == 0 {
-        return true;
-    }
-    interval_safe(g, a, b, 0, h, sep)
+    pair_safe_between(g, a, b, 0, a.segments().max(b.segments()), sep)
 }
 
 /// [`pair_safe_with`] over boundaries `k0..=k1` only: for motions judged piece by piece.

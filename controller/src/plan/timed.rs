@@ -60,30 +60,15 @@ fn routes(g: &Geometry, start: &[[i32; 2]], mv: &Move, s: usize, end: [i32; 2]) 
         .into_iter()
         .map(|o| route(g, start[s], end, o))
         .collect();
-    let at_start: Vec<Placed> = g.reach[s]
-        .iter()
-        .map(|&j| g.placed(j, [start[j][0] as f64, start[j][1] as f64]))
-        .collect();
-    let at_end: Vec<Placed> = g.reach[s]
-        .iter()
-        .map(|&j| {
-            let e = end_of(start[j], &mv.waveforms[j]);
-            g.placed(j, [e[0] as f64, e[1] as f64])
-        })
-        .collect();
     // Around both at once: clear whenever each neighbour stands at its start or its end,
     // which is most of the time. (Around either alone adds almost nothing.) A neighbour's
     // pose that covers the FPU's own start or end is left out: it must have left before
     // the FPU arrives, or arrive after it leaves, which the timed check judges.
-    let here = g.placed(s, [start[s][0] as f64, start[s][1] as f64]);
-    let there = g.placed(s, [end[0] as f64, end[1] as f64]);
-    let obstacles: Vec<Placed> = at_start
+    let (here, there) = (pose(g, s, start[s]), pose(g, s, end));
+    let obstacles: Vec<Placed> = standing(g, start, mv, s, false)
         .into_iter()
-        .chain(at_end)
-        .filter(|o| {
-            g.separation(&here, o, EPSILON_MM) >= EPSILON_MM
-                && g.separation(&there, o, EPSILON_MM) >= EPSILON_MM
-        })
+        .chain(standing(g, start, mv, s, true))
+        .filter(|o| apart(g, &here, o) && apart(g, &there, o))
         .collect();
     if let Some(w) = route_around(g, s, start[s], end, obstacles)
         && !v.contains(&w)
@@ -91,6 +76,32 @@ fn routes(g: &Geometry, start: &[[i32; 2]], mv: &Move, s: usize, end: [i32; 2]) 
         v.push(w);
     }
     v
+}
+
+/// FPU `i` placed at step counts `at`.
+fn pose(g: &Geometry, i: usize, at: [i32; 2]) -> Placed {
+    g.placed(i, [at[0] as f64, at[1] as f64])
+}
+
+/// FPU `s`'s neighbours (in the order of `g.reach[s]`) where they stand before `mv`, or
+/// after it.
+fn standing(g: &Geometry, start: &[[i32; 2]], mv: &Move, s: usize, after: bool) -> Vec<Placed> {
+    g.reach[s]
+        .iter()
+        .map(|&j| {
+            let at = if after {
+                end_of(start[j], &mv.waveforms[j])
+            } else {
+                start[j]
+            };
+            pose(g, j, at)
+        })
+        .collect()
+}
+
+/// Whether two placed FPUs are apart (by more than the rounding margin).
+fn apart(g: &Geometry, a: &Placed, b: &Placed) -> bool {
+    g.separation(a, b, EPSILON_MM) >= EPSILON_MM
 }
 
 /// The first clear route of FPU `s` from its start to `end`: each of its routes in turn,
@@ -109,11 +120,9 @@ pub fn find_route(
     let mut refused = vec![0; g.reach[s].len()];
     // Every route ends resting on `end` while the neighbours rest on theirs: where one of
     // those covers it, no route can work.
-    let on_end = g.placed(s, [end[0] as f64, end[1] as f64]);
-    for (k, &j) in g.reach[s].iter().enumerate() {
-        let e = end_of(start[j], &mv.waveforms[j]);
-        let there = g.placed(j, [e[0] as f64, e[1] as f64]);
-        if g.separation(&on_end, &there, EPSILON_MM) < EPSILON_MM {
+    let on_end = pose(g, s, end);
+    for (k, there) in standing(g, start, mv, s, true).iter().enumerate() {
+        if !apart(g, &on_end, there) {
             refused[k] += 1;
             return Err(refused);
         }
@@ -195,17 +204,12 @@ fn in_two_legs(
     tracks: &impl Fn(usize) -> Vec<Track>,
     refused: &mut [usize],
 ) -> Option<Waveform> {
-    let here = g.placed(s, [start[s][0] as f64, start[s][1] as f64]);
-    let pose = |j: usize, e: [i32; 2]| g.placed(j, [e[0] as f64, e[1] as f64]);
-    let early: Vec<Placed> = g.reach[s]
-        .iter()
-        .map(|&j| pose(j, start[j]))
-        .filter(|o| g.separation(&here, o, EPSILON_MM) >= EPSILON_MM)
+    let here = pose(g, s, start[s]);
+    let early: Vec<Placed> = standing(g, start, mv, s, false)
+        .into_iter()
+        .filter(|o| apart(g, &here, o))
         .collect();
-    let late: Vec<Placed> = g.reach[s]
-        .iter()
-        .map(|&j| pose(j, end_of(start[j], &mv.waveforms[j])))
-        .collect();
+    let late = standing(g, start, mv, s, true);
     let [w1, w2] = route_in_two_legs(g, s, start[s], end, early, late)?;
     let (l1, l2) = (w1.len(), w2.len());
     if l1 + l2 > max_segments {
