@@ -61,26 +61,12 @@ pub fn parse_threshold_ms(s: &str) -> Result<f64, String> {
     number_in(float(s)?, 0.0, MAX_THRESHOLD_MS, true).map_err(|e| format!("{e} ms"))
 }
 
-/// clap parser for a number of runs.
-pub fn parse_runs(s: &str) -> Result<usize, String> {
+/// A count from 1 to `max`.
+fn count_in(s: &str, max: usize) -> Result<usize, String> {
     let n: usize = s
         .trim()
         .parse()
         .map_err(|_| format!("`{s}` is not a count"))?;
-    if (1..=MAX_RUNS).contains(&n) {
-        Ok(n)
-    } else {
-        Err(format!("{n} is outside 1..={MAX_RUNS}"))
-    }
-}
-
-/// clap parser for a number of FPUs given to the driver.
-pub fn parse_fpus(s: &str) -> Result<usize, String> {
-    let n: usize = s
-        .trim()
-        .parse()
-        .map_err(|_| format!("`{s}` is not a count"))?;
-    let max = focal_plane::canmap::MAX_FPUS;
     if (1..=max).contains(&n) {
         Ok(n)
     } else {
@@ -88,20 +74,22 @@ pub fn parse_fpus(s: &str) -> Result<usize, String> {
     }
 }
 
+/// clap parser for a number of runs.
+pub fn parse_runs(s: &str) -> Result<usize, String> {
+    count_in(s, MAX_RUNS)
+}
+
+/// clap parser for a number of FPUs given to the driver.
+pub fn parse_fpus(s: &str) -> Result<usize, String> {
+    count_in(s, focal_plane::canmap::MAX_FPUS)
+}
+
 /// Most health-log entries kept per FPU.
 pub const MAX_KEEP: usize = 1_000_000;
 
 /// clap parser for a health-log retention (entries per FPU).
 pub fn parse_keep(s: &str) -> Result<usize, String> {
-    let n: usize = s
-        .trim()
-        .parse()
-        .map_err(|_| format!("`{s}` is not a count"))?;
-    if (1..=MAX_KEEP).contains(&n) {
-        Ok(n)
-    } else {
-        Err(format!("{n} is outside 1..={MAX_KEEP}"))
-    }
+    count_in(s, MAX_KEEP)
 }
 
 /// clap parser for a trigger line to break: gateway 1 or 2 (gateway 0 drives the lines).
