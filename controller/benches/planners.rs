@@ -3,7 +3,8 @@
 //! table row per set and planner (`cargo bench -p controller --bench planners`;
 //! `-- --quick` for fields 1–3 and one generated set of each kind; `-- --planner dnf` or
 //! `-- --planner scrooge` for one planner only; `-- --fields-only` for the nine real
-//! fields alone).
+//! fields alone; `-- --only TEXT` for the rows whose name contains TEXT, e.g.
+//! `--only "XSWITCH 10″ seed 1"`).
 //!
 //! Reached % counts FPUs on target among those the conflict check left a target; pairs
 //! counts XSWITCH pairs with both fibres on target among all pairs of the set, then among
@@ -33,6 +34,9 @@ fn bench(layout: Layout) -> Bench {
 }
 
 fn row(name: &str, b: &Bench, set: &TargetSet, planner: &str, before: Option<(f64, f64)>) {
+    if !wanted(name) {
+        return;
+    }
     let problem = b.problem(set);
     let assigned = set.targets.len();
     let rejected = problem
@@ -116,6 +120,15 @@ fn header() {
 
 fn read_layout(p: &Path) -> Layout {
     Layout::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// Whether a row is run: `--only TEXT` runs the rows whose name contains TEXT.
+fn wanted(name: &str) -> bool {
+    let args: Vec<String> = std::env::args().collect();
+    match args.iter().position(|a| a == "--only") {
+        Some(k) => args.get(k + 1).is_some_and(|t| name.contains(t.as_str())),
+        None => true,
+    }
 }
 
 /// The planners to run (`--planner NAME`, default both).
