@@ -182,19 +182,36 @@ pub fn clearance_above(zs: &ZoneSet, a: &Placed, b: &Placed, need: f64) -> f64 {
             break;
         }
         let (fa, fb) = (a.frame(za.frame), b.frame(zb.frame));
+        let place = |f: &FramePose, (p, q, r): (Point, Point, f64)| (f.apply(p), f.apply(q), r);
+        let (oa, ob) = (place(fa, za.outer), place(fb, zb.outer));
         if need.is_finite() {
-            let ((p0, p1, ra), (q0, q1, rb)) = (za.outer, zb.outer);
-            let outer =
-                segment_distance(fa.apply(p0), fa.apply(p1), fb.apply(q0), fb.apply(q1)) - ra - rb;
+            let outer = capsule_distance(oa, ob);
             if outer >= need {
                 best = best.min(outer);
                 continue;
             }
         }
+        // Each capsule against the other zone's outer capsule, which contains all of that
+        // zone's: no pair can come nearer than either of its two bounds, so a pair with a
+        // bound at or above the best so far is skipped (the minimum stays the same).
         let (wa, wb) = (world(fa, za), world(fb, zb));
-        for &(p0, p1, ra) in &wa[..za.capsules.len()] {
-            for &(q0, q1, rb) in &wb[..zb.capsules.len()] {
-                best = best.min(segment_distance(p0, p1, q0, q1) - ra - rb);
+        let (wa, wb) = (&wa[..za.capsules.len()], &wb[..zb.capsules.len()]);
+        let mut la = [0.0; MAX_CAPSULES];
+        let mut lb = [0.0; MAX_CAPSULES];
+        for (l, &c) in la.iter_mut().zip(wa) {
+            *l = capsule_distance(c, ob);
+        }
+        for (l, &c) in lb.iter_mut().zip(wb) {
+            *l = capsule_distance(c, oa);
+        }
+        for (&ca, &lower_a) in wa.iter().zip(&la) {
+            if lower_a >= best {
+                continue;
+            }
+            for (&cb, &lower_b) in wb.iter().zip(&lb) {
+                if lower_b < best {
+                    best = best.min(capsule_distance(ca, cb));
+                }
             }
         }
     }
@@ -217,6 +234,12 @@ pub fn beta_clearance_margin(zs: &ZoneSet) -> f64 {
         .filter(|(a, b)| a.frame == Frame::Beta && b.frame == Frame::Beta)
         .map(|(a, b)| a.slack + b.slack)
         .fold(0.0, f64::max)
+}
+
+/// Signed distance between two capsules (segment ends and radius): negative when they
+/// overlap.
+fn capsule_distance((p0, p1, ra): (Point, Point, f64), (q0, q1, rb): (Point, Point, f64)) -> f64 {
+    segment_distance(p0, p1, q0, q1) - ra - rb
 }
 
 /// Distance between segments p0–p1 and q0–q1.
