@@ -167,11 +167,8 @@ pub fn run<P: Policy>(
                     agents,
                     segment: k,
                 };
-                (0..agents.len())
-                    .into_par_iter()
-                    .with_min_len(64)
-                    .map(|i| policy.urgent(&view, i))
-                    .collect()
+                // Too little work per agent to be worth waking the thread pool.
+                (0..agents.len()).map(|i| policy.urgent(&view, i)).collect()
             };
             // Urgent agents first; whoever stands in an urgent agent's way evades.
             for pass in [true, false] {
@@ -238,13 +235,14 @@ fn decide_colour<P: Policy>(
         agents,
         segment: k,
     };
-    // Most of a move, few FPUs of a colour have anything to decide: waking the thread pool
-    // for them costs more than deciding them here (the results are the same either way).
+    // Most of a move, few FPUs of a colour have anything to decide (settled, or replaying
+    // a script with nothing to check): waking the thread pool for them costs more than
+    // deciding them here (the results are the same either way).
     let busy = colour
         .iter()
         .filter(|&&i| {
             let a = &view.agents[i];
-            !a.fixed && (!a.settled() || a.evade_until > k)
+            !a.fixed && (!a.settled() || a.evade_until > k) && !replays_unchanged(&view, i)
         })
         .count();
     let decisions: Vec<Decision> = if busy < SERIAL_BELOW {
@@ -284,6 +282,17 @@ fn decide_colour<P: Policy>(
             }
         }
     }
+}
+
+/// Whether agent `i` replays its script with every neighbour doing as in the script's run
+/// (nothing to check: cheap to decide).
+fn replays_unchanged(view: &View<'_>, i: usize) -> bool {
+    let a = &view.agents[i];
+    a.script.is_some()
+        && a.faithful
+        && view.geometry.reach[i]
+            .iter()
+            .all(|&j| view.agents[j].faithful)
 }
 
 struct Decision {
@@ -340,7 +349,7 @@ fn decide<P: Policy>(
     };
     let mut unscripted = false;
     if let Some(c) = a.script.as_ref().and_then(|s| s.get(view.segment)) {
-        let unchanged = a.faithful && g.reach[i].iter().all(|&j| view.agents[j].faithful);
+        let unchanged = replays_unchanged(view, i);
         if unchanged {
             let motion = (*c != default).then(|| {
                 let future = future_of(&g.ladder, c);
