@@ -200,3 +200,81 @@ fn fpus_that_may_not_move_never_step_aside() {
         assert_eq!(before[i], after[i], "FPU {i} ends elsewhere");
     }
 }
+
+/// A neighbour that sweeps across an FPU's target until the very end of the move leaves
+/// it only one way in: after the neighbour has passed. The move grows at its end (within
+/// the 255 segments the real driver can upload), the others resting on their ends, and
+/// the whole still verifies.
+#[test]
+fn an_fpu_goes_in_after_the_rest_where_the_move_grows_at_its_end() {
+    let b = real();
+    let set = TargetSet::read(&data().join("fields/field_1.txt"), &b.layout).unwrap();
+    let p = b.problem(&set);
+    let g = &b.geometry;
+    let end = p.end();
+    let (mut tried, mut grown) = (0, 0);
+    for s in (0..g.len()).step_by(10) {
+        let Some(to) = target_steps(&p, s) else {
+            continue;
+        };
+        for &j in &g.reach[s] {
+            if target_steps(&p, j).is_none() {
+                continue;
+            }
+            // Everyone else stands on their ends; j runs straight from its start to its
+            // end over the whole move, FPU s waits at its start.
+            let mut start = end.clone();
+            start[s] = p.start[s];
+            start[j] = p.start[j];
+            let sweep = Move::direct(&[start[j]], &[end[j]], &g.limits)
+                .waveforms
+                .remove(0);
+            let len = sweep.len();
+            let mut mv = Move {
+                waveforms: vec![vec![[0, 0]; len]; g.len()],
+            };
+            mv.waveforms[j] = sweep.clone();
+            if !b.verifier.verify(&start, &mv).collisions.is_empty() {
+                continue; // j's own way is not clear
+            }
+            // Only where s on its target stands in j's way: then s cannot go first.
+            let mut on_target = start.clone();
+            on_target[s] = to;
+            if b.verifier.verify(&on_target, &mv).collisions.is_empty() {
+                continue;
+            }
+            tried += 1;
+            let stranded = [Stranded {
+                fpu: s,
+                ends: vec![to],
+            }];
+            let rescued = rescue(g, &start, &mut mv, &stranded, &movable(&p), MAX_SEGMENTS);
+            if rescued.is_empty() {
+                continue;
+            }
+            assert_eq!(rescued, vec![(s, to)]);
+            assert!(mv.segments() <= MAX_SEGMENTS, "{} segments", mv.segments());
+            let report = b.verifier.verify(&start, &mv);
+            assert!(
+                report.collisions.is_empty(),
+                "FPU {s} after {j}: {report:?}"
+            );
+            assert_eq!(mv.net()[s], [to[0] - start[s][0], to[1] - start[s][1]]);
+            // Grown at its end: j's motion unshifted, resting after it, and s in last.
+            if mv.segments() > len && mv.waveforms[j][..len] == sweep[..] {
+                grown += 1;
+                assert!(mv.waveforms[j][len..].iter().all(|x| *x == [0, 0]));
+                assert!(mv.waveforms[s][len..].iter().any(|x| *x != [0, 0]));
+            }
+        }
+    }
+    // (18 such pairs, 4 of them grown, when this was written.)
+    assert!(
+        tried >= 12,
+        "only {tried} pairs where the FPU must go in last"
+    );
+    assert!(
+        grown >= 2,
+        "only {grown} moves grew at their end in {tried} pairs"
+    );
+}

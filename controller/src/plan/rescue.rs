@@ -13,8 +13,8 @@ use focal_plane::kinematics::{ALPHA_STEPS_PER_DEGREE, BETA_STEPS_PER_DEGREE};
 use rayon::prelude::*;
 
 use super::geometry::Geometry;
-use super::timed::{Start, end_of, find_route};
-use super::waveform::{Move, Waveform};
+use super::timed::{Routed, Start, end_of, find_route};
+use super::waveform::Move;
 
 /// An FPU left short of its target: where it may end (step counts of its target, in order
 /// of preference: one per beta parity it may use).
@@ -58,6 +58,7 @@ pub fn rescue(
             .collect();
         // Searched side by side against the move as it stands; taken in order, and
         // searched again where an earlier one of this pass has moved a neighbour.
+        let searched_len = mv.segments();
         let found: Vec<Found> = tries
             .par_iter()
             .map(|st| search(g, start, mv, st, max_segments))
@@ -68,7 +69,8 @@ pub fn rescue(
             if done[s] {
                 continue; // rescued with a neighbour's detour
             }
-            let stale = g.reach[s].iter().any(|&j| now[j]);
+            // Stale where a neighbour has moved since, or the move has grown.
+            let stale = g.reach[s].iter().any(|&j| now[j]) || mv.segments() != searched_len;
             let f = if stale {
                 search(g, start, mv, st, max_segments)
             } else {
@@ -108,7 +110,7 @@ pub fn rescue(
 }
 
 /// A route and the end it reaches, or how often each neighbour refused.
-type Found = Result<(Waveform, [i32; 2]), Vec<usize>>;
+type Found = Result<(Routed, [i32; 2]), Vec<usize>>;
 
 /// The first clear route of FPU `st.fpu` to one of its ends.
 fn search(
@@ -299,9 +301,15 @@ fn asides(g: &Geometry, j: usize, at: [i32; 2]) -> Vec<[i32; 2]> {
     v
 }
 
-/// Sets FPU `s`'s waveform to `w`, growing the move by leading pauses if `w` is longer.
-fn place(mv: &mut Move, s: usize, w: Waveform) {
-    if w.len() > mv.segments() {
+/// Sets FPU `s`'s waveform to the route's, padding everyone else as the route says (at
+/// the start, where the route is longer than the move; or at the end).
+fn place(mv: &mut Move, s: usize, r: Routed) {
+    let w = r.waveform;
+    if r.trail > 0 {
+        for wf in &mut mv.waveforms {
+            wf.extend(std::iter::repeat_n([0, 0], r.trail));
+        }
+    } else if w.len() > mv.segments() {
         let extra = w.len() - mv.segments();
         for wf in &mut mv.waveforms {
             wf.splice(0..0, std::iter::repeat_n([0, 0], extra));

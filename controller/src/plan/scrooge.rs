@@ -20,7 +20,9 @@
 //! deadlocked group — the one with the most deadlocked neighbours, so that as many as
 //! possible stay on target; whatever is still deadlocked after the last round is dropped
 //! and handed to the rescue (`rescue`), which searches each one a timed route of its own
-//! against everyone else's finished plan.
+//! against everyone else's finished plan. The main plan leaves the last
+//! [`ScroogeOptions::rescue_reserve`] segments of the longest move free, so that the rescue
+//! can let an FPU go in after everyone else has arrived, in time the move grows into.
 //! Every random draw is a function of (seed, round, segment, FPU), so plans are reproducible
 //! and independent of the number of threads.
 
@@ -50,6 +52,9 @@ pub struct ScroogeOptions {
     pub rounds: usize,
     /// Longest move (segments).
     pub max_segments: usize,
+    /// Segments of the longest move kept free of the main plan: the rescue may use them
+    /// at the end, for stranded FPUs that can only go in after everyone else.
+    pub rescue_reserve: usize,
     /// An FPU refused this many segments in a row evades…
     pub evade_after: u32,
     /// …for this many segments plus a random share of as many again.
@@ -66,6 +71,7 @@ impl Default for ScroogeOptions {
             seed: 1,
             rounds: 5,
             max_segments: super::waveform::MAX_SEGMENTS,
+            rescue_reserve: 20,
             evade_after: 4,
             evade_for: 9,
             urgency_slack: 30,
@@ -222,15 +228,16 @@ pub fn plan(
                 }
             })
             .collect();
+        let engine_segments = options.max_segments.saturating_sub(options.rescue_reserve);
         let policy = Scrooge {
-            max_segments: options.max_segments,
+            max_segments: engine_segments,
             slack: options.urgency_slack,
             markov: options.markov,
             seed: options.seed.wrapping_add(round as u64),
         };
         let run = RunOptions {
-            max_segments: options.max_segments,
-            brake_from: options.max_segments,
+            max_segments: engine_segments,
+            brake_from: engine_segments,
             patience: 24,
             evade_after: options.evade_after,
             evade_for: options.evade_for,

@@ -1,7 +1,8 @@
 //! Timed routes of one FPU against everyone else's fixed motion: the candidate routes
 //! (each arm order straight in, around the neighbours in configuration space, in two legs
-//! with a wait between), each started at every segment of the move, judged by the pair
-//! test against each neighbour's track, with every pair of placements measured once.
+//! with a wait between), each started at every segment of the move — or later, after the
+//! rest of the move, which then grows at its end — judged by the pair test against each
+//! neighbour's track, with every pair of placements measured once.
 
 use focal_plane::contact::Placed;
 
@@ -115,7 +116,7 @@ pub fn find_route(
     end: [i32; 2],
     max_segments: usize,
     when: Start,
-) -> Result<Waveform, Vec<usize>> {
+) -> Result<Routed, Vec<usize>> {
     let len = mv.segments();
     let mut refused = vec![0; g.reach[s].len()];
     // Every route ends resting on `end` while the neighbours rest on theirs: where one of
@@ -175,7 +176,7 @@ pub fn find_route(
                 None => {
                     let mut w: Waveform = vec![[0, 0]; total];
                     w[delay..delay + r.len()].copy_from_slice(&r);
-                    return Ok(w);
+                    return Ok(Routed::leading(w));
                 }
                 Some(p) => {
                     refused[ask[p]] += 1;
@@ -184,10 +185,91 @@ pub fn find_route(
             }
         }
     }
-    match in_two_legs(g, start, mv, s, end, max_segments, &tracks, &mut refused) {
-        Some(w) => Ok(w),
+    if let Some(w) = in_two_legs(g, start, mv, s, end, max_segments, &tracks, &mut refused) {
+        return Ok(Routed::leading(w));
+    }
+    match after_the_rest(
+        g,
+        start,
+        mv,
+        s,
+        end,
+        max_segments,
+        &tracks(len),
+        &mut refused,
+    ) {
+        Some(r) => Ok(r),
         None => Err(refused),
     }
+}
+
+/// A timed route, and how the rest of the move is padded to its length: where the route
+/// is longer, the others wait at their starts, unless they rest `trail` segments at their
+/// ends.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Routed {
+    /// The FPU's waveform over the whole, possibly longer, move.
+    pub waveform: Waveform,
+    /// Segments added at the end, where the others rest.
+    pub trail: usize,
+}
+
+impl Routed {
+    /// A waveform the others are padded to at the start.
+    fn leading(waveform: Waveform) -> Routed {
+        Routed { waveform, trail: 0 }
+    }
+}
+
+/// A route that finishes after the rest of the move has: the move grows at its end (up to
+/// `max_segments`), where everyone else rests on their ends, and the route starts as late
+/// as it can, so that it overlaps the others' motion as little as it must. Only starts the
+/// move's own length does not allow are tried.
+#[allow(clippy::too_many_arguments)]
+fn after_the_rest(
+    g: &Geometry,
+    start: &[[i32; 2]],
+    mv: &Move,
+    s: usize,
+    end: [i32; 2],
+    max_segments: usize,
+    others: &[Track],
+    refused: &mut [usize],
+) -> Option<Routed> {
+    let len = mv.segments();
+    for r in routes(g, start, mv, s, end) {
+        let total = (len + r.len()).min(max_segments);
+        if r.len() > total || total <= len {
+            continue;
+        }
+        let base = Track::new(g, s, start[s], &r);
+        let mut memo: Vec<Option<Memo>> = others.iter().map(|_| None).collect();
+        // Starts the move's own length allows were tried already.
+        let first_new = (len + 1).saturating_sub(r.len());
+        for delay in (first_new..=total - r.len()).rev() {
+            let own = base.delayed(delay, total);
+            let blocked = (0..others.len()).find(|&k| {
+                let other = &others[k];
+                let memo = memo[k].get_or_insert_with(|| Memo::new(r.len(), total));
+                !pair_safe_with(g, &own, other, &mut |b: usize, need: f64| {
+                    let m = b.saturating_sub(delay).min(r.len());
+                    memo.separation(m, b, need, || (base.placed(m), other.placed(b)), g)
+                })
+            });
+            match blocked {
+                None => {
+                    let mut w: Waveform = vec![[0, 0]; total];
+                    w[delay..delay + r.len()].copy_from_slice(&r);
+                    return Some(Routed {
+                        waveform: w,
+                        trail: total - len,
+                    });
+                }
+                Some(k) => refused[k] += 1,
+            }
+        }
+    }
+    None
 }
 
 /// A route in two legs with a wait between them (`routes::route_in_two_legs`): the first
