@@ -141,7 +141,8 @@ pub fn find_route(
             .collect()
     };
     let mut others: (usize, Vec<Track>) = (len, tracks(len));
-    for r in routes(g, start, mv, s, end) {
+    let candidates = routes(g, start, mv, s, end);
+    for r in candidates.iter().cloned() {
         if r.len() > max_segments {
             continue;
         }
@@ -188,14 +189,19 @@ pub fn find_route(
     if let Some(w) = in_two_legs(g, start, mv, s, end, max_segments, &tracks, &mut refused) {
         return Ok(Routed::leading(w));
     }
+    let others = if others.0 == len {
+        others.1
+    } else {
+        tracks(len)
+    };
     match after_the_rest(
         g,
         start,
         mv,
         s,
-        end,
+        &candidates,
         max_segments,
-        &tracks(len),
+        &others,
         &mut refused,
     ) {
         Some(r) => Ok(r),
@@ -231,24 +237,26 @@ fn after_the_rest(
     start: &[[i32; 2]],
     mv: &Move,
     s: usize,
-    end: [i32; 2],
+    candidates: &[Waveform],
     max_segments: usize,
     others: &[Track],
     refused: &mut [usize],
 ) -> Option<Routed> {
     let len = mv.segments();
-    for r in routes(g, start, mv, s, end) {
+    for r in candidates {
         let total = (len + r.len()).min(max_segments);
         if r.len() > total || total <= len {
             continue;
         }
-        let base = Track::new(g, s, start[s], &r);
+        let base = Track::new(g, s, start[s], r);
         let mut memo: Vec<Option<Memo>> = others.iter().map(|_| None).collect();
         // Starts the move's own length allows were tried already.
         let first_new = (len + 1).saturating_sub(r.len());
+        // The neighbour that refused the last start is asked first.
+        let mut ask: Vec<usize> = (0..others.len()).collect();
         for delay in (first_new..=total - r.len()).rev() {
             let own = base.delayed(delay, total);
-            let blocked = (0..others.len()).find(|&k| {
+            let blocked = ask.iter().position(|&k| {
                 let other = &others[k];
                 let memo = memo[k].get_or_insert_with(|| Memo::new(r.len(), total));
                 !pair_safe_with(g, &own, other, &mut |b: usize, need: f64| {
@@ -259,13 +267,16 @@ fn after_the_rest(
             match blocked {
                 None => {
                     let mut w: Waveform = vec![[0, 0]; total];
-                    w[delay..delay + r.len()].copy_from_slice(&r);
+                    w[delay..delay + r.len()].copy_from_slice(r);
                     return Some(Routed {
                         waveform: w,
                         trail: total - len,
                     });
                 }
-                Some(k) => refused[k] += 1,
+                Some(p) => {
+                    refused[ask[p]] += 1;
+                    ask[..=p].rotate_right(1);
+                }
             }
         }
     }
