@@ -142,7 +142,7 @@ pub fn find_route(
     };
     let mut others: (usize, Vec<Track>) = (len, tracks(len));
     let candidates = routes(g, start, mv, s, end);
-    for r in candidates.iter().cloned() {
+    for r in &candidates {
         if r.len() > max_segments {
             continue;
         }
@@ -151,7 +151,7 @@ pub fn find_route(
             others = (total, tracks(total));
         }
         let others = &others.1;
-        let base = Track::new(g, s, start[s], &r);
+        let base = Track::new(g, s, start[s], r);
         // Whatever the delay, boundary k places the FPU at the route's boundary
         // k − delay: each pair of placements is measured once, for all delays (and only
         // for the neighbours asked).
@@ -176,7 +176,7 @@ pub fn find_route(
             match ask.iter().position(|&k| !safe(k, &mut memo[k])) {
                 None => {
                     let mut w: Waveform = vec![[0, 0]; total];
-                    w[delay..delay + r.len()].copy_from_slice(&r);
+                    w[delay..delay + r.len()].copy_from_slice(r);
                     return Ok(Routed::leading(w));
                 }
                 Some(p) => {
