@@ -2,6 +2,7 @@
 
 use fpu_firmware::Ticks;
 
+use crate::capture::FrameSink;
 use crate::faults::{Fault, Trigger};
 
 /// A grid the server can drive: the in-process model ([`crate::Grid`], virtual time kept in
@@ -25,6 +26,20 @@ pub trait Backend {
     fn schedule_fault(&mut self, trigger: Trigger, fault: Fault);
     /// Gateways whose TCP connection a fault asked to drop since the last call.
     fn take_disconnects(&mut self) -> Vec<usize>;
+    /// Buses (global), hence capture interfaces.
+    fn buses(&self) -> usize {
+        self.gateways() * focal_plane::canmap::BUSES_PER_GATEWAY
+    }
+    /// Sends every frame on every bus to `sink` from now on; the backend hands it back
+    /// when asked, or `Err` if it cannot capture.
+    fn set_capture(&mut self, sink: Box<dyn FrameSink>) -> Result<(), String> {
+        drop(sink);
+        Err("this CAN backend cannot capture frames (the in-process one can)".into())
+    }
+    /// Takes the capture sink back (to finish its file).
+    fn take_capture(&mut self) -> Option<Box<dyn FrameSink>> {
+        None
+    }
 }
 
 impl Backend for crate::Grid {
@@ -49,6 +64,13 @@ impl Backend for crate::Grid {
     }
     fn take_disconnects(&mut self) -> Vec<usize> {
         std::mem::take(&mut self.disconnects)
+    }
+    fn set_capture(&mut self, sink: Box<dyn FrameSink>) -> Result<(), String> {
+        self.capture = Some(sink);
+        Ok(())
+    }
+    fn take_capture(&mut self) -> Option<Box<dyn FrameSink>> {
+        self.capture.take()
     }
 }
 
@@ -77,5 +99,11 @@ impl<B: Backend> Backend for std::sync::Arc<std::sync::Mutex<B>> {
     }
     fn take_disconnects(&mut self) -> Vec<usize> {
         self.lock().expect("grid lock").take_disconnects()
+    }
+    fn set_capture(&mut self, sink: Box<dyn FrameSink>) -> Result<(), String> {
+        self.lock().expect("grid lock").set_capture(sink)
+    }
+    fn take_capture(&mut self) -> Option<Box<dyn FrameSink>> {
+        self.lock().expect("grid lock").take_capture()
     }
 }

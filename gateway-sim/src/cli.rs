@@ -43,6 +43,9 @@ pub struct Args {
     /// Log level (error, warn, info, debug, trace).
     #[arg(long, default_value = "info")]
     pub log_level: tracing::Level,
+    /// Captures of every CAN frame (written out when the simulator stops with Ctrl-C).
+    #[command(flatten)]
+    pub capture: crate::capture::CaptureArgs,
 }
 
 /// Logs to standard error at `level`.
@@ -74,7 +77,13 @@ pub async fn run(args: Args) -> Result<(), String> {
         Some(path) => {
             let script = std::fs::read_to_string(path)
                 .map_err(|e| e.to_string())
-                .and_then(|t| crate::parse_script(&t).map_err(|e| e.to_string()));
+                .and_then(|t| {
+                    let grid = crate::ScriptGrid::of(
+                        &layout,
+                        crate::grid::gateway_count(layout.units.len(), &config),
+                    );
+                    crate::parse_script_for(&t, &grid).map_err(|e| e.to_string())
+                });
             match script {
                 Ok(f) => {
                     println!(
@@ -114,6 +123,11 @@ async fn serve_grid<B: Backend>(
     for (trigger, fault) in faults {
         grid.schedule_fault(trigger, fault);
     }
+    // Real time: frames carry the wall clock (the grid's clock starts at 0 with serving).
+    let epoch = crate::capture::wall_epoch_ns().saturating_sub(grid.now() * 100);
+    if let Some(sink) = args.capture.open(grid.buses(), epoch)? {
+        grid.set_capture(sink)?;
+    }
     let listeners = server::bind(&grid, args.bind, args.port)
         .await
         .map_err(|e| format!("cannot listen on --port {}: {e}", args.port))?;
@@ -127,10 +141,21 @@ async fn serve_grid<B: Backend>(
             println!("gateway {g} listening on {a}");
         }
     }
-    let (_stop_tx, stop_rx) = tokio::sync::oneshot::channel();
-    tokio::select! {
-        _ = server::serve(grid, listeners, stop_rx) => {}
-        _ = tokio::signal::ctrl_c() => println!("gateway-sim: stopped"),
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel();
+    let serving = server::serve(grid, listeners, stop_rx);
+    tokio::pin!(serving);
+    let mut grid = tokio::select! {
+        g = &mut serving => g,
+        _ = tokio::signal::ctrl_c() => {
+            println!("gateway-sim: stopped");
+            let _ = stop_tx.send(());
+            serving.await
+        }
+    };
+    if let Some(mut sink) = grid.take_capture() {
+        sink.finish()
+            .map_err(|e| format!("capture {}: {e}", args.capture.describe()))?;
+        println!("gateway-sim: capture written ({})", args.capture.describe());
     }
     Ok(())
 }

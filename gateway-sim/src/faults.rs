@@ -150,7 +150,18 @@ impl std::error::Error for ScriptError {}
 /// at 4000         can-overflow     7
 /// at 5000         tcp-disconnect   0
 /// ```
+///
+/// This checks the syntax only; [`crate::parse_script_for`] also refuses faults that
+/// cannot happen on a given grid.
 pub fn parse_script(text: &str) -> Result<Vec<(Trigger, Fault)>, ScriptError> {
+    Ok(parse_numbered(text)?
+        .into_iter()
+        .map(|(_, t, f)| (t, f))
+        .collect())
+}
+
+/// [`parse_script`] with each fault's 1-based line.
+pub(crate) fn parse_numbered(text: &str) -> Result<Vec<(usize, Trigger, Fault)>, ScriptError> {
     let mut out = Vec::new();
     for (i, raw) in text.lines().enumerate() {
         let line = i + 1;
@@ -276,7 +287,7 @@ pub fn parse_script(text: &str) -> Result<Vec<(Trigger, Fault)>, ScriptError> {
             },
             other => return Err(err(format!("unknown fault `{other}`"))),
         };
-        out.push((trigger, fault));
+        out.push((line, trigger, fault));
     }
     Ok(out)
 }
@@ -338,7 +349,13 @@ impl Plant<'_> {
         }
         match fault {
             Fault::ForceContact { a, b, on } => {
-                self.world.force_contact(a, b, on);
+                if !self.world.force_contact(a, b, on) {
+                    tracing::warn!(
+                        a,
+                        b,
+                        "contact fault between FPUs that are not neighbours; ignored"
+                    );
+                }
             }
             Fault::PowerOff(scope) => {
                 for i in self.scope(scope) {

@@ -20,6 +20,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::bus::{CanBus, Sender};
+use crate::capture::{Captured, Direction, Fate, FrameSink};
 use crate::faults::{Fault, Plant, Scope, Trigger};
 use crate::gateway::{Action, Gateway, GatewayTiming};
 use crate::node::{Node, Physical, SwitchGeometry};
@@ -44,6 +45,11 @@ pub struct GridConfig {
     pub broken_line: [bool; 3],
     /// Extra trigger-line delay to each gateway (ticks).
     pub extra_line_delay: [Ticks; 3],
+    /// Gateways that listen, however few FPUs there are (default 3, as on the instrument):
+    /// the real grid driver connects to all of them and configures SYNC on each, so a
+    /// small grid still serves three, the ones beyond its FPUs with empty buses. Raised to
+    /// what the FPUs need if lower.
+    pub gateways: usize,
 }
 
 impl Default for GridConfig {
@@ -60,6 +66,7 @@ impl Default for GridConfig {
             },
             broken_line: [false; 3],
             extra_line_delay: [0; 3],
+            gateways: focal_plane::canmap::MAX_GATEWAYS,
         }
     }
 }
@@ -146,6 +153,9 @@ pub struct Grid {
     pub frames_corrupted: u64,
     /// Gateways whose client connection a fault dropped (the TCP server closes them).
     pub disconnects: Vec<usize>,
+    /// Where every frame on every bus goes as it is received (pcapng, candump), if
+    /// anywhere.
+    pub capture: Option<Box<dyn FrameSink>>,
 }
 
 /// An input to the grid from outside, as recorded: everything a replay needs besides the
@@ -235,9 +245,17 @@ impl Parts {
         Ok(Parts {
             nodes,
             world: World::new(layout, zones, voltages),
-            gateways: CanAddress::gateways_for(n),
+            gateways: gateway_count(n, config),
         })
     }
+}
+
+/// Gateways a grid of `fpus` FPUs has: the configured count, or more if its FPUs need
+/// them (never more than the driver can address).
+pub fn gateway_count(fpus: usize, config: &GridConfig) -> usize {
+    CanAddress::gateways_for(fpus)
+        .max(config.gateways)
+        .min(focal_plane::canmap::MAX_GATEWAYS)
 }
 
 /// Why a grid could not be built.
@@ -305,6 +323,7 @@ impl Grid {
             frames_lost: 0,
             frames_corrupted: 0,
             disconnects: Vec::new(),
+            capture: None,
         })
     }
 
@@ -422,19 +441,36 @@ impl Grid {
             Event::Delivered { bus, frame, from } => {
                 let mut frame = frame.frame();
                 let (loss, corruption) = self.frame_loss[bus];
+                let direction = match from {
+                    SenderKey::Gateway => Direction::FromGateway,
+                    SenderKey::Node(_) => Direction::FromFpu,
+                };
+                let mut fate = Fate::Delivered;
                 if loss > 0.0 && self.rng.random::<f64>() < loss {
                     self.frames_lost += 1;
-                    return;
-                }
-                if corruption > 0.0
+                    fate = Fate::Lost;
+                } else if corruption > 0.0
                     && self.rng.random::<f64>() < corruption
                     && !frame.payload().is_empty()
                 {
                     let mut data = frame.payload().to_vec();
                     let bit = self.rng.random_range(0..data.len() * 8);
                     data[bit / 8] ^= 1 << (bit % 8);
+                    fate = Fate::Corrupted { sent: frame, bit };
                     frame = CanFrame::from_parts(frame.raw_id(), &data).expect("same length");
                     self.frames_corrupted += 1;
+                }
+                if let Some(sink) = self.capture.as_mut() {
+                    sink.frame(&Captured {
+                        at: self.now,
+                        bus,
+                        frame,
+                        from: direction,
+                        fate,
+                    });
+                }
+                if fate == Fate::Lost {
+                    return;
                 }
                 if let SenderKey::Node(_) = from {
                     let code = frame.payload().get(1).map(|c| c & 0x1F);

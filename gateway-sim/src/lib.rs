@@ -1,11 +1,14 @@
 //! Simulated hardware of a MOONS-like fibre positioner system, in virtual time.
 //!
 //! * [`bus`] — CAN buses with frame timing and arbitration by identifier.
+//! * [`capture`] — every frame on every bus to a sink: pcapng (Wireshark) and candump
+//!   logs.
 //! * [`node`] — an FPU: the real `fpu-firmware` behind a simulated board.
 //! * [`world`] — the physical focal plane: arm angles from motor steps, switches, exact
 //!   contact from the instrument model, the collision-protection circuit.
 //! * [`gateway`] — EtherCAN gateways: framing, pseudo-addresses, SYNC and trigger lines.
-//! * [`faults`] — injectable faults, at a time or on an event.
+//! * [`faults`] — injectable faults, at a time or on an event; [`script_check`] refuses
+//!   scripts naming faults that cannot happen on a grid.
 //! * [`grid`] — all of it together, driven by a discrete-event clock, with metrology.
 //! * `vcan` — the SocketCAN backend (Linux): buses on real CAN interfaces.
 //! * [`server`] — real-time mode: the gateways on TCP, virtual time following the wall
@@ -16,11 +19,13 @@
 
 pub mod backend;
 pub mod bus;
+pub mod capture;
 pub mod cli;
 pub mod faults;
 pub mod gateway;
 pub mod grid;
 pub mod node;
+pub mod script_check;
 pub mod server;
 #[cfg(target_os = "linux")]
 pub mod vcan;
@@ -29,3 +34,4 @@ pub mod world;
 pub use backend::Backend;
 pub use faults::{Fault, Scope, ScriptError, Trigger, parse_script};
 pub use grid::{Grid, GridConfig, Input, Recording};
+pub use script_check::{ScriptGrid, parse_script_for};

@@ -290,3 +290,38 @@ fn diagnostic_queries_are_answered() {
         .collect();
     assert_eq!(msgs, [vec![0xC0, 0, 0, 1, 1]]);
 }
+
+/// Issue 16, fix 2: a fault that cannot happen on the grid is refused when the script is
+/// read, with its line and why — not skipped in silence when its time comes.
+#[test]
+fn fault_scripts_naming_faults_that_cannot_happen_are_refused_with_the_line() {
+    let layout = grid::moons_like();
+    let sg = gateway_sim::ScriptGrid::of(&layout, 3);
+    let neighbours = focal_plane::neighbours::Neighbours::of(&layout);
+    let (a, b) = neighbours.pairs().next().unwrap();
+    let ok = format!("at 10 contact {a} {b}\nat 20 release {a} {b}\nat 0 broken-trigger 2\n");
+    assert_eq!(gateway_sim::parse_script_for(&ok, &sg).unwrap().len(), 3);
+    let n = layout.units.len();
+    for (bad, line, word) in [
+        ("# c\nat 10 contact 0 1050".to_string(), 2, "not neighbours"),
+        ("at 10 release 7 7".to_string(), 1, "itself"),
+        (format!("\n\nat 10 contact 0 {n}"), 3, "does not exist"),
+        (format!("at 1 power-off fpu {n}"), 1, "does not exist"),
+        (format!("at 1 stuck {} beta", n + 5), 1, "does not exist"),
+        ("at 1 power-off bus 1 7".to_string(), 1, "bus 7"),
+        ("at 1 power-off gateway 3".to_string(), 1, "gateway 3"),
+        ("at 1 frame-loss 15 0.5".to_string(), 1, "bus 15"),
+        ("at 1 broken-trigger 0".to_string(), 1, "SYNC master"),
+        ("at 1 trigger-delay 0 100".to_string(), 1, "SYNC master"),
+        ("at 1 tcp-disconnect 4".to_string(), 1, "gateway 4"),
+    ] {
+        let e = gateway_sim::parse_script_for(&bad, &sg).unwrap_err();
+        assert_eq!(e.line, line, "{bad}");
+        assert!(e.message.contains(word), "{bad}: {e}");
+    }
+    // A small grid has three gateways too (with empty buses), so they may be named.
+    let small = gateway_sim::ScriptGrid::of(&layout.central(10), 3);
+    assert!(gateway_sim::parse_script_for("at 1 power-off gateway 2", &small).is_ok());
+    let e = gateway_sim::parse_script_for("at 1 contact 0 20", &small).unwrap_err();
+    assert!(e.message.contains("FPU 20 does not exist"), "{e}");
+}

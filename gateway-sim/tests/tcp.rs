@@ -134,3 +134,70 @@ async fn a_tcp_disconnect_fault_closes_the_client_connection_and_a_new_one_is_se
     stop.send(()).unwrap();
     server.await.unwrap();
 }
+
+/// Issue 16, fix 1: the real grid driver connects to 127.0.0.1:4700–4702 and sends the
+/// SYNC configuration to every gateway before anything else, whatever the number of FPUs.
+/// A 10-FPU grid (all on gateway 0) must still serve three gateways, the two beyond its
+/// FPUs behaving as gateways with empty buses.
+#[tokio::test]
+async fn a_ten_fpu_grid_serves_three_gateways_like_the_real_driver_connects() {
+    let grid = Grid::new(grid::moons_like().central(10), GridConfig::default()).unwrap();
+    let listeners = server::bind(&grid, "127.0.0.1".parse().unwrap(), 0)
+        .await
+        .unwrap();
+    assert_eq!(listeners.len(), 3, "one listener per configured gateway");
+    let addrs: Vec<_> = listeners.iter().map(|l| l.local_addr().unwrap()).collect();
+    let (stop, stop_rx) = tokio::sync::oneshot::channel();
+    let server = tokio::spawn(server::serve(grid, listeners, stop_rx));
+
+    // The driver's connect(): all three sockets first, then the SYNC configuration (with
+    // the DELY frames it prepends) to each gateway in turn.
+    let mut clients = Vec::new();
+    for a in &addrs {
+        let c = TcpStream::connect(a).await.unwrap();
+        c.set_nodelay(true).unwrap();
+        clients.push((c, Decoder::new()));
+    }
+    for (c, _) in clients.iter_mut() {
+        for raw in ["06 77 07 01", "08 00 00 01 03", "0A 00 00 1F"] {
+            c.write_all(&stuff(&hex(raw))).await.unwrap();
+        }
+    }
+    for (c, _) in clients.iter_mut() {
+        for raw in ["09 00 00 01 02", "0B 00 00 1F"] {
+            c.write_all(&stuff(&hex(raw))).await.unwrap();
+        }
+    }
+    // Rows: gateway, request, the replies it must produce (none: an absent FPU).
+    let rows: [(usize, &str, &[&str]); 5] = [
+        (0, "00 01 03 01 07", &["00 01 01 01 07 00 01 00 00 00 00"]),
+        (1, "C0 00 00", &["C0 00 00 01 01"]),
+        (2, "C0 00 00", &["C0 00 00 01 01"]),
+        (1, "00 01 03 02 07", &[]),
+        (2, "03 05 03 03 07", &[]),
+    ];
+    for (g, req, want) in rows {
+        let (c, dec) = &mut clients[g];
+        c.write_all(&stuff(&hex(req))).await.unwrap();
+        let got = if want.is_empty() {
+            // Nothing may come back within a generous wait.
+            let mut buf = [0u8; 64];
+            match tokio::time::timeout(Duration::from_millis(300), c.read(&mut buf)).await {
+                Err(_) => Vec::new(),
+                Ok(Ok(0)) => panic!("gateway {g} closed the connection"),
+                Ok(r) => vec![format!("{r:?}").into_bytes()],
+            }
+        } else {
+            read_messages(c, dec, want.len()).await
+        };
+        let want: Vec<Vec<u8>> = want.iter().map(|w| hex(w)).collect();
+        assert_eq!(got, want, "gateway {g} after {req}");
+    }
+    stop.send(()).unwrap();
+    let grid = server.await.unwrap();
+    for g in 0..3 {
+        assert!(grid.gateways[g].sync[0].is_some() && grid.gateways[g].sync[1].is_some());
+        assert_eq!(grid.gateways[g].masks, [0x1F, 0x1F], "gateway {g}");
+        assert_eq!(grid.gateways[g].stats.refused, 0, "gateway {g}");
+    }
+}

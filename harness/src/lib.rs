@@ -2,6 +2,7 @@
 //! observation cycle through the FPS controller (on the in-process simulator in virtual or
 //! real time, or on external gateways), sync-timing campaigns, and their reports.
 
+pub mod address;
 pub mod bounds;
 pub mod conformance;
 pub mod fpu;

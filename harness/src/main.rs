@@ -65,7 +65,7 @@ enum Command {
         db: Option<PathBuf>,
         /// External gateways, comma-separated host:port in gateway order (real hardware
         /// or `fps sim`), in real time; no metrology camera.
-        #[arg(long, value_delimiter = ',')]
+        #[arg(long, value_delimiter = ',', value_parser = harness::address::parse_gateway)]
         gateways: Vec<std::net::SocketAddr>,
         /// Run the in-process simulator in real time instead of virtual time.
         #[arg(long)]
@@ -223,8 +223,8 @@ enum Command {
 /// Gateways to talk to directly (no status database).
 #[derive(clap::Args)]
 struct Gateway {
-    /// Gateways, comma-separated host:port in gateway order.
-    #[arg(long, value_delimiter = ',', required = true)]
+    /// Gateways, comma-separated HOST:PORT in gateway order (HOST an address or a name).
+    #[arg(long, value_delimiter = ',', required = true, value_parser = harness::address::parse_gateway)]
     gateways: Vec<std::net::SocketAddr>,
     /// FPUs in the grid (driver ids 0..N; default: the generated MOONS-like grid's).
     #[arg(long, value_parser = harness::bounds::parse_fpus)]
@@ -264,8 +264,8 @@ fn parse_bus(s: &str) -> Result<(usize, u8), String> {
 /// A grid on external gateways, and the controller's status database.
 #[derive(clap::Args)]
 struct External {
-    /// Gateways, comma-separated host:port in gateway order.
-    #[arg(long, value_delimiter = ',', required = true)]
+    /// Gateways, comma-separated HOST:PORT in gateway order (HOST an address or a name).
+    #[arg(long, value_delimiter = ',', required = true, value_parser = harness::address::parse_gateway)]
     gateways: Vec<std::net::SocketAddr>,
     /// Status database directory.
     #[arg(long)]

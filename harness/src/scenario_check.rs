@@ -1,6 +1,7 @@
 //! Checks of a parsed scenario against its grid, made when the file is read: a misspelt
 //! expectation, an out-of-range number (NaN included) or a fault naming an FPU, bus or
-//! gateway the grid does not have is refused naming the key, instead of failing (or
+//! gateway the grid does not have, or a contact between FPUs that are not neighbours, is
+//! refused naming the key, instead of failing (or
 //! hanging) after the scenario has run.
 
 use std::path::Path;
@@ -56,7 +57,8 @@ pub fn check(s: &Scenario, base: &Path) -> Result<(), String> {
             c.after_ms
         ));
     }
-    let n = crate::scenario::layout_of(s, base)?.units.len();
+    let layout = crate::scenario::layout_of(s, base)?;
+    let n = layout.units.len();
     let fpu_ok = |key: &str, f: usize| {
         if f < n {
             Ok(())
@@ -109,6 +111,14 @@ pub fn check(s: &Scenario, base: &Path) -> Result<(), String> {
                 gateways * BUSES_PER_GATEWAY
             ));
         }
+    }
+    // What the key-by-key checks above do not see: contacts between FPUs that are not
+    // neighbours, trigger lines to the master (the simulator's own check, with the line).
+    let grid = gateway_sim::ScriptGrid::of(&layout, gateways);
+    gateway_sim::parse_script_for(&s.faults.join("\n"), &grid)
+        .map_err(|e| format!("faults: {e}"))?;
+    for f in crate::scenario::after_move(s)? {
+        grid.check(&f).map_err(|e| format!("after_move: {e}"))?;
     }
     Ok(())
 }

@@ -163,7 +163,8 @@ fn sim_serves_gateways_until_stopped() {
         .stdout(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    // 7 FPUs sit on one gateway; the header says how many there are.
+    // 7 FPUs sit on one gateway, but all three listen (the real driver connects to
+    // three; issue 16); the header says how many there are.
     let mut gateways = None;
     let mut listening = Vec::new();
     for line in BufReader::new(child.stdout.take().unwrap()).lines() {
@@ -185,8 +186,8 @@ fn sim_serves_gateways_until_stopped() {
             break;
         }
     }
-    assert_eq!(gateways, Some(1));
-    assert_eq!(listening.len(), 1, "{listening:?}");
+    assert_eq!(gateways, Some(3));
+    assert_eq!(listening.len(), 3, "{listening:?}");
     // A client can connect.
     for a in &listening {
         std::net::TcpStream::connect(a).unwrap();

@@ -109,3 +109,28 @@ async fn an_unreachable_gateway_is_a_clear_error() {
         other => panic!("{:?}", other.map(|_| ())),
     }
 }
+
+/// Issue 16, fix 1: a 10-FPU `fps sim` listens on three ports, like the instrument, so a
+/// driver given the three default addresses connects (the real driver opens all three
+/// and configures SYNC on each; ours needs only gateway 0 here and leaves the others).
+#[tokio::test]
+async fn a_ten_fpu_grid_takes_a_connect_to_three_addresses() {
+    let (addrs, stop) = start(10, vec![]).await;
+    assert_eq!(addrs.len(), 3);
+    let mut d = GridDriver::connect_tcp(&addrs, DriverConfig::new(10))
+        .await
+        .unwrap();
+    d.ping(&[]).await.unwrap();
+    assert!(
+        d.core
+            .fpus
+            .iter()
+            .all(|f| f.state == FpuState::Uninitialized)
+    );
+    // The other two gateways accept a client of their own as well.
+    for a in &addrs[1..] {
+        let s = tokio::net::TcpStream::connect(a).await.unwrap();
+        drop(s);
+    }
+    stop.send(()).unwrap();
+}

@@ -25,15 +25,18 @@ impl Sim {
             .stdout(Stdio::piped())
             .spawn()
             .unwrap();
-        let out = BufReader::new(child.stdout.take().unwrap());
+        let mut out = BufReader::new(child.stdout.take().unwrap()).lines();
         let mut address = None;
-        for line in out.lines() {
+        for line in out.by_ref() {
             let line = line.unwrap();
             if let Some(a) = line.strip_prefix("gateway 0 listening on ") {
                 address = Some(a.trim().to_string());
                 break;
             }
         }
+        // Keep reading what it prints after (the other gateways' addresses), so that it
+        // never writes into a closed pipe.
+        std::thread::spawn(move || out.for_each(drop));
         Sim {
             child,
             address: address.expect("the simulator prints its address"),

@@ -1,0 +1,166 @@
+//! Every CAN frame on every bus, as engineers look at CAN: pcapng files for Wireshark and
+//! `candump -l` logs for SocketCAN's tools.
+//!
+//! The simulator core knows only [`FrameSink`]: the grid hands each frame it carries to
+//! the sink at the moment its last bit is received, with what became of it (delivered,
+//! lost or corrupted by an injected fault). The file formats live beside it ([`pcapng`],
+//! [`candump`]) and never reach into the grid.
+
+pub mod candump;
+pub mod pcapng;
+
+use std::path::PathBuf;
+
+use focal_plane::canmap::BUSES_PER_GATEWAY;
+use fpu_firmware::Ticks;
+use fpu_firmware::wire::CanFrame;
+
+/// Who put a frame on the bus.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Direction {
+    /// The gateway (a command, a broadcast or a SYNC message for the FPUs).
+    FromGateway,
+    /// An FPU (a reply or a message).
+    FromFpu,
+}
+
+/// What became of a frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fate {
+    /// Received by everyone on the bus.
+    Delivered,
+    /// Vanished on the bus (a frame-loss fault): nobody received it.
+    Lost,
+    /// Received with one payload bit flipped (a corruption fault); `sent` is what was
+    /// transmitted, the captured frame what was received.
+    Corrupted {
+        /// The frame as sent.
+        sent: CanFrame,
+        /// The flipped bit (byte × 8 + bit).
+        bit: usize,
+    },
+}
+
+/// One frame on one bus.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Captured {
+    /// When its last bit was received (simulation clock, 100 ns ticks).
+    pub at: Ticks,
+    /// Global bus index (gateway × 5 + bus).
+    pub bus: usize,
+    /// The frame as received (as sent, for a lost one).
+    pub frame: CanFrame,
+    /// Who sent it.
+    pub from: Direction,
+    /// What became of it.
+    pub fate: Fate,
+}
+
+/// Where captured frames go.
+pub trait FrameSink: Send {
+    /// One frame, in the order the buses carried them.
+    fn frame(&mut self, f: &Captured);
+    /// Writes out whatever is buffered; the first write error since the start.
+    fn finish(&mut self) -> std::io::Result<()>;
+}
+
+/// Several sinks fed the same frames.
+pub struct Tee(pub Vec<Box<dyn FrameSink>>);
+
+impl FrameSink for Tee {
+    fn frame(&mut self, f: &Captured) {
+        for s in &mut self.0 {
+            s.frame(f);
+        }
+    }
+    fn finish(&mut self) -> std::io::Result<()> {
+        let mut first = Ok(());
+        for s in &mut self.0 {
+            let r = s.finish();
+            if first.is_ok() {
+                first = r;
+            }
+        }
+        first
+    }
+}
+
+/// The interface name of global bus `bus`, as captures name it: `gw0-can3`.
+pub fn bus_name(bus: usize) -> String {
+    format!(
+        "gw{}-can{}",
+        bus / BUSES_PER_GATEWAY,
+        bus % BUSES_PER_GATEWAY
+    )
+}
+
+/// The global bus of an interface name (`gw0-can3` → 3), if it is one.
+pub fn parse_bus_name(name: &str) -> Option<usize> {
+    let (g, b) = name.strip_prefix("gw")?.split_once("-can")?;
+    let (g, b): (usize, usize) = (g.parse().ok()?, b.parse().ok()?);
+    (b < BUSES_PER_GATEWAY && g < focal_plane::canmap::MAX_GATEWAYS)
+        .then_some(g * BUSES_PER_GATEWAY + b)
+}
+
+/// `--capture` and `--candump` of the commands that run a simulator.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct CaptureArgs {
+    /// Write every CAN frame on every bus to this pcapng file (for Wireshark, with
+    /// tools/wireshark/moons_fpu.lua): one interface per gateway bus, gw0-can0 …
+    #[arg(long, value_name = "FILE.pcapng")]
+    pub capture: Option<PathBuf>,
+    /// Write the same frames in `candump -l` format (`(s.µs) gw0-can3 301#0107`).
+    #[arg(long, value_name = "FILE.log")]
+    pub candump: Option<PathBuf>,
+}
+
+impl CaptureArgs {
+    /// Whether any capture was asked for.
+    pub fn wanted(&self) -> bool {
+        self.capture.is_some() || self.candump.is_some()
+    }
+
+    /// Opens the files asked for, for a grid of `buses` global buses, timestamps
+    /// `epoch_ns` + the simulation clock (0 for virtual time: the run starts at the Unix
+    /// epoch; the wall clock at the start in real time). The error names the file.
+    pub fn open(&self, buses: usize, epoch_ns: u64) -> Result<Option<Box<dyn FrameSink>>, String> {
+        let mut sinks: Vec<Box<dyn FrameSink>> = Vec::new();
+        let create = |p: &PathBuf| {
+            std::fs::File::create(p)
+                .map(std::io::BufWriter::new)
+                .map_err(|e| format!("{}: {e}", p.display()))
+        };
+        if let Some(p) = &self.capture {
+            let w = pcapng::PcapngWriter::new(create(p)?, buses, epoch_ns)
+                .map_err(|e| format!("{}: {e}", p.display()))?;
+            sinks.push(Box::new(w));
+        }
+        if let Some(p) = &self.candump {
+            sinks.push(Box::new(candump::CandumpWriter::new(create(p)?, epoch_ns)));
+        }
+        Ok(match sinks.len() {
+            0 => None,
+            1 => sinks.pop(),
+            _ => Some(Box::new(Tee(sinks))),
+        })
+    }
+
+    /// What to print when the capture is written.
+    pub fn describe(&self) -> String {
+        let mut parts = Vec::new();
+        if let Some(p) = &self.capture {
+            parts.push(format!("pcapng {}", p.display()));
+        }
+        if let Some(p) = &self.candump {
+            parts.push(format!("candump {}", p.display()));
+        }
+        parts.join(", ")
+    }
+}
+
+/// Nanoseconds since the Unix epoch now (0 if the clock is before it).
+pub fn wall_epoch_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}

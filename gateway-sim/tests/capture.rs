@@ -1,0 +1,174 @@
+//! Captures of the buses: every frame reaches the sink with its bus, time and fate, and
+//! the pcapng and candump files read back to the same frames.
+
+mod common;
+
+use std::sync::{Arc, Mutex};
+
+use common::{Client, MS};
+use focal_plane::grid;
+use fpu_firmware::wire::{CanFrame, Request};
+use gateway_sim::capture::candump::{self, CandumpWriter};
+use gateway_sim::capture::pcapng::{self, PcapngWriter};
+use gateway_sim::capture::{Captured, Direction, Fate, FrameSink, bus_name, parse_bus_name};
+use gateway_sim::{Fault, Grid, GridConfig};
+
+/// A sink keeping every frame, shared with the test.
+#[derive(Clone, Default)]
+struct Keep(Arc<Mutex<Vec<Captured>>>);
+
+impl FrameSink for Keep {
+    fn frame(&mut self, f: &Captured) {
+        self.0.lock().unwrap().push(*f);
+    }
+    fn finish(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+/// A byte buffer shared with the test, for the writers.
+#[derive(Clone, Default)]
+struct Buf(Arc<Mutex<Vec<u8>>>);
+
+impl std::io::Write for Buf {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        self.0.lock().unwrap().extend_from_slice(b);
+        Ok(b.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+#[test]
+fn every_frame_on_every_bus_reaches_the_sink_with_its_fate() {
+    let mut g = Grid::new(grid::moons_like().central(7), GridConfig::default()).unwrap();
+    let keep = Keep::default();
+    g.capture = Some(Box::new(keep.clone()));
+    let mut c = Client::new(&g);
+    for f in 0..7 {
+        c.request(&mut g, f, 1, Request::PingFpu);
+    }
+    c.run(&mut g, 20 * MS);
+    g.apply(Fault::FrameLoss {
+        bus: 0,
+        probability: 1.0,
+    });
+    c.request(&mut g, 2, 2, Request::PingFpu);
+    let heard = c.run(&mut g, 20 * MS);
+    assert!(heard.is_empty());
+    let frames = keep.0.lock().unwrap().clone();
+    // Rows: frames from the gateway and from FPUs, delivered and lost.
+    let count = |from: Direction, fate: Fate| {
+        frames
+            .iter()
+            .filter(|f| f.from == from && f.fate == fate)
+            .count()
+    };
+    assert_eq!(count(Direction::FromGateway, Fate::Delivered), 7);
+    assert_eq!(count(Direction::FromFpu, Fate::Delivered), 7);
+    assert_eq!(count(Direction::FromGateway, Fate::Lost), 1);
+    assert!(
+        frames.windows(2).all(|w| w[0].at <= w[1].at),
+        "in time order"
+    );
+    assert!(frames.iter().all(|f| f.bus < 15));
+}
+
+#[test]
+fn pcapng_and_candump_read_back_to_the_same_frames() {
+    let ping = CanFrame::from_parts(0x301, &[1, 7]).unwrap();
+    let reply = CanFrame::from_parts(0x101, &[1, 7, 0, 1, 0, 0, 0, 0]).unwrap();
+    let frames = [
+        Captured {
+            at: 12_345,
+            bus: 3,
+            frame: ping,
+            from: Direction::FromGateway,
+            fate: Fate::Delivered,
+        },
+        Captured {
+            at: 20_000,
+            bus: 3,
+            frame: reply,
+            from: Direction::FromFpu,
+            fate: Fate::Lost,
+        },
+        Captured {
+            at: 30_000,
+            bus: 14,
+            frame: reply,
+            from: Direction::FromFpu,
+            fate: Fate::Corrupted { sent: ping, bit: 9 },
+        },
+    ];
+    let epoch = 1_700_000_000_000_000_000;
+    let (pb, cb) = (Buf::default(), Buf::default());
+    let mut p = PcapngWriter::new(pb.clone(), 15, epoch).unwrap();
+    let mut d = CandumpWriter::new(cb.clone(), epoch);
+    for f in &frames {
+        p.frame(f);
+        d.frame(f);
+    }
+    p.finish().unwrap();
+    d.finish().unwrap();
+    let bytes = pb.0.lock().unwrap().clone();
+    let read = pcapng::read(&bytes).unwrap();
+    assert_eq!(read.len(), 3);
+    for (r, f) in read.iter().zip(&frames) {
+        assert_eq!(r.frame, f.frame);
+        assert_eq!(r.interface, bus_name(f.bus));
+        assert_eq!(parse_bus_name(&r.interface), Some(f.bus));
+        assert_eq!(r.ns, epoch + f.at * 100);
+    }
+    assert_eq!(read[0].flags, pcapng::FLAG_OUTBOUND);
+    assert_eq!(read[1].flags, pcapng::FLAG_INBOUND | pcapng::FLAG_CRC_ERROR);
+    assert!(read[1].comments[0].contains("lost"));
+    assert!(
+        read[2].comments[0].contains("bit 1 of byte 1"),
+        "{:?}",
+        read[2]
+    );
+    let text = String::from_utf8(cb.0.lock().unwrap().clone()).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    // The lost frame is not in the candump log: nobody received it.
+    assert_eq!(
+        lines,
+        [
+            "(1700000000.001234) gw0-can3 301#0107",
+            "(1700000000.003000) gw2-can4 101#0107000100000000"
+        ]
+    );
+    let back = candump::parse_line(lines[0]).unwrap();
+    assert_eq!(back.frame, ping);
+    assert_eq!(back.interface, "gw0-can3");
+    assert_eq!(back.ns, epoch + 1_234_000);
+
+    // Damaged files: every cut of the file is refused with its block, never a panic.
+    for cut in 1..bytes.len() {
+        if let Err(e) = pcapng::read(&bytes[..cut]) {
+            assert!(e.to_string().contains("block"), "{e}");
+        } else {
+            // Only cuts at a block boundary read (fewer packets).
+            assert!(pcapng::read(&bytes[..cut]).unwrap().len() < 3);
+        }
+    }
+    assert!(pcapng::read(b"not a capture at all").is_err());
+}
+
+#[test]
+fn bad_candump_lines_say_what_is_wrong() {
+    for (line, word) in [
+        ("1700000000.000001 gw0-can0 301#01", "starts with"),
+        ("(17.1) gw0-can0 301#01", "six digits"),
+        ("(17.000001) gw0-can0", "no frame"),
+        ("(17.000001) gw0-can0 12345678#01", "standard"),
+        ("(17.000001) gw0-can0 301#0", "hex bytes"),
+        ("(17.000001) gw0-can0 301#zz", "not hex"),
+        ("(17.000001) gw0-can0 301#010203040506070809", "0..8"),
+        ("(99999999999999999999.000001) gw0-can0 301#01", "seconds"),
+    ] {
+        let e = candump::parse_line(line).unwrap_err();
+        assert!(e.contains(word), "{line}: {e}");
+    }
+}
