@@ -4,6 +4,7 @@
 
 pub mod address;
 pub mod bounds;
+pub mod capture_files;
 pub mod conformance;
 pub mod fpu;
 pub mod link;
@@ -17,3 +18,4 @@ pub mod scenario;
 pub mod scenario_check;
 pub mod setup;
 pub mod sync;
+pub mod tap;

@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use controller::plan::pathfile::{Outcome, PathFile};
 use controller::plan::ranges::Ranges;
+use gateway_sim::capture::CaptureArgs;
 use harness::observe::{self, Gateways, ObserveOptions};
 use harness::setup::{Instrument, Planner};
 use harness::sync;
@@ -83,6 +84,9 @@ enum Command {
         /// Health-log entries kept per FPU in the status database (the oldest go first).
         #[arg(long, default_value_t = controller::db::HEALTH_KEEP, value_parser = harness::bounds::parse_keep)]
         health_keep: usize,
+        /// Captures of every CAN frame (on external gateways: of the TCP streams).
+        #[command(flatten)]
+        capture: CaptureArgs,
     },
     /// Plan a target file (or a generated field) into a verified path file.
     Plan {
@@ -120,6 +124,9 @@ enum Command {
         /// process handled it: the spread of this process itself, scheduling included.
         #[arg(long)]
         real_time: bool,
+        /// Captures of every CAN frame of the campaign.
+        #[command(flatten)]
+        capture: CaptureArgs,
     },
     /// Serve the simulated grid to external clients in real time (the real MOONS grid
     /// driver, or any EtherCAN client): gateways on TCP ports PORT..PORT+2.
@@ -167,6 +174,10 @@ enum Command {
         /// Write each outcome (JSON) into this folder.
         #[arg(long)]
         report: Option<PathBuf>,
+        /// Captures of every CAN frame; with several files, one per file (the file's
+        /// name gets the scenario's name: cap.pcapng → cap-pincer.pcapng).
+        #[command(flatten)]
+        capture: CaptureArgs,
     },
     /// Re-run a recorded scenario on a fresh simulator and compare every frame: reports the
     /// first divergence (exit status 1), or that the run was reproduced exactly.
@@ -229,21 +240,29 @@ struct Gateway {
     /// FPUs in the grid (driver ids 0..N; default: the generated MOONS-like grid's).
     #[arg(long, value_parser = harness::bounds::parse_fpus)]
     fpus: Option<usize>,
+    /// Captures of every CAN frame on the TCP streams to the gateways.
+    #[command(flatten)]
+    capture: CaptureArgs,
 }
 
+type Connected = (
+    tokio::runtime::Runtime,
+    controller::driver::GridDriver,
+    harness::tap::Tap,
+);
+
 impl Gateway {
-    fn connect(&self) -> Result<(tokio::runtime::Runtime, controller::driver::GridDriver), String> {
+    fn connect(&self) -> Result<Connected, String> {
         let n = self
             .fpus
             .unwrap_or_else(|| focal_plane::grid::moons_like().units.len());
         let rt = observe::real_time_runtime().map_err(|e| e.to_string())?;
-        let d = rt
-            .block_on(controller::driver::GridDriver::connect_tcp(
-                &self.gateways,
-                controller::driver::DriverConfig::new(n),
-            ))
-            .map_err(|e| e.to_string())?;
-        Ok((rt, d))
+        let (d, tap) = rt.block_on(harness::tap::connect_tcp(
+            &self.gateways,
+            controller::driver::DriverConfig::new(n),
+            &self.capture,
+        ))?;
+        Ok((rt, d, tap))
     }
 }
 
@@ -332,6 +351,7 @@ fn run(cli: Cli) -> Result<(), String> {
             log_level,
             record,
             health_keep,
+            capture,
         } => {
             gateway_sim::cli::init_logging(log_level);
             let (inst, set) = field.load()?;
@@ -356,6 +376,12 @@ fn run(cli: Cli) -> Result<(), String> {
                     seed: field.seed,
                 }),
                 health_keep,
+                capture_epoch_ns: if real_time && !external {
+                    gateway_sim::capture::wall_epoch_ns()
+                } else {
+                    0
+                },
+                capture: capture.clone(),
                 ..ObserveOptions::default()
             };
             let runtime = if real_time || external {
@@ -436,6 +462,9 @@ fn run(cli: Cli) -> Result<(), String> {
                 dir.display()
             );
             report::write(&dir, &inst, &obs, &problem, &plan)?;
+            if capture.wanted() {
+                println!("  capture written ({})", capture.describe());
+            }
             if let (Some(path), Some(rec)) = (&record, &obs.recording) {
                 let text = serde_json::to_string(rec).map_err(|e| e.to_string())?;
                 std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))?;
@@ -485,6 +514,7 @@ fn run(cli: Cli) -> Result<(), String> {
             seed,
             report: dir,
             real_time,
+            capture,
         } => {
             let inst = Instrument::load(layout.as_deref())?;
             let options = sync::SyncOptions {
@@ -492,6 +522,7 @@ fn run(cli: Cli) -> Result<(), String> {
                 threshold_us: threshold_ms * 1000.0,
                 broken_line,
                 seed,
+                capture: capture.clone(),
             };
             let c = if real_time {
                 observe::real_time_runtime()
@@ -517,6 +548,9 @@ fn run(cli: Cli) -> Result<(), String> {
                 c.flagged
             );
             print!("{}", sync::histogram_text(&c));
+            if capture.wanted() {
+                println!("capture written ({})", capture.describe());
+            }
             std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
             let put = |name: &str, text: String| {
                 let p = dir.join(name);
@@ -597,21 +631,35 @@ fn run(cli: Cli) -> Result<(), String> {
             files,
             record,
             report: out,
+            capture,
         } => {
             let runtime = observe::virtual_runtime().map_err(|e| e.to_string())?;
             let mut failed = 0;
             for file in &files {
                 let (s, text) = scenario::load(file)?;
                 let base = file.parent().unwrap_or(std::path::Path::new("."));
-                let (o, rec) =
-                    match runtime.block_on(scenario::run(&s, &text, base, record.is_some())) {
-                        Ok(r) => r,
-                        Err(e) => {
-                            println!("{}: ERROR — {e}", file.display());
-                            failed += 1;
-                            continue;
-                        }
-                    };
+                let stem = file
+                    .file_stem()
+                    .map_or("scenario".into(), |s| s.to_string_lossy().into_owned());
+                let this_capture = if files.len() > 1 {
+                    harness::capture_files::per_file(&capture, &stem)
+                } else {
+                    capture.clone()
+                };
+                let (o, rec) = match runtime.block_on(scenario::run_with(
+                    &s,
+                    &text,
+                    base,
+                    record.is_some(),
+                    &this_capture,
+                )) {
+                    Ok(r) => r,
+                    Err(e) => {
+                        println!("{}: ERROR — {e}", file.display());
+                        failed += 1;
+                        continue;
+                    }
+                };
                 println!(
                     "{}: {} — move {}{}, {} unknown, recovered {}, {:.1} s virtual",
                     file.display(),
@@ -630,9 +678,9 @@ fn run(cli: Cli) -> Result<(), String> {
                     println!("  expected: {f}");
                 }
                 failed += usize::from(!o.passed());
-                let stem = file
-                    .file_stem()
-                    .map_or("scenario".into(), |s| s.to_string_lossy().into_owned());
+                if this_capture.wanted() {
+                    println!("  capture written ({})", this_capture.describe());
+                }
                 if let (Some(r), Some(rec)) = (&record, rec) {
                     let path = if files.len() == 1 && r.extension().is_some() {
                         r.clone()
@@ -703,8 +751,10 @@ fn run(cli: Cli) -> Result<(), String> {
                 (_, Some((g, b))) => harness::fpu::Target::Bus(g, b),
                 _ => return Err("give --fpu ID or --broadcast GATEWAY:BUS".into()),
             };
-            let (rt, mut d) = grid.connect()?;
+            let (rt, mut d, tap) = grid.connect()?;
             let sent = rt.block_on(harness::fpu::send(&mut d, to, request))?;
+            drop(d);
+            tap.finish()?;
             for line in &sent.lines {
                 println!("{line}");
             }
@@ -718,13 +768,15 @@ fn run(cli: Cli) -> Result<(), String> {
             }
         }
         Command::Conformance { grid, under, json } => {
-            let (rt, mut d) = grid.connect()?;
+            let (rt, mut d, tap) = grid.connect()?;
             let fpus: Vec<usize> = if under.is_empty() {
                 (0..d.core.fpus.len().min(24)).collect()
             } else {
                 under
             };
             let cells = rt.block_on(harness::conformance::run(&mut d, &fpus))?;
+            drop(d);
+            tap.finish()?;
             print!("{}", harness::conformance::table(&cells));
             let failed: Vec<_> = cells.iter().filter(|c| !c.pass).collect();
             for c in &failed {

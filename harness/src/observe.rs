@@ -14,7 +14,7 @@ use std::time::Instant;
 
 use controller::control::{Controller, StartReport};
 use controller::db::StatusDb;
-use controller::driver::{DriverConfig, GridDriver};
+use controller::driver::DriverConfig;
 use controller::plan::pathfile::Outcome;
 use controller::plan::problem::Why;
 use controller::plan::{Goal, Plan, Problem};
@@ -61,6 +61,12 @@ pub struct ObserveOptions {
     pub record: Option<crate::record::Source>,
     /// Health-log entries kept per FPU in the status database.
     pub health_keep: usize,
+    /// Capture files for every CAN frame of the in-process simulator (or, on external
+    /// gateways, of the TCP streams to them).
+    pub capture: gateway_sim::capture::CaptureArgs,
+    /// Nanoseconds since the Unix epoch at simulation time 0 in captures: 0 in virtual
+    /// time, the wall clock at the start in real time.
+    pub capture_epoch_ns: u64,
 }
 
 impl Default for ObserveOptions {
@@ -77,6 +83,8 @@ impl Default for ObserveOptions {
             progress: false,
             record: None,
             health_keep: controller::db::HEALTH_KEEP,
+            capture: Default::default(),
+            capture_epoch_ns: 0,
         }
     }
 }
@@ -226,6 +234,7 @@ pub async fn observe(
     let n = inst.layout.units.len();
     nothing_to_move(&inst, set)?;
     let config = DriverConfig::new(n);
+    let mut tap = crate::tap::Tap::default();
     let (driver, sim) = match &options.gateways {
         Gateways::Simulated => {
             let mut grid = Grid::new(
@@ -242,18 +251,23 @@ pub async fn observe(
             if options.record.is_some() {
                 grid.frame_log = Some(Vec::new());
             }
+            grid.capture = options
+                .capture
+                .open(grid.buses.len(), options.capture_epoch_ns)
+                .map_err(ObserveError)?;
             let grid = Arc::new(Mutex::new(grid));
             let (driver, stop) = crate::link::connect_simulated(&grid)
                 .await
                 .map_err(|e| ObserveError(e.to_string()))?;
             (driver, Some(Simulated { grid, _stop: stop }))
         }
-        Gateways::Tcp(addresses) => (
-            GridDriver::connect_tcp(addresses, config)
+        Gateways::Tcp(addresses) => {
+            let (driver, t) = crate::tap::connect_tcp(addresses, config, &options.capture)
                 .await
-                .map_err(|e| ObserveError(e.to_string()))?,
-            None,
-        ),
+                .map_err(ObserveError)?;
+            tap = t;
+            (driver, None)
+        }
     };
     let metrology = |sim: &Option<Simulated>| -> Option<Vec<[Point; 2]>> {
         sim.as_ref().map(|s| {
@@ -381,6 +395,26 @@ pub async fn observe(
     let timeouts = c.driver.core.fpus.iter().map(|m| m.timeouts).sum();
     let journal = c.journal.clone();
     c.shutdown().await.map_err(fail("shutdown"))?;
+
+    if let Some(s) = &sim {
+        let sink = s.grid.lock().expect("grid lock").capture.take();
+        if let Some(mut sink) = sink {
+            sink.finish().map_err(|e| {
+                ObserveError(format!("capture {}: {e}", options.capture.describe()))
+            })?;
+        }
+    }
+    tap.finish().map_err(ObserveError)?;
+
+    if let Some(s) = &sim {
+        let sink = s.grid.lock().expect("grid lock").capture.take();
+        if let Some(mut sink) = sink {
+            sink.finish().map_err(|e| {
+                ObserveError(format!("capture {}: {e}", options.capture.describe()))
+            })?;
+        }
+    }
+    tap.finish().map_err(ObserveError)?;
 
     let count = |w: Why| problem.rejected.iter().filter(|r| **r == Some(w)).count();
     let obs = Observation {

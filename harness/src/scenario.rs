@@ -57,6 +57,7 @@ use controller::db::{StatusDb, TOLERANCE_DEG};
 use controller::driver::{DriverError, GridDriver};
 use controller::plan::recovery::Strategy;
 use focal_plane::kinematics;
+use gateway_sim::capture::CaptureArgs;
 use gateway_sim::{Fault, Grid, GridConfig, Trigger};
 use serde::{Deserialize, Serialize};
 
@@ -402,6 +403,18 @@ pub async fn run(
     base: &Path,
     record: bool,
 ) -> Result<(Outcome, Option<RunRecording>), String> {
+    run_with(s, text, base, record, &CaptureArgs::default()).await
+}
+
+/// [`run`], with every CAN frame of the run written to the capture files `capture` names
+/// (timestamps: virtual time from the Unix epoch).
+pub async fn run_with(
+    s: &Scenario,
+    text: &str,
+    base: &Path,
+    record: bool,
+    capture: &CaptureArgs,
+) -> Result<(Outcome, Option<RunRecording>), String> {
     let layout = layout_of(s, base)?;
     let inst = Arc::new(Instrument::of(layout.clone())?);
     let config = GridConfig {
@@ -412,6 +425,7 @@ pub async fn run(
     if record {
         grid.frame_log = Some(Vec::new());
     }
+    grid.capture = capture.open(grid.buses.len(), 0)?;
     let mut rig = Rig {
         grid: Arc::new(Mutex::new(grid)),
         stops: Vec::new(),
@@ -568,6 +582,11 @@ pub async fn run(
         };
         RunRecording::capture(&rig.grid.lock().expect("grid"), source)
     });
+    let sink = rig.grid.lock().expect("grid").capture.take();
+    if let Some(mut sink) = sink {
+        sink.finish()
+            .map_err(|e| format!("capture {}: {e}", capture.describe()))?;
+    }
     Ok((out, recording))
 }
 

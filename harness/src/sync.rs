@@ -16,7 +16,7 @@ use crate::setup::Instrument;
 const TICKS_PER_US: f64 = 10.0;
 
 /// Options of a campaign.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct SyncOptions {
     /// SYNC-triggered starts.
     pub runs: usize,
@@ -26,6 +26,8 @@ pub struct SyncOptions {
     pub broken_line: Option<usize>,
     /// Seed of the simulator (trigger jitter, gateway latencies).
     pub seed: u64,
+    /// Capture files for every CAN frame of the campaign.
+    pub capture: gateway_sim::capture::CaptureArgs,
 }
 
 impl Default for SyncOptions {
@@ -35,6 +37,7 @@ impl Default for SyncOptions {
             threshold_us: 1000.0,
             broken_line: None,
             seed: 1,
+            capture: Default::default(),
         }
     }
 }
@@ -96,6 +99,7 @@ pub fn campaign(inst: &Instrument, o: &SyncOptions) -> Result<Campaign, ObserveE
     let n = inst.layout.units.len();
     let mut g =
         Grid::new(inst.layout.clone(), grid_config(o)?).map_err(|e| ObserveError(e.to_string()))?;
+    g.capture = o.capture.open(g.buses.len(), 0).map_err(ObserveError)?;
     let mut d = Driver::new(DriverConfig::new(n));
     d.connect();
     for f in 0..n {
@@ -131,6 +135,7 @@ pub fn campaign(inst: &Instrument, o: &SyncOptions) -> Result<Campaign, ObserveE
         }
         run_until_idle(&mut d, &mut g, 2_000);
     }
+    finish_capture(g.capture.take(), o)?;
     Ok(summarise(n, o.threshold_us, runs))
 }
 
@@ -145,8 +150,12 @@ pub async fn campaign_real_time(
     use controller::driver::{DatumOptions, Dispatch, UploadOptions};
     use std::sync::{Arc, Mutex};
     let n = inst.layout.units.len();
-    let grid =
+    let mut grid =
         Grid::new(inst.layout.clone(), grid_config(o)?).map_err(|e| ObserveError(e.to_string()))?;
+    grid.capture = o
+        .capture
+        .open(grid.buses.len(), gateway_sim::capture::wall_epoch_ns())
+        .map_err(ObserveError)?;
     let grid = Arc::new(Mutex::new(grid));
     let fail = |e: controller::driver::DriverError| ObserveError(e.to_string());
     let (mut d, _stop) = crate::link::connect_simulated(&grid).await.map_err(fail)?;
@@ -183,7 +192,21 @@ pub async fn campaign_real_time(
         runs.push(SyncRun::of(run, spread, times.len(), n, o.threshold_us));
         let _ = d.repeat(&[]).await;
     }
+    let sink = grid.lock().expect("grid").capture.take();
+    finish_capture(sink, o)?;
     Ok(summarise(n, o.threshold_us, runs))
+}
+
+fn finish_capture(
+    sink: Option<Box<dyn gateway_sim::capture::FrameSink>>,
+    o: &SyncOptions,
+) -> Result<(), ObserveError> {
+    match sink {
+        Some(mut s) => s
+            .finish()
+            .map_err(|e| ObserveError(format!("capture {}: {e}", o.capture.describe()))),
+        None => Ok(()),
+    }
 }
 
 fn grid_config(o: &SyncOptions) -> Result<GridConfig, ObserveError> {

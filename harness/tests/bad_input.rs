@@ -182,7 +182,7 @@ fn scenario(dir: &Path, name: &str, edit: impl Fn(&str) -> String) -> PathBuf {
 #[test]
 fn scenario_numbers_expectations_and_faults_are_checked_when_the_file_is_read() {
     let dir = tempfile::tempdir().unwrap();
-    let cases: [(&str, String, &[&str]); 7] = [
+    let cases: [(&str, String, &[&str]); 8] = [
         (
             "huge.toml",
             "alpha_deg = 1e9".into(),
@@ -202,6 +202,11 @@ fn scenario_numbers_expectations_and_faults_are_checked_when_the_file_is_read() 
         ),
         ("broken.toml", "broken = [7]".into(), &["broken", "FPU 7"]),
         (
+            "master.toml",
+            "faults = [\"at 1 power-on grid\", \"at 100 broken-trigger 0\"]".into(),
+            &["faults", "line 2", "SYNC master"],
+        ),
+        (
             "density.toml",
             "calibrate = { alpha_deg = 10.0, beta_deg = 10.0 }".into(),
             &["density", "1000000000000"],
@@ -212,7 +217,7 @@ fn scenario_numbers_expectations_and_faults_are_checked_when_the_file_is_read() 
             "huge.toml" | "nan.toml" => b.replace("alpha_deg = 10.0", &change),
             "beta.toml" => b.replace("beta_deg = 10.0", &change),
             "flying.toml" => b.replace("move = \"ok\"", &change),
-            "fault.toml" => b.replace("faults = []", &change),
+            "fault.toml" | "master.toml" => b.replace("faults = []", &change),
             "broken.toml" => b.replace("faults = []", &change),
             _ => b.replace(
                 &change,
@@ -466,4 +471,22 @@ fn a_damaged_record_is_named_by_its_fpu_serial() {
         &["fpu record `S", "damaged", "backup"],
     );
     assert!(!err.contains("initialise"), "{err}");
+}
+
+/// Issue 16, fix 2: `fps sim --faults` refuses a script whose contact names two FPUs that
+/// are not neighbours, naming the file, the line and why, before it listens.
+#[test]
+fn sim_refuses_a_contact_fault_between_fpus_that_are_not_neighbours() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = dir.path().join("apart.faults");
+    std::fs::write(
+        &script,
+        "# far apart\nat 10 power-off fpu 3\nat 20 contact 0 1050\n",
+    )
+    .unwrap();
+    refused(
+        fps().args(["sim", "--port", "0", "--faults"]).arg(&script),
+        QUICK,
+        &["apart.faults", "line 3", "not neighbours"],
+    );
 }
