@@ -8,6 +8,7 @@
 //! | turn angles | −[`MAX_TURN_DEG`] ≤ a ≤ [`MAX_TURN_DEG`] | an arm's travel is less than one turn; more cannot be a valid move, and a huge one is a waveform of billions of segments |
 //! | counts (runs) | 1 ≤ n ≤ [`MAX_RUNS`] | a campaign of more runs does not finish in a working day |
 //! | thresholds (ms) | 0 < t ≤ [`MAX_THRESHOLD_MS`] | a SYNC spread is a fraction of a millisecond |
+//! | trace times (s) | 0 ≤ t ≤ [`MAX_SECONDS`] | seconds since the first frame, or a Unix time before 2200 |
 
 /// Densest generated field (targets per arcmin²).
 pub const MAX_DENSITY: f64 = 100.0;
@@ -99,4 +100,12 @@ pub fn parse_broken_line(s: &str) -> Result<usize, String> {
         "2" => Ok(2),
         _ => Err(format!("`{s}`: the trigger lines go to gateways 1 and 2")),
     }
+}
+
+/// Latest time `fps trace --from/--to` take (seconds): the year 2200 as a Unix time.
+pub const MAX_SECONDS: f64 = 7_258_118_400.0;
+
+/// clap parser for a trace time (seconds, relative or Unix).
+pub fn parse_seconds(s: &str) -> Result<f64, String> {
+    number_in(float(s)?, 0.0, MAX_SECONDS, false).map_err(|e| format!("{e} s"))
 }

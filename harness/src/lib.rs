@@ -19,3 +19,4 @@ pub mod scenario_check;
 pub mod setup;
 pub mod sync;
 pub mod tap;
+pub mod trace;

@@ -218,6 +218,33 @@ enum Command {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// Decode CAN traces as one timeline: the real grid driver's TX/RX trace logs
+    /// (LOG_TRACE_CAN_MESSAGES) and our own captures (pcapng, candump -l); optionally
+    /// convert them to pcapng for Wireshark (tools/wireshark/moons_fpu.lua).
+    Trace {
+        /// Trace files (several are merged by time: e.g. a driver's TX and RX logs).
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Only frames to or from this driver FPU id (and broadcasts on its bus).
+        #[arg(long)]
+        fpu: Option<usize>,
+        /// Only this command or message (CONFIG_MOTION, ping_fpu, finished-motion, …).
+        #[arg(long, value_parser = harness::trace::parse_command)]
+        command: Option<u8>,
+        /// From this time: seconds since the first frame, or a Unix time (≥ 10⁹ s).
+        #[arg(long, value_parser = harness::bounds::parse_seconds)]
+        from: Option<f64>,
+        /// Up to this time (same).
+        #[arg(long, value_parser = harness::bounds::parse_seconds)]
+        to: Option<f64>,
+        /// FPUs of the grid, for the gateway of TX lines (default: what the driver's
+        /// control log states, else the generated MOONS-like grid's).
+        #[arg(long, value_parser = harness::bounds::parse_fpus)]
+        fpus: Option<usize>,
+        /// Write the CAN frames (all of them, unfiltered) to this pcapng file.
+        #[arg(long, value_name = "OUT.pcapng")]
+        to_pcapng: Option<PathBuf>,
+    },
     /// Verify a path file independently (exact contact test, limits, motor rules).
     Verify {
         /// The path file.
@@ -799,6 +826,50 @@ fn run(cli: Cli) -> Result<(), String> {
                     cells.len()
                 ))
             }
+        }
+        Command::Trace {
+            files,
+            fpu,
+            command,
+            from,
+            to,
+            fpus,
+            to_pcapng,
+        } => {
+            let mut entries = Vec::new();
+            let mut stated = None;
+            for (i, f) in files.iter().enumerate() {
+                let r = harness::trace::sources::read(f, i)?;
+                stated = stated.or(r.fpus);
+                entries.extend(r.entries);
+            }
+            entries.sort_by_key(|e| e.ns);
+            let n = fpus
+                .or(stated)
+                .unwrap_or_else(|| focal_plane::grid::moons_like().units.len());
+            harness::trace::gateways::resolve(&mut entries, n);
+            let filter = harness::trace::Filter {
+                fpu,
+                command,
+                from,
+                to,
+            };
+            for line in harness::trace::timeline(&entries, &filter) {
+                println!("{line}");
+            }
+            if let Some(out) = to_pcapng {
+                let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
+                let file =
+                    std::fs::File::create(&out).map_err(|e| format!("{}: {e}", out.display()))?;
+                let k = harness::trace::to_pcapng::write(
+                    std::io::BufWriter::new(file),
+                    &entries,
+                    &names,
+                )
+                .map_err(|e| format!("{}: {e}", out.display()))?;
+                eprintln!("fps trace: {k} CAN frames written to {}", out.display());
+            }
+            Ok(())
         }
         Command::Verify {
             paths,

@@ -1,0 +1,442 @@
+-- Wireshark dissector for the MOONS fibre positioner CAN protocol v2 (grid driver
+-- v2.2.6), for the SocketCAN captures of `fps ... --capture FILE.pcapng` and `fps trace
+-- --to-pcapng`, and any other SocketCAN capture of MOONS buses.
+--
+--   wireshark -X lua_script:tools/wireshark/moons_fpu.lua FILE.pcapng
+--   tshark -r FILE.pcapng -X lua_script:tools/wireshark/moons_fpu.lua -Y moons
+--
+-- or copy this file into Wireshark's personal Lua plugins folder.
+--
+-- It decodes the same fields as the Rust `fpu_firmware::wire` module (protocol spec
+-- ../shared/docs/moons-protocol.md §3-4): the identifier (priority, FPU CAN id,
+-- broadcast), the request header (sequence number, command code) and every command's
+-- parameters (CONFIG_MOTION segment words with first/last/confirm flags, pause and
+-- direction bits, signed step counts; datum flags; registers; counters; serial
+-- numbers), the reply header (11-bit status word, state, error code) and the bodies of
+-- every reply and message (step counts with the asymmetric alpha encoding -10000..55535,
+-- waveform segment count and error, register values, CRC32, datum deviations, firmware
+-- version and date, FINISHED_* and WARN_* messages).
+--
+-- Requests and replies share identifiers' low bits, so the direction decides how a
+-- payload reads: the pcapng packet flags when the capture has them (outbound = from the
+-- gateway to the FPUs, inbound = from an FPU), else the CAN priority (replies use 1 and
+-- 2, the driver 3..6, broadcasts identifier 0). On captures whose interfaces are named
+-- like `gw0-can3`, the driver's FPU id (spec §1) is shown as well.
+--
+-- Registered as a heuristic sub-dissector of SocketCAN ("can"), and for Decode As on
+-- "can.subdissector".
+
+local bit = bit32 or bit
+
+local moons = Proto("moons", "MOONS FPU CAN protocol v2")
+
+local CODES = {
+    [1] = "CONFIG_MOTION", [2] = "EXECUTE_MOTION", [3] = "ABORT_MOTION",
+    [4] = "LOCK_UNIT", [5] = "UNLOCK_UNIT", [6] = "READ_REGISTER", [7] = "PING_FPU",
+    [8] = "RESET_FPU", [9] = "FIND_DATUM", [10] = "RESET_STEPCOUNTER",
+    [11] = "REPEAT_MOTION", [12] = "REVERSE_MOTION",
+    [13] = "ENABLE_BETA_COLLISION_PROTECTION", [14] = "FREE_BETA_COLLISION",
+    [15] = "SET_USTEP_LEVEL", [16] = "GET_FIRMWARE_VERSION", [17] = "CHECK_INTEGRITY",
+    [18] = "FREE_ALPHA_LIMIT_BREACH", [19] = "ENABLE_ALPHA_LIMIT_PROTECTION",
+    [20] = "SET_TICKS_PER_SEGMENT", [21] = "SET_STEPS_PER_SEGMENT", [22] = "ENABLE_MOVE",
+    [23] = "READ_SERIAL_NUMBER", [24] = "WRITE_SERIAL_NUMBER",
+    [25] = "FINISHED_MOTION", [26] = "FINISHED_DATUM", [27] = "WARN_COLLISION_BETA",
+    [28] = "WARN_LIMIT_ALPHA", [29] = "WARN_TIMEOUT_DATUM", [30] = "WARN_CANOVERFLOW",
+}
+
+local STATES = {
+    [0] = "UNKNOWN", [1] = "UNINITIALIZED", [2] = "LOCKED", [3] = "DATUM_SEARCH",
+    [4] = "AT_DATUM", [5] = "LOADING", [6] = "READY_FORWARD", [7] = "READY_REVERSE",
+    [8] = "MOVING", [9] = "RESTING", [10] = "ABORTED", [11] = "OBSTACLE_ERROR",
+}
+
+local ERRORS = {
+    [0] = "OK", [1] = "WARN_COLLISION_DETECTED", [2] = "WARN_LIMIT_SWITCH_BREACH",
+    [3] = "ERR_INVALID_COMMAND", [4] = "NOTIFY_COMMAND_IGNORED",
+    [5] = "ERR_WAVEFORM_NOT_READY", [6] = "WAVEFORM_REJECTED",
+    [7] = "WARN_STEP_TIMING_ERROR", [8] = "ERR_INVALID_PARAMETER",
+    [9] = "ERR_DATUM_TIME_OUT", [10] = "NOTIFY_DATUM_ALPHA_ONLY",
+    [11] = "NOTIFY_DATUM_BETA_ONLY", [12] = "ERR_AUTO_DATUM_UNINITIALIZED",
+    [13] = "ERR_DATUM_ON_LIMIT_SWITCH", [14] = "ERR_CAN_OVERFLOW_HW",
+    [15] = "ERR_CAN_OVERFLOW_SW",
+}
+
+local WAVEFORM_ERRORS = {
+    [0] = "OK", [1] = "TOO_BIG", [2] = "SEQUENCE", [3] = "BADVALUE", [4] = "UNDEFINED",
+}
+
+-- Request lengths (spec §4.1); every other command is 2 bytes.
+local REQUEST_LEN = {
+    [1] = 7, [6] = 4, [9] = 3, [14] = 3, [15] = 3, [18] = 3, [10] = 8, [24] = 8,
+    [20] = 5, [21] = 6,
+}
+local function request_len(code) return REQUEST_LEN[code] or 2 end
+local function reply_len(code)
+    if code == 1 then return 6 elseif code == 6 then return 7 else return 8 end
+end
+
+local STATUS_BITS = {
+    { "alpha_datum", "Alpha datum / limit switch active" },
+    { "beta_datum", "Beta datum switch active" },
+    { "collision", "Beta collision detected" },
+    { "alpha_limit", "Alpha at limit (limit-switch breach)" },
+    { "locked", "FPU locked" },
+    { "alpha_cw", "Last alpha direction clockwise" },
+    { "beta_cw", "Last beta direction clockwise" },
+    { "referenced", "Referenced (both arms datumed)" },
+    { "wf_valid", "Waveform valid" },
+    { "wf_ready", "Waveform ready" },
+    { "wf_reversed", "Waveform reversed" },
+}
+
+local f = moons.fields
+f.kind = ProtoField.string("moons.kind", "Kind (request, reply or message)")
+f.priority = ProtoField.uint8("moons.priority", "CAN priority")
+f.can_id = ProtoField.uint8("moons.can_id", "FPU CAN id (bus id)")
+f.broadcast = ProtoField.bool("moons.broadcast", "Broadcast to every FPU of the bus")
+f.fpu = ProtoField.uint16("moons.fpu", "Driver FPU id")
+f.seq = ProtoField.uint8("moons.seq", "Sequence number")
+f.code = ProtoField.uint8("moons.code", "Code", base.DEC, CODES)
+f.name = ProtoField.string("moons.name", "Command or message")
+-- CONFIG_MOTION
+f.seg_first = ProtoField.bool("moons.seg.first", "First segment")
+f.seg_last = ProtoField.bool("moons.seg.last", "Last segment")
+f.seg_confirm = ProtoField.bool("moons.seg.confirm", "Confirmation requested")
+local arm_fields = {}
+for _, arm in ipairs({ "alpha", "beta" }) do
+    arm_fields[arm] = {
+        word = ProtoField.uint16("moons.seg." .. arm .. ".word", arm .. " segment word", base.HEX),
+        magnitude = ProtoField.uint16("moons.seg." .. arm .. ".magnitude", arm .. " magnitude field"),
+        pause = ProtoField.bool("moons.seg." .. arm .. ".pause", arm .. " pause (no steps)"),
+        clockwise = ProtoField.bool("moons.seg." .. arm .. ".clockwise", arm .. " clockwise (negative steps)"),
+        steps = ProtoField.int32("moons.seg." .. arm .. ".steps", arm .. " steps in this segment"),
+    }
+    for k, v in pairs(arm_fields[arm]) do f["seg_" .. arm .. "_" .. k] = v end
+end
+-- Other request parameters
+f.register = ProtoField.uint16("moons.register", "Register address", base.HEX)
+f.register_value = ProtoField.uint8("moons.register.value", "Register value", base.HEX)
+f.datum_skip_alpha = ProtoField.bool("moons.datum.skip_alpha", "Skip alpha")
+f.datum_skip_beta = ProtoField.bool("moons.datum.skip_beta", "Skip beta")
+f.datum_auto = ProtoField.bool("moons.datum.auto", "Automatic direction")
+f.datum_beta_acw = ProtoField.bool("moons.datum.beta_anticlockwise", "Beta searches anti-clockwise")
+f.datum_no_timeout = ProtoField.bool("moons.datum.no_timeout", "Firmware time-out disabled")
+f.reset_alpha = ProtoField.int32("moons.reset.alpha", "New alpha count")
+f.reset_beta = ProtoField.int32("moons.reset.beta", "New beta count")
+f.free_direction = ProtoField.string("moons.free.direction", "Direction")
+f.ustep = ProtoField.uint8("moons.ustep", "Microstep level")
+f.ticks = ProtoField.uint32("moons.ticks", "Ticks (100 ns) per segment")
+f.steps_min = ProtoField.uint16("moons.steps.min", "Minimum steps per segment")
+f.steps_max = ProtoField.uint16("moons.steps.max", "Maximum steps per segment")
+f.serial = ProtoField.string("moons.serial", "Serial number")
+-- Reply header and bodies
+f.status = ProtoField.uint16("moons.status", "Status word", base.HEX)
+local status_fields = {}
+for i, b in ipairs(STATUS_BITS) do
+    status_fields[i] = ProtoField.bool("moons.status." .. b[1], b[2])
+    f["status_" .. b[1]] = status_fields[i]
+end
+f.state = ProtoField.uint8("moons.state", "State", base.DEC, STATES)
+f.error = ProtoField.uint8("moons.error", "Error code", base.HEX, ERRORS)
+f.alpha = ProtoField.int32("moons.alpha", "Alpha step count")
+f.beta = ProtoField.int32("moons.beta", "Beta step count")
+f.alpha_marker = ProtoField.string("moons.alpha.marker", "Alpha count marker")
+f.beta_marker = ProtoField.string("moons.beta.marker", "Beta count marker")
+f.segments = ProtoField.uint8("moons.segments", "Segments stored")
+f.waveform_error = ProtoField.uint8("moons.waveform_error", "Waveform error", base.DEC, WAVEFORM_ERRORS)
+f.crc32 = ProtoField.uint32("moons.crc32", "Firmware CRC32", base.HEX)
+f.alpha_deviation = ProtoField.int16("moons.alpha.deviation", "Alpha datum deviation")
+f.beta_deviation = ProtoField.int16("moons.beta.deviation", "Beta datum deviation")
+f.fw_major = ProtoField.uint8("moons.fw.major", "Firmware major")
+f.fw_minor = ProtoField.uint8("moons.fw.minor", "Firmware minor")
+f.fw_patch = ProtoField.uint8("moons.fw.patch", "Firmware patch")
+f.fw_date = ProtoField.string("moons.fw.date", "Firmware date")
+
+local ex_error = ProtoExpert.new("moons.expert.error", "The FPU reports an error",
+    expert.group.RESPONSE_CODE, expert.severity.WARN)
+local ex_warning = ProtoExpert.new("moons.expert.warning", "Collision, limit or overflow warning",
+    expert.group.SEQUENCE, expert.severity.WARN)
+local ex_length = ProtoExpert.new("moons.expert.length", "Unexpected payload length",
+    expert.group.MALFORMED, expert.severity.ERROR)
+moons.experts = { ex_error, ex_warning, ex_length }
+
+local can_id_field = Field.new("can.id")
+local can_xtd_field = Field.new("can.flags.xtd")
+local can_rtr_field = Field.new("can.flags.rtr")
+local can_err_field = Field.new("can.flags.err")
+local direction_field = Field.new("frame.packet_flags_direction")
+local interface_field = Field.new("frame.interface_name")
+
+local function u16le(tvb, k) return tvb(k, 2):le_uint() end
+
+local function flag(v, b) return bit.band(v, bit.lshift(1, b)) ~= 0 end
+
+-- The last value of an extracted field (the innermost, for nested CAN layers).
+local function last(field)
+    local all = { field() }
+    return all[#all]
+end
+
+-- Alpha counts: u16, values above 55535 are negative (-10000..-1).
+local function alpha_count(raw) if raw > 55535 then return raw - 65536 end return raw end
+local function beta_count(raw) if raw >= 32768 then return raw - 65536 end return raw end
+local function sign24(v) if v >= 0x800000 then return v - 0x1000000 end return v end
+
+-- The driver FPU id of a capture interface named gwG-canB, and the CAN id.
+local function driver_fpu(can_id)
+    local iface = last(interface_field)
+    if not iface or can_id == 0 then return nil end
+    local g, b = string.match(tostring(iface.value), "^gw(%d+)%-can(%d+)$")
+    if not g then return nil end
+    return (tonumber(g) * 5 + tonumber(b)) * 76 + can_id - 1
+end
+
+local function is_reply(id)
+    local d = last(direction_field)
+    if d and d.value == 1 then return true end
+    if d and d.value == 2 then return false end
+    if id == 0 then return false end
+    local prio = bit.rshift(id, 7)
+    return prio == 1 or prio == 2
+end
+
+local function segment_word(tree, tvb, k, arm)
+    local af = arm_fields[arm]
+    local lo, hi = tvb(k, 1):uint(), tvb(k + 1, 1):uint()
+    local magnitude = lo + bit.band(hi, 0x3F) * 256
+    local pause = flag(hi, 6)
+    local cw = flag(hi, 7)
+    local steps = 0
+    if not pause then steps = cw and -magnitude or magnitude end
+    local t = tree:add(af.word, tvb(k, 2), lo + hi * 256)
+    t:append_text(string.format(" (%s %d steps%s)", arm, steps, pause and ", pause" or ""))
+    t:add(af.magnitude, tvb(k, 2), magnitude)
+    t:add(af.pause, tvb(k + 1, 1), pause)
+    t:add(af.clockwise, tvb(k + 1, 1), cw)
+    t:add(af.steps, tvb(k, 2), steps)
+    return steps
+end
+
+local function dissect_request(tvb, tree, code)
+    local n = tvb:len()
+    local info = ""
+    if n ~= request_len(code) then
+        tree:add_proto_expert_info(ex_length,
+            string.format("%s requests are %d bytes, this is %d", CODES[code] or "?", request_len(code), n))
+        return " (bad length)"
+    end
+    if code == 1 then
+        local flags = tvb(2, 1):uint()
+        tree:add(f.seg_first, tvb(2, 1), flag(flags, 0))
+        tree:add(f.seg_last, tvb(2, 1), flag(flags, 1))
+        tree:add(f.seg_confirm, tvb(2, 1), flag(flags, 2))
+        local a = segment_word(tree, tvb, 3, "alpha")
+        local b = segment_word(tree, tvb, 5, "beta")
+        local marks = {}
+        if flag(flags, 0) then marks[#marks + 1] = "first" end
+        if flag(flags, 1) then marks[#marks + 1] = "last" end
+        if flag(flags, 2) then marks[#marks + 1] = "confirm" end
+        info = string.format(" alpha %d beta %d%s", a, b,
+            #marks > 0 and (" [" .. table.concat(marks, ",") .. "]") or "")
+    elseif code == 6 then
+        local addr = tvb(2, 1):uint() * 256 + tvb(3, 1):uint()
+        tree:add(f.register, tvb(2, 2), addr)
+        info = string.format(" 0x%04X", addr)
+    elseif code == 9 then
+        local flags = tvb(2, 1):uint()
+        tree:add(f.datum_skip_alpha, tvb(2, 1), flag(flags, 0))
+        tree:add(f.datum_skip_beta, tvb(2, 1), flag(flags, 1))
+        tree:add(f.datum_auto, tvb(2, 1), flag(flags, 2))
+        tree:add(f.datum_beta_acw, tvb(2, 1), flag(flags, 3))
+        tree:add(f.datum_no_timeout, tvb(2, 1), flag(flags, 4))
+        info = string.format(" flags 0x%02X", flags)
+    elseif code == 10 then
+        local a = sign24(tvb(2, 3):le_uint())
+        local b = sign24(tvb(5, 3):le_uint())
+        tree:add(f.reset_alpha, tvb(2, 3), a)
+        tree:add(f.reset_beta, tvb(5, 3), b)
+        info = string.format(" alpha %d beta %d", a, b)
+    elseif code == 14 or code == 18 then
+        local d = tvb(2, 1):uint()
+        local name = (d == 1 and "clockwise") or (d == 0 and "anti-clockwise") or string.format("invalid (%d)", d)
+        tree:add(f.free_direction, tvb(2, 1), name)
+        info = " " .. name
+    elseif code == 15 then
+        tree:add(f.ustep, tvb(2, 1))
+        info = " level " .. tvb(2, 1):uint()
+    elseif code == 20 then
+        tree:add(f.ticks, tvb(2, 3), tvb(2, 3):le_uint())
+        info = " " .. tvb(2, 3):le_uint() .. " ticks"
+    elseif code == 21 then
+        tree:add(f.steps_min, tvb(2, 2), u16le(tvb, 2))
+        tree:add(f.steps_max, tvb(4, 2), u16le(tvb, 4))
+        info = string.format(" %d..%d", u16le(tvb, 2), u16le(tvb, 4))
+    elseif code == 24 then
+        local s = tvb(2, 6):stringz()
+        tree:add(f.serial, tvb(2, 6), s)
+        info = " " .. s
+    end
+    return info
+end
+
+local function header(tree, tvb, code, status_width)
+    -- Status word: bits 0..2 in d1 bits 5..7, bits 3..10 in d2.
+    local d1 = tvb(1, 1):uint()
+    local status = bit.rshift(d1, 5)
+    if status_width > 3 then status = status + tvb(2, 1):uint() * 8 end
+    local st = tree:add(f.status, tvb(1, status_width > 3 and 2 or 1), status)
+    local set = {}
+    for i, b in ipairs(STATUS_BITS) do
+        if i <= status_width then
+            local on = flag(status, i - 1)
+            st:add(status_fields[i], tvb(1, 1), on)
+            if on then set[#set + 1] = b[1] end
+        end
+    end
+    if #set > 0 then st:append_text(" (" .. table.concat(set, ", ") .. ")") end
+    return status
+end
+
+local function state_error(tree, tvb)
+    local d3 = tvb(3, 1):uint()
+    local state, err = bit.band(d3, 0xF), bit.rshift(d3, 4)
+    tree:add(f.state, tvb(3, 1), state)
+    local e = tree:add(f.error, tvb(3, 1), err)
+    if err ~= 0 then
+        e:add_proto_expert_info(ex_error, "error " .. (ERRORS[err] or "?"))
+    end
+    return string.format(" %s, %s", STATES[state] or ("state " .. state), ERRORS[err] or "?")
+end
+
+local function counts(tree, tvb)
+    local a = alpha_count(u16le(tvb, 4))
+    local b = beta_count(u16le(tvb, 6))
+    tree:add(f.alpha, tvb(4, 2), a)
+    tree:add(f.beta, tvb(6, 2), b)
+    if a == -10000 then tree:add(f.alpha_marker, tvb(4, 2), "underflow") end
+    if a == 55535 then tree:add(f.alpha_marker, tvb(4, 2), "overflow") end
+    if b == -32768 then tree:add(f.beta_marker, tvb(6, 2), "underflow") end
+    if b == 32767 then tree:add(f.beta_marker, tvb(6, 2), "overflow") end
+    return string.format(", alpha %d beta %d", a, b)
+end
+
+local function dissect_reply(tvb, tree, code)
+    local n = tvb:len()
+    if n ~= reply_len(code) then
+        tree:add_proto_expert_info(ex_length,
+            string.format("%s replies are %d bytes, this is %d", CODES[code] or "?", reply_len(code), n))
+        return " (bad length)"
+    end
+    if code == 23 then
+        header(tree, tvb, code, 3)
+        local s = tvb(2, 6):stringz()
+        tree:add(f.serial, tvb(2, 6), s)
+        return " " .. s
+    end
+    header(tree, tvb, code, 11)
+    if code == 16 then
+        local date = u16le(tvb, 6)
+        local text = string.format("%04d-%02d-%02d", 2000 + bit.band(date, 0x7F),
+            bit.band(bit.rshift(date, 7), 0xF), bit.rshift(date, 11))
+        tree:add(f.fw_major, tvb(3, 1))
+        tree:add(f.fw_minor, tvb(4, 1))
+        tree:add(f.fw_patch, tvb(5, 1))
+        tree:add(f.fw_date, tvb(6, 2), text)
+        return string.format(" %d.%d.%d of %s", tvb(3, 1):uint(), tvb(4, 1):uint(), tvb(5, 1):uint(), text)
+    end
+    local info = state_error(tree, tvb)
+    if code == 1 then
+        tree:add(f.segments, tvb(4, 1))
+        local w = tvb(5, 1):uint()
+        local item = tree:add(f.waveform_error, tvb(5, 1))
+        if w ~= 0 then item:add_proto_expert_info(ex_error, "waveform " .. (WAVEFORM_ERRORS[w] or "?")) end
+        info = info .. string.format(", %d segments, waveform %s", tvb(4, 1):uint(), WAVEFORM_ERRORS[w] or w)
+    elseif code == 6 then
+        tree:add(f.register, tvb(4, 2), tvb(4, 1):uint() * 256 + tvb(5, 1):uint())
+        tree:add(f.register_value, tvb(6, 1))
+        info = info .. string.format(", 0x%04X = 0x%02X", tvb(4, 1):uint() * 256 + tvb(5, 1):uint(), tvb(6, 1):uint())
+    elseif code == 17 then
+        tree:add(f.crc32, tvb(4, 4), tvb(4, 4):le_uint())
+        info = info .. string.format(", CRC32 0x%08X", tvb(4, 4):le_uint())
+    elseif code == 26 then
+        local a, b = beta_count(u16le(tvb, 4)), beta_count(u16le(tvb, 6))
+        tree:add(f.alpha_deviation, tvb(4, 2), a)
+        tree:add(f.beta_deviation, tvb(6, 2), b)
+        info = info .. string.format(", deviations alpha %d beta %d", a, b)
+    else
+        info = info .. counts(tree, tvb)
+    end
+    if code == 27 or code == 28 or code == 29 or code == 30 then
+        tree:add_proto_expert_info(ex_warning, CODES[code])
+    end
+    return info
+end
+
+local function dissect(tvb, pinfo, tree, id)
+    local node = bit.band(id, 0x7F)
+    local prio = bit.rshift(id, 7)
+    local code = bit.band(tvb(1, 1):uint(), 0x1F)
+    local reply = is_reply(id)
+    local kind = "request"
+    if reply then kind = (code >= 25) and "message" or "reply" end
+    local name = CODES[code] or string.format("code %d", code)
+
+    pinfo.cols.protocol = "MOONS"
+    local t = tree:add(moons, tvb(), string.format("MOONS %s %s", name, kind))
+    t:add(f.kind, tvb(1, 1), kind)
+    t:add(f.priority, tvb(0, 0), prio)
+    t:add(f.can_id, tvb(0, 0), node)
+    t:add(f.broadcast, tvb(0, 0), node == 0)
+    local fpu = driver_fpu(node)
+    if fpu then t:add(f.fpu, tvb(0, 0), fpu) end
+    t:add(f.seq, tvb(0, 1))
+    t:add(f.code, tvb(1, 1), code)
+    t:add(f.name, tvb(1, 1), name)
+
+    local detail
+    if reply then detail = dissect_reply(tvb, t, code) else detail = dissect_request(tvb, t, code) end
+    local who
+    if node == 0 then
+        who = "all FPUs"
+    elseif fpu then
+        who = string.format("FPU %d (can id %d)", fpu, node)
+    else
+        who = "can id " .. node
+    end
+    local arrow = reply and ("from " .. who) or ("to " .. who)
+    pinfo.cols.info = string.format("%s %s seq %d %s:%s", name, kind, tvb(0, 1):uint(), arrow, detail)
+    return true
+end
+
+-- Claims a SocketCAN payload that reads as MOONS: a standard data frame, an FPU id
+-- 0..76, a known code (commands 1..24 from the gateway, 1..30 from an FPU).
+local function heuristic(tvb, pinfo, tree)
+    local n = tvb:len()
+    if n < 2 or n > 8 then return false end
+    for _, fl in ipairs({ can_xtd_field, can_rtr_field, can_err_field }) do
+        local v = last(fl)
+        if v and v.value then return false end
+    end
+    local idf = last(can_id_field)
+    if not idf then return false end
+    local id = idf.value
+    if id > 0x7FF or bit.band(id, 0x7F) > 76 then return false end
+    local d1 = tvb(1, 1):uint()
+    local code = bit.band(d1, 0x1F)
+    if is_reply(id) then
+        if code < 1 or code > 30 then return false end
+    else
+        if code < 1 or code > 24 or bit.band(d1, 0xE0) ~= 0 then return false end
+    end
+    return dissect(tvb, pinfo, tree, id)
+end
+
+function moons.dissector(tvb, pinfo, tree)
+    local idf = last(can_id_field)
+    if tvb:len() < 2 or not idf then return 0 end
+    dissect(tvb, pinfo, tree, idf.value)
+    return tvb:len()
+end
+
+moons:register_heuristic("can", heuristic)
+DissectorTable.get("can.subdissector"):add_for_decode_as(moons)
