@@ -172,3 +172,68 @@ fn bad_candump_lines_say_what_is_wrong() {
         assert!(e.contains(word), "{line}: {e}");
     }
 }
+
+/// The body of the `capture_files` fuzz target, also run here on a valid file's random
+/// mutations: any bytes are refused or read, never a panic, and what reads re-writes to
+/// the same frames.
+fn read_rewrite(data: &[u8]) {
+    if let Ok(packets) = pcapng::read(data) {
+        let mut out = Vec::new();
+        let names: Vec<String> = (0..15).map(bus_name).collect();
+        let mut w = PcapngWriter::with_interfaces(&mut out, &names, 0).unwrap();
+        for p in &packets {
+            w.packet(&pcapng::Packet {
+                interface: 0,
+                ns: p.ns,
+                frame: &p.frame,
+                flags: p.flags,
+                comment: None,
+            })
+            .unwrap();
+        }
+        FrameSink::finish(&mut w).unwrap();
+        drop(w);
+        let again = pcapng::read(&out).unwrap();
+        assert_eq!(again.len(), packets.len());
+        for (a, b) in again.iter().zip(&packets) {
+            assert_eq!(a.frame, b.frame);
+        }
+    }
+    if let Ok(text) = std::str::from_utf8(data) {
+        for line in text.lines() {
+            let _ = candump::parse_line(line);
+        }
+    }
+}
+
+fn valid_capture() -> Vec<u8> {
+    let b = Buf::default();
+    let mut w = PcapngWriter::new(b.clone(), 15, 0).unwrap();
+    for k in 0..4u64 {
+        w.frame(&Captured {
+            at: k * 1000,
+            bus: k as usize,
+            frame: CanFrame::from_parts(0x301, &[k as u8, 7]).unwrap(),
+            from: Direction::FromGateway,
+            fate: Fate::Delivered,
+        });
+    }
+    w.finish().unwrap();
+    b.0.lock().unwrap().clone()
+}
+
+proptest::proptest! {
+    #[test]
+    fn arbitrary_bytes_never_panic_the_readers(data in proptest::collection::vec(0u8..=255, 0..600)) {
+        read_rewrite(&data);
+    }
+
+    #[test]
+    fn mutated_captures_never_panic_the_reader(at in 0usize..2000, byte in 0u8..=255, cut in 0usize..2000) {
+        let mut data = valid_capture();
+        let n = data.len();
+        data[at % n] = byte;
+        data.truncate(n - cut % n);
+        read_rewrite(&data);
+    }
+}
