@@ -106,4 +106,17 @@ ts -r "$work/rx.pcapng" -X lua_script:$lua -T fields -e moons.alpha -e moons.bet
 printf -- '-1\t-32768\n-10000\t32767\n55535\t0\n' | diff - "$work/counts.txt" \
     || fail "step counts decoded wrongly"
 
+# 7. Frames a fault lost: in the pcapng with the CRC-error flag and a comment, not in the
+#    candump log (nobody received them).
+"$fps" scenario harness/scenarios/frame-loss.toml \
+    --capture "$work/loss.pcapng" --candump "$work/loss.log" >"$work/loss.out" \
+    || { cat "$work/loss.out"; fail "the frame-loss scenario failed"; }
+ts -r "$work/loss.pcapng" -X lua_script:$lua -Y 'frame.packet_flags_crc_error == 1' \
+    -T fields -e frame.comment >"$work/lost.txt"
+lost=$(wc -l <"$work/lost.txt")
+[ "$lost" -gt 0 ] || fail "no frame marked lost in the frame-loss scenario"
+grep -qv "^lost on the bus" "$work/lost.txt" && fail "a lost frame without its comment"
+all=$(ts -r "$work/loss.pcapng" -T fields -e frame.number | wc -l)
+[ $((all - lost)) -eq "$(wc -l <"$work/loss.log")" ] || fail "$all packets, $lost lost, candump disagrees"
+
 echo "tshark-test: $packets packets read by $(tshark --version 2>/dev/null | head -1 | cut -d" " -f1-3), all decoded, no warnings"
