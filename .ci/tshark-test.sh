@@ -119,4 +119,17 @@ grep -qv "^lost on the bus" "$work/lost.txt" && fail "a lost frame without its c
 all=$(ts -r "$work/loss.pcapng" -T fields -e frame.number | wc -l)
 [ $((all - lost)) -eq "$(wc -l <"$work/loss.log")" ] || fail "$all packets, $lost lost, candump disagrees"
 
+# 8. The gateways' TCP streams (--capture-tcp): the SYNC configuration, the SYNC trigger
+#    (slot 1, execute) to gateway 0, and the CAN frames inside the messages decoded.
+"$fps" scenario harness/scenarios/collision-mid-move.toml \
+    --capture "$work/tcp.pcapng" --capture-tcp >"$work/tcp.out" \
+    || { cat "$work/tcp.out"; fail "the --capture-tcp run failed"; }
+ts -r "$work/tcp.pcapng" -X lua_script:$lua -Y 'frame.interface_name == "gw0-tcp"' \
+    -T fields -e moons_gw.address -e moons_gw.sync_slot -e moons.name >"$work/tcp.txt"
+grep -qP '^0x07\t1\t$' "$work/tcp.txt" || fail "no SYNC trigger (slot 1) on gw0-tcp"
+grep -qP '^0x09\t\t$' "$work/tcp.txt" || fail "no COB1 SYNC configuration on gw0-tcp"
+grep -qP '^0x00\t\tFINISHED_MOTION$' "$work/tcp.txt" || fail "no FINISHED_MOTION inside a gateway message"
+ts -r "$work/tcp.pcapng" -X lua_script:$lua >"$work/tcp-summary.txt"
+grep -q "Lua Error" "$work/tcp-summary.txt" && fail "Lua error on the TCP streams"
+
 echo "tshark-test: $packets packets read by $(tshark --version 2>/dev/null | head -1 | cut -d" " -f1-3), all decoded, no warnings"

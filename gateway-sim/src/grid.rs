@@ -20,7 +20,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::bus::{CanBus, Sender};
-use crate::capture::{Captured, Direction, Fate, FrameSink};
+use crate::capture::{Captured, Direction, Fate, FrameSink, GatewayMessage};
 use crate::faults::{Fault, Plant, Scope, Trigger};
 use crate::gateway::{Action, Gateway, GatewayTiming};
 use crate::node::{Node, Physical, SwitchGeometry};
@@ -156,6 +156,9 @@ pub struct Grid {
     /// Where every frame on every bus goes as it is received (pcapng, candump), if
     /// anywhere.
     pub capture: Option<Box<dyn FrameSink>>,
+    /// Per gateway, decoders of the client stream both ways for a capture that wants the
+    /// TCP messages (the gateways' own decoders stay untouched).
+    capture_decoders: Vec<[fpu_firmware::ethercan::Decoder; 2]>,
 }
 
 /// An input to the grid from outside, as recorded: everything a replay needs besides the
@@ -324,6 +327,7 @@ impl Grid {
             frames_corrupted: 0,
             disconnects: Vec::new(),
             capture: None,
+            capture_decoders: Vec::new(),
         })
     }
 
@@ -354,6 +358,7 @@ impl Grid {
             gateway: g,
             bytes: bytes.to_vec(),
         });
+        self.capture_stream(g, bytes, true);
         let rng = &mut self.rng;
         let actions = self.gateways[g].from_client(self.now, bytes, |max| jitter(rng, max));
         self.act(g, actions);
@@ -361,7 +366,34 @@ impl Grid {
 
     /// Bytes gateway `g` has sent to its client so far and not yet taken.
     pub fn client_take(&mut self, g: usize) -> Vec<u8> {
-        self.gateways[g].take_client_bytes()
+        let bytes = self.gateways[g].take_client_bytes();
+        self.capture_stream(g, &bytes, false);
+        bytes
+    }
+
+    /// Hands the messages of gateway `g`'s client stream to a capture that wants them.
+    fn capture_stream(&mut self, g: usize, bytes: &[u8], to_gateway: bool) {
+        let Some(sink) = self.capture.as_mut() else {
+            return;
+        };
+        if bytes.is_empty() || !sink.wants_gateway_messages() {
+            return;
+        }
+        if self.capture_decoders.len() < self.gateways.len() {
+            self.capture_decoders
+                .resize_with(self.gateways.len(), Default::default);
+        }
+        let decoder = &mut self.capture_decoders[g][usize::from(!to_gateway)];
+        for &b in bytes {
+            if let Some(raw) = decoder.push(b) {
+                sink.gateway_message(&GatewayMessage {
+                    at: self.now,
+                    gateway: g,
+                    to_gateway,
+                    raw: raw.to_vec(),
+                });
+            }
+        }
     }
 
     /// Runs the simulation until `t` (inclusive).

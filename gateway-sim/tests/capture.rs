@@ -237,3 +237,76 @@ proptest::proptest! {
         read_rewrite(&data);
     }
 }
+
+/// A sink of the TCP streams' messages, shared with the test.
+#[derive(Clone, Default)]
+struct KeepMessages(Arc<Mutex<Vec<gateway_sim::capture::GatewayMessage>>>);
+
+impl FrameSink for KeepMessages {
+    fn frame(&mut self, _: &Captured) {}
+    fn gateway_message(&mut self, m: &gateway_sim::capture::GatewayMessage) {
+        self.0.lock().unwrap().push(m.clone());
+    }
+    fn wants_gateway_messages(&self) -> bool {
+        true
+    }
+    fn finish(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+#[test]
+fn the_gateways_tcp_streams_are_captured_both_ways_and_skipped_by_the_can_reader() {
+    let mut g = Grid::new(grid::moons_like().central(3), GridConfig::default()).unwrap();
+    let keep = KeepMessages::default();
+    g.capture = Some(Box::new(keep.clone()));
+    let mut c = Client::new(&g);
+    c.configure_sync(&mut g);
+    c.request(&mut g, 1, 5, Request::PingFpu);
+    c.run(&mut g, 10 * MS);
+    let got = keep.0.lock().unwrap().clone();
+    // Rows: (gateway, to the gateway, raw message).
+    let want: Vec<(usize, bool, Vec<u8>)> = (0..3)
+        .flat_map(|gw| {
+            [
+                vec![0x08, 0, 0, 1, 3],
+                vec![0x0A, 0, 0, 0x1F],
+                vec![0x09, 0, 0, 1, 2],
+                vec![0x0B, 0, 0, 0x1F],
+            ]
+            .map(|m| (gw, true, m))
+        })
+        .chain([
+            (0, true, vec![0, 0x02, 0x03, 5, 7]),
+            (0, false, vec![0, 0x02, 0x01, 5, 7, 0, 1, 0, 0, 0, 0]),
+        ])
+        .collect();
+    let got: Vec<(usize, bool, Vec<u8>)> = got
+        .into_iter()
+        .map(|m| (m.gateway, m.to_gateway, m.raw))
+        .collect();
+    assert_eq!(got, want);
+
+    // In a pcapng file they sit on gwG-tcp interfaces, which the CAN reader skips while
+    // numbering packets as Wireshark does.
+    let b = Buf::default();
+    let mut w = PcapngWriter::with_tcp(b.clone(), 15, 3, 0).unwrap();
+    w.gateway_message(&gateway_sim::capture::GatewayMessage {
+        at: 1,
+        gateway: 2,
+        to_gateway: true,
+        raw: vec![7, 0, 0, 1],
+    });
+    w.frame(&Captured {
+        at: 2,
+        bus: 0,
+        frame: CanFrame::from_parts(0, &[1, 2]).unwrap(),
+        from: Direction::FromGateway,
+        fate: Fate::Delivered,
+    });
+    w.finish().unwrap();
+    let read = pcapng::read(&b.0.lock().unwrap()).unwrap();
+    assert_eq!(read.len(), 1);
+    assert_eq!(read[0].number, 2);
+    assert_eq!(read[0].interface, "gw0-can0");
+}

@@ -21,6 +21,7 @@ pub fn per_file(c: &CaptureArgs, stem: &str) -> CaptureArgs {
     CaptureArgs {
         capture: c.capture.as_deref().map(|p| with_stem(p, stem)),
         candump: c.candump.as_deref().map(|p| with_stem(p, stem)),
+        capture_tcp: c.capture_tcp,
     }
 }
 

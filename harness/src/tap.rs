@@ -6,7 +6,8 @@
 //! frame it heard comes back on it. So `--capture` / `--candump` on `fps observe
 //! --gateways`, `fps fpu` and `fps conformance` decode the EtherCAN framing of both
 //! directions (frames for the buses as "from the gateway", the rest as "from an FPU"),
-//! stamped with the wall clock when this process saw them. Pseudo-addresses (DELY, SYNC)
+//! stamped with the wall clock when this process saw them; with `--capture-tcp` the
+//! messages themselves too. Pseudo-addresses (DELY, SYNC)
 //! carry no CAN frame and are not captured; a SYNC-triggered EXECUTE shows only through
 //! the FPUs' replies.
 
@@ -19,7 +20,7 @@ use controller::driver::{Driver, DriverConfig, DriverError, GridDriver};
 use focal_plane::canmap::BUSES_PER_GATEWAY;
 use fpu_firmware::ethercan::Decoder;
 use fpu_firmware::wire::CanFrame;
-use gateway_sim::capture::{CaptureArgs, Captured, Direction, Fate, FrameSink};
+use gateway_sim::capture::{CaptureArgs, Captured, Direction, Fate, FrameSink, GatewayMessage};
 use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
 use tokio::net::TcpStream;
 
@@ -73,6 +74,14 @@ impl<S> Tapped<S> {
             let Some(raw) = decoder.push(b) else {
                 continue;
             };
+            if sink.wants_gateway_messages() {
+                sink.gateway_message(&GatewayMessage {
+                    at,
+                    gateway: self.gateway,
+                    to_gateway: outgoing,
+                    raw: raw.to_vec(),
+                });
+            }
             // Raw message: bus, CAN id (LE), payload; only real buses carry CAN frames.
             if raw.len() < 3 || raw[0] as usize >= BUSES_PER_GATEWAY {
                 continue;

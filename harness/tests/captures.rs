@@ -18,6 +18,7 @@ fn capture_in(dir: &Path) -> CaptureArgs {
     CaptureArgs {
         capture: Some(dir.join("run.pcapng")),
         candump: Some(dir.join("run.log")),
+        capture_tcp: false,
     }
 }
 
@@ -63,7 +64,9 @@ fn an_observation_captures_every_frame_of_its_buses() {
     assert!(finished >= 2 * obs.fpus, "{finished}");
     // Replies all from bus 0 of gateway 0 (19 FPUs); the SYNC broadcasts on all five of
     // its buses; nothing on the gateways the controller does not use.
-    let fpu_frames = packets.iter().filter(|p| p.flags & 3 == pcapng::FLAG_INBOUND);
+    let fpu_frames = packets
+        .iter()
+        .filter(|p| p.flags & 3 == pcapng::FLAG_INBOUND);
     assert!(fpu_frames.clone().count() > 0);
     assert!(fpu_frames.clone().all(|p| p.interface == "gw0-can0"));
     assert!(packets.iter().all(|p| p.interface.starts_with("gw0-can")));

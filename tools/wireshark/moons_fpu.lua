@@ -24,7 +24,10 @@
 -- like `gw0-can3`, the driver's FPU id (spec §1) is shown as well.
 --
 -- Registered as a heuristic sub-dissector of SocketCAN ("can"), and for Decode As on
--- "can.subdissector".
+-- "can.subdissector". A second protocol, "moons_gw", decodes the gateways' TCP streams
+-- of `--capture-tcp` (interfaces gwG-tcp, link type USER0: one unstuffed gateway message
+-- per packet, spec §2.3-2.4): bus id or pseudo-address (DELY, SYNC trigger, COBn, MSKn,
+-- diagnostics), CAN identifier, and the CAN payload decoded as above.
 
 local bit = bit32 or bit
 
@@ -182,12 +185,18 @@ local function alpha_count(raw) if raw > 55535 then return raw - 65536 end retur
 local function beta_count(raw) if raw >= 32768 then return raw - 65536 end return raw end
 local function sign24(v) if v >= 0x800000 then return v - 0x1000000 end return v end
 
--- The driver FPU id of a capture interface named gwG-canB, and the CAN id.
-local function driver_fpu(can_id)
+-- The driver FPU id (spec §1) of a CAN id on a capture interface named gwG-canB, or on
+-- gateway G's TCP stream (gwG-tcp) with the message's bus.
+local function driver_fpu(can_id, tcp_bus)
     local iface = last(interface_field)
     if not iface or can_id == 0 then return nil end
-    local g, b = string.match(tostring(iface.value), "^gw(%d+)%-can(%d+)$")
-    if not g then return nil end
+    local name = tostring(iface.value)
+    local g, b = string.match(name, "^gw(%d+)%-can(%d+)$")
+    if not g and tcp_bus then
+        g = string.match(name, "^gw(%d+)%-tcp$")
+        b = tcp_bus
+    end
+    if not g or tonumber(b) > 4 then return nil end
     return (tonumber(g) * 5 + tonumber(b)) * 76 + can_id - 1
 end
 
@@ -372,11 +381,11 @@ local function dissect_reply(tvb, tree, code)
     return info
 end
 
-local function dissect(tvb, pinfo, tree, id)
+local function dissect(tvb, pinfo, tree, id, reply, tcp_bus)
     local node = bit.band(id, 0x7F)
     local prio = bit.rshift(id, 7)
     local code = bit.band(tvb(1, 1):uint(), 0x1F)
-    local reply = is_reply(id)
+    if reply == nil then reply = is_reply(id) end
     local kind = "request"
     if reply then kind = (code >= 25) and "message" or "reply" end
     local name = CODES[code] or string.format("code %d", code)
@@ -387,7 +396,7 @@ local function dissect(tvb, pinfo, tree, id)
     t:add(f.priority, tvb(0, 0), prio)
     t:add(f.can_id, tvb(0, 0), node)
     t:add(f.broadcast, tvb(0, 0), node == 0)
-    local fpu = driver_fpu(node)
+    local fpu = driver_fpu(node, tcp_bus)
     if fpu then t:add(f.fpu, tvb(0, 0), fpu) end
     t:add(f.seq, tvb(0, 1))
     t:add(f.code, tvb(1, 1), code)
@@ -440,3 +449,65 @@ end
 
 moons:register_heuristic("can", heuristic)
 DissectorTable.get("can.subdissector"):add_for_decode_as(moons)
+
+-- The gateways' TCP streams (spec §2.3-2.4): one unstuffed message per packet, inbound
+-- from the client (the driver) to the gateway, outbound back.
+local gw = Proto("moons_gw", "MOONS EtherCAN gateway message")
+local ADDRESSES = {
+    [0] = "CAN bus 0", [1] = "CAN bus 1", [2] = "CAN bus 2", [3] = "CAN bus 3",
+    [4] = "CAN bus 4", [5] = "CAN bus 5", [6] = "DELY", [7] = "SYNC trigger",
+    [8] = "COB0 (SYNC slot 0 message)", [9] = "COB1 (SYNC slot 1 message)",
+    [10] = "MSK0 (SYNC slot 0 bus mask)", [11] = "MSK1 (SYNC slot 1 bus mask)",
+    [0xC0] = "FVER", [0xC1] = "MACA", [0xC2] = "EBUF", [0xC3] = "RXTX", [0xC4] = "ETHC",
+    [0xC5] = "GRUP", [0xD0] = "CRX0", [0xD1] = "CRX1", [0xD2] = "CRX2", [0xD3] = "CRX3",
+    [0xD4] = "CRX4", [0xD5] = "CRX5", [0xE0] = "CTX0", [0xE1] = "CTX1", [0xE2] = "CTX2",
+    [0xE3] = "CTX3", [0xE4] = "CTX4", [0xE5] = "CTX5", [0xFF] = "ERRS",
+}
+local g = gw.fields
+g.to_gateway = ProtoField.bool("moons_gw.to_gateway", "From the client to the gateway")
+g.address = ProtoField.uint8("moons_gw.address", "Bus id / gateway address", base.HEX, ADDRESSES)
+g.can_id = ProtoField.uint16("moons_gw.can_identifier", "CAN identifier", base.HEX)
+g.delay = ProtoField.uint8("moons_gw.delay_ms", "Delay (ms)")
+g.slot = ProtoField.uint8("moons_gw.sync_slot", "SYNC slot")
+g.mask = ProtoField.uint8("moons_gw.bus_mask", "Bus mask", base.HEX)
+g.data = ProtoField.bytes("moons_gw.data", "Data")
+
+function gw.dissector(tvb, pinfo, tree)
+    local n = tvb:len()
+    if n < 3 then return 0 end
+    local d = last(direction_field)
+    local to_gateway = not (d and d.value == 2)
+    local a = tvb(0, 1):uint()
+    local id = tvb(1, 2):le_uint()
+    pinfo.cols.protocol = "MOONS-GW"
+    local t = tree:add(gw, tvb(), "MOONS gateway message: " .. (ADDRESSES[a] or string.format("address 0x%02X", a)))
+    t:add(g.to_gateway, tvb(0, 0), to_gateway)
+    t:add(g.address, tvb(0, 1))
+    t:add(g.can_id, tvb(1, 2), id)
+    local arrow = to_gateway and "to gateway" or "from gateway"
+    if a <= 5 and n >= 5 then
+        dissect(tvb(3):tvb(), pinfo, tree, id, not to_gateway, a)
+        pinfo.cols.info = string.format("[%s bus %d] %s", arrow, a, tostring(pinfo.cols.info))
+    elseif a == 6 and n >= 4 then
+        t:add(g.delay, tvb(3, 1))
+        pinfo.cols.info = string.format("[%s] DELY %d ms", arrow, tvb(3, 1):uint())
+    elseif a == 7 and n >= 4 then
+        t:add(g.slot, tvb(3, 1))
+        local slot = tvb(3, 1):uint()
+        pinfo.cols.info = string.format("[%s] SYNC trigger slot %d (%s)", arrow, slot,
+            slot == 1 and "execute" or (slot == 0 and "abort" or "?"))
+    elseif (a == 8 or a == 9) and n >= 5 then
+        pinfo.cols.info = string.format("[%s] COB%d: store %s for SYNC slot %d", arrow, a - 8,
+            CODES[bit.band(tvb(4, 1):uint(), 0x1F)] or "?", a - 8)
+        t:add(g.data, tvb(3))
+    elseif (a == 10 or a == 11) and n >= 4 then
+        t:add(g.mask, tvb(3, 1))
+        pinfo.cols.info = string.format("[%s] MSK%d: bus mask 0x%02X", arrow, a - 10, tvb(3, 1):uint())
+    else
+        if n > 3 then t:add(g.data, tvb(3)) end
+        pinfo.cols.info = string.format("[%s] %s", arrow, ADDRESSES[a] or string.format("address 0x%02X", a))
+    end
+    return n
+end
+
+DissectorTable.get("wtap_encap"):add(wtap_encaps.USER0, gw)

@@ -56,10 +56,30 @@ pub struct Captured {
     pub fate: Fate,
 }
 
+/// One message on a gateway's TCP stream, unstuffed (spec §2.3: bus id, CAN id low and
+/// high byte, payload; bus ids ≥ 6 are the gateway's pseudo-addresses: DELY, SYNC, …).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct GatewayMessage {
+    /// When the gateway read it from, or handed it to, its client (100 ns ticks).
+    pub at: Ticks,
+    /// The gateway.
+    pub gateway: usize,
+    /// From the client to the gateway (`true`) or back.
+    pub to_gateway: bool,
+    /// The raw message.
+    pub raw: Vec<u8>,
+}
+
 /// Where captured frames go.
 pub trait FrameSink: Send {
     /// One frame, in the order the buses carried them.
     fn frame(&mut self, f: &Captured);
+    /// One message on a gateway's TCP stream (only sinks asked for them get them).
+    fn gateway_message(&mut self, _m: &GatewayMessage) {}
+    /// Whether this sink wants the TCP streams' messages.
+    fn wants_gateway_messages(&self) -> bool {
+        false
+    }
     /// Writes out whatever is buffered; the first write error since the start.
     fn finish(&mut self) -> std::io::Result<()>;
 }
@@ -72,6 +92,14 @@ impl FrameSink for Tee {
         for s in &mut self.0 {
             s.frame(f);
         }
+    }
+    fn gateway_message(&mut self, m: &GatewayMessage) {
+        for s in &mut self.0 {
+            s.gateway_message(m);
+        }
+    }
+    fn wants_gateway_messages(&self) -> bool {
+        self.0.iter().any(|s| s.wants_gateway_messages())
     }
     fn finish(&mut self) -> std::io::Result<()> {
         let mut first = Ok(());
@@ -112,6 +140,10 @@ pub struct CaptureArgs {
     /// Write the same frames in `candump -l` format (`(s.µs) gw0-can3 301#0107`).
     #[arg(long, value_name = "FILE.log")]
     pub candump: Option<PathBuf>,
+    /// Also put each gateway's TCP stream into the pcapng capture (interfaces gw0-tcp …,
+    /// the unstuffed gateway messages: DELY, SYNC triggers and configuration included).
+    #[arg(long, requires = "capture")]
+    pub capture_tcp: bool,
 }
 
 impl CaptureArgs {
@@ -131,7 +163,12 @@ impl CaptureArgs {
                 .map_err(|e| format!("{}: {e}", p.display()))
         };
         if let Some(p) = &self.capture {
-            let w = pcapng::PcapngWriter::new(create(p)?, buses, epoch_ns)
+            let tcp = if self.capture_tcp {
+                buses / BUSES_PER_GATEWAY
+            } else {
+                0
+            };
+            let w = pcapng::PcapngWriter::with_tcp(create(p)?, buses, tcp, epoch_ns)
                 .map_err(|e| format!("{}: {e}", p.display()))?;
             sinks.push(Box::new(w));
         }

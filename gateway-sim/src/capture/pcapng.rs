@@ -12,7 +12,11 @@
 //! * per frame an enhanced packet block: `epb_flags` direction inbound (from an FPU, as
 //!   the gateway sees it) or outbound (from the gateway); a frame a fault lost also has
 //!   link-layer error bit 24 ("CRC error") and an `opt_comment` saying so; a corrupted one
-//!   keeps its flags and says in a comment which bit flipped and what was sent.
+//!   keeps its flags and says in a comment which bit flipped and what was sent;
+//! * optionally one interface per gateway, `gw0-tcp` …, link type 147 (`LINKTYPE_USER0`),
+//!   one packet per unstuffed gateway message of its TCP stream (bus id, CAN id low and
+//!   high byte, payload), inbound from the client, outbound to it — the dissector decodes
+//!   them, DELY, SYNC triggers and SYNC configuration included.
 
 use std::io::Write;
 
@@ -22,6 +26,8 @@ use super::{Captured, Direction, Fate, FrameSink, bus_name};
 
 /// LINKTYPE_CAN_SOCKETCAN.
 pub const LINKTYPE_CAN_SOCKETCAN: u16 = 227;
+/// LINKTYPE_USER0: the gateways' TCP messages.
+pub const LINKTYPE_GATEWAY: u16 = 147;
 const SHB: u32 = 0x0A0D_0D0A;
 const IDB: u32 = 1;
 const EPB: u32 = 6;
@@ -80,11 +86,24 @@ pub struct PcapngWriter<W: Write + Send> {
     out: W,
     epoch_ns: u64,
     error: Option<std::io::Error>,
+    /// Interface of gateway 0's TCP stream, when they are captured.
+    tcp_base: Option<u32>,
 }
 
 impl<W: Write + Send> PcapngWriter<W> {
     /// Writes the section header and one interface per name.
-    pub fn with_interfaces(mut out: W, names: &[String], epoch_ns: u64) -> std::io::Result<Self> {
+    pub fn with_interfaces(out: W, names: &[String], epoch_ns: u64) -> std::io::Result<Self> {
+        Self::with_linktypes(out, names, &[], epoch_ns)
+    }
+
+    /// The section header, CAN interfaces `names`, then gateway-message interfaces
+    /// `gateway_names`.
+    fn with_linktypes(
+        mut out: W,
+        names: &[String],
+        gateway_names: &[String],
+        epoch_ns: u64,
+    ) -> std::io::Result<Self> {
         let mut body = Vec::new();
         body.extend(BOM.to_le_bytes());
         body.extend(1u16.to_le_bytes());
@@ -93,11 +112,15 @@ impl<W: Write + Send> PcapngWriter<W> {
         option(&mut body, 4, b"fps (MOONS fibre positioner simulator)");
         option(&mut body, 0, &[]);
         out.write_all(&block(SHB, &body))?;
-        for name in names {
+        let kinds = names
+            .iter()
+            .map(|n| (n, LINKTYPE_CAN_SOCKETCAN, 16u32))
+            .chain(gateway_names.iter().map(|n| (n, LINKTYPE_GATEWAY, 11u32)));
+        for (name, linktype, snaplen) in kinds {
             let mut body = Vec::new();
-            body.extend(LINKTYPE_CAN_SOCKETCAN.to_le_bytes());
+            body.extend(linktype.to_le_bytes());
             body.extend(0u16.to_le_bytes());
-            body.extend(16u32.to_le_bytes());
+            body.extend(snaplen.to_le_bytes());
             option(&mut body, 2, name.as_bytes());
             option(&mut body, 9, &[9]);
             option(&mut body, 0, &[]);
@@ -107,7 +130,16 @@ impl<W: Write + Send> PcapngWriter<W> {
             out,
             epoch_ns,
             error: None,
+            tcp_base: (!gateway_names.is_empty()).then_some(names.len() as u32),
         })
+    }
+
+    /// A capture of `buses` global buses and the TCP streams of `gateways` gateways
+    /// (`gw0-tcp` …; none when 0).
+    pub fn with_tcp(out: W, buses: usize, gateways: usize, epoch_ns: u64) -> std::io::Result<Self> {
+        let names: Vec<String> = (0..buses).map(bus_name).collect();
+        let tcp: Vec<String> = (0..gateways).map(|g| format!("gw{g}-tcp")).collect();
+        Self::with_linktypes(out, &names, &tcp, epoch_ns)
     }
 
     /// A capture of `buses` global buses, named `gw0-can0` … .
@@ -118,15 +150,33 @@ impl<W: Write + Send> PcapngWriter<W> {
 
     /// Writes one packet.
     pub fn packet(&mut self, p: &Packet) -> std::io::Result<()> {
+        self.raw_packet(
+            p.interface,
+            p.ns,
+            &socketcan_bytes(p.frame),
+            p.flags,
+            p.comment.as_deref(),
+        )
+    }
+
+    fn raw_packet(
+        &mut self,
+        interface: u32,
+        ns: u64,
+        data: &[u8],
+        flags: u32,
+        comment: Option<&str>,
+    ) -> std::io::Result<()> {
         let mut body = Vec::new();
-        body.extend(p.interface.to_le_bytes());
-        body.extend(((p.ns >> 32) as u32).to_le_bytes());
-        body.extend((p.ns as u32).to_le_bytes());
-        body.extend(16u32.to_le_bytes());
-        body.extend(16u32.to_le_bytes());
-        body.extend(socketcan_bytes(p.frame));
-        option(&mut body, 2, &p.flags.to_le_bytes());
-        if let Some(c) = &p.comment {
+        body.extend(interface.to_le_bytes());
+        body.extend(((ns >> 32) as u32).to_le_bytes());
+        body.extend((ns as u32).to_le_bytes());
+        body.extend((data.len() as u32).to_le_bytes());
+        body.extend((data.len() as u32).to_le_bytes());
+        body.extend(data);
+        body.resize(body.len().next_multiple_of(4), 0);
+        option(&mut body, 2, &flags.to_le_bytes());
+        if let Some(c) = comment {
             option(&mut body, 1, c.as_bytes());
         }
         option(&mut body, 0, &[]);
@@ -169,6 +219,26 @@ impl<W: Write + Send> FrameSink for PcapngWriter<W> {
         if let Err(e) = self.packet(&p) {
             self.error = Some(e);
         }
+    }
+    fn gateway_message(&mut self, m: &super::GatewayMessage) {
+        let Some(base) = self.tcp_base else {
+            return;
+        };
+        if self.error.is_some() {
+            return;
+        }
+        let flags = if m.to_gateway {
+            FLAG_INBOUND
+        } else {
+            FLAG_OUTBOUND
+        };
+        let ns = self.epoch_ns + m.at * 100;
+        if let Err(e) = self.raw_packet(base + m.gateway as u32, ns, &m.raw, flags, None) {
+            self.error = Some(e);
+        }
+    }
+    fn wants_gateway_messages(&self) -> bool {
+        self.tcp_base.is_some()
     }
     fn finish(&mut self) -> std::io::Result<()> {
         match self.error.take() {
@@ -266,14 +336,16 @@ fn u32_at(b: &[u8], k: usize, le: bool) -> u32 {
     }
 }
 
-/// Reads every CAN packet of a pcapng capture (link type 227; other blocks are skipped,
-/// packets on other link types refused). Never panics on damaged input.
+/// Reads every CAN packet of a pcapng capture (link type 227; other blocks and the
+/// gateways' TCP messages are skipped, packets on other link types refused). Never panics
+/// on damaged input.
 pub fn read(bytes: &[u8]) -> Result<Vec<ReadPacket>, ReadError> {
     let mut out = Vec::new();
     let mut interfaces: Vec<Interface> = Vec::new();
     let mut le = true;
     let mut at = 0;
     let mut number = 0;
+    let mut epb = 0;
     while at < bytes.len() {
         let block = number_of_blocks(&mut number);
         let err = |message: String| ReadError {
@@ -349,6 +421,7 @@ pub fn read(bytes: &[u8]) -> Result<Vec<ReadPacket>, ReadError> {
                 interfaces.push(iface);
             }
             EPB => {
+                epb += 1;
                 if body.len() < 20 {
                     return Err(err("enhanced packet block too short".into()));
                 }
@@ -356,6 +429,11 @@ pub fn read(bytes: &[u8]) -> Result<Vec<ReadPacket>, ReadError> {
                 let iface = interfaces.get(i).ok_or_else(|| {
                     err(format!("packet on interface {i}, which is not described"))
                 })?;
+                if iface.linktype == LINKTYPE_GATEWAY {
+                    // A gateway's TCP stream: not a CAN frame, left to Wireshark.
+                    at += len;
+                    continue;
+                }
                 if iface.linktype != LINKTYPE_CAN_SOCKETCAN {
                     return Err(err(format!(
                         "interface {} has link type {}, not SocketCAN (227)",
@@ -399,7 +477,7 @@ pub fn read(bytes: &[u8]) -> Result<Vec<ReadPacket>, ReadError> {
                     }
                 }
                 out.push(ReadPacket {
-                    number: out.len() + 1,
+                    number: epb,
                     interface: iface.name.clone(),
                     ns,
                     frame,
