@@ -854,9 +854,6 @@ fn run(cli: Cli) -> Result<(), String> {
                 from,
                 to,
             };
-            for line in harness::trace::timeline(&entries, &filter) {
-                println!("{line}");
-            }
             if let Some(out) = to_pcapng {
                 let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
                 let file =
@@ -868,6 +865,20 @@ fn run(cli: Cli) -> Result<(), String> {
                 )
                 .map_err(|e| format!("{}: {e}", out.display()))?;
                 eprintln!("fps trace: {k} CAN frames written to {}", out.display());
+            }
+            // A reader that stops early (`| head`) ends the timeline, not the program.
+            use std::io::Write;
+            let mut stdout = std::io::BufWriter::new(std::io::stdout().lock());
+            let lines = harness::trace::timeline(&entries, &filter);
+            let written = lines
+                .iter()
+                .try_for_each(|line| writeln!(stdout, "{line}"))
+                .and_then(|()| stdout.flush());
+            match written {
+                Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+                    return Err(format!("standard output: {e}"));
+                }
+                _ => {}
             }
             Ok(())
         }

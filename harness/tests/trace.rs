@@ -162,6 +162,32 @@ fn a_scenario_capture_reads_back_through_fps_trace() {
             .any(|l| l.contains("state ObstacleError, error Collision,")),
         "{finished}"
     );
+    // A reader that stops after one line (`fps trace … | head -1`) ends it quietly.
+    let mut child = fps()
+        .arg("trace")
+        .arg(&cap)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(child.stdout.take().unwrap()),
+        &mut first,
+    )
+    .unwrap();
+    assert!(first.contains("PING_FPU"), "{first}");
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        out.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let execute = succeed(
         fps()
             .arg("trace")
