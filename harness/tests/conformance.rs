@@ -67,7 +67,10 @@ fn fps_fpu_and_fps_conformance_over_tcp() {
     let out = run(&["fpu", "--fpu", "3", "ustep", "3"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("1, 2, 4 or 8"));
-    let out = run(&["conformance"]);
+    // The suite with its TCP stream captured (issue 16): every frame it sent and heard.
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("conformance.log");
+    let out = run(&["conformance", "--candump", log.to_str().unwrap()]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
         out.status.success(),
@@ -75,4 +78,19 @@ fn fps_fpu_and_fps_conformance_over_tcp() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(text.contains("240 cells: all conform"), "{text}");
+    let timeline = common::succeed(fps().arg("trace").arg(&log));
+    // Rows: a command of the suite and the reply it must have drawn at least once.
+    for (sent, answered) in [
+        ("TX gw0-can0", "LOCK_UNIT seq"),
+        ("RX gw0-can0", "LOCK_UNIT reply"),
+        ("RX gw0-can0", "FINISHED_DATUM message"),
+        ("RX gw0-can0", "CONFIG_MOTION reply"),
+    ] {
+        assert!(
+            timeline
+                .lines()
+                .any(|l| l.contains(sent) && l.contains(answered)),
+            "{sent} … {answered} not in the capture"
+        );
+    }
 }
