@@ -9,7 +9,7 @@ use std::io::Write;
 
 use fpu_firmware::wire::CanFrame;
 
-use super::{Captured, Fate, FrameSink, bus_name};
+use super::sink::{Captured, Fate, FrameSink, bus_name};
 
 /// Writes captured frames as a candump log.
 pub struct CandumpWriter<W: Write + Send> {

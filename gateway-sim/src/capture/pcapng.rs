@@ -22,7 +22,7 @@ use std::io::Write;
 
 use fpu_firmware::wire::CanFrame;
 
-use super::{Captured, Direction, Fate, FrameSink, bus_name};
+use super::sink::{Captured, Direction, Fate, FrameSink, bus_name};
 
 /// LINKTYPE_CAN_SOCKETCAN.
 pub const LINKTYPE_CAN_SOCKETCAN: u16 = 227;
@@ -220,7 +220,7 @@ impl<W: Write + Send> FrameSink for PcapngWriter<W> {
             self.error = Some(e);
         }
     }
-    fn gateway_message(&mut self, m: &super::GatewayMessage) {
+    fn gateway_message(&mut self, m: &super::sink::GatewayMessage) {
         let Some(base) = self.tcp_base else {
             return;
         };

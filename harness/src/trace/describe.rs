@@ -5,7 +5,7 @@
 use fpu_firmware::wire::{Reply, RequestFrame};
 use gateway_sim::capture::Direction;
 
-use super::{Entry, GatewayOf};
+use super::entry::{Entry, GatewayOf};
 
 /// Spec names of the 5-bit codes (commands 1..24, messages 25..30).
 pub fn code_name(code: u8) -> &'static str {

@@ -8,7 +8,7 @@
 
 use gateway_sim::capture::Direction;
 
-use super::{Entry, GatewayOf};
+use super::entry::{Entry, GatewayOf};
 
 /// `1797291979.529853` as nanoseconds since the Unix epoch.
 fn time(s: &str) -> Result<u64, String> {

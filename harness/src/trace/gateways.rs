@@ -16,7 +16,7 @@ use std::collections::HashMap;
 use focal_plane::canmap::{CanAddress, MAX_GATEWAYS};
 use gateway_sim::capture::Direction;
 
-use super::{Entry, GatewayOf};
+use super::entry::{Entry, GatewayOf};
 
 /// Nanoseconds a reply may follow its command (the driver's longest time-out).
 const REPLY_WINDOW_NS: u64 = 60_000_000_000;

@@ -6,7 +6,8 @@ use std::path::Path;
 
 use gateway_sim::capture::{Direction, candump, parse_bus_name, pcapng};
 
-use super::{Entry, GatewayOf, driver_log};
+use super::driver_log;
+use super::entry::{Entry, GatewayOf};
 
 /// The pcapng section header's block type, as the file's first bytes.
 const PCAPNG_MAGIC: [u8; 4] = [0x0A, 0x0D, 0x0D, 0x0A];

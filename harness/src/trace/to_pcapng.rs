@@ -11,7 +11,7 @@ use fpu_firmware::wire::CanFrame;
 use gateway_sim::capture::pcapng::{FLAG_INBOUND, FLAG_OUTBOUND, Packet, PcapngWriter};
 use gateway_sim::capture::{Direction, FrameSink, bus_name};
 
-use super::{Entry, GatewayOf};
+use super::entry::{Entry, GatewayOf};
 
 /// Writes the CAN frames of `entries` (`names`: the files they came from); returns how
 /// many were written.
