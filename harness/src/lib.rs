@@ -2,7 +2,9 @@
 //! observation cycle through the FPS controller (on the in-process simulator in virtual or
 //! real time, or on external gateways), sync-timing campaigns, and their reports.
 
+pub mod address;
 pub mod bounds;
+pub mod capture_files;
 pub mod conformance;
 pub mod fpu;
 pub mod link;
@@ -16,3 +18,5 @@ pub mod scenario;
 pub mod scenario_check;
 pub mod setup;
 pub mod sync;
+pub mod tap;
+pub mod trace;

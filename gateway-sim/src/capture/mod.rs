@@ -1,0 +1,18 @@
+//! Every CAN frame on every bus, as engineers look at CAN: pcapng files for Wireshark and
+//! `candump -l` logs for SocketCAN's tools.
+//!
+//! The simulator core knows only [`FrameSink`]: the grid hands each frame it carries to
+//! the sink at the moment its last bit is received, with what became of it (delivered,
+//! lost or corrupted by an injected fault). The file formats live beside it ([`pcapng`],
+//! [`candump`]) and never reach into the grid.
+
+pub mod args;
+pub mod candump;
+pub mod pcapng;
+pub mod sink;
+
+pub use args::CaptureArgs;
+pub use sink::{
+    Captured, Direction, Fate, FrameSink, GatewayMessage, Tee, bus_name, parse_bus_name,
+    wall_epoch_ns,
+};
