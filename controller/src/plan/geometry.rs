@@ -119,7 +119,11 @@ impl Geometry {
     /// The exact like-zone separation (mm) of two placed FPUs, or `cap` where it is at
     /// least that: for measuring room rather than deciding a test.
     pub fn distance_up_to(&self, a: &Placed, b: &Placed, cap: f64) -> f64 {
-        if self.separation(a, b, cap) >= cap {
+        // The bounds decide where they reach `cap`; below it only the exact distance does
+        // (measured once: `separation` would measure it too, near `cap`).
+        if contact::bound(&self.zones, a, b) >= cap
+            || contact::clearance_above(&self.zones, a, b, cap) >= cap
+        {
             cap
         } else {
             contact::distance(&self.zones, a, b).min(cap)

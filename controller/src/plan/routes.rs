@@ -221,8 +221,12 @@ impl<'a> Stations<'a> {
                 return None;
             }
             let mut next: heapless::Vec<(usize, u32), 5> = heapless::Vec::new();
-            // The second leg may start wherever the FPU is clear of both obstacle sets.
-            if leg == 0 && self.two && self.clearance(1, c, true) > 0.0 {
+            // The second leg may start wherever the FPU is clear of both obstacle sets (the
+            // fast clearance, a lower bound, decides where it is positive).
+            if leg == 0
+                && self.two
+                && (self.clearance(1, c, false) > 0.0 || self.clearance(1, c, true) > 0.0)
+            {
                 let _ = next.push((state(cell, 1, 2), TURN * 16));
             }
             for (axis, delta) in [(0, -1i64), (0, 1), (1, -1), (1, 1)] {
