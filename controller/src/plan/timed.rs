@@ -54,13 +54,23 @@ pub enum Start {
     Earliest,
 }
 
-/// The routes FPU `s` may take from its start to `end`: each arm order straight there, and
-/// the shortest way around its neighbours standing at their starts and at their ends.
-fn routes(g: &Geometry, start: &[[i32; 2]], mv: &Move, s: usize, end: [i32; 2]) -> Vec<Waveform> {
-    let mut v: Vec<Waveform> = [Order::Together, Order::AlphaFirst, Order::BetaFirst]
+/// FPU `s`'s routes from its start to `end` straight there, one per arm order.
+fn straight(g: &Geometry, from: [i32; 2], end: [i32; 2]) -> Vec<Waveform> {
+    [Order::Together, Order::AlphaFirst, Order::BetaFirst]
         .into_iter()
-        .map(|o| route(g, start[s], end, o))
-        .collect();
+        .map(|o| route(g, from, end, o))
+        .collect()
+}
+
+/// FPU `s`'s shortest way from its start to `end` around its neighbours standing at their
+/// starts and at their ends (a search: asked only where no straight route is clear).
+fn around(
+    g: &Geometry,
+    start: &[[i32; 2]],
+    mv: &Move,
+    s: usize,
+    end: [i32; 2],
+) -> Option<Waveform> {
     // Around both at once: clear whenever each neighbour stands at its start or its end,
     // which is most of the time. (Around either alone adds almost nothing.) A neighbour's
     // pose that covers the FPU's own start or end is left out: it must have left before
@@ -71,12 +81,7 @@ fn routes(g: &Geometry, start: &[[i32; 2]], mv: &Move, s: usize, end: [i32; 2]) 
         .chain(standing(g, start, mv, s, true))
         .filter(|o| apart(g, &here, o) && apart(g, &there, o))
         .collect();
-    if let Some(w) = route_around(g, s, start[s], end, obstacles)
-        && !v.contains(&w)
-    {
-        v.push(w);
-    }
-    v
+    route_around(g, s, start[s], end, obstacles)
 }
 
 /// FPU `i` placed at step counts `at`.
@@ -141,8 +146,26 @@ pub fn find_route(
             .collect()
     };
     let mut others: (usize, Vec<Track>) = (len, tracks(len));
-    let candidates = routes(g, start, mv, s, end);
-    for r in &candidates {
+    // Each arm order straight there, then — only where none of them is clear — the way
+    // around the neighbours.
+    let mut candidates = straight(g, start[s], end);
+    let mut searched = false;
+    let mut next = 0;
+    loop {
+        if next == candidates.len() {
+            if searched {
+                break;
+            }
+            searched = true;
+            if let Some(w) = around(g, start, mv, s, end)
+                && !candidates.contains(&w)
+            {
+                candidates.push(w);
+            }
+            continue;
+        }
+        let r = &candidates[next];
+        next += 1;
         if r.len() > max_segments {
             continue;
         }
