@@ -191,6 +191,7 @@ fn path_files_round_trip_and_are_checked() {
                     y_mm: -2.25,
                 }),
                 outcome: Outcome::Reached,
+                why: None,
                 segments: vec![[62, 62], [30, 0]],
             },
             FpuPath {
@@ -198,6 +199,7 @@ fn path_files_round_trip_and_are_checked() {
                 start_steps: [10, -3],
                 target: None,
                 outcome: Outcome::NotAssigned,
+                why: Some("no target".into()),
                 segments: vec![[0, 0], [0, 0]],
             },
         ],

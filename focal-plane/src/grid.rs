@@ -61,6 +61,9 @@ pub fn published_params() -> PositionerParams {
     }
 }
 
+/// The generated grid's layout source, as path and target files name it.
+pub const SOURCE: &str = "generated:moons-like";
+
 /// The generated grid.
 pub fn moons_like() -> Layout {
     let params = published_params();
@@ -121,7 +124,7 @@ pub fn moons_like() -> Layout {
         })
         .collect();
     Layout {
-        source: "generated:moons-like".to_string(),
+        source: SOURCE.to_string(),
         params,
         units,
         acquisition,

@@ -56,7 +56,11 @@ enum Command {
     Observe {
         #[command(flatten)]
         field: Field,
-        /// Report folder (summary.json, paths.json, focal-plane.svg).
+        /// Report folder, checked before the observation starts. It receives four files:
+        /// summary.json (the numbers printed, what start found, the controller's journal),
+        /// paths.json (the verified path file, `fps verify` reads it), focal-plane.svg
+        /// (every FPU at its end position, coloured by outcome) and paths.svg (the
+        /// planned fibre tracks).
         #[arg(long, default_value = "fps-report")]
         report: PathBuf,
         /// Status database directory (default: a fresh temporary one). A second
@@ -88,7 +92,7 @@ enum Command {
     Plan {
         #[command(flatten)]
         field: Field,
-        /// Path file to write.
+        /// Path file to write (checked before planning).
         #[arg(long, default_value = "paths.json")]
         out: PathBuf,
         /// Also write an SVG of the end configuration here.
@@ -122,16 +126,20 @@ enum Command {
         real_time: bool,
     },
     /// Serve the simulated grid to external clients in real time (the real MOONS grid
-    /// driver, or any EtherCAN client): gateways on TCP ports PORT..PORT+2.
+    /// driver, or any EtherCAN client): 3 gateways of 5 CAN buses each (15 buses) on TCP
+    /// ports PORT..PORT+2.
     Sim(gateway_sim::cli::Args),
     /// The controller's view of a grid: what start finds in the status database and the
     /// firmware (interrupted moves and uploads, mismatches), the FPS flags, positions.
     Status {
         #[command(flatten)]
         grid: External,
-        /// Print JSON.
+        /// Print JSON (everything, by driver id, as the controller holds it).
         #[arg(long)]
         json: bool,
+        /// Also print every FPU's position (steps and degrees) and state.
+        #[arg(long)]
+        positions: bool,
     },
     /// Initialise, then move every FPU by the same angles (a calibration move).
     Calibrate {
@@ -164,7 +172,8 @@ enum Command {
         /// several files, one recording per file named after it in this folder.
         #[arg(long)]
         record: Option<PathBuf>,
-        /// Write each outcome (JSON) into this folder.
+        /// Write each outcome (NAME.json, FPUs by layout and driver id) into this folder,
+        /// and a collision snapshot (NAME-snapshot.svg) where the error named FPUs.
         #[arg(long)]
         report: Option<PathBuf>,
     },
@@ -211,7 +220,8 @@ enum Command {
     Verify {
         /// The path file.
         paths: PathBuf,
-        /// PAF layout it was planned for (default: the generated MOONS-like grid).
+        /// PAF layout it was planned for (default: the layout the path file names, the
+        /// generated grid or a layout file found at that path).
         #[arg(long)]
         layout: Option<PathBuf>,
         /// Travel ranges the paths must keep to: `driver` (default) or `mechanical`.
@@ -334,6 +344,10 @@ fn run(cli: Cli) -> Result<(), String> {
             health_keep,
         } => {
             gateway_sim::cli::init_logging(log_level);
+            harness::outputs::check_dir(&dir, "--report")?;
+            if let Some(r) = &record {
+                harness::outputs::check_file(r, "--record")?;
+            }
             let (inst, set) = field.load()?;
             let external = !gateways.is_empty();
             let options = ObserveOptions {
@@ -430,12 +444,12 @@ fn run(cli: Cli) -> Result<(), String> {
                 ),
             }
             println!(
-                "  wall time {:.2} s ({:.1}× real time); report in {}",
+                "  wall time {:.2} s ({:.1}× real time)",
                 obs.wall_s,
                 v.total / obs.wall_s.max(1e-9),
-                dir.display()
             );
-            report::write(&dir, &inst, &obs, &problem, &plan)?;
+            let written = report::write(&dir, &inst, &obs, &problem, &plan)?;
+            println!("  report: {}", harness::outputs::listed(&written));
             if let (Some(path), Some(rec)) = (&record, &obs.recording) {
                 let text = serde_json::to_string(rec).map_err(|e| e.to_string())?;
                 std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))?;
@@ -453,6 +467,10 @@ fn run(cli: Cli) -> Result<(), String> {
             Ok(())
         }
         Command::Plan { field, out, svg } => {
+            harness::outputs::check_file(&out, "--out")?;
+            if let Some(p) = &svg {
+                harness::outputs::check_file(p, "--svg")?;
+            }
             let (inst, set) = field.load()?;
             observe::nothing_to_move(&inst, &set).map_err(|e| e.to_string())?;
             let planner = field.planner;
@@ -460,8 +478,12 @@ fn run(cli: Cli) -> Result<(), String> {
             let plan = inst
                 .plan(&problem, planner, field.seed)
                 .map_err(|e| e.to_string())?;
+            let (conflict, beyond_reach) = report::dropped(&problem);
             println!(
-                "{planner:?}: {} of {} planned FPUs on target, {} segments within {}, planning {:.2} s, verification {:.2} s",
+                "{planner:?}: {} targets, {} dropped in conflict, {} beyond reach; {} of {} planned FPUs on target, {} segments within {}, planning {:.2} s, verification {:.2} s",
+                set.targets.len(),
+                conflict,
+                beyond_reach,
                 plan.reached(),
                 problem.assigned(),
                 plan.mv.segments(),
@@ -470,11 +492,17 @@ fn run(cli: Cli) -> Result<(), String> {
                 plan.verification.as_secs_f64()
             );
             let file = plan.to_path_file(&inst.layout, &problem, &inst.layout.source);
-            std::fs::write(&out, file.to_json()).map_err(|e| format!("{}: {e}", out.display()))?;
+            harness::outputs::write(&out, &file.to_json())?;
+            let mut written = vec![out];
             if let Some(p) = svg {
-                let text = report::focal_plane_svg(&inst, &problem, &plan, &inst.layout.source);
-                std::fs::write(&p, text).map_err(|e| format!("{}: {e}", p.display()))?;
+                let title = report::plan_title(&inst, &problem, &plan, planner);
+                harness::outputs::write(
+                    &p,
+                    &report::focal_plane_svg(&inst, &problem, &plan, &title),
+                )?;
+                written.push(p);
             }
+            println!("wrote {}", harness::outputs::listed(&written));
             Ok(())
         }
         Command::SyncTest {
@@ -486,6 +514,7 @@ fn run(cli: Cli) -> Result<(), String> {
             report: dir,
             real_time,
         } => {
+            harness::outputs::check_dir(&dir, "--report")?;
             let inst = Instrument::load(layout.as_deref())?;
             let options = sync::SyncOptions {
                 runs,
@@ -517,16 +546,14 @@ fn run(cli: Cli) -> Result<(), String> {
                 c.flagged
             );
             print!("{}", sync::histogram_text(&c));
-            std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-            let put = |name: &str, text: String| {
-                let p = dir.join(name);
-                std::fs::write(&p, text).map_err(|e| format!("{}: {e}", p.display()))
-            };
-            put(
-                "sync.json",
-                serde_json::to_string_pretty(&c).map_err(|e| e.to_string())?,
+            let json = dir.join("sync.json");
+            let svg = dir.join("sync-histogram.svg");
+            harness::outputs::write(
+                &json,
+                &serde_json::to_string_pretty(&c).map_err(|e| e.to_string())?,
             )?;
-            put("sync-histogram.svg", sync::histogram_svg(&c))?;
+            harness::outputs::write(&svg, &harness::sync_svg::histogram(&c))?;
+            println!("wrote {}", harness::outputs::listed(&[json, svg]));
             if c.flagged > 0 {
                 return Err(format!("{} of {} runs flagged", c.flagged, c.runs.len()));
             }
@@ -540,7 +567,11 @@ fn run(cli: Cli) -> Result<(), String> {
                 .map_err(|e| e.to_string())?
                 .block_on(gateway_sim::cli::run(args))
         }
-        Command::Status { grid, json } => {
+        Command::Status {
+            grid,
+            json,
+            positions,
+        } => {
             let inst = grid.instrument()?;
             let s = grid.block_on(ops::status(&inst, &grid.gateways, &grid.db()))?;
             if json {
@@ -549,19 +580,10 @@ fn run(cli: Cli) -> Result<(), String> {
                     serde_json::to_string_pretty(&s).map_err(|e| e.to_string())?
                 );
             } else {
-                let st = &s.start;
-                println!(
-                    "{} FPUs: {} silent, {} new, {} contradicting the database, {} were moving, {} interrupted moves, {} interrupted uploads discarded, {} fixed",
-                    st.fpus,
-                    st.silent.len(),
-                    st.new.len(),
-                    st.mismatched.len(),
-                    st.were_moving.len(),
-                    st.interrupted_moves.len(),
-                    st.interrupted_uploads.len(),
-                    st.fixed.len()
+                print!(
+                    "{}",
+                    harness::status_text::table(&inst.layout, &s, positions)
                 );
-                println!("FPS: {:?}", s.fps);
             }
             Ok(())
         }
@@ -580,17 +602,23 @@ fn run(cli: Cli) -> Result<(), String> {
                 adopt_counts,
                 delta,
             ))?;
-            println!(
-                "calibration move done: {} FPUs, first at {:?} steps",
-                at.len(),
-                at.first()
-            );
+            match at.first() {
+                Some(p) if at.iter().all(|q| q == p) => println!(
+                    "calibration move done: {} FPUs, all at {}",
+                    at.len(),
+                    harness::words::steps(*p)
+                ),
+                _ => println!(
+                    "calibration move done: {} FPUs, not all at the same counts (`fps status --positions` lists them)",
+                    at.len()
+                ),
+            }
             Ok(())
         }
         Command::Recover { grid } => {
             let inst = grid.instrument()?;
             let s = grid.block_on(ops::recover(&inst, &grid.gateways, &grid.db()))?;
-            println!("recovered: {s:?}");
+            println!("recovered: {}", harness::words::fps_states(&s));
             Ok(())
         }
         Command::Scenario {
@@ -598,6 +626,16 @@ fn run(cli: Cli) -> Result<(), String> {
             record,
             report: out,
         } => {
+            if let Some(dir) = &out {
+                harness::outputs::check_dir(dir, "--report")?;
+            }
+            if let Some(r) = &record {
+                if files.len() == 1 && r.extension().is_some() {
+                    harness::outputs::check_file(r, "--record")?;
+                } else {
+                    harness::outputs::check_dir(r, "--record")?;
+                }
+            }
             let runtime = observe::virtual_runtime().map_err(|e| e.to_string())?;
             let mut failed = 0;
             for file in &files {
@@ -649,20 +687,20 @@ fn run(cli: Cli) -> Result<(), String> {
                     );
                 }
                 if let Some(dir) = &out {
-                    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+                    let inst = scenario::instrument(&s, base)?;
                     let p = dir.join(format!("{stem}.json"));
-                    let text = serde_json::to_string_pretty(&o).map_err(|e| e.to_string())?;
-                    std::fs::write(&p, text).map_err(|e| format!("{}: {e}", p.display()))?;
+                    let v = harness::scenario_report::json(&inst, &o);
+                    let text = serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?;
+                    harness::outputs::write(&p, &text)?;
+                    let mut written = vec![p];
                     if !o.named.is_empty() && !o.after_move.is_empty() {
-                        let inst = scenario::instrument(&s, base)?;
-                        let title = format!(
-                            "{}: {} (red: named FPUs, orange: their neighbours)",
-                            s.name, o.result
-                        );
+                        let title = format!("{}: {}", s.name, o.result);
                         let svg = report::snapshot_svg(&inst, &o.after_move, &o.named, &title);
                         let p = dir.join(format!("{stem}-snapshot.svg"));
-                        std::fs::write(&p, svg).map_err(|e| format!("{}: {e}", p.display()))?;
+                        harness::outputs::write(&p, &svg)?;
+                        written.push(p);
                     }
+                    println!("  report: {}", harness::outputs::listed(&written));
                 }
             }
             if failed > 0 {
@@ -683,11 +721,11 @@ fn run(cli: Cli) -> Result<(), String> {
                     Ok(())
                 }
                 Err(d) => Err(format!(
-                    "{}: first divergence at frame {}: recorded {:?}, replayed {:?}",
+                    "{}: first divergence at frame {}:\n  recorded: {}\n  replayed: {}",
                     recording.display(),
                     d.frame,
-                    d.recorded,
-                    d.replayed
+                    harness::words::maybe_frame(d.recorded.as_ref()),
+                    harness::words::maybe_frame(d.replayed.as_ref())
                 )),
             }
         }
@@ -718,6 +756,9 @@ fn run(cli: Cli) -> Result<(), String> {
             }
         }
         Command::Conformance { grid, under, json } => {
+            if let Some(p) = &json {
+                harness::outputs::check_file(p, "--json")?;
+            }
             let (rt, mut d) = grid.connect()?;
             let fpus: Vec<usize> = if under.is_empty() {
                 (0..d.core.fpus.len().min(24)).collect()
@@ -735,7 +776,8 @@ fn run(cli: Cli) -> Result<(), String> {
             }
             if let Some(p) = json {
                 let text = serde_json::to_string_pretty(&cells).map_err(|e| e.to_string())?;
-                std::fs::write(&p, text).map_err(|e| format!("{}: {e}", p.display()))?;
+                harness::outputs::write(&p, &text)?;
+                println!("wrote {}", p.display());
             }
             if failed.is_empty() {
                 println!("{} cells: all conform to spec §5.2", cells.len());
@@ -753,11 +795,20 @@ fn run(cli: Cli) -> Result<(), String> {
             layout,
             ranges,
         } => {
-            let inst = Instrument::load_with(layout.as_deref(), ranges)?;
             let text =
                 std::fs::read_to_string(&paths).map_err(|e| format!("{}: {e}", paths.display()))?;
             let file =
                 PathFile::from_json(&text).map_err(|e| format!("{}: {e}", paths.display()))?;
+            let (layout, said) = match layout {
+                Some(p) => {
+                    let said = format!("layout {} (--layout)", p.display());
+                    (Some(p), said)
+                }
+                None => harness::pathclaims::named_layout(&file)
+                    .map_err(|e| format!("{}: {e}", paths.display()))?,
+            };
+            println!("{said}");
+            let inst = Instrument::load_with(layout.as_deref(), ranges)?;
             harness::pathclaims::check(&file, &inst.layout)
                 .map_err(|e| format!("{}: {e}", paths.display()))?;
             let (start, mv) = file

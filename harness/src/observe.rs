@@ -12,7 +12,7 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-use controller::control::{Controller, StartReport};
+use controller::control::Controller;
 use controller::db::StatusDb;
 use controller::driver::{DriverConfig, GridDriver};
 use controller::plan::pathfile::Outcome;
@@ -122,8 +122,8 @@ pub struct Observation {
     pub planner: Planner,
     /// Seed.
     pub seed: u64,
-    /// What the controller found at start.
-    pub start: StartReport,
+    /// What the controller found at start (every FPU by layout and driver id).
+    pub start: crate::ids::StartIds,
     /// Targets in the set.
     pub targets: usize,
     /// Targets dropped by the conflict check.
@@ -286,9 +286,9 @@ pub async fn observe(
         .map_err(fail("start"))?;
     if !start.silent.is_empty() {
         return Err(ObserveError(format!(
-            "start: {} FPUs do not answer (first {})",
+            "start: {} FPUs do not answer (first FPU {})",
             start.silent.len(),
-            start.silent[0]
+            crate::ids::layout_id(&inst.layout, start.silent[0])
         )));
     }
     if !start.new.is_empty() && options.adopt_counts && sim.is_none() {
@@ -336,10 +336,10 @@ pub async fn observe(
         .collect();
     if let Some(f) = (0..n).find(|&f| c.positions()[f] != planned[f]) {
         return Err(ObserveError(format!(
-            "FPU {} is at {:?} steps, the plan ends at {:?}",
+            "FPU {} is at {}; the plan ends at {}",
             inst.layout.units[f].id,
-            c.positions()[f],
-            planned[f]
+            crate::words::steps(c.positions()[f]),
+            crate::words::steps(planned[f])
         )));
     }
     let seen = metrology(&sim);
@@ -368,9 +368,11 @@ pub async fn observe(
         let check = c.measure(seen).await.map_err(fail("metrology check"))?;
         if !check.corrected.is_empty() {
             return Err(ObserveError(format!(
-                "metrology: {} FPUs are not where their counts say (first {:?})",
+                "metrology: {} FPUs are not where their counts say (first FPU {}, off by {} alpha and {} beta steps)",
                 check.corrected.len(),
-                check.corrected[0]
+                crate::ids::layout_id(&inst.layout, check.corrected[0].0),
+                check.corrected[0].1[0],
+                check.corrected[0].1[1]
             )));
         }
     }
@@ -388,7 +390,7 @@ pub async fn observe(
         fpus: n,
         planner: options.planner,
         seed: options.seed,
-        start,
+        start: crate::ids::StartIds::of(&inst.layout, &start),
         targets: set.targets.len(),
         conflict_rejected: count(Why::TargetConflict),
         unreachable: count(Why::OutOfReach),

@@ -22,6 +22,10 @@ pub struct Status {
     pub fps: FpsStatus,
     /// Position (steps from the datum) of every FPU.
     pub positions: Vec<[i32; 2]>,
+    /// The last state every FPU reported, by driver id (`Unknown`: never answered).
+    pub states: Vec<String>,
+    /// FPUs whose position the controller does not know (UNKNOWN until metrology).
+    pub unknown: Vec<usize>,
     /// The database records, by driver id.
     pub records: Vec<Option<FpuRecord>>,
 }
@@ -82,6 +86,16 @@ pub async fn status(
         start,
         fps: c.status(),
         positions: c.positions(),
+        states: c
+            .driver
+            .core
+            .fpus
+            .iter()
+            .map(|m| format!("{:?}", m.state))
+            .collect(),
+        unknown: (0..c.len())
+            .filter(|&f| c.knowledge[f].unknown && !c.knowledge[f].fixed)
+            .collect(),
         records,
     };
     c.shutdown().await.map_err(with("shutdown"))?;

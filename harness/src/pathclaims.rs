@@ -4,7 +4,7 @@
 
 use controller::plan::pathfile::PathFile;
 use focal_plane::layout::Layout;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// The segment duration every waveform runs at (ms): the firmware's default ticks per
 /// segment (spec §5; `fps fpu … ticks` changes it on one FPU only, for tests).
@@ -26,6 +26,31 @@ fn same_layout(claimed: &str, layout: &Layout) -> bool {
         (Ok(c), Ok(a)) => c == a,
         _ => c.file_name().is_some() && c.file_name() == a.file_name(),
     }
+}
+
+/// The layout a path file names, for `fps verify` without `--layout`: the generated grid
+/// (`None`), or the named layout file if it is found from here; with the words saying
+/// which was taken. A name that is neither is refused, naming it.
+pub fn named_layout(file: &PathFile) -> Result<(Option<PathBuf>, String), String> {
+    let named = &file.layout;
+    if named == focal_plane::grid::SOURCE {
+        return Ok((
+            None,
+            format!("layout {named} (the generated grid, named by the path file)"),
+        ));
+    }
+    if named.starts_with("generated:") {
+        return Err(format!(
+            "`layout`: {named:?} is no generated grid this program knows; give the layout with --layout"
+        ));
+    }
+    let p = PathBuf::from(named);
+    if p.is_file() {
+        return Ok((Some(p), format!("layout {named} (named by the path file)")));
+    }
+    Err(format!(
+        "`layout`: the path file was planned for {named:?}, which is not a file from here; give the layout it was planned for with --layout"
+    ))
 }
 
 /// Checks the file's `layout` and `segment_ms` against the layout it is verified on.

@@ -1,11 +1,12 @@
 //! Report folders: the observation's JSON summary and SVG pictures of the focal plane.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use controller::plan::pathfile::Outcome;
+use controller::plan::problem::Why;
 use controller::plan::verify::angles_of;
 use controller::plan::{Goal, Plan, Problem};
-use focal_plane::svg::Picture;
+use focal_plane::svg::{Mark, Picture};
 
 use crate::observe::Observation;
 use crate::setup::Instrument;
@@ -21,8 +22,56 @@ pub fn colour(o: Outcome) -> &'static str {
     }
 }
 
+/// What each outcome colour means, for the legends.
+const OUTCOMES: [(Outcome, &str); 5] = [
+    (Outcome::Reached, "on target"),
+    (Outcome::Stopped, "stopped short or dropped in conflict"),
+    (Outcome::Unreachable, "target beyond reach"),
+    (Outcome::NotAssigned, "no target"),
+    (Outcome::Fixed, "locked or broken (fixed)"),
+];
+
+/// Targets dropped before planning: in conflict, and beyond reach.
+pub fn dropped(problem: &Problem) -> (usize, usize) {
+    let count = |w: Why| problem.rejected.iter().filter(|r| **r == Some(w)).count();
+    (count(Why::TargetConflict), count(Why::OutOfReach))
+}
+
+/// The hover text of FPU `i`: both numbers, the outcome and why.
+fn tip(inst: &Instrument, problem: &Problem, plan: &Plan, i: usize) -> String {
+    let u = &inst.layout.units[i];
+    let why = plan
+        .why(&inst.layout, problem, i)
+        .unwrap_or_else(|| "on target".into());
+    format!("FPU {} (driver {i}): {why}", u.id)
+}
+
+/// Legend entries for the outcomes that occur in `plan`.
+fn outcome_legend(pic: &mut Picture, plan: &Plan) {
+    for (o, meaning) in OUTCOMES {
+        if plan.results.iter().any(|r| r.outcome == o) {
+            pic.legend(Mark::Swatch, colour(o), &format!("FPU: {meaning}"));
+        }
+    }
+}
+
+/// The title of a plan's picture: what share of the FPUs reached their targets.
+pub fn plan_title(
+    inst: &Instrument,
+    problem: &Problem,
+    plan: &Plan,
+    planner: crate::setup::Planner,
+) -> String {
+    format!(
+        "{}: {} of {} planned FPUs on target ({planner:?}, end positions)",
+        inst.layout.source,
+        plan.reached(),
+        problem.assigned()
+    )
+}
+
 /// The focal plane at the end of `plan`: every FPU with its zones, coloured by outcome,
-/// and every target (black: reached; red: missed).
+/// and every target given, kept or dropped (black: reached; red: not reached).
 pub fn focal_plane_svg(inst: &Instrument, problem: &Problem, plan: &Plan, title: &str) -> String {
     let mut pic = Picture::new(title);
     let net = plan.mv.net();
@@ -38,13 +87,21 @@ pub fn focal_plane_svg(inst: &Instrument, problem: &Problem, plan: &Plan, title:
             angles_of(end),
             colour(o),
             &u.id.to_string(),
+            &tip(inst, problem, plan, i),
         );
     }
-    for (i, g) in problem.goals.iter().enumerate() {
-        if let Goal::Target { point, .. } = g {
+    let mut missed = false;
+    for i in 0..problem.goals.len() {
+        if let Some(point) = problem.target(i) {
             let hit = plan.results[i].outcome == Outcome::Reached;
-            pic.point(*point, 0.6, if hit { "#000" } else { "#f00" });
+            missed |= !hit;
+            pic.point(point, 0.6, if hit { "#000" } else { "#f00" });
         }
+    }
+    outcome_legend(&mut pic, plan);
+    pic.legend(Mark::Dot, "#000", "target reached");
+    if missed {
+        pic.legend(Mark::Dot, "#f00", "target not reached");
     }
     pic.render(2000)
 }
@@ -58,8 +115,9 @@ pub fn paths_svg(inst: &Instrument, problem: &Problem, plan: &Plan, title: &str)
             &inst.geometry.arms[i],
             &inst.zones,
             angles_of(problem.start[i]),
-            "#c8c8c8",
+            START,
             &u.id.to_string(),
+            &tip(inst, problem, plan, i),
         );
     }
     for (i, w) in plan.mv.waveforms.iter().enumerate() {
@@ -80,11 +138,27 @@ pub fn paths_svg(inst: &Instrument, problem: &Problem, plan: &Plan, title: &str)
             pic.point(*point, 0.4, "#000");
         }
     }
+    pic.legend(Mark::Swatch, START, "FPU at the start of the move");
+    for (o, meaning) in OUTCOMES {
+        let moved = |i: usize| plan.mv.waveforms[i].iter().any(|s| *s != [0, 0]);
+        if (0..plan.results.len()).any(|i| plan.results[i].outcome == o && moved(i)) {
+            pic.legend(Mark::Line, colour(o), &format!("fibre track: {meaning}"));
+        }
+    }
+    pic.legend(Mark::Dot, "#000", "planned target");
     pic.render(2000)
 }
 
-/// A collision snapshot: the FPUs at `at` (steps), those named drawn red with their
-/// zones, their neighbours orange, everyone else grey.
+/// Grey of FPUs drawn where a move starts.
+const START: &str = "#c8c8c8";
+
+/// Colours of the collision snapshot.
+const NAMED: &str = "#d02020";
+const NEAR: &str = "#e08000";
+const OTHER: &str = "#b0b0b0";
+
+/// A collision snapshot: the FPUs at `at` (steps), those named (driver ids) drawn red
+/// with their zones, their neighbours orange, everyone else grey.
 pub fn snapshot_svg(inst: &Instrument, at: &[[i32; 2]], named: &[usize], title: &str) -> String {
     let mut pic = Picture::new(title);
     let near: Vec<usize> = named
@@ -92,36 +166,49 @@ pub fn snapshot_svg(inst: &Instrument, at: &[[i32; 2]], named: &[usize], title: 
         .flat_map(|&f| inst.neighbours.nearest[f].iter().copied())
         .collect();
     for (i, u) in inst.layout.units.iter().enumerate() {
-        let c = if named.contains(&i) {
-            "#d02020"
+        let (c, role) = if named.contains(&i) {
+            (NAMED, "named by the error")
         } else if near.contains(&i) {
-            "#e08000"
+            (NEAR, "neighbour of a named FPU")
         } else {
-            "#b0b0b0"
+            (OTHER, "elsewhere")
         };
+        let Some(&steps) = at.get(i) else { continue };
         pic.fpu(
             &inst.geometry.arms[i],
             &inst.zones,
-            angles_of(at[i]),
+            angles_of(steps),
             c,
             &u.id.to_string(),
+            &format!(
+                "FPU {} (driver {i}): {role}; {}",
+                u.id,
+                crate::words::steps(steps)
+            ),
         );
     }
+    pic.legend(Mark::Swatch, NAMED, "FPU named by the error");
+    pic.legend(Mark::Swatch, NEAR, "its neighbours");
+    pic.legend(Mark::Swatch, OTHER, "other FPUs (labels: layout ids)");
     pic.render(2000)
 }
 
-/// Writes `summary.json`, `paths.json`, `focal-plane.svg` and `paths.svg` into `dir`.
+/// Writes `summary.json`, `paths.json`, `focal-plane.svg` and `paths.svg` into `dir`;
+/// returns the files written.
 pub fn write(
     dir: &Path,
     inst: &Instrument,
     obs: &Observation,
     problem: &Problem,
     plan: &Plan,
-) -> Result<(), String> {
+) -> Result<Vec<PathBuf>, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    let put = |name: &str, text: String| {
+    let mut written = Vec::new();
+    let mut put = |name: &str, text: String| {
         let p = dir.join(name);
-        std::fs::write(&p, text).map_err(|e| format!("{}: {e}", p.display()))
+        crate::outputs::write(&p, &text)?;
+        written.push(p);
+        Ok::<(), String>(())
     };
     put(
         "summary.json",
@@ -132,13 +219,14 @@ pub fn write(
         plan.to_path_file(&inst.layout, problem, &inst.layout.source)
             .to_json(),
     )?;
-    let title = format!(
-        "{}: {} of {} planned FPUs on target ({:?})",
-        inst.layout.source, obs.reached, obs.planned, obs.planner
-    );
     put(
         "focal-plane.svg",
-        focal_plane_svg(inst, problem, plan, &title),
+        focal_plane_svg(
+            inst,
+            problem,
+            plan,
+            &plan_title(inst, problem, plan, obs.planner),
+        ),
     )?;
     put(
         "paths.svg",
@@ -146,7 +234,14 @@ pub fn write(
             inst,
             problem,
             plan,
-            &format!("{}: planned fibre paths", inst.layout.source),
+            &format!(
+                "{}: planned fibre tracks of {} FPUs ({:?}, {} segments)",
+                inst.layout.source,
+                problem.assigned(),
+                obs.planner,
+                plan.mv.segments()
+            ),
         ),
-    )
+    )?;
+    Ok(written)
 }

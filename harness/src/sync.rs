@@ -243,36 +243,3 @@ pub fn histogram_text(c: &Campaign) -> String {
     }
     out
 }
-
-/// The histogram as an SVG bar chart, the threshold marked.
-pub fn histogram_svg(c: &Campaign) -> String {
-    let (w, h, pad) = (640.0, 320.0, 40.0);
-    let bins = c.histogram.len() as f64;
-    let top = c.histogram.iter().copied().max().unwrap_or(1).max(1) as f64;
-    let bw = (w - 2.0 * pad) / bins;
-    let mut body = String::new();
-    for (k, &count) in c.histogram.iter().enumerate() {
-        let bh = (h - 2.0 * pad) * count as f64 / top;
-        body.push_str(&format!(
-            r##"<rect x="{:.1}" y="{:.1}" width="{:.1}" height="{bh:.1}" fill="#4060c0"/>"##,
-            pad + k as f64 * bw,
-            h - pad - bh,
-            bw * 0.9
-        ));
-    }
-    let tx = pad + (c.threshold_us / c.bin_us) * bw;
-    format!(
-        r##"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}"><rect width="{w}" height="{h}" fill="white"/>{body}<line x1="{tx:.1}" y1="{pad}" x2="{tx:.1}" y2="{:.1}" stroke="#d00" stroke-dasharray="4"/><text x="{pad}" y="24" font-size="14">SYNC spread over {} runs of {} FPUs: worst {:.1} µs, median {:.1} µs, {} flagged (red: threshold {:.0} µs)</text><text x="{pad}" y="{:.1}" font-size="12">0</text><text x="{:.1}" y="{:.1}" font-size="12" text-anchor="end">{:.0} µs</text></svg>"##,
-        h - pad,
-        c.runs.len(),
-        c.fpus,
-        c.worst_us,
-        c.median_us,
-        c.flagged,
-        c.threshold_us,
-        h - pad + 16.0,
-        w - pad,
-        h - pad + 16.0,
-        bins * c.bin_us
-    )
-}

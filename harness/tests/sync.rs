@@ -20,7 +20,16 @@ fn spread_is_measured_and_a_broken_line_is_detected() {
     assert!(ok.worst_us > 0.0 && ok.worst_us < 1000.0, "{}", ok.worst_us);
     assert_eq!(ok.flagged, 0);
     assert_eq!(ok.histogram.iter().sum::<usize>(), 12);
-    assert!(sync::histogram_svg(&ok).contains("<rect"));
+    let svg = harness::sync_svg::histogram(&ok);
+    assert!(svg.contains("<rect"));
+    // Readable axes: both named, ticks labelled, the threshold in the legend.
+    assert!(
+        svg.contains(">spread per run (µs)") && svg.contains(">runs</text>"),
+        "{svg}"
+    );
+    assert!(svg.contains(r#"text-anchor="end">0</text>"#), "{svg}");
+    assert!(svg.contains("threshold 1000 µs"), "{svg}");
+    assert!(svg.contains("<title>"), "bars tell their counts on hover");
     // Runs differ: the trigger jitter is drawn per run.
     assert!(ok.runs.windows(2).any(|w| w[0].spread_us != w[1].spread_us));
 

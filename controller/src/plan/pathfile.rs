@@ -8,14 +8,19 @@
 //!   "segment_ms": 125.0,
 //!   "fpus": [
 //!     { "fpu": 14, "start_steps": [0, 0], "target": { "x_mm": 43.1, "y_mm": -8.7 },
-//!       "outcome": "reached", "segments": [[62, 62], [112, 112]] }
+//!       "outcome": "reached", "segments": [[62, 62], [112, 112]] },
+//!     { "fpu": 15, "start_steps": [0, 0], "target": { "x_mm": 61.0, "y_mm": -2.2 },
+//!       "outcome": "stopped", "why": "conflict with FPU 14", "segments": [[0, 0], [0, 0]] }
 //!   ]
 //! }
 //! ```
 //!
 //! `fpu` is the layout's unit id; `start_steps` the alpha/beta step counts at the start
 //! (alpha 0 = −180°, beta 0 = 0°); `target` the fibre target or `null`; `outcome` one of
-//! `reached`, `stopped`, `not_assigned`, `unreachable`, `fixed`; `segments` the signed
+//! `reached`, `stopped`, `not_assigned`, `unreachable`, `fixed`; `why` (optional, absent
+//! on target) says in words why not: "conflict with FPU 213" (its target was dropped in
+//! the conflict check; the target is kept in the file), "beyond reach", "no target",
+//! "stopped short: …", "fixed: …"; `segments` the signed
 //! alpha/beta step counts of every segment (all FPUs have the same number).
 
 use serde::{Deserialize, Serialize};
@@ -61,6 +66,10 @@ pub struct FpuPath {
     pub target: Option<TargetPoint>,
     /// What the plan achieves.
     pub outcome: Outcome,
+    /// Why it does not end on its target, in words ("conflict with FPU 213", "beyond
+    /// reach"); absent when it does. Optional, so files written before it still read.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub why: Option<String>,
     /// Signed alpha/beta steps per segment.
     pub segments: Vec<[i32; 2]>,
 }

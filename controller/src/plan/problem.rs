@@ -58,6 +58,9 @@ pub struct Problem {
     pub rejected: Vec<Option<Why>>,
     /// The fibre target each FPU was given, kept or dropped (mm).
     pub wanted: Vec<Option<Point>>,
+    /// For a target dropped in conflict: the FPU (layout index) it conflicted with, so
+    /// that reports can say "conflict with FPU 213" (reporting only; planners ignore it).
+    pub conflict_with: Vec<Option<usize>>,
 }
 
 /// Steps of conventional angles.
@@ -99,6 +102,7 @@ impl Problem {
         let report = conflict::check_arms(layout, arms, zones, neighbours, set, options);
         let mut goals = vec![Goal::Stay; n];
         let mut rejected = vec![None; n];
+        let mut conflict_with = vec![None; n];
         let mut overlaps: Vec<Vec<usize>> = vec![Vec::new(); n];
         let point_of = |i: usize| {
             let id = layout.units[i].id;
@@ -133,6 +137,7 @@ impl Problem {
                     (overlaps[i].len(), prio, std::cmp::Reverse(usize::MAX - i))
                 });
             let Some(w) = worst else { break };
+            conflict_with[w] = overlaps[w].first().copied();
             for j in std::mem::take(&mut overlaps[w]) {
                 overlaps[j].retain(|&k| k != w);
             }
@@ -143,12 +148,21 @@ impl Problem {
             goals[i] = Goal::Fixed;
             rejected[i] = Some(Why::Fixed);
         }
-        drop_targets_on_resting(arms, zones, neighbours, &start, &mut goals, &mut rejected);
+        drop_targets_on_resting(
+            arms,
+            zones,
+            neighbours,
+            &start,
+            &mut goals,
+            &mut rejected,
+            &mut conflict_with,
+        );
         Problem {
             start,
             goals,
             rejected,
             wanted,
+            conflict_with,
         }
     }
 
@@ -210,6 +224,7 @@ fn drop_targets_on_resting(
     start: &[[i32; 2]],
     goals: &mut [Goal],
     rejected: &mut [Option<Why>],
+    conflict_with: &mut [Option<usize>],
 ) {
     use focal_plane::contact::{self, Placed};
     let placed = |i: usize, steps: [i32; 2]| Placed::new(&arms[i], super::verify::angles_of(steps));
@@ -220,13 +235,14 @@ fn drop_targets_on_resting(
                 continue;
             };
             let me = placed(i, steps);
-            let blocked = neighbours.reach[i].iter().any(|&j| {
+            let blocker = neighbours.reach[i].iter().copied().find(|&j| {
                 !matches!(goals[j], Goal::Target { .. })
                     && contact::contact(zones, &me, &placed(j, start[j])).is_some()
             });
-            if blocked {
+            if let Some(j) = blocker {
                 goals[i] = Goal::Stay;
                 rejected[i] = Some(Why::TargetConflict);
+                conflict_with[i] = Some(j);
                 dropped = true;
             }
         }
@@ -312,6 +328,25 @@ impl Plan {
         })
     }
 
+    /// Why FPU `i` does not end on a target, in words for the path file ("conflict with
+    /// FPU 213", "beyond reach"); `None` when it is on target.
+    pub fn why(&self, layout: &Layout, problem: &Problem, i: usize) -> Option<String> {
+        let r = self.results[i];
+        if r.outcome == Outcome::Reached {
+            return None;
+        }
+        Some(match r.why? {
+            Why::NoTarget => "no target".into(),
+            Why::OutOfReach => "beyond reach".into(),
+            Why::TargetConflict => match problem.conflict_with.get(i).copied().flatten() {
+                Some(j) => format!("conflict with FPU {}", layout.units[j].id),
+                None => "conflict with a neighbour".into(),
+            },
+            Why::Deadlock => "stopped short: no collision-free way to the target found".into(),
+            Why::Fixed => "fixed: locked or broken".into(),
+        })
+    }
+
     /// The path file of this plan.
     pub fn to_path_file(&self, layout: &Layout, problem: &Problem, source: &str) -> PathFile {
         let fpus = layout
@@ -326,6 +361,7 @@ impl Plan {
                     y_mm: p.y,
                 }),
                 outcome: self.results[i].outcome,
+                why: self.why(layout, problem, i),
                 segments: self.mv.waveforms[i].clone(),
             })
             .collect();

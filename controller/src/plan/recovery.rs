@@ -279,6 +279,7 @@ fn strategy_move(
             })
             .collect(),
         rejected: vec![None; g.len()],
+        conflict_with: vec![None; g.len()],
         wanted: vec![None; g.len()],
     };
     match strategy {

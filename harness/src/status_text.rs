@@ -1,0 +1,160 @@
+//! `fps status` for a person: how many FPUs are in which state, the FPS states of seed
+//! Table 2, and the FPUs that need attention with why (FPUs by layout id, driver id in
+//! brackets); every position only when asked for. `--json` prints [`crate::ops::Status`].
+
+use std::collections::BTreeMap;
+use std::fmt::Write;
+
+use controller::plan::verify::angles_of;
+use focal_plane::kinematics;
+use focal_plane::layout::Layout;
+
+use crate::ops::Status;
+
+/// Why each FPU needs attention (driver id → reasons), from what start found and where
+/// the FPUs are.
+pub fn attention(s: &Status) -> BTreeMap<usize, Vec<&'static str>> {
+    let mut why: BTreeMap<usize, Vec<&'static str>> = BTreeMap::new();
+    let st = &s.start;
+    let mut add = |list: &[usize], reason: &'static str| {
+        for &f in list {
+            why.entry(f).or_default().push(reason);
+        }
+    };
+    add(&st.silent, "does not answer");
+    add(&st.new, "new to the database: UNKNOWN until measured");
+    add(
+        &st.mismatched,
+        "counts contradict the database: UNKNOWN until measured",
+    );
+    add(&st.were_moving, "was still moving at start");
+    add(&st.interrupted_moves, "its last move was interrupted");
+    add(
+        &st.interrupted_uploads,
+        "an interrupted upload was discarded",
+    );
+    add(&st.fixed, "locked or broken: a fixed obstacle");
+    let unknown: Vec<usize> = s
+        .unknown
+        .iter()
+        .copied()
+        .filter(|f| !st.new.contains(f) && !st.mismatched.contains(f))
+        .collect();
+    add(&unknown, "position UNKNOWN");
+    let collided: Vec<usize> = (0..s.states.len())
+        .filter(|&f| s.states[f] == "ObstacleError")
+        .collect();
+    add(&collided, "collided or breached its alpha limit");
+    let aborted: Vec<usize> = (0..s.states.len())
+        .filter(|&f| s.states[f] == "Aborted")
+        .collect();
+    add(&aborted, "movement aborted");
+    let unsafe_: Vec<usize> = (0..s.positions.len())
+        .filter(|&f| !kinematics::is_safe(angles_of(s.positions[f])))
+        .collect();
+    add(&unsafe_, "outside its local patrol area (UNSAFE)");
+    why
+}
+
+/// At most this many FPUs are listed under "needing attention"; the rest are counted.
+const LISTED: usize = 40;
+
+/// The table.
+pub fn table(layout: &Layout, s: &Status, positions: bool) -> String {
+    let mut out = String::new();
+    let id = |f: usize| crate::ids::layout_id(layout, f);
+    let _ = writeln!(out, "{} FPUs ({})", s.start.fpus, layout.source);
+    let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
+    for st in &s.states {
+        *counts.entry(st.as_str()).or_default() += 1;
+    }
+    let _ = writeln!(out, "  {:<16} {:>5}", "state", "FPUs");
+    for (st, n) in &counts {
+        let _ = writeln!(out, "  {st:<16} {n:>5}");
+    }
+    let _ = writeln!(out, "FPS: {}", crate::words::fps_states(&s.fps));
+    let why = attention(s);
+    if why.is_empty() {
+        let _ = writeln!(out, "needing attention: none");
+    } else {
+        let _ = writeln!(out, "needing attention: {} FPUs", why.len());
+        for (f, reasons) in why.iter().take(LISTED) {
+            let _ = writeln!(
+                out,
+                "  FPU {:>4} (driver {:>4}): {}",
+                id(*f),
+                f,
+                reasons.join("; ")
+            );
+        }
+        if why.len() > LISTED {
+            let _ = writeln!(
+                out,
+                "  … and {} more (--json lists all)",
+                why.len() - LISTED
+            );
+        }
+    }
+    if positions {
+        let _ = writeln!(
+            out,
+            "  {:>4} {:>6} {:>8} {:>8} {:>8} {:>8}  state",
+            "FPU", "driver", "α steps", "α °", "β steps", "β °"
+        );
+        for (f, p) in s.positions.iter().enumerate() {
+            let _ = writeln!(
+                out,
+                "  {:>4} {:>6} {:>8} {:>8.2} {:>8} {:>8.2}  {}",
+                id(f),
+                f,
+                p[0],
+                kinematics::alpha_deg(p[0]),
+                p[1],
+                kinematics::beta_deg(p[1]),
+                s.states.get(f).map_or("?", |s| s.as_str())
+            );
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use controller::control::StartReport;
+    use controller::fps::FpsStatus;
+
+    fn status(n: usize) -> Status {
+        Status {
+            start: StartReport {
+                fpus: n,
+                silent: vec![2],
+                ..StartReport::default()
+            },
+            fps: FpsStatus::default(),
+            positions: vec![[0, 0]; n],
+            states: vec!["AtDatum".into(); n],
+            unknown: Vec::new(),
+            records: vec![None; n],
+        }
+    }
+
+    #[test]
+    fn the_table_counts_states_names_flags_and_says_why() {
+        let layout = focal_plane::grid::moons_like().central(4);
+        let mut s = status(4);
+        s.states[3] = "ObstacleError".into();
+        let t = table(&layout, &s, false);
+        assert!(t.contains("AtDatum              3"), "{t}");
+        assert!(t.contains("ObstacleError        1"), "{t}");
+        assert!(t.contains("FPS: NOT INITIALISED, UNKNOWN, UNSAFE"), "{t}");
+        let id2 = layout.units[2].id;
+        assert!(
+            t.contains(&format!("FPU {id2:>4} (driver    2): does not answer")),
+            "{t}"
+        );
+        assert!(t.contains("collided"), "{t}");
+        assert!(!t.contains("FpsStatus") && !t.contains("α steps"), "{t}");
+        assert!(table(&layout, &s, true).contains("α steps"));
+    }
+}
