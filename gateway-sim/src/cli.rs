@@ -37,7 +37,9 @@ pub struct Args {
     /// SocketCAN interfaces, one per bus in order (gateway 0 bus 0 first), comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "vcan0")]
     pub interfaces: Vec<String>,
-    /// Fault script to play against the grid (see `crate::parse_script`).
+    /// Fault script to play against the grid: one fault per line, `at MS KIND ARGS` or
+    /// `on CODE[+MS] KIND ARGS`, `#` comments. The format and every kind of fault are
+    /// documented in the README, section "Fault scripts".
     #[arg(long)]
     pub faults: Option<PathBuf>,
     /// Log level (error, warn, info, debug, trace).
@@ -45,13 +47,24 @@ pub struct Args {
     pub log_level: tracing::Level,
 }
 
-/// Logs to standard error at `level`.
+/// Logs to standard error at `level`, in colour only on a terminal and when `NO_COLOR`
+/// is unset (no-color.org): a log piped into a file or another program stays plain text.
 pub fn init_logging(level: tracing::Level) {
     tracing_subscriber::fmt()
         .with_max_level(level)
         .with_target(false)
+        .with_ansi(colour_wanted(
+            std::io::IsTerminal::is_terminal(&std::io::stderr()),
+            std::env::var_os("NO_COLOR").as_deref(),
+        ))
         .with_writer(std::io::stderr)
         .init();
+}
+
+/// Whether to colour the log: on a terminal, unless `NO_COLOR` is set to anything
+/// non-empty.
+pub fn colour_wanted(terminal: bool, no_color: Option<&std::ffi::OsStr>) -> bool {
+    terminal && no_color.is_none_or(|v| v.is_empty())
 }
 
 /// Serves the grid `args` describe until Ctrl-C.
@@ -133,4 +146,17 @@ async fn serve_grid<B: Backend>(
         _ = tokio::signal::ctrl_c() => println!("gateway-sim: stopped"),
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::colour_wanted;
+
+    #[test]
+    fn colour_only_on_a_terminal_without_no_color() {
+        assert!(colour_wanted(true, None));
+        assert!(colour_wanted(true, Some("".as_ref())));
+        assert!(!colour_wanted(true, Some("1".as_ref())));
+        assert!(!colour_wanted(false, None));
+    }
 }
