@@ -480,12 +480,12 @@ fn run(cli: Cli) -> Result<(), String> {
                 .map_err(|e| e.to_string())?;
             let (conflict, beyond_reach) = report::dropped(&problem);
             println!(
-                "{planner:?}: {} targets, {} dropped in conflict, {} beyond reach; {} of {} planned FPUs on target, {} segments within {}, planning {:.2} s, verification {:.2} s",
+                "{planner:?}: {} of {} planned FPUs on target ({} targets: {} dropped in conflict, {} beyond reach), {} segments within {}, planning {:.2} s, verification {:.2} s",
+                plan.reached(),
+                problem.assigned(),
                 set.targets.len(),
                 conflict,
                 beyond_reach,
-                plan.reached(),
-                problem.assigned(),
                 plan.mv.segments(),
                 inst.ranges.name(),
                 plan.planning.as_secs_f64(),

@@ -593,7 +593,7 @@ fn judge(
         .collect();
     if !missing.is_empty() {
         fail(format!(
-            "the error should name FPUs {missing:?}, it named {:?}",
+            "the error should name FPUs (driver ids) {missing:?}, it named {:?}",
             out.named
         ));
     }
@@ -606,7 +606,7 @@ fn judge(
     let corrected = expand(&e.metrology_corrected)?;
     if corrected != out.metrology_corrected {
         fail(format!(
-            "metrology corrected {:?}, expected {corrected:?}",
+            "metrology corrected FPUs (driver ids) {:?}, expected {corrected:?}",
             out.metrology_corrected
         ));
     }
@@ -632,10 +632,11 @@ fn judge(
     }
     for f in expand(&e.fixed_unmoved)? {
         if before.get(f) != after.get(f) {
+            let at = |p: Option<&[i32; 2]>| p.map_or("nowhere".into(), |p| crate::words::steps(*p));
             fail(format!(
-                "fixed FPU {f} moved from {:?} to {:?}",
-                before.get(f),
-                after.get(f)
+                "fixed FPU (driver id) {f} moved from {} to {}",
+                at(before.get(f)),
+                at(after.get(f))
             ));
         }
     }
@@ -655,7 +656,7 @@ fn judge(
     }
     if !out.database_mismatches.is_empty() {
         fail(format!(
-            "database disagrees with the grid on {:?}",
+            "database disagrees with the grid on FPUs (driver ids) {:?}",
             out.database_mismatches
         ));
     }

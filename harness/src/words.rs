@@ -48,9 +48,10 @@ pub fn fps_states(s: &FpsStatus) -> String {
 /// Simulator ticks per millisecond (100 ns ticks).
 const TICKS_PER_MS: f64 = 10_000.0;
 
-/// A recorded frame (time in ticks, global bus, raw identifier, payload) in words: when,
-/// where, which node and what it says; undecodable payloads as hex bytes.
-pub fn frame(f: &crate::record::Frame) -> String {
+/// A recorded frame (time in ticks, global bus, raw identifier, payload: a
+/// `record::Frame`) in words: when, where, which node and what it says; undecodable
+/// payloads as hex bytes.
+pub fn frame(f: &(u64, usize, u16, Vec<u8>)) -> String {
     let (t, bus, raw, payload) = f;
     let at = format!(
         "at {:.4} ms on gateway {} bus {}",
@@ -95,7 +96,7 @@ pub fn frame(f: &crate::record::Frame) -> String {
 }
 
 /// A frame or its absence ("no frame": one run ended earlier).
-pub fn maybe_frame(f: Option<&crate::record::Frame>) -> String {
+pub fn maybe_frame(f: Option<&(u64, usize, u16, Vec<u8>)>) -> String {
     f.map_or_else(|| "no frame (the run ended)".into(), frame)
 }
 
@@ -134,7 +135,7 @@ mod tests {
             request: fpu_firmware::wire::Request::PingFpu,
         }
         .emit();
-        let f: crate::record::Frame = (614050, 6, 3, ping.to_vec());
+        let f = (614050, 6, 3, ping.to_vec());
         let s = frame(&f);
         assert!(s.starts_with("at 61.4050 ms on gateway 1 bus 1"), "{s}");
         assert!(s.contains("to CAN id 3: PingFpu (seq 6)"), "{s}");

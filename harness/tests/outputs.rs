@@ -81,7 +81,7 @@ fn unwritable_outputs_are_refused_before_the_work_starts() {
     }
 }
 
-/// The numbers of "…: 1056 targets, 128 dropped in conflict, 7 beyond reach; …".
+/// The numbers of "… (1056 targets: 128 dropped in conflict, 7 beyond reach), …".
 fn counts(line: &str) -> (usize, usize) {
     let num = |before: &str| -> usize {
         let head = line.split(before).next().unwrap();

@@ -88,6 +88,15 @@ impl Controller {
         self.knowledge.iter().map(|k| k.fixed).collect()
     }
 
+    /// FPU `f` (driver id) for the journal and the log: "FPU 213 (driver 212)", the
+    /// layout id first because that is the number people and the layout file use.
+    pub fn name(&self, f: usize) -> String {
+        match self.instrument.layout.units.get(f) {
+            Some(u) => format!("FPU {} (driver {f})", u.id),
+            None => format!("driver FPU {f}"),
+        }
+    }
+
     fn note(&mut self, line: String) {
         tracing::info!("{line}");
         self.journal.push(line);
@@ -101,7 +110,7 @@ impl Controller {
     pub async fn lock(&mut self, fpu: usize) -> Result<(), ControlError> {
         self.driver.lock(fpu).await?;
         self.knowledge[fpu].fixed = true;
-        self.note(format!("FPU {fpu} locked: a fixed obstacle"));
+        self.note(format!("{} locked: a fixed obstacle", self.name(fpu)));
         self.log_health(fpu, "locked")?;
         Ok(())
     }

@@ -203,7 +203,8 @@ impl Controller {
             if !self.answers(f) {
                 self.knowledge[f].unknown = true;
                 self.note(format!(
-                    "{label}: FPU {f} does not answer: UNKNOWN, its envelope kept"
+                    "{label}: {} does not answer: UNKNOWN, its envelope kept",
+                    self.name(f)
                 ));
                 continue;
             }
@@ -213,7 +214,8 @@ impl Controller {
             if was_referenced && !m.status.referenced() && m.state == FpuState::Uninitialized {
                 self.knowledge[f].unknown = true;
                 self.note(format!(
-                    "{label}: FPU {f} lost its reference (power cycle): UNKNOWN"
+                    "{label}: {} lost its reference (power cycle): UNKNOWN",
+                    self.name(f)
                 ));
                 self.log_health(f, "power cycled during a move: unknown")?;
                 continue;
@@ -229,9 +231,12 @@ impl Controller {
                 fine.push(f);
             } else {
                 self.knowledge[f].unknown = true;
+                let steps = self.driver.core.fpus[f].steps;
                 self.note(format!(
-                    "{label}: FPU {f} counts {:?} left the path's envelope (power failure?): UNKNOWN",
-                    self.driver.core.fpus[f].steps
+                    "{label}: {} counts alpha {} beta {} steps left the path's envelope (power failure?): UNKNOWN",
+                    self.name(f),
+                    steps[0],
+                    steps[1]
                 ));
                 self.log_health(f, "counts outside the path envelope after a move: unknown")?;
             }

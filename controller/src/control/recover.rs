@@ -326,7 +326,11 @@ impl Controller {
         let serial = self.serials[f].clone();
         self.db
             .update(&[&serial], (0.0, 0.0), |_, r| r.retries[arm][d] += sent)?;
-        self.note(format!("free: FPU {f} arm {arm} {dir:?} × {sent}"));
+        self.note(format!(
+            "free: {} {} arm {dir:?} × {sent}",
+            self.name(f),
+            if arm == 0 { "alpha" } else { "beta" }
+        ));
         if clear_after.is_none() {
             self.log_health(f, "free commands exhausted: collision circuit still closed")?;
             return Err(ControlError::StillColliding(f));

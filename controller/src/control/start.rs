@@ -184,8 +184,16 @@ impl Controller {
             let r = c.db.get(&c.serials[f])?.expect("checked above");
             let m = &c.driver.core.fpus[f];
             let line = format!(
-                "start: FPU {f} ({}) counts {:?} ({:?}) lie outside the tracked alpha {:.2}..{:.2}°, beta {:.2}..{:.2}°: UNKNOWN until measured",
-                c.serials[f], m.steps, m.state, r.alpha.lo, r.alpha.hi, r.beta.lo, r.beta.hi
+                "start: {} ({}) counts alpha {} beta {} steps ({:?}) lie outside the tracked alpha {:.2}..{:.2}°, beta {:.2}..{:.2}°: UNKNOWN until measured",
+                c.name(f),
+                c.serials[f],
+                m.steps[0],
+                m.steps[1],
+                m.state,
+                r.alpha.lo,
+                r.alpha.hi,
+                r.beta.lo,
+                r.beta.hi
             );
             tracing::warn!("{line}");
             c.journal.push(line);
