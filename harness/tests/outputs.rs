@@ -302,6 +302,27 @@ fn scenario_reports_name_fpus_by_layout_and_driver_id_and_say_where_they_are() {
         );
     }
     assert!(v["fpu_numbering"].as_str().unwrap().contains("layout id"));
+    // The journal names FPUs by layout id too, the driver id beside it.
+    let journal: Vec<&str> = v["journal"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| l.as_str().unwrap())
+        .collect();
+    let (a, b) = (layout.units[0].id, layout.units[1].id);
+    assert!(
+        journal
+            .iter()
+            .any(|l| l.contains("collision on FPU 0, 1")
+                && l.contains(&format!("(layout ids {a}, {b}"))),
+        "{journal:?}"
+    );
+    assert!(
+        journal
+            .iter()
+            .any(|l| l.starts_with(&format!("free: FPU {a} (driver 0) "))),
+        "{journal:?}"
+    );
     let svg = std::fs::read_to_string(&snapshot).unwrap();
     assert!(svg.contains("FPU named by the error</text>"), "a legend");
     assert!(

@@ -253,7 +253,7 @@ impl Controller {
             for f in e.fpus() {
                 self.log_health(f, &format!("{label}: {e}"))?;
             }
-            self.note(format!("{label}: {e}"));
+            self.note(format!("{label}: {e}{}", self.layout_ids(&e.fpus())));
         }
         Ok(())
     }
