@@ -60,7 +60,8 @@ impl std::fmt::Display for ControlError {
             ControlError::Planning(e) => write!(f, "planning: {e}"),
             ControlError::TooFarForDatum { fpu, at } => write!(
                 f,
-                "FPU {fpu} is {at:?} steps from the datum, beyond the firmware's search: initialise moves it there first"
+                "FPU {fpu} is at alpha {} beta {} steps from the datum, beyond the firmware's search: initialise moves it there first",
+                at[0], at[1]
             ),
             ControlError::StillColliding(fpu) => write!(
                 f,
@@ -81,5 +82,21 @@ impl From<DriverError> for ControlError {
 impl From<DbError> for ControlError {
     fn from(e: DbError) -> Self {
         ControlError::Db(e)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ControlError;
+
+    #[test]
+    fn a_position_reads_as_alpha_and_beta_steps() {
+        let e = ControlError::TooFarForDatum {
+            fpu: 3,
+            at: [3417, 1686],
+        };
+        let s = e.to_string();
+        assert!(s.contains("at alpha 3417 beta 1686 steps"), "{s}");
+        assert!(!s.contains('['), "{s}");
     }
 }

@@ -265,7 +265,7 @@ impl Controller {
         if verdict.ok() {
             return Ok(false);
         }
-        let why = describe(&verdict);
+        let why = describe(&verdict, &self.instrument.layout);
         if !self.engineering_override {
             self.note(format!("{label}: refused, verification failed: {why}"));
             return Err(ControlError::Unverified(why));
@@ -326,19 +326,75 @@ impl Controller {
     }
 }
 
-/// One line naming what a failed verification found.
-fn describe(r: &crate::plan::verify::Report) -> String {
+/// One line naming what a failed verification found, FPUs by layout id.
+fn describe(r: &crate::plan::verify::Report, layout: &focal_plane::layout::Layout) -> String {
+    let id = |f: usize| layout.units.get(f).map_or(0, |u| u.id);
     if let Some(c) = r.collisions.first() {
-        return format!("{} collision(s), first {c:?}", r.collisions.len());
+        return format!(
+            "{} collision(s), first FPUs {} and {} in segment {} at {:.2}",
+            r.collisions.len(),
+            id(c.a),
+            id(c.b),
+            c.segment,
+            c.at
+        );
     }
     if let Some((f, s)) = r.limits.first() {
-        return format!("FPU {f} leaves its travel limits at segment {s}");
+        return format!("FPU {} leaves its travel limits at segment {s}", id(*f));
     }
     if let Some((f, v)) = r.rules.first() {
-        return format!("FPU {f}: waveform breaks {v:?}");
+        return format!(
+            "FPU {}: waveform breaks motor rule {:?} in segment {} ({} arm)",
+            id(*f),
+            v.rule,
+            v.segment,
+            if v.arm == 0 { "alpha" } else { "beta" }
+        );
     }
     if let Some((f, why)) = r.outcomes.first() {
-        return format!("FPU {f} {why}");
+        return format!("FPU {} {why}", id(*f));
     }
     r.shape.clone().unwrap_or_default()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::describe;
+    use crate::plan::rules::{Rule, Violation};
+    use crate::plan::verify::{Collision, Report};
+
+    #[test]
+    fn a_refused_move_is_described_by_layout_id_in_words() {
+        let layout = focal_plane::grid::moons_like();
+        let (a, b) = (layout.units[3].id, layout.units[4].id);
+        let r = Report {
+            collisions: vec![Collision {
+                a: 3,
+                b: 4,
+                segment: 12,
+                at: 0.5,
+            }],
+            ..Report::default()
+        };
+        assert_eq!(
+            describe(&r, &layout),
+            format!("1 collision(s), first FPUs {a} and {b} in segment 12 at 0.50")
+        );
+        let r = Report {
+            rules: vec![(
+                3,
+                Violation {
+                    segment: 2,
+                    arm: 1,
+                    rule: Rule::Tail,
+                },
+            )],
+            ..Report::default()
+        };
+        let s = describe(&r, &layout);
+        assert_eq!(
+            s,
+            format!("FPU {a}: waveform breaks motor rule Tail in segment 2 (beta arm)")
+        );
+    }
 }
