@@ -297,7 +297,8 @@ impl Picture {
         let width = w + 2.0 * pad;
         // Text sizes in mm of the picture: the title as large as fits on one line.
         let text = 0.3 * pad;
-        let title_size = (0.4 * pad).min(width / (0.56 * self.title.chars().count().max(1) as f64));
+        let title_size = (0.4 * pad)
+            .min((width - 0.6 * pad) / (0.56 * self.title.chars().count().max(1) as f64));
         let line = 1.5 * text;
         let rows = self.legend.len().div_ceil(2) as f64;
         let band = line * (rows + 1.0) + 0.5 * pad;
@@ -317,7 +318,7 @@ impl Picture {
         let _ = write!(
             out,
             r##"<svg xmlns="http://www.w3.org/2000/svg" width="{px}" height="{px_height}" viewBox="{x0:.2} {y0:.2} {width:.2} {height:.2}"><style>{style}</style><rect x="{x0:.2}" y="{y0:.2}" width="{width:.2}" height="{height:.2}" fill="white"/><text x="{:.2}" y="{:.2}" font-size="{title_size:.2}" font-family="sans-serif">{}</text>"##,
-            x0 + 1.0,
+            x0 + 0.3 * pad,
             y0 + 0.6 * pad,
             esc(&self.title)
         );

@@ -55,6 +55,16 @@ fn outcome_legend(pic: &mut Picture, plan: &Plan) {
     }
 }
 
+/// The layout as a title names it: a file by its name (the folder would crowd the
+/// title), the generated grid by its source.
+fn layout_name(inst: &Instrument) -> &str {
+    let source = inst.layout.source.as_str();
+    Path::new(source)
+        .file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or(source)
+}
+
 /// The title of a plan's picture: what share of the FPUs reached their targets.
 pub fn plan_title(
     inst: &Instrument,
@@ -64,7 +74,7 @@ pub fn plan_title(
 ) -> String {
     format!(
         "{}: {} of {} planned FPUs on target ({planner:?}, end positions)",
-        inst.layout.source,
+        layout_name(inst),
         plan.reached(),
         problem.assigned()
     )
@@ -236,7 +246,7 @@ pub fn write(
             plan,
             &format!(
                 "{}: planned fibre tracks of {} FPUs ({:?}, {} segments)",
-                inst.layout.source,
+                layout_name(inst),
                 problem.assigned(),
                 obs.planner,
                 plan.mv.segments()
