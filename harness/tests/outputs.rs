@@ -265,6 +265,57 @@ fn status_prints_a_table_with_who_needs_attention_and_logs_without_colour_off_a_
         .skip(1)
         .count();
     assert_eq!(rows, 7, "one row per FPU:\n{stdout}");
+    // Calibration and recovery say where the FPUs are and which FPS states hold, in words.
+    let session = |cmd: &[&str]| {
+        succeed(
+            fps()
+                .args(cmd)
+                .args(["--gateways", &sim.address, "--fpus", "7", "--db"])
+                .arg(db.path())
+                .args(["--log-level", "warn"]),
+        )
+    };
+    let out = session(&[
+        "calibrate",
+        "--alpha-deg",
+        "10",
+        "--beta-deg",
+        "5",
+        "--adopt-counts",
+    ]);
+    assert!(
+        out.contains("calibration move done: 7 FPUs, all at alpha ")
+            && out.contains(" steps (")
+            && !out.contains("Some("),
+        "{out}"
+    );
+    let out = session(&["recover"]);
+    assert!(out.contains("recovered: INITIALISED, KNOWN, SAFE"), "{out}");
+}
+
+#[test]
+fn summary_json_names_what_start_found_by_layout_and_driver_id() {
+    use harness::observe::{self, ObserveOptions};
+    use harness::setup::Instrument;
+    let layout = focal_plane::grid::moons_like().central(19);
+    let inst = Instrument::of(layout.clone()).unwrap();
+    let set = inst.targets(None, 6.0, 3).unwrap();
+    let (obs, _, _) = observe::virtual_runtime()
+        .unwrap()
+        .block_on(observe::observe(
+            std::sync::Arc::new(inst),
+            &set,
+            &ObserveOptions::default(),
+        ))
+        .unwrap();
+    let v = serde_json::to_value(&obs).unwrap();
+    // A fresh database: every FPU is new, listed by both numbers.
+    let new = v["start"]["new"].as_array().unwrap();
+    assert_eq!(new.len(), 19);
+    for (d, f) in new.iter().enumerate() {
+        assert_eq!(f["driver"], serde_json::json!(d), "{f}");
+        assert_eq!(f["fpu"], serde_json::json!(layout.units[d].id), "{f}");
+    }
 }
 
 #[test]

@@ -119,6 +119,12 @@ fn a_recording_replays_identically_and_a_tampered_one_diverges_where_it_was_chan
     assert!(!out.status.success());
     let text = String::from_utf8_lossy(&out.stderr);
     assert!(text.contains("first divergence at frame 3"), "{text}");
+    // Both frames decoded for people: when, which gateway and bus, which CAN id.
+    assert!(
+        text.contains("recorded: at ") && text.contains("replayed: at ") && text.contains(" bus "),
+        "{text}"
+    );
+    assert!(!text.contains("Some(") && text.contains("CAN id"), "{text}");
 }
 
 #[test]

@@ -139,8 +139,10 @@ async fn an_unverified_motion_is_refused_unless_overridden_and_a_second_controll
     let mut target = vec![[0, 0]; 7];
     target[0] = [0, kinematics::beta_steps(152.0)];
     let mv = Move::direct(&[[0, 0]; 7], &target, &Limits::default());
+    // (Named by its layout id, as every refusal a person reads.)
+    let first = format!("FPU {} ", c.instrument.layout.units[0].id);
     match c.move_to(&mv, "too far").await {
-        Err(ControlError::Unverified(why)) => assert!(why.contains("FPU 0"), "{why}"),
+        Err(ControlError::Unverified(why)) => assert!(why.contains(&first), "{why}"),
         other => panic!("{other:?}"),
     }
     assert!(c.positions().iter().all(|p| *p == [0, 0]), "nothing moved");
