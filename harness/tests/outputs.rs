@@ -384,3 +384,44 @@ fn scenario_reports_name_fpus_by_layout_and_driver_id_and_say_where_they_are() {
         "hover ids"
     );
 }
+
+#[test]
+fn the_paths_picture_of_the_whole_grid_is_small_and_explains_itself() {
+    use harness::setup::{Instrument, Planner};
+    let inst = Instrument::load(None).unwrap();
+    let set = inst.targets(None, 5.0, 1).unwrap();
+    let problem = inst.problem(&set);
+    let plan = inst.plan(&problem, Planner::Scrooge, 1).unwrap();
+    let svg = harness::report::paths_svg(&inst, &problem, &plan, "paths");
+    // 5.3 MB before the tracks were simplified and the styles shared.
+    assert!(svg.len() < 1_300_000, "{} bytes", svg.len());
+    for part in [
+        "FPU at the start of the move</text>",
+        "fibre track: on target</text>",
+        "planned target</text>",
+        " mm</text>",
+        "<title>FPU 1 (driver 0): ",
+        "<style>",
+    ] {
+        assert!(svg.contains(part), "{part} not in the picture");
+    }
+}
+
+#[test]
+fn sync_test_says_where_it_wrote() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("sync");
+    let out = succeed(
+        fps()
+            .args(["sync-test", "--runs", "3", "--report"])
+            .arg(&report),
+    );
+    assert!(
+        out.contains(&format!(
+            "wrote {}, {}",
+            report.join("sync.json").display(),
+            report.join("sync-histogram.svg").display()
+        )),
+        "{out}"
+    );
+}
