@@ -385,7 +385,7 @@ fn run(cli: Cli) -> Result<(), String> {
             let v = &obs.virtual_s;
             println!("observation of {} FPUs ({})", obs.fpus, obs.layout);
             println!(
-                "  targets {}: {} dropped in conflict, {} out of reach, {} planned",
+                "  targets {}: {} dropped in conflict, {} beyond reach, {} planned",
                 obs.targets, obs.conflict_rejected, obs.unreachable, obs.planned
             );
             println!(
