@@ -235,7 +235,10 @@ pub fn describe(fpu: usize, r: &Reply) -> String {
             patch,
             date,
         } => {
-            format!("firmware {major}.{minor}.{patch}, built {date:?}")
+            format!(
+                "firmware {major}.{minor}.{patch}, built 20{:02}-{:02}-{:02}",
+                date.year, date.month, date.day
+            )
         }
         ReplyBody::SerialNumber(s) => {
             let end = s.iter().position(|&b| b == 0).unwrap_or(6);
@@ -325,4 +328,30 @@ pub enum Target {
     Fpu(usize),
     /// A CAN broadcast to one bus of one gateway.
     Bus(usize, u8),
+}
+
+#[cfg(test)]
+mod tests {
+    use fpu_firmware::wire::{FirmwareDate, Reply, ReplyBody, StatusWord};
+
+    #[test]
+    fn a_firmware_date_reads_as_a_date() {
+        let r = Reply {
+            seq: 1,
+            code: fpu_firmware::wire::Code::GetFirmwareVersion.get(),
+            status: StatusWord::default(),
+            body: ReplyBody::FirmwareVersion {
+                major: 2,
+                minor: 1,
+                patch: 0,
+                date: FirmwareDate {
+                    year: 26,
+                    month: 3,
+                    day: 9,
+                },
+            },
+        };
+        let s = super::describe(4, &r);
+        assert!(s.contains("firmware 2.1.0, built 2026-03-09"), "{s}");
+    }
 }

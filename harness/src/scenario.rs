@@ -581,8 +581,10 @@ fn judge(
     let mut fail = |what: String| out.failures.push(what);
     if out.result != e.result {
         fail(format!(
-            "move: expected {}, got {} ({:?})",
-            e.result, out.result, out.error
+            "move: expected {}, got {} ({})",
+            e.result,
+            out.result,
+            out.error.as_deref().unwrap_or("no error")
         ));
     }
     let named = expand(&e.named)?;

@@ -113,7 +113,7 @@ pub fn campaign(inst: &Instrument, o: &SyncOptions) -> Result<Campaign, ObserveE
     let one: &[[i32; 2]] = &[[62, 0]];
     let table: Vec<(usize, &[[i32; 2]])> = (0..n).map(|f| (f, one)).collect();
     d.upload(&table)
-        .map_err(|e| ObserveError(format!("upload: {e:?}")))?;
+        .map_err(|e| ObserveError(crate::words::oversized_step(e)))?;
     run_until_idle(&mut d, &mut g, 10_000);
     let mut runs = Vec::with_capacity(o.runs);
     for run in 0..o.runs {

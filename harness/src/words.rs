@@ -45,6 +45,12 @@ pub fn fps_states(s: &FpsStatus) -> String {
     .join(", ")
 }
 
+/// The driver's refusal of a step count that does not fit the wire's 14-bit field
+/// (driver id, segment, steps), in words.
+pub fn oversized_step((fpu, segment, steps): (usize, usize, i32)) -> String {
+    format!("upload: FPU (driver id) {fpu}, segment {segment}: {steps} steps do not fit a segment")
+}
+
 /// Simulator ticks per millisecond (100 ns ticks).
 const TICKS_PER_MS: f64 = 10_000.0;
 
@@ -110,6 +116,14 @@ mod tests {
         assert!(s.starts_with("alpha 3417 steps ("), "{s}");
         assert!(s.contains("beta 1686 steps ("), "{s}");
         assert!(!s.contains('['), "{s}");
+    }
+
+    #[test]
+    fn an_oversized_step_names_fpu_segment_and_count() {
+        assert_eq!(
+            oversized_step((3, 7, 9000)),
+            "upload: FPU (driver id) 3, segment 7: 9000 steps do not fit a segment"
+        );
     }
 
     #[test]

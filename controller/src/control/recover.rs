@@ -111,7 +111,10 @@ impl Controller {
                 report.corrected.push((f, delta));
                 self.log_health(
                     f,
-                    &format!("metrology disagrees with the counts by {delta:?} steps: corrected"),
+                    &format!(
+                        "metrology disagrees with the counts by alpha {} beta {} steps: corrected",
+                        delta[0], delta[1]
+                    ),
                 )?;
             }
         }

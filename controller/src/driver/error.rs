@@ -257,7 +257,10 @@ impl std::fmt::Display for DriverError {
             InvalidWaveform { fpu, violation } => {
                 write!(
                     f,
-                    "FPU {fpu}: waveform breaks {violation:?}; nothing was sent"
+                    "FPU {fpu}: waveform breaks motor rule {:?} in segment {} ({} arm); nothing was sent",
+                    violation.rule,
+                    violation.segment,
+                    if violation.arm == 0 { "alpha" } else { "beta" }
                 )
             }
             TooManySections { fpu, segments } => {
@@ -273,3 +276,25 @@ impl std::fmt::Display for DriverError {
 }
 
 impl std::error::Error for DriverError {}
+
+#[cfg(test)]
+mod tests {
+    use super::DriverError;
+    use crate::plan::rules::{Rule, Violation};
+
+    #[test]
+    fn a_waveform_refusal_names_rule_segment_and_arm_in_words() {
+        let e = DriverError::InvalidWaveform {
+            fpu: 2,
+            violation: Violation {
+                segment: 5,
+                arm: 0,
+                rule: Rule::Change,
+            },
+        };
+        assert_eq!(
+            e.to_string(),
+            "FPU 2: waveform breaks motor rule Change in segment 5 (alpha arm); nothing was sent"
+        );
+    }
+}
