@@ -22,7 +22,8 @@ pub struct Status {
     pub fps: FpsStatus,
     /// Position (steps from the datum) of every FPU.
     pub positions: Vec<[i32; 2]>,
-    /// The last state every FPU reported, by driver id (`Unknown`: never answered).
+    /// The last state every FPU reported, by driver id, by its spec name (`UNKNOWN`:
+    /// never answered).
     pub states: Vec<String>,
     /// FPUs whose position the controller does not know (UNKNOWN until metrology).
     pub unknown: Vec<usize>,
@@ -91,7 +92,7 @@ pub async fn status(
             .core
             .fpus
             .iter()
-            .map(|m| format!("{:?}", m.state))
+            .map(|m| crate::words::state(m.state))
             .collect(),
         unknown: (0..c.len())
             .filter(|&f| c.knowledge[f].unknown && !c.knowledge[f].fixed)

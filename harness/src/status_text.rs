@@ -42,11 +42,11 @@ pub fn attention(s: &Status) -> BTreeMap<usize, Vec<&'static str>> {
         .collect();
     add(&unknown, "position UNKNOWN");
     let collided: Vec<usize> = (0..s.states.len())
-        .filter(|&f| s.states[f] == "ObstacleError")
+        .filter(|&f| s.states[f] == "OBSTACLE_ERROR")
         .collect();
     add(&collided, "collided or breached its alpha limit");
     let aborted: Vec<usize> = (0..s.states.len())
-        .filter(|&f| s.states[f] == "Aborted")
+        .filter(|&f| s.states[f] == "ABORTED")
         .collect();
     add(&aborted, "movement aborted");
     let unsafe_: Vec<usize> = (0..s.positions.len())
@@ -133,7 +133,7 @@ mod tests {
             },
             fps: FpsStatus::default(),
             positions: vec![[0, 0]; n],
-            states: vec!["AtDatum".into(); n],
+            states: vec!["AT_DATUM".into(); n],
             unknown: Vec::new(),
             records: vec![None; n],
         }
@@ -143,10 +143,10 @@ mod tests {
     fn the_table_counts_states_names_flags_and_says_why() {
         let layout = focal_plane::grid::moons_like().central(4);
         let mut s = status(4);
-        s.states[3] = "ObstacleError".into();
+        s.states[3] = "OBSTACLE_ERROR".into();
         let t = table(&layout, &s, false);
-        assert!(t.contains("AtDatum              3"), "{t}");
-        assert!(t.contains("ObstacleError        1"), "{t}");
+        assert!(t.contains("AT_DATUM             3"), "{t}");
+        assert!(t.contains("OBSTACLE_ERROR       1"), "{t}");
         assert!(t.contains("FPS: NOT INITIALISED, UNKNOWN, UNSAFE"), "{t}");
         let id2 = layout.units[2].id;
         assert!(

@@ -6,7 +6,7 @@
 use controller::fps::FpsStatus;
 use focal_plane::canmap::BUSES_PER_GATEWAY;
 use focal_plane::kinematics::{alpha_deg, beta_deg};
-use fpu_firmware::wire::{Identifier, Priority, Reply, RequestFrame};
+use fpu_firmware::wire::{FpuState, Identifier, Priority, Reply, RequestFrame};
 
 /// A position in steps from the datum, with its motor angles: "alpha 3417 steps
 /// (−119.9°), beta 1686 steps (+28.1°)".
@@ -49,6 +49,18 @@ pub fn fps_states(s: &FpsStatus) -> String {
 /// (driver id, segment, steps), in words.
 pub fn oversized_step((fpu, segment, steps): (usize, usize, i32)) -> String {
     format!("upload: FPU (driver id) {fpu}, segment {segment}: {steps} steps do not fit a segment")
+}
+
+/// An FPU state by its name in the spec (§4.5): `AT_DATUM`, `OBSTACLE_ERROR`.
+pub fn state(s: FpuState) -> String {
+    let mut out = String::new();
+    for (k, c) in format!("{s:?}").chars().enumerate() {
+        if c.is_uppercase() && k > 0 {
+            out.push('_');
+        }
+        out.push(c.to_ascii_uppercase());
+    }
+    out
 }
 
 /// Simulator ticks per millisecond (100 ns ticks).
@@ -124,6 +136,13 @@ mod tests {
             oversized_step((3, 7, 9000)),
             "upload: FPU (driver id) 3, segment 7: 9000 steps do not fit a segment"
         );
+    }
+
+    #[test]
+    fn fpu_states_use_the_spec_names() {
+        assert_eq!(state(FpuState::AtDatum), "AT_DATUM");
+        assert_eq!(state(FpuState::ObstacleError), "OBSTACLE_ERROR");
+        assert_eq!(state(FpuState::Uninitialized), "UNINITIALIZED");
     }
 
     #[test]
