@@ -196,7 +196,8 @@ enum Command {
         /// Driver id of the FPU.
         #[arg(long, conflicts_with = "broadcast")]
         fpu: Option<usize>,
-        /// Broadcast to GATEWAY:BUS instead.
+        /// Broadcast to GATEWAY:BUS instead (buses 0..4 of each gateway: 15 buses behind
+        /// the 3 gateways of the default grid).
         #[arg(long, value_parser = parse_bus)]
         broadcast: Option<(usize, u8)>,
         /// The command and its arguments.

@@ -207,6 +207,11 @@ fn help_lists_the_report_files_the_fault_script_documentation_and_15_buses() {
     assert!(!sim.contains("crate::"), "{sim}");
     let top = help(&["--help"]);
     assert!(top.contains("15 buses"), "{top}");
+    let fpu = help(&["fpu", "--help"]);
+    assert!(
+        fpu.contains("buses 0..4 of each gateway: 15 buses"),
+        "{fpu}"
+    );
     let readme =
         std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../README.md"))
             .unwrap();
