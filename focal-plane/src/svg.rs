@@ -258,31 +258,43 @@ impl Picture {
         self.body.push_str("</g>");
     }
 
-    /// A marked point (e.g. a target).
-    pub fn point(&mut self, p: Point, r: f64, colour: &str) {
+    /// A marked point (e.g. a target), `tip` shown on hover (none if empty).
+    pub fn point(&mut self, p: Point, r: f64, colour: &str, tip: &str) {
         let k = self.class(colour);
         self.cover(p, r);
         let _ = write!(
             self.body,
-            r##"<circle class="f{k}" cx="{}" cy="{}" r="{}"/>"##,
+            r##"<circle class="f{k}" cx="{}" cy="{}" r="{}""##,
             n(p.x),
             n(-p.y),
             n(r)
         );
+        self.close("circle", tip);
     }
 
-    /// A polyline (e.g. a fibre's path), simplified to within [`PATH_TOLERANCE_MM`].
-    pub fn path(&mut self, pts: &[Point], colour: &str, width: f64) {
+    /// Ends the `tag` element just opened: with its hover text, or empty.
+    fn close(&mut self, tag: &str, tip: &str) {
+        if tip.is_empty() {
+            self.body.push_str("/>");
+        } else {
+            let _ = write!(self.body, "><title>{}</title></{tag}>", esc(tip));
+        }
+    }
+
+    /// A polyline (e.g. a fibre's path), simplified to within [`PATH_TOLERANCE_MM`],
+    /// `tip` shown on hover (none if empty).
+    pub fn path(&mut self, pts: &[Point], colour: &str, width: f64, tip: &str) {
         let k = self.class(colour);
         for p in pts {
             self.cover(*p, width);
         }
         let _ = write!(
             self.body,
-            r##"<path class="s{k}" d="{}" stroke-width="{}"/>"##,
+            r##"<path class="s{k}" d="{}" stroke-width="{}""##,
             relative(&simplify(pts, PATH_TOLERANCE_MM), false),
             n(width)
         );
+        self.close("path", tip);
     }
 
     /// The SVG document, `px` pixels wide: the title on top, the picture, then a band with
@@ -450,9 +462,24 @@ mod tests {
             "FPU 7 <a>",
         );
         pic.legend(Mark::Swatch, "#2a8a2a", "on target");
+        pic.point(Point::new(1.0, 2.0), 0.5, "#000", "target of FPU 7");
+        pic.path(
+            &[Point::new(0.0, 0.0), Point::new(1.0, 1.0)],
+            "#000",
+            0.2,
+            "",
+        );
         let svg = pic.render(500);
         assert!(svg.contains("<title>FPU 7 &lt;a&gt;</title>"), "{svg}");
         assert!(svg.contains(" mm</text>"), "{svg}");
+        assert!(
+            svg.contains("><title>target of FPU 7</title></circle>"),
+            "{svg}"
+        );
+        assert!(
+            svg.contains(r#"d="m0,0 1,-1" stroke-width="0.2"/>"#),
+            "{svg}"
+        );
         assert!(svg.contains("on target</text>"), "{svg}");
         let body = svg.split("</style>").nth(1).unwrap();
         assert!(

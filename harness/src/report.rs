@@ -105,7 +105,8 @@ pub fn focal_plane_svg(inst: &Instrument, problem: &Problem, plan: &Plan, title:
         if let Some(point) = problem.target(i) {
             let hit = plan.results[i].outcome == Outcome::Reached;
             missed |= !hit;
-            pic.point(point, 0.6, if hit { "#000" } else { "#f00" });
+            let whose = format!("target of FPU {}", inst.layout.units[i].id);
+            pic.point(point, 0.6, if hit { "#000" } else { "#f00" }, &whose);
         }
     }
     outcome_legend(&mut pic, plan);
@@ -141,11 +142,13 @@ pub fn paths_svg(inst: &Instrument, problem: &Problem, plan: &Plan, title: &str)
             at = [at[0] + s[0], at[1] + s[1]];
             track.push(arms.fibre(angles_of(at)));
         }
-        pic.path(&track, colour(plan.results[i].outcome), 0.25);
+        let whose = format!("fibre track of FPU {}", inst.layout.units[i].id);
+        pic.path(&track, colour(plan.results[i].outcome), 0.25, &whose);
     }
-    for g in &problem.goals {
+    for (i, g) in problem.goals.iter().enumerate() {
         if let Goal::Target { point, .. } = g {
-            pic.point(*point, 0.4, "#000");
+            let whose = format!("target of FPU {}", inst.layout.units[i].id);
+            pic.point(*point, 0.4, "#000", &whose);
         }
     }
     pic.legend(Mark::Swatch, START, "FPU at the start of the move");

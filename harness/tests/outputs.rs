@@ -406,6 +406,8 @@ fn the_paths_picture_of_the_whole_grid_is_small_and_explains_itself() {
         "planned target</text>",
         " mm</text>",
         "<title>FPU 1 (driver 0): ",
+        "<title>fibre track of FPU ",
+        "<title>target of FPU ",
         "<style>",
     ] {
         assert!(svg.contains(part), "{part} not in the picture");
