@@ -173,8 +173,21 @@ impl std::fmt::Display for ObserveError {
 
 impl std::error::Error for ObserveError {}
 
-fn fail(phase: &str) -> impl Fn(controller::control::ControlError) -> ObserveError + '_ {
-    move |e| ObserveError(format!("{phase}: {e}"))
+/// A controller error in phase `phase`; a driver error's FPUs (driver ids) followed by
+/// their layout ids.
+fn fail<'a>(
+    phase: &'a str,
+    layout: &'a focal_plane::layout::Layout,
+) -> impl Fn(controller::control::ControlError) -> ObserveError + 'a {
+    move |e| {
+        let ids = match &e {
+            controller::control::ControlError::Driver(d) => {
+                controller::control::layout_ids(layout, &d.fpus())
+            }
+            _ => String::new(),
+        };
+        ObserveError(format!("{phase}: {e}{ids}"))
+    }
 }
 
 /// Refuses a target set no FPU can take, before anything is connected or moved: the
@@ -283,7 +296,7 @@ pub async fn observe(
 
     let (mut c, start) = Controller::start(driver, db, inst.clone())
         .await
-        .map_err(fail("start"))?;
+        .map_err(fail("start", &inst.layout))?;
     if !start.silent.is_empty() {
         return Err(ObserveError(format!(
             "start: {} FPUs do not answer (first FPU {})",
@@ -292,7 +305,8 @@ pub async fn observe(
         )));
     }
     if !start.new.is_empty() && options.adopt_counts && sim.is_none() {
-        c.adopt_counts(&start.new).map_err(fail("start"))?;
+        c.adopt_counts(&start.new)
+            .map_err(fail("start", &inst.layout))?;
     }
     if !c.status().known {
         let seen = metrology(&sim).ok_or_else(|| {
@@ -302,11 +316,15 @@ pub async fn observe(
                 start.mismatched.len()
             ))
         })?;
-        c.measure(&seen).await.map_err(fail("metrology"))?;
+        c.measure(&seen)
+            .await
+            .map_err(fail("metrology", &inst.layout))?;
     }
     phases.initialise = secs(c.driver.now_ms());
     let t = c.driver.now_ms();
-    c.initialise().await.map_err(fail("initialise"))?;
+    c.initialise()
+        .await
+        .map_err(fail("initialise", &inst.layout))?;
     phases.datum = secs(c.driver.now_ms() - t);
 
     // The controller's instrument: within the per-FPU limits of its status database.
@@ -324,7 +342,7 @@ pub async fn observe(
     let moved = c
         .move_to(&plan.mv, "observation")
         .await
-        .map_err(fail("observation move"))?;
+        .map_err(fail("observation move", &inst.layout))?;
     phases.upload = secs(moved.upload_ms);
     phases.execute = secs(moved.motion_ms);
     let net = plan.mv.net();
@@ -365,7 +383,10 @@ pub async fn observe(
         m
     });
     if let Some(seen) = &seen {
-        let check = c.measure(seen).await.map_err(fail("metrology check"))?;
+        let check = c
+            .measure(seen)
+            .await
+            .map_err(fail("metrology check", &inst.layout))?;
         if !check.corrected.is_empty() {
             return Err(ObserveError(format!(
                 "metrology: {} FPUs are not where their counts say (first FPU {}, off by {} alpha and {} beta steps)",
@@ -376,13 +397,13 @@ pub async fn observe(
             )));
         }
     }
-    let back = c.reverse().await.map_err(fail("reverse"))?;
+    let back = c.reverse().await.map_err(fail("reverse", &inst.layout))?;
     phases.reverse = secs(back.upload_ms + back.motion_ms);
     phases.total = secs(c.driver.now_ms());
     let back_at_datum = c.positions().iter().filter(|p| **p == [0, 0]).count();
     let timeouts = c.driver.core.fpus.iter().map(|m| m.timeouts).sum();
     let journal = c.journal.clone();
-    c.shutdown().await.map_err(fail("shutdown"))?;
+    c.shutdown().await.map_err(fail("shutdown", &inst.layout))?;
 
     let count = |w: Why| problem.rejected.iter().filter(|r| **r == Some(w)).count();
     let obs = Observation {

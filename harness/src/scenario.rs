@@ -481,6 +481,9 @@ pub async fn run(
         out.error = Some(e.to_string());
         if let ControlError::Driver(d) = e {
             out.named = d.fpus();
+            // (The driver counts in driver ids; a person reads layout ids.)
+            let ids = controller::control::layout_ids(&inst.layout, &out.named);
+            out.error = Some(format!("{e}{ids}"));
         }
         restart |= matches!(e, ControlError::Driver(DriverError::NoConnection { .. }));
     } else if out.result.is_empty() {

@@ -358,6 +358,14 @@ fn scenario_reports_name_fpus_by_layout_and_driver_id_and_say_where_they_are() {
         );
     }
     assert!(v["fpu_numbering"].as_str().unwrap().contains("layout id"));
+    let error = v["error"].as_str().unwrap();
+    assert!(
+        error.contains(&format!(
+            "(layout ids {}, {}",
+            layout.units[0].id, layout.units[1].id
+        )),
+        "{error}"
+    );
     // The journal names FPUs by layout id too, the driver id beside it.
     let journal: Vec<&str> = v["journal"]
         .as_array()
@@ -431,4 +439,25 @@ fn sync_test_says_where_it_wrote() {
         )),
         "{out}"
     );
+}
+
+#[test]
+fn an_observation_stopped_by_a_collision_names_the_fpus_by_layout_id_too() {
+    use harness::observe::{self, ObserveOptions};
+    use harness::setup::Instrument;
+    let layout = focal_plane::grid::moons_like().central(19);
+    let inst = Instrument::of(layout.clone()).unwrap();
+    let set = inst.targets(None, 6.0, 3).unwrap();
+    let options = ObserveOptions {
+        faults: gateway_sim::parse_script("on 2+500 contact 0 1").unwrap(),
+        ..ObserveOptions::default()
+    };
+    let e = observe::virtual_runtime()
+        .unwrap()
+        .block_on(observe::observe(std::sync::Arc::new(inst), &set, &options))
+        .unwrap_err()
+        .to_string();
+    let (a, b) = (layout.units[0].id, layout.units[1].id);
+    assert!(e.contains("collision on FPU 0, 1"), "{e}");
+    assert!(e.contains(&format!("(layout ids {a}, {b}")), "{e}");
 }

@@ -97,27 +97,9 @@ impl Controller {
         }
     }
 
-    /// The layout ids of driver ids `fpus`, to follow a driver error (which counts in
-    /// driver ids) in the journal: " (layout ids 463, 497, 531)"; empty for none.
+    /// The layout ids of driver ids `fpus` ([`layout_ids`]).
     pub fn layout_ids(&self, fpus: &[usize]) -> String {
-        const SHOWN: usize = 8;
-        if fpus.is_empty() {
-            return String::new();
-        }
-        let ids: Vec<String> = fpus
-            .iter()
-            .take(SHOWN)
-            .map(|&f| {
-                self.instrument
-                    .layout
-                    .units
-                    .get(f)
-                    .map_or("?".into(), |u| u.id.to_string())
-            })
-            .collect();
-        let more = if fpus.len() > SHOWN { ", …" } else { "" };
-        let word = if fpus.len() == 1 { "id" } else { "ids" };
-        format!(" (layout {word} {}{more})", ids.join(", "))
+        layout_ids(&self.instrument.layout, fpus)
     }
 
     fn note(&mut self, line: String) {
@@ -160,4 +142,21 @@ impl Controller {
         let m = &self.driver.core.fpus[f];
         m.state != fpu_firmware::wire::FpuState::Unknown && m.pending.is_empty()
     }
+}
+
+/// The layout ids of driver ids `fpus`, to follow a driver error (which counts in driver
+/// ids) where a person reads it: " (layout ids 463, 497, 531)"; empty for none.
+pub fn layout_ids(layout: &focal_plane::layout::Layout, fpus: &[usize]) -> String {
+    const SHOWN: usize = 8;
+    if fpus.is_empty() {
+        return String::new();
+    }
+    let ids: Vec<String> = fpus
+        .iter()
+        .take(SHOWN)
+        .map(|&f| layout.units.get(f).map_or("?".into(), |u| u.id.to_string()))
+        .collect();
+    let more = if fpus.len() > SHOWN { ", …" } else { "" };
+    let word = if fpus.len() == 1 { "id" } else { "ids" };
+    format!(" (layout {word} {}{more})", ids.join(", "))
 }
