@@ -2,7 +2,9 @@
 //! observation cycle through the FPS controller (on the in-process simulator in virtual or
 //! real time, or on external gateways), sync-timing campaigns, and their reports.
 
+pub mod address;
 pub mod bounds;
+pub mod capture_files;
 pub mod conformance;
 pub mod fpu;
 pub mod ids;
@@ -21,4 +23,6 @@ pub mod setup;
 pub mod status_text;
 pub mod sync;
 pub mod sync_svg;
+pub mod tap;
+pub mod trace;
 pub mod words;

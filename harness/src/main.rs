@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use controller::plan::pathfile::{Outcome, PathFile};
 use controller::plan::ranges::Ranges;
+use gateway_sim::capture::CaptureArgs;
 use harness::observe::{self, Gateways, ObserveOptions};
 use harness::setup::{Instrument, Planner};
 use harness::sync;
@@ -69,7 +70,7 @@ enum Command {
         db: Option<PathBuf>,
         /// External gateways, comma-separated host:port in gateway order (real hardware
         /// or `fps sim`), in real time; no metrology camera.
-        #[arg(long, value_delimiter = ',')]
+        #[arg(long, value_delimiter = ',', value_parser = harness::address::parse_gateway)]
         gateways: Vec<std::net::SocketAddr>,
         /// Run the in-process simulator in real time instead of virtual time.
         #[arg(long)]
@@ -87,6 +88,9 @@ enum Command {
         /// Health-log entries kept per FPU in the status database (the oldest go first).
         #[arg(long, default_value_t = controller::db::HEALTH_KEEP, value_parser = harness::bounds::parse_keep)]
         health_keep: usize,
+        /// Captures of every CAN frame (on external gateways: of the TCP streams).
+        #[command(flatten)]
+        capture: CaptureArgs,
     },
     /// Plan a target file (or a generated field) into a verified path file.
     Plan {
@@ -124,6 +128,9 @@ enum Command {
         /// process handled it: the spread of this process itself, scheduling included.
         #[arg(long)]
         real_time: bool,
+        /// Captures of every CAN frame of the campaign.
+        #[command(flatten)]
+        capture: CaptureArgs,
     },
     /// Serve the simulated grid to external clients in real time (the real MOONS grid
     /// driver, or any EtherCAN client): 3 gateways of 5 CAN buses each (15 buses) on TCP
@@ -176,6 +183,10 @@ enum Command {
         /// and a collision snapshot (NAME-snapshot.svg) where the error named FPUs.
         #[arg(long)]
         report: Option<PathBuf>,
+        /// Captures of every CAN frame; with several files, one per file (the file's
+        /// name gets the scenario's name: cap.pcapng → cap-pincer.pcapng).
+        #[command(flatten)]
+        capture: CaptureArgs,
     },
     /// Re-run a recorded scenario on a fresh simulator and compare every frame: reports the
     /// first divergence (exit status 1), or that the run was reproduced exactly.
@@ -217,6 +228,33 @@ enum Command {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// Decode CAN traces as one timeline: the real grid driver's TX/RX trace logs
+    /// (LOG_TRACE_CAN_MESSAGES) and our own captures (pcapng, candump -l); optionally
+    /// convert them to pcapng for Wireshark (tools/wireshark/moons_fpu.lua).
+    Trace {
+        /// Trace files (several are merged by time: e.g. a driver's TX and RX logs).
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Only frames to or from this driver FPU id (and broadcasts on its bus).
+        #[arg(long)]
+        fpu: Option<usize>,
+        /// Only this command or message (CONFIG_MOTION, ping_fpu, finished-motion, …).
+        #[arg(long, value_parser = harness::trace::parse_command)]
+        command: Option<u8>,
+        /// From this time: seconds since the first frame, or a Unix time (≥ 10⁹ s).
+        #[arg(long, value_parser = harness::bounds::parse_seconds)]
+        from: Option<f64>,
+        /// Up to this time (same).
+        #[arg(long, value_parser = harness::bounds::parse_seconds)]
+        to: Option<f64>,
+        /// FPUs of the grid, for the gateway of TX lines (default: what the driver's
+        /// control log states, else the generated MOONS-like grid's).
+        #[arg(long, value_parser = harness::bounds::parse_fpus)]
+        fpus: Option<usize>,
+        /// Write the CAN frames (all of them, unfiltered) to this pcapng file.
+        #[arg(long, value_name = "OUT.pcapng")]
+        to_pcapng: Option<PathBuf>,
+    },
     /// Verify a path file independently (exact contact test, limits, motor rules).
     Verify {
         /// The path file.
@@ -234,27 +272,35 @@ enum Command {
 /// Gateways to talk to directly (no status database).
 #[derive(clap::Args)]
 struct Gateway {
-    /// Gateways, comma-separated host:port in gateway order.
-    #[arg(long, value_delimiter = ',', required = true)]
+    /// Gateways, comma-separated HOST:PORT in gateway order (HOST an address or a name).
+    #[arg(long, value_delimiter = ',', required = true, value_parser = harness::address::parse_gateway)]
     gateways: Vec<std::net::SocketAddr>,
     /// FPUs in the grid (driver ids 0..N; default: the generated MOONS-like grid's).
     #[arg(long, value_parser = harness::bounds::parse_fpus)]
     fpus: Option<usize>,
+    /// Captures of every CAN frame on the TCP streams to the gateways.
+    #[command(flatten)]
+    capture: CaptureArgs,
 }
 
+type Connected = (
+    tokio::runtime::Runtime,
+    controller::driver::GridDriver,
+    harness::tap::Tap,
+);
+
 impl Gateway {
-    fn connect(&self) -> Result<(tokio::runtime::Runtime, controller::driver::GridDriver), String> {
+    fn connect(&self) -> Result<Connected, String> {
         let n = self
             .fpus
             .unwrap_or_else(|| focal_plane::grid::moons_like().units.len());
         let rt = observe::real_time_runtime().map_err(|e| e.to_string())?;
-        let d = rt
-            .block_on(controller::driver::GridDriver::connect_tcp(
-                &self.gateways,
-                controller::driver::DriverConfig::new(n),
-            ))
-            .map_err(|e| e.to_string())?;
-        Ok((rt, d))
+        let (d, tap) = rt.block_on(harness::tap::connect_tcp(
+            &self.gateways,
+            controller::driver::DriverConfig::new(n),
+            &self.capture,
+        ))?;
+        Ok((rt, d, tap))
     }
 }
 
@@ -275,8 +321,8 @@ fn parse_bus(s: &str) -> Result<(usize, u8), String> {
 /// A grid on external gateways, and the controller's status database.
 #[derive(clap::Args)]
 struct External {
-    /// Gateways, comma-separated host:port in gateway order.
-    #[arg(long, value_delimiter = ',', required = true)]
+    /// Gateways, comma-separated HOST:PORT in gateway order (HOST an address or a name).
+    #[arg(long, value_delimiter = ',', required = true, value_parser = harness::address::parse_gateway)]
     gateways: Vec<std::net::SocketAddr>,
     /// Status database directory.
     #[arg(long)]
@@ -343,6 +389,7 @@ fn run(cli: Cli) -> Result<(), String> {
             log_level,
             record,
             health_keep,
+            capture,
         } => {
             gateway_sim::cli::init_logging(log_level);
             harness::outputs::check_dir(&dir, "--report")?;
@@ -371,6 +418,12 @@ fn run(cli: Cli) -> Result<(), String> {
                     seed: field.seed,
                 }),
                 health_keep,
+                capture_epoch_ns: if real_time && !external {
+                    gateway_sim::capture::wall_epoch_ns()
+                } else {
+                    0
+                },
+                capture: capture.clone(),
                 ..ObserveOptions::default()
             };
             let runtime = if real_time || external {
@@ -451,6 +504,9 @@ fn run(cli: Cli) -> Result<(), String> {
             );
             let written = report::write(&dir, &inst, &obs, &problem, &plan)?;
             println!("  report: {}", harness::outputs::listed(&written));
+            if capture.wanted() {
+                println!("  capture written ({})", capture.describe());
+            }
             if let (Some(path), Some(rec)) = (&record, &obs.recording) {
                 let text = serde_json::to_string(rec).map_err(|e| e.to_string())?;
                 std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))?;
@@ -514,6 +570,7 @@ fn run(cli: Cli) -> Result<(), String> {
             seed,
             report: dir,
             real_time,
+            capture,
         } => {
             harness::outputs::check_dir(&dir, "--report")?;
             let inst = Instrument::load(layout.as_deref())?;
@@ -522,6 +579,7 @@ fn run(cli: Cli) -> Result<(), String> {
                 threshold_us: threshold_ms * 1000.0,
                 broken_line,
                 seed,
+                capture: capture.clone(),
             };
             let c = if real_time {
                 observe::real_time_runtime()
@@ -547,6 +605,9 @@ fn run(cli: Cli) -> Result<(), String> {
                 c.flagged
             );
             print!("{}", sync::histogram_text(&c));
+            if capture.wanted() {
+                println!("capture written ({})", capture.describe());
+            }
             let json = dir.join("sync.json");
             let svg = dir.join("sync-histogram.svg");
             harness::outputs::write(
@@ -626,6 +687,7 @@ fn run(cli: Cli) -> Result<(), String> {
             files,
             record,
             report: out,
+            capture,
         } => {
             if let Some(dir) = &out {
                 harness::outputs::check_dir(dir, "--report")?;
@@ -642,15 +704,28 @@ fn run(cli: Cli) -> Result<(), String> {
             for file in &files {
                 let (s, text) = scenario::load(file)?;
                 let base = file.parent().unwrap_or(std::path::Path::new("."));
-                let (o, rec) =
-                    match runtime.block_on(scenario::run(&s, &text, base, record.is_some())) {
-                        Ok(r) => r,
-                        Err(e) => {
-                            println!("{}: ERROR — {e}", file.display());
-                            failed += 1;
-                            continue;
-                        }
-                    };
+                let stem = file
+                    .file_stem()
+                    .map_or("scenario".into(), |s| s.to_string_lossy().into_owned());
+                let this_capture = if files.len() > 1 {
+                    harness::capture_files::per_file(&capture, &stem)
+                } else {
+                    capture.clone()
+                };
+                let (o, rec) = match runtime.block_on(scenario::run_with(
+                    &s,
+                    &text,
+                    base,
+                    record.is_some(),
+                    &this_capture,
+                )) {
+                    Ok(r) => r,
+                    Err(e) => {
+                        println!("{}: ERROR — {e}", file.display());
+                        failed += 1;
+                        continue;
+                    }
+                };
                 println!(
                     "{}: {} — move {}{}, {} unknown, recovered {}, {:.1} s virtual",
                     file.display(),
@@ -669,9 +744,9 @@ fn run(cli: Cli) -> Result<(), String> {
                     println!("  expected: {f}");
                 }
                 failed += usize::from(!o.passed());
-                let stem = file
-                    .file_stem()
-                    .map_or("scenario".into(), |s| s.to_string_lossy().into_owned());
+                if this_capture.wanted() {
+                    println!("  capture written ({})", this_capture.describe());
+                }
                 if let (Some(r), Some(rec)) = (&record, rec) {
                     let path = if files.len() == 1 && r.extension().is_some() {
                         r.clone()
@@ -742,8 +817,10 @@ fn run(cli: Cli) -> Result<(), String> {
                 (_, Some((g, b))) => harness::fpu::Target::Bus(g, b),
                 _ => return Err("give --fpu ID or --broadcast GATEWAY:BUS".into()),
             };
-            let (rt, mut d) = grid.connect()?;
+            let (rt, mut d, tap) = grid.connect()?;
             let sent = rt.block_on(harness::fpu::send(&mut d, to, request))?;
+            drop(d);
+            tap.finish()?;
             for line in &sent.lines {
                 println!("{line}");
             }
@@ -760,13 +837,15 @@ fn run(cli: Cli) -> Result<(), String> {
             if let Some(p) = &json {
                 harness::outputs::check_file(p, "--json")?;
             }
-            let (rt, mut d) = grid.connect()?;
+            let (rt, mut d, tap) = grid.connect()?;
             let fpus: Vec<usize> = if under.is_empty() {
                 (0..d.core.fpus.len().min(24)).collect()
             } else {
                 under
             };
             let cells = rt.block_on(harness::conformance::run(&mut d, &fpus))?;
+            drop(d);
+            tap.finish()?;
             print!("{}", harness::conformance::table(&cells));
             let failed: Vec<_> = cells.iter().filter(|c| !c.pass).collect();
             for c in &failed {
@@ -790,6 +869,61 @@ fn run(cli: Cli) -> Result<(), String> {
                     cells.len()
                 ))
             }
+        }
+        Command::Trace {
+            files,
+            fpu,
+            command,
+            from,
+            to,
+            fpus,
+            to_pcapng,
+        } => {
+            let mut entries = Vec::new();
+            let mut stated = None;
+            for (i, f) in files.iter().enumerate() {
+                let r = harness::trace::sources::read(f, i)?;
+                stated = stated.or(r.fpus);
+                entries.extend(r.entries);
+            }
+            entries.sort_by_key(|e| e.ns);
+            let n = fpus
+                .or(stated)
+                .unwrap_or_else(|| focal_plane::grid::moons_like().units.len());
+            harness::trace::gateways::resolve(&mut entries, n);
+            let filter = harness::trace::Filter {
+                fpu,
+                command,
+                from,
+                to,
+            };
+            if let Some(out) = to_pcapng {
+                let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
+                let file =
+                    std::fs::File::create(&out).map_err(|e| format!("{}: {e}", out.display()))?;
+                let k = harness::trace::to_pcapng::write(
+                    std::io::BufWriter::new(file),
+                    &entries,
+                    &names,
+                )
+                .map_err(|e| format!("{}: {e}", out.display()))?;
+                eprintln!("fps trace: {k} CAN frames written to {}", out.display());
+            }
+            // A reader that stops early (`| head`) ends the timeline, not the program.
+            use std::io::Write;
+            let mut stdout = std::io::BufWriter::new(std::io::stdout().lock());
+            let lines = harness::trace::timeline(&entries, &filter);
+            let written = lines
+                .iter()
+                .try_for_each(|line| writeln!(stdout, "{line}"))
+                .and_then(|()| stdout.flush());
+            match written {
+                Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+                    return Err(format!("standard output: {e}"));
+                }
+                _ => {}
+            }
+            Ok(())
         }
         Command::Verify {
             paths,
