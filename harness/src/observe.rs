@@ -12,7 +12,7 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-use controller::control::{Controller, StartReport};
+use controller::control::Controller;
 use controller::db::StatusDb;
 use controller::driver::DriverConfig;
 use controller::plan::pathfile::Outcome;
@@ -130,8 +130,8 @@ pub struct Observation {
     pub planner: Planner,
     /// Seed.
     pub seed: u64,
-    /// What the controller found at start.
-    pub start: StartReport,
+    /// What the controller found at start (every FPU by layout and driver id).
+    pub start: crate::ids::StartIds,
     /// Targets in the set.
     pub targets: usize,
     /// Targets dropped by the conflict check.
@@ -181,8 +181,21 @@ impl std::fmt::Display for ObserveError {
 
 impl std::error::Error for ObserveError {}
 
-fn fail(phase: &str) -> impl Fn(controller::control::ControlError) -> ObserveError + '_ {
-    move |e| ObserveError(format!("{phase}: {e}"))
+/// A controller error in phase `phase`; a driver error's FPUs (driver ids) followed by
+/// their layout ids.
+fn fail<'a>(
+    phase: &'a str,
+    layout: &'a focal_plane::layout::Layout,
+) -> impl Fn(controller::control::ControlError) -> ObserveError + 'a {
+    move |e| {
+        let ids = match &e {
+            controller::control::ControlError::Driver(d) => {
+                controller::control::layout_ids(layout, &d.fpus())
+            }
+            _ => String::new(),
+        };
+        ObserveError(format!("{phase}: {e}{ids}"))
+    }
 }
 
 /// Refuses a target set no FPU can take, before anything is connected or moved: the
@@ -297,16 +310,17 @@ pub async fn observe(
 
     let (mut c, start) = Controller::start(driver, db, inst.clone())
         .await
-        .map_err(fail("start"))?;
+        .map_err(fail("start", &inst.layout))?;
     if !start.silent.is_empty() {
         return Err(ObserveError(format!(
-            "start: {} FPUs do not answer (first {})",
+            "start: {} FPUs do not answer (first FPU {})",
             start.silent.len(),
-            start.silent[0]
+            crate::ids::layout_id(&inst.layout, start.silent[0])
         )));
     }
     if !start.new.is_empty() && options.adopt_counts && sim.is_none() {
-        c.adopt_counts(&start.new).map_err(fail("start"))?;
+        c.adopt_counts(&start.new)
+            .map_err(fail("start", &inst.layout))?;
     }
     if !c.status().known {
         let seen = metrology(&sim).ok_or_else(|| {
@@ -316,11 +330,15 @@ pub async fn observe(
                 start.mismatched.len()
             ))
         })?;
-        c.measure(&seen).await.map_err(fail("metrology"))?;
+        c.measure(&seen)
+            .await
+            .map_err(fail("metrology", &inst.layout))?;
     }
     phases.initialise = secs(c.driver.now_ms());
     let t = c.driver.now_ms();
-    c.initialise().await.map_err(fail("initialise"))?;
+    c.initialise()
+        .await
+        .map_err(fail("initialise", &inst.layout))?;
     phases.datum = secs(c.driver.now_ms() - t);
 
     // The controller's instrument: within the per-FPU limits of its status database.
@@ -338,7 +356,7 @@ pub async fn observe(
     let moved = c
         .move_to(&plan.mv, "observation")
         .await
-        .map_err(fail("observation move"))?;
+        .map_err(fail("observation move", &inst.layout))?;
     phases.upload = secs(moved.upload_ms);
     phases.execute = secs(moved.motion_ms);
     let net = plan.mv.net();
@@ -350,10 +368,10 @@ pub async fn observe(
         .collect();
     if let Some(f) = (0..n).find(|&f| c.positions()[f] != planned[f]) {
         return Err(ObserveError(format!(
-            "FPU {} is at {:?} steps, the plan ends at {:?}",
+            "FPU {} is at {}; the plan ends at {}",
             inst.layout.units[f].id,
-            c.positions()[f],
-            planned[f]
+            crate::words::steps(c.positions()[f]),
+            crate::words::steps(planned[f])
         )));
     }
     let seen = metrology(&sim);
@@ -379,22 +397,27 @@ pub async fn observe(
         m
     });
     if let Some(seen) = &seen {
-        let check = c.measure(seen).await.map_err(fail("metrology check"))?;
+        let check = c
+            .measure(seen)
+            .await
+            .map_err(fail("metrology check", &inst.layout))?;
         if !check.corrected.is_empty() {
             return Err(ObserveError(format!(
-                "metrology: {} FPUs are not where their counts say (first {:?})",
+                "metrology: {} FPUs are not where their counts say (first FPU {}, off by {} alpha and {} beta steps)",
                 check.corrected.len(),
-                check.corrected[0]
+                crate::ids::layout_id(&inst.layout, check.corrected[0].0),
+                check.corrected[0].1[0],
+                check.corrected[0].1[1]
             )));
         }
     }
-    let back = c.reverse().await.map_err(fail("reverse"))?;
+    let back = c.reverse().await.map_err(fail("reverse", &inst.layout))?;
     phases.reverse = secs(back.upload_ms + back.motion_ms);
     phases.total = secs(c.driver.now_ms());
     let back_at_datum = c.positions().iter().filter(|p| **p == [0, 0]).count();
     let timeouts = c.driver.core.fpus.iter().map(|m| m.timeouts).sum();
     let journal = c.journal.clone();
-    c.shutdown().await.map_err(fail("shutdown"))?;
+    c.shutdown().await.map_err(fail("shutdown", &inst.layout))?;
 
     if let Some(s) = &sim {
         let sink = s.grid.lock().expect("grid lock").capture.take();
@@ -422,7 +445,7 @@ pub async fn observe(
         fpus: n,
         planner: options.planner,
         seed: options.seed,
-        start,
+        start: crate::ids::StartIds::of(&inst.layout, &start),
         targets: set.targets.len(),
         conflict_rejected: count(Why::TargetConflict),
         unreachable: count(Why::OutOfReach),

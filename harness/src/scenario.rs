@@ -495,6 +495,9 @@ pub async fn run_with(
         out.error = Some(e.to_string());
         if let ControlError::Driver(d) = e {
             out.named = d.fpus();
+            // (The driver counts in driver ids; a person reads layout ids.)
+            let ids = controller::control::layout_ids(&inst.layout, &out.named);
+            out.error = Some(format!("{e}{ids}"));
         }
         restart |= matches!(e, ControlError::Driver(DriverError::NoConnection { .. }));
     } else if out.result.is_empty() {
@@ -600,8 +603,10 @@ fn judge(
     let mut fail = |what: String| out.failures.push(what);
     if out.result != e.result {
         fail(format!(
-            "move: expected {}, got {} ({:?})",
-            e.result, out.result, out.error
+            "move: expected {}, got {} ({})",
+            e.result,
+            out.result,
+            out.error.as_deref().unwrap_or("no error")
         ));
     }
     let named = expand(&e.named)?;
@@ -612,7 +617,7 @@ fn judge(
         .collect();
     if !missing.is_empty() {
         fail(format!(
-            "the error should name FPUs {missing:?}, it named {:?}",
+            "the error should name FPUs (driver ids) {missing:?}, it named {:?}",
             out.named
         ));
     }
@@ -625,7 +630,7 @@ fn judge(
     let corrected = expand(&e.metrology_corrected)?;
     if corrected != out.metrology_corrected {
         fail(format!(
-            "metrology corrected {:?}, expected {corrected:?}",
+            "metrology corrected FPUs (driver ids) {:?}, expected {corrected:?}",
             out.metrology_corrected
         ));
     }
@@ -651,10 +656,11 @@ fn judge(
     }
     for f in expand(&e.fixed_unmoved)? {
         if before.get(f) != after.get(f) {
+            let at = |p: Option<&[i32; 2]>| p.map_or("nowhere".into(), |p| crate::words::steps(*p));
             fail(format!(
-                "fixed FPU {f} moved from {:?} to {:?}",
-                before.get(f),
-                after.get(f)
+                "fixed FPU (driver id) {f} moved from {} to {}",
+                at(before.get(f)),
+                at(after.get(f))
             ));
         }
     }
@@ -674,7 +680,7 @@ fn judge(
     }
     if !out.database_mismatches.is_empty() {
         fail(format!(
-            "database disagrees with the grid on {:?}",
+            "database disagrees with the grid on FPUs (driver ids) {:?}",
             out.database_mismatches
         ));
     }

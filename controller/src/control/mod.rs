@@ -88,6 +88,20 @@ impl Controller {
         self.knowledge.iter().map(|k| k.fixed).collect()
     }
 
+    /// FPU `f` (driver id) for the journal and the log: "FPU 213 (driver 212)", the
+    /// layout id first because that is the number people and the layout file use.
+    pub fn name(&self, f: usize) -> String {
+        match self.instrument.layout.units.get(f) {
+            Some(u) => format!("FPU {} (driver {f})", u.id),
+            None => format!("driver FPU {f}"),
+        }
+    }
+
+    /// The layout ids of driver ids `fpus` ([`layout_ids`]).
+    pub fn layout_ids(&self, fpus: &[usize]) -> String {
+        layout_ids(&self.instrument.layout, fpus)
+    }
+
     fn note(&mut self, line: String) {
         tracing::info!("{line}");
         self.journal.push(line);
@@ -101,7 +115,7 @@ impl Controller {
     pub async fn lock(&mut self, fpu: usize) -> Result<(), ControlError> {
         self.driver.lock(fpu).await?;
         self.knowledge[fpu].fixed = true;
-        self.note(format!("FPU {fpu} locked: a fixed obstacle"));
+        self.note(format!("{} locked: a fixed obstacle", self.name(fpu)));
         self.log_health(fpu, "locked")?;
         Ok(())
     }
@@ -128,4 +142,21 @@ impl Controller {
         let m = &self.driver.core.fpus[f];
         m.state != fpu_firmware::wire::FpuState::Unknown && m.pending.is_empty()
     }
+}
+
+/// The layout ids of driver ids `fpus`, to follow a driver error (which counts in driver
+/// ids) where a person reads it: " (layout ids 463, 497, 531)"; empty for none.
+pub fn layout_ids(layout: &focal_plane::layout::Layout, fpus: &[usize]) -> String {
+    const SHOWN: usize = 8;
+    if fpus.is_empty() {
+        return String::new();
+    }
+    let ids: Vec<String> = fpus
+        .iter()
+        .take(SHOWN)
+        .map(|&f| layout.units.get(f).map_or("?".into(), |u| u.id.to_string()))
+        .collect();
+    let more = if fpus.len() > SHOWN { ", …" } else { "" };
+    let word = if fpus.len() == 1 { "id" } else { "ids" };
+    format!(" (layout {word} {}{more})", ids.join(", "))
 }

@@ -111,7 +111,10 @@ impl Controller {
                 report.corrected.push((f, delta));
                 self.log_health(
                     f,
-                    &format!("metrology disagrees with the counts by {delta:?} steps: corrected"),
+                    &format!(
+                        "metrology disagrees with the counts by alpha {} beta {} steps: corrected",
+                        delta[0], delta[1]
+                    ),
                 )?;
             }
         }
@@ -326,7 +329,11 @@ impl Controller {
         let serial = self.serials[f].clone();
         self.db
             .update(&[&serial], (0.0, 0.0), |_, r| r.retries[arm][d] += sent)?;
-        self.note(format!("free: FPU {f} arm {arm} {dir:?} × {sent}"));
+        self.note(format!(
+            "free: {} {} arm {dir:?} × {sent}",
+            self.name(f),
+            if arm == 0 { "alpha" } else { "beta" }
+        ));
         if clear_after.is_none() {
             self.log_health(f, "free commands exhausted: collision circuit still closed")?;
             return Err(ControlError::StillColliding(f));
