@@ -278,3 +278,36 @@ fn an_fpu_goes_in_after_the_rest_where_the_move_grows_at_its_end() {
         "only {grown} moves grew at their end in {tried} pairs"
     );
 }
+
+/// Clearances kept between searches change no route: each FPU's way around its neighbours
+/// on their targets is the same searched cold (a fresh thread) as after searches among
+/// partly the same neighbours (the neighbours at their starts, then at their targets
+/// without the first of them).
+#[test]
+fn routes_do_not_depend_on_earlier_searches() {
+    let b = real();
+    let set = TargetSet::read(&data().join("fields/field_1.txt"), &b.layout).unwrap();
+    let p = b.problem(&set);
+    let g = &b.geometry;
+    let end = p.end();
+    let at = |j: usize, steps: [i32; 2]| g.placed(j, [steps[0] as f64, steps[1] as f64]);
+    let mut compared = 0;
+    for s in (0..g.len()).step_by(41) {
+        let Some(to) = target_steps(&p, s) else {
+            continue;
+        };
+        let on_targets: Vec<_> = g.reach[s].iter().map(|&j| at(j, end[j])).collect();
+        let cold = std::thread::scope(|t| {
+            t.spawn(|| route_around(g, s, p.start[s], to, on_targets.clone()))
+                .join()
+                .unwrap()
+        });
+        let at_starts = g.reach[s].iter().map(|&j| at(j, p.start[j])).collect();
+        let _ = route_around(g, s, p.start[s], to, at_starts);
+        let _ = route_around(g, s, p.start[s], to, on_targets[1..].to_vec());
+        let warm = route_around(g, s, p.start[s], to, on_targets);
+        assert_eq!(cold, warm, "FPU {s}");
+        compared += usize::from(warm.is_some());
+    }
+    assert!(compared >= 5, "only {compared} routes compared");
+}

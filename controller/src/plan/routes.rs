@@ -9,8 +9,9 @@
 //! them, so no zone point can close the gap on the way (the bound of `safety`); the timed
 //! check against the neighbours' real motions comes after, in `rescue`.
 
+use std::cell::RefCell;
 use std::cmp::Reverse;
-use std::collections::BinaryHeap;
+use std::collections::{BinaryHeap, HashMap};
 
 use focal_plane::contact::Placed;
 use focal_plane::kinematics::{ALPHA_STEPS_PER_DEGREE, BETA_STEPS_PER_DEGREE};
@@ -85,6 +86,8 @@ struct Stations<'a> {
     obstacles: [Vec<Placed>; 2],
     /// Per leg and station: the clearance known, and whether it is exact.
     clear: [Vec<(f64, bool)>; 2],
+    /// Per leg and obstacle: its slot in this thread's [`Rooms`].
+    slots: [Vec<usize>; 2],
     /// Whether the route has a second leg (else every move is in the first).
     two: bool,
     cap: f64,
@@ -113,6 +116,17 @@ impl<'a> Stations<'a> {
             ]
             .into_iter()
             .fold(0.0, f64::max);
+        let grid = (s, from, to);
+        let slots = ROOMS.with(|rooms| {
+            let mut rooms = rooms.borrow_mut();
+            rooms.make_room(obstacles[0].len() + obstacles[1].len());
+            [0, 1].map(|leg| {
+                obstacles[leg]
+                    .iter()
+                    .map(|o| rooms.slot(room_key(grid, o), cells))
+                    .collect()
+            })
+        });
         Stations {
             g,
             s,
@@ -123,6 +137,7 @@ impl<'a> Stations<'a> {
                 vec![(f64::NAN, false); cells],
                 vec![(f64::NAN, false); cells],
             ],
+            slots,
             obstacles,
             two,
             cap,
@@ -141,22 +156,31 @@ impl<'a> Stations<'a> {
         if !known.is_nan() && (is_exact || !exact) {
             return known;
         }
-        let me = self.g.placed(
-            self.s,
-            [self.axes[0][c[0]] as f64, self.axes[1][c[1]] as f64],
-        );
-        let cap = self.cap;
-        let g = self.g;
-        let d = self.obstacles[leg]
-            .iter()
-            .map(|o| {
-                if exact {
-                    g.distance_up_to(&me, o, cap)
+        let (g, s, cap) = (self.g, self.s, self.cap);
+        let at = [self.axes[0][c[0]] as f64, self.axes[1][c[1]] as f64];
+        let mut me: Option<Placed> = None;
+        let d = ROOMS.with(|rooms| {
+            let mut rooms = rooms.borrow_mut();
+            let mut d = cap;
+            for (o, &slot) in self.obstacles[leg].iter().zip(&self.slots[leg]) {
+                let room = &mut rooms.slots[slot];
+                let (known, is_exact) = (room.clear[k], room.exact[k]);
+                let v = if !known.is_nan() && (is_exact || !exact) {
+                    known
                 } else {
-                    g.separation(&me, o, cap).min(cap)
-                }
-            })
-            .fold(cap, f64::min);
+                    let me = me.get_or_insert_with(|| g.placed(s, at));
+                    let v = if exact {
+                        g.distance_up_to(me, o, cap)
+                    } else {
+                        g.separation(me, o, cap).min(cap)
+                    };
+                    (room.clear[k], room.exact[k]) = (v, exact || v >= cap);
+                    v
+                };
+                d = d.min(v);
+            }
+            d
+        });
         self.clear[leg][k] = (d, exact || d >= cap);
         d
     }
@@ -277,6 +301,67 @@ impl<'a> Stations<'a> {
             legs(self.g, &p)
         }))
     }
+}
+
+/// Which obstacle, seen from which FPU's stations: the FPU, the two ends its stations are
+/// cut around, and the bits of the obstacle's placement (a function of its FPU and step
+/// counts, so equal bits mean the same pose).
+type RoomKey = (usize, [i32; 2], [i32; 2], [u64; 4]);
+
+fn room_key(grid: (usize, [i32; 2], [i32; 2]), o: &Placed) -> RoomKey {
+    let bits = [
+        o.alpha.origin.x.to_bits(),
+        o.alpha.origin.y.to_bits(),
+        o.alpha.angle.to_bits(),
+        o.beta.angle.to_bits(),
+    ];
+    (grid.0, grid.1, grid.2, bits)
+}
+
+/// Clearances of one FPU's stations from single obstacles, kept between searches: a
+/// stranded FPU and the neighbours routed again with it search many times among mostly
+/// the same neighbours' poses. The values are the ones the search would measure anyway,
+/// so the cache changes no route, only how often the same clearance is measured.
+#[derive(Default)]
+struct Rooms {
+    index: HashMap<RoomKey, usize>,
+    slots: Vec<Room>,
+}
+
+/// One obstacle's clearance at each station (NaN: not measured), and whether it is exact.
+struct Room {
+    clear: Vec<f64>,
+    exact: Vec<bool>,
+}
+
+/// Most obstacles' stations a thread keeps (about 0.1 MB each); past that it starts over.
+const ROOMS_KEPT: usize = 256;
+
+impl Rooms {
+    /// Starts over if `n` more slots might not fit (never while a search holds slots: each
+    /// search makes room before it takes its own).
+    fn make_room(&mut self, n: usize) {
+        if self.slots.len() + n > ROOMS_KEPT {
+            self.index.clear();
+            self.slots.clear();
+        }
+    }
+
+    /// The slot of the obstacle `key`, new and unmeasured if it has none.
+    fn slot(&mut self, key: RoomKey, cells: usize) -> usize {
+        let slots = &mut self.slots;
+        *self.index.entry(key).or_insert_with(|| {
+            slots.push(Room {
+                clear: vec![f64::NAN; cells],
+                exact: vec![false; cells],
+            });
+            slots.len() - 1
+        })
+    }
+}
+
+thread_local! {
+    static ROOMS: RefCell<Rooms> = RefCell::new(Rooms::default());
 }
 
 /// The waveform running a chain of single-arm moves: one profile per straight stretch
