@@ -21,6 +21,14 @@ fn real() -> Instrument {
         .unwrap()
 }
 
+/// The real layout and real field 1's problem.
+fn field_1() -> (Instrument, Problem) {
+    let b = real();
+    let set = TargetSet::read(&data().join("fields/field_1.txt"), &b.layout).unwrap();
+    let p = b.problem(&set);
+    (b, p)
+}
+
 /// Every FPU may step aside but the locked or broken ones.
 fn movable(p: &Problem) -> Vec<bool> {
     p.goals.iter().map(|g| !matches!(g, Goal::Fixed)).collect()
@@ -37,9 +45,7 @@ fn target_steps(p: &Problem, i: usize) -> Option<[i32; 2]> {
 /// end exactly on the target, and pass the verifier with the neighbours standing there.
 #[test]
 fn routes_around_standing_neighbours_are_lawful_and_clear() {
-    let b = real();
-    let set = TargetSet::read(&data().join("fields/field_1.txt"), &b.layout).unwrap();
-    let p = b.problem(&set);
+    let (b, p) = field_1();
     let g = &b.geometry;
     let end = p.end();
     let at = |j: usize, steps: [i32; 2]| g.placed(j, [steps[0] as f64, steps[1] as f64]);
@@ -207,9 +213,7 @@ fn fpus_that_may_not_move_never_step_aside() {
 /// the whole still verifies.
 #[test]
 fn an_fpu_goes_in_after_the_rest_where_the_move_grows_at_its_end() {
-    let b = real();
-    let set = TargetSet::read(&data().join("fields/field_1.txt"), &b.layout).unwrap();
-    let p = b.problem(&set);
+    let (b, p) = field_1();
     let g = &b.geometry;
     let end = p.end();
     let (mut tried, mut grown) = (0, 0);
@@ -285,9 +289,7 @@ fn an_fpu_goes_in_after_the_rest_where_the_move_grows_at_its_end() {
 /// without the first of them).
 #[test]
 fn routes_do_not_depend_on_earlier_searches() {
-    let b = real();
-    let set = TargetSet::read(&data().join("fields/field_1.txt"), &b.layout).unwrap();
-    let p = b.problem(&set);
+    let (b, p) = field_1();
     let g = &b.geometry;
     let end = p.end();
     let at = |j: usize, steps: [i32; 2]| g.placed(j, [steps[0] as f64, steps[1] as f64]);

@@ -429,16 +429,6 @@ pub async fn observe(
     }
     tap.finish().map_err(ObserveError)?;
 
-    if let Some(s) = &sim {
-        let sink = s.grid.lock().expect("grid lock").capture.take();
-        if let Some(mut sink) = sink {
-            sink.finish().map_err(|e| {
-                ObserveError(format!("capture {}: {e}", options.capture.describe()))
-            })?;
-        }
-    }
-    tap.finish().map_err(ObserveError)?;
-
     let count = |w: Why| problem.rejected.iter().filter(|r| **r == Some(w)).count();
     let obs = Observation {
         layout: inst.layout.source.clone(),
