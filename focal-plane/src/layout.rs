@@ -176,6 +176,45 @@ impl Layout {
         Ok(self.central(n))
     }
 
+    /// Whether `claimed` names this layout: the same source string, or (for layout files)
+    /// the same file once both paths are resolved, or the same file name where the claimed
+    /// path does not resolve from here (made in another directory).
+    pub fn is_named(&self, claimed: &str) -> bool {
+        let actual = &self.source;
+        if claimed == actual {
+            return true;
+        }
+        if claimed.starts_with("generated:") || actual.starts_with("generated:") {
+            return false;
+        }
+        let (c, a) = (std::path::Path::new(claimed), std::path::Path::new(actual));
+        match (std::fs::canonicalize(c), std::fs::canonicalize(a)) {
+            (Ok(c), Ok(a)) => c == a,
+            _ => c.file_name().is_some() && c.file_name() == a.file_name(),
+        }
+    }
+
+    /// Whether this layout is the one `claimed` names or a central part of it
+    /// ([`Layout::central`]: the same units, fewer of them), so that what was made for the
+    /// whole of it still means the same here.
+    pub fn is_part_of(&self, claimed: &str) -> bool {
+        if self.is_named(claimed) {
+            return true;
+        }
+        let Some((whole, part)) = self.source.rsplit_once(" (central ") else {
+            return false;
+        };
+        let whole_layout = Layout {
+            source: whole.to_string(),
+            params: self.params.clone(),
+            units: Vec::new(),
+            acquisition: Vec::new(),
+        };
+        part.strip_suffix(')')
+            .is_some_and(|n| n.parse::<usize>().is_ok())
+            && whole_layout.is_named(claimed)
+    }
+
     /// The unit with a layout id.
     pub fn unit(&self, id: u32) -> Option<&Unit> {
         self.units

@@ -178,6 +178,16 @@ impl TargetSet {
                 ),
             ));
         }
+        // Made for another layout, the FPU ids and positions mean other units.
+        if !layout.is_part_of(&set.layout) {
+            return Err(err(
+                0,
+                format!(
+                    "`layout`: made for {:?}, but read for {:?}; give the layout it was made for with --layout",
+                    set.layout, layout.source
+                ),
+            ));
+        }
         set.validate(layout).map_err(|m| err(0, m))?;
         Ok(set)
     }

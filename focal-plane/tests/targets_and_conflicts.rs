@@ -227,6 +227,20 @@ fn json_round_trips_and_is_checked() {
     assert!(e.message.contains("two targets"), "{e}");
     let bad_parity = text.replacen("\"parity\": null", "\"parity\": \"X\"", 1);
     assert!(TargetSet::from_json("s.json", &bad_parity, &m.layout).is_err());
+    // Made for another layout: refused, naming both; a central part of the layout it was
+    // made for (the same units) takes it.
+    let mut other = set.clone();
+    other.layout = "another-layout.cfg".into();
+    let e = TargetSet::from_json("s.json", &other.to_json(), &m.layout).unwrap_err();
+    assert!(
+        e.message.contains("another-layout.cfg") && e.message.contains(&m.layout.source),
+        "{e}"
+    );
+    let part = m.layout.central(1062);
+    assert!(TargetSet::from_json("s.json", &text, &part).is_ok());
+    let mut partial = set.clone();
+    partial.layout = part.source.clone();
+    assert!(TargetSet::from_json("s.json", &partial.to_json(), &m.layout).is_err());
 }
 
 #[test]

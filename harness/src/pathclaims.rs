@@ -4,29 +4,11 @@
 
 use controller::plan::pathfile::PathFile;
 use focal_plane::layout::Layout;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// The segment duration every waveform runs at (ms): the firmware's default ticks per
 /// segment (spec §5; `fps fpu … ticks` changes it on one FPU only, for tests).
 pub const SEGMENT_MS: f64 = 125.0;
-
-/// Whether the layout a file names is `layout`: the same source string, or (for layout
-/// files) the same file once both paths are resolved, or the same file name when the
-/// claimed path does not resolve from here (planned in another directory).
-fn same_layout(claimed: &str, layout: &Layout) -> bool {
-    let actual = &layout.source;
-    if claimed == actual {
-        return true;
-    }
-    if claimed.starts_with("generated:") || actual.starts_with("generated:") {
-        return false;
-    }
-    let (c, a) = (Path::new(claimed), Path::new(actual));
-    match (std::fs::canonicalize(c), std::fs::canonicalize(a)) {
-        (Ok(c), Ok(a)) => c == a,
-        _ => c.file_name().is_some() && c.file_name() == a.file_name(),
-    }
-}
 
 /// The layout a path file names, for `fps verify` without `--layout`: the generated grid
 /// (`None`), or the named layout file if it is found from here; with the words saying
@@ -55,7 +37,7 @@ pub fn named_layout(file: &PathFile) -> Result<(Option<PathBuf>, String), String
 
 /// Checks the file's `layout` and `segment_ms` against the layout it is verified on.
 pub fn check(file: &PathFile, layout: &Layout) -> Result<(), String> {
-    if !same_layout(&file.layout, layout) {
+    if !layout.is_named(&file.layout) {
         return Err(format!(
             "`layout`: planned for {:?}, but verified against {:?}; give the layout it was planned for with --layout",
             file.layout, layout.source
