@@ -16,6 +16,9 @@
 //! }
 //! ```
 //!
+//! `layout` is the layout the set was made for (its source: `generated:moons-like` or the
+//! layout file); a set is read only for that layout or a central part of it
+//! (`Layout::is_part_of`), where its FPU ids mean the same units.
 //! `fpu` is the layout's unit id; `x_mm`, `y_mm` the focal-plane position of the target;
 //! `parity` `"L"`, `"R"` or `null` (free, the conflict checker chooses); `pair` links the
 //! object and sky targets of an XSWITCH pair (same number on both).
