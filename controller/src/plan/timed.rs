@@ -174,39 +174,13 @@ pub fn find_route(
             others = (total, tracks(total));
         }
         let others = &others.1;
-        let base = Track::new(g, s, start[s], r);
-        // Whatever the delay, boundary k places the FPU at the route's boundary
-        // k − delay: each pair of placements is measured once, for all delays (and only
-        // for the neighbours asked).
-        let mut memo: Vec<Option<Memo>> = others.iter().map(|_| None).collect();
-        // The neighbour that refused the last candidate is asked first.
-        let mut ask: Vec<usize> = (0..others.len()).collect();
         let delays = 0..=total - r.len();
         let delays: Box<dyn Iterator<Item = usize>> = match when {
             Start::Latest => Box::new(delays.rev()),
             Start::Earliest => Box::new(delays),
         };
-        for delay in delays {
-            let own = base.delayed(delay, total);
-            let safe = |k: usize, memo: &mut Option<Memo>| {
-                let other = &others[k];
-                let memo = memo.get_or_insert_with(|| Memo::new(r.len(), total));
-                pair_safe_with(g, &own, other, &mut |b: usize, need: f64| {
-                    let m = b.saturating_sub(delay).min(r.len());
-                    memo.separation(m, b, need, || (base.placed(m), other.placed(b)), g)
-                })
-            };
-            match ask.iter().position(|&k| !safe(k, &mut memo[k])) {
-                None => {
-                    let mut w: Waveform = vec![[0, 0]; total];
-                    w[delay..delay + r.len()].copy_from_slice(r);
-                    return Ok(Routed::leading(w));
-                }
-                Some(p) => {
-                    refused[ask[p]] += 1;
-                    ask[..=p].rotate_right(1);
-                }
-            }
+        if let Some(w) = first_clear_start(g, s, start[s], r, others, total, delays, &mut refused) {
+            return Ok(Routed::leading(w));
         }
     }
     if let Some(w) = in_two_legs(g, start, mv, s, end, max_segments, &tracks, &mut refused) {
@@ -271,35 +245,57 @@ fn after_the_rest(
         if r.len() > total || total <= len {
             continue;
         }
-        let base = Track::new(g, s, start[s], r);
-        let mut memo: Vec<Option<Memo>> = others.iter().map(|_| None).collect();
         // Starts the move's own length allows were tried already.
         let first_new = (len + 1).saturating_sub(r.len());
-        // The neighbour that refused the last start is asked first.
-        let mut ask: Vec<usize> = (0..others.len()).collect();
-        for delay in (first_new..=total - r.len()).rev() {
-            let own = base.delayed(delay, total);
-            let blocked = ask.iter().position(|&k| {
-                let other = &others[k];
-                let memo = memo[k].get_or_insert_with(|| Memo::new(r.len(), total));
-                !pair_safe_with(g, &own, other, &mut |b: usize, need: f64| {
-                    let m = b.saturating_sub(delay).min(r.len());
-                    memo.separation(m, b, need, || (base.placed(m), other.placed(b)), g)
-                })
+        let delays = (first_new..=total - r.len()).rev();
+        if let Some(w) = first_clear_start(g, s, start[s], r, others, total, delays, refused) {
+            return Some(Routed {
+                waveform: w,
+                trail: total - len,
             });
-            match blocked {
-                None => {
-                    let mut w: Waveform = vec![[0, 0]; total];
-                    w[delay..delay + r.len()].copy_from_slice(r);
-                    return Some(Routed {
-                        waveform: w,
-                        trail: total - len,
-                    });
-                }
-                Some(p) => {
-                    refused[ask[p]] += 1;
-                    ask[..=p].rotate_right(1);
-                }
+        }
+    }
+    None
+}
+
+/// FPU `s`'s route `r` from `from` in a move of `total` segments, started at the first of
+/// `delays` where it keeps clear of every neighbour's track; a refusal is counted for the
+/// first neighbour in the way, which is asked first at the next start. Whatever the delay,
+/// boundary k places the FPU at the route's boundary k − delay: each pair of placements is
+/// measured once, for all delays (and only for the neighbours asked).
+#[allow(clippy::too_many_arguments)]
+fn first_clear_start(
+    g: &Geometry,
+    s: usize,
+    from: [i32; 2],
+    r: &[[i32; 2]],
+    others: &[Track],
+    total: usize,
+    delays: impl Iterator<Item = usize>,
+    refused: &mut [usize],
+) -> Option<Waveform> {
+    let base = Track::new(g, s, from, r);
+    let mut memo: Vec<Option<Memo>> = others.iter().map(|_| None).collect();
+    let mut ask: Vec<usize> = (0..others.len()).collect();
+    for delay in delays {
+        let own = base.delayed(delay, total);
+        let blocked = ask.iter().position(|&k| {
+            let other = &others[k];
+            let memo = memo[k].get_or_insert_with(|| Memo::new(r.len(), total));
+            !pair_safe_with(g, &own, other, &mut |b: usize, need: f64| {
+                let m = b.saturating_sub(delay).min(r.len());
+                memo.separation(m, b, need, || (base.placed(m), other.placed(b)), g)
+            })
+        });
+        match blocked {
+            None => {
+                let mut w: Waveform = vec![[0, 0]; total];
+                w[delay..delay + r.len()].copy_from_slice(r);
+                return Some(w);
+            }
+            Some(p) => {
+                refused[ask[p]] += 1;
+                ask[..=p].rotate_right(1);
             }
         }
     }
