@@ -114,13 +114,44 @@ pub fn contact(zs: &ZoneSet, a: &Placed, b: &Placed) -> Option<(ZoneKind, ZoneKi
 
 /// The exact separation of like zones (mm), 0 when they touch.
 pub fn distance(zs: &ZoneSet, a: &Placed, b: &Placed) -> f64 {
-    pairs(zs)
-        .map(|(za, zb)| {
-            query::distance(&zone_pose(a, za), za.shape(), &zone_pose(b, zb), zb.shape())
-                .map(|r| r.distance)
-                .unwrap_or(0.0)
-        })
-        .fold(f64::INFINITY, f64::min)
+    // Nearest bounding circles first: a pair whose circles are no nearer than the best
+    // exact distance so far cannot be nearer itself (its zones lie inside), so it is
+    // skipped, and the minimum stays the same.
+    let mut best = f64::INFINITY;
+    for (coarse, za, zb) in pairs_by_bound(zs, a, b) {
+        if coarse >= best || best <= 0.0 {
+            break;
+        }
+        let d = query::distance(&zone_pose(a, za), za.shape(), &zone_pose(b, zb), zb.shape())
+            .map(|r| r.distance)
+            .unwrap_or(0.0);
+        best = best.min(d);
+    }
+    best
+}
+
+/// The pairs of like zones with the distance between their bounding circles (a lower
+/// bound of theirs), nearest first.
+fn pairs_by_bound<'z>(
+    zs: &'z ZoneSet,
+    a: &Placed,
+    b: &Placed,
+) -> heapless::Vec<(f64, &'z Zone, &'z Zone), 64> {
+    let mut order: heapless::Vec<(f64, &Zone, &Zone), 64> = heapless::Vec::new();
+    for (za, zb) in pairs(zs) {
+        let (ca, rca) = za.bound;
+        let (cb, rcb) = zb.bound;
+        let coarse = a
+            .frame(za.frame)
+            .apply(ca)
+            .distance(b.frame(zb.frame).apply(cb))
+            - rca
+            - rcb;
+        // ZoneSet::from_params builds at most 7 zones, so there are at most 49 pairs.
+        order.push((coarse, za, zb)).expect("at most 49 zone pairs");
+    }
+    order.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
+    order
 }
 
 /// The cheapest lower bound of the separation (mm): distance between the circles around
@@ -152,23 +183,7 @@ pub fn clearance(zs: &ZoneSet, a: &Placed, b: &Placed) -> f64 {
 pub fn clearance_above(zs: &ZoneSet, a: &Placed, b: &Placed, need: f64) -> f64 {
     // Bounding circles first, nearest pair first: a pair whose circles cannot beat the
     // best so far is skipped, which leaves the result unchanged but prunes most pairs.
-    let mut order: heapless::Vec<(f64, &Zone, &Zone), 64> = heapless::Vec::new();
-    let coarse = pairs(zs).map(|(za, zb)| {
-        let (ca, rca) = za.bound;
-        let (cb, rcb) = zb.bound;
-        let coarse = a
-            .frame(za.frame)
-            .apply(ca)
-            .distance(b.frame(zb.frame).apply(cb))
-            - rca
-            - rcb;
-        (coarse, za, zb)
-    });
-    for c in coarse {
-        // ZoneSet::from_params builds at most 7 zones, so there are at most 49 pairs.
-        order.push(c).expect("at most 49 zone pairs");
-    }
-    order.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
+    let order = pairs_by_bound(zs, a, b);
     let world = |f: &FramePose, z: &Zone| {
         let mut out = [(Point::default(), Point::default(), 0.0); MAX_CAPSULES];
         for (o, &(p, q, r)) in out.iter_mut().zip(&z.capsules) {
@@ -358,3 +373,51 @@ pub fn swept_contact(
 
 /// Advancement steps after which [`swept_contact`] gives up and reports contact.
 pub const SWEPT_MAX_STEPS: usize = 100_000;
+
+#[cfg(test)]
+mod tests {
+    use proptest::prelude::*;
+    use proptest::test_runner::RngSeed;
+
+    use super::*;
+    use crate::geometry::Point;
+    use crate::grid;
+
+    /// Every pair of like zones measured, none skipped: what [`distance`] must equal.
+    fn all_pairs_distance(zs: &ZoneSet, a: &Placed, b: &Placed) -> f64 {
+        pairs(zs)
+            .map(|(za, zb)| {
+                query::distance(&zone_pose(a, za), za.shape(), &zone_pose(b, zb), zb.shape())
+                    .map(|r| r.distance)
+                    .unwrap_or(0.0)
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig {
+            cases: 3000,
+            rng_seed: RngSeed::Fixed(0x5EED_0011),
+            failure_persistence: None,
+            ..ProptestConfig::default()
+        })]
+
+        /// Skipping the pairs whose bounding circles are no nearer than the best so far
+        /// leaves the exact distance exactly as it is.
+        #[test]
+        fn pruned_distance_is_the_all_pairs_minimum(
+            d in prop::sample::select(vec![25.0, 43.30127, 50.0, 60.0]),
+            a1 in -180.0f64..180.0, b1 in -180.0f64..150.0,
+            a2 in -180.0f64..180.0, b2 in -180.0f64..150.0,
+        ) {
+            static ZONES: std::sync::OnceLock<ZoneSet> = std::sync::OnceLock::new();
+            let params = grid::published_params();
+            let zs = ZONES.get_or_init(|| ZoneSet::from_params(&params).expect("published zones"));
+            let arms = |x: f64| Arms::new(&params, Point::new(x, 0.0), 0.0);
+            let at = |alpha: f64, beta: f64| ArmAngles { alpha, beta };
+            let pa = Placed::new(&arms(0.0), at(a1, b1));
+            let pb = Placed::new(&arms(d), at(a2, b2));
+            prop_assert_eq!(distance(zs, &pa, &pb), all_pairs_distance(zs, &pa, &pb));
+        }
+    }
+}
