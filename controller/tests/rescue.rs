@@ -283,13 +283,15 @@ fn an_fpu_goes_in_after_the_rest_where_the_move_grows_at_its_end() {
     );
 }
 
-/// Clearances kept between searches change no route: each FPU's way around its neighbours
-/// on their targets is the same searched cold (a fresh thread) as after searches among
-/// partly the same neighbours (the neighbours at their starts, then at their targets
-/// without the first of them).
+/// Clearances and routes kept between searches change no route: each FPU's way around its
+/// neighbours on their targets is the same searched cold (a fresh thread, and a geometry
+/// of its own, which nothing kept answers for) as after searches among partly the same
+/// neighbours (the neighbours at their starts, then at their targets without the first of
+/// them).
 #[test]
 fn routes_do_not_depend_on_earlier_searches() {
     let (b, p) = field_1();
+    let fresh = real();
     let g = &b.geometry;
     let end = p.end();
     let at = |j: usize, steps: [i32; 2]| g.placed(j, [steps[0] as f64, steps[1] as f64]);
@@ -299,17 +301,64 @@ fn routes_do_not_depend_on_earlier_searches() {
             continue;
         };
         let on_targets: Vec<_> = g.reach[s].iter().map(|&j| at(j, end[j])).collect();
-        let cold = std::thread::scope(|t| {
-            t.spawn(|| route_around(g, s, p.start[s], to, on_targets.clone()))
-                .join()
-                .unwrap()
-        });
         let at_starts = g.reach[s].iter().map(|&j| at(j, p.start[j])).collect();
         let _ = route_around(g, s, p.start[s], to, at_starts);
         let _ = route_around(g, s, p.start[s], to, on_targets[1..].to_vec());
-        let warm = route_around(g, s, p.start[s], to, on_targets);
+        let warm = route_around(g, s, p.start[s], to, on_targets.clone());
+        let cold = std::thread::scope(|t| {
+            t.spawn(|| route_around(&fresh.geometry, s, p.start[s], to, on_targets))
+                .join()
+                .unwrap()
+        });
         assert_eq!(cold, warm, "FPU {s}");
         compared += usize::from(warm.is_some());
     }
     assert!(compared >= 5, "only {compared} routes compared");
+}
+
+/// What is kept between searches belongs to the geometry it was measured in: after a
+/// search in the real layout, the same search in the layout with 1 mm more safety padding
+/// (the same FPUs, stations and neighbour poses) is answered by the wider zones, as it is
+/// searched cold, and the padding does change routes.
+#[test]
+fn kept_measurements_belong_to_their_geometry() {
+    let (b, p) = field_1();
+    let widened = || {
+        let mut layout = b.layout.clone();
+        layout.params.safety += 1.0;
+        Instrument::of(layout).unwrap()
+    };
+    let (wide, wide_fresh) = (widened(), widened());
+    let g = &b.geometry;
+    let end = p.end();
+    let (mut compared, mut changed) = (0, 0);
+    for s in (0..g.len()).step_by(29) {
+        let Some(to) = target_steps(&p, s) else {
+            continue;
+        };
+        let near = |g: &controller::plan::geometry::Geometry| -> Vec<_> {
+            g.reach[s]
+                .iter()
+                .map(|&j| g.placed(j, [end[j][0] as f64, end[j][1] as f64]))
+                .collect()
+        };
+        let narrow = route_around(g, s, p.start[s], to, near(g));
+        let warm = route_around(&wide.geometry, s, p.start[s], to, near(&wide.geometry));
+        let cold = std::thread::scope(|t| {
+            t.spawn(|| {
+                let g = &wide_fresh.geometry;
+                route_around(g, s, p.start[s], to, near(g))
+            })
+            .join()
+            .unwrap()
+        });
+        assert_eq!(cold, warm, "FPU {s}");
+        compared += usize::from(warm.is_some() || narrow.is_some());
+        changed += usize::from(warm != narrow);
+    }
+    assert!(compared >= 5, "only {compared} routes compared");
+    assert!(
+        changed >= 1,
+        "1 mm more padding changed none of {compared} routes"
+    );
 }

@@ -10,7 +10,7 @@ use parry2d_f64::query;
 
 use crate::geometry::Point;
 use crate::kinematics::{ArmAngles, Arms};
-use crate::zones::{Frame, MAX_CAPSULES, Zone, ZoneKind, ZoneSet, pose};
+use crate::zones::{Core, Frame, MAX_CAPSULES, Zone, ZoneKind, ZoneSet, pose};
 
 /// Separation below which two zones count as touching in the swept test (mm).
 pub const CONTACT_EPSILON: f64 = 1e-6;
@@ -126,6 +126,88 @@ pub fn distance(zs: &ZoneSet, a: &Placed, b: &Placed) -> f64 {
             .map(|r| r.distance)
             .unwrap_or(0.0);
         best = best.min(d);
+    }
+    best
+}
+
+/// Most vertices of a zone core that [`vertex_distance`] measures itself (larger cores,
+/// which no layout has, are left to parry).
+const MAX_VERTICES: usize = 16;
+
+/// The exact separation of like zones (mm), 0 when they touch, from the zones' own
+/// vertices: the planners' exact measure, cheaper than [`distance`] and equal to it to
+/// rounding (property-tested). [`distance`] stays parry's, so that the world and the
+/// verifier judge with an implementation of their own.
+pub fn vertex_distance(zs: &ZoneSet, a: &Placed, b: &Placed) -> f64 {
+    let mut best = f64::INFINITY;
+    for (coarse, za, zb) in pairs_by_bound(zs, a, b) {
+        if coarse >= best || best <= 0.0 {
+            break;
+        }
+        let d = match (world_core(a, za), world_core(b, zb)) {
+            (Some(p), Some(q)) => (core_distance(&p, &q) - za.radius - zb.radius).max(0.0),
+            _ => query::distance(&zone_pose(a, za), za.shape(), &zone_pose(b, zb), zb.shape())
+                .map(|r| r.distance)
+                .unwrap_or(0.0),
+        };
+        best = best.min(d);
+    }
+    best
+}
+
+/// A zone's core in focal-plane coordinates (a point, or a polygon's vertices in order).
+fn world_core(placed: &Placed, z: &Zone) -> Option<heapless::Vec<Point, MAX_VERTICES>> {
+    let f = placed.frame(z.frame);
+    let core: &[Point] = match &z.core {
+        Core::Point(p) => std::slice::from_ref(p),
+        Core::Polygon(v) => v,
+    };
+    let mut out = heapless::Vec::new();
+    for &p in core {
+        out.push(f.apply(p)).ok()?;
+    }
+    Some(out)
+}
+
+/// Distance between two convex cores (points, or polygons of three vertices or more in
+/// order), 0 where they overlap: where neither polygon has an edge with the other wholly
+/// outside it, they meet; else the nearest points are a vertex of one and an edge (or the
+/// point) of the other.
+fn core_distance(p: &[Point], q: &[Point]) -> f64 {
+    let polygons = p.len() >= 3 || q.len() >= 3;
+    if polygons && !has_separating_edge(p, q) && !has_separating_edge(q, p) {
+        return 0.0;
+    }
+    vertex_to_edges2(p, q).min(vertex_to_edges2(q, p)).sqrt()
+}
+
+/// Whether some edge of polygon `p` has every vertex of `q` strictly outside it (a point
+/// has no edges).
+fn has_separating_edge(p: &[Point], q: &[Point]) -> bool {
+    if p.len() < 3 {
+        return false;
+    }
+    // Either winding: the outside of an edge is the side away from the polygon's area.
+    let area2: f64 = (0..p.len())
+        .map(|k| cross(Point::default(), p[k], p[(k + 1) % p.len()]))
+        .sum();
+    let outward = if area2 >= 0.0 { -1.0 } else { 1.0 };
+    (0..p.len()).any(|k| {
+        let (e0, e1) = (p[k], p[(k + 1) % p.len()]);
+        q.iter().all(|&v| outward * cross(e0, e1, v) > 0.0)
+    })
+}
+
+/// Smallest squared distance from a vertex of `q` to an edge (or the point) of `p`.
+fn vertex_to_edges2(p: &[Point], q: &[Point]) -> f64 {
+    let n = p.len();
+    let edges = if n < 3 { n.saturating_sub(1).max(1) } else { n };
+    let mut best = f64::INFINITY;
+    for k in 0..edges {
+        let (e0, e1) = (p[k], p[(k + 1) % n]);
+        for &v in q {
+            best = best.min(point_segment_distance2(v, e0, e1));
+        }
     }
     best
 }
@@ -418,6 +500,25 @@ mod tests {
             let pa = Placed::new(&arms(0.0), at(a1, b1));
             let pb = Placed::new(&arms(d), at(a2, b2));
             prop_assert_eq!(distance(zs, &pa, &pb), all_pairs_distance(zs, &pa, &pb));
+        }
+
+        /// The planners' exact distance from the zones' own vertices is parry's, to
+        /// rounding (parry's GJK stops within a relative 1e-7), near and far, touching or not.
+        #[test]
+        fn vertex_distance_is_parrys(
+            d in prop::sample::select(vec![25.0, 43.30127, 50.0, 60.0]),
+            a1 in -180.0f64..180.0, b1 in -180.0f64..150.0,
+            a2 in -180.0f64..180.0, b2 in -180.0f64..150.0,
+        ) {
+            static ZONES: std::sync::OnceLock<ZoneSet> = std::sync::OnceLock::new();
+            let params = grid::published_params();
+            let zs = ZONES.get_or_init(|| ZoneSet::from_params(&params).expect("published zones"));
+            let arms = |x: f64| Arms::new(&params, Point::new(x, 0.0), 0.0);
+            let at = |alpha: f64, beta: f64| ArmAngles { alpha, beta };
+            let pa = Placed::new(&arms(0.0), at(a1, b1));
+            let pb = Placed::new(&arms(d), at(a2, b2));
+            let (ours, parrys) = (vertex_distance(zs, &pa, &pb), distance(zs, &pa, &pb));
+            prop_assert!((ours - parrys).abs() <= 1e-9 + 1e-7 * parrys, "{} against parry's {}", ours, parrys);
         }
     }
 }

@@ -305,3 +305,46 @@ proptest! {
         }
     }
 }
+
+/// Zone sets of both layout-file generations (the 2016 layout, the 2015 test cases with
+/// their fibre snag).
+fn file_zone_sets() -> &'static [(ZoneSet, focal_plane::layout::PositionerParams); 2] {
+    static SETS: std::sync::OnceLock<[(ZoneSet, focal_plane::layout::PositionerParams); 2]> =
+        std::sync::OnceLock::new();
+    SETS.get_or_init(|| {
+        let root =
+            std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/moons");
+        [
+            "layout/mpmcfgINSfps_2016_07_25.cfg",
+            "testcases/config_2fp_cases.cfg",
+        ]
+        .map(|f| {
+            let l = Layout::read(&root.join(f)).unwrap();
+            (ZoneSet::from_params(&l.params).unwrap(), l.params)
+        })
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: 3000,
+        rng_seed: RngSeed::Fixed(0x5EED_0012),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    })]
+
+    /// The planners' exact distance from the zones' own vertices agrees with parry's on
+    /// both file generations' zones, and with the exact contact test.
+    #[test]
+    fn vertex_distance_agrees_with_parry_on_file_zones(
+        set in 0usize..2,
+        (d, x, y) in neighbour_pair(),
+    ) {
+        let (zs, params) = &file_zone_sets()[set];
+        let pa = Placed::new(&Arms::new(params, Point::new(0.0, 0.0), 0.0), x);
+        let pb = Placed::new(&Arms::new(params, Point::new(d, 0.0), 0.0), y);
+        let (ours, parrys) = (contact::vertex_distance(zs, &pa, &pb), contact::distance(zs, &pa, &pb));
+        prop_assert!((ours - parrys).abs() <= 1e-9 + 1e-7 * parrys, "{} against parry's {}", ours, parrys);
+        prop_assert_eq!(ours == 0.0, contact::contact(zs, &pa, &pb).is_some());
+    }
+}

@@ -2,6 +2,8 @@
 //! who can touch whom, the speed ladder and the separation test the engine's safety bound
 //! is built on.
 
+use std::sync::atomic::{AtomicU64, Ordering};
+
 use focal_plane::contact::{self, Placed};
 use focal_plane::kinematics::{self, ArmAngles, Arms};
 use focal_plane::layout::Layout;
@@ -29,6 +31,8 @@ pub struct Geometry {
     pub travel: Vec<[[i32; 2]; 2]>,
     /// How much the fast clearance can underestimate the exact distance (mm).
     pub slack: f64,
+    /// Unique to this geometry: measurements kept between searches are kept by it.
+    id: u64,
 }
 
 impl Geometry {
@@ -64,7 +68,9 @@ impl Geometry {
                 ]
             })
             .collect();
+        static GEOMETRIES: AtomicU64 = AtomicU64::new(0);
         Geometry {
+            id: GEOMETRIES.fetch_add(1, Ordering::Relaxed),
             slack: contact::clearance_margin(&zones),
             arms,
             travel,
@@ -74,6 +80,12 @@ impl Geometry {
             ladder: Ladder::new(&limits),
             limits,
         }
+    }
+
+    /// Tells this geometry from every other built in this process (caches of
+    /// measurements key by it, so that one layout's clearances never answer for another's).
+    pub fn id(&self) -> u64 {
+        self.id
     }
 
     /// Number of FPUs.
@@ -112,7 +124,7 @@ impl Geometry {
         if fast >= need || fast + self.slack < need {
             fast
         } else {
-            contact::distance(&self.zones, a, b)
+            contact::vertex_distance(&self.zones, a, b)
         }
     }
 
@@ -126,7 +138,7 @@ impl Geometry {
         {
             cap
         } else {
-            contact::distance(&self.zones, a, b).min(cap)
+            contact::vertex_distance(&self.zones, a, b).min(cap)
         }
     }
 }

@@ -9,6 +9,8 @@
 //! where it started and may move. Nothing else changes, so nothing that was safe becomes
 //! unsafe, and the independent verification still judges the result.
 
+use std::sync::OnceLock;
+
 use focal_plane::kinematics::{ALPHA_STEPS_PER_DEGREE, BETA_STEPS_PER_DEGREE};
 use rayon::prelude::*;
 
@@ -230,42 +232,68 @@ fn detour(
             }
         }
     }
+    // Tries that share their first route (the same FPU to the same end against the same
+    // move, started the same way) search it once.
+    let mut firsts: Vec<(usize, usize, [i32; 2])> = Vec::new();
+    let first_leg: Vec<usize> = tries
+        .iter()
+        .map(|p| {
+            let (a, a_end) = if p.first == s {
+                (s, p.end)
+            } else {
+                (p.neighbour, p.neighbour_end)
+            };
+            let key = (p.without, a, a_end);
+            firsts.iter().position(|&k| k == key).unwrap_or_else(|| {
+                firsts.push(key);
+                firsts.len() - 1
+            })
+        })
+        .collect();
+    let searched: Vec<OnceLock<Option<Routed>>> = firsts.iter().map(|_| OnceLock::new()).collect();
     // Tried side by side; the first in order that works is taken, so the result does not
     // depend on the number of threads.
-    let found = tries.par_iter().find_map_first(|p| {
-        let Pairing {
-            neighbour: j,
-            without: c,
-            neighbour_end,
-            then,
-            end,
-            first,
-        } = *p;
-        let (a, a_end, b, b_end) = if first == s {
-            (s, end, j, neighbour_end)
-        } else {
-            (j, neighbour_end, s, end)
-        };
-        let mut trial = cleared[c].clone();
-        // The stranded FPU waits at its start, where there is room; a neighbour going
-        // first clears the way as early as it can.
-        let when = if first == s {
-            Start::Latest
-        } else {
-            Start::Earliest
-        };
-        let w = find_route(g, start, &trial, a, a_end, max_segments, when).ok()?;
-        place(&mut trial, a, w);
-        let w = find_route(g, start, &trial, b, b_end, max_segments, Start::Latest).ok()?;
-        place(&mut trial, b, w);
-        let d = Detoured {
-            end,
-            neighbour: j,
-            neighbour_end,
-            then,
-        };
-        Some((d, trial))
-    });
+    let found = tries
+        .par_iter()
+        .zip(&first_leg)
+        .find_map_first(|(p, &leg)| {
+            let Pairing {
+                neighbour: j,
+                without: c,
+                neighbour_end,
+                then,
+                end,
+                first,
+            } = *p;
+            let (a, a_end, b, b_end) = if first == s {
+                (s, end, j, neighbour_end)
+            } else {
+                (j, neighbour_end, s, end)
+            };
+            // The stranded FPU waits at its start, where there is room; a neighbour going
+            // first clears the way as early as it can.
+            let when = if first == s {
+                Start::Latest
+            } else {
+                Start::Earliest
+            };
+            let w = searched[leg]
+                .get_or_init(|| {
+                    find_route(g, start, &cleared[c], a, a_end, max_segments, when).ok()
+                })
+                .clone()?;
+            let mut trial = cleared[c].clone();
+            place(&mut trial, a, w);
+            let w = find_route(g, start, &trial, b, b_end, max_segments, Start::Latest).ok()?;
+            place(&mut trial, b, w);
+            let d = Detoured {
+                end,
+                neighbour: j,
+                neighbour_end,
+                then,
+            };
+            Some((d, trial))
+        });
     let (d, trial) = found?;
     *mv = trial;
     Some(d)

@@ -12,6 +12,7 @@
 use std::cell::RefCell;
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, HashMap};
+use std::sync::{LazyLock, Mutex};
 
 use focal_plane::contact::Placed;
 use focal_plane::kinematics::{ALPHA_STEPS_PER_DEGREE, BETA_STEPS_PER_DEGREE};
@@ -56,7 +57,7 @@ pub fn route_around(
     to: [i32; 2],
     obstacles: Vec<Placed>,
 ) -> Option<Waveform> {
-    let [w, _] = Stations::new(g, s, from, to, [obstacles, Vec::new()], false).route()?;
+    let [w, _] = search(g, s, from, to, [obstacles, Vec::new()], false)?;
     Some(w)
 }
 
@@ -72,8 +73,54 @@ pub fn route_in_two_legs(
     early: Vec<Placed>,
     late: Vec<Placed>,
 ) -> Option<[Waveform; 2]> {
-    Stations::new(g, s, from, to, [early, late], true).route()
+    search(g, s, from, to, [early, late], true)
 }
+
+/// A search, or its answer from an earlier one with the same inputs.
+fn search(
+    g: &Geometry,
+    s: usize,
+    from: [i32; 2],
+    to: [i32; 2],
+    obstacles: [Vec<Placed>; 2],
+    two: bool,
+) -> Option<[Waveform; 2]> {
+    let key: RouteKey = (
+        (g.id(), s, from, to),
+        two,
+        obstacles
+            .each_ref()
+            .map(|leg| leg.iter().map(pose_bits).collect()),
+    );
+    let routes = || {
+        ROUTES
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
+    };
+    if let Some(known) = routes().get(&key) {
+        return known.clone();
+    }
+    let found = Stations::new(g, s, from, to, obstacles, two).route();
+    let mut routes = routes();
+    if routes.len() >= ROUTES_KEPT {
+        routes.clear();
+    }
+    routes.insert(key, found.clone());
+    found
+}
+
+/// Everything a search depends on: whose stations (its geometry, the FPU, the two ends
+/// they are cut around), whether in two legs, and each leg's obstacles' poses.
+type RouteKey = (Grid, bool, [Vec<[u64; 4]>; 2]);
+
+/// Searches done before and what they found (a route, or none): the rescue asks the same
+/// search again and again (a detour's tries, a pass searched again where the move grew),
+/// and each answer is the one the search would give again, so only the time changes.
+static ROUTES: LazyLock<Mutex<HashMap<RouteKey, Option<[Waveform; 2]>>>> =
+    LazyLock::new(|| Mutex::new(HashMap::new()));
+
+/// Most searches [`ROUTES`] keeps; past that it starts over.
+const ROUTES_KEPT: usize = 1024;
 
 /// One FPU's stations between two rests, with its clearance at each from the obstacles
 /// of each leg (measured on first need).
@@ -116,7 +163,7 @@ impl<'a> Stations<'a> {
             ]
             .into_iter()
             .fold(0.0, f64::max);
-        let grid = (s, from, to);
+        let grid = (g.id(), s, from, to);
         let slots = ROOMS.with(|rooms| {
             let mut rooms = rooms.borrow_mut();
             rooms.make_room(obstacles[0].len() + obstacles[1].len());
@@ -303,19 +350,26 @@ impl<'a> Stations<'a> {
     }
 }
 
-/// Which obstacle, seen from which FPU's stations: the FPU, the two ends its stations are
-/// cut around, and the bits of the obstacle's placement (a function of its FPU and step
-/// counts, so equal bits mean the same pose).
-type RoomKey = (usize, [i32; 2], [i32; 2], [u64; 4]);
+/// Whose stations: the geometry, the FPU and the two ends its stations are cut around.
+type Grid = (u64, usize, [i32; 2], [i32; 2]);
 
-fn room_key(grid: (usize, [i32; 2], [i32; 2]), o: &Placed) -> RoomKey {
-    let bits = [
+/// Which obstacle, seen from which FPU's stations: the stations, and the bits of the
+/// obstacle's placement (a function of its FPU and step counts, so equal bits mean the
+/// same pose).
+type RoomKey = (Grid, [u64; 4]);
+
+fn room_key(grid: Grid, o: &Placed) -> RoomKey {
+    (grid, pose_bits(o))
+}
+
+/// The bits of a placement that tell it from any other of the same geometry.
+fn pose_bits(o: &Placed) -> [u64; 4] {
+    [
         o.alpha.origin.x.to_bits(),
         o.alpha.origin.y.to_bits(),
         o.alpha.angle.to_bits(),
         o.beta.angle.to_bits(),
-    ];
-    (grid.0, grid.1, grid.2, bits)
+    ]
 }
 
 /// Clearances of one FPU's stations from single obstacles, kept between searches: a
