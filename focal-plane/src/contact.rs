@@ -8,9 +8,10 @@
 
 use parry2d_f64::query;
 
+use crate::convex::{farthest, gjk_distance};
 use crate::geometry::Point;
 use crate::kinematics::{ArmAngles, Arms};
-use crate::zones::{Core, Frame, MAX_CAPSULES, Zone, ZoneKind, ZoneSet, pose};
+use crate::zones::{Frame, MAX_CAPSULES, Zone, ZoneKind, ZoneSet, pose};
 
 /// Separation below which two zones count as touching in the swept test (mm).
 pub const CONTACT_EPSILON: f64 = 1e-6;
@@ -45,6 +46,14 @@ impl FramePose {
             cos,
             sin,
         }
+    }
+
+    /// A focal-plane direction in the frame's own axes.
+    fn unrotate(&self, d: Point) -> Point {
+        Point::new(
+            self.cos * d.x + self.sin * d.y,
+            -self.sin * d.x + self.cos * d.y,
+        )
     }
 
     /// A frame point in focal-plane coordinates.
@@ -130,86 +139,50 @@ pub fn distance(zs: &ZoneSet, a: &Placed, b: &Placed) -> f64 {
     best
 }
 
-/// Most vertices of a zone core that [`vertex_distance`] measures itself (larger cores,
-/// which no layout has, are left to parry).
-const MAX_VERTICES: usize = 16;
-
 /// The exact separation of like zones (mm), 0 when they touch, from the zones' own
-/// vertices: the planners' exact measure, cheaper than [`distance`] and equal to it to
-/// rounding (property-tested). [`distance`] stays parry's, so that the world and the
-/// verifier judge with an implementation of their own.
+/// vertices: the planners' measure, equal to [`distance`] to rounding (property-tested).
+/// [`distance`] stays parry's and [`clearance`] the capsules', so that the world and the
+/// verifier judge by implementations of their own.
 pub fn vertex_distance(zs: &ZoneSet, a: &Placed, b: &Placed) -> f64 {
+    vertex_distance_above(zs, a, b, f64::INFINITY)
+}
+
+/// [`vertex_distance`] for callers that only need to know whether it reaches `need`: the
+/// same value whenever it is below `need`, otherwise some lower bound of it that is at
+/// least `need` (zone pairs whose outer capsules are `need` apart are not measured).
+pub fn vertex_distance_above(zs: &ZoneSet, a: &Placed, b: &Placed, need: f64) -> f64 {
+    // Nearest bounding circles first: a pair whose circles are no nearer than the best so
+    // far cannot be nearer itself (its zones lie inside), so the minimum stays the same.
     let mut best = f64::INFINITY;
     for (coarse, za, zb) in pairs_by_bound(zs, a, b) {
         if coarse >= best || best <= 0.0 {
             break;
         }
-        let d = match (world_core(a, za), world_core(b, zb)) {
-            (Some(p), Some(q)) => (core_distance(&p, &q) - za.radius - zb.radius).max(0.0),
-            _ => query::distance(&zone_pose(a, za), za.shape(), &zone_pose(b, zb), zb.shape())
-                .map(|r| r.distance)
-                .unwrap_or(0.0),
-        };
-        best = best.min(d);
-    }
-    best
-}
-
-/// A zone's core in focal-plane coordinates (a point, or a polygon's vertices in order).
-fn world_core(placed: &Placed, z: &Zone) -> Option<heapless::Vec<Point, MAX_VERTICES>> {
-    let f = placed.frame(z.frame);
-    let core: &[Point] = match &z.core {
-        Core::Point(p) => std::slice::from_ref(p),
-        Core::Polygon(v) => v,
-    };
-    let mut out = heapless::Vec::new();
-    for &p in core {
-        out.push(f.apply(p)).ok()?;
-    }
-    Some(out)
-}
-
-/// Distance between two convex cores (points, or polygons of three vertices or more in
-/// order), 0 where they overlap: where neither polygon has an edge with the other wholly
-/// outside it, they meet; else the nearest points are a vertex of one and an edge (or the
-/// point) of the other.
-fn core_distance(p: &[Point], q: &[Point]) -> f64 {
-    let polygons = p.len() >= 3 || q.len() >= 3;
-    if polygons && !has_separating_edge(p, q) && !has_separating_edge(q, p) {
-        return 0.0;
-    }
-    vertex_to_edges2(p, q).min(vertex_to_edges2(q, p)).sqrt()
-}
-
-/// Whether some edge of polygon `p` has every vertex of `q` strictly outside it (a point
-/// has no edges).
-fn has_separating_edge(p: &[Point], q: &[Point]) -> bool {
-    if p.len() < 3 {
-        return false;
-    }
-    // Either winding: the outside of an edge is the side away from the polygon's area.
-    let area2: f64 = (0..p.len())
-        .map(|k| cross(Point::default(), p[k], p[(k + 1) % p.len()]))
-        .sum();
-    let outward = if area2 >= 0.0 { -1.0 } else { 1.0 };
-    (0..p.len()).any(|k| {
-        let (e0, e1) = (p[k], p[(k + 1) % p.len()]);
-        q.iter().all(|&v| outward * cross(e0, e1, v) > 0.0)
-    })
-}
-
-/// Smallest squared distance from a vertex of `q` to an edge (or the point) of `p`.
-fn vertex_to_edges2(p: &[Point], q: &[Point]) -> f64 {
-    let n = p.len();
-    let edges = if n < 3 { n.saturating_sub(1).max(1) } else { n };
-    let mut best = f64::INFINITY;
-    for k in 0..edges {
-        let (e0, e1) = (p[k], p[(k + 1) % n]);
-        for &v in q {
-            best = best.min(point_segment_distance2(v, e0, e1));
+        let (fa, fb) = (a.frame(za.frame), b.frame(zb.frame));
+        if need.is_finite() {
+            let place = |f: &FramePose, (p, q, r): (Point, Point, f64)| (f.apply(p), f.apply(q), r);
+            let outer = capsule_distance(place(fa, za.outer), place(fb, zb.outer));
+            if outer >= need {
+                best = best.min(outer);
+                continue;
+            }
         }
+        best = best.min(zone_distance(fa, za, fb, zb));
     }
     best
+}
+
+/// Exact distance between two placed zones, 0 where they touch: their cores' distance (by
+/// GJK, with each core's support found in its own frame) less both paddings.
+fn zone_distance(fa: &FramePose, za: &Zone, fb: &FramePose, zb: &Zone) -> f64 {
+    let (ca, cb) = (za.core_points(), zb.core_points());
+    let start = fa.apply(ca[0]) - fb.apply(cb[0]);
+    let core = gjk_distance(
+        |d| fa.apply(farthest(ca, fa.unrotate(d))),
+        |d| fb.apply(farthest(cb, fb.unrotate(d))),
+        start,
+    );
+    (core - za.radius - zb.radius).max(0.0)
 }
 
 /// The pairs of like zones with the distance between their bounding circles (a lower
@@ -324,8 +297,8 @@ pub fn clearance_margin(zs: &ZoneSet) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// [`clearance_margin`] over the beta-arm zones only: the pessimism planners see between
-/// neighbours (alpha arms of neighbours are too far apart ever to meet).
+/// [`clearance_margin`] over the beta-arm zones only (alpha arms of neighbours are too far
+/// apart ever to meet).
 pub fn beta_clearance_margin(zs: &ZoneSet) -> f64 {
     pairs(zs)
         .filter(|(a, b)| a.frame == Frame::Beta && b.frame == Frame::Beta)
@@ -519,6 +492,15 @@ mod tests {
             let pb = Placed::new(&arms(d), at(a2, b2));
             let (ours, parrys) = (vertex_distance(zs, &pa, &pb), distance(zs, &pa, &pb));
             prop_assert!((ours - parrys).abs() <= 1e-9 + 1e-7 * parrys, "{} against parry's {}", ours, parrys);
+            // Asked only whether it reaches `need`: the same value below it, else at least it.
+            for need in [1e-3, 0.1, 0.5, 2.0, 10.0] {
+                let above = vertex_distance_above(zs, &pa, &pb, need);
+                if ours < need {
+                    prop_assert_eq!(above, ours, "below need {}", need);
+                } else {
+                    prop_assert!(above >= need && above <= ours, "{} for need {} of {}", above, need, ours);
+                }
+            }
         }
     }
 }

@@ -18,6 +18,7 @@
 pub mod canmap;
 pub mod conflict;
 pub mod contact;
+pub mod convex;
 pub mod generate;
 pub mod geometry;
 pub mod grid;

@@ -193,6 +193,14 @@ impl Zone {
         }
     }
 
+    /// The core's points in the zone's frame: the centre, or the polygon's vertices.
+    pub fn core_points(&self) -> &[Point] {
+        match &self.core {
+            Core::Point(p) => std::slice::from_ref(p),
+            Core::Polygon(v) => v,
+        }
+    }
+
     /// Largest distance of any point of the zone from its frame's origin (mm).
     pub fn extent_from_origin(&self) -> f64 {
         match &self.core {

@@ -29,8 +29,6 @@ pub struct Geometry {
     pub limits: Limits,
     /// Per FPU, the travel limits as step counts: `[[alpha low, high], [beta low, high]]`.
     pub travel: Vec<[[i32; 2]; 2]>,
-    /// How much the fast clearance can underestimate the exact distance (mm).
-    pub slack: f64,
     /// Unique to this geometry: measurements kept between searches are kept by it.
     id: u64,
 }
@@ -71,7 +69,6 @@ impl Geometry {
         static GEOMETRIES: AtomicU64 = AtomicU64::new(0);
         Geometry {
             id: GEOMETRIES.fetch_add(1, Ordering::Relaxed),
-            slack: contact::clearance_margin(&zones),
             arms,
             travel,
             zones,
@@ -110,36 +107,20 @@ impl Geometry {
         Placed::new(&self.arms[i], angles(steps))
     }
 
-    /// Like-zone separation (mm) of two placed FPUs as far as `need` decides: at least
-    /// `need` exactly when the exact distance is. It is the fast capsule clearance (a lower
-    /// bound), or the exact distance where the fast one is too close to `need` to tell.
+    /// Like-zone separation (mm) of two placed FPUs as far as `need` decides: exact below
+    /// `need`, else some lower bound at least `need` (the cheapest that tells).
     pub fn separation(&self, a: &Placed, b: &Placed, need: f64) -> f64 {
         let coarse = contact::bound(&self.zones, a, b);
         if coarse >= need {
             return coarse;
         }
-        let fast = contact::clearance_above(&self.zones, a, b, need);
-        // The capsules overestimate the zones by at most `slack`: below `need − slack`
-        // the exact distance cannot reach `need` either.
-        if fast >= need || fast + self.slack < need {
-            fast
-        } else {
-            contact::vertex_distance(&self.zones, a, b)
-        }
+        contact::vertex_distance_above(&self.zones, a, b, need)
     }
 
     /// The exact like-zone separation (mm) of two placed FPUs, or `cap` where it is at
     /// least that: for measuring room rather than deciding a test.
     pub fn distance_up_to(&self, a: &Placed, b: &Placed, cap: f64) -> f64 {
-        // The bounds decide where they reach `cap`; below it only the exact distance does
-        // (measured once: `separation` would measure it too, near `cap`).
-        if contact::bound(&self.zones, a, b) >= cap
-            || contact::clearance_above(&self.zones, a, b, cap) >= cap
-        {
-            cap
-        } else {
-            contact::vertex_distance(&self.zones, a, b).min(cap)
-        }
+        self.separation(a, b, cap).min(cap)
     }
 }
 

@@ -131,8 +131,8 @@ struct Stations<'a> {
     start: [usize; 2],
     goal: [usize; 2],
     obstacles: [Vec<Placed>; 2],
-    /// Per leg and station: the clearance known, and whether it is exact.
-    clear: [Vec<(f64, bool)>; 2],
+    /// Per leg and station: the clearance (NaN: not measured yet).
+    clear: [Vec<f64>; 2],
     /// Per leg and obstacle: its slot in this thread's [`Rooms`].
     slots: [Vec<usize>; 2],
     /// Whether the route has a second leg (else every move is in the first).
@@ -180,10 +180,7 @@ impl<'a> Stations<'a> {
             axes,
             start,
             goal,
-            clear: [
-                vec![(f64::NAN, false); cells],
-                vec![(f64::NAN, false); cells],
-            ],
+            clear: [vec![f64::NAN; cells], vec![f64::NAN; cells]],
             slots,
             obstacles,
             two,
@@ -195,12 +192,11 @@ impl<'a> Stations<'a> {
         c[0] * self.axes[1].len() + c[1]
     }
 
-    /// Clearance (capped) at station `c` in leg `leg`: a lower bound within the fast
-    /// bound's slack of the exact one, or exact where `exact` asks.
-    fn clearance(&mut self, leg: usize, c: [usize; 2], exact: bool) -> f64 {
+    /// Clearance (exact, capped) at station `c` in leg `leg`.
+    fn clearance(&mut self, leg: usize, c: [usize; 2]) -> f64 {
         let k = self.index(c);
-        let (known, is_exact) = self.clear[leg][k];
-        if !known.is_nan() && (is_exact || !exact) {
+        let known = self.clear[leg][k];
+        if !known.is_nan() {
             return known;
         }
         let (g, s, cap) = (self.g, self.s, self.cap);
@@ -211,49 +207,31 @@ impl<'a> Stations<'a> {
             let mut d = cap;
             for (o, &slot) in self.obstacles[leg].iter().zip(&self.slots[leg]) {
                 let room = &mut rooms.slots[slot];
-                let (known, is_exact) = (room.clear[k], room.exact[k]);
-                let v = if !known.is_nan() && (is_exact || !exact) {
-                    known
-                } else {
+                let mut v = room.clear[k];
+                if v.is_nan() {
                     let me = me.get_or_insert_with(|| g.placed(s, at));
-                    let v = if exact {
-                        g.distance_up_to(me, o, cap)
-                    } else {
-                        g.separation(me, o, cap).min(cap)
-                    };
-                    (room.clear[k], room.exact[k]) = (v, exact || v >= cap);
-                    v
-                };
+                    v = g.distance_up_to(me, o, cap);
+                    room.clear[k] = v;
+                }
                 d = d.min(v);
             }
             d
         });
-        self.clear[leg][k] = (d, exact || d >= cap);
+        self.clear[leg][k] = d;
         d
     }
 
     /// Whether the move between stations `c` and `n` in leg `leg` is open: the
     /// clearances at both ends together exceed the displacement between them, so no zone
-    /// point can close the gap from both sides. The exact clearances are measured only
-    /// where the fast ones are too pessimistic to tell (the fast bound's slack would close
-    /// the narrow passages near targets).
+    /// point can close the gap from both sides.
     fn open(&mut self, leg: usize, c: [usize; 2], n: [usize; 2], gap: f64) -> bool {
-        let fast = self.clearance(leg, c, false) + self.clearance(leg, n, false);
-        if fast >= gap {
-            return true;
-        }
-        if fast + 2.0 * self.g.slack < gap {
-            return false;
-        }
-        self.clearance(leg, c, true) + self.clearance(leg, n, true) >= gap
+        self.clearance(leg, c) + self.clearance(leg, n) >= gap
     }
 
     /// The legs of a shortest-time route (the second empty without `two`).
     fn route(&mut self) -> Option<[Waveform; 2]> {
         let last_leg = usize::from(self.two);
-        if self.clearance(0, self.start, true) <= 0.0
-            || self.clearance(last_leg, self.goal, true) <= 0.0
-        {
+        if self.clearance(0, self.start) <= 0.0 || self.clearance(last_leg, self.goal) <= 0.0 {
             return None;
         }
         let size = [self.axes[0].len(), self.axes[1].len()];
@@ -292,12 +270,8 @@ impl<'a> Stations<'a> {
                 return None;
             }
             let mut next: heapless::Vec<(usize, u32), 5> = heapless::Vec::new();
-            // The second leg may start wherever the FPU is clear of both obstacle sets (the
-            // fast clearance, a lower bound, decides where it is positive).
-            if leg == 0
-                && self.two
-                && (self.clearance(1, c, false) > 0.0 || self.clearance(1, c, true) > 0.0)
-            {
+            // The second leg may start wherever the FPU is clear of both obstacle sets.
+            if leg == 0 && self.two && self.clearance(1, c) > 0.0 {
                 let _ = next.push((state(cell, 1, 2), TURN * 16));
             }
             for (axis, delta) in [(0, -1i64), (0, 1), (1, -1), (1, 1)] {
@@ -382,10 +356,9 @@ struct Rooms {
     slots: Vec<Room>,
 }
 
-/// One obstacle's clearance at each station (NaN: not measured), and whether it is exact.
+/// One obstacle's clearance at each station (NaN: not measured).
 struct Room {
     clear: Vec<f64>,
-    exact: Vec<bool>,
 }
 
 /// Most obstacles' stations a thread keeps (about 0.1 MB each); past that it starts over.
@@ -407,7 +380,6 @@ impl Rooms {
         *self.index.entry(key).or_insert_with(|| {
             slots.push(Room {
                 clear: vec![f64::NAN; cells],
-                exact: vec![false; cells],
             });
             slots.len() - 1
         })

@@ -112,7 +112,7 @@ fn energy(view: &View<'_>, i: usize, c: &[ArmStep; 2]) -> f64 {
             let d = if coarse > 3.0 {
                 coarse
             } else {
-                focal_plane::contact::clearance(&g.zones, &me, other).max(0.05)
+                focal_plane::contact::vertex_distance(&g.zones, &me, other).max(0.05)
             };
             1.0 / (d * d)
         })
