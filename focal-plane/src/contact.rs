@@ -449,6 +449,20 @@ mod tests {
             .fold(f64::INFINITY, f64::min)
     }
 
+    /// The published zones, and two FPUs `d` mm apart at the given (alpha, beta) angles.
+    fn neighbours(d: f64, a: [f64; 2], b: [f64; 2]) -> (&'static ZoneSet, Placed, Placed) {
+        static ZONES: std::sync::OnceLock<ZoneSet> = std::sync::OnceLock::new();
+        let params = grid::published_params();
+        let zs = ZONES.get_or_init(|| ZoneSet::from_params(&params).expect("published zones"));
+        let place = |x: f64, [alpha, beta]: [f64; 2]| {
+            Placed::new(
+                &Arms::new(&params, Point::new(x, 0.0), 0.0),
+                ArmAngles { alpha, beta },
+            )
+        };
+        (zs, place(0.0, a), place(d, b))
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig {
             cases: 3000,
@@ -465,13 +479,7 @@ mod tests {
             a1 in -180.0f64..180.0, b1 in -180.0f64..150.0,
             a2 in -180.0f64..180.0, b2 in -180.0f64..150.0,
         ) {
-            static ZONES: std::sync::OnceLock<ZoneSet> = std::sync::OnceLock::new();
-            let params = grid::published_params();
-            let zs = ZONES.get_or_init(|| ZoneSet::from_params(&params).expect("published zones"));
-            let arms = |x: f64| Arms::new(&params, Point::new(x, 0.0), 0.0);
-            let at = |alpha: f64, beta: f64| ArmAngles { alpha, beta };
-            let pa = Placed::new(&arms(0.0), at(a1, b1));
-            let pb = Placed::new(&arms(d), at(a2, b2));
+            let (zs, pa, pb) = neighbours(d, [a1, b1], [a2, b2]);
             prop_assert_eq!(distance(zs, &pa, &pb), all_pairs_distance(zs, &pa, &pb));
         }
 
@@ -483,13 +491,7 @@ mod tests {
             a1 in -180.0f64..180.0, b1 in -180.0f64..150.0,
             a2 in -180.0f64..180.0, b2 in -180.0f64..150.0,
         ) {
-            static ZONES: std::sync::OnceLock<ZoneSet> = std::sync::OnceLock::new();
-            let params = grid::published_params();
-            let zs = ZONES.get_or_init(|| ZoneSet::from_params(&params).expect("published zones"));
-            let arms = |x: f64| Arms::new(&params, Point::new(x, 0.0), 0.0);
-            let at = |alpha: f64, beta: f64| ArmAngles { alpha, beta };
-            let pa = Placed::new(&arms(0.0), at(a1, b1));
-            let pb = Placed::new(&arms(d), at(a2, b2));
+            let (zs, pa, pb) = neighbours(d, [a1, b1], [a2, b2]);
             let (ours, parrys) = (vertex_distance(zs, &pa, &pb), distance(zs, &pa, &pb));
             prop_assert!((ours - parrys).abs() <= 1e-9 + 1e-7 * parrys, "{} against parry's {}", ours, parrys);
             // Asked only whether it reaches `need`: the same value below it, else at least it.

@@ -249,8 +249,7 @@ fn merged_zone_i_agrees_with_its_pieces() {
             merges,
             "zone (i) merged"
         );
-        let mut pieces = merged.clone();
-        pieces.checks = pieces.zones.clone();
+        let pieces = merged.exact();
         let a = Arms::new(&params, Point::new(0.0, 0.0), 0.0);
         let b = Arms::new(&params, Point::new(25.0, 0.0), 0.0);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x1234_5678);
