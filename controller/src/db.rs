@@ -97,6 +97,11 @@ pub struct FpuRecord {
     /// holding them can be trusted.
     #[serde(default)]
     pub referenced: bool,
+    /// The driver id this serial number last answered at (written whenever the tracked
+    /// position is): another id at the next start means the gateways are given in
+    /// another order. `None` in records of before it was kept.
+    #[serde(default)]
+    pub driver: Option<usize>,
 }
 
 impl FpuRecord {
@@ -124,6 +129,7 @@ impl FpuRecord {
             counters: Counters::default(),
             offset: [0, 0],
             referenced: false,
+            driver: None,
         }
     }
 }

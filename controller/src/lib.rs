@@ -10,6 +10,7 @@
 //! * [`fps`] — the FPS state machine (seed Table 2): which operation is allowed when.
 //! * [`control`] — the FPS controller: driver, database and instrument model together;
 //!   start-up recall, verified moves, metrology, datum, initialisation, recovery.
+//! * [`metrology`] — the metrology camera behind a small trait, and its network client.
 //! * [`plan`] — moves of the whole grid: the instrument model for planning, the planners
 //!   (Scrooge, DNF, recovery strategies), motor rules and waveforms, the independent
 //!   verification, path files.
@@ -22,4 +23,5 @@ pub mod db;
 pub mod dbfile;
 pub mod driver;
 pub mod fps;
+pub mod metrology;
 pub mod plan;

@@ -9,6 +9,8 @@
 //! * [`voltage`] — the 7-voltage collision-protection assignment.
 //! * [`canmap`] — FPU index → gateway, bus and CAN id (spec §1).
 //! * [`kinematics`] — forward / inverse kinematics and steps ↔ degrees.
+//! * [`metrology`] — the metrology camera: its network protocol and the poses a sighting
+//!   fits.
 //! * [`zones`] — avoidance zones from the layout parameters, with their levels.
 //! * [`contact`] — exact (parry2d) and fast contact tests, and a swept test.
 //! * [`targets`] — target files (MOONS formats and our JSON).
@@ -23,6 +25,7 @@ pub mod geometry;
 pub mod grid;
 pub mod kinematics;
 pub mod layout;
+pub mod metrology;
 pub mod neighbours;
 pub mod paf;
 pub mod sizes;

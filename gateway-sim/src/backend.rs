@@ -40,6 +40,12 @@ pub trait Backend {
     fn take_capture(&mut self) -> Option<Box<dyn FrameSink>> {
         None
     }
+    /// One metrology exposure: every FPU's fibre and beta-arm target, with the camera's
+    /// noise of `sigma_mm`; `Err` if this backend has no camera.
+    fn metrology(&mut self, sigma_mm: f64) -> Result<Vec<[focal_plane::Point; 2]>, String> {
+        let _ = sigma_mm;
+        Err("this CAN backend has no metrology camera (the in-process one has)".into())
+    }
 }
 
 impl Backend for crate::Grid {
@@ -71,6 +77,9 @@ impl Backend for crate::Grid {
     }
     fn take_capture(&mut self) -> Option<Box<dyn FrameSink>> {
         self.capture.take()
+    }
+    fn metrology(&mut self, sigma_mm: f64) -> Result<Vec<[focal_plane::Point; 2]>, String> {
+        Ok(self.metrology_targets(sigma_mm))
     }
 }
 
@@ -105,5 +114,8 @@ impl<B: Backend> Backend for std::sync::Arc<std::sync::Mutex<B>> {
     }
     fn take_capture(&mut self) -> Option<Box<dyn FrameSink>> {
         self.lock().expect("grid lock").take_capture()
+    }
+    fn metrology(&mut self, sigma_mm: f64) -> Result<Vec<[focal_plane::Point; 2]>, String> {
+        self.lock().expect("grid lock").metrology(sigma_mm)
     }
 }

@@ -27,6 +27,11 @@ pub struct Args {
     /// TCP port of gateway 0; gateway g listens on PORT + g (0: ephemeral ports).
     #[arg(long, default_value_t = 4700)]
     pub port: u16,
+    /// TCP port of the metrology camera (protocol: README, "The metrology camera";
+    /// default: the port after the last gateway's, PORT + 3 on the default grid; 0
+    /// with --port 0: ephemeral).
+    #[arg(long)]
+    pub metrology_port: Option<u16>,
     /// Seed of every random draw (gateway jitter, metrology noise).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -126,7 +131,7 @@ pub async fn run(args: Args) -> Result<(), String> {
     serve_grid(grid, &args, faults, n, &source).await
 }
 
-async fn serve_grid<B: Backend>(
+async fn serve_grid<B: Backend + Send + 'static>(
     mut grid: B,
     args: &Args,
     faults: Vec<(crate::Trigger, crate::Fault)>,
@@ -144,6 +149,13 @@ async fn serve_grid<B: Backend>(
     let listeners = server::bind(&grid, args.bind, args.port)
         .await
         .map_err(|e| format!("cannot listen on --port {}: {e}", args.port))?;
+    let camera_port = match args.metrology_port {
+        Some(p) => p,
+        None => crate::camera::default_port(args.port, grid.gateways())?,
+    };
+    let camera = crate::camera::bind(args.bind, camera_port)
+        .await
+        .map_err(|e| format!("cannot listen on --metrology-port {camera_port}: {e}"))?;
     println!(
         "gateway-sim: {fpus} FPUs of {source} on {} gateways, {} backend",
         grid.gateways(),
@@ -154,6 +166,17 @@ async fn serve_grid<B: Backend>(
             println!("gateway {g} listening on {a}");
         }
     }
+    if let Ok(a) = camera.local_addr() {
+        println!("metrology camera listening on {a}");
+    }
+    // The camera looks at the grid the gateways drive: both share it.
+    let grid = std::sync::Arc::new(std::sync::Mutex::new(grid));
+    let looking = tokio::spawn(crate::camera::serve(
+        grid.clone(),
+        fpus,
+        camera,
+        crate::camera::SIGMA_MM,
+    ));
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel();
     let serving = server::serve(grid, listeners, stop_rx);
     tokio::pin!(serving);
@@ -165,6 +188,7 @@ async fn serve_grid<B: Backend>(
             serving.await
         }
     };
+    looking.abort();
     if let Some(mut sink) = grid.take_capture() {
         sink.finish()
             .map_err(|e| format!("capture {}: {e}", args.capture.describe()))?;

@@ -11,6 +11,7 @@
 //!   scripts naming faults that cannot happen on a grid.
 //! * [`grid`] — all of it together, driven by a discrete-event clock, with metrology.
 //! * `vcan` — the SocketCAN backend (Linux): buses on real CAN interfaces.
+//! * [`camera`] — the metrology camera on TCP, next to the gateways.
 //! * [`server`] — real-time mode: the gateways on TCP, virtual time following the wall
 //!   clock.
 //!
@@ -19,6 +20,7 @@
 
 pub mod backend;
 pub mod bus;
+pub mod camera;
 pub mod capture;
 pub mod cli;
 pub mod faults;

@@ -320,7 +320,8 @@ fn reply_to(events: &[Event], fpu: usize, code: Code) -> Option<Reply> {
     })
 }
 
-/// Runs the table on `fpus` (at least one); returns every cell.
+/// Runs the table on `fpus` (at least one) and brings them back to their datum; returns
+/// every cell.
 pub async fn run(d: &mut GridDriver, fpus: &[usize]) -> Result<Vec<Cell>, String> {
     if fpus.is_empty() {
         return Err("conformance needs at least one FPU".into());
@@ -395,6 +396,12 @@ pub async fn run(d: &mut GridDriver, fpus: &[usize]) -> Result<Vec<Cell>, String
             let _ = d.settle_events().await;
         }
     }
+    // Leave every FPU used at its datum (AT_DATUM, referenced, counts 0), not ABORTED
+    // or UNINITIALIZED half-way through a round: the grid is usable at once.
+    let _ = d.settle_events().await;
+    home(d, fpus)
+        .await
+        .map_err(|e| format!("the table ran, but the FPUs could not be brought home: {e}"))?;
     Ok(cells)
 }
 

@@ -161,12 +161,23 @@ enum Command {
         /// Take the counts of FPUs the database does not know as true.
         #[arg(long)]
         adopt_counts: bool,
+        /// Metrology camera (HOST:PORT): measure every FPU first (UNKNOWN ones restored).
+        #[arg(long, value_parser = harness::address::parse_gateway)]
+        metrology: Option<std::net::SocketAddr>,
     },
-    /// Recover after a fault: free collisions and limit breaches, move to SAFE and near
-    /// the datum with verified moves, find the datum.
+    /// Recover from any state: measure UNKNOWN FPUs with the metrology camera (restored
+    /// in the database), free collisions and limit breaches, enable aborted FPUs, move to
+    /// SAFE and near the datum with verified moves, find the datum.
     Recover {
         #[command(flatten)]
         grid: External,
+        /// Metrology camera, HOST:PORT (`fps sim` serves one on the port after its
+        /// gateways'): every FPU is measured first. Needed when FPUs are UNKNOWN.
+        #[arg(long, value_parser = harness::address::parse_gateway)]
+        metrology: Option<std::net::SocketAddr>,
+        /// Print what was done as JSON.
+        #[arg(long)]
+        json: bool,
     },
     /// Run a scenario (TOML: grid, move, fault timeline, expectations) through the FPS
     /// controller on the simulator in virtual time; exit status 1 if an expectation fails.
@@ -211,6 +222,11 @@ enum Command {
         /// the 3 gateways of the default grid).
         #[arg(long, value_parser = parse_bus)]
         broadcast: Option<(usize, u8)>,
+        /// Status database: before the command is sent, the FPU's serial number is
+        /// checked against where the database last saw it (gateways given in another
+        /// order answer as "FPU N" from another FPU).
+        #[arg(long, conflicts_with = "broadcast")]
+        db: Option<PathBuf>,
         /// The command and its arguments.
         #[arg(required = true, num_args = 1.., allow_hyphen_values = true)]
         command: Vec<String>,
@@ -654,6 +670,7 @@ fn run(cli: Cli) -> Result<(), String> {
             alpha_deg,
             beta_deg,
             adopt_counts,
+            metrology,
         } => {
             let inst = grid.instrument()?;
             let delta = focal_plane::kinematics::turn_steps(alpha_deg, beta_deg);
@@ -663,6 +680,7 @@ fn run(cli: Cli) -> Result<(), String> {
                 &grid.db(),
                 adopt_counts,
                 delta,
+                metrology,
             ))?;
             match at.first() {
                 Some(p) if at.iter().all(|q| q == p) => println!(
@@ -677,10 +695,28 @@ fn run(cli: Cli) -> Result<(), String> {
             }
             Ok(())
         }
-        Command::Recover { grid } => {
+        Command::Recover {
+            grid,
+            metrology,
+            json,
+        } => {
             let inst = grid.instrument()?;
-            let s = grid.block_on(ops::recover(&inst, &grid.gateways, &grid.db()))?;
-            println!("recovered: {}", harness::words::fps_states(&s));
+            let r = grid.block_on(ops::recover(&inst, &grid.gateways, &grid.db(), metrology))?;
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&r).map_err(|e| e.to_string())?
+                );
+                return Ok(());
+            }
+            if let Some(m) = &r.measured {
+                println!(
+                    "metrology: {} FPUs restored, {} corrected",
+                    m.restored.len(),
+                    m.corrected.len()
+                );
+            }
+            println!("recovered: {}", harness::words::fps_states(&r.fps));
             Ok(())
         }
         Command::Scenario {
@@ -809,6 +845,7 @@ fn run(cli: Cli) -> Result<(), String> {
             grid,
             fpu,
             broadcast,
+            db,
             command,
         } => {
             let request = harness::fpu::parse(&command)?;
@@ -818,6 +855,9 @@ fn run(cli: Cli) -> Result<(), String> {
                 _ => return Err("give --fpu ID or --broadcast GATEWAY:BUS".into()),
             };
             let (rt, mut d, tap) = grid.connect()?;
+            if let (Some(db), Some(f)) = (&db, fpu) {
+                rt.block_on(harness::place::check(&mut d, f, db, &grid.gateways))?;
+            }
             let sent = rt.block_on(harness::fpu::send(&mut d, to, request))?;
             drop(d);
             tap.finish()?;

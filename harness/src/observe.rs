@@ -325,9 +325,10 @@ pub async fn observe(
     if !c.status().known {
         let seen = metrology(&sim).ok_or_else(|| {
             ObserveError(format!(
-                "start: {} FPUs new to the database and {} whose counts contradict it, and no metrology camera: pass --adopt-counts for new ones on a grid at its power-on datum",
+                "start: {} FPUs new to the database and {} whose counts contradict it, and no metrology camera on external gateways: {}",
                 start.new.len(),
-                start.mismatched.len()
+                start.mismatched.len(),
+                crate::way_out::MEASURE
             ))
         })?;
         c.measure(&seen)

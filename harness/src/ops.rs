@@ -5,10 +5,11 @@
 use std::net::SocketAddr;
 use std::sync::Arc;
 
-use controller::control::{ControlError, Controller, StartReport};
+use controller::control::{ControlError, Controller, MeasureReport, StartReport};
 use controller::db::{FpuRecord, StatusDb};
 use controller::driver::{DriverConfig, GridDriver};
 use controller::fps::FpsStatus;
+use controller::metrology::TcpCamera;
 use serde::Serialize;
 
 use crate::setup::Instrument;
@@ -58,17 +59,89 @@ pub async fn open(
     if crate::progress::wanted() {
         crate::progress::show(driver.progress());
     }
-    let (mut c, report) = Controller::start(driver, db, inst.clone())
-        .await
-        .map_err(|e| format!("start: {e}"))?;
+    let (mut c, report) =
+        Controller::start(driver, db, inst.clone())
+            .await
+            .map_err(|e| match &e {
+                ControlError::GatewayOrder(order) => match order.reordered(gateways) {
+                    Some(right) => format!(
+                        "start: {e}; given --gateways {}, the database's order is --gateways {}",
+                        list(gateways),
+                        list(&right)
+                    ),
+                    None => format!("start: {e}; given --gateways {}", list(gateways)),
+                },
+                _ => crate::way_out::explain("start", &e),
+            })?;
     if adopt_counts && !report.new.is_empty() {
         c.adopt_counts(&report.new).map_err(|e| e.to_string())?;
     }
     Ok((c, report))
 }
 
+fn list(gateways: &[SocketAddr]) -> String {
+    let v: Vec<String> = gateways.iter().map(|g| g.to_string()).collect();
+    v.join(",")
+}
+
 fn with(phase: &'static str) -> impl Fn(ControlError) -> String {
-    move |e| format!("{phase}: {e}")
+    move |e| crate::way_out::explain(phase, &e)
+}
+
+/// Working FPUs (not fixed) whose position the controller does not know.
+fn unknown(c: &Controller) -> Vec<usize> {
+    (0..c.len())
+        .filter(|&f| c.knowledge[f].unknown && !c.knowledge[f].fixed)
+        .collect()
+}
+
+/// A metrology exposure through the camera at `address`; UNKNOWN FPUs it cannot
+/// restore are named, with why.
+async fn measure(c: &mut Controller, address: SocketAddr) -> Result<MeasureReport, String> {
+    let mut camera = TcpCamera::connect(address)
+        .await
+        .map_err(|e| crate::way_out::explain("metrology", &ControlError::Camera(e)))?;
+    let m = c
+        .measure_with(&mut camera)
+        .await
+        .map_err(with("metrology"))?;
+    let left = unknown(c);
+    if left.is_empty() {
+        return Ok(m);
+    }
+    let named = |why: &str, fpus: &[usize]| {
+        let ours: Vec<usize> = fpus.iter().copied().filter(|f| left.contains(f)).collect();
+        (!ours.is_empty()).then(|| format!("{} {why}{}", ours.len(), c.layout_ids(&ours)))
+    };
+    let parts: Vec<String> = [
+        named("fit several poses the last known position does not decide between (the journal lists them)", &m.ambiguous),
+        named("are out of reach of where the camera saw them", &m.unexplained),
+        named("were not seen", &m.unseen),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    Err(format!(
+        "metrology: {} FPUs stay UNKNOWN{}: {}; nothing was moved — an engineer must look at them (`fps status` lists them), then lock them (they become fixed obstacles) or move them by hand with `fps fpu`",
+        left.len(),
+        c.layout_ids(&left),
+        parts.join("; ")
+    ))
+}
+
+/// Without a camera, UNKNOWN FPUs stop an operation that moves: say which and how to
+/// measure them.
+fn need_known(c: &Controller) -> Result<(), String> {
+    let left = unknown(c);
+    if left.is_empty() {
+        return Ok(());
+    }
+    Err(format!(
+        "{} FPUs are UNKNOWN{} (new to the database, or their counts contradict it: `fps status` says which); {}",
+        left.len(),
+        c.layout_ids(&left),
+        crate::way_out::MEASURE
+    ))
 }
 
 /// Start, report, shutdown.
@@ -111,8 +184,13 @@ pub async fn calibrate(
     db: &Db,
     adopt_counts: bool,
     delta: [i32; 2],
+    metrology: Option<SocketAddr>,
 ) -> Result<Vec<[i32; 2]>, String> {
     let (mut c, _) = open(inst, gateways, db, adopt_counts).await?;
+    match metrology {
+        Some(address) => drop(measure(&mut c, address).await?),
+        None => need_known(&c)?,
+    }
     c.initialise().await.map_err(with("initialise"))?;
     c.calibrate(delta).await.map_err(with("calibration move"))?;
     let at = c.positions();
@@ -120,18 +198,44 @@ pub async fn calibrate(
     Ok(at)
 }
 
-/// Recovery: free collisions and limit breaches, move near the datum, find it.
+/// What `fps recover` did.
+#[derive(Debug, Clone, Serialize)]
+pub struct Recovered {
+    /// What start found.
+    pub start: StartReport,
+    /// What metrology restored and corrected (with a camera).
+    pub measured: Option<MeasureReport>,
+    /// The FPS flags at the end.
+    pub fps: FpsStatus,
+}
+
+/// Recovery from any state: measure the UNKNOWN FPUs with the metrology camera (all of
+/// them, with `metrology`; without one UNKNOWN FPUs stop it, naming the way out), free
+/// collisions and limit breaches, enable aborted FPUs, move to SAFE and near the datum
+/// with verified moves, find the datum.
 pub async fn recover(
     inst: &Arc<Instrument>,
     gateways: &[SocketAddr],
     db: &Db,
-) -> Result<FpsStatus, String> {
-    let (mut c, _) = open(inst, gateways, db, false).await?;
+    metrology: Option<SocketAddr>,
+) -> Result<Recovered, String> {
+    let (mut c, start) = open(inst, gateways, db, false).await?;
+    let measured = match metrology {
+        Some(address) => Some(measure(&mut c, address).await?),
+        None => {
+            need_known(&c)?;
+            None
+        }
+    };
     c.recover(controller::plan::recovery::Strategy::Safe)
         .await
         .map_err(with("recovery"))?;
     c.initialise().await.map_err(with("initialise"))?;
-    let s = c.status();
+    let fps = c.status();
     c.shutdown().await.map_err(with("shutdown"))?;
-    Ok(s)
+    Ok(Recovered {
+        start,
+        measured,
+        fps,
+    })
 }

@@ -6,6 +6,8 @@ use crate::fps::Refusal;
 use crate::plan::problem::Rejected;
 use crate::plan::recovery::RecoveryError;
 
+pub use super::order::GatewayOrder;
+
 /// A controller failure.
 #[derive(Debug)]
 pub enum ControlError {
@@ -23,6 +25,11 @@ pub enum ControlError {
     Serials(String),
     /// Per-FPU travel ranges of the database that cannot be used.
     Ranges(String),
+    /// The metrology camera gave no measurement.
+    Camera(crate::metrology::CameraError),
+    /// The FPUs answering do not sit where the database last saw them: the gateways
+    /// are given in another order (or re-cabled, or another layout).
+    GatewayOrder(GatewayOrder),
     /// Recovery cannot separate the FPUs.
     Recovery(RecoveryError),
     /// A planner found no verified plan.
@@ -57,6 +64,8 @@ impl std::fmt::Display for ControlError {
             ControlError::Serials(why) => write!(f, "serial numbers: {why}"),
             ControlError::Ranges(why) => write!(f, "travel ranges in the status database: {why}"),
             ControlError::Recovery(e) => write!(f, "recovery: {e}"),
+            ControlError::Camera(e) => e.fmt(f),
+            ControlError::GatewayOrder(g) => g.fmt(f),
             ControlError::Planning(e) => write!(f, "planning: {e}"),
             ControlError::TooFarForDatum { fpu, at } => write!(
                 f,

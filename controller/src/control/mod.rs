@@ -12,10 +12,14 @@
 //! * [`start`] — recall at start: consistency of the firmware with the database,
 //!   interrupted uploads and moves.
 //! * [`moves`] — verified moves, reverse, calibration moves.
-//! * [`recover`] — metrology, datum, initialisation, recovery after faults.
+//! * [`measure`] — metrology: sightings to angles, UNKNOWN FPUs restored.
+//! * [`order`] — FPUs answering elsewhere than before: gateways in another order.
+//! * [`recover`] — datum, initialisation, recovery after faults.
 
 mod error;
+mod measure;
 mod moves;
+mod order;
 mod recover;
 mod start;
 
@@ -27,8 +31,10 @@ use crate::fps::{self, FpsStatus, FpuKnowledge, Operation};
 use crate::plan::instrument::Instrument;
 
 pub use error::ControlError;
+pub use measure::{METROLOGY_AGREEMENT_MM, MeasureReport};
 pub use moves::MoveReport;
-pub use recover::{MeasureReport, RecoverReport};
+pub use order::GatewayOrder;
+pub use recover::RecoverReport;
 pub use start::StartReport;
 
 /// The controller of one grid.

@@ -1,12 +1,11 @@
-//! Metrology, datum, initialisation and recovery (seed §4.2, Figure 13).
+//! Datum, initialisation and recovery (seed §4.2, Figure 13).
 //!
 //! After a fault the FPUs in OBSTACLE_ERROR are backed out with the firmware's free
 //! commands until the collision circuit (or the limit switch) opens, protection goes back
 //! on, aborted FPUs are enabled, and a verified recovery move of the planners brings the
 //! grid to SAFE; from SAFE the datum can be found. After a power failure the FPUs whose
-//! counters were reset are UNKNOWN until metrology measures them.
+//! counters were reset are UNKNOWN until metrology measures them ([`super::measure`]).
 
-use focal_plane::Point;
 use focal_plane::kinematics;
 use fpu_firmware::wire::{Direction, FpuState};
 use serde::Serialize;
@@ -15,12 +14,7 @@ use super::{ControlError, Controller};
 use crate::db::Interval;
 use crate::driver::{CLOCKWISE_BETA_FLOOR, DatumOptions, SearchMode};
 use crate::fps::Operation;
-use crate::plan::problem::steps_of;
 use crate::plan::recovery::{self, Strategy};
-
-/// A metrology point further than this from where the counts put it means the counts are
-/// wrong (five times the camera's 12 µm repeatability).
-pub const METROLOGY_AGREEMENT_MM: f64 = 0.06;
 
 /// How far from the datum (alpha, beta steps) a datum search is started directly: well
 /// inside the firmware's search limits (500 / 2500 steps).
@@ -29,17 +23,6 @@ pub const DATUM_REACH: [i32; 2] = [300, 2_000];
 /// Free commands per arm and direction allowed since the last datum (each moves 10
 /// steps): beyond this the FPU is left for an engineer.
 pub const MAX_FREE_COMMANDS: u32 = 200;
-
-/// What a metrology measurement changed.
-#[derive(Debug, Clone, Default, Serialize)]
-pub struct MeasureReport {
-    /// UNKNOWN FPUs restored (now KNOWN, counts offset to the measured position).
-    pub restored: Vec<usize>,
-    /// KNOWN FPUs whose counts disagreed with the measurement (lost steps): corrected.
-    pub corrected: Vec<(usize, [i32; 2])>,
-    /// FPUs whose fibre the measurement cannot explain (out of reach).
-    pub unexplained: Vec<usize>,
-}
 
 /// What a recovery did.
 #[derive(Debug, Clone, Default, Serialize)]
@@ -55,85 +38,6 @@ pub struct RecoverReport {
 }
 
 impl Controller {
-    /// Takes a metrology measurement (each FPU's fibre and beta-arm target): UNKNOWN
-    /// FPUs become KNOWN at the measured angles (the firmware's counts get an offset);
-    /// KNOWN FPUs whose counts put either point further than [`METROLOGY_AGREEMENT_MM`]
-    /// from where it was seen (lost steps) are corrected and reported.
-    pub async fn measure(&mut self, seen: &[[Point; 2]]) -> Result<MeasureReport, ControlError> {
-        let _ = self.driver.ping(&[]).await;
-        let mut report = MeasureReport::default();
-        let at = self.positions();
-        for f in 0..self.len().min(seen.len()) {
-            if self.knowledge[f].fixed && self.driver.core.fpus[f].state == FpuState::Unknown {
-                continue;
-            }
-            let arms = self.instrument.geometry.arms[f];
-            let Some(mut angles) = arms.from_metrology(seen[f][0], seen[f][1]) else {
-                report.unexplained.push(f);
-                continue;
-            };
-            // Where alpha's travel spans a full turn both ends are the same pose: the
-            // turn is the one nearer to where the FPU is believed to be.
-            let hint = match self.db.get(&self.serials[f])? {
-                Some(r) => (r.alpha.lo + r.alpha.hi) / 2.0,
-                None => kinematics::alpha_deg(at[f][0]),
-            };
-            let (lo, hi) = arms.alpha_limits;
-            angles.alpha = [angles.alpha - 360.0, angles.alpha, angles.alpha + 360.0]
-                .into_iter()
-                .filter(|a| *a >= lo - 1.0 && *a <= hi + 1.0)
-                .min_by(|a, b| (a - hint).abs().total_cmp(&(b - hint).abs()))
-                .unwrap_or(angles.alpha);
-            // An arm at its travel limit can be seen a hair beyond it: that is noise.
-            let travel = self.instrument.geometry.travel[f];
-            let measured = steps_of(angles);
-            let measured = [
-                clamp_near(measured[0], travel[0], kinematics::ALPHA_STEPS_PER_DEGREE),
-                clamp_near(measured[1], travel[1], kinematics::BETA_STEPS_PER_DEGREE),
-            ];
-            let counts = self.driver.core.fpus[f].steps;
-            let offset = [measured[0] - counts[0], measured[1] - counts[1]];
-            if self.knowledge[f].unknown {
-                self.knowledge[f].unknown = false;
-                self.knowledge[f].offset = offset;
-                report.restored.push(f);
-                self.log_health(f, "restored by metrology")?;
-                continue;
-            }
-            let believed = crate::plan::verify::angles_of(at[f]);
-            let off = arms
-                .fibre(believed)
-                .distance(seen[f][0])
-                .max(arms.metrology_target(believed).distance(seen[f][1]));
-            if off > METROLOGY_AGREEMENT_MM {
-                self.knowledge[f].offset = offset;
-                let delta = [measured[0] - at[f][0], measured[1] - at[f][1]];
-                report.corrected.push((f, delta));
-                self.log_health(
-                    f,
-                    &format!(
-                        "metrology disagrees with the counts by alpha {} beta {} steps: corrected",
-                        delta[0], delta[1]
-                    ),
-                )?;
-            }
-        }
-        let changed: Vec<usize> = report
-            .restored
-            .iter()
-            .copied()
-            .chain(report.corrected.iter().map(|c| c.0))
-            .collect();
-        self.collapse(&changed, false)?;
-        self.note(format!(
-            "metrology: {} restored, {} corrected, {} unexplained",
-            report.restored.len(),
-            report.corrected.len(),
-            report.unexplained.len()
-        ));
-        Ok(report)
-    }
-
     /// Finds the datum of every working FPU (the FPS must be KNOWN and SAFE, and every
     /// FPU within the firmware's search range of the datum: [`Controller::initialise`]
     /// moves there first). The beta direction comes from each FPU's true position.
@@ -345,14 +249,4 @@ impl Controller {
 /// Whether a position is beyond the datum search's reach.
 fn beyond_reach(p: [i32; 2]) -> bool {
     p[0].abs() > DATUM_REACH[0] || p[1].abs() > DATUM_REACH[1]
-}
-
-/// `v` moved into `range` if it lies less than a degree outside it.
-fn clamp_near(v: i32, range: [i32; 2], steps_per_degree: f64) -> i32 {
-    let slack = steps_per_degree.round() as i32;
-    if v >= range[0] - slack && v <= range[1] + slack {
-        v.clamp(range[0], range[1])
-    } else {
-        v
-    }
 }

@@ -29,6 +29,10 @@ fn with_recorded_ranges(
     let default = [DRIVER_ALPHA, DRIVER_BETA];
     let mut per = vec![default; serials.len()];
     for (f, serial) in serials.iter().enumerate() {
+        // A silent FPU has no serial number to look up.
+        if serial.is_empty() {
+            continue;
+        }
         if let Some(r) = db.get(serial)? {
             per[f] = [r.alpha_limits, r.beta_limits];
         }
@@ -57,6 +61,11 @@ pub struct StartReport {
     /// FPUs whose counts lie outside the tracked interval (moved or power-cycled while
     /// the controller was down): unknown until metrology.
     pub mismatched: Vec<usize>,
+    /// Of the mismatched FPUs, those whose counters restarted (reference lost: a power
+    /// cycle) while the database held a move's envelope: their counts may even lie inside
+    /// it, and still say nothing.
+    #[serde(default)]
+    pub restarted: Vec<usize>,
     /// FPUs that were still moving when the controller started (a motion started by a
     /// predecessor); start waited for them.
     pub were_moving: Vec<usize>,
@@ -123,6 +132,7 @@ impl Controller {
         tolerate_timeouts(driver.serial_numbers(&answering).await.map(|_| ()))?;
         let serials: Vec<String> = driver.core.fpus.iter().map(|m| m.serial_text()).collect();
         check_serials(&serials, &silent)?;
+        check_places(&db, &serials, &answering)?;
 
         let mut knowledge = vec![FpuKnowledge::default(); n];
         for f in 0..n {
@@ -167,6 +177,9 @@ impl Controller {
             } else {
                 k.unknown = true;
                 report.mismatched.push(f);
+                if restarted {
+                    report.restarted.push(f);
+                }
             }
         }
         let instrument = with_recorded_ranges(instrument, &db, &serials)?;
@@ -183,18 +196,32 @@ impl Controller {
         for &f in &report.mismatched {
             let r = c.db.get(&c.serials[f])?.expect("checked above");
             let m = &c.driver.core.fpus[f];
-            let line = format!(
-                "start: {} ({}) counts alpha {} beta {} steps ({:?}) lie outside the tracked alpha {:.2}..{:.2}°, beta {:.2}..{:.2}°: UNKNOWN until measured",
-                c.name(f),
-                c.serials[f],
+            let counted = [m.steps[0] + r.offset[0], m.steps[1] + r.offset[1]];
+            let counts = format!(
+                "counts alpha {} beta {} steps (alpha {:.2}°, beta {:.2}°, {})",
                 m.steps[0],
                 m.steps[1],
-                m.state,
-                r.alpha.lo,
-                r.alpha.hi,
-                r.beta.lo,
-                r.beta.hi
+                kinematics::alpha_deg(counted[0]),
+                kinematics::beta_deg(counted[1]),
+                format!("{:?}", m.state)
             );
+            let tracked = format!(
+                "alpha {:.2}..{:.2}°, beta {:.2}..{:.2}°",
+                r.alpha.lo, r.alpha.hi, r.beta.lo, r.beta.hi
+            );
+            let line = if report.restarted.contains(&f) {
+                format!(
+                    "start: {} ({}) {counts}: its counters restarted (power cycled, or the simulator restarted) while the database holds a move's envelope, {tracked}, so they say nothing of where it stopped: UNKNOWN until measured by metrology",
+                    c.name(f),
+                    c.serials[f]
+                )
+            } else {
+                format!(
+                    "start: {} ({}) {counts} lie outside the tracked {tracked}: UNKNOWN until measured by metrology",
+                    c.name(f),
+                    c.serials[f]
+                )
+            };
             tracing::warn!("{line}");
             c.journal.push(line);
             c.log_health(f, "mismatch at start: unknown until measured")?;
@@ -237,6 +264,7 @@ impl Controller {
         self.db.update(&serials, (0.0, 0.0), |k, r| {
             let f = fpus[k];
             r.referenced = mirrors[f].status.referenced();
+            r.driver = Some(f);
             if moved {
                 r.count_move();
             }
@@ -295,6 +323,28 @@ fn tolerate_timeouts(r: Result<(), DriverError>) -> Result<(), ControlError> {
     match r {
         Ok(()) | Err(DriverError::Timeout(_)) => Ok(()),
         Err(e) => Err(e.into()),
+    }
+}
+
+/// Refuses a grid whose FPUs answer at other driver ids than the database last saw them
+/// at ([`super::GatewayOrder`]).
+fn check_places(
+    db: &StatusDb,
+    serials: &[String],
+    answering: &[usize],
+) -> Result<(), ControlError> {
+    let mut moved = Vec::new();
+    for &f in answering {
+        if let Some(was) = db.get(&serials[f])?.and_then(|r| r.driver)
+            && was != f
+        {
+            moved.push((f, was, serials[f].clone()));
+        }
+    }
+    if moved.is_empty() {
+        Ok(())
+    } else {
+        Err(ControlError::GatewayOrder(super::GatewayOrder { moved }))
     }
 }
 

@@ -1,0 +1,209 @@
+//! Metrology (seed §1.4, §4): the camera's sightings turned into arm angles, restoring
+//! UNKNOWN FPUs and correcting lost steps of known ones.
+//!
+//! The pose of each sighting is chosen by what the database last knew of the FPU (its
+//! tracked interval; for an FPU new to the database, its counts): a sighting several
+//! poses fit (the two ends of a full alpha turn, or a fibre seen without its arm's
+//! target) leaves an UNKNOWN FPU UNKNOWN and says so, rather than guess.
+
+use focal_plane::Point;
+use focal_plane::kinematics::{self, ArmAngles};
+use focal_plane::metrology::Sighting;
+use focal_plane::metrology::pose::{self, Believed, Solution};
+use fpu_firmware::wire::FpuState;
+use serde::Serialize;
+
+use super::{ControlError, Controller};
+use crate::db::TOLERANCE_DEG;
+use crate::metrology::Camera;
+use crate::plan::problem::steps_of;
+
+/// A metrology point further than this from where the counts put it means the counts are
+/// wrong (five times the camera's 12 µm repeatability).
+pub const METROLOGY_AGREEMENT_MM: f64 = 0.06;
+
+/// What a metrology measurement changed.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct MeasureReport {
+    /// UNKNOWN FPUs restored (now KNOWN, counts offset to the measured position).
+    pub restored: Vec<usize>,
+    /// KNOWN FPUs whose counts disagreed with the measurement (lost steps): corrected.
+    pub corrected: Vec<(usize, [i32; 2])>,
+    /// FPUs whose fibre the measurement cannot explain (out of reach).
+    pub unexplained: Vec<usize>,
+    /// UNKNOWN FPUs several poses fit, none of them decided by what was known: still
+    /// UNKNOWN.
+    pub ambiguous: Vec<usize>,
+    /// FPUs the camera did not see.
+    pub unseen: Vec<usize>,
+}
+
+impl Controller {
+    /// One exposure of `camera`, then [`Controller::measure_sightings`]. The camera must
+    /// see as many FPUs as the grid has (another count is another grid's camera).
+    pub async fn measure_with(
+        &mut self,
+        camera: &mut impl Camera,
+    ) -> Result<MeasureReport, ControlError> {
+        let seen = camera.measure().await.map_err(ControlError::Camera)?;
+        if seen.len() != self.len() {
+            return Err(ControlError::Camera(crate::metrology::CameraError(
+                format!(
+                    "it sees {} FPUs, the grid has {}: the camera of another grid (or another --fpus)?",
+                    seen.len(),
+                    self.len()
+                ),
+            )));
+        }
+        self.measure_sightings(&seen).await
+    }
+
+    /// A measurement of both metrology points (the fibre and the beta-arm target) of
+    /// every FPU, as an in-process simulator gives it.
+    pub async fn measure(&mut self, seen: &[[Point; 2]]) -> Result<MeasureReport, ControlError> {
+        let sightings: Vec<Option<Sighting>> = seen
+            .iter()
+            .map(|&[fibre, target]| {
+                Some(Sighting {
+                    fibre,
+                    target: Some(target),
+                })
+            })
+            .collect();
+        self.measure_sightings(&sightings).await
+    }
+
+    /// Takes a metrology measurement: UNKNOWN FPUs become KNOWN at the measured angles
+    /// (the firmware's counts get an offset); KNOWN FPUs whose counts put either point
+    /// further than [`METROLOGY_AGREEMENT_MM`] from where it was seen (lost steps) are
+    /// corrected and reported.
+    pub async fn measure_sightings(
+        &mut self,
+        seen: &[Option<Sighting>],
+    ) -> Result<MeasureReport, ControlError> {
+        let _ = self.driver.ping(&[]).await;
+        let mut report = MeasureReport::default();
+        let at = self.positions();
+        for f in 0..self.len().min(seen.len()) {
+            if self.knowledge[f].fixed && self.driver.core.fpus[f].state == FpuState::Unknown {
+                continue;
+            }
+            let Some(sighting) = seen[f] else {
+                report.unseen.push(f);
+                continue;
+            };
+            let arms = self.instrument.geometry.arms[f];
+            let believed = match self.db.get(&self.serials[f])? {
+                Some(r) => Believed {
+                    alpha: (r.alpha.lo, r.alpha.hi),
+                    beta: (r.beta.lo, r.beta.hi),
+                },
+                None => Believed::at(ArmAngles {
+                    alpha: kinematics::alpha_deg(at[f][0]),
+                    beta: kinematics::beta_deg(at[f][1]),
+                }),
+            };
+            let angles = match pose::resolve(&arms, &sighting, Some(believed), TOLERANCE_DEG) {
+                Solution::Unique(a) => a,
+                Solution::Unexplained => {
+                    report.unexplained.push(f);
+                    continue;
+                }
+                Solution::Ambiguous(poses) => {
+                    if self.knowledge[f].unknown {
+                        self.ambiguous(f, &poses, believed)?;
+                        report.ambiguous.push(f);
+                    }
+                    continue;
+                }
+            };
+            // An arm at its travel limit can be seen a hair beyond it: that is noise.
+            let travel = self.instrument.geometry.travel[f];
+            let measured = steps_of(angles);
+            let measured = [
+                clamp_near(measured[0], travel[0], kinematics::ALPHA_STEPS_PER_DEGREE),
+                clamp_near(measured[1], travel[1], kinematics::BETA_STEPS_PER_DEGREE),
+            ];
+            let counts = self.driver.core.fpus[f].steps;
+            let offset = [measured[0] - counts[0], measured[1] - counts[1]];
+            if self.knowledge[f].unknown {
+                self.knowledge[f].unknown = false;
+                self.knowledge[f].offset = offset;
+                report.restored.push(f);
+                self.log_health(f, "restored by metrology")?;
+                continue;
+            }
+            let believed = crate::plan::verify::angles_of(at[f]);
+            let off = match sighting.target {
+                Some(t) => arms
+                    .fibre(believed)
+                    .distance(sighting.fibre)
+                    .max(arms.metrology_target(believed).distance(t)),
+                None => arms.fibre(believed).distance(sighting.fibre),
+            };
+            if off > METROLOGY_AGREEMENT_MM {
+                self.knowledge[f].offset = offset;
+                let delta = [measured[0] - at[f][0], measured[1] - at[f][1]];
+                report.corrected.push((f, delta));
+                self.log_health(
+                    f,
+                    &format!(
+                        "metrology disagrees with the counts by alpha {} beta {} steps: corrected",
+                        delta[0], delta[1]
+                    ),
+                )?;
+            }
+        }
+        let changed: Vec<usize> = report
+            .restored
+            .iter()
+            .copied()
+            .chain(report.corrected.iter().map(|c| c.0))
+            .collect();
+        self.collapse(&changed, false)?;
+        self.note(format!(
+            "metrology: {} restored, {} corrected, {} unexplained, {} ambiguous, {} unseen",
+            report.restored.len(),
+            report.corrected.len(),
+            report.unexplained.len(),
+            report.ambiguous.len(),
+            report.unseen.len()
+        ));
+        Ok(report)
+    }
+
+    /// Journals an UNKNOWN FPU that several poses fit.
+    fn ambiguous(
+        &mut self,
+        f: usize,
+        poses: &[ArmAngles],
+        believed: Believed,
+    ) -> Result<(), ControlError> {
+        let fits: Vec<String> = poses
+            .iter()
+            .map(|a| format!("alpha {:.2}° beta {:.2}°", a.alpha, a.beta))
+            .collect();
+        let line = format!(
+            "metrology: {} is seen where {} all fit; the last known alpha {:.2}..{:.2}°, beta {:.2}..{:.2}° does not decide: still UNKNOWN",
+            self.name(f),
+            fits.join(" or "),
+            believed.alpha.0,
+            believed.alpha.1,
+            believed.beta.0,
+            believed.beta.1
+        );
+        tracing::warn!("{line}");
+        self.journal.push(line);
+        self.log_health(f, "metrology ambiguous: still unknown")
+    }
+}
+
+/// `v` moved into `range` if it lies less than a degree outside it.
+fn clamp_near(v: i32, range: [i32; 2], steps_per_degree: f64) -> i32 {
+    let slack = steps_per_degree.round() as i32;
+    if v >= range[0] - slack && v <= range[1] + slack {
+        v.clamp(range[0], range[1])
+    } else {
+        v
+    }
+}
