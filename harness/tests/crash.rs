@@ -4,12 +4,10 @@
 
 mod common;
 
-use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Stdio};
-use std::sync::mpsc;
+use std::process::Command;
 use std::time::Duration;
 
-use common::{Sim, fps, succeed};
+use common::{Sim, fps, spawn_until, succeed};
 
 const FPUS: &str = "380";
 
@@ -19,33 +17,6 @@ fn controller(sim: &Sim, db: &std::path::Path, args: &[&str]) -> Command {
         .args(["--gateways", &sim.address, "--fpus", FPUS, "--db"])
         .arg(db);
     c
-}
-
-/// Spawns `cmd` and returns once a line of its log contains `pattern`.
-fn spawn_until(mut cmd: Command, pattern: &'static str) -> Child {
-    let mut child = cmd
-        .args(["--log-level", "debug"])
-        .stderr(Stdio::piped())
-        .stdout(Stdio::null())
-        .spawn()
-        .unwrap();
-    let err = BufReader::new(child.stderr.take().unwrap());
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        let mut seen = Vec::new();
-        for line in err.lines().map_while(Result::ok) {
-            if line.contains(pattern) {
-                let _ = tx.send(Ok(()));
-            }
-            seen.push(line);
-        }
-        let _ = tx.send(Err(seen.join("\n")));
-    });
-    match rx.recv_timeout(Duration::from_secs(60)) {
-        Ok(Ok(())) => child,
-        Ok(Err(log)) => panic!("no log line with {pattern:?}:\n{log}"),
-        Err(_) => panic!("no log line with {pattern:?} within a minute"),
-    }
 }
 
 fn status(sim: &Sim, db: &std::path::Path) -> serde_json::Value {

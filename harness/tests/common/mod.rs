@@ -15,10 +15,14 @@ pub struct Sim {
     child: Child,
     /// Gateway 0's address.
     pub address: String,
+    /// Every gateway's address, in order.
+    pub gateways: Vec<String>,
+    /// The metrology camera's address.
+    pub camera: String,
 }
 
 impl Sim {
-    /// Starts it and waits for its address.
+    /// Starts it and waits for its addresses (the camera's is printed last).
     pub fn start(fpus: &str) -> Sim {
         let mut child = fps()
             .args(["sim", "--fpus", fpus, "--port", "0", "--log-level", "warn"])
@@ -26,21 +30,35 @@ impl Sim {
             .spawn()
             .unwrap();
         let mut out = BufReader::new(child.stdout.take().unwrap()).lines();
-        let mut address = None;
+        let mut gateways = Vec::new();
+        let mut camera = None;
         for line in out.by_ref() {
             let line = line.unwrap();
-            if let Some(a) = line.strip_prefix("gateway 0 listening on ") {
-                address = Some(a.trim().to_string());
-                break;
+            if let Some((_, a)) = line.split_once(" listening on ") {
+                if line.starts_with("gateway ") {
+                    gateways.push(a.trim().to_string());
+                } else if line.starts_with("metrology camera") {
+                    camera = Some(a.trim().to_string());
+                    break;
+                }
             }
         }
-        // Keep reading what it prints after (the other gateways' addresses), so that it
-        // never writes into a closed pipe.
+        // Keep reading what it prints after, so that it never writes into a closed pipe.
         std::thread::spawn(move || out.for_each(drop));
         Sim {
             child,
-            address: address.expect("the simulator prints its address"),
+            address: gateways
+                .first()
+                .cloned()
+                .expect("the simulator prints its address"),
+            gateways,
+            camera: camera.expect("the simulator prints its camera's address"),
         }
+    }
+
+    /// All gateways, comma-separated, for `--gateways`.
+    pub fn all(&self) -> String {
+        self.gateways.join(",")
     }
 }
 
@@ -104,4 +122,31 @@ pub fn refused(cmd: &mut Command, secs: u64, words: &[&str]) -> String {
         assert!(err.contains(w), "{cmd:?}: `{w}` not named in:\n{err}");
     }
     err
+}
+
+/// Spawns `cmd` and returns once a line of its log contains `pattern`.
+pub fn spawn_until(mut cmd: Command, pattern: &'static str) -> Child {
+    let mut child = cmd
+        .args(["--log-level", "debug"])
+        .stderr(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let err = BufReader::new(child.stderr.take().unwrap());
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let mut seen = Vec::new();
+        for line in err.lines().map_while(Result::ok) {
+            if line.contains(pattern) {
+                let _ = tx.send(Ok(()));
+            }
+            seen.push(line);
+        }
+        let _ = tx.send(Err(seen.join("\n")));
+    });
+    match rx.recv_timeout(std::time::Duration::from_secs(60)) {
+        Ok(Ok(())) => child,
+        Ok(Err(log)) => panic!("no log line with {pattern:?}:\n{log}"),
+        Err(_) => panic!("no log line with {pattern:?} within a minute"),
+    }
 }
