@@ -84,6 +84,9 @@ impl Controller {
         let _ = self.driver.ping(&[]).await;
         let mut report = MeasureReport::default();
         let at = self.positions();
+        // The camera sees where an FPU physically is, anywhere its mechanical limits allow
+        // (a fault can leave it beyond the ranges plans keep to).
+        let mechanical = kinematics::Arms::of_layout(&self.instrument.layout);
         for f in 0..self.len().min(seen.len()) {
             if self.knowledge[f].fixed && self.driver.core.fpus[f].state == FpuState::Unknown {
                 continue;
@@ -92,7 +95,7 @@ impl Controller {
                 report.unseen.push(f);
                 continue;
             };
-            let arms = self.instrument.geometry.arms[f];
+            let arms = mechanical[f];
             let believed = match self.db.get(&self.serials[f])? {
                 Some(r) => Believed {
                     alpha: (r.alpha.lo, r.alpha.hi),
