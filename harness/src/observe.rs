@@ -194,7 +194,8 @@ fn fail<'a>(
             }
             _ => String::new(),
         };
-        ObserveError(format!("{phase}: {e}{ids}"))
+        let hint = crate::way_out::hint(&e).map_or(String::new(), |h| format!(" — {h}"));
+        ObserveError(format!("{phase}: {e}{ids}{hint}"))
     }
 }
 

@@ -23,9 +23,19 @@ pub fn attention(s: &Status) -> BTreeMap<usize, Vec<&'static str>> {
     };
     add(&st.silent, "does not answer");
     add(&st.new, "new to the database: UNKNOWN until measured");
+    let outside: Vec<usize> = st
+        .mismatched
+        .iter()
+        .copied()
+        .filter(|f| !st.restarted.contains(f))
+        .collect();
     add(
-        &st.mismatched,
+        &outside,
         "counts contradict the database: UNKNOWN until measured",
+    );
+    add(
+        &st.restarted,
+        "counters restarted inside a move's envelope: UNKNOWN until measured",
     );
     add(&st.were_moving, "was still moving at start");
     add(&st.interrupted_moves, "its last move was interrupted");
@@ -94,6 +104,13 @@ pub fn table(layout: &Layout, s: &Status, positions: bool) -> String {
                 why.len() - LISTED
             );
         }
+        let way = if s.unknown.is_empty() {
+            "`fps recover --gateways … --db …` (silent and locked FPUs stay fixed obstacles)"
+                .to_string()
+        } else {
+            crate::way_out::MEASURE.to_string()
+        };
+        let _ = writeln!(out, "way out: {way}");
     }
     if positions {
         let _ = writeln!(

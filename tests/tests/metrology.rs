@@ -91,10 +91,5 @@ async fn a_sighting_the_last_known_interval_cannot_place_leaves_the_fpu_unknown(
     let m = c.measure(&sim.metrology()).await.unwrap();
     assert_eq!(m.restored, vec![3], "{m:?}");
     assert!(c.status().known);
-    assert_eq!(
-        c.positions()[3][0].abs() < 200,
-        true,
-        "{:?}",
-        c.positions()[3]
-    );
+    assert!(c.positions()[3][0].abs() < 200, "{:?}", c.positions()[3]);
 }

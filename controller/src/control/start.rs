@@ -198,12 +198,12 @@ impl Controller {
             let m = &c.driver.core.fpus[f];
             let counted = [m.steps[0] + r.offset[0], m.steps[1] + r.offset[1]];
             let counts = format!(
-                "counts alpha {} beta {} steps (alpha {:.2}°, beta {:.2}°, {})",
+                "counts alpha {} beta {} steps (alpha {:.2}°, beta {:.2}°, {:?})",
                 m.steps[0],
                 m.steps[1],
                 kinematics::alpha_deg(counted[0]),
                 kinematics::beta_deg(counted[1]),
-                format!("{:?}", m.state)
+                m.state
             );
             let tracked = format!(
                 "alpha {:.2}..{:.2}°, beta {:.2}..{:.2}°",
