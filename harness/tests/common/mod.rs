@@ -24,36 +24,50 @@ pub struct Sim {
 impl Sim {
     /// Starts it and waits for its addresses (the camera's is printed last).
     pub fn start(fpus: &str) -> Sim {
-        let mut child = fps()
+        let child = fps()
             .args(["sim", "--fpus", fpus, "--port", "0", "--log-level", "warn"])
             .stdout(Stdio::piped())
             .spawn()
             .unwrap();
-        let mut out = BufReader::new(child.stdout.take().unwrap()).lines();
+        // Killed on drop from here on, also if it never prints what is awaited below.
+        let mut sim = Sim {
+            child,
+            address: String::new(),
+            gateways: Vec::new(),
+            camera: String::new(),
+        };
+        // Read in a thread so that a simulator that never prints its camera fails the
+        // test instead of hanging it; keep reading after, so that it never writes into
+        // a closed pipe.
+        let out = BufReader::new(sim.child.stdout.take().unwrap());
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            for line in out.lines().map_while(Result::ok) {
+                let _ = tx.send(line);
+            }
+        });
         let mut gateways = Vec::new();
         let mut camera = None;
-        for line in out.by_ref() {
-            let line = line.unwrap();
+        while camera.is_none() {
+            let line = rx
+                .recv_timeout(std::time::Duration::from_secs(30))
+                .expect("the simulator prints its gateways' and camera's addresses within 30 s");
             if let Some((_, a)) = line.split_once(" listening on ") {
                 if line.starts_with("gateway ") {
                     gateways.push(a.trim().to_string());
                 } else if line.starts_with("metrology camera") {
                     camera = Some(a.trim().to_string());
-                    break;
                 }
             }
         }
-        // Keep reading what it prints after, so that it never writes into a closed pipe.
-        std::thread::spawn(move || out.for_each(drop));
-        Sim {
-            child,
-            address: gateways
-                .first()
-                .cloned()
-                .expect("the simulator prints its address"),
-            gateways,
-            camera: camera.expect("the simulator prints its camera's address"),
-        }
+        std::thread::spawn(move || rx.into_iter().for_each(drop));
+        sim.address = gateways
+            .first()
+            .cloned()
+            .expect("the simulator prints its address");
+        sim.gateways = gateways;
+        sim.camera = camera.expect("the loop ends with the camera's address");
+        sim
     }
 
     /// All gateways, comma-separated, for `--gateways`.
