@@ -9,7 +9,7 @@ use std::sync::{Arc, Mutex};
 use common::Sim;
 use controller::control::Controller;
 use controller::db::{Interval, StatusDb};
-use controller::metrology::{Camera, TcpCamera};
+use controller::metrology::{Camera, Exposures, TcpCamera};
 use controller::plan::instrument::Instrument;
 use gateway_sim::{Grid, GridConfig, camera};
 
@@ -67,7 +67,25 @@ async fn a_sighting_the_last_known_interval_cannot_place_leaves_the_fpu_unknown(
         r.beta = Interval { lo: 0.0, hi: 10.0 };
     })
     .unwrap();
-    let m = c.measure(&sim.metrology()).await.unwrap();
+    // A camera of another grid is refused, naming both counts.
+    let mut wrong = Exposures(|| vec![None; 5]);
+    let e = c.measure_with(&mut wrong).await.err().unwrap().to_string();
+    assert!(e.contains("sees 5 FPUs, the grid has 7"), "{e}");
+    let grid = sim.grid.clone();
+    let mut camera = Exposures(move || {
+        grid.lock()
+            .unwrap()
+            .metrology_targets(gateway_sim::camera::SIGMA_MM)
+            .into_iter()
+            .map(|[fibre, target]| {
+                Some(focal_plane::metrology::Sighting {
+                    fibre,
+                    target: Some(target),
+                })
+            })
+            .collect()
+    });
+    let m = c.measure_with(&mut camera).await.unwrap();
     assert_eq!(m.ambiguous, vec![3], "{m:?}");
     assert_eq!(m.restored.len(), n - 1);
     assert!(c.knowledge[3].unknown && !c.status().known);
