@@ -122,10 +122,11 @@ async fn measure(c: &mut Controller, address: SocketAddr) -> Result<MeasureRepor
     .flatten()
     .collect();
     Err(format!(
-        "metrology: {} FPUs stay UNKNOWN{}: {}; nothing was moved — an engineer must look at them (`fps status` lists them), then lock them (they become fixed obstacles) or move them by hand with `fps fpu`",
+        "metrology: {} FPUs stay UNKNOWN{}: {}; nothing was moved — an engineer must look at them; to go on without them, lock each (`fps fpu --gateways … --fpu {} lock`, driver id: a fixed obstacle every plan avoids) and run `fps recover --metrology …` again",
         left.len(),
         c.layout_ids(&left),
-        parts.join("; ")
+        parts.join("; "),
+        left[0]
     ))
 }
 

@@ -11,6 +11,9 @@ use focal_plane::layout::Layout;
 
 use crate::ops::Status;
 
+const SILENT: &str = "does not answer";
+const FIXED: &str = "locked or broken: a fixed obstacle";
+
 /// Why each FPU needs attention (driver id → reasons), from what start found and where
 /// the FPUs are.
 pub fn attention(s: &Status) -> BTreeMap<usize, Vec<&'static str>> {
@@ -21,7 +24,7 @@ pub fn attention(s: &Status) -> BTreeMap<usize, Vec<&'static str>> {
             why.entry(f).or_default().push(reason);
         }
     };
-    add(&st.silent, "does not answer");
+    add(&st.silent, SILENT);
     add(&st.new, "new to the database: UNKNOWN until measured");
     let outside: Vec<usize> = st
         .mismatched
@@ -43,7 +46,7 @@ pub fn attention(s: &Status) -> BTreeMap<usize, Vec<&'static str>> {
         &st.interrupted_uploads,
         "an interrupted upload was discarded",
     );
-    add(&st.fixed, "locked or broken: a fixed obstacle");
+    add(&st.fixed, FIXED);
     let unknown: Vec<usize> = s
         .unknown
         .iter()
@@ -104,11 +107,13 @@ pub fn table(layout: &Layout, s: &Status, positions: bool) -> String {
                 why.len() - LISTED
             );
         }
-        let way = if s.unknown.is_empty() {
-            "`fps recover --gateways … --db …` (silent and locked FPUs stay fixed obstacles)"
-                .to_string()
+        let fixed_only = why.values().flatten().all(|r| *r == FIXED || *r == SILENT);
+        let way = if !s.unknown.is_empty() {
+            crate::way_out::MEASURE
+        } else if fixed_only {
+            "none needed: fixed obstacles are planned around (`fps fpu --gateways … --fpu N unlock` returns a locked FPU to service)"
         } else {
-            crate::way_out::MEASURE.to_string()
+            "`fps recover --gateways … --db …` (silent and locked FPUs stay fixed obstacles)"
         };
         let _ = writeln!(out, "way out: {way}");
     }

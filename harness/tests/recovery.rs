@@ -105,6 +105,13 @@ fn a_simulator_restarted_mid_move_is_recovered_through_its_camera() {
         !log.contains("lie outside"),
         "counts 0 (−180°) are inside −180..−60°; the warning must not say outside:\n{log}"
     );
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        table.contains("counters restarted inside a move's envelope")
+            && table.contains("way out: measure them")
+            && table.contains("--metrology"),
+        "{table}"
+    );
     recover_without_camera_is_refused(&sim.address, db.path());
     // --adopt-counts is for FPUs new to the database, not for these: the refusal says
     // what to do instead.
