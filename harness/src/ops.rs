@@ -206,6 +206,9 @@ pub struct Recovered {
     pub start: StartReport,
     /// What metrology restored and corrected (with a camera).
     pub measured: Option<MeasureReport>,
+    /// Every FPU's position (steps from the datum) once measured, before anything moved:
+    /// where the camera found them (empty without a camera).
+    pub measured_at: Vec<[i32; 2]>,
     /// The FPS flags at the end.
     pub fps: FpsStatus,
 }
@@ -221,11 +224,11 @@ pub async fn recover(
     metrology: Option<SocketAddr>,
 ) -> Result<Recovered, String> {
     let (mut c, start) = open(inst, gateways, db, false).await?;
-    let measured = match metrology {
-        Some(address) => Some(measure(&mut c, address).await?),
+    let (measured, measured_at) = match metrology {
+        Some(address) => (Some(measure(&mut c, address).await?), c.positions()),
         None => {
             need_known(&c)?;
-            None
+            (None, Vec::new())
         }
     };
     c.recover(controller::plan::recovery::Strategy::Safe)
@@ -237,6 +240,7 @@ pub async fn recover(
     Ok(Recovered {
         start,
         measured,
+        measured_at,
         fps,
     })
 }

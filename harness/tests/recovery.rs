@@ -139,6 +139,76 @@ fn a_simulator_restarted_mid_move_is_recovered_through_its_camera() {
 }
 
 #[test]
+fn a_grid_power_loss_mid_move_is_recovered_from_where_the_camera_finds_the_fpus() {
+    // The power fails 1.5 s into the calibration move and comes back a second later:
+    // every counter restarts at 0 while the arms stand part-way along their paths.
+    let dir = tempfile::tempdir().unwrap();
+    let script = dir.path().join("power.faults");
+    std::fs::write(
+        &script,
+        "on 2+1500 power-off grid\non 2+2500 power-on grid\n",
+    )
+    .unwrap();
+    let sim = Sim::start_with(FPUS, &["--faults".as_ref(), script.as_os_str()]);
+    let db = dir.path().join("db");
+    // The session would wait out the firmware's time-outs; the operator stops it once
+    // the power is back.
+    let mut child = spawn_until(
+        controller(
+            &sim.address,
+            &db,
+            &[
+                "calibrate",
+                "--alpha-deg",
+                "120",
+                "--beta-deg",
+                "30",
+                "--adopt-counts",
+            ],
+        ),
+        "calibration: executing",
+    );
+    std::thread::sleep(Duration::from_millis(3000));
+    child.kill().unwrap();
+    child.wait().unwrap();
+    recover_without_camera_is_refused(&sim.address, &db);
+    let out = within(
+        &mut controller(
+            &sim.address,
+            &db,
+            &[
+                "recover",
+                "--json",
+                "--log-level",
+                "warn",
+                "--metrology",
+                &sim.camera,
+            ],
+        ),
+        120,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        r["measured"]["restored"].as_array().unwrap().len(),
+        20,
+        "{r}"
+    );
+    // Found part-way: alpha well past the datum, beta turned too (120° is 13 668 steps).
+    let at = r["measured_at"].as_array().unwrap();
+    assert!(
+        at.iter()
+            .all(|p| p[0].as_i64().unwrap() > 1_000 && p[0].as_i64().unwrap() < 13_668),
+        "{at:?}"
+    );
+    assert!(at_datum(&status(&sim.address, &db)));
+}
+
+#[test]
 fn a_datum_search_by_hand_on_a_fresh_grid_is_recovered_through_the_camera() {
     let sim = Sim::start(FPUS);
     let db = tempfile::tempdir().unwrap();

@@ -24,8 +24,14 @@ pub struct Sim {
 impl Sim {
     /// Starts it and waits for its addresses (the camera's is printed last).
     pub fn start(fpus: &str) -> Sim {
+        Sim::start_with(fpus, &[])
+    }
+
+    /// The same with more arguments of `fps sim` (`--faults FILE`, …).
+    pub fn start_with(fpus: &str, more: &[&std::ffi::OsStr]) -> Sim {
         let child = fps()
             .args(["sim", "--fpus", fpus, "--port", "0", "--log-level", "warn"])
+            .args(more)
             .stdout(Stdio::piped())
             .spawn()
             .unwrap();
