@@ -134,7 +134,7 @@ enum Command {
     },
     /// Serve the simulated grid to external clients in real time (the real MOONS grid
     /// driver, or any EtherCAN client): 3 gateways of 5 CAN buses each (15 buses) on TCP
-    /// ports PORT..PORT+2.
+    /// ports PORT..PORT+2, and its metrology camera on PORT+3 (`--metrology-port`).
     Sim(gateway_sim::cli::Args),
     /// The controller's view of a grid: what start finds in the status database and the
     /// firmware (interrupted moves and uploads, mismatches), the FPS flags, positions.
