@@ -194,7 +194,8 @@ fn fail<'a>(
             }
             _ => String::new(),
         };
-        ObserveError(format!("{phase}: {e}{ids}"))
+        let hint = crate::way_out::hint(&e).map_or(String::new(), |h| format!(" — {h}"));
+        ObserveError(format!("{phase}: {e}{ids}{hint}"))
     }
 }
 
@@ -325,9 +326,10 @@ pub async fn observe(
     if !c.status().known {
         let seen = metrology(&sim).ok_or_else(|| {
             ObserveError(format!(
-                "start: {} FPUs new to the database and {} whose counts contradict it, and no metrology camera: pass --adopt-counts for new ones on a grid at its power-on datum",
+                "start: {} FPUs new to the database and {} whose counts contradict it, and no metrology camera on external gateways: {}",
                 start.new.len(),
-                start.mismatched.len()
+                start.mismatched.len(),
+                crate::way_out::MEASURE
             ))
         })?;
         c.measure(&seen)
