@@ -70,8 +70,18 @@ pub fn colour_wanted(terminal: bool, no_color: Option<&std::ffi::OsStr>) -> bool
     terminal && no_color.is_none_or(|v| v.is_empty())
 }
 
+/// Something handed the in-process grid once it is built and its capture set, before it
+/// is served: a live view that samples it while it runs.
+pub type OnGrid = Box<dyn FnOnce(&std::sync::Arc<std::sync::Mutex<Grid>>)>;
+
 /// Serves the grid `args` describe until Ctrl-C.
 pub async fn run(args: Args) -> Result<(), String> {
+    run_watched(args, None).await
+}
+
+/// [`run`], with `watch` given the in-process grid before serving starts (the SocketCAN
+/// backend has no in-process grid to give: refused).
+pub async fn run_watched(args: Args, watch: Option<OnGrid>) -> Result<(), String> {
     let layout = match &args.layout {
         // (A layout error starts with the file and line already.)
         Some(p) => Layout::read(p).map_err(|e| e.to_string())?,
@@ -111,11 +121,24 @@ pub async fn run(args: Args) -> Result<(), String> {
         }
     };
     if args.backend == "socketcan" {
+        if watch.is_some() {
+            return Err(
+                "a live view needs the in-process backend (the SocketCAN one keeps its FPUs' state out of reach)".into(),
+            );
+        }
         #[cfg(target_os = "linux")]
         {
             let grid = crate::vcan::VcanGrid::new(&layout, config, &args.interfaces)
                 .map_err(|e| e.to_string())?;
-            return serve_grid(grid, &args, faults, layout.units.len(), &layout.source).await;
+            return serve_grid(
+                grid,
+                &args,
+                faults,
+                layout.units.len(),
+                &layout.source,
+                |_| {},
+            )
+            .await;
         }
         #[cfg(not(target_os = "linux"))]
         return Err("the SocketCAN backend needs Linux".into());
@@ -123,7 +146,13 @@ pub async fn run(args: Args) -> Result<(), String> {
     let source = layout.source.clone();
     let n = layout.units.len();
     let grid = Grid::new(layout, config).map_err(|e| e.to_string())?;
-    serve_grid(grid, &args, faults, n, &source).await
+    match watch {
+        None => serve_grid(grid, &args, faults, n, &source, |_| {}).await,
+        Some(watch) => {
+            let shared = std::sync::Arc::new(std::sync::Mutex::new(grid));
+            serve_grid(shared, &args, faults, n, &source, |g| watch(g)).await
+        }
+    }
 }
 
 async fn serve_grid<B: Backend>(
@@ -132,6 +161,7 @@ async fn serve_grid<B: Backend>(
     faults: Vec<(crate::Trigger, crate::Fault)>,
     fpus: usize,
     source: &str,
+    ready: impl FnOnce(&B),
 ) -> Result<(), String> {
     for (trigger, fault) in faults {
         grid.schedule_fault(trigger, fault);
@@ -144,6 +174,7 @@ async fn serve_grid<B: Backend>(
     let listeners = server::bind(&grid, args.bind, args.port)
         .await
         .map_err(|e| format!("cannot listen on --port {}: {e}", args.port))?;
+    ready(&grid);
     println!(
         "gateway-sim: {fpus} FPUs of {source} on {} gateways, {} backend",
         grid.gateways(),

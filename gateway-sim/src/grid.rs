@@ -147,6 +147,9 @@ pub struct Grid {
     scheduled: Vec<Fault>,
     on_reply: Vec<(u8, Ticks, Fault)>,
     frame_loss: Vec<(f64, f64)>,
+    /// Every fault applied so far, with when, in order — scheduled, reply-triggered and
+    /// from outside alike (a live view lists them; faults are few, so this stays small).
+    pub faults_applied: Vec<(Ticks, Fault)>,
     /// Frames dropped or corrupted by injected faults.
     pub frames_lost: u64,
     /// Frames corrupted by injected faults.
@@ -323,6 +326,7 @@ impl Grid {
             scheduled: Vec::new(),
             on_reply: Vec::new(),
             frame_loss: vec![(0.0, 0.0); gateways * BUSES_PER_GATEWAY],
+            faults_applied: Vec::new(),
             frames_lost: 0,
             frames_corrupted: 0,
             disconnects: Vec::new(),
@@ -653,6 +657,7 @@ impl Grid {
     }
 
     fn apply_now(&mut self, fault: Fault) {
+        self.faults_applied.push((self.now, fault.clone()));
         match fault {
             Fault::FrameLoss { bus, probability } | Fault::FrameCorruption { bus, probability }
                 if bus >= self.frame_loss.len() =>

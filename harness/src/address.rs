@@ -33,9 +33,31 @@ pub fn parse_gateway(s: &str) -> Result<SocketAddr, String> {
         .ok_or_else(|| format!("`{s}`: host `{host}` has no address"))
 }
 
+/// The live view's address (`--web`): `HOST:PORT` as for a gateway, or a bare port,
+/// which listens on loopback only (`8080` is `127.0.0.1:8080`): the view is for the
+/// people at this machine unless an address says otherwise.
+pub fn parse_web(s: &str) -> Result<SocketAddr, String> {
+    let t = s.trim();
+    if !t.is_empty() && t.bytes().all(|b| b.is_ascii_digit()) {
+        let port: u16 = t
+            .parse()
+            .map_err(|_| format!("`{t}`: port `{t}` is not a number 0..65535"))?;
+        return Ok(SocketAddr::from(([127, 0, 0, 1], port)));
+    }
+    parse_gateway(t)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_bare_port_is_loopback_and_bad_web_addresses_are_named() {
+        assert_eq!(parse_web("8080").unwrap().to_string(), "127.0.0.1:8080");
+        assert_eq!(parse_web("0.0.0.0:80").unwrap().to_string(), "0.0.0.0:80");
+        assert!(parse_web("70000").unwrap_err().contains("`70000`"));
+        assert!(parse_web("nowhere").unwrap_err().contains("HOST:PORT"));
+    }
 
     #[test]
     fn addresses_and_names_resolve_and_bad_ones_are_named() {

@@ -25,4 +25,5 @@ pub mod sync;
 pub mod sync_svg;
 pub mod tap;
 pub mod trace;
+pub mod web;
 pub mod words;

@@ -45,9 +45,32 @@ pub async fn connect_simulated(
     ),
     controller::driver::DriverError,
 > {
+    connect_paced(grid, None).await
+}
+
+/// [`connect_simulated`], the grid held to the live view's pace when one is given.
+pub async fn connect_paced(
+    grid: &std::sync::Arc<std::sync::Mutex<Grid>>,
+    pace: Option<&std::sync::Arc<crate::web::pace::Pace>>,
+) -> Result<
+    (
+        controller::driver::GridDriver,
+        tokio::sync::oneshot::Sender<()>,
+    ),
+    controller::driver::DriverError,
+> {
     let n = grid.lock().expect("grid lock").nodes.len();
     let (stop, rx) = tokio::sync::oneshot::channel();
-    let (pipes, _) = gateway_sim::server::in_memory(grid.clone(), rx);
+    let pipes = match pace {
+        Some(pace) => {
+            let paced = crate::web::pace::Paced {
+                inner: grid.clone(),
+                pace: pace.clone(),
+            };
+            gateway_sim::server::in_memory(paced, rx).0
+        }
+        None => gateway_sim::server::in_memory(grid.clone(), rx).0,
+    };
     let driver =
         controller::driver::GridDriver::over(pipes, controller::driver::DriverConfig::new(n))
             .await?;

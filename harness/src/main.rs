@@ -91,6 +91,12 @@ enum Command {
         /// Captures of every CAN frame (on external gateways: of the TCP streams).
         #[command(flatten)]
         capture: CaptureArgs,
+        /// Serve a live view of the run in the browser at ADDR (HOST:PORT, or a bare PORT
+        /// on 127.0.0.1): the focal plane, FPU states, FPS states, bus load, events. The run
+        /// waits for the first browser; in virtual time the page sets its speed (real time
+        /// by default, `?speed=0` in the address for as fast as possible).
+        #[arg(long, value_name = "ADDR", value_parser = harness::address::parse_web)]
+        web: Option<std::net::SocketAddr>,
     },
     /// Plan a target file (or a generated field) into a verified path file.
     Plan {
@@ -135,7 +141,15 @@ enum Command {
     /// Serve the simulated grid to external clients in real time (the real MOONS grid
     /// driver, or any EtherCAN client): 3 gateways of 5 CAN buses each (15 buses) on TCP
     /// ports PORT..PORT+2.
-    Sim(gateway_sim::cli::Args),
+    Sim {
+        #[command(flatten)]
+        args: gateway_sim::cli::Args,
+        /// Serve a live view of the simulated grid in the browser at ADDR (HOST:PORT, or a
+        /// bare PORT on 127.0.0.1): every FPU's true arm positions and state, bus load,
+        /// commands, error replies and faults as clients drive it.
+        #[arg(long, value_name = "ADDR", value_parser = harness::address::parse_web)]
+        web: Option<std::net::SocketAddr>,
+    },
     /// The controller's view of a grid: what start finds in the status database and the
     /// firmware (interrupted moves and uploads, mismatches), the FPS flags, positions.
     Status {
@@ -187,6 +201,12 @@ enum Command {
         /// name gets the scenario's name: cap.pcapng → cap-pincer.pcapng).
         #[command(flatten)]
         capture: CaptureArgs,
+        /// Serve a live view of the run in the browser at ADDR (HOST:PORT, or a bare PORT
+        /// on 127.0.0.1): the focal plane, FPU states, FPS states, bus load, events. The run
+        /// waits for the first browser; in virtual time the page sets its speed (real time
+        /// by default, `?speed=0` in the address for as fast as possible).
+        #[arg(long, value_name = "ADDR", value_parser = harness::address::parse_web)]
+        web: Option<std::net::SocketAddr>,
     },
     /// Re-run a recorded scenario on a fresh simulator and compare every frame: reports the
     /// first divergence (exit status 1), or that the run was reproduced exactly.
@@ -390,8 +410,12 @@ fn run(cli: Cli) -> Result<(), String> {
             record,
             health_keep,
             capture,
+            web,
         } => {
             gateway_sim::cli::init_logging(log_level);
+            if web.is_some() && !gateways.is_empty() {
+                return Err("--web shows the in-process simulator; on external gateways run the view on the simulator's side (`fps sim --web ADDR`)".into());
+            }
             harness::outputs::check_dir(&dir, "--report")?;
             if let Some(r) = &record {
                 harness::outputs::check_file(r, "--record")?;
@@ -424,8 +448,15 @@ fn run(cli: Cli) -> Result<(), String> {
                     0
                 },
                 capture: capture.clone(),
+                web: web
+                    .map(|a| harness::web::Web::start(a, !real_time))
+                    .transpose()?
+                    .map(std::sync::Arc::new),
                 ..ObserveOptions::default()
             };
+            if let Some(w) = &options.web {
+                w.wait_for_viewer();
+            }
             let runtime = if real_time || external {
                 observe::real_time_runtime()
             } else {
@@ -433,9 +464,17 @@ fn run(cli: Cli) -> Result<(), String> {
             }
             .map_err(|e| e.to_string())?;
             let inst = std::sync::Arc::new(inst);
-            let (obs, problem, plan) = runtime
-                .block_on(observe::observe(inst.clone(), &set, &options))
-                .map_err(|e| e.to_string())?;
+            let result = runtime.block_on(observe::observe(inst.clone(), &set, &options));
+            if let Some(w) = &options.web {
+                w.finish(&match &result {
+                    Ok((o, _, _)) => format!(
+                        "{} of {} planned FPUs on target, {} back at the datum",
+                        o.reached, o.planned, o.back_at_datum
+                    ),
+                    Err(e) => format!("stopped: {e}"),
+                });
+            }
+            let (obs, problem, plan) = result.map_err(|e| e.to_string())?;
             let v = &obs.virtual_s;
             println!("observation of {} FPUs ({})", obs.fpus, obs.layout);
             println!(
@@ -621,13 +660,23 @@ fn run(cli: Cli) -> Result<(), String> {
             }
             Ok(())
         }
-        Command::Sim(args) => {
+        Command::Sim { args, web } => {
             gateway_sim::cli::init_logging(args.log_level);
+            let web = web
+                .map(|a| harness::web::Web::start(a, false))
+                .transpose()?
+                .map(std::sync::Arc::new);
+            let watch = web.clone().map(|w| -> gateway_sim::cli::OnGrid {
+                Box::new(move |grid| {
+                    w.attach(grid, "fps sim");
+                    println!("live view at {}", w.url());
+                })
+            });
             tokio::runtime::Builder::new_current_thread()
                 .enable_all()
                 .build()
                 .map_err(|e| e.to_string())?
-                .block_on(gateway_sim::cli::run(args))
+                .block_on(gateway_sim::cli::run_watched(args, watch))
         }
         Command::Status {
             grid,
@@ -688,6 +737,7 @@ fn run(cli: Cli) -> Result<(), String> {
             record,
             report: out,
             capture,
+            web,
         } => {
             if let Some(dir) = &out {
                 harness::outputs::check_dir(dir, "--report")?;
@@ -700,6 +750,10 @@ fn run(cli: Cli) -> Result<(), String> {
                 }
             }
             let runtime = observe::virtual_runtime().map_err(|e| e.to_string())?;
+            let web = web.map(|a| harness::web::Web::start(a, true)).transpose()?;
+            if let Some(w) = &web {
+                w.wait_for_viewer();
+            }
             let mut failed = 0;
             for file in &files {
                 let (s, text) = scenario::load(file)?;
@@ -718,6 +772,7 @@ fn run(cli: Cli) -> Result<(), String> {
                     base,
                     record.is_some(),
                     &this_capture,
+                    web.as_ref(),
                 )) {
                     Ok(r) => r,
                     Err(e) => {
@@ -742,6 +797,17 @@ fn run(cli: Cli) -> Result<(), String> {
                 );
                 for f in &o.failures {
                     println!("  expected: {f}");
+                }
+                if let Some(w) = &web {
+                    w.note(
+                        "run",
+                        format!(
+                            "{}: {} — move {}",
+                            s.name,
+                            if o.passed() { "PASS" } else { "FAIL" },
+                            o.result
+                        ),
+                    );
                 }
                 failed += usize::from(!o.passed());
                 if this_capture.wanted() {
@@ -778,6 +844,13 @@ fn run(cli: Cli) -> Result<(), String> {
                     }
                     println!("  report: {}", harness::outputs::listed(&written));
                 }
+            }
+            if let Some(w) = &web {
+                w.finish(&format!(
+                    "{} of {} scenarios passed",
+                    files.len() - failed,
+                    files.len()
+                ));
             }
             if failed > 0 {
                 return Err(format!("{failed} of {} scenarios failed", files.len()));

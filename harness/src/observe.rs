@@ -67,6 +67,8 @@ pub struct ObserveOptions {
     /// Nanoseconds since the Unix epoch at simulation time 0 in captures: 0 in virtual
     /// time, the wall clock at the start in real time.
     pub capture_epoch_ns: u64,
+    /// The live view watching the in-process simulator and the controller.
+    pub web: Option<Arc<crate::web::Web>>,
 }
 
 impl Default for ObserveOptions {
@@ -85,6 +87,7 @@ impl Default for ObserveOptions {
             health_keep: controller::db::HEALTH_KEEP,
             capture: Default::default(),
             capture_epoch_ns: 0,
+            web: None,
         }
     }
 }
@@ -269,10 +272,19 @@ pub async fn observe(
                 .open(grid.buses.len(), options.capture_epoch_ns)
                 .map_err(ObserveError)?;
             let grid = Arc::new(Mutex::new(grid));
-            let (driver, stop) = crate::link::connect_simulated(&grid)
+            if let Some(w) = &options.web {
+                w.attach(&grid, &format!("observation: {}", inst.layout.source));
+            }
+            let pace = options.web.as_ref().and_then(|w| w.pace());
+            let (driver, stop) = crate::link::connect_paced(&grid, pace)
                 .await
                 .map_err(|e| ObserveError(e.to_string()))?;
             (driver, Some(Simulated { grid, _stop: stop }))
+        }
+        Gateways::Tcp(_) if options.web.is_some() => {
+            return Err(ObserveError(
+                "--web shows the in-process simulator; on external gateways run the view on the simulator's side (`fps sim --web ADDR`)".into(),
+            ));
         }
         Gateways::Tcp(addresses) => {
             let (driver, t) = crate::tap::connect_tcp(addresses, config, &options.capture)
@@ -311,6 +323,9 @@ pub async fn observe(
     let (mut c, start) = Controller::start(driver, db, inst.clone())
         .await
         .map_err(fail("start", &inst.layout))?;
+    if let Some(w) = &options.web {
+        c.set_watch(w.controller_watch());
+    }
     if !start.silent.is_empty() {
         return Err(ObserveError(format!(
             "start: {} FPUs do not answer (first FPU {})",
@@ -343,6 +358,9 @@ pub async fn observe(
 
     // The controller's instrument: within the per-FPU limits of its status database.
     let problem = c.instrument.problem_at(set, &c.positions(), &c.fixed());
+    if let Some(w) = &options.web {
+        w.set_goals(&problem.goals);
+    }
     let spinner = if options.progress {
         crate::progress::spinner("planning and verification")
     } else {

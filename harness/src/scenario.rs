@@ -340,18 +340,27 @@ pub fn class(e: &ControlError) -> String {
 }
 
 /// The simulated grid of a scenario run.
-struct Rig {
+struct Rig<'a> {
     grid: Arc<Mutex<Grid>>,
     stops: Vec<tokio::sync::oneshot::Sender<()>>,
+    web: Option<&'a crate::web::Web>,
 }
 
-impl Rig {
+impl Rig<'_> {
     async fn connect(&mut self) -> Result<GridDriver, String> {
-        let (driver, stop) = crate::link::connect_simulated(&self.grid)
+        let pace = self.web.and_then(|w| w.pace());
+        let (driver, stop) = crate::link::connect_paced(&self.grid, pace)
             .await
             .map_err(|e| e.to_string())?;
         self.stops.push(stop);
         Ok(driver)
+    }
+
+    /// A controller started on this rig is watched by the live view, if there is one.
+    fn watch(&self, c: &mut Controller) {
+        if let Some(w) = self.web {
+            c.set_watch(w.controller_watch());
+        }
     }
 }
 
@@ -403,7 +412,7 @@ pub async fn run(
     base: &Path,
     record: bool,
 ) -> Result<(Outcome, Option<RunRecording>), String> {
-    run_with(s, text, base, record, &CaptureArgs::default()).await
+    run_with(s, text, base, record, &CaptureArgs::default(), None).await
 }
 
 /// [`run`], with every CAN frame of the run written to the capture files `capture` names
@@ -414,6 +423,7 @@ pub async fn run_with(
     base: &Path,
     record: bool,
     capture: &CaptureArgs,
+    web: Option<&crate::web::Web>,
 ) -> Result<(Outcome, Option<RunRecording>), String> {
     let layout = layout_of(s, base)?;
     let inst = Arc::new(Instrument::of(layout.clone())?);
@@ -429,7 +439,11 @@ pub async fn run_with(
     let mut rig = Rig {
         grid: Arc::new(Mutex::new(grid)),
         stops: Vec::new(),
+        web,
     };
+    if let Some(w) = web {
+        w.attach(&rig.grid, &format!("scenario: {}", s.name));
+    }
     let dir = tempfile::tempdir().map_err(|e| e.to_string())?;
     let open = |dir: &Path| StatusDb::open(dir).map_err(|e| e.to_string());
     let step = |phase: &'static str| move |e: ControlError| format!("{phase}: {e}");
@@ -442,6 +456,7 @@ pub async fn run_with(
     let (mut c, _) = Controller::start(driver, open(dir.path())?, inst.clone())
         .await
         .map_err(step("start"))?;
+    rig.watch(&mut c);
     let seen = rig.grid.lock().expect("grid").metrology_targets(0.012);
     c.measure(&seen).await.map_err(step("metrology"))?;
     c.initialise().await.map_err(step("initialise"))?;
@@ -455,6 +470,9 @@ pub async fn run_with(
             let planner: Planner = t.planner.parse()?;
             let set = inst.targets(None, t.density, t.seed)?;
             let problem = c.instrument.problem_at(&set, &c.positions(), &c.fixed());
+            if let Some(w) = web {
+                w.set_goals(&problem.goals);
+            }
             let plan = c.instrument.plan(&problem, planner, t.seed);
             Motion::Planned(plan.map_err(|e| format!("planning: {e}"))?.mv)
         }
@@ -521,6 +539,7 @@ pub async fn run_with(
             .await
             .map_err(step("restart"))?;
         c = again;
+        rig.watch(&mut c);
         for f in fixed {
             c.knowledge[f].fixed = true;
         }

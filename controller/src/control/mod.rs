@@ -18,6 +18,7 @@ mod error;
 mod moves;
 mod recover;
 mod start;
+mod watch;
 
 use std::sync::Arc;
 
@@ -30,6 +31,7 @@ pub use error::ControlError;
 pub use moves::MoveReport;
 pub use recover::{MeasureReport, RecoverReport};
 pub use start::StartReport;
+pub use watch::{Snapshot, Tracked, Watch};
 
 /// The controller of one grid.
 pub struct Controller {
@@ -49,6 +51,8 @@ pub struct Controller {
     pub journal: Vec<String>,
     /// The last move loaded (what REVERSE plays backwards).
     last_move: Option<crate::plan::Move>,
+    /// Who is told of every journal line ([`Controller::set_watch`]).
+    watch: Option<Box<dyn Watch>>,
 }
 
 impl Controller {
@@ -104,6 +108,7 @@ impl Controller {
 
     fn note(&mut self, line: String) {
         tracing::info!("{line}");
+        self.publish(line.clone());
         self.journal.push(line);
     }
 

@@ -179,6 +179,7 @@ impl Controller {
             engineering_override: false,
             journal: Vec::new(),
             last_move: None,
+            watch: None,
         };
         for &f in &report.mismatched {
             let r = c.db.get(&c.serials[f])?.expect("checked above");

@@ -1,0 +1,155 @@
+//! The view's shared state: what a browser that connects now is sent first (the layout,
+//! targets, the controller's beliefs, the FPS states, the recent log, the latest frame),
+//! and the broadcast channel every connected browser listens to.
+//!
+//! Lock order, to keep clear of deadlocks: the hub's state, then the grid, then the
+//! tally. The grid's own task only ever takes the grid and then the tally.
+
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Condvar, Mutex};
+
+use axum::body::Bytes;
+use serde_json::json;
+use tokio::sync::broadcast;
+
+use super::pace::Pace;
+use super::sample::Attached;
+
+/// Log entries a browser that connects late still gets.
+const LOG_KEPT: usize = 400;
+/// Messages a slow browser may fall behind by before it skips (it then misses frames,
+/// never blocks the run).
+const CHANNEL: usize = 512;
+
+/// One message to the browsers.
+#[derive(Debug, Clone)]
+pub enum Msg {
+    /// JSON.
+    Text(String),
+    /// A binary frame or tracked-interval message.
+    Binary(Bytes),
+}
+
+/// One line of the event log: virtual seconds, kind, text, how many times.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Entry {
+    /// Virtual seconds.
+    pub t: f64,
+    /// `cmd`, `err`, `fault`, `contact`, `ctl` (the controller's journal) or `run`.
+    pub kind: &'static str,
+    /// What happened.
+    pub text: String,
+    /// How many (commands are counted, the rest are 1).
+    pub count: u64,
+}
+
+/// What a late browser is sent first.
+#[derive(Default)]
+pub(super) struct State {
+    pub hello: Option<String>,
+    pub targets: Option<String>,
+    pub tracked: Option<Bytes>,
+    pub fps: Option<String>,
+    pub last_frame: Option<Bytes>,
+    pub log: VecDeque<Entry>,
+    pub grid: Option<Attached>,
+}
+
+/// The hub.
+pub struct Hub {
+    pub(super) tx: broadcast::Sender<Msg>,
+    pub(super) state: Mutex<State>,
+    viewers: AtomicUsize,
+    viewed: (Mutex<bool>, Condvar),
+    /// The page's speed control.
+    pub pace: Arc<Pace>,
+}
+
+impl Hub {
+    /// A hub whose runs go at `speed` until a browser changes it.
+    pub fn new(speed: f64) -> Hub {
+        Hub {
+            tx: broadcast::channel(CHANNEL).0,
+            state: Mutex::new(State::default()),
+            viewers: AtomicUsize::new(0),
+            viewed: (Mutex::new(false), Condvar::new()),
+            pace: Arc::new(Pace::new(speed)),
+        }
+    }
+
+    /// Browsers connected now.
+    pub fn viewers(&self) -> usize {
+        self.viewers.load(Ordering::SeqCst)
+    }
+
+    /// A browser connected (the first one releases [`Hub::wait_for_viewer`]).
+    pub(super) fn viewer_joined(&self) {
+        self.viewers.fetch_add(1, Ordering::SeqCst);
+        let (seen, cv) = &self.viewed;
+        *seen.lock().expect("viewer lock") = true;
+        cv.notify_all();
+    }
+
+    /// A browser left.
+    pub(super) fn viewer_left(&self) {
+        self.viewers.fetch_sub(1, Ordering::SeqCst);
+    }
+
+    /// Blocks until a browser has connected (at once if one has).
+    pub fn wait_for_viewer(&self) {
+        let (seen, cv) = &self.viewed;
+        let mut s = seen.lock().expect("viewer lock");
+        while !*s {
+            s = cv.wait(s).expect("viewer lock");
+        }
+    }
+
+    /// Sends to every connected browser (nobody listening is fine).
+    pub(super) fn send(&self, m: Msg) {
+        let _ = self.tx.send(m);
+    }
+
+    /// Adds log entries, sends them and keeps the newest for late browsers.
+    pub(super) fn log(&self, state: &mut State, entries: Vec<Entry>) {
+        if entries.is_empty() {
+            return;
+        }
+        self.send(Msg::Text(log_message(&entries)));
+        state.log.extend(entries);
+        while state.log.len() > LOG_KEPT {
+            state.log.pop_front();
+        }
+    }
+
+    /// Everything a browser that connects now needs, in order.
+    pub(super) fn greeting(&self) -> Vec<Msg> {
+        let s = self.state.lock().expect("hub lock");
+        let mut out = Vec::new();
+        for text in [&s.hello, &s.targets, &s.fps].into_iter().flatten() {
+            out.push(Msg::Text(text.clone()));
+        }
+        out.push(Msg::Text(
+            json!({"t": "speed", "x": self.pace.speed()}).to_string(),
+        ));
+        if let Some(t) = &s.tracked {
+            out.push(Msg::Binary(t.clone()));
+        }
+        if !s.log.is_empty() {
+            out.push(Msg::Text(log_message(&s.log)));
+        }
+        if let Some(f) = &s.last_frame {
+            out.push(Msg::Binary(f.clone()));
+        }
+        out
+    }
+}
+
+/// The log message: `{"t":"log","e":[[seconds, kind, text, count], …]}`.
+fn log_message<'a>(entries: impl IntoIterator<Item = &'a Entry>) -> String {
+    let e: Vec<_> = entries
+        .into_iter()
+        .map(|e| json!([(e.t * 1000.0).round() / 1000.0, e.kind, e.text, e.count]))
+        .collect();
+    json!({"t": "log", "e": e}).to_string()
+}
