@@ -416,6 +416,12 @@ fn run(cli: Cli) -> Result<(), String> {
             if web.is_some() && !gateways.is_empty() {
                 return Err("--web shows the in-process simulator; on external gateways run the view on the simulator's side (`fps sim --web ADDR`)".into());
             }
+            // The view's address is taken first: a busy port stops the command before
+            // anything is written or run.
+            let web = web
+                .map(|a| harness::web::Web::start(a, !real_time))
+                .transpose()?
+                .map(std::sync::Arc::new);
             harness::outputs::check_dir(&dir, "--report")?;
             if let Some(r) = &record {
                 harness::outputs::check_file(r, "--record")?;
@@ -448,10 +454,7 @@ fn run(cli: Cli) -> Result<(), String> {
                     0
                 },
                 capture: capture.clone(),
-                web: web
-                    .map(|a| harness::web::Web::start(a, !real_time))
-                    .transpose()?
-                    .map(std::sync::Arc::new),
+                web,
                 ..ObserveOptions::default()
             };
             if let Some(w) = &options.web {
@@ -739,6 +742,7 @@ fn run(cli: Cli) -> Result<(), String> {
             capture,
             web,
         } => {
+            let web = web.map(|a| harness::web::Web::start(a, true)).transpose()?;
             if let Some(dir) = &out {
                 harness::outputs::check_dir(dir, "--report")?;
             }
@@ -750,7 +754,6 @@ fn run(cli: Cli) -> Result<(), String> {
                 }
             }
             let runtime = observe::virtual_runtime().map_err(|e| e.to_string())?;
-            let web = web.map(|a| harness::web::Web::start(a, true)).transpose()?;
             if let Some(w) = &web {
                 w.wait_for_viewer();
             }
