@@ -49,8 +49,10 @@ pub struct Facts {
 }
 
 impl Look {
-    /// The look of an FPU, most urgent first: unpowered, collided, locked, unknown,
-    /// moving, on target, at datum, resting.
+    /// The look of an FPU, most urgent first: unpowered, collided, locked, unknown, on
+    /// target (also while the rest of the grid's waveform still runs: the firmware says
+    /// MOVING until its last segment, but a person wants to see it arrive), moving, at
+    /// datum, resting.
     pub fn of(f: &Facts) -> Look {
         let Some(state) = f.state else {
             return Look::Off;
@@ -61,10 +63,10 @@ impl Look {
             Look::Locked
         } else if f.unknown {
             Look::Unknown
-        } else if matches!(state, FpuState::Moving | FpuState::DatumSearch) {
-            Look::Moving
         } else if f.target_distance_mm.is_some_and(|d| d <= f.tolerance_mm) {
             Look::OnTarget
+        } else if matches!(state, FpuState::Moving | FpuState::DatumSearch) {
+            Look::Moving
         } else if state == FpuState::AtDatum || f.steps.iter().all(|s| s.abs() <= AT_DATUM_STEPS) {
             Look::AtDatum
         } else {
@@ -93,6 +95,12 @@ mod tests {
     fn the_most_urgent_state_wins() {
         let mut f = facts(FpuState::Moving);
         assert_eq!(Look::of(&f), Look::Moving);
+        f.target_distance_mm = Some(0.04);
+        assert_eq!(
+            Look::of(&f),
+            Look::OnTarget,
+            "arrived, the waveform still running"
+        );
         f.unknown = true;
         assert_eq!(Look::of(&f), Look::Unknown);
         f.touching = true;

@@ -172,9 +172,10 @@ function draw() {
   }
   ctx.stroke();
   // Targets.
-  ctx.strokeStyle = "#adb5bd";
+  ctx.strokeStyle = "#dee2e6";
+  ctx.lineWidth = Math.max(1, T.s * 0.3);
   ctx.beginPath();
-  const r = Math.max(1.5, T.s * 0.6);
+  const r = Math.max(2, T.s * 1.2);
   for (const [, x, y] of targets) {
     const px = T.x(x), py = T.y(y);
     ctx.moveTo(px - r, py); ctx.lineTo(px + r, py); ctx.moveTo(px, py - r); ctx.lineTo(px, py + r);
@@ -292,7 +293,7 @@ function connect() {
   const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws`);
   ws.binaryType = "arraybuffer";
   ws.onopen = () => {
-    $("status").textContent = "live";
+    $("status").textContent = "";
     // ?speed=X in the address picks the speed before the run starts.
     if (params.has("speed")) ws.send(JSON.stringify({ speed: Number(params.get("speed")) }));
   };
