@@ -112,7 +112,7 @@ fn the_socket_streams_every_fpu_and_the_collision_of_a_scenario() {
         let (mut ws, _) = tokio_tungstenite::connect_async(&view.ws).await.unwrap();
         ws.send(Message::text(r#"{"speed": 0}"#)).await.unwrap();
         let (mut hello, mut frames, mut most_red, mut ended) = (None, 0, 0, None);
-        let mut log = Vec::new();
+        let (mut log, mut fps_lines) = (Vec::new(), Vec::<String>::new());
         let deadline = tokio::time::Instant::now() + Duration::from_secs(300);
         while ended.is_none() {
             let m = tokio::time::timeout_at(deadline, ws.next())
@@ -133,6 +133,7 @@ fn the_socket_streams_every_fpu_and_the_collision_of_a_scenario() {
                                 .map(|e| e[2].as_str().unwrap().to_string()),
                         ),
                         Some("end") => ended = Some(v["text"].as_str().unwrap().to_string()),
+                        Some("fps") => fps_lines.push(v["line"].as_str().unwrap().to_string()),
                         _ => {}
                     }
                 }
@@ -160,6 +161,17 @@ fn the_socket_streams_every_fpu_and_the_collision_of_a_scenario() {
             "{log:?}"
         );
         assert_eq!(ended.as_deref(), Some("1 of 1 scenarios passed"));
+        // The controller's FPS states, as it reports them after each journal line.
+        let before = fps_lines
+            .iter()
+            .position(|l| l.starts_with("NOT INITIALISED"));
+        let after = fps_lines
+            .iter()
+            .rposition(|l| l.starts_with("INITIALISED, KNOWN, SAFE"));
+        assert!(
+            matches!((before, after), (Some(b), Some(a)) if b < a),
+            "{fps_lines:?}"
+        );
     });
 }
 

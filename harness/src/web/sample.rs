@@ -225,7 +225,9 @@ impl Attached {
     fn fault_words(&self, f: &Fault) -> String {
         let scope = |s: &Scope| match s {
             Scope::Fpu(i) => format!("FPU {}", self.id(*i)),
-            other => format!("{other:?}").to_lowercase(),
+            Scope::Bus(g, b) => format!("gateway {g} bus {b}"),
+            Scope::Gateway(g) => format!("gateway {g}"),
+            Scope::Grid => "the grid".into(),
         };
         let arm = |a: usize| if a == 0 { "alpha" } else { "beta" };
         match f {
@@ -247,7 +249,71 @@ impl Attached {
                 format!("step loss FPU {} {} every {every}", self.id(*fpu), arm(*a))
             }
             Fault::CanOverflow { fpu } => format!("CAN overflow FPU {}", self.id(*fpu)),
-            other => format!("{other:?}"),
+            Fault::FrameLoss { bus, probability } => {
+                format!("frame loss on bus {bus}, probability {probability}")
+            }
+            Fault::FrameCorruption { bus, probability } => {
+                format!("frame corruption on bus {bus}, probability {probability}")
+            }
+            Fault::BrokenTriggerLine { gateway, on } => format!(
+                "trigger line to gateway {gateway} {}",
+                if *on { "broken" } else { "mended" }
+            ),
+            Fault::TriggerDelay { gateway, ticks } => format!(
+                "trigger line to gateway {gateway} delayed by {} µs",
+                ticks / 10
+            ),
+            Fault::TcpDisconnect { gateway } => format!("gateway {gateway} drops its client"),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::web::tally::TallySink;
+
+    #[test]
+    fn a_look_at_a_grid_shows_its_fpus_contacts_and_faults() {
+        let layout = focal_plane::grid::moons_like().patch(7).unwrap();
+        let mut grid = Grid::new(layout, gateway_sim::GridConfig::default()).unwrap();
+        let tally = Arc::new(Mutex::new(Counts::default()));
+        grid.capture = Some(Box::new(TallySink(tally.clone())));
+        let grid = Arc::new(Mutex::new(grid));
+        let mut a = Attached::new(grid.clone(), tally);
+        let (f, log) = a.sample();
+        assert_eq!(f.fpus.len(), 7);
+        assert!(
+            f.fpus.iter().all(|d| d.look == Look::AtDatum),
+            "power-on datum"
+        );
+        assert!(log.is_empty(), "{log:?}");
+        {
+            let mut g = grid.lock().unwrap();
+            g.apply(Fault::ForceContact {
+                a: 0,
+                b: 1,
+                on: true,
+            });
+            g.advance(20_000);
+        }
+        let (f, log) = a.sample();
+        assert_eq!(f.touching, vec![(0, 1)]);
+        assert_eq!(f.contacts, 1);
+        let (id0, id1) = (a.id(0), a.id(1));
+        for want in [
+            format!("fault: contact FPU {id0} – FPU {id1}"),
+            format!("contact FPU {id0} – FPU {id1}"),
+        ] {
+            assert!(
+                log.iter().any(|e| e.text.starts_with(&want)),
+                "{want}: {log:?}"
+            );
+        }
+        assert_eq!(f.fpus[0].look, Look::Collided);
+        assert_eq!(f.fpus[1].look, Look::Collided);
+        // What was logged once is not logged again.
+        let (_, again) = a.sample();
+        assert!(again.is_empty(), "{again:?}");
     }
 }
