@@ -13,6 +13,7 @@ use axum::body::Bytes;
 use serde_json::json;
 use tokio::sync::broadcast;
 
+use super::log::{Entry, log_message};
 use super::pace::Pace;
 use super::sample::Attached;
 
@@ -31,28 +32,22 @@ pub enum Msg {
     Binary(Bytes),
 }
 
-/// One line of the event log: virtual seconds, kind, text, how many times.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Entry {
-    /// Virtual seconds.
-    pub t: f64,
-    /// `cmd`, `err`, `fault`, `contact`, `ctl` (the controller's journal) or `run`.
-    pub kind: &'static str,
-    /// What happened.
-    pub text: String,
-    /// How many (commands are counted, the rest are 1).
-    pub count: u64,
-}
-
 /// What a late browser is sent first.
 #[derive(Default)]
 pub(super) struct State {
+    /// The layout message of the grid attached last.
     pub hello: Option<String>,
+    /// The targets message, once planned.
     pub targets: Option<String>,
+    /// The controller's tracked intervals, once it runs.
     pub tracked: Option<Bytes>,
+    /// The FPS states message.
     pub fps: Option<String>,
+    /// The latest frame.
     pub last_frame: Option<Bytes>,
+    /// The newest log entries.
     pub log: VecDeque<Entry>,
+    /// The grid being watched.
     pub grid: Option<Attached>,
 }
 
@@ -143,13 +138,4 @@ impl Hub {
         }
         out
     }
-}
-
-/// The log message: `{"t":"log","e":[[seconds, kind, text, count], …]}`.
-fn log_message<'a>(entries: impl IntoIterator<Item = &'a Entry>) -> String {
-    let e: Vec<_> = entries
-        .into_iter()
-        .map(|e| json!([(e.t * 1000.0).round() / 1000.0, e.kind, e.text, e.count]))
-        .collect();
-    json!({"t": "log", "e": e}).to_string()
 }

@@ -11,13 +11,14 @@
 //! time; the sampler reads the grid only while a browser is connected.
 //!
 //! * [`server`] — the page, its script and the WebSocket.
-//! * [`hub`] — what browsers are sent and the channel to them.
+//! * [`hub`] — what browsers are sent and the channel to them; [`log`] the event log.
 //! * [`sample`] — one look at the grid; [`look`] the colours; [`frame`] the wire format.
 //! * [`tally`] — the buses' traffic; [`pace`] the speed control; [`watch`] the
 //!   controller's side.
 
 pub mod frame;
 pub mod hub;
+pub mod log;
 pub mod look;
 pub mod pace;
 pub mod sample;
@@ -36,8 +37,9 @@ use gateway_sim::Grid;
 use gateway_sim::capture::{FrameSink, Tee};
 use serde_json::json;
 
-use hub::{Entry, Hub, Msg};
-use sample::Attached;
+use self::hub::{Hub, Msg};
+use self::log::Entry;
+use self::sample::Attached;
 
 /// Frames per second sent while a browser watches.
 pub const FRAME_RATE: u32 = 20;

@@ -12,7 +12,7 @@ use fpu_firmware::wire::ErrorCode;
 use gateway_sim::{Fault, Grid, Scope};
 
 use super::frame::{Drawn, Frame};
-use super::hub::Entry;
+use super::log::Entry;
 use super::look::{Facts, Look};
 use super::tally::Counts;
 use crate::trace::describe::code_name;

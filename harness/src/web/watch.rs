@@ -10,7 +10,8 @@ use focal_plane::kinematics::ArmAngles;
 use serde_json::json;
 
 use super::frame::{TrackedEnds, encode_tracked};
-use super::hub::{Entry, Hub, Msg};
+use super::hub::{Hub, Msg};
+use super::log::Entry;
 
 /// Hands the controller's beliefs to the browsers.
 pub struct ControllerView(pub Arc<Hub>);
