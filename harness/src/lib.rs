@@ -27,4 +27,5 @@ pub mod sync_svg;
 pub mod tap;
 pub mod trace;
 pub mod way_out;
+pub mod web;
 pub mod words;

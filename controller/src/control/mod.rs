@@ -22,6 +22,7 @@ mod moves;
 mod order;
 mod recover;
 mod start;
+mod watch;
 
 use std::sync::Arc;
 
@@ -36,6 +37,7 @@ pub use moves::MoveReport;
 pub use order::GatewayOrder;
 pub use recover::RecoverReport;
 pub use start::StartReport;
+pub use watch::{Snapshot, Tracked, Watch};
 
 /// The controller of one grid.
 pub struct Controller {
@@ -55,6 +57,8 @@ pub struct Controller {
     pub journal: Vec<String>,
     /// The last move loaded (what REVERSE plays backwards).
     last_move: Option<crate::plan::Move>,
+    /// Who is told of every journal line ([`Controller::set_watch`]).
+    watch: Option<Box<dyn Watch>>,
 }
 
 impl Controller {
@@ -110,6 +114,7 @@ impl Controller {
 
     fn note(&mut self, line: String) {
         tracing::info!("{line}");
+        self.publish(line.clone());
         self.journal.push(line);
     }
 
