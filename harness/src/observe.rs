@@ -171,11 +171,27 @@ pub struct Observation {
 
 /// Why an observation stopped.
 #[derive(Debug, Clone)]
-pub struct ObserveError(pub String);
+pub struct ObserveError {
+    /// What went wrong, with the phase and the FPUs.
+    pub message: String,
+    /// The grid driver's error when the controller failed on one, so that callers (the
+    /// Python package) can tell its MOONS result code and FPUs.
+    pub driver: Option<controller::driver::DriverError>,
+}
+
+impl ObserveError {
+    /// An error that is not the driver's.
+    pub fn new(message: impl Into<String>) -> ObserveError {
+        ObserveError {
+            message: message.into(),
+            driver: None,
+        }
+    }
+}
 
 impl std::fmt::Display for ObserveError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
+        f.write_str(&self.message)
     }
 }
 
@@ -188,13 +204,17 @@ fn fail<'a>(
     layout: &'a focal_plane::layout::Layout,
 ) -> impl Fn(controller::control::ControlError) -> ObserveError + 'a {
     move |e| {
-        let ids = match &e {
-            controller::control::ControlError::Driver(d) => {
-                controller::control::layout_ids(layout, &d.fpus())
-            }
-            _ => String::new(),
+        let (ids, driver) = match &e {
+            controller::control::ControlError::Driver(d) => (
+                controller::control::layout_ids(layout, &d.fpus()),
+                Some(d.clone()),
+            ),
+            _ => (String::new(), None),
         };
-        ObserveError(format!("{phase}: {e}{ids}"))
+        ObserveError {
+            message: format!("{phase}: {e}{ids}"),
+            driver,
+        }
     }
 }
 
@@ -206,7 +226,7 @@ pub fn nothing_to_move(inst: &Instrument, set: &TargetSet) -> Result<(), Observe
         return Ok(());
     }
     let count = |w: Why| problem.rejected.iter().filter(|r| **r == Some(w)).count();
-    Err(ObserveError(format!(
+    Err(ObserveError::new(format!(
         "nothing to observe: none of the {} targets can be reached ({} out of reach, {} in conflict); no FPU was moved",
         set.targets.len(),
         count(Why::OutOfReach),
@@ -257,7 +277,7 @@ pub async fn observe(
                     ..GridConfig::default()
                 },
             )
-            .map_err(|e| ObserveError(e.to_string()))?;
+            .map_err(|e| ObserveError::new(e.to_string()))?;
             for (t, f) in &options.faults {
                 grid.schedule_fault(*t, f.clone());
             }
@@ -267,17 +287,17 @@ pub async fn observe(
             grid.capture = options
                 .capture
                 .open(grid.buses.len(), options.capture_epoch_ns)
-                .map_err(ObserveError)?;
+                .map_err(ObserveError::new)?;
             let grid = Arc::new(Mutex::new(grid));
             let (driver, stop) = crate::link::connect_simulated(&grid)
                 .await
-                .map_err(|e| ObserveError(e.to_string()))?;
+                .map_err(|e| ObserveError::new(e.to_string()))?;
             (driver, Some(Simulated { grid, _stop: stop }))
         }
         Gateways::Tcp(addresses) => {
             let (driver, t) = crate::tap::connect_tcp(addresses, config, &options.capture)
                 .await
-                .map_err(ObserveError)?;
+                .map_err(ObserveError::new)?;
             tap = t;
             (driver, None)
         }
@@ -294,13 +314,13 @@ pub async fn observe(
     let dir = match &options.db {
         Some(d) => d.clone(),
         None => {
-            let t = tempfile::tempdir().map_err(|e| ObserveError(format!("database: {e}")))?;
+            let t = tempfile::tempdir().map_err(|e| ObserveError::new(format!("database: {e}")))?;
             let p = t.path().to_path_buf();
             _temporary = t;
             p
         }
     };
-    let mut db = StatusDb::open(&dir).map_err(|e| ObserveError(e.to_string()))?;
+    let mut db = StatusDb::open(&dir).map_err(|e| ObserveError::new(e.to_string()))?;
     db.keep_health(options.health_keep);
     if options.progress {
         crate::progress::show(driver.progress());
@@ -312,7 +332,7 @@ pub async fn observe(
         .await
         .map_err(fail("start", &inst.layout))?;
     if !start.silent.is_empty() {
-        return Err(ObserveError(format!(
+        return Err(ObserveError::new(format!(
             "start: {} FPUs do not answer (first FPU {})",
             start.silent.len(),
             crate::ids::layout_id(&inst.layout, start.silent[0])
@@ -324,7 +344,7 @@ pub async fn observe(
     }
     if !c.status().known {
         let seen = metrology(&sim).ok_or_else(|| {
-            ObserveError(format!(
+            ObserveError::new(format!(
                 "start: {} FPUs new to the database and {} whose counts contradict it, and no metrology camera: pass --adopt-counts for new ones on a grid at its power-on datum",
                 start.new.len(),
                 start.mismatched.len()
@@ -351,7 +371,7 @@ pub async fn observe(
     let plan = c
         .instrument
         .plan(&problem, options.planner, options.seed)
-        .map_err(|e| ObserveError(format!("planning: {e}")))?;
+        .map_err(|e| ObserveError::new(format!("planning: {e}")))?;
     spinner.finish_and_clear();
     let moved = c
         .move_to(&plan.mv, "observation")
@@ -367,7 +387,7 @@ pub async fn observe(
         .map(|(s, d)| [s[0] + d[0], s[1] + d[1]])
         .collect();
     if let Some(f) = (0..n).find(|&f| c.positions()[f] != planned[f]) {
-        return Err(ObserveError(format!(
+        return Err(ObserveError::new(format!(
             "FPU {} is at {}; the plan ends at {}",
             inst.layout.units[f].id,
             crate::words::steps(c.positions()[f]),
@@ -402,7 +422,7 @@ pub async fn observe(
             .await
             .map_err(fail("metrology check", &inst.layout))?;
         if !check.corrected.is_empty() {
-            return Err(ObserveError(format!(
+            return Err(ObserveError::new(format!(
                 "metrology: {} FPUs are not where their counts say (first FPU {}, off by {} alpha and {} beta steps)",
                 check.corrected.len(),
                 crate::ids::layout_id(&inst.layout, check.corrected[0].0),
@@ -423,11 +443,11 @@ pub async fn observe(
         let sink = s.grid.lock().expect("grid lock").capture.take();
         if let Some(mut sink) = sink {
             sink.finish().map_err(|e| {
-                ObserveError(format!("capture {}: {e}", options.capture.describe()))
+                ObserveError::new(format!("capture {}: {e}", options.capture.describe()))
             })?;
         }
     }
-    tap.finish().map_err(ObserveError)?;
+    tap.finish().map_err(ObserveError::new)?;
 
     let count = |w: Why| problem.rejected.iter().filter(|r| **r == Some(w)).count();
     let obs = Observation {

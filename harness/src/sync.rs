@@ -97,9 +97,12 @@ pub struct Campaign {
 /// Runs a campaign on a simulated grid of `inst`'s layout.
 pub fn campaign(inst: &Instrument, o: &SyncOptions) -> Result<Campaign, ObserveError> {
     let n = inst.layout.units.len();
-    let mut g =
-        Grid::new(inst.layout.clone(), grid_config(o)?).map_err(|e| ObserveError(e.to_string()))?;
-    g.capture = o.capture.open(g.buses.len(), 0).map_err(ObserveError)?;
+    let mut g = Grid::new(inst.layout.clone(), grid_config(o)?)
+        .map_err(|e| ObserveError::new(e.to_string()))?;
+    g.capture = o
+        .capture
+        .open(g.buses.len(), 0)
+        .map_err(ObserveError::new)?;
     let mut d = Driver::new(DriverConfig::new(n));
     d.connect();
     for f in 0..n {
@@ -108,7 +111,7 @@ pub fn campaign(inst: &Instrument, o: &SyncOptions) -> Result<Campaign, ObserveE
     }
     run_until_idle(&mut d, &mut g, 60_000);
     if d.summary() != GridState::AtDatum {
-        return Err(ObserveError(format!(
+        return Err(ObserveError::new(format!(
             "initialise: the grid is {:?}, expected AtDatum",
             d.summary()
         )));
@@ -117,7 +120,7 @@ pub fn campaign(inst: &Instrument, o: &SyncOptions) -> Result<Campaign, ObserveE
     let one: &[[i32; 2]] = &[[62, 0]];
     let table: Vec<(usize, &[[i32; 2]])> = (0..n).map(|f| (f, one)).collect();
     d.upload(&table)
-        .map_err(|e| ObserveError(crate::words::oversized_step(e)))?;
+        .map_err(|e| ObserveError::new(crate::words::oversized_step(e)))?;
     run_until_idle(&mut d, &mut g, 10_000);
     let mut runs = Vec::with_capacity(o.runs);
     for run in 0..o.runs {
@@ -150,14 +153,14 @@ pub async fn campaign_real_time(
     use controller::driver::{DatumOptions, Dispatch, UploadOptions};
     use std::sync::{Arc, Mutex};
     let n = inst.layout.units.len();
-    let mut grid =
-        Grid::new(inst.layout.clone(), grid_config(o)?).map_err(|e| ObserveError(e.to_string()))?;
+    let mut grid = Grid::new(inst.layout.clone(), grid_config(o)?)
+        .map_err(|e| ObserveError::new(e.to_string()))?;
     grid.capture = o
         .capture
         .open(grid.buses.len(), gateway_sim::capture::wall_epoch_ns())
-        .map_err(ObserveError)?;
+        .map_err(ObserveError::new)?;
     let grid = Arc::new(Mutex::new(grid));
-    let fail = |e: controller::driver::DriverError| ObserveError(e.to_string());
+    let fail = |e: controller::driver::DriverError| ObserveError::new(e.to_string());
     let (mut d, _stop) = crate::link::connect_simulated(&grid).await.map_err(fail)?;
     d.ping(&[]).await.map_err(fail)?;
     d.find_datum(&DatumOptions::default(), &[])
@@ -204,7 +207,7 @@ fn finish_capture(
     match sink {
         Some(mut s) => s
             .finish()
-            .map_err(|e| ObserveError(format!("capture {}: {e}", o.capture.describe()))),
+            .map_err(|e| ObserveError::new(format!("capture {}: {e}", o.capture.describe()))),
         None => Ok(()),
     }
 }
@@ -216,7 +219,7 @@ fn grid_config(o: &SyncOptions) -> Result<GridConfig, ObserveError> {
     };
     if let Some(g) = o.broken_line {
         if !(1..=2).contains(&g) {
-            return Err(ObserveError(format!(
+            return Err(ObserveError::new(format!(
                 "--broken-line {g}: only the lines to gateways 1 and 2 exist (gateway 0 fires its own buses)"
             )));
         }
