@@ -16,6 +16,7 @@ True
 from ._native import (
     DEFAULT_PLATE_SCALE,
     GENERATED_LAYOUT,
+    OUTCOME_COLOURS,
     Conflicts,
     DriverError,
     FpsError,
@@ -46,6 +47,7 @@ from .plot import plot
 __all__ = [
     "DEFAULT_PLATE_SCALE",
     "GENERATED_LAYOUT",
+    "OUTCOME_COLOURS",
     "Conflicts",
     "DriverError",
     "FpsError",

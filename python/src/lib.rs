@@ -44,5 +44,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
         controller::plan::instrument::DEFAULT_PLATE_SCALE,
     )?;
     m.add("GENERATED_LAYOUT", focal_plane::grid::SOURCE)?;
+    m.add("OUTCOME_COLOURS", plan::outcome_colours(m.py())?)?;
     Ok(())
 }

@@ -48,6 +48,21 @@ pub fn outcome_word(o: Outcome) -> &'static str {
     }
 }
 
+/// The colour of every outcome in the `fps` pictures, for `moons_fps.plot`.
+pub fn outcome_colours(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let d = PyDict::new(py);
+    for o in [
+        Outcome::Reached,
+        Outcome::Stopped,
+        Outcome::NotAssigned,
+        Outcome::Unreachable,
+        Outcome::Fixed,
+    ] {
+        d.set_item(outcome_word(o), harness::report::colour(o))?;
+    }
+    Ok(d)
+}
+
 /// Plans `targets` (on their layout) with `planner` ("scrooge" or "dnf") and verifies
 /// the move independently; the GIL is released meanwhile. `options` sets planner
 /// options by name (ScroogeOptions / DnfOptions fields). Raises PlanRejected if the
