@@ -63,7 +63,7 @@ fn spread_is_measured_and_a_broken_line_is_detected() {
         },
     )
     .unwrap_err();
-    assert!(e.0.contains("gateways 1 and 2"), "{e}");
+    assert!(e.message.contains("gateways 1 and 2"), "{e}");
 }
 
 #[test]

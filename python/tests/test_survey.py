@@ -14,6 +14,14 @@ STABLE = [c for c in survey.COLUMNS
           if c not in ("planning_s", "verification_s", "wall_s", "path_file")]
 
 
+def _stable(df):
+    """The columns that do not depend on timing or output folders, as plain values."""
+    return [
+        {c: (None if pd.isna(v) else v) for c, v in row.items()}
+        for row in df[STABLE].to_dict("records")
+    ]
+
+
 def test_four_generated_fields_on_two_processes_and_a_failing_one(tmp_path, data):
     fields = survey.generated_fields(4, density=1.0, seed=11)
     bad = tmp_path / "broken.txt"
@@ -30,8 +38,7 @@ def test_four_generated_fields_on_two_processes_and_a_failing_one(tmp_path, data
     peaks = df.attrs["worker_peak_rss_mb"]
     assert len(peaks) == 2 and all(v > 0 for v in peaks.values())
     one = survey.plan_fields(fields, n_workers=1)
-    pd.testing.assert_frame_equal(one[STABLE], ok[STABLE].reset_index(drop=True),
-                                  check_dtype=False)
+    assert _stable(one) == _stable(ok), "the same rows whatever the number of workers"
 
 
 def test_command_line(tmp_path):
