@@ -63,7 +63,8 @@ def plan_fields(
     ``planner``, ``seed``, ``options``, ``ranges``: as ``moons_fps.plan``.
     ``paths``: a folder to write each field's path file to (``FIELD.paths.json``).
     ``client``: a ``distributed.Client``; default a LocalCluster of ``n_workers``
-    processes with one thread each, closed afterwards. The DataFrame's
+    processes with one task each (the cores shared out between their planners' threads),
+    closed afterwards. The DataFrame's
     ``attrs["worker_peak_rss_mb"]`` holds each worker's peak memory.
     """
     import pandas as pd
@@ -92,6 +93,9 @@ def plan_fields(
             processes=True,
             dashboard_address=None,
             silence_logs=logging.WARNING,
+            # The planners and the verifier are parallel (rayon): share the cores out
+            # between the worker processes instead of oversubscribing them.
+            env={"RAYON_NUM_THREADS": str(max(1, (os.cpu_count() or 1) // n_workers))},
         )
         client = Client(cluster)
     try:
