@@ -79,3 +79,18 @@ def test_svg_pictures(small):
     assert "fibre track" in p.svg("paths")
     with pytest.raises(ValueError, match="svg kind"):
         p.svg("3d")
+
+
+def test_planning_releases_the_gil(field_1):
+    """Another Python thread keeps running while a field is planned and verified."""
+    import threading
+
+    done = []
+    t = threading.Thread(target=lambda: done.append(fps.plan(field_1).verify().ok))
+    ticks = 0
+    t.start()
+    while t.is_alive():
+        ticks += 1
+        t.join(timeout=0.001)
+    assert done == [True]
+    assert ticks > 200, f"the main thread ran only {ticks} times while planning"
