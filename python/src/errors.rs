@@ -76,74 +76,45 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     Ok(())
 }
 
-/// An exception of type `E` with `message` and the given attributes.
+/// An exception of type `E` with `message`, its attributes set by `attrs` (an error
+/// setting them is raised instead: it cannot happen for the plain values given here).
 pub fn with_attrs<E: pyo3::PyTypeInfo>(
     py: Python<'_>,
     message: String,
-    attrs: &[(&str, Py<PyAny>)],
+    attrs: impl FnOnce(&Bound<'_, PyAny>) -> PyResult<()>,
 ) -> PyErr {
     let err = PyErr::new::<E, _>(message);
-    let value = err.value(py);
-    for (k, v) in attrs {
-        if let Err(e) = value.setattr(*k, v) {
-            return e;
-        }
+    match attrs(err.value(py).as_any()) {
+        Ok(()) => err,
+        Err(e) => e,
     }
-    err
 }
 
 /// A layout error of the PAF reader, with file, line and keyword.
 pub fn paf(py: Python<'_>, e: &focal_plane::paf::PafError) -> PyErr {
-    let keyword = e.keyword.clone().into_pyobject(py).map(|o| o.unbind());
-    let (file, line) = (
-        e.file
-            .clone()
-            .into_pyobject(py)
-            .map(|o| o.into_any().unbind()),
-        e.line.into_pyobject(py).map(|o| o.into_any().unbind()),
-    );
-    match (file, line, keyword) {
-        (Ok(file), Ok(line), Ok(keyword)) => with_attrs::<LayoutError>(
-            py,
-            e.to_string(),
-            &[("file", file), ("line", line), ("keyword", keyword)],
-        ),
-        _ => LayoutError::new_err(e.to_string()),
-    }
+    with_attrs::<LayoutError>(py, e.to_string(), |v| {
+        v.setattr("file", &e.file)?;
+        v.setattr("line", e.line)?;
+        v.setattr("keyword", e.keyword.as_deref())
+    })
 }
 
 /// A target error of the readers, with file and line.
 pub fn target(py: Python<'_>, e: &focal_plane::targets::TargetError) -> PyErr {
-    let file = e
-        .file
-        .clone()
-        .into_pyobject(py)
-        .map(|o| o.into_any().unbind());
-    let line = e.line.into_pyobject(py).map(|o| o.into_any().unbind());
-    match (file, line) {
-        (Ok(file), Ok(line)) => {
-            with_attrs::<TargetError>(py, e.to_string(), &[("file", file), ("line", line)])
-        }
-        _ => TargetError::new_err(e.to_string()),
-    }
+    with_attrs::<TargetError>(py, e.to_string(), |v| {
+        v.setattr("file", &e.file)?;
+        v.setattr("line", e.line)
+    })
 }
 
 /// The error of a failed observation: a [`DriverError`] with the MOONS code and FPUs when
 /// the driver failed, else an [`ObservationError`].
 pub fn observation(py: Python<'_>, e: &harness::observe::ObserveError) -> PyErr {
     match &e.driver {
-        Some(d) => {
-            let code = d.code().into_pyobject(py).map(|o| o.into_any().unbind());
-            let fpus = d.fpus().into_pyobject(py).map(|o| o.into_any().unbind());
-            match (code, fpus) {
-                (Ok(code), Ok(fpus)) => with_attrs::<DriverError>(
-                    py,
-                    e.message.clone(),
-                    &[("code", code), ("fpus", fpus)],
-                ),
-                _ => DriverError::new_err(e.message.clone()),
-            }
-        }
+        Some(d) => with_attrs::<DriverError>(py, e.message.clone(), |v| {
+            v.setattr("code", d.code())?;
+            v.setattr("fpus", d.fpus())
+        }),
         None => ObservationError::new_err(e.message.clone()),
     }
 }

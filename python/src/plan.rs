@@ -104,15 +104,13 @@ pub fn plan(
             planner,
             seed,
         }),
-        Err(r) => {
-            let segments = 0;
-            Err(Verification {
-                report: r.report,
-                inst,
-                segments,
-            }
-            .rejected(py))
+        // A rejected plan keeps only the verifier's report, not the move.
+        Err(r) => Err(Verification {
+            report: r.report,
+            inst,
+            segments: 0,
         }
+        .rejected(py)),
     }
 }
 

@@ -90,10 +90,7 @@ impl Verification {
     /// A `PlanRejected` carrying this report as its `verification` attribute.
     pub fn rejected(self, py: Python<'_>) -> PyErr {
         let message = self.message();
-        match Py::new(py, self) {
-            Ok(v) => with_attrs::<PlanRejected>(py, message, &[("verification", v.into_any())]),
-            Err(e) => e,
-        }
+        with_attrs::<PlanRejected>(py, message, |e| e.setattr("verification", self))
     }
 }
 
