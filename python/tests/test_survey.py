@@ -56,3 +56,27 @@ def test_command_line(tmp_path):
 def test_fields_named_twice(tmp_path):
     with pytest.raises(ValueError, match="named twice"):
         survey.plan_fields([survey.GeneratedField(seed=1)] * 2)
+
+
+def test_a_folder_is_its_files_in_name_order(tmp_path):
+    from moons_fps.survey.fields import field_specs
+
+    for name in ("b.txt", "a.txt", ".hidden", "c.json"):
+        (tmp_path / name).write_text("x\n")
+    (tmp_path / "sub").mkdir()
+    assert [s["field"] for s in field_specs(tmp_path)] == ["a", "b", "c"]
+    empty = tmp_path / "sub"
+    with pytest.raises(FileNotFoundError, match="no target files"):
+        field_specs(empty)
+    with pytest.raises(TypeError, match="GeneratedField"):
+        field_specs([42])
+
+
+def test_a_client_of_the_caller_is_used_and_left_open():
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        df = survey.plan_fields([survey.GeneratedField(density=1.0, seed=5)], client=client)
+        assert df["verified"].tolist() == [True]
+        assert client.status == "running", "the caller's client stays open"
