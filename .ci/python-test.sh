@@ -23,7 +23,9 @@ rm -rf "$wheels"
 PATH="$PWD/$venv/bin:$PATH" VIRTUAL_ENV="$PWD/$venv" \
     maturin build --manifest-path python/Cargo.toml --profile dev --interpreter "$venv/bin/python" --out "$wheels"
 wheel=$(ls "$wheels"/moons_fps-*.whl)
-"$venv/bin/python" -m pip install -q --force-reinstall "${wheel}[test]"
+# The test extras once; the freshly built wheel over whatever build was installed before.
+"$venv/bin/python" -m pip install -q "${wheel}[test]"
+"$venv/bin/python" -m pip install -q --force-reinstall --no-deps "$wheel"
 built=$(date +%s)
 
 # The installed package, not the source folder: run from the tests' own directory.
