@@ -174,11 +174,27 @@ pub struct Observation {
 
 /// Why an observation stopped.
 #[derive(Debug, Clone)]
-pub struct ObserveError(pub String);
+pub struct ObserveError {
+    /// What went wrong, with the phase and the FPUs.
+    pub message: String,
+    /// The grid driver's error when the controller failed on one, so that callers (the
+    /// Python package) can tell its MOONS result code and FPUs.
+    pub driver: Option<controller::driver::DriverError>,
+}
+
+impl ObserveError {
+    /// An error that is not the driver's.
+    pub fn new(message: impl Into<String>) -> ObserveError {
+        ObserveError {
+            message: message.into(),
+            driver: None,
+        }
+    }
+}
 
 impl std::fmt::Display for ObserveError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
+        f.write_str(&self.message)
     }
 }
 
@@ -191,14 +207,18 @@ fn fail<'a>(
     layout: &'a focal_plane::layout::Layout,
 ) -> impl Fn(controller::control::ControlError) -> ObserveError + 'a {
     move |e| {
-        let ids = match &e {
-            controller::control::ControlError::Driver(d) => {
-                controller::control::layout_ids(layout, &d.fpus())
-            }
-            _ => String::new(),
+        let (ids, driver) = match &e {
+            controller::control::ControlError::Driver(d) => (
+                controller::control::layout_ids(layout, &d.fpus()),
+                Some(d.clone()),
+            ),
+            _ => (String::new(), None),
         };
         let hint = crate::way_out::hint(&e).map_or(String::new(), |h| format!(" — {h}"));
-        ObserveError(format!("{phase}: {e}{ids}{hint}"))
+        ObserveError {
+            message: format!("{phase}: {e}{ids}{hint}"),
+            driver,
+        }
     }
 }
 
@@ -210,7 +230,7 @@ pub fn nothing_to_move(inst: &Instrument, set: &TargetSet) -> Result<(), Observe
         return Ok(());
     }
     let count = |w: Why| problem.rejected.iter().filter(|r| **r == Some(w)).count();
-    Err(ObserveError(format!(
+    Err(ObserveError::new(format!(
         "nothing to observe: none of the {} targets can be reached ({} out of reach, {} in conflict); no FPU was moved",
         set.targets.len(),
         count(Why::OutOfReach),
@@ -261,7 +281,7 @@ pub async fn observe(
                     ..GridConfig::default()
                 },
             )
-            .map_err(|e| ObserveError(e.to_string()))?;
+            .map_err(|e| ObserveError::new(e.to_string()))?;
             for (t, f) in &options.faults {
                 grid.schedule_fault(*t, f.clone());
             }
@@ -271,7 +291,7 @@ pub async fn observe(
             grid.capture = options
                 .capture
                 .open(grid.buses.len(), options.capture_epoch_ns)
-                .map_err(ObserveError)?;
+                .map_err(ObserveError::new)?;
             let grid = Arc::new(Mutex::new(grid));
             if let Some(w) = &options.web {
                 w.attach(&grid, &format!("observation: {}", inst.layout.source));
@@ -279,18 +299,18 @@ pub async fn observe(
             let pace = options.web.as_ref().and_then(|w| w.pace());
             let (driver, stop) = crate::link::connect_paced(&grid, pace)
                 .await
-                .map_err(|e| ObserveError(e.to_string()))?;
+                .map_err(|e| ObserveError::new(e.to_string()))?;
             (driver, Some(Simulated { grid, _stop: stop }))
         }
         Gateways::Tcp(_) if options.web.is_some() => {
-            return Err(ObserveError(
-                "--web shows the in-process simulator; on external gateways run the view on the simulator's side (`fps sim --web ADDR`)".into(),
+            return Err(ObserveError::new(
+                "--web shows the in-process simulator; on external gateways run the view on the simulator's side (`fps sim --web ADDR`)",
             ));
         }
         Gateways::Tcp(addresses) => {
             let (driver, t) = crate::tap::connect_tcp(addresses, config, &options.capture)
                 .await
-                .map_err(ObserveError)?;
+                .map_err(ObserveError::new)?;
             tap = t;
             (driver, None)
         }
@@ -307,13 +327,13 @@ pub async fn observe(
     let dir = match &options.db {
         Some(d) => d.clone(),
         None => {
-            let t = tempfile::tempdir().map_err(|e| ObserveError(format!("database: {e}")))?;
+            let t = tempfile::tempdir().map_err(|e| ObserveError::new(format!("database: {e}")))?;
             let p = t.path().to_path_buf();
             _temporary = t;
             p
         }
     };
-    let mut db = StatusDb::open(&dir).map_err(|e| ObserveError(e.to_string()))?;
+    let mut db = StatusDb::open(&dir).map_err(|e| ObserveError::new(e.to_string()))?;
     db.keep_health(options.health_keep);
     if options.progress {
         crate::progress::show(driver.progress());
@@ -328,7 +348,7 @@ pub async fn observe(
         c.set_watch(w.controller_watch());
     }
     if !start.silent.is_empty() {
-        return Err(ObserveError(format!(
+        return Err(ObserveError::new(format!(
             "start: {} FPUs do not answer (first FPU {})",
             start.silent.len(),
             crate::ids::layout_id(&inst.layout, start.silent[0])
@@ -340,7 +360,7 @@ pub async fn observe(
     }
     if !c.status().known {
         let seen = metrology(&sim).ok_or_else(|| {
-            ObserveError(format!(
+            ObserveError::new(format!(
                 "start: {} FPUs new to the database and {} whose counts contradict it, and no metrology camera on external gateways: {}",
                 start.new.len(),
                 start.mismatched.len(),
@@ -371,7 +391,7 @@ pub async fn observe(
     let plan = c
         .instrument
         .plan(&problem, options.planner, options.seed)
-        .map_err(|e| ObserveError(format!("planning: {e}")))?;
+        .map_err(|e| ObserveError::new(format!("planning: {e}")))?;
     spinner.finish_and_clear();
     let moved = c
         .move_to(&plan.mv, "observation")
@@ -387,7 +407,7 @@ pub async fn observe(
         .map(|(s, d)| [s[0] + d[0], s[1] + d[1]])
         .collect();
     if let Some(f) = (0..n).find(|&f| c.positions()[f] != planned[f]) {
-        return Err(ObserveError(format!(
+        return Err(ObserveError::new(format!(
             "FPU {} is at {}; the plan ends at {}",
             inst.layout.units[f].id,
             crate::words::steps(c.positions()[f]),
@@ -422,7 +442,7 @@ pub async fn observe(
             .await
             .map_err(fail("metrology check", &inst.layout))?;
         if !check.corrected.is_empty() {
-            return Err(ObserveError(format!(
+            return Err(ObserveError::new(format!(
                 "metrology: {} FPUs are not where their counts say (first FPU {}, off by {} alpha and {} beta steps)",
                 check.corrected.len(),
                 crate::ids::layout_id(&inst.layout, check.corrected[0].0),
@@ -443,11 +463,11 @@ pub async fn observe(
         let sink = s.grid.lock().expect("grid lock").capture.take();
         if let Some(mut sink) = sink {
             sink.finish().map_err(|e| {
-                ObserveError(format!("capture {}: {e}", options.capture.describe()))
+                ObserveError::new(format!("capture {}: {e}", options.capture.describe()))
             })?;
         }
     }
-    tap.finish().map_err(ObserveError)?;
+    tap.finish().map_err(ObserveError::new)?;
 
     let count = |w: Why| problem.rejected.iter().filter(|r| **r == Some(w)).count();
     let obs = Observation {
