@@ -16,6 +16,7 @@ pub mod pathclaims;
 pub mod place;
 pub mod progress;
 pub mod record;
+pub mod replay;
 pub mod report;
 pub mod scenario;
 pub mod scenario_check;

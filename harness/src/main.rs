@@ -901,7 +901,7 @@ fn run(cli: Cli) -> Result<(), String> {
                 .map_err(|e| format!("{}: {e}", recording.display()))?;
             let rec: harness::record::RunRecording = serde_json::from_str(&text)
                 .map_err(|e| format!("{}: not a recording: {e}", recording.display()))?;
-            match harness::record::replay(&rec)
+            match harness::replay::replay(&rec)
                 .map_err(|e| format!("{}: {e}", recording.display()))?
             {
                 Ok(n) => {

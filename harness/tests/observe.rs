@@ -241,7 +241,7 @@ fn an_observation_is_recorded_and_replays_identically() {
     let (obs, _, _) = run(inst, &set, &options);
     let rec = obs.recording.expect("recorded");
     assert!(rec.frames.len() > 1000);
-    assert_eq!(harness::record::replay(&rec).unwrap(), Ok(rec.frames.len()));
+    assert_eq!(harness::replay::replay(&rec).unwrap(), Ok(rec.frames.len()));
     let mut other_seed = rec.clone();
     other_seed.source = harness::record::Source::Observe {
         layout: None,
@@ -249,5 +249,5 @@ fn an_observation_is_recorded_and_replays_identically() {
         seed: 2,
     };
     // A different seed is a different simulator: the replay finds where it departs.
-    assert!(harness::record::replay(&other_seed).unwrap().is_err());
+    assert!(harness::replay::replay(&other_seed).unwrap().is_err());
 }

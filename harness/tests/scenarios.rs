@@ -7,7 +7,8 @@ mod common;
 
 use common::fps;
 use harness::observe::virtual_runtime;
-use harness::record::{self, RunRecording};
+use harness::record::RunRecording;
+use harness::replay::replay;
 use harness::scenario;
 
 fn library() -> PathBuf {
@@ -72,13 +73,13 @@ fn a_recording_replays_identically_and_a_tampered_one_diverges_where_it_was_chan
     assert!(o.passed());
     let rec = rec.unwrap();
     assert!(rec.frames.len() > 500);
-    assert_eq!(record::replay(&rec).unwrap(), Ok(rec.frames.len()));
+    assert_eq!(replay(&rec).unwrap(), Ok(rec.frames.len()));
 
     // One recorded frame changed: the replay reports exactly that frame.
     let mut tampered = rec.clone();
     let k = tampered.frames.len() / 2;
     tampered.frames[k].3[0] ^= 0x40;
-    let d = record::replay(&tampered).unwrap().unwrap_err();
+    let d = replay(&tampered).unwrap().unwrap_err();
     assert_eq!(d.frame, k);
     assert_eq!(d.replayed.as_ref(), rec.frames.get(k));
 
@@ -99,7 +100,7 @@ fn a_recording_replays_identically_and_a_tampered_one_diverges_where_it_was_chan
         .rposition(|&b| b == 0x03)
         .unwrap_or(input.len() - 1);
     input.truncate(at.saturating_sub(4));
-    assert!(record::replay(&tampered).unwrap().is_err());
+    assert!(replay(&tampered).unwrap().is_err());
 
     // Through the command line: a file on disk, identical, then tampered.
     let dir = tempfile::tempdir().unwrap();

@@ -153,7 +153,7 @@ pub fn replay(py: Python<'_>, path: PathBuf) -> PyResult<usize> {
         .map_err(|e| ScenarioError::new_err(format!("{shown}: cannot read: {e}")))?;
     let rec: harness::record::RunRecording = serde_json::from_str(&text)
         .map_err(|e| ScenarioError::new_err(format!("{shown}: not a recording: {e}")))?;
-    let result = detached(py, "replay", move || harness::record::replay(&rec))?;
+    let result = detached(py, "replay", move || harness::replay::replay(&rec))?;
     match result.map_err(|e| ScenarioError::new_err(format!("{shown}: {e}")))? {
         Ok(n) => Ok(n),
         Err(d) => Err(ObservationError::new_err(format!(
