@@ -2,8 +2,8 @@
 
 use fpu_firmware::Ticks;
 
+use crate::config::GridConfig;
 use crate::gateway::Gateway;
-use crate::grid::GridConfig;
 use crate::node::Node;
 use crate::world::World;
 

@@ -9,67 +9,23 @@ use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
 use focal_plane::canmap::{BUSES_PER_GATEWAY, CanAddress};
-use focal_plane::kinematics::ArmAngles;
 use focal_plane::layout::Layout;
 use focal_plane::neighbours::Neighbours;
 use focal_plane::voltage;
 use focal_plane::zones::ZoneSet;
+use fpu_firmware::Ticks;
 use fpu_firmware::wire::{CanFrame, NodeId};
-use fpu_firmware::{FirmwareConfig, Ticks};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+
+pub use crate::config::GridConfig;
 
 use crate::bus::{CanBus, Sender};
 use crate::capture::{Captured, Direction, Fate, FrameSink, GatewayMessage};
 use crate::faults::{Fault, Plant, Scope, Trigger};
-use crate::gateway::{Action, Gateway, GatewayTiming};
-use crate::node::{Node, Physical, SwitchGeometry};
+use crate::gateway::{Action, Gateway};
+use crate::node::{Node, Physical};
 use crate::world::World;
-
-/// How the grid is built.
-#[derive(Debug, Clone)]
-pub struct GridConfig {
-    /// Seed of every random draw.
-    pub seed: u64,
-    /// World tick: busy firmware is polled and contacts looked at this often.
-    pub world_tick: Ticks,
-    /// Gateway timing.
-    pub timing: GatewayTiming,
-    /// Switch positions.
-    pub switches: SwitchGeometry,
-    /// Firmware build parameters of every FPU.
-    pub firmware: FirmwareConfig,
-    /// Physical arm angles at power-on.
-    pub start: ArmAngles,
-    /// Trigger line to gateway g broken (index 0 unused: the master fires its own buses).
-    pub broken_line: [bool; 3],
-    /// Extra trigger-line delay to each gateway (ticks).
-    pub extra_line_delay: [Ticks; 3],
-    /// Gateways that listen, however few FPUs there are (default 3, as on the instrument):
-    /// the real grid driver connects to all of them and configures SYNC on each, so a
-    /// small grid still serves three, the ones beyond its FPUs with empty buses. Raised to
-    /// what the FPUs need if lower.
-    pub gateways: usize,
-}
-
-impl Default for GridConfig {
-    fn default() -> Self {
-        GridConfig {
-            seed: 1,
-            world_tick: 10_000,
-            timing: GatewayTiming::default(),
-            switches: SwitchGeometry::default(),
-            firmware: FirmwareConfig::default(),
-            start: ArmAngles {
-                alpha: -180.0,
-                beta: 0.0,
-            },
-            broken_line: [false; 3],
-            extra_line_delay: [0; 3],
-            gateways: focal_plane::canmap::MAX_GATEWAYS,
-        }
-    }
-}
 
 #[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
 enum Event {

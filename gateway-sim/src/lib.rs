@@ -23,6 +23,7 @@ pub mod bus;
 pub mod camera;
 pub mod capture;
 pub mod cli;
+pub mod config;
 pub mod faults;
 pub mod gateway;
 pub mod grid;
