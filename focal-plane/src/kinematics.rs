@@ -43,6 +43,14 @@ pub fn beta_deg(steps: i32) -> f64 {
     steps as f64 / BETA_STEPS_PER_DEGREE + BETA_DATUM_DEG
 }
 
+/// Conventional angles of step counts (alpha, beta).
+pub fn angles_of_steps(steps: [i32; 2]) -> ArmAngles {
+    ArmAngles {
+        alpha: alpha_deg(steps[0]),
+        beta: beta_deg(steps[1]),
+    }
+}
+
 /// A turn of both arms (degrees) in motor steps, e.g. for a calibration move.
 pub fn turn_steps(alpha_deg: f64, beta_deg: f64) -> [i32; 2] {
     [

@@ -29,6 +29,7 @@ pub mod layout;
 pub mod metrology;
 pub mod neighbours;
 pub mod paf;
+pub mod params;
 pub mod sizes;
 pub mod svg;
 pub mod targets;

@@ -13,8 +13,8 @@
 //! | `SAFETY` | 0 ≤ s ≤ `LENGTH2` / 4 | a padding, not a part: a quarter of the beta arm already covers a neighbour's fibre |
 //! | `LOW1`, `HIGH1`, `LOW2`, `HIGH2` | −360 ≤ limit ≤ 360 | more than a turn either way is not an arm's travel |
 
-use crate::layout::PositionerParams;
 use crate::paf::{Paf, PafError};
+use crate::params::PositionerParams;
 
 /// Longest arm accepted (mm).
 pub const MAX_ARM_MM: f64 = 100.0;

@@ -795,7 +795,7 @@ fn run(cli: Cli) -> Result<(), String> {
             }
             let mut failed = 0;
             for file in &files {
-                let (s, text) = scenario::load(file)?;
+                let (s, text) = harness::scenario_check::load(file)?;
                 let base = file.parent().unwrap_or(std::path::Path::new("."));
                 let stem = file
                     .file_stem()

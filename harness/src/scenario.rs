@@ -274,16 +274,6 @@ impl Outcome {
     }
 }
 
-/// Reads a scenario file and checks it against its grid
-/// ([`crate::scenario_check::check`]); errors name the file and the key.
-pub fn load(path: &Path) -> Result<(Scenario, String), String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let s = parse(&text).map_err(|e| format!("{}: {e}", path.display()))?;
-    let base = path.parent().unwrap_or(Path::new("."));
-    crate::scenario_check::check(&s, base).map_err(|e| format!("{}: {e}", path.display()))?;
-    Ok((s, text))
-}
-
 /// Parses and checks a scenario.
 pub fn parse(text: &str) -> Result<Scenario, String> {
     let s: Scenario = toml::from_str(text).map_err(|e| e.to_string())?;

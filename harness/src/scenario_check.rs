@@ -157,3 +157,13 @@ fn bus_of(f: &Fault) -> Option<usize> {
         _ => None,
     }
 }
+
+/// Reads a scenario file and checks it against its grid ([`check`]); errors name the
+/// file and the key.
+pub fn load(path: &Path) -> Result<(Scenario, String), String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let s = crate::scenario::parse(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let base = path.parent().unwrap_or(Path::new("."));
+    check(&s, base).map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok((s, text))
+}

@@ -26,7 +26,7 @@ fn files() -> Vec<PathBuf> {
 }
 
 fn run(path: &Path, record: bool) -> (scenario::Outcome, Option<RunRecording>) {
-    let (s, text) = scenario::load(path).unwrap();
+    let (s, text) = harness::scenario_check::load(path).unwrap();
     virtual_runtime()
         .unwrap()
         .block_on(scenario::run(&s, &text, &library(), record))

@@ -12,7 +12,6 @@ use crate::arrays::{pairs, shaped, vec1};
 use crate::errors::{LayoutError, PathFileError};
 use crate::guard::detached;
 use crate::layout::{Layout, ranges_of};
-use crate::plan::outcome_word;
 use crate::verification::Verification;
 
 /// A path file: every FPU's start, target, outcome and waveform.
@@ -93,11 +92,7 @@ impl PathFile {
     /// Outcome of each FPU.
     #[getter]
     fn outcomes(&self) -> Vec<&'static str> {
-        self.file
-            .fpus
-            .iter()
-            .map(|f| outcome_word(f.outcome))
-            .collect()
+        self.file.fpus.iter().map(|f| f.outcome.word()).collect()
     }
 
     /// Why each FPU does not end on its target (None when it does).

@@ -37,28 +37,11 @@ pub struct Plan {
     seed: u64,
 }
 
-/// The path file's word for an outcome.
-pub fn outcome_word(o: Outcome) -> &'static str {
-    match o {
-        Outcome::Reached => "reached",
-        Outcome::Stopped => "stopped",
-        Outcome::NotAssigned => "not_assigned",
-        Outcome::Unreachable => "unreachable",
-        Outcome::Fixed => "fixed",
-    }
-}
-
 /// The colour of every outcome in the `fps` pictures, for `moons_fps.plot`.
 pub fn outcome_colours(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     let d = PyDict::new(py);
-    for o in [
-        Outcome::Reached,
-        Outcome::Stopped,
-        Outcome::NotAssigned,
-        Outcome::Unreachable,
-        Outcome::Fixed,
-    ] {
-        d.set_item(outcome_word(o), harness::report::colour(o))?;
+    for o in Outcome::ALL {
+        d.set_item(o.word(), harness::report::colour(o))?;
     }
     Ok(d)
 }
@@ -211,11 +194,7 @@ impl Plan {
     /// Outcome of each FPU: "reached", "stopped", "not_assigned", "unreachable", "fixed".
     #[getter]
     fn outcomes(&self) -> Vec<&'static str> {
-        self.plan
-            .results
-            .iter()
-            .map(|r| outcome_word(r.outcome))
-            .collect()
+        self.plan.results.iter().map(|r| r.outcome.word()).collect()
     }
 
     /// Why each FPU does not end on a target, in words (None when it does).

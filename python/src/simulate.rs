@@ -119,7 +119,7 @@ pub fn run_scenario<'py>(
     path: PathBuf,
     record: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let (s, text) = harness::scenario::load(&path).map_err(ScenarioError::new_err)?;
+    let (s, text) = harness::scenario_check::load(&path).map_err(ScenarioError::new_err)?;
     let base = path
         .parent()
         .map_or_else(|| PathBuf::from("."), PathBuf::from);

@@ -4,10 +4,47 @@
 //! not do.
 
 use focal_plane::geometry::Point;
+use focal_plane::kinematics::angles_of_steps as angles_of;
 use focal_plane::kinematics::{Arms, Parity};
+use serde::{Deserialize, Serialize};
 
-use super::pathfile::Outcome;
-use super::verify::angles_of;
+/// What became of an FPU in a plan.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    /// On its target at the end.
+    Reached,
+    /// Stopped short (deadlock, conflict).
+    Stopped,
+    /// No target: stays or parks.
+    NotAssigned,
+    /// Its target cannot be reached.
+    Unreachable,
+    /// Locked or broken: does not move.
+    Fixed,
+}
+
+impl Outcome {
+    /// Every outcome, in the order above.
+    pub const ALL: [Outcome; 5] = [
+        Outcome::Reached,
+        Outcome::Stopped,
+        Outcome::NotAssigned,
+        Outcome::Unreachable,
+        Outcome::Fixed,
+    ];
+
+    /// The word a path file writes for it.
+    pub fn word(self) -> &'static str {
+        match self {
+            Outcome::Reached => "reached",
+            Outcome::Stopped => "stopped",
+            Outcome::NotAssigned => "not_assigned",
+            Outcome::Unreachable => "unreachable",
+            Outcome::Fixed => "fixed",
+        }
+    }
+}
 
 /// What a path claims for one FPU.
 #[derive(Debug, Clone, Copy, PartialEq)]

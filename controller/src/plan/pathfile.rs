@@ -30,21 +30,7 @@ pub const FORMAT: &str = "moons-fps-paths";
 /// The format's version.
 pub const VERSION: u32 = 1;
 
-/// What became of an FPU in a plan.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Outcome {
-    /// On its target at the end.
-    Reached,
-    /// Stopped short (deadlock, conflict).
-    Stopped,
-    /// No target: stays or parks.
-    NotAssigned,
-    /// Its target cannot be reached.
-    Unreachable,
-    /// Locked or broken: does not move.
-    Fixed,
-}
+pub use super::outcomes::Outcome;
 
 /// A fibre target.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -196,5 +182,20 @@ impl PathFile {
             )));
         }
         Ok(p)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Outcome;
+
+    /// The word of every outcome is the one the JSON format writes for it.
+    #[test]
+    fn outcome_words_are_the_files() {
+        for o in Outcome::ALL {
+            let json = serde_json::to_string(&o).unwrap();
+            assert_eq!(json, format!("\"{}\"", o.word()));
+            assert_eq!(serde_json::from_str::<Outcome>(&json).unwrap(), o);
+        }
     }
 }

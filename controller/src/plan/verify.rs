@@ -74,12 +74,7 @@ pub struct Verifier {
 }
 
 /// Conventional angles of step counts.
-pub fn angles_of(steps: [i32; 2]) -> ArmAngles {
-    ArmAngles {
-        alpha: kinematics::alpha_deg(steps[0]),
-        beta: kinematics::beta_deg(steps[1]),
-    }
-}
+pub use focal_plane::kinematics::angles_of_steps as angles_of;
 
 impl Verifier {
     /// For a layout whose units have `arms` (their travel limits are the ranges a move
