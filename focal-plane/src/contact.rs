@@ -1,10 +1,14 @@
-//! Contact between two FPUs: the exact test (parry2d), the fast clearance for planners,
-//! and a swept test over an angle interval.
+//! Contact between two FPUs: the exact test (parry2d), the fast capsule clearance, the
+//! planners' exact distance from the zones' own vertices, and a swept test over an angle
+//! interval.
 //!
-//! The exact test is the independent judge used by the simulated world and by path
-//! verification. The fast clearance replaces every zone by a containing capsule, so it is
-//! a lower bound of the exact distance: it never reports clearance where the exact test
-//! reports contact, and it underestimates by at most the two zones' `slack`.
+//! The exact test and the capsule clearance are the independent judges' (the simulated
+//! world, path verification, the conflict check). The capsule clearance replaces every
+//! zone by a containing capsule, so it is a lower bound of the exact distance: it never
+//! reports clearance where the exact test reports contact, and it underestimates by at
+//! most the two zones' `slack`. The planners measure with [`vertex_distance_above`] (GJK,
+//! `crate::convex`), an implementation of their own, so that a fault in either is caught by
+//! the other.
 
 use parry2d_f64::query;
 
