@@ -6,10 +6,10 @@
 //
 // usage: node view-test.mjs FPS_BINARY SCENARIO OUT_DIR [SPEED]
 import { spawn } from "node:child_process";
-import { mkdirSync, mkdtempSync, rmSync } from "node:fs";
-import { tmpdir } from "node:os";
+import { mkdirSync } from "node:fs";
 import { join } from "node:path";
-import { chromium } from "playwright-core";
+
+import { openChromium } from "./chromium.mjs";
 
 const [fps, scenario, out, speed = "2"] = process.argv.slice(2);
 if (!fps || !scenario || !out) {
@@ -42,15 +42,7 @@ const url = await new Promise((resolve, reject) => {
 });
 console.log(`view at ${url}`);
 
-const profile = mkdtempSync(join(tmpdir(), "fps-chromium-"));
-// A fresh profile each run (playwright passes it as --user-data-dir).
-const browser = await chromium.launchPersistentContext(profile, {
-  executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
-  args: ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync"],
-  headless: true,
-  viewport: { width: 1400, height: 860 },
-});
+const { browser, close } = await openChromium({ width: 1400, height: 860 });
 try {
   const page = await browser.newPage();
   page.on("pageerror", (e) => fail(`page error: ${e.message}`));
@@ -103,8 +95,7 @@ try {
   console.log(`frames received per second while > half the FPUs moved: min ${rates[0]}, median ${median}, max ${rates[rates.length - 1]} (${rates.length} s sampled); ${v.frames} frames in all`);
   if (median < 10) fail(`median ${median} frames/s during the move, need >= 10`);
 } finally {
-  await browser.close();
-  rmSync(profile, { recursive: true, force: true });
+  await close();
 }
 const code = await exited;
 process.stdout.write(stdout);

@@ -5,23 +5,16 @@
 // README; the CI check is view-test.mjs.
 //
 // usage: node watch.mjs URL SCREENSHOT.png SHOT_AT_S
-import { mkdtempSync, rmSync } from "node:fs";
-import { tmpdir } from "node:os";
-import { join } from "node:path";
-import { chromium } from "playwright-core";
+import { openChromium } from "./chromium.mjs";
 
 const [url, shot, at] = process.argv.slice(2);
 if (!url || !shot || !at) {
   console.error("usage: node watch.mjs URL SCREENSHOT.png SHOT_AT_S");
   process.exit(2);
 }
-const profile = mkdtempSync(join(tmpdir(), "fps-chromium-"));
-const browser = await chromium.launchPersistentContext(profile, {
-  executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
-  args: ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync"],
-  headless: true,
-  viewport: { width: Number(process.env.WIDTH || 1400), height: Number(process.env.HEIGHT || 860) },
+const { browser, close } = await openChromium({
+  width: Number(process.env.WIDTH || 1400),
+  height: Number(process.env.HEIGHT || 860),
 });
 try {
   const page = await browser.newPage();
@@ -51,6 +44,5 @@ try {
     }
   }
 } finally {
-  await browser.close();
-  rmSync(profile, { recursive: true, force: true });
+  await close();
 }
