@@ -12,6 +12,7 @@
 use std::fs::File;
 use std::path::Path;
 
+use focal_plane::kinematics;
 use heed::types::{Bytes, SerdeJson, Str};
 use heed::{CommitOrAbort, Database, Env, EnvOpenOptions};
 use serde::{Deserialize, Serialize};
@@ -92,6 +93,10 @@ pub struct FpuRecord {
     /// after a datum, set when metrology restores an FPU whose counters were reset.
     #[serde(default)]
     pub offset: [i32; 2],
+    /// How far (steps, per arm) the true position may lie from counts + offset: zero
+    /// after a datum, the metrology's uncertainty once a measurement placed the FPU.
+    #[serde(default)]
+    pub spread: [i32; 2],
     /// The firmware was referenced (datumed) when this record was written: if it is not
     /// any more, its counters restarted (a power cycle) and only a point record still
     /// holding them can be trusted.
@@ -105,6 +110,27 @@ pub struct FpuRecord {
 }
 
 impl FpuRecord {
+    /// At rest at `pos` (steps from the datum), known to ± `spread` steps.
+    pub fn rest_at(&mut self, pos: [i32; 2], spread: [i32; 2]) {
+        let around = |deg: fn(i32) -> f64, p: i32, s: i32| {
+            Interval::at(deg(p - s)).union(Interval::at(deg(p + s)))
+        };
+        self.alpha = around(kinematics::alpha_deg, pos[0], spread[0]);
+        self.beta = around(kinematics::beta_deg, pos[1], spread[1]);
+        self.spread = spread;
+    }
+
+    /// Whether the record says the FPU is at rest (its intervals no wider than its
+    /// spread), not somewhere along a path.
+    pub fn at_rest(&self) -> bool {
+        let width = |i: &Interval| i.hi - i.lo;
+        let slack = 1e-9;
+        width(&self.alpha)
+            <= 2.0 * self.spread[0] as f64 / kinematics::ALPHA_STEPS_PER_DEGREE + slack
+            && width(&self.beta)
+                <= 2.0 * self.spread[1] as f64 / kinematics::BETA_STEPS_PER_DEGREE + slack
+    }
+
     /// Counts the recorded waveform as executed once: one move, its steps.
     pub fn count_move(&mut self) {
         self.counters.moves += 1;
@@ -128,6 +154,7 @@ impl FpuRecord {
             retries: [[0; 2]; 2],
             counters: Counters::default(),
             offset: [0, 0],
+            spread: [0, 0],
             referenced: false,
             driver: None,
         }

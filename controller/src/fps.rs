@@ -39,6 +39,9 @@ pub struct FpuKnowledge {
     /// Counts to add to the firmware's counters for the true position (non-zero after
     /// metrology restored an FPU whose counters were reset; zero after a datum).
     pub offset: [i32; 2],
+    /// How far (steps) the true position may lie from counts + offset: zero after a
+    /// datum, the metrology's uncertainty after it placed the FPU.
+    pub spread: [i32; 2],
 }
 
 /// Conventional angles of a mirror's counts, corrected by the known offset.

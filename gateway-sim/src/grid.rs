@@ -100,6 +100,9 @@ pub struct Grid {
     pub frame_log: Option<Vec<(Ticks, usize, CanFrame)>>,
     /// Every input, for recording: client bytes and applied faults with their times.
     pub input_log: Vec<Input>,
+    /// Every waveform motion an FPU started, as it executes it (for auditing that only
+    /// verified motions ran; `None`: not kept).
+    pub motion_log: Option<Vec<MotionStart>>,
     scheduled: Vec<Fault>,
     on_reply: Vec<(u8, Ticks, Fault)>,
     frame_loss: Vec<(f64, f64)>,
@@ -118,6 +121,19 @@ pub struct Grid {
     /// Per gateway, decoders of the client stream both ways for a capture that wants the
     /// TCP messages (the gateways' own decoders stay untouched).
     capture_decoders: Vec<[fpu_firmware::ethercan::Decoder; 2]>,
+}
+
+/// A waveform motion as an FPU started executing it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MotionStart {
+    /// When.
+    pub at: Ticks,
+    /// Driver FPU id.
+    pub fpu: usize,
+    /// The firmware's step counts at the start.
+    pub counts: [i32; 2],
+    /// The segments in the order they execute (a reversed waveform negated and backwards).
+    pub segments: Vec<[i32; 2]>,
 }
 
 /// An input to the grid from outside, as recorded: everything a replay needs besides the
@@ -278,6 +294,7 @@ impl Grid {
             order: 0,
             next_tick: 0,
             frame_log: None,
+            motion_log: None,
             input_log: Vec::new(),
             scheduled: Vec::new(),
             on_reply: Vec::new(),
@@ -515,7 +532,21 @@ impl Grid {
     fn poll_node(&mut self, i: usize, outgoing: &mut Vec<CanFrame>) {
         outgoing.clear();
         let node = &mut self.nodes[i];
+        let was_moving = node.moving();
         node.poll(self.now, &self.config.switches, outgoing);
+        if !was_moving && node.moving() {
+            if let (Some(log), Some(fw)) = (self.motion_log.as_mut(), node.firmware.as_ref()) {
+                let table = fw.waveform();
+                log.push(MotionStart {
+                    at: self.now,
+                    fpu: i,
+                    counts: fw.counts(),
+                    segments: (0..table.len())
+                        .map(|k| table.executed_segment(k))
+                        .collect(),
+                });
+            }
+        }
         let bus = node.gateway * BUSES_PER_GATEWAY + node.bus;
         for f in outgoing.drain(..) {
             self.buses[bus].enqueue(self.now, f, Sender::Node(i));

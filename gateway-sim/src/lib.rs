@@ -36,5 +36,5 @@ pub mod world;
 
 pub use backend::Backend;
 pub use faults::{Fault, Scope, ScriptError, Trigger, parse_script};
-pub use grid::{Grid, GridConfig, Input, Recording};
+pub use grid::{Grid, GridConfig, Input, MotionStart, Recording};
 pub use script_check::{ScriptGrid, parse_script_for};

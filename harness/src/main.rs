@@ -805,7 +805,7 @@ fn run(cli: Cli) -> Result<(), String> {
                 } else {
                     capture.clone()
                 };
-                let (o, rec) = match runtime.block_on(scenario::run_with(
+                let (o, rec) = match runtime.block_on(harness::scenario_run::run_with(
                     &s,
                     &text,
                     base,

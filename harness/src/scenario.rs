@@ -49,23 +49,17 @@
 //! forced ones of a `contact` fault included.
 
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
-use std::time::Duration;
 
-use controller::control::{ControlError, Controller, StartReport};
-use controller::db::{StatusDb, TOLERANCE_DEG};
-use controller::driver::{DriverError, GridDriver};
-use controller::plan::recovery::Strategy;
-use focal_plane::kinematics;
-use gateway_sim::capture::CaptureArgs;
-use gateway_sim::{Fault, Grid, GridConfig, Trigger};
+use controller::control::{ControlError, StartReport};
+use controller::driver::DriverError;
+use gateway_sim::{Fault, Trigger};
 use serde::{Deserialize, Serialize};
 
-use crate::record::{RunRecording, Source};
+use crate::invariants::Violation;
 use crate::setup::{Instrument, Planner};
 
 /// A scenario file.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
     /// Name.
@@ -87,13 +81,49 @@ pub struct Scenario {
     #[serde(default)]
     pub after_move: Vec<String>,
     /// A controller crash mid-move.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub crash: Option<Crash>,
+    /// Operations after the move and its way home, in order (judged by the invariants).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub then: Vec<Step>,
     /// What must happen.
     pub expect: Expect,
 }
 
+/// One operation after the move: `op` is one of [`STEP_OPS`]; `observe` takes a
+/// generated field (`density`, `seed`, `planner`), `calibrate` the turn (`alpha_deg`,
+/// `beta_deg`); `crash_after_ms` kills the controller that long into it (it restarts on
+/// the same database, as after a crash of the move).
+#[derive(Debug, Clone, Default, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Step {
+    /// What to do.
+    pub op: String,
+    /// `observe`: targets per arcmin².
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub density: Option<f64>,
+    /// `observe`: field and planner seed (default 1).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+    /// `observe`: planner (default scrooge).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub planner: Option<String>,
+    /// `calibrate`: alpha turn (degrees).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub alpha_deg: Option<f64>,
+    /// `calibrate`: beta turn (degrees).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub beta_deg: Option<f64>,
+    /// The controller dies this long (driver ms) into the operation.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub crash_after_ms: Option<u64>,
+}
+
+/// The operations a [`Step`] may name.
+pub const STEP_OPS: [&str; 5] = ["observe", "reverse", "calibrate", "recover", "datum"];
+
 /// The grid of a scenario.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct GridSpec {
     /// Only the N FPUs nearest the centre.
@@ -110,7 +140,7 @@ fn one() -> u64 {
 }
 
 /// The move of a scenario.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct MotionSpec {
     /// A planned observation of a generated field.
@@ -120,7 +150,7 @@ pub struct MotionSpec {
 }
 
 /// A generated field and its planner.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct TargetsSpec {
     /// Targets per arcmin².
@@ -138,7 +168,7 @@ fn scrooge() -> String {
 }
 
 /// A calibration move.
-#[derive(Debug, Clone, Copy, Deserialize)]
+#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct CalibrateSpec {
     /// Alpha turn (degrees).
@@ -148,7 +178,7 @@ pub struct CalibrateSpec {
 }
 
 /// A controller crash.
-#[derive(Debug, Clone, Copy, Deserialize)]
+#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Crash {
     /// Driver milliseconds after the move started.
@@ -156,7 +186,7 @@ pub struct Crash {
 }
 
 /// FPU ids: a number or a range "a-b".
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(untagged)]
 pub enum Ids {
     /// One FPU.
@@ -188,7 +218,7 @@ pub(crate) fn expand(ids: &[Ids]) -> Result<Vec<usize>, String> {
 }
 
 /// What must happen.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Expect {
     /// The move's result class.
@@ -258,6 +288,10 @@ pub struct Outcome {
     pub database_mismatches: Vec<usize>,
     /// The controller's journal.
     pub journal: Vec<String>,
+    /// Invariants broken (see [`crate::invariants`]); each is a failure too.
+    pub violations: Vec<Violation>,
+    /// The operations after the move: what each was and its result class.
+    pub steps: Vec<(String, String)>,
     /// Expectations not met (empty: passed).
     pub failures: Vec<String>,
     /// Virtual seconds the scenario took.
@@ -308,6 +342,26 @@ pub(crate) fn after_move(s: &Scenario) -> Result<Vec<Fault>, String> {
         .collect())
 }
 
+pub fn layout_of(s: &Scenario, base: &Path) -> Result<focal_plane::layout::Layout, String> {
+    let layout = match &s.grid.layout {
+        Some(p) => {
+            let p = base.join(p);
+            // (A layout error starts with the file and line already.)
+            focal_plane::layout::Layout::read(&p).map_err(|e| e.to_string())?
+        }
+        None => focal_plane::grid::moons_like(),
+    };
+    Ok(match s.grid.fpus {
+        Some(n) => layout.patch(n).map_err(|e| format!("[grid] fpus = {e}"))?,
+        None => layout,
+    })
+}
+
+/// The instrument of a scenario (for its pictures).
+pub fn instrument(s: &Scenario, base: &Path) -> Result<Instrument, String> {
+    Instrument::of(layout_of(s, base)?)
+}
+
 /// The class name of a controller error, as scenarios name it.
 pub fn class(e: &ControlError) -> String {
     match e {
@@ -329,286 +383,14 @@ pub fn class(e: &ControlError) -> String {
     }
 }
 
-/// The simulated grid of a scenario run.
-struct Rig<'a> {
-    grid: Arc<Mutex<Grid>>,
-    stops: Vec<tokio::sync::oneshot::Sender<()>>,
-    web: Option<&'a crate::web::Web>,
-}
-
-impl Rig<'_> {
-    async fn connect(&mut self) -> Result<GridDriver, String> {
-        let pace = self.web.and_then(|w| w.pace());
-        let (driver, stop) = crate::link::connect_paced(&self.grid, pace)
-            .await
-            .map_err(|e| e.to_string())?;
-        self.stops.push(stop);
-        Ok(driver)
-    }
-
-    /// A controller started on this rig is watched by the live view, if there is one.
-    fn watch(&self, c: &mut Controller) {
-        if let Some(w) = self.web {
-            c.set_watch(w.controller_watch());
-        }
-    }
-}
-
-pub(crate) fn layout_of(s: &Scenario, base: &Path) -> Result<focal_plane::layout::Layout, String> {
-    let layout = match &s.grid.layout {
-        Some(p) => {
-            let p = base.join(p);
-            // (A layout error starts with the file and line already.)
-            focal_plane::layout::Layout::read(&p).map_err(|e| e.to_string())?
-        }
-        None => focal_plane::grid::moons_like(),
-    };
-    Ok(match s.grid.fpus {
-        Some(n) => layout.patch(n).map_err(|e| format!("[grid] fpus = {e}"))?,
-        None => layout,
-    })
-}
-
-/// A scenario's move: a verified plan, or the calibration move (the controller builds
-/// it and admits it as CAN CALIBRATE).
-enum Motion {
-    Planned(controller::plan::Move),
-    Calibrate([i32; 2]),
-}
-
-impl Motion {
-    async fn run(
-        &self,
-        c: &mut Controller,
-    ) -> Result<controller::control::MoveReport, ControlError> {
-        match self {
-            Motion::Planned(mv) => c.move_to(mv, "scenario move").await,
-            Motion::Calibrate(delta) => c.calibrate(*delta).await,
-        }
-    }
-}
-
-/// The instrument of a scenario (for its pictures).
-pub fn instrument(s: &Scenario, base: &Path) -> Result<Instrument, String> {
-    Instrument::of(layout_of(s, base)?)
-}
-
-/// Runs a scenario (inside a paused tokio runtime: [`crate::observe::virtual_runtime`]);
-/// `base` is the directory layouts are relative to. With `record`, the simulator logs
-/// every frame for [`replay`].
-pub async fn run(
-    s: &Scenario,
-    text: &str,
-    base: &Path,
-    record: bool,
-) -> Result<(Outcome, Option<RunRecording>), String> {
-    run_with(s, text, base, record, &CaptureArgs::default(), None).await
-}
-
-/// [`run`], with every CAN frame of the run written to the capture files `capture` names
-/// (timestamps: virtual time from the Unix epoch).
-pub async fn run_with(
-    s: &Scenario,
-    text: &str,
-    base: &Path,
-    record: bool,
-    capture: &CaptureArgs,
-    web: Option<&crate::web::Web>,
-) -> Result<(Outcome, Option<RunRecording>), String> {
-    let layout = layout_of(s, base)?;
-    let inst = Arc::new(Instrument::of(layout.clone())?);
-    let config = GridConfig {
-        seed: s.grid.seed,
-        ..GridConfig::default()
-    };
-    let mut grid = Grid::new(layout, config).map_err(|e| e.to_string())?;
-    if record {
-        grid.frame_log = Some(Vec::new());
-    }
-    grid.capture = capture.open(grid.buses.len(), 0)?;
-    let mut rig = Rig {
-        grid: Arc::new(Mutex::new(grid)),
-        stops: Vec::new(),
-        web,
-    };
-    if let Some(w) = web {
-        w.attach(&rig.grid, &format!("scenario: {}", s.name));
-    }
-    let dir = tempfile::tempdir().map_err(|e| e.to_string())?;
-    let open = |dir: &Path| StatusDb::open(dir).map_err(|e| e.to_string());
-    let step = |phase: &'static str| move |e: ControlError| format!("{phase}: {e}");
-    let mut out = Outcome {
-        name: s.name.clone(),
-        ..Outcome::default()
-    };
-
-    let driver = rig.connect().await?;
-    let (mut c, _) = Controller::start(driver, open(dir.path())?, inst.clone())
-        .await
-        .map_err(step("start"))?;
-    rig.watch(&mut c);
-    let seen = rig.grid.lock().expect("grid").metrology_targets(0.012);
-    c.measure(&seen).await.map_err(step("metrology"))?;
-    c.initialise().await.map_err(step("initialise"))?;
-    for &f in &s.broken {
-        c.lock(f).await.map_err(step("lock"))?;
-    }
-    let before = c.positions();
-
-    let motion = match (&s.motion.targets, &s.motion.calibrate) {
-        (Some(t), _) => {
-            let planner: Planner = t.planner.parse()?;
-            let set = inst.targets(None, t.density, t.seed)?;
-            let problem = c.instrument.problem_at(&set, &c.positions(), &c.fixed());
-            if let Some(w) = web {
-                w.set_goals(&problem.goals);
-            }
-            let plan = c.instrument.plan(&problem, planner, t.seed);
-            Motion::Planned(plan.map_err(|e| format!("planning: {e}"))?.mv)
-        }
-        (_, Some(k)) => Motion::Calibrate(kinematics::turn_steps(k.alpha_deg, k.beta_deg)),
-        _ => unreachable!("checked by parse"),
-    };
-
-    {
-        let mut g = rig.grid.lock().expect("grid");
-        let now = g.now;
-        for (t, f) in faults(s)? {
-            let t = match t {
-                Trigger::At(at) => Trigger::At(now + at),
-                other => other,
-            };
-            g.schedule_fault(t, f);
-        }
-    }
-    let mut restart = false;
-    let result = match s.crash {
-        Some(crash) => {
-            let limit = Duration::from_millis(crash.after_ms);
-            match tokio::time::timeout(limit, motion.run(&mut c)).await {
-                Ok(r) => r.map(|_| ()),
-                Err(_) => {
-                    restart = true;
-                    out.result = "crash".into();
-                    Ok(())
-                }
-            }
-        }
-        None => motion.run(&mut c).await.map(|r| {
-            out.upload_repeats = r.upload_repeats;
-        }),
-    };
-    if let Err(e) = &result {
-        out.result = class(e);
-        out.error = Some(e.to_string());
-        if let ControlError::Driver(d) = e {
-            out.named = d.fpus();
-            // (The driver counts in driver ids; a person reads layout ids.)
-            let ids = controller::control::layout_ids(&inst.layout, &out.named);
-            out.error = Some(format!("{e}{ids}"));
-        }
-        restart |= matches!(e, ControlError::Driver(DriverError::NoConnection { .. }));
-    } else if out.result.is_empty() {
-        out.result = "ok".into();
-    }
-    out.unknown = c.knowledge.iter().filter(|k| k.unknown && !k.fixed).count();
-    out.after_move = c.positions();
-    {
-        let mut g = rig.grid.lock().expect("grid");
-        for f in after_move(s)? {
-            g.apply(f);
-        }
-    }
-    let mut journal = Vec::new();
-    if restart {
-        journal.append(&mut c.journal);
-        let fixed: Vec<usize> = s.broken.clone();
-        drop(c);
-        let driver = rig.connect().await?;
-        let (again, report) = Controller::start(driver, open(dir.path())?, inst.clone())
-            .await
-            .map_err(step("restart"))?;
-        c = again;
-        rig.watch(&mut c);
-        for f in fixed {
-            c.knowledge[f].fixed = true;
-        }
-        out.restart = Some(report);
-    }
-
-    let seen = rig.grid.lock().expect("grid").metrology_targets(0.012);
-    let m = c.measure(&seen).await.map_err(step("metrology"))?;
-    out.metrology_corrected = m.corrected.iter().map(|c| c.0).collect();
-    // After a move that ran to its end the way home is the move reversed (verified
-    // already); otherwise collided FPUs are freed and everyone goes to SAFE. Initialise
-    // then returns near the datum and finds it.
-    let reversed = out.result == "ok" && c.status().can_reverse && c.reverse().await.is_ok();
-    let home = if reversed {
-        Ok(())
-    } else {
-        // (A reverse the verification refuses — metrology moved an FPU's true start —
-        // falls back to recovery as well.)
-        c.recover(Strategy::Safe).await.map(|_| ())
-    };
-    let recovery = match home {
-        Ok(()) => c.initialise().await.map(|_| ()),
-        Err(e) => Err(e),
-    };
-    if let Err(e) = recovery {
-        out.recovery_error = Some(e.to_string());
-    }
-    let st = c.status();
-    out.recovered = out.recovery_error.is_none() && st.known && st.safe && st.initialised;
-    let at = c.positions();
-    out.not_safe = (0..c.len())
-        .filter(|&f| !kinematics::is_safe(controller::plan::verify::angles_of(at[f])))
-        .map(|f| (f, at[f]))
-        .collect();
-    for (f, p) in at.iter().enumerate() {
-        if c.knowledge[f].fixed {
-            continue;
-        }
-        let ok =
-            c.db.get(&c.serials[f])
-                .map_err(|e| e.to_string())?
-                .is_some_and(|r| {
-                    r.alpha.contains(kinematics::alpha_deg(p[0]), TOLERANCE_DEG)
-                        && r.beta.contains(kinematics::beta_deg(p[1]), TOLERANCE_DEG)
-                        && r.offset == c.knowledge[f].offset
-                });
-        if !ok {
-            out.database_mismatches.push(f);
-        }
-    }
-    out.contacts = rig.grid.lock().expect("grid").world.contacts.len();
-    out.virtual_s = c.driver.now_ms() as f64 / 1000.0;
-    journal.append(&mut c.journal);
-    out.journal = journal;
-    c.shutdown().await.map_err(step("shutdown"))?;
-
-    judge(s, &mut out, &before, &at)?;
-    let recording = record.then(|| {
-        let source = Source::Scenario {
-            text: text.to_string(),
-            base: base.to_path_buf(),
-        };
-        RunRecording::capture(&rig.grid.lock().expect("grid"), source)
-    });
-    let sink = rig.grid.lock().expect("grid").capture.take();
-    if let Some(mut sink) = sink {
-        sink.finish()
-            .map_err(|e| format!("capture {}: {e}", capture.describe()))?;
-    }
-    Ok((out, recording))
-}
-
-fn judge(
+pub(crate) fn judge(
     s: &Scenario,
     out: &mut Outcome,
     before: &[[i32; 2]],
     after: &[[i32; 2]],
 ) -> Result<(), String> {
     let e = &s.expect;
+    let violations = out.violations.clone();
     let mut fail = |what: String| out.failures.push(what);
     if out.result != e.result {
         fail(format!(
@@ -686,6 +468,9 @@ fn judge(
             e.recovered,
             out.recovery_error.as_deref().unwrap_or("")
         ));
+    }
+    for v in violations {
+        fail(format!("invariant {v}"));
     }
     if !out.database_mismatches.is_empty() {
         fail(format!(

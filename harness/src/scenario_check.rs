@@ -10,7 +10,7 @@ use focal_plane::canmap::{BUSES_PER_GATEWAY, CanAddress};
 use gateway_sim::{Fault, Scope};
 
 use crate::bounds;
-use crate::scenario::{Scenario, expand};
+use crate::scenario::{STEP_OPS, Scenario, Step, expand};
 
 /// The move results `expect.move` may name (see the format in [`crate::scenario`]).
 pub const RESULTS: [&str; 14] = [
@@ -56,6 +56,9 @@ pub fn check(s: &Scenario, base: &Path) -> Result<(), String> {
             "crash.after_ms: {} is outside 0..={MAX_CRASH_MS}",
             c.after_ms
         ));
+    }
+    for (k, step) in s.then.iter().enumerate() {
+        check_step(step).map_err(|e| format!("then[{k}]: {e}"))?;
     }
     let layout = crate::scenario::layout_of(s, base)?;
     let n = layout.units.len();
@@ -119,6 +122,49 @@ pub fn check(s: &Scenario, base: &Path) -> Result<(), String> {
         .map_err(|e| format!("faults: {e}"))?;
     for f in crate::scenario::after_move(s)? {
         grid.check(&f).map_err(|e| format!("after_move: {e}"))?;
+    }
+    Ok(())
+}
+
+/// An operation after the move takes exactly the keys its kind needs.
+fn check_step(step: &Step) -> Result<(), String> {
+    if !STEP_OPS.contains(&step.op.as_str()) {
+        return Err(format!(
+            "op = \"{}\": not an operation; one of {}",
+            step.op,
+            STEP_OPS.join(", ")
+        ));
+    }
+    let observe = step.op == "observe";
+    let calibrate = step.op == "calibrate";
+    let stray = [
+        ("density", step.density.is_some() && !observe),
+        ("seed", step.seed.is_some() && !observe),
+        ("planner", step.planner.is_some() && !observe),
+        ("alpha_deg", step.alpha_deg.is_some() && !calibrate),
+        ("beta_deg", step.beta_deg.is_some() && !calibrate),
+    ];
+    if let Some((key, _)) = stray.iter().find(|(_, bad)| *bad) {
+        return Err(format!("{key} does not belong to op = \"{}\"", step.op));
+    }
+    if observe {
+        let d = step.density.ok_or("op = \"observe\" needs a density")?;
+        bounds::density(d).map_err(|e| format!("density: {e}"))?;
+        if let Some(p) = &step.planner {
+            p.parse::<crate::setup::Planner>()
+                .map_err(|e| format!("planner: {e}"))?;
+        }
+    }
+    if calibrate {
+        for (key, v) in [("alpha_deg", step.alpha_deg), ("beta_deg", step.beta_deg)] {
+            let v = v.ok_or_else(|| format!("op = \"calibrate\" needs {key}"))?;
+            bounds::turn_deg(v).map_err(|e| format!("{key}: {e}"))?;
+        }
+    }
+    if let Some(ms) = step.crash_after_ms.filter(|&ms| ms > MAX_CRASH_MS) {
+        return Err(format!(
+            "crash_after_ms: {ms} is outside 0..={MAX_CRASH_MS}"
+        ));
     }
     Ok(())
 }

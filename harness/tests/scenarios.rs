@@ -29,7 +29,7 @@ fn run(path: &Path, record: bool) -> (scenario::Outcome, Option<RunRecording>) {
     let (s, text) = harness::scenario_check::load(path).unwrap();
     virtual_runtime()
         .unwrap()
-        .block_on(scenario::run(&s, &text, &library(), record))
+        .block_on(harness::scenario_run::run(&s, &text, &library(), record))
         .unwrap()
 }
 

@@ -127,7 +127,7 @@ pub fn run_scenario<'py>(
     let shown = path.display().to_string();
     let result = detached(py, "scenario", move || {
         let runtime = harness::observe::virtual_runtime().map_err(|e| e.to_string())?;
-        runtime.block_on(harness::scenario::run(&s, &text, &base, wanted))
+        runtime.block_on(harness::scenario_run::run(&s, &text, &base, wanted))
     })?;
     let (outcome, recording) =
         result.map_err(|e| ObservationError::new_err(format!("{shown}: {e}")))?;

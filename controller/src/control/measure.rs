@@ -129,9 +129,11 @@ impl Controller {
             ];
             let counts = self.driver.core.fpus[f].steps;
             let offset = [measured[0] - counts[0], measured[1] - counts[1]];
+            let spread = spread_of(&arms, angles);
             if self.knowledge[f].unknown {
                 self.knowledge[f].unknown = false;
                 self.knowledge[f].offset = offset;
+                self.knowledge[f].spread = spread;
                 report.restored.push(f);
                 self.log_health(f, "restored by metrology")?;
                 continue;
@@ -146,6 +148,7 @@ impl Controller {
             };
             if off > METROLOGY_AGREEMENT_MM {
                 self.knowledge[f].offset = offset;
+                self.knowledge[f].spread = spread;
                 let delta = [measured[0] - at[f][0], measured[1] - at[f][1]];
                 report.corrected.push((f, delta));
                 self.log_health(
@@ -209,4 +212,28 @@ fn clamp_near(v: i32, range: [i32; 2], steps_per_degree: f64) -> i32 {
     } else {
         v
     }
+}
+
+/// How far (steps, per arm) a pose measured at `angles` may be from the truth: the turn of
+/// each arm that moves the fibre by [`METROLOGY_AGREEMENT_MM`] (five times the camera's
+/// repeatability), so the database's interval holds the true position, not only the
+/// estimate.
+fn spread_of(arms: &kinematics::Arms, angles: ArmAngles) -> [i32; 2] {
+    const H: f64 = 0.01;
+    let here = arms.fibre(angles);
+    let turned = |da: f64, db: f64| {
+        arms.fibre(ArmAngles {
+            alpha: angles.alpha + da,
+            beta: angles.beta + db,
+        })
+        .distance(here)
+            / H
+    };
+    // mm per degree of each arm (the alpha arm's lever is never shorter than l2 − l1).
+    let per_deg = [turned(H, 0.0), turned(0.0, H)];
+    let steps_per_deg = [
+        kinematics::ALPHA_STEPS_PER_DEGREE,
+        kinematics::BETA_STEPS_PER_DEGREE,
+    ];
+    [0, 1].map(|k| (METROLOGY_AGREEMENT_MM / per_deg[k].max(1e-3) * steps_per_deg[k]).ceil() as i32)
 }

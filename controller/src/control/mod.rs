@@ -16,6 +16,7 @@
 //! * [`order`] — FPUs answering elsewhere than before: gateways in another order.
 //! * [`recover`] — datum, initialisation, recovery after faults.
 
+mod audit;
 mod error;
 mod measure;
 mod moves;
@@ -31,6 +32,7 @@ use crate::driver::GridDriver;
 use crate::fps::{self, FpsStatus, FpuKnowledge, Operation};
 use crate::plan::instrument::Instrument;
 
+pub use audit::AdmittedMotion;
 pub use error::ControlError;
 pub use measure::{METROLOGY_AGREEMENT_MM, MeasureReport};
 pub use moves::MoveReport;
@@ -55,6 +57,9 @@ pub struct Controller {
     pub engineering_override: bool,
     /// What the controller did, in order (also logged with `tracing`).
     pub journal: Vec<String>,
+    /// Every motion the verification gate let through, when kept (`None`, the default:
+    /// not kept; a test harness sets `Some(vec![])` to audit what the FPUs executed).
+    pub admitted: Option<Vec<AdmittedMotion>>,
     /// The last move loaded (what REVERSE plays backwards).
     last_move: Option<crate::plan::Move>,
     /// Who is told of every journal line ([`Controller::set_watch`]).

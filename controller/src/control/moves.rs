@@ -7,7 +7,7 @@ use focal_plane::kinematics;
 use fpu_firmware::wire::FpuState;
 use serde::Serialize;
 
-use super::{ControlError, Controller};
+use super::{AdmittedMotion, ControlError, Controller};
 use crate::db::Interval;
 use crate::driver::{Dispatch, DriverError, UploadOptions, UploadReport};
 use crate::fps::Operation;
@@ -41,6 +41,11 @@ pub fn envelope(start: [i32; 2], waveform: &[[i32; 2]]) -> [[i32; 2]; 2] {
         }
     }
     env
+}
+
+/// An envelope widened by how far the true position may be from the counted one.
+fn widened(e: [[i32; 2]; 2], spread: [i32; 2]) -> [[i32; 2]; 2] {
+    [0, 1].map(|k| [e[k][0] - spread[k], e[k][1] + spread[k]])
 }
 
 impl Controller {
@@ -133,9 +138,10 @@ impl Controller {
         // Uploaded; before anything moves, every FPU's tracked interval grows to its path
         // (an upload cut short leaves the database as it was).
         let serials = self.serial_refs(&movers);
+        let knowledge = &self.knowledge;
         self.db.update(&serials, (0.0, 0.0), |k, r| {
             let f = movers[k];
-            let e = envelope(start[f], &mv.waveforms[f]);
+            let e = widened(envelope(start[f], &mv.waveforms[f]), knowledge[f].spread);
             let deg = |arm: usize, v: [i32; 2]| {
                 let d = |s| {
                     if arm == 0 {
@@ -262,13 +268,25 @@ impl Controller {
     /// if it does not but the engineering override lets it run (logged), else refused.
     fn gate(&mut self, start: &[[i32; 2]], mv: &Move, label: &str) -> Result<bool, ControlError> {
         let verdict = self.instrument.verifier.verify(start, mv);
+        let admit = |overridden: bool| AdmittedMotion {
+            label: label.to_string(),
+            start: start.to_vec(),
+            waveforms: mv.waveforms.clone(),
+            overridden,
+        };
         if verdict.ok() {
+            if let Some(ledger) = self.admitted.as_mut() {
+                ledger.push(admit(false));
+            }
             return Ok(false);
         }
         let why = describe(&verdict, &self.instrument.layout);
         if !self.engineering_override {
             self.note(format!("{label}: refused, verification failed: {why}"));
             return Err(ControlError::Unverified(why));
+        }
+        if let Some(ledger) = self.admitted.as_mut() {
+            ledger.push(admit(true));
         }
         tracing::warn!("{label}: ENGINEERING OVERRIDE: running an unverified motion: {why}");
         self.journal.push(format!(
@@ -298,11 +316,12 @@ impl Controller {
         let fixed = self.fixed();
         let movers: Vec<usize> = (0..self.len()).filter(|&f| !fixed[f]).collect();
         let serials = self.serial_refs(&movers);
+        let knowledge = &self.knowledge;
         self.db.update(&serials, (0.0, 0.0), |k, r| {
             let f = movers[k];
             if let Some((w, reversed)) = &mut r.waveform {
                 let back: Vec<[i32; 2]> = w.iter().rev().map(|s| [-s[0], -s[1]]).collect();
-                let e = envelope(start[f], &back);
+                let e = widened(envelope(start[f], &back), knowledge[f].spread);
                 r.alpha = r.alpha.union(Interval {
                     lo: kinematics::alpha_deg(e[0][0]),
                     hi: kinematics::alpha_deg(e[0][1]),

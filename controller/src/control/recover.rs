@@ -82,6 +82,7 @@ impl Controller {
             .collect();
         for &f in &done {
             self.knowledge[f].offset = [0, 0];
+            self.knowledge[f].spread = [0, 0];
             self.knowledge[f].unknown = false;
         }
         let serials = self.serial_refs(&done);
@@ -89,6 +90,7 @@ impl Controller {
             r.alpha = Interval::at(kinematics::ALPHA_DATUM_DEG);
             r.beta = Interval::at(0.0);
             r.offset = [0, 0];
+            r.spread = [0, 0];
             r.retries = [[0; 2]; 2];
             r.referenced = true;
             r.counters.datums += 1;

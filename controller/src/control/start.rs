@@ -10,7 +10,7 @@ use fpu_firmware::wire::FpuState;
 use serde::Serialize;
 
 use super::{ControlError, Controller};
-use crate::db::{Interval, StatusDb, TOLERANCE_DEG};
+use crate::db::{StatusDb, TOLERANCE_DEG};
 use crate::driver::{DriverError, GridDriver};
 use crate::fps::FpuKnowledge;
 use crate::plan::instrument::Instrument;
@@ -164,13 +164,14 @@ impl Controller {
                 kinematics::alpha_deg(counted[0]),
                 kinematics::beta_deg(counted[1]),
             );
-            let point = r.alpha == Interval::at(r.alpha.lo) && r.beta == Interval::at(r.beta.lo);
+            let point = r.at_rest();
             // Counters that restarted since (reference lost) mean nothing inside an
             // envelope: the FPU may have stopped anywhere on its path.
             let restarted = r.referenced && !m.status.referenced() && !point;
             if !restarted && r.alpha.contains(a, TOLERANCE_DEG) && r.beta.contains(b, TOLERANCE_DEG)
             {
                 k.offset = r.offset;
+                k.spread = r.spread;
                 if !point {
                     report.interrupted_moves.push(f);
                 }
@@ -191,6 +192,7 @@ impl Controller {
             serials,
             engineering_override: false,
             journal: Vec::new(),
+            admitted: None,
             last_move: None,
             watch: None,
         };
@@ -269,8 +271,7 @@ impl Controller {
             if moved {
                 r.count_move();
             }
-            r.alpha = Interval::at(kinematics::alpha_deg(at[f][0]));
-            r.beta = Interval::at(kinematics::beta_deg(at[f][1]));
+            r.rest_at(at[f], knowledge[f].spread);
             r.offset = knowledge[f].offset;
         })?;
         Ok(())
@@ -291,6 +292,7 @@ impl Controller {
         for &f in new {
             self.knowledge[f].unknown = false;
             self.knowledge[f].offset = [0, 0];
+            self.knowledge[f].spread = [0, 0];
         }
         self.collapse(new, false)?;
         self.note(format!(

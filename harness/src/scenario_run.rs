@@ -1,0 +1,516 @@
+//! Running a scenario ([`crate::scenario`] has the format): the controller against the
+//! in-process simulator in virtual time, every operation timed for the invariants, the
+//! controller restarted on the same database after a crash or a lost connection.
+
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use controller::control::{AdmittedMotion, ControlError, Controller, MoveReport, StartReport};
+use controller::db::{StatusDb, TOLERANCE_DEG};
+use controller::driver::{DriverError, GridDriver};
+use controller::plan::recovery::Strategy;
+use focal_plane::kinematics;
+use fpu_firmware::Ticks;
+use gateway_sim::capture::CaptureArgs;
+use gateway_sim::{Grid, GridConfig, Trigger};
+
+use crate::invariants::{self, Span, Violation};
+use crate::record::{RunRecording, Source};
+use crate::scenario::{Outcome, Scenario, Step, after_move, class, faults, judge, layout_of};
+use crate::setup::{Instrument, Planner};
+
+/// Runs a scenario (inside a paused tokio runtime: [`crate::observe::virtual_runtime`]);
+/// `base` is the directory layouts are relative to. With `record`, the simulator logs
+/// every frame for [`crate::replay`].
+pub async fn run(
+    s: &Scenario,
+    text: &str,
+    base: &Path,
+    record: bool,
+) -> Result<(Outcome, Option<RunRecording>), String> {
+    run_with(s, text, base, record, &CaptureArgs::default(), None).await
+}
+
+/// [`run`], with every CAN frame of the run written to the capture files `capture` names
+/// (timestamps: virtual time from the Unix epoch).
+pub async fn run_with(
+    s: &Scenario,
+    text: &str,
+    base: &Path,
+    record: bool,
+    capture: &CaptureArgs,
+    web: Option<&crate::web::Web>,
+) -> Result<(Outcome, Option<RunRecording>), String> {
+    let layout = layout_of(s, base)?;
+    let inst = Arc::new(Instrument::of(layout.clone())?);
+    let config = GridConfig {
+        seed: s.grid.seed,
+        ..GridConfig::default()
+    };
+    let mut grid = Grid::new(layout, config).map_err(|e| e.to_string())?;
+    if record {
+        grid.frame_log = Some(Vec::new());
+    }
+    grid.motion_log = Some(Vec::new());
+    grid.capture = capture.open(grid.buses.len(), 0)?;
+    let mut rig = Rig {
+        grid: Arc::new(Mutex::new(grid)),
+        stops: Vec::new(),
+        web,
+    };
+    if let Some(w) = web {
+        w.attach(&rig.grid, &format!("scenario: {}", s.name));
+    }
+    let dir = tempfile::tempdir().map_err(|e| e.to_string())?;
+    let (c, _) = start(&mut rig, dir.path(), &inst).await?;
+    let mut run = Run {
+        s,
+        rig,
+        inst,
+        dir,
+        c: Some(c),
+        journal: Vec::new(),
+        admitted: Vec::new(),
+        spans: Vec::new(),
+        violations: Vec::new(),
+        before: Vec::new(),
+    };
+    let mut out = Outcome {
+        name: s.name.clone(),
+        ..Outcome::default()
+    };
+    run.main(&mut out).await?;
+    for (k, step) in s.then.iter().enumerate() {
+        run.step(k, step, &mut out).await?;
+    }
+    if !s.then.is_empty() {
+        let home = run.recover().await;
+        out.recovery_error = home.err();
+    }
+
+    let at = run.finish(&mut out).await?;
+    let before = run.before.clone();
+    judge(s, &mut out, &before, &at)?;
+    let grid = run.rig.grid.lock().expect("grid");
+    let recording = record.then(|| {
+        let source = Source::Scenario {
+            text: text.to_string(),
+            base: base.to_path_buf(),
+        };
+        RunRecording::capture(&grid, source)
+    });
+    drop(grid);
+    let sink = run.rig.grid.lock().expect("grid").capture.take();
+    if let Some(mut sink) = sink {
+        sink.finish()
+            .map_err(|e| format!("capture {}: {e}", capture.describe()))?;
+    }
+    Ok((out, recording))
+}
+
+/// The simulated grid of a scenario run.
+struct Rig<'a> {
+    grid: Arc<Mutex<Grid>>,
+    stops: Vec<tokio::sync::oneshot::Sender<()>>,
+    web: Option<&'a crate::web::Web>,
+}
+
+impl Rig<'_> {
+    async fn connect(&mut self) -> Result<GridDriver, String> {
+        let pace = self.web.and_then(|w| w.pace());
+        let (driver, stop) = crate::link::connect_paced(&self.grid, pace)
+            .await
+            .map_err(|e| e.to_string())?;
+        self.stops.push(stop);
+        Ok(driver)
+    }
+
+    fn now(&self) -> Ticks {
+        self.grid.lock().expect("grid").now
+    }
+}
+
+/// A controller on the rig, on the database in `dir`, keeping its admitted motions.
+async fn start(
+    rig: &mut Rig<'_>,
+    dir: &Path,
+    inst: &Arc<Instrument>,
+) -> Result<(Controller, StartReport), String> {
+    let driver = rig.connect().await?;
+    let db = StatusDb::open(dir).map_err(|e| e.to_string())?;
+    let (mut c, report) = Controller::start(driver, db, inst.clone())
+        .await
+        .map_err(|e| format!("start: {e}"))?;
+    c.admitted = Some(Vec::new());
+    if let Some(w) = rig.web {
+        c.set_watch(w.controller_watch());
+    }
+    Ok((c, report))
+}
+
+/// One operation of the controller.
+enum Op {
+    /// A verified plan made beforehand.
+    Planned(controller::plan::Move),
+    /// A generated field, planned from where the FPUs are.
+    Observe {
+        density: f64,
+        seed: u64,
+        planner: Planner,
+    },
+    /// Every working FPU turned by the same steps.
+    Calibrate([i32; 2]),
+    Reverse,
+    Recover,
+    Datum,
+}
+
+impl Op {
+    fn of(step: &Step) -> Result<Op, String> {
+        let turn = || match (step.alpha_deg, step.beta_deg) {
+            (Some(a), Some(b)) => Ok(kinematics::turn_steps(a, b)),
+            _ => Err("calibrate needs alpha_deg and beta_deg".to_string()),
+        };
+        Ok(match step.op.as_str() {
+            "observe" => Op::Observe {
+                density: step.density.ok_or("observe needs a density")?,
+                seed: step.seed.unwrap_or(1),
+                planner: step.planner.as_deref().unwrap_or("scrooge").parse()?,
+            },
+            "calibrate" => Op::Calibrate(turn()?),
+            "reverse" => Op::Reverse,
+            "recover" => Op::Recover,
+            "datum" => Op::Datum,
+            other => return Err(format!("`{other}` is not an operation")),
+        })
+    }
+
+    /// Runs it (a move says what it took); a planning failure is an error in words
+    /// (nothing moved).
+    async fn run(
+        &self,
+        c: &mut Controller,
+        inst: &Instrument,
+    ) -> Result<Option<MoveReport>, Failure> {
+        Ok(match self {
+            Op::Planned(mv) => Some(c.move_to(mv, "scenario move").await?),
+            Op::Observe {
+                density,
+                seed,
+                planner,
+            } => {
+                let set = inst.targets(None, *density, *seed).map_err(Failure::Plan)?;
+                let problem = c.instrument.problem_at(&set, &c.positions(), &c.fixed());
+                let plan = c
+                    .instrument
+                    .plan(&problem, *planner, *seed)
+                    .map_err(|e| Failure::Plan(e.to_string()))?;
+                Some(c.move_to(&plan.mv, "observation").await?)
+            }
+            Op::Calibrate(delta) => Some(c.calibrate(*delta).await?),
+            Op::Reverse => Some(c.reverse().await?),
+            Op::Recover => c.recover(Strategy::Safe).await.map(|_| None)?,
+            Op::Datum => c.initialise().await.map(|_| None)?,
+        })
+    }
+}
+
+/// Why an operation did not complete.
+enum Failure {
+    Control(ControlError),
+    Plan(String),
+    /// The planned controller crash came first.
+    Crash,
+}
+
+impl From<ControlError> for Failure {
+    fn from(e: ControlError) -> Self {
+        Failure::Control(e)
+    }
+}
+
+impl Failure {
+    fn class(&self) -> String {
+        match self {
+            Failure::Control(e) => class(e),
+            Failure::Plan(_) => "planning".into(),
+            Failure::Crash => "crash".into(),
+        }
+    }
+
+    fn words(self) -> String {
+        match self {
+            Failure::Control(e) => e.to_string(),
+            Failure::Plan(e) => format!("planning: {e}"),
+            Failure::Crash => "the controller crashed".into(),
+        }
+    }
+
+    /// Whether the controller must be restarted on its database.
+    fn needs_restart(&self) -> bool {
+        matches!(
+            self,
+            Failure::Crash
+                | Failure::Control(ControlError::Driver(DriverError::NoConnection { .. }))
+        )
+    }
+}
+
+/// A scenario run in progress.
+struct Run<'a> {
+    s: &'a Scenario,
+    rig: Rig<'a>,
+    inst: Arc<Instrument>,
+    dir: tempfile::TempDir,
+    /// The controller of the moment (`None` only between a crash and its restart).
+    c: Option<Controller>,
+    /// Journals and admitted motions of controllers gone.
+    journal: Vec<String>,
+    admitted: Vec<AdmittedMotion>,
+    spans: Vec<Span>,
+    violations: Vec<Violation>,
+    /// Where the controller had the FPUs before the move.
+    before: Vec<[i32; 2]>,
+}
+
+impl Run<'_> {
+    fn c(&mut self) -> &mut Controller {
+        self.c.as_mut().expect("a controller between restarts")
+    }
+
+    /// Runs `op`, timed as a span; with `crash_after`, the controller dies that long in.
+    async fn op(
+        &mut self,
+        label: &str,
+        op: &Op,
+        crash_after: Option<u64>,
+    ) -> Result<Option<MoveReport>, Failure> {
+        let from = self.rig.now();
+        let inst = self.inst.clone();
+        let c = self.c.as_mut().expect("a controller");
+        let result = match crash_after {
+            Some(ms) => {
+                match tokio::time::timeout(Duration::from_millis(ms), op.run(c, &inst)).await {
+                    Ok(r) => r,
+                    Err(_) => Err(Failure::Crash),
+                }
+            }
+            None => op.run(c, &inst).await,
+        };
+        self.spans.push(Span {
+            label: label.to_string(),
+            from,
+            to: self.rig.now(),
+            ok: result.is_ok(),
+        });
+        result
+    }
+
+    /// The controller dies (if it has not) and a new one starts on the same database;
+    /// FPUs locked before stay fixed obstacles.
+    async fn restart(&mut self) -> Result<StartReport, String> {
+        if let Some(mut old) = self.c.take() {
+            self.journal.append(&mut old.journal);
+            self.admitted
+                .extend(old.admitted.take().unwrap_or_default());
+        }
+        let (mut c, report) = start(&mut self.rig, self.dir.path(), &self.inst).await?;
+        for &f in &self.s.broken {
+            c.knowledge[f].fixed = true;
+        }
+        self.c = Some(c);
+        Ok(report)
+    }
+
+    /// A metrology exposure; the database must then hold every known FPU's true place.
+    async fn measure(&mut self, when: &str) -> Result<Vec<usize>, String> {
+        let seen = self.rig.grid.lock().expect("grid").metrology_targets(0.012);
+        let m = self
+            .c()
+            .measure(&seen)
+            .await
+            .map_err(|e| format!("metrology {when}: {e}"))?;
+        let grid = self.rig.grid.clone();
+        let g = grid.lock().expect("grid");
+        let c = self.c.as_ref().expect("a controller");
+        self.violations.extend(invariants::tracking(c, &g, when));
+        Ok(m.corrected.iter().map(|c| c.0).collect())
+    }
+
+    /// Recovery (free commands, a verified SAFE move) and initialisation (near the datum,
+    /// datum found): the way forward after anything.
+    async fn recover(&mut self) -> Result<(), String> {
+        self.op("recovery", &Op::Recover, None)
+            .await
+            .map_err(Failure::words)?;
+        self.op("initialisation", &Op::Datum, None)
+            .await
+            .map(|_| ())
+            .map_err(Failure::words)
+    }
+
+    /// The scenario's own move, from the datum, and its way home.
+    async fn main(&mut self, out: &mut Outcome) -> Result<(), String> {
+        let s = self.s;
+        let seen = self.rig.grid.lock().expect("grid").metrology_targets(0.012);
+        self.c()
+            .measure(&seen)
+            .await
+            .map_err(|e| format!("metrology: {e}"))?;
+        self.op("initialisation", &Op::Datum, None)
+            .await
+            .map_err(|e| format!("initialise: {}", e.words()))?;
+        for &f in &s.broken {
+            self.c().lock(f).await.map_err(|e| format!("lock: {e}"))?;
+        }
+        self.before = self.c().positions();
+
+        let motion = match (&s.motion.targets, &s.motion.calibrate) {
+            (Some(t), _) => {
+                let planner: Planner = t.planner.parse()?;
+                let set = self.inst.targets(None, t.density, t.seed)?;
+                let c = self.c.as_ref().expect("a controller");
+                let problem = c.instrument.problem_at(&set, &c.positions(), &c.fixed());
+                if let Some(w) = self.rig.web {
+                    w.set_goals(&problem.goals);
+                }
+                let plan = c.instrument.plan(&problem, planner, t.seed);
+                Op::Planned(plan.map_err(|e| format!("planning: {e}"))?.mv)
+            }
+            (_, Some(k)) => Op::Calibrate(kinematics::turn_steps(k.alpha_deg, k.beta_deg)),
+            _ => unreachable!("checked by parse"),
+        };
+        {
+            let mut g = self.rig.grid.lock().expect("grid");
+            let now = g.now;
+            for (t, f) in faults(s)? {
+                let t = match t {
+                    Trigger::At(at) => Trigger::At(now + at),
+                    other => other,
+                };
+                g.schedule_fault(t, f);
+            }
+        }
+        let result = self
+            .op("scenario move", &motion, s.crash.map(|c| c.after_ms))
+            .await;
+        let restart = result.as_ref().is_err_and(Failure::needs_restart);
+        match result {
+            Ok(report) => {
+                out.result = "ok".into();
+                out.upload_repeats = report.map_or((0, 0), |r| r.upload_repeats);
+            }
+            Err(e) => {
+                out.result = e.class();
+                if let Failure::Control(e) = &e {
+                    out.error = Some(e.to_string());
+                    if let ControlError::Driver(d) = e {
+                        out.named = d.fpus();
+                        // (The driver counts in driver ids; a person reads layout ids.)
+                        let ids = controller::control::layout_ids(&self.inst.layout, &out.named);
+                        out.error = Some(format!("{e}{ids}"));
+                    }
+                }
+            }
+        }
+        let c = self.c.as_ref().expect("a controller");
+        out.unknown = c.knowledge.iter().filter(|k| k.unknown && !k.fixed).count();
+        out.after_move = c.positions();
+        {
+            let mut g = self.rig.grid.lock().expect("grid");
+            for f in after_move(s)? {
+                g.apply(f);
+            }
+        }
+        if restart {
+            out.restart = Some(self.restart().await.map_err(|e| format!("re{e}"))?);
+        }
+        out.metrology_corrected = self.measure("after the move").await?;
+        // After a move that ran to its end the way home is the move reversed (verified
+        // already); otherwise collided FPUs are freed and everyone goes to SAFE. Initialise
+        // then returns near the datum and finds it. (A reverse the verification refuses —
+        // metrology moved an FPU's true start — falls back to recovery as well.)
+        let reversed = out.result == "ok"
+            && self.c().status().can_reverse
+            && self.op("reverse", &Op::Reverse, None).await.is_ok();
+        let home = if reversed {
+            self.op("initialisation", &Op::Datum, None)
+                .await
+                .map(|_| ())
+                .map_err(Failure::words)
+        } else {
+            self.recover().await
+        };
+        out.recovery_error = home.err();
+        Ok(())
+    }
+
+    /// One operation after the move: run, restarted after a crash, measured; if it
+    /// failed, the way forward follows.
+    async fn step(&mut self, k: usize, step: &Step, out: &mut Outcome) -> Result<(), String> {
+        let op = Op::of(step).map_err(|e| format!("then[{k}]: {e}"))?;
+        let label = format!("then[{k}] {}", step.op);
+        let result = self.op(&label, &op, step.crash_after_ms).await;
+        let class = match &result {
+            Ok(_) => "ok".to_string(),
+            Err(e) => e.class(),
+        };
+        out.steps.push((step.op.clone(), class));
+        if result.as_ref().is_err_and(Failure::needs_restart) {
+            self.restart()
+                .await
+                .map_err(|e| format!("{label}: re{e}"))?;
+        }
+        self.measure(&format!("after {label}")).await?;
+        if result.is_err() {
+            let _ = self.recover().await;
+        }
+        Ok(())
+    }
+
+    /// The end: where everything is, the database against the grid, the invariants.
+    /// Returns where the controller has the FPUs at the end.
+    async fn finish(&mut self, out: &mut Outcome) -> Result<Vec<[i32; 2]>, String> {
+        let c = self.c.as_mut().expect("a controller");
+        let st = c.status();
+        out.recovered = out.recovery_error.is_none() && st.known && st.safe && st.initialised;
+        let at = c.positions();
+        out.not_safe = (0..c.len())
+            .filter(|&f| !kinematics::is_safe(controller::plan::verify::angles_of(at[f])))
+            .map(|f| (f, at[f]))
+            .collect();
+        for (f, p) in at.iter().enumerate() {
+            if c.knowledge[f].fixed {
+                continue;
+            }
+            let ok =
+                c.db.get(&c.serials[f])
+                    .map_err(|e| e.to_string())?
+                    .is_some_and(|r| {
+                        r.alpha.contains(kinematics::alpha_deg(p[0]), TOLERANCE_DEG)
+                            && r.beta.contains(kinematics::beta_deg(p[1]), TOLERANCE_DEG)
+                            && r.offset == c.knowledge[f].offset
+                    });
+            if !ok {
+                out.database_mismatches.push(f);
+            }
+        }
+        out.virtual_s = c.driver.now_ms() as f64 / 1000.0;
+        let mut c = self.c.take().expect("a controller");
+        self.journal.append(&mut c.journal);
+        self.admitted.extend(c.admitted.take().unwrap_or_default());
+        out.journal = std::mem::take(&mut self.journal);
+        c.shutdown().await.map_err(|e| format!("shutdown: {e}"))?;
+
+        let g = self.rig.grid.lock().expect("grid");
+        out.contacts = g.world.contacts.len();
+        self.violations
+            .extend(invariants::contacts(&g, &self.spans));
+        self.violations
+            .extend(invariants::motions(&g, &self.admitted));
+        self.violations.extend(invariants::at_rest(&g));
+        out.violations = std::mem::take(&mut self.violations);
+        Ok(at)
+    }
+}
