@@ -4,6 +4,7 @@
 
 pub mod address;
 pub mod bounds;
+pub mod campaign;
 pub mod capture_files;
 pub mod conformance;
 pub mod fpu;

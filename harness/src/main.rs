@@ -109,6 +109,9 @@ enum Command {
         #[arg(long)]
         svg: Option<PathBuf>,
     },
+    /// Randomised fault campaign: generated runs (grid, operations, faults at random
+    /// times) judged by the invariants; failures shrunk to scenario files.
+    Campaign(harness::campaign::cli::CampaignArgs),
     /// Sync-timing campaign: SYNC-triggered starts of every FPU, the spread of their
     /// first step pulses per run, a histogram, runs over a threshold flagged.
     SyncTest {
@@ -620,6 +623,7 @@ fn run(cli: Cli) -> Result<(), String> {
             println!("wrote {}", harness::outputs::listed(&written));
             Ok(())
         }
+        Command::Campaign(a) => harness::campaign::cli::run(a),
         Command::SyncTest {
             runs,
             threshold_ms,

@@ -257,6 +257,44 @@ fn yes() -> bool {
     true
 }
 
+impl Expect {
+    /// What a run that meets no trouble does: the move completes, nothing is lost, all
+    /// is recovered.
+    pub fn calm() -> Expect {
+        Expect {
+            result: "ok".into(),
+            named: Vec::new(),
+            unknown: 0,
+            metrology_corrected: Vec::new(),
+            upload_repeated: false,
+            interrupted_moves: false,
+            interrupted_uploads: false,
+            fixed_unmoved: Vec::new(),
+            contacts: 0,
+            recovered: true,
+        }
+    }
+
+    /// Exactly what `o` did (so a scenario written from a run replays as passing its
+    /// expectations, and fails only on its broken invariants).
+    pub fn of(o: &Outcome) -> Expect {
+        let restart = o.restart.clone().unwrap_or_default();
+        let ids = |v: &[usize]| v.iter().map(|&f| Ids::One(f)).collect();
+        Expect {
+            result: o.result.clone(),
+            named: ids(&o.named),
+            unknown: o.unknown,
+            metrology_corrected: ids(&o.metrology_corrected),
+            upload_repeated: o.upload_repeats != (0, 0),
+            interrupted_moves: !restart.interrupted_moves.is_empty(),
+            interrupted_uploads: !restart.interrupted_uploads.is_empty(),
+            fixed_unmoved: Vec::new(),
+            contacts: o.contacts,
+            recovered: o.recovered,
+        }
+    }
+}
+
 /// What happened.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct Outcome {
