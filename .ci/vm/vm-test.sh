@@ -1,8 +1,12 @@
 #!/bin/bash
 # vm-test.sh CRATE_DIR [cargo test args]: builds the crate's test binaries on the host and
 # runs them (their ignored tests included) inside a throwaway qemu VM with Linux CAN.
-# Needs: qemu-system-x86, busybox-static, cpio, jq (installed by .ci/run).
+# Needs: qemu-system-x86, busybox-static, cpio, jq (installed by .ci/run) and can-utils
+# (its candump goes into the VM; installed here if missing, after .ci/run's apt update).
 set -euo pipefail
+if ! command -v candump >/dev/null; then
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends can-utils >/dev/null
+fi
 HERE=$(cd "$(dirname "$0")" && pwd)
 CRATE=$1; shift
 W=${VM_WORK:-$HERE/../../target/vmwork}; mkdir -p "$W"
@@ -32,4 +36,6 @@ fi
 mapfile -t TESTS < <(jq -r 'select(.reason=="compiler-artifact" and .profile.test and .executable != null) | .executable' "$W/artifacts.json")
 [ ${#TESTS[@]} -gt 0 ] || { echo "vm-test: no test binaries built"; exit 1; }
 "$HERE/build-initramfs.sh" "$W/kernel-$KVER/lib/modules/$KVER" "$W/initramfs.cpio" "${TESTS[@]}"
+start=$(date +%s)
 "$HERE/run-vm.sh" "$W/vmlinux-$KVER" "$W/initramfs.cpio"
+echo "vm-test: the VM ran $(($(date +%s) - start)) s"

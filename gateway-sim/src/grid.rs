@@ -21,7 +21,8 @@ use rand_chacha::ChaCha8Rng;
 pub use crate::config::GridConfig;
 
 use crate::bus::{CanBus, Sender};
-use crate::capture::{Captured, Direction, Fate, FrameSink, GatewayMessage};
+use crate::capture::stream::StreamTap;
+use crate::capture::{Captured, Direction, Fate, FrameSink};
 use crate::faults::{Fault, Plant, Scope, Trigger};
 use crate::gateway::{Action, Gateway};
 use crate::node::{Node, Physical};
@@ -115,9 +116,8 @@ pub struct Grid {
     /// Where every frame on every bus goes as it is received (pcapng, candump), if
     /// anywhere.
     pub capture: Option<Box<dyn FrameSink>>,
-    /// Per gateway, decoders of the client stream both ways for a capture that wants the
-    /// TCP messages (the gateways' own decoders stay untouched).
-    capture_decoders: Vec<[fpu_firmware::ethercan::Decoder; 2]>,
+    /// The client streams, unstuffed for a capture that wants the TCP messages.
+    capture_stream_tap: StreamTap,
 }
 
 /// An input to the grid from outside, as recorded: everything a replay needs besides the
@@ -287,7 +287,7 @@ impl Grid {
             frames_corrupted: 0,
             disconnects: Vec::new(),
             capture: None,
-            capture_decoders: Vec::new(),
+            capture_stream_tap: StreamTap::default(),
         })
     }
 
@@ -333,26 +333,9 @@ impl Grid {
 
     /// Hands the messages of gateway `g`'s client stream to a capture that wants them.
     fn capture_stream(&mut self, g: usize, bytes: &[u8], to_gateway: bool) {
-        let Some(sink) = self.capture.as_mut() else {
-            return;
-        };
-        if bytes.is_empty() || !sink.wants_gateway_messages() {
-            return;
-        }
-        if self.capture_decoders.len() < self.gateways.len() {
-            self.capture_decoders
-                .resize_with(self.gateways.len(), Default::default);
-        }
-        let decoder = &mut self.capture_decoders[g][usize::from(!to_gateway)];
-        for &b in bytes {
-            if let Some(raw) = decoder.push(b) {
-                sink.gateway_message(&GatewayMessage {
-                    at: self.now,
-                    gateway: g,
-                    to_gateway,
-                    raw: raw.to_vec(),
-                });
-            }
+        if let Some(sink) = self.capture.as_mut() {
+            self.capture_stream_tap
+                .feed(sink.as_mut(), self.now, g, bytes, to_gateway);
         }
     }
 

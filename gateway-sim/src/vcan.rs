@@ -2,6 +2,13 @@
 //! gateway and every FPU node each on a socket of their own. Time is the wall clock; the
 //! kernel carries the frames (so there is no bus-timing model here), while the firmware,
 //! the gateway logic and the physical world are the same as in the in-process grid.
+//!
+//! Captures (`--capture`, `--candump`) record each frame when the backend has written it
+//! to its interface, stamped with the wall clock, and name the bus `gwG-canB` as the
+//! in-process backend does, whatever the interface is called: our trace readers and the
+//! Wireshark dissector key on those names, while the interface is an accident of the
+//! machine (its name is `interfaces[bus]`, which is how a real `candump` of the same run
+//! is mapped back to buses, see [`crate::capture::compare`]).
 
 use std::time::{Duration, Instant};
 
@@ -15,6 +22,8 @@ use rand_chacha::ChaCha8Rng;
 use socketcan::{CanFilter, CanSocket, Socket, SocketOptions};
 
 use crate::backend::Backend;
+use crate::capture::stream::StreamTap;
+use crate::capture::{Captured, Direction, Fate, FrameSink};
 use crate::faults::{Fault, Plant, Trigger};
 use crate::gateway::{Action, Gateway};
 use crate::grid::{GridConfig, Parts};
@@ -40,6 +49,13 @@ pub enum VcanError {
         /// Given.
         given: usize,
     },
+    /// One interface given for two buses (their FPUs' CAN ids would collide).
+    Shared {
+        /// Interface name.
+        interface: String,
+        /// The two global buses.
+        buses: (usize, usize),
+    },
 }
 
 impl std::fmt::Display for VcanError {
@@ -47,11 +63,29 @@ impl std::fmt::Display for VcanError {
         match self {
             VcanError::Grid(e) => write!(f, "{e}"),
             VcanError::Open { interface, error } => {
-                write!(f, "cannot open CAN interface {interface}: {error}")
+                write!(f, "cannot open CAN interface {interface}: {error}")?;
+                match error.raw_os_error() {
+                    // ENODEV: missing, or not a CAN device.
+                    Some(19) => write!(
+                        f,
+                        " (no CAN interface of that name: `ip link add dev {interface} type vcan` and `ip link set {interface} up` make one)"
+                    ),
+                    // EMFILE: the grid holds one socket per FPU.
+                    Some(24) => write!(
+                        f,
+                        " (the grid opens one socket per FPU and one per bus: raise the limit with `ulimit -n`)"
+                    ),
+                    _ => Ok(()),
+                }
             }
             VcanError::Interfaces { needed, given } => write!(
                 f,
-                "{needed} buses need {needed} CAN interfaces, {given} given"
+                "{needed} buses need {needed} CAN interfaces (--interfaces, one per bus, gateway 0 bus 0 first), {given} given"
+            ),
+            VcanError::Shared { interface, buses } => write!(
+                f,
+                "CAN interface {interface} is given for buses {} and {}: each bus needs its own (their FPUs' CAN ids would collide)",
+                buses.0, buses.1
             ),
         }
     }
@@ -77,6 +111,10 @@ pub struct VcanGrid {
     buf: Vec<CanFrame>,
     scheduled: Vec<(Trigger, Fault)>,
     disconnects: Vec<usize>,
+    /// Frames written to the interfaces so far (gateways' and FPUs').
+    pub frames: u64,
+    capture: Option<Box<dyn FrameSink>>,
+    stream_tap: StreamTap,
 }
 
 fn open(interface: &str) -> Result<CanSocket, VcanError> {
@@ -98,7 +136,9 @@ fn to_socketcan(f: &CanFrame) -> socketcan::CanFrame {
 
 impl VcanGrid {
     /// Opens one socket per bus for the gateways and one per FPU; `interfaces[b]` is the
-    /// interface of global bus `b` (gateway × 5 + bus).
+    /// interface of global bus `b` (gateway × 5 + bus). Every bus with FPUs needs one;
+    /// more (up to five per gateway) wire the empty buses too, which then carry what the
+    /// gateways send there (SYNC broadcasts), as on the instrument.
     pub fn new(
         layout: &Layout,
         config: GridConfig,
@@ -120,10 +160,16 @@ impl VcanGrid {
                 given: interfaces.len(),
             });
         }
-        let gateway_sockets = interfaces[..buses]
-            .iter()
-            .map(|i| open(i))
-            .collect::<Result<_, _>>()?;
+        let wired = &interfaces[..interfaces.len().min(gateways * BUSES_PER_GATEWAY)];
+        for (b, name) in wired.iter().enumerate() {
+            if let Some(first) = interfaces[..b].iter().position(|n| n == name) {
+                return Err(VcanError::Shared {
+                    interface: name.clone(),
+                    buses: (first, b),
+                });
+            }
+        }
+        let gateway_sockets = wired.iter().map(|i| open(i)).collect::<Result<_, _>>()?;
         let node_sockets = nodes
             .iter()
             .map(|n| {
@@ -159,6 +205,9 @@ impl VcanGrid {
             buf: Vec::new(),
             scheduled: Vec::new(),
             disconnects: Vec::new(),
+            frames: 0,
+            capture: None,
+            stream_tap: StreamTap::default(),
         })
     }
 
@@ -198,6 +247,9 @@ impl VcanGrid {
     /// Bytes from the client of gateway `g`.
     pub fn client_send(&mut self, g: usize, bytes: &[u8]) {
         let now = self.now();
+        if let Some(sink) = self.capture.as_mut() {
+            self.stream_tap.feed(sink.as_mut(), now, g, bytes, true);
+        }
         let rng = &mut self.rng;
         let actions = self.gateways[g].from_client(now, bytes, |m| {
             if m == 0 { 0 } else { rng.random_range(0..m) }
@@ -207,24 +259,43 @@ impl VcanGrid {
 
     /// Bytes for the client of gateway `g`.
     pub fn client_take(&mut self, g: usize) -> Vec<u8> {
-        self.gateways[g].take_client_bytes()
+        let bytes = self.gateways[g].take_client_bytes();
+        let now = self.now();
+        if let Some(sink) = self.capture.as_mut() {
+            self.stream_tap.feed(sink.as_mut(), now, g, &bytes, false);
+        }
+        bytes
+    }
+
+    /// Sends every frame written from now on to `sink` (see the module doc for what a
+    /// capture of this backend holds).
+    pub fn set_capture(&mut self, sink: Box<dyn FrameSink>) {
+        self.capture = Some(sink);
+    }
+
+    /// Takes the capture sink back (to finish its file).
+    pub fn take_capture(&mut self) -> Option<Box<dyn FrameSink>> {
+        self.capture.take()
     }
 
     /// One pass: due gateway frames out, frames in to the nodes, firmware polled, replies
     /// out, replies in to the gateways, the world looked at.
     pub fn step(&mut self) -> std::io::Result<()> {
         let now = self.now();
-        let mut k = 0;
-        while k < self.pending.len() {
-            if self.pending[k].0 <= now {
-                let (_, bus, frame) = self.pending.remove(k);
+        // Due frames leave in the order the gateways queued them (a whole upload round
+        // is a thousand frames: one pass, not one removal each).
+        if self.pending.iter().any(|p| p.0 <= now) {
+            let (due, later) = std::mem::take(&mut self.pending)
+                .into_iter()
+                .partition(|p| p.0 <= now);
+            self.pending = later;
+            for (_, bus, frame) in due {
                 // Buses without FPUs have no interface: the frame goes nowhere, as on an
                 // empty bus.
                 if let Some(s) = self.gateway_sockets.get(bus) {
                     s.write_frame(&to_socketcan(&frame))?;
+                    self.carried(now, bus, frame, Direction::FromGateway);
                 }
-            } else {
-                k += 1;
             }
         }
         for i in 0..self.nodes.len() {
@@ -233,8 +304,11 @@ impl VcanGrid {
             }
             self.buf.clear();
             self.nodes[i].poll(now, &self.config.switches, &mut self.buf);
-            for f in &self.buf {
-                self.node_sockets[i].write_frame(&to_socketcan(f))?;
+            let bus = self.nodes[i].gateway * BUSES_PER_GATEWAY + self.nodes[i].bus;
+            for k in 0..self.buf.len() {
+                let f = self.buf[k];
+                self.node_sockets[i].write_frame(&to_socketcan(&f))?;
+                self.carried(now, bus, f, Direction::FromFpu);
             }
         }
         let mut codes = Vec::new();
@@ -251,6 +325,20 @@ impl VcanGrid {
             self.last_world = now;
         }
         Ok(())
+    }
+
+    /// Counts a frame the kernel took for global bus `bus` and hands it to the capture.
+    fn carried(&mut self, at: Ticks, bus: usize, frame: CanFrame, from: Direction) {
+        self.frames += 1;
+        if let Some(sink) = self.capture.as_mut() {
+            sink.frame(&Captured {
+                at,
+                bus,
+                frame,
+                from,
+                fate: Fate::Delivered,
+            });
+        }
     }
 
     /// Steps for `d` of wall time.
@@ -309,6 +397,9 @@ impl Backend for VcanGrid {
     fn gateways(&self) -> usize {
         self.gateways.len()
     }
+    fn now(&self) -> Ticks {
+        VcanGrid::now(self)
+    }
     fn catch_up(&mut self, _elapsed: Ticks) {
         if let Err(e) = self.step() {
             tracing::error!(%e, "CAN interface error");
@@ -325,6 +416,13 @@ impl Backend for VcanGrid {
     }
     fn take_disconnects(&mut self) -> Vec<usize> {
         std::mem::take(&mut self.disconnects)
+    }
+    fn set_capture(&mut self, sink: Box<dyn FrameSink>) -> Result<(), String> {
+        VcanGrid::set_capture(self, sink);
+        Ok(())
+    }
+    fn take_capture(&mut self) -> Option<Box<dyn FrameSink>> {
+        VcanGrid::take_capture(self)
     }
 }
 
