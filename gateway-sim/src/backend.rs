@@ -34,7 +34,7 @@ pub trait Backend {
     /// when asked, or `Err` if it cannot capture.
     fn set_capture(&mut self, sink: Box<dyn FrameSink>) -> Result<(), String> {
         drop(sink);
-        Err("this CAN backend cannot capture frames (the in-process one can)".into())
+        Err("this CAN backend cannot capture frames (the in-process and SocketCAN ones can)".into())
     }
     /// Takes the capture sink back (to finish its file).
     fn take_capture(&mut self) -> Option<Box<dyn FrameSink>> {

@@ -113,9 +113,10 @@ fn the_whole_grid_on_fifteen_vcan_buses() {
         vcan.wall.as_secs_f64()
     );
     println!(
-        "vcan-figures: ratio socketcan / in-process: upload time {:.2}, frames/s {:.2}",
+        "vcan-figures: ratio socketcan / in-process: upload time {:.2}, frames/s {:.2} (upload time against the in-process virtual time, i.e. real 1 Mbit/s buses: {:.2})",
         vcan.wall.as_secs_f64() / local.wall.as_secs_f64(),
-        fv / fl
+        fv / fl,
+        vcan.wall.as_secs_f64() / virtual_upload.as_secs_f64()
     );
 }
 
