@@ -1,6 +1,8 @@
 //! Interfaces the backend cannot use give errors that say what to do, never a panic.
-//! Runs on any Linux host (the checks before any socket, and a missing interface: on a
-//! kernel without CAN the socket itself fails, inside the VM the name does).
+//! The checks before any socket run on any Linux host; a missing interface too (on a
+//! kernel without CAN the socket itself fails; in the VM, which runs these as well, the
+//! name does, and the error says how to make one); an interface that is down only in
+//! the VM.
 
 use gateway_sim::GridConfig;
 use gateway_sim::vcan::{VcanError, VcanGrid};
@@ -54,9 +56,38 @@ fn a_missing_interface_is_named() {
         panic!("{e:?}")
     };
     assert_eq!(interface, "nosuchcan0");
+    let text = e.to_string();
     assert!(
-        e.to_string()
-            .starts_with("cannot open CAN interface nosuchcan0: "),
+        text.starts_with("cannot open CAN interface nosuchcan0: "),
         "{e}"
+    );
+    if let VcanError::Open { error, .. } = &e
+        && error.raw_os_error() == Some(19)
+    {
+        assert!(
+            text.ends_with("(no CAN interface of that name: `ip link add dev nosuchcan0 type vcan` and `ip link set nosuchcan0 up` make one)"),
+            "{e}"
+        );
+    }
+}
+
+#[test]
+#[ignore = "needs Linux CAN: run inside the VM by .ci/vm/vm-test.sh"]
+fn an_interface_that_is_down_is_named_with_how_to_bring_it_up() {
+    let name = "downcan0";
+    if let Ok(stale) = socketcan::CanInterface::open(name) {
+        let _ = stale.delete();
+    }
+    let i = socketcan::CanInterface::create_vcan(name, None).expect("create vcan");
+    let layout = focal_plane::grid::moons_like().central(3);
+    let mut grid = VcanGrid::new(&layout, GridConfig::default(), &[name.to_string()])
+        .expect("a down interface opens; it fails on use");
+    let e = grid
+        .run_for(std::time::Duration::from_millis(50))
+        .expect_err("a down interface");
+    let _ = i.delete();
+    assert_eq!(
+        e.to_string(),
+        "CAN interface downcan0: Network is down (os error 100) (bring it up: `ip link set downcan0 up`)"
     );
 }

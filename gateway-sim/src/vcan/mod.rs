@@ -13,7 +13,7 @@
 use std::time::{Duration, Instant};
 
 use embedded_can::{Frame as _, StandardId};
-use focal_plane::canmap::BUSES_PER_GATEWAY;
+use focal_plane::canmap::{BUSES_PER_GATEWAY, FPUS_PER_BUS, MAX_FPUS};
 use focal_plane::layout::Layout;
 use fpu_firmware::Ticks;
 use fpu_firmware::wire::CanFrame;
@@ -30,68 +30,9 @@ use crate::grid::{GridConfig, Parts};
 use crate::node::Node;
 use crate::world::World;
 
-/// Why the backend could not start.
-#[derive(Debug)]
-pub enum VcanError {
-    /// The grid itself.
-    Grid(crate::grid::GridError),
-    /// An interface could not be opened.
-    Open {
-        /// Interface name.
-        interface: String,
-        /// The error.
-        error: std::io::Error,
-    },
-    /// Fewer interfaces than buses.
-    Interfaces {
-        /// Needed.
-        needed: usize,
-        /// Given.
-        given: usize,
-    },
-    /// One interface given for two buses (their FPUs' CAN ids would collide).
-    Shared {
-        /// Interface name.
-        interface: String,
-        /// The two global buses.
-        buses: (usize, usize),
-    },
-}
-
-impl std::fmt::Display for VcanError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            VcanError::Grid(e) => write!(f, "{e}"),
-            VcanError::Open { interface, error } => {
-                write!(f, "cannot open CAN interface {interface}: {error}")?;
-                match error.raw_os_error() {
-                    // ENODEV: missing, or not a CAN device.
-                    Some(19) => write!(
-                        f,
-                        " (no CAN interface of that name: `ip link add dev {interface} type vcan` and `ip link set {interface} up` make one)"
-                    ),
-                    // EMFILE: the grid holds one socket per FPU.
-                    Some(24) => write!(
-                        f,
-                        " (the grid opens one socket per FPU and one per bus: raise the limit with `ulimit -n`)"
-                    ),
-                    _ => Ok(()),
-                }
-            }
-            VcanError::Interfaces { needed, given } => write!(
-                f,
-                "{needed} buses need {needed} CAN interfaces (--interfaces, one per bus, gateway 0 bus 0 first), {given} given"
-            ),
-            VcanError::Shared { interface, buses } => write!(
-                f,
-                "CAN interface {interface} is given for buses {} and {}: each bus needs its own (their FPUs' CAN ids would collide)",
-                buses.0, buses.1
-            ),
-        }
-    }
-}
-
-impl std::error::Error for VcanError {}
+mod error;
+pub use error::VcanError;
+use error::on_interface;
 
 /// The grid on SocketCAN interfaces.
 pub struct VcanGrid {
@@ -103,6 +44,8 @@ pub struct VcanGrid {
     pub gateways: Vec<Gateway>,
     config: GridConfig,
     gateway_sockets: Vec<CanSocket>,
+    /// The interface of each wired bus (for errors).
+    interfaces: Vec<String>,
     node_sockets: Vec<CanSocket>,
     pending: Vec<(Ticks, usize, CanFrame)>,
     start: Instant,
@@ -134,6 +77,27 @@ fn to_socketcan(f: &CanFrame) -> socketcan::CanFrame {
     socketcan::CanFrame::new(id, f.payload()).expect("at most 8 bytes")
 }
 
+/// The interfaces wired to buses: one for each of the `buses` with FPUs at least, at
+/// most five per gateway, no two buses on one interface.
+fn wiring(interfaces: &[String], buses: usize, gateways: usize) -> Result<&[String], VcanError> {
+    if interfaces.len() < buses {
+        return Err(VcanError::Interfaces {
+            needed: buses,
+            given: interfaces.len(),
+        });
+    }
+    let wired = &interfaces[..interfaces.len().min(gateways * BUSES_PER_GATEWAY)];
+    for (b, name) in wired.iter().enumerate() {
+        if let Some(first) = wired[..b].iter().position(|n| n == name) {
+            return Err(VcanError::Shared {
+                interface: name.clone(),
+                buses: (first, b),
+            });
+        }
+    }
+    Ok(wired)
+}
+
 impl VcanGrid {
     /// Opens one socket per bus for the gateways and one per FPU; `interfaces[b]` is the
     /// interface of global bus `b` (gateway × 5 + bus). Every bus with FPUs needs one;
@@ -144,31 +108,21 @@ impl VcanGrid {
         config: GridConfig,
         interfaces: &[String],
     ) -> Result<VcanGrid, VcanError> {
+        let n = layout.units.len();
+        // FPUs take the buses in order, 76 each (`CanAddress::of`): the interfaces are
+        // checked before a thousand firmwares are built. (A layout too big for the
+        // address space is the grid's error, below.)
+        let gateways = crate::grid::gateway_count(n, &config);
+        let wired = if n <= MAX_FPUS {
+            wiring(interfaces, n.div_ceil(FPUS_PER_BUS), gateways)?
+        } else {
+            interfaces
+        };
         let Parts {
             nodes,
             world,
             gateways,
         } = Parts::build(layout, &config).map_err(VcanError::Grid)?;
-        let buses = nodes
-            .iter()
-            .map(|n| n.gateway * BUSES_PER_GATEWAY + n.bus + 1)
-            .max()
-            .unwrap_or(0);
-        if interfaces.len() < buses {
-            return Err(VcanError::Interfaces {
-                needed: buses,
-                given: interfaces.len(),
-            });
-        }
-        let wired = &interfaces[..interfaces.len().min(gateways * BUSES_PER_GATEWAY)];
-        for (b, name) in wired.iter().enumerate() {
-            if let Some(first) = interfaces[..b].iter().position(|n| n == name) {
-                return Err(VcanError::Shared {
-                    interface: name.clone(),
-                    buses: (first, b),
-                });
-            }
-        }
         let gateway_sockets = wired.iter().map(|i| open(i)).collect::<Result<_, _>>()?;
         let node_sockets = nodes
             .iter()
@@ -198,6 +152,7 @@ impl VcanGrid {
             rng: ChaCha8Rng::seed_from_u64(config.seed),
             config,
             gateway_sockets,
+            interfaces: wired.to_vec(),
             node_sockets,
             pending: Vec::new(),
             start: Instant::now(),
@@ -279,7 +234,8 @@ impl VcanGrid {
     }
 
     /// One pass: due gateway frames out, frames in to the nodes, firmware polled, replies
-    /// out, replies in to the gateways, the world looked at.
+    /// out, replies in to the gateways, the world looked at. An error names the interface
+    /// (and, for one that is down, how to bring it up).
     pub fn step(&mut self) -> std::io::Result<()> {
         let now = self.now();
         // Due frames leave in the order the gateways queued them (a whole upload round
@@ -293,27 +249,32 @@ impl VcanGrid {
                 // Buses without FPUs have no interface: the frame goes nowhere, as on an
                 // empty bus.
                 if let Some(s) = self.gateway_sockets.get(bus) {
-                    s.write_frame(&to_socketcan(&frame))?;
+                    s.write_frame(&to_socketcan(&frame))
+                        .map_err(|e| on_interface(&self.interfaces[bus], e))?;
                     self.carried(now, bus, frame, Direction::FromGateway);
                 }
             }
         }
         for i in 0..self.nodes.len() {
-            while let Some(f) = read(&self.node_sockets[i])? {
+            let bus = self.nodes[i].gateway * BUSES_PER_GATEWAY + self.nodes[i].bus;
+            while let Some(f) =
+                read(&self.node_sockets[i]).map_err(|e| on_interface(&self.interfaces[bus], e))?
+            {
                 self.nodes[i].receive(&f);
             }
             self.buf.clear();
             self.nodes[i].poll(now, &self.config.switches, &mut self.buf);
-            let bus = self.nodes[i].gateway * BUSES_PER_GATEWAY + self.nodes[i].bus;
             for k in 0..self.buf.len() {
                 let f = self.buf[k];
-                self.node_sockets[i].write_frame(&to_socketcan(&f))?;
+                self.node_sockets[i]
+                    .write_frame(&to_socketcan(&f))
+                    .map_err(|e| on_interface(&self.interfaces[bus], e))?;
                 self.carried(now, bus, f, Direction::FromFpu);
             }
         }
         let mut codes = Vec::new();
         for (b, s) in self.gateway_sockets.iter().enumerate() {
-            while let Some(f) = read(s)? {
+            while let Some(f) = read(s).map_err(|e| on_interface(&self.interfaces[b], e))? {
                 // Only node replies come back (a socket does not hear its own frames).
                 self.gateways[b / BUSES_PER_GATEWAY].from_bus(b % BUSES_PER_GATEWAY, &f);
                 codes.extend(f.payload().get(1).map(|c| c & 0x1F));
