@@ -3,9 +3,11 @@
 //!
 //! The simulator core knows only [`FrameSink`]: the grid hands each frame it carries to
 //! the sink at the moment its last bit is received, with what became of it (delivered,
-//! lost or corrupted by an injected fault). The file formats live beside it ([`pcapng`],
-//! [`candump`]) and never reach into the grid; [`compare`] holds two candump logs of
-//! one run against each other (ours and the real tool's).
+//! lost or corrupted by an injected fault); the SocketCAN backend when the kernel has
+//! taken it from the socket, and [`stream`] taps the gateways' client streams for both.
+//! The file formats live beside it ([`pcapng`], [`candump`]) and never reach into the
+//! grid; [`compare`] holds two candump logs of one run against each other (ours and the
+//! real tool's).
 
 pub mod args;
 pub mod candump;
