@@ -118,6 +118,10 @@ fn the_whole_grid_on_fifteen_vcan_buses() {
         fv / fl,
         vcan.wall.as_secs_f64() / virtual_upload.as_secs_f64()
     );
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    if let Some(peak) = status.lines().find(|l| l.starts_with("VmHWM")) {
+        println!("vcan-figures: peak memory of the test process: {peak}");
+    }
 }
 
 /// Our candump log and pcapng capture against the real candump's log: the same frames
