@@ -105,6 +105,8 @@ pub struct Grid {
     /// verified motions ran; `None`: not kept).
     pub motion_log: Option<Vec<MotionStart>>,
     scheduled: Vec<Fault>,
+    /// Scheduled faults below this index were cancelled ([`Grid::cancel_pending_faults`]).
+    cancelled_faults: usize,
     on_reply: Vec<(u8, Ticks, Fault)>,
     frame_loss: Vec<(f64, f64)>,
     /// Every fault applied so far, with when, in order — scheduled, reply-triggered and
@@ -128,6 +130,8 @@ pub struct Grid {
 pub struct MotionStart {
     /// When.
     pub at: Ticks,
+    /// When it stopped, finished or not (`None`: still moving, or power was lost).
+    pub end: Option<Ticks>,
     /// Driver FPU id.
     pub fpu: usize,
     /// The firmware's step counts at the start.
@@ -156,6 +160,11 @@ pub enum Input {
         at: Ticks,
         /// What.
         fault: Fault,
+    },
+    /// Every pending fault dropped ([`Grid::cancel_pending_faults`]).
+    CancelFaults {
+        /// When.
+        at: Ticks,
     },
     /// A fault scheduled from outside.
     Schedule {
@@ -297,6 +306,7 @@ impl Grid {
             motion_log: None,
             input_log: Vec::new(),
             scheduled: Vec::new(),
+            cancelled_faults: 0,
             on_reply: Vec::new(),
             frame_loss: vec![(0.0, 0.0); gateways * BUSES_PER_GATEWAY],
             faults_applied: Vec::new(),
@@ -427,8 +437,10 @@ impl Grid {
                 }
             }
             Event::Fault { index } => {
-                let fault = self.scheduled[index].clone();
-                self.apply_now(fault);
+                if index >= self.cancelled_faults {
+                    let fault = self.scheduled[index].clone();
+                    self.apply_now(fault);
+                }
             }
             Event::Delivered { bus, frame, from } => {
                 let mut frame = frame.frame();
@@ -517,17 +529,27 @@ impl Grid {
         let node = &mut self.nodes[i];
         let was_moving = node.moving();
         node.poll(self.now, &self.config.switches, outgoing);
-        if !was_moving && node.moving() {
-            if let (Some(log), Some(fw)) = (self.motion_log.as_mut(), node.firmware.as_ref()) {
-                let table = fw.waveform();
-                log.push(MotionStart {
-                    at: self.now,
-                    fpu: i,
-                    counts: fw.counts(),
-                    segments: (0..table.len())
-                        .map(|k| table.executed_segment(k))
-                        .collect(),
-                });
+        if let Some(log) = self.motion_log.as_mut()
+            && was_moving != node.moving()
+        {
+            match node.firmware.as_ref().filter(|_| !was_moving) {
+                Some(fw) => {
+                    let table = fw.waveform();
+                    log.push(MotionStart {
+                        at: self.now,
+                        end: None,
+                        fpu: i,
+                        counts: fw.counts(),
+                        segments: (0..table.len())
+                            .map(|k| table.executed_segment(k))
+                            .collect(),
+                    });
+                }
+                None => {
+                    if let Some(m) = log.iter_mut().rev().find(|m| m.fpu == i) {
+                        m.end = Some(self.now);
+                    }
+                }
             }
         }
         let bus = node.gateway * BUSES_PER_GATEWAY + node.bus;
@@ -560,6 +582,14 @@ impl Grid {
     /// Restores power to FPU `i`.
     pub fn power_on(&mut self, i: usize) {
         self.apply(Fault::PowerOn(Scope::Fpu(i)));
+    }
+
+    /// Drops every fault scheduled and not yet applied, timed or waiting for a reply:
+    /// the end of a fault script (a test's last phase runs without new faults).
+    pub fn cancel_pending_faults(&mut self) {
+        self.input_log.push(Input::CancelFaults { at: self.now });
+        self.on_reply.clear();
+        self.cancelled_faults = self.scheduled.len();
     }
 
     /// Schedules a fault.
@@ -610,6 +640,10 @@ impl Grid {
                 Input::Schedule { at, trigger, fault } => {
                     g.run_until(*at);
                     g.schedule_fault(*trigger, fault.clone());
+                }
+                Input::CancelFaults { at } => {
+                    g.run_until(*at);
+                    g.cancel_pending_faults();
                 }
             }
         }

@@ -16,7 +16,8 @@ use serde::Serialize;
 pub enum Kind {
     /// Two FPUs of the same voltage touched: the protection circuit cannot see it.
     UndetectedContact,
-    /// A contact began during an operation the controller reported as done.
+    /// A moving FPU went on after a contact, or the operation it moved in reported
+    /// success.
     UnstoppedContact,
     /// An FPU executed a waveform no verification admitted.
     UnverifiedMotion,
@@ -91,10 +92,16 @@ pub struct Span {
     pub ok: bool,
 }
 
-/// Contacts: every one must be visible to the protection circuit, and none may begin
-/// inside an operation that then reports success (the controller drove through it).
+/// How long a moving FPU may go on after a contact: the firmware looks at its collision
+/// input at every step, a step is under a millisecond; 50 ms is generous.
+const REACTION: Ticks = 50 * fpu_firmware::board::TICKS_PER_MS;
+
+/// Contacts: every one must be visible to the protection circuit; an FPU moving into it
+/// must stop (within [`REACTION`]), and the operation it was part of must not report
+/// success (the controller drove through it).
 pub fn contacts(grid: &Grid, spans: &[Span]) -> Vec<Violation> {
     let mut out = Vec::new();
+    let motions = grid.motion_log.as_deref().unwrap_or(&[]);
     for c in &grid.world.contacts {
         if !c.detected {
             out.push(Violation {
@@ -109,9 +116,32 @@ pub fn contacts(grid: &Grid, spans: &[Span]) -> Vec<Violation> {
                 ),
             });
         }
+        // The protection stops a moving FPU within a step or two; at rest there is
+        // nothing to stop (the controller learns of the contact from the FPU's state).
+        let moving = |f: usize| {
+            motions
+                .iter()
+                .find(|m| m.fpu == f && m.at <= c.at && m.end.is_none_or(|e| e > c.at))
+        };
+        for m in [moving(c.a), moving(c.b)].into_iter().flatten() {
+            if let Some(end) = m.end.filter(|&e| e > c.at + REACTION) {
+                out.push(Violation {
+                    kind: Kind::UnstoppedContact,
+                    detail: format!(
+                        "FPUs {} and {} touched at {:.3} s; FPU {} moved on until {:.3} s",
+                        c.a,
+                        c.b,
+                        seconds(c.at),
+                        m.fpu,
+                        seconds(end)
+                    ),
+                });
+            }
+        }
+        let was_moving = moving(c.a).is_some() || moving(c.b).is_some();
         if let Some(s) = spans
             .iter()
-            .find(|s| s.ok && s.from <= c.at && c.at <= s.to)
+            .find(|s| was_moving && s.ok && s.from <= c.at && c.at <= s.to)
         {
             out.push(Violation {
                 kind: Kind::UnstoppedContact,
@@ -239,6 +269,7 @@ mod tests {
         let mut g = grid();
         g.motion_log = Some(vec![MotionStart {
             at: 0,
+            end: Some(100),
             fpu: 0,
             counts: [0, 0],
             segments: vec![[10, 10], [5, 0]],
@@ -265,7 +296,27 @@ mod tests {
             ok,
         };
         let v = contacts(&g, &[span(true)]);
-        assert!(v.iter().any(|v| v.kind == Kind::UnstoppedContact), "{v:?}");
+        assert!(v.is_empty(), "nothing moved, nothing to stop: {v:?}");
+        let motion = |end| MotionStart {
+            at: at.saturating_sub(5),
+            end,
+            fpu: 1,
+            counts: [0, 0],
+            segments: vec![[1, 1]],
+        };
+        g.motion_log = Some(vec![motion(Some(at + 10))]);
+        let v = contacts(&g, &[span(true)]);
+        assert!(
+            v.iter().any(|v| v.kind == Kind::UnstoppedContact),
+            "a move that touched and reported success: {v:?}"
+        );
+        g.motion_log = Some(vec![motion(Some(at + REACTION + 10))]);
+        let v = contacts(&g, &[span(false)]);
+        assert!(
+            v.iter().any(|v| v.detail.contains("moved on")),
+            "an FPU that went on after the contact: {v:?}"
+        );
+        g.motion_log = Some(vec![motion(Some(at + 10))]);
         let v = contacts(&g, &[span(false)]);
         assert!(
             !v.iter().any(|v| v.kind == Kind::UnstoppedContact),

@@ -14,6 +14,8 @@
 //! # first FPU reply with that code (2: EXECUTE_MOTION, i.e. the motion started).
 //! faults = ["on 2+500 contact 0 1"]
 //! after_move = ["release 0 1"]     # faults applied when the move call returned
+//! # finally = ["power-on grid"]  # faults applied after the last operation (pending ones
+//! #                              # dropped first); a last way home follows
 //! # crash = { after_ms = 3000 }    # the controller dies that long into the move and
 //! #                                # restarts on the same status database
 //!
@@ -25,6 +27,11 @@
 //! [motion]              # either a planned observation …
 //! # targets = { density = 20.0, seed = 3, planner = "scrooge" }
 //! calibrate = { alpha_deg = 40.0, beta_deg = 60.0 }   # … or every FPU by the same angles
+//!
+//! # [[then]]             # operations after the move and its way home, in order:
+//! # op = "observe"       # observe (density, seed, planner), reverse, calibrate
+//! # density = 10.0       # (alpha_deg, beta_deg), recover, datum; crash_after_ms kills
+//! #                      # the controller that long into it
 //!
 //! [expect]
 //! move = "collision"    # ok, collision, limit-breach, timeout, aborted, no-connection,
@@ -86,6 +93,10 @@ pub struct Scenario {
     /// Operations after the move and its way home, in order (judged by the invariants).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub then: Vec<Step>,
+    /// Fault-script faults (without a time) applied after the last operation, once every
+    /// fault still pending is dropped; a last way home follows (measure, recover, datum).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub finally: Vec<String>,
     /// What must happen.
     pub expect: Expect,
 }
@@ -354,6 +365,7 @@ pub fn parse(text: &str) -> Result<Scenario, String> {
     }
     faults(&s)?;
     after_move(&s)?;
+    finally(&s)?;
     for ids in [
         &s.expect.named,
         &s.expect.metrology_corrected,
@@ -372,9 +384,18 @@ pub(crate) fn faults(s: &Scenario) -> Result<Vec<(Trigger, Fault)>, String> {
 }
 
 pub(crate) fn after_move(s: &Scenario) -> Result<Vec<Fault>, String> {
-    let lines: Vec<String> = s.after_move.iter().map(|l| format!("at 0 {l}")).collect();
+    untimed(&s.after_move, "after_move")
+}
+
+pub(crate) fn finally(s: &Scenario) -> Result<Vec<Fault>, String> {
+    untimed(&s.finally, "finally")
+}
+
+/// Fault-script faults written without their time.
+fn untimed(lines: &[String], key: &str) -> Result<Vec<Fault>, String> {
+    let lines: Vec<String> = lines.iter().map(|l| format!("at 0 {l}")).collect();
     Ok(gateway_sim::parse_script(&lines.join("\n"))
-        .map_err(|e| format!("after_move: {e}"))?
+        .map_err(|e| format!("{key}: {e}"))?
         .into_iter()
         .map(|(_, f)| f)
         .collect())

@@ -99,7 +99,10 @@ pub fn check(s: &Scenario, base: &Path) -> Result<(), String> {
     let after = crate::scenario::after_move(s)?
         .into_iter()
         .map(|f| ("after_move", f));
-    for (key, fault) in faults.chain(after) {
+    let last = crate::scenario::finally(s)?
+        .into_iter()
+        .map(|f| ("finally", f));
+    for (key, fault) in faults.chain(after).chain(last) {
         for f in fpus_of(&fault) {
             fpu_ok(key, f)?;
         }
@@ -122,6 +125,9 @@ pub fn check(s: &Scenario, base: &Path) -> Result<(), String> {
         .map_err(|e| format!("faults: {e}"))?;
     for f in crate::scenario::after_move(s)? {
         grid.check(&f).map_err(|e| format!("after_move: {e}"))?;
+    }
+    for f in crate::scenario::finally(s)? {
+        grid.check(&f).map_err(|e| format!("finally: {e}"))?;
     }
     Ok(())
 }

@@ -17,7 +17,9 @@ use gateway_sim::{Grid, GridConfig, Trigger};
 
 use crate::invariants::{self, Span, Violation};
 use crate::record::{RunRecording, Source};
-use crate::scenario::{Outcome, Scenario, Step, after_move, class, faults, judge, layout_of};
+use crate::scenario::{
+    Outcome, Scenario, Step, after_move, class, faults, finally, judge, layout_of,
+};
 use crate::setup::{Instrument, Planner};
 
 /// Runs a scenario (inside a paused tokio runtime: [`crate::observe::virtual_runtime`]);
@@ -84,7 +86,15 @@ pub async fn run_with(
     for (k, step) in s.then.iter().enumerate() {
         run.step(k, step, &mut out).await?;
     }
-    if !s.then.is_empty() {
+    if !s.finally.is_empty() {
+        let mut g = run.rig.grid.lock().expect("grid");
+        g.cancel_pending_faults();
+        for f in finally(s)? {
+            g.apply(f);
+        }
+    }
+    if !s.then.is_empty() || !s.finally.is_empty() {
+        run.measure("before the last way home").await?;
         let home = run.recover().await;
         out.recovery_error = home.err();
     }

@@ -15,6 +15,7 @@ use serde::Serialize;
 
 use super::{ControlError, Controller};
 use crate::db::TOLERANCE_DEG;
+use crate::driver::DriverError;
 use crate::metrology::Camera;
 use crate::plan::problem::steps_of;
 
@@ -36,6 +37,10 @@ pub struct MeasureReport {
     pub ambiguous: Vec<usize>,
     /// FPUs the camera did not see.
     pub unseen: Vec<usize>,
+    /// FPUs that did not answer: their counters are not known (a powered-off FPU
+    /// restarts them from zero when power returns), so a sighting cannot place them.
+    /// They are UNKNOWN until they answer and are measured again.
+    pub silent: Vec<usize>,
 }
 
 impl Controller {
@@ -81,7 +86,10 @@ impl Controller {
         &mut self,
         seen: &[Option<Sighting>],
     ) -> Result<MeasureReport, ControlError> {
-        let _ = self.driver.ping(&[]).await;
+        let silent = match self.driver.ping(&[]).await {
+            Err(DriverError::Timeout(fpus)) => fpus,
+            _ => Vec::new(),
+        };
         let mut report = MeasureReport::default();
         let at = self.positions();
         // The camera sees where an FPU physically is, anywhere its mechanical limits allow
@@ -89,6 +97,14 @@ impl Controller {
         let mechanical = kinematics::Arms::of_layout(&self.instrument.layout);
         for f in 0..self.len().min(seen.len()) {
             if self.knowledge[f].fixed && self.driver.core.fpus[f].state == FpuState::Unknown {
+                continue;
+            }
+            if silent.contains(&f) && !self.knowledge[f].fixed {
+                if !self.knowledge[f].unknown {
+                    self.knowledge[f].unknown = true;
+                    self.log_health(f, "silent at metrology: unknown")?;
+                }
+                report.silent.push(f);
                 continue;
             }
             let Some(sighting) = seen[f] else {
@@ -168,12 +184,13 @@ impl Controller {
             .collect();
         self.collapse(&changed, false)?;
         self.note(format!(
-            "metrology: {} restored, {} corrected, {} unexplained, {} ambiguous, {} unseen",
+            "metrology: {} restored, {} corrected, {} unexplained, {} ambiguous, {} unseen, {} silent",
             report.restored.len(),
             report.corrected.len(),
             report.unexplained.len(),
             report.ambiguous.len(),
-            report.unseen.len()
+            report.unseen.len(),
+            report.silent.len()
         ));
         Ok(report)
     }

@@ -4,7 +4,9 @@
 //! measured counts collapse the envelopes.
 
 use focal_plane::kinematics;
-use fpu_firmware::wire::FpuState;
+use fpu_firmware::wire::{
+    ALPHA_MAX_COUNT, ALPHA_MIN_COUNT, BETA_MAX_COUNT, BETA_MIN_COUNT, FpuState,
+};
 use serde::Serialize;
 
 use super::{AdmittedMotion, ControlError, Controller};
@@ -199,14 +201,19 @@ impl Controller {
         result: &Result<(), DriverError>,
         referenced: &[bool],
     ) -> Result<(), ControlError> {
-        let _ = self.driver.ping(&[]).await;
+        // (An FPU silent to this ping keeps the counts it last reported, which say
+        // nothing of where it stopped.)
+        let silent = match self.driver.ping(&[]).await {
+            Err(DriverError::Timeout(fpus)) => fpus,
+            _ => Vec::new(),
+        };
         let at = self.positions();
         let mut fine = Vec::new();
         for (f, &was_referenced) in referenced.iter().enumerate() {
             if self.knowledge[f].unknown || self.knowledge[f].fixed {
                 continue;
             }
-            if !self.answers(f) {
+            if silent.contains(&f) || !self.answers(f) {
                 self.knowledge[f].unknown = true;
                 self.note(format!(
                     "{label}: {} does not answer: UNKNOWN, its envelope kept",
@@ -224,6 +231,23 @@ impl Controller {
                     self.name(f)
                 ));
                 self.log_health(f, "power cycled during a move: unknown")?;
+                continue;
+            }
+            // A counter at the wire's underflow/overflow marker has lost count.
+            let c = m.steps;
+            if c[0] <= ALPHA_MIN_COUNT
+                || c[0] >= ALPHA_MAX_COUNT
+                || c[1] <= BETA_MIN_COUNT
+                || c[1] >= BETA_MAX_COUNT
+            {
+                self.knowledge[f].unknown = true;
+                self.note(format!(
+                    "{label}: {} counts alpha {} beta {} steps sit at the counter's limit: UNKNOWN",
+                    self.name(f),
+                    c[0],
+                    c[1]
+                ));
+                self.log_health(f, "counter saturated: unknown")?;
                 continue;
             }
             let Some(r) = self.db.get(&self.serials[f])? else {

@@ -15,6 +15,7 @@ use crate::db::Interval;
 use crate::driver::{CLOCKWISE_BETA_FLOOR, DatumOptions, SearchMode};
 use crate::fps::Operation;
 use crate::plan::recovery::{self, Strategy};
+use fpu_firmware::wire::{ALPHA_MAX_COUNT, ALPHA_MIN_COUNT, BETA_MAX_COUNT, BETA_MIN_COUNT};
 
 /// How far from the datum (alpha, beta steps) a datum search is started directly: well
 /// inside the firmware's search limits (500 / 2500 steps).
@@ -45,8 +46,23 @@ impl Controller {
         self.admit(Operation::Datum)?;
         let at = self.positions();
         let fixed = self.fixed();
-        if let Some(f) = (0..self.len()).find(|&f| !fixed[f] && beyond_reach(at[f])) {
+        // Beyond the firmware's search limits, a search runs only without them, and only
+        // from SAFE (where no alpha turn can touch a neighbour): an FPU whose counters
+        // restarted far from the datum cannot be brought nearer by counted moves.
+        let far: Vec<usize> = (0..self.len())
+            .filter(|&f| !fixed[f] && beyond_reach(at[f]))
+            .collect();
+        if let Some(&f) = far.first()
+            && !self.status().safe
+        {
             return Err(ControlError::TooFarForDatum { fpu: f, at: at[f] });
+        }
+        if !far.is_empty() {
+            self.note(format!(
+                "datum: {} FPUs beyond the search limits (first {}): searching without the firmware's time-out, from SAFE",
+                far.len(),
+                self.name(far[0])
+            ));
         }
         let movers: Vec<usize> = (0..self.len()).filter(|&f| !fixed[f]).collect();
         let options = DatumOptions {
@@ -65,6 +81,7 @@ impl Controller {
                 .collect(),
             // The counts may carry an offset; the direction was chosen from true positions.
             no_count_protection: true,
+            no_firmware_timeout: !far.is_empty(),
             ..DatumOptions::default()
         };
         let serials = self.serial_refs(&movers);
@@ -144,12 +161,14 @@ impl Controller {
         let known = self.known_answering();
         self.collapse(&known, false)?;
         let inst = self.instrument.clone();
-        let rec = recovery::recover(
+        let windows = self.count_windows();
+        let rec = recovery::recover_within(
             &inst.geometry,
             &inst.verifier,
             &self.positions(),
             &self.fixed(),
             strategy,
+            Some(&windows),
         )
         .map_err(ControlError::Recovery)?;
         if let Some(&(f, _)) = rec.free.first() {
@@ -167,6 +186,24 @@ impl Controller {
             report.moves += 1;
         }
         report.safe = self.status().safe;
+        let short: Vec<String> = rec
+            .moves
+            .last()
+            .map(|p| {
+                p.results
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, r)| r.outcome == crate::plan::pathfile::Outcome::Stopped)
+                    .map(|(f, _)| self.name(f))
+                    .collect()
+            })
+            .unwrap_or_default();
+        if !short.is_empty() {
+            self.note(format!(
+                "recovery {strategy:?}: stopped short of the goal: {}",
+                short.join(", ")
+            ));
+        }
         self.note(format!(
             "recovery {strategy:?}: {} FPUs freed, {} enabled, {} moves, SAFE: {}",
             report.freed.len(),
@@ -175,6 +212,27 @@ impl Controller {
             report.safe
         ));
         Ok(report)
+    }
+
+    /// Per FPU, the positions its counters can report (see [`recovery::CountWindows`]),
+    /// with a margin of a few segments so that no move ends on a marker.
+    fn count_windows(&self) -> Vec<[[i32; 2]; 2]> {
+        const MARGIN: i32 = 1_000;
+        self.knowledge
+            .iter()
+            .map(|k| {
+                [
+                    [
+                        ALPHA_MIN_COUNT + MARGIN + k.offset[0],
+                        ALPHA_MAX_COUNT - MARGIN + k.offset[0],
+                    ],
+                    [
+                        BETA_MIN_COUNT + MARGIN + k.offset[1],
+                        BETA_MAX_COUNT - MARGIN + k.offset[1],
+                    ],
+                ]
+            })
+            .collect()
     }
 
     /// Backs one FPU out of its collision or limit breach with free commands until the

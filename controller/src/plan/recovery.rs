@@ -173,6 +173,25 @@ pub fn recover(
     fixed: &[bool],
     strategy: Strategy,
 ) -> Result<Recovery, RecoveryError> {
+    recover_within(g, verifier, start, fixed, strategy, None)
+}
+
+/// Per FPU, the positions (steps, `[[alpha lo, hi], [beta lo, hi]]`) its firmware can
+/// report: an FPU whose counters restarted away from the datum (a power cycle, then
+/// metrology) counts from there, and its counters saturate at the wire's markers (alpha
+/// −10000..55535, beta ±32767) long before the datum may be reached.
+pub type CountWindows = [[[i32; 2]; 2]];
+
+/// [`recover`], every goal kept inside `windows` (goals beyond them are pulled to
+/// their edge: the datum search takes the FPU the rest of the way).
+pub fn recover_within(
+    g: &Geometry,
+    verifier: &Verifier,
+    start: &[[i32; 2]],
+    fixed: &[bool],
+    strategy: Strategy,
+    windows: Option<&CountWindows>,
+) -> Result<Recovery, RecoveryError> {
     let mut at = start.to_vec();
     let free = free_moves(g, &mut at, fixed)?;
     let first = at.clone();
@@ -188,7 +207,7 @@ pub fn recover(
         // time (so that the neighbours can make room).
         let mut retry = vec![false; g.len()];
         for round in 0..MAX_MOVES {
-            let plan = strategy_move(g, verifier, &at, fixed, phase, &retry)?;
+            let plan = strategy_move(g, verifier, &at, fixed, phase, &retry, windows)?;
             let net = plan.mv.net();
             for (p, d) in at.iter_mut().zip(&net) {
                 *p = [p[0] + d[0], p[1] + d[1]];
@@ -237,6 +256,7 @@ fn strategy_move(
     fixed: &[bool],
     strategy: Strategy,
     retry: &[bool],
+    windows: Option<&CountWindows>,
 ) -> Result<Plan, RecoveryError> {
     let t0 = std::time::Instant::now();
     let safe_steps = (SAFE_BETA_DEG * kinematics::BETA_STEPS_PER_DEGREE).floor() as i32;
@@ -260,6 +280,14 @@ fn strategy_move(
                 }
                 Strategy::FSpace => most_spacious(g, at, i, safe_steps),
             }
+        })
+        .enumerate()
+        .map(|(i, goal)| match windows.and_then(|w| w.get(i)) {
+            Some(w) => [
+                goal[0].clamp(w[0][0], w[0][1].max(w[0][0])),
+                goal[1].clamp(w[1][0], w[1][1].max(w[1][0])),
+            ],
+            None => goal,
         })
         .collect();
     let problem = Problem {

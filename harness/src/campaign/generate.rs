@@ -60,6 +60,7 @@ pub fn scenario(space: &Space, seed: u64) -> Scenario {
         broken: Vec::new(),
         faults: Vec::new(),
         after_move: Vec::new(),
+        finally: Vec::new(),
         crash: None,
         then: Vec::new(),
         expect: Expect::calm(),
@@ -242,15 +243,57 @@ fn add_fault(rng: &mut impl Rng, s: &mut Scenario, n: usize, reach: &[Vec<usize>
     } else {
         (format!("on 2+{}", rng.random_range(0..6_000)), None)
     };
+    debug_assert_eq!(heal, heal_of(&fault));
     s.faults.push(format!("{when} {fault}"));
     if let Some(heal) = heal {
         match at {
             Some(t) if rng.random_bool(0.5) => s
                 .faults
                 .push(format!("at {} {heal}", t + rng.random_range(100..10_000))),
-            _ => s.after_move.push(heal),
+            _ if rng.random_bool(0.5) => s.after_move.push(heal.clone()),
+            _ => {}
+        }
+        // Whatever happened before, everything is healed before the last way home.
+        if !s.finally.contains(&heal) {
+            s.finally.push(heal);
         }
     }
+}
+
+/// The fault kind a script line injects (`None` for the lines that heal).
+pub fn kind_of(line: &str) -> Option<&'static str> {
+    let w: Vec<&str> = line.split_whitespace().collect();
+    let kind = match (w.get(2).copied()?, w.get(3).copied()) {
+        ("power-off", Some("fpu")) => "power-fpu",
+        ("power-off", Some("bus")) => "power-bus",
+        ("power-off", Some("gateway")) => "power-gateway",
+        ("power-off", Some("grid")) => "power-grid",
+        ("step-loss", _) if w.get(5) == Some(&"0") => return None,
+        ("frame-loss" | "corruption" | "trigger-delay", _) if w.last() == Some(&"0") => {
+            return None;
+        }
+        (k, _) => FAULT_KINDS.iter().find(|&&f| f == k).copied()?,
+    };
+    Some(kind)
+}
+
+/// The fault-script words that end a lasting fault (`fault` without its time), or
+/// `None` for a fault that is over once it happened (a CAN overflow, a dropped
+/// connection).
+pub fn heal_of(fault: &str) -> Option<String> {
+    let w: Vec<&str> = fault.split_whitespace().collect();
+    let rest = w.get(1..).unwrap_or(&[]).join(" ");
+    let but_last = w.get(1..w.len().saturating_sub(1)).unwrap_or(&[]).join(" ");
+    Some(match *w.first()? {
+        "contact" => format!("release {rest}"),
+        "power-off" => format!("power-on {rest}"),
+        "stuck" => format!("unstick {rest}"),
+        "broken-trigger" => format!("mend-trigger {rest}"),
+        "step-loss" | "frame-loss" | "corruption" | "trigger-delay" => {
+            format!("{} {but_last} 0", w[0])
+        }
+        _ => return None,
+    })
 }
 
 fn power(scope: &str) -> (String, Option<String>) {
@@ -271,6 +314,35 @@ mod tests {
             max_faults: 4,
             max_steps: 3,
         }
+    }
+
+    #[test]
+    fn every_lasting_fault_has_its_heal_in_finally() {
+        for seed in 0..200 {
+            let s = scenario(&space(), seed);
+            for line in &s.faults {
+                let fault: Vec<&str> = line.split_whitespace().skip(2).collect();
+                let fault = fault.join(" ");
+                if kind_of(line).is_none() {
+                    continue;
+                }
+                if let Some(heal) = heal_of(&fault) {
+                    assert!(
+                        s.finally.contains(&heal),
+                        "seed {seed}: {line} without {heal}"
+                    );
+                }
+            }
+        }
+        assert_eq!(
+            heal_of("step-loss 3 beta 7").as_deref(),
+            Some("step-loss 3 beta 0")
+        );
+        assert_eq!(
+            heal_of("power-off bus 1 2").as_deref(),
+            Some("power-on bus 1 2")
+        );
+        assert_eq!(heal_of("can-overflow 4"), None);
     }
 
     #[test]

@@ -179,7 +179,11 @@ fn result_of(space: &Space, seed: u64, deadline: Duration) -> RunResult {
     let s = generate::scenario(space, seed);
     let started = Instant::now();
     let (o, violations) = judge(&s, deadline);
-    let mut faults: Vec<&'static str> = s.faults.iter().filter_map(|l| kind_of(l)).collect();
+    let mut faults: Vec<&'static str> = s
+        .faults
+        .iter()
+        .filter_map(|l| generate::kind_of(l))
+        .collect();
     if s.crash.is_some() || s.then.iter().any(|t| t.crash_after_ms.is_some()) {
         faults.push("crash");
     }
@@ -193,23 +197,6 @@ fn result_of(space: &Space, seed: u64, deadline: Duration) -> RunResult {
         virtual_s: o.virtual_s,
         wall_s: started.elapsed().as_secs_f64(),
     }
-}
-
-/// The fault kind a script line injects (`None` for the lines that heal).
-pub fn kind_of(line: &str) -> Option<&'static str> {
-    let w: Vec<&str> = line.split_whitespace().collect();
-    let kind = match (w.get(2).copied()?, w.get(3).copied()) {
-        ("power-off", Some("fpu")) => "power-fpu",
-        ("power-off", Some("bus")) => "power-bus",
-        ("power-off", Some("gateway")) => "power-gateway",
-        ("power-off", Some("grid")) => "power-grid",
-        ("step-loss", _) if w.get(5) == Some(&"0") => return None,
-        ("frame-loss" | "corruption" | "trigger-delay", _) if w.last() == Some(&"0") => {
-            return None;
-        }
-        (k, _) => generate::FAULT_KINDS.iter().find(|&&f| f == k).copied()?,
-    };
-    Some(kind)
 }
 
 /// Runs a campaign; `progress` hears of every finished run (done, of, the run).

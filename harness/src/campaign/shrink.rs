@@ -3,6 +3,7 @@
 //! the same invariant (greedy, like a property-testing shrinker, in a bounded number of
 //! runs since each one is a whole simulation).
 
+use super::generate::{heal_of, kind_of};
 use crate::invariants::Kind;
 use crate::scenario::Scenario;
 
@@ -50,20 +51,18 @@ fn candidates(s: &Scenario) -> Vec<Scenario> {
         out.push(with(&|c| {
             c.faults.clear();
             c.after_move.clear();
+            c.finally.clear();
         }));
     }
     if !s.then.is_empty() {
         out.push(with(&|c| c.then.clear()));
     }
+    // A fault goes with its heals (a heal alone is never dropped: the fault would last
+    // and the run fail for that reason alone).
     for k in 0..s.faults.len() {
-        out.push(with(&|c| {
-            c.faults.remove(k);
-        }));
-    }
-    for k in 0..s.after_move.len() {
-        out.push(with(&|c| {
-            c.after_move.remove(k);
-        }));
+        if kind_of(&s.faults[k]).is_some() {
+            out.push(with(&|c| drop_fault(c, k)));
+        }
     }
     for k in (0..s.then.len()).rev() {
         out.push(with(&|c| {
@@ -110,6 +109,30 @@ fn candidates(s: &Scenario) -> Vec<Scenario> {
         }));
     }
     out
+}
+
+/// `s` without its `k`-th fault line and the heals no other fault needs.
+fn drop_fault(s: &mut Scenario, k: usize) {
+    let body = |line: &str| {
+        line.split_whitespace()
+            .skip(2)
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let line = s.faults.remove(k);
+    let Some(heal) = heal_of(&body(&line)) else {
+        return;
+    };
+    let needed = s
+        .faults
+        .iter()
+        .any(|l| kind_of(l).is_some() && heal_of(&body(l)).as_ref() == Some(&heal));
+    if needed {
+        return;
+    }
+    s.faults.retain(|l| kind_of(l).is_some() || body(l) != heal);
+    s.after_move.retain(|l| *l != heal);
+    s.finally.retain(|l| *l != heal);
 }
 
 /// Whether a candidate is still a scenario its grid can run (a smaller grid may no
@@ -159,6 +182,11 @@ mod tests {
         assert_eq!(small.faults.len(), 1, "{:?}", small.faults);
         assert!(small.faults[0].contains(" 3"), "{:?}", small.faults);
         assert!(small.after_move.is_empty() && small.then.is_empty());
+        let heals: Vec<&String> = small.finally.iter().collect();
+        assert!(
+            heals.len() <= 1,
+            "only the kept fault's heal is left: {heals:?}"
+        );
         assert_eq!(small.grid.fpus, Some(7), "FPU 3 exists on 7 FPUs");
         assert!(!names_fpu_3(&small).is_empty(), "it still fails");
     }
