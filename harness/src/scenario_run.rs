@@ -77,6 +77,7 @@ pub async fn run_with(
         spans: Vec::new(),
         violations: Vec::new(),
         before: Vec::new(),
+        cut_off: false,
     };
     let mut out = Outcome {
         name: s.name.clone(),
@@ -282,6 +283,8 @@ struct Run<'a> {
     violations: Vec<Violation>,
     /// Where the controller had the FPUs before the move.
     before: Vec<[i32; 2]>,
+    /// The controller lost its grid (crash, connection) and has not been restarted.
+    cut_off: bool,
 }
 
 impl Run<'_> {
@@ -314,6 +317,7 @@ impl Run<'_> {
             to: self.rig.now(),
             ok: result.is_ok(),
         });
+        self.cut_off |= result.as_ref().is_err_and(Failure::needs_restart);
         result
     }
 
@@ -330,6 +334,7 @@ impl Run<'_> {
             c.knowledge[f].fixed = true;
         }
         self.c = Some(c);
+        self.cut_off = false;
         Ok(report)
     }
 
@@ -350,14 +355,29 @@ impl Run<'_> {
 
     /// Recovery (free commands, a verified SAFE move) and initialisation (near the datum,
     /// datum found): the way forward after anything.
+    /// A controller cut off from its grid (crashed, connection lost) is restarted on its
+    /// database and measures first, as an operator would; so again if the connection
+    /// goes while recovering (three tries).
     async fn recover(&mut self) -> Result<(), String> {
-        self.op("recovery", &Op::Recover, None)
-            .await
-            .map_err(Failure::words)?;
-        self.op("initialisation", &Op::Datum, None)
-            .await
-            .map(|_| ())
-            .map_err(Failure::words)
+        let mut tries = 0;
+        loop {
+            tries += 1;
+            if self.cut_off {
+                self.restart().await.map_err(|e| format!("re{e}"))?;
+                self.measure("after the restart").await?;
+            }
+            let result = match self.op("recovery", &Op::Recover, None).await {
+                Ok(_) => self.op("initialisation", &Op::Datum, None).await,
+                Err(e) => Err(e),
+            };
+            match result {
+                Ok(_) => return Ok(()),
+                Err(e) if self.cut_off && tries < 3 => {
+                    let _ = e;
+                }
+                Err(e) => return Err(e.words()),
+            }
+        }
     }
 
     /// The scenario's own move, from the datum, and its way home.

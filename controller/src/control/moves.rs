@@ -45,6 +45,17 @@ pub fn envelope(start: [i32; 2], waveform: &[[i32; 2]]) -> [[i32; 2]; 2] {
     env
 }
 
+/// Whether the firmware's counters (position − `offset`) stay strictly inside what the
+/// wire can report all along `waveform` from `start`.
+fn countable(offset: [i32; 2], start: [i32; 2], waveform: &[[i32; 2]]) -> bool {
+    let e = envelope(start, waveform);
+    let inside = |v: i32, lo: i32, hi: i32| v > lo && v < hi;
+    inside(e[0][0] - offset[0], ALPHA_MIN_COUNT, ALPHA_MAX_COUNT)
+        && inside(e[0][1] - offset[0], ALPHA_MIN_COUNT, ALPHA_MAX_COUNT)
+        && inside(e[1][0] - offset[1], BETA_MIN_COUNT, BETA_MAX_COUNT)
+        && inside(e[1][1] - offset[1], BETA_MIN_COUNT, BETA_MAX_COUNT)
+}
+
 /// An envelope widened by how far the true position may be from the counted one.
 fn widened(e: [[i32; 2]; 2], spread: [i32; 2]) -> [[i32; 2]; 2] {
     [0, 1].map(|k| [e[k][0] - spread[k], e[k][1] + spread[k]])
@@ -96,6 +107,16 @@ impl Controller {
             return Err(ControlError::FixedWouldMove(f));
         }
         let start = self.positions();
+        if let Some(f) = (0..n).find(|&f| {
+            !fixed[f] && !countable(self.knowledge[f].offset, start[f], &mv.waveforms[f])
+        }) {
+            let why = format!(
+                "{}'s counters would pass their limit (alpha {ALPHA_MIN_COUNT}..{ALPHA_MAX_COUNT}, beta ±{BETA_MAX_COUNT}) on this path and lose count",
+                self.name(f)
+            );
+            self.note(format!("{label}: refused: {why}"));
+            return Err(ControlError::Unverified(why));
+        }
         let mut report = MoveReport {
             segments: mv.segments(),
             ..MoveReport::default()

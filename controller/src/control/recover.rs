@@ -7,15 +7,16 @@
 //! counters were reset are UNKNOWN until metrology measures them ([`super::measure`]).
 
 use focal_plane::kinematics;
-use fpu_firmware::wire::{Direction, FpuState};
+use fpu_firmware::wire::{
+    ALPHA_MAX_COUNT, ALPHA_MIN_COUNT, BETA_MAX_COUNT, BETA_MIN_COUNT, Direction, FpuState,
+};
 use serde::Serialize;
 
 use super::{ControlError, Controller};
 use crate::db::Interval;
-use crate::driver::{CLOCKWISE_BETA_FLOOR, DatumOptions, SearchMode};
+use crate::driver::{CLOCKWISE_BETA_FLOOR, DatumOptions, Dispatch, SearchMode};
 use crate::fps::Operation;
 use crate::plan::recovery::{self, Strategy};
-use fpu_firmware::wire::{ALPHA_MAX_COUNT, ALPHA_MIN_COUNT, BETA_MAX_COUNT, BETA_MIN_COUNT};
 
 /// How far from the datum (alpha, beta steps) a datum search is started directly: well
 /// inside the firmware's search limits (500 / 2500 steps).
@@ -129,7 +130,17 @@ impl Controller {
         let fixed = self.fixed();
         let far = (0..self.len()).any(|f| !fixed[f] && beyond_reach(at[f]));
         if !self.status().safe || far {
-            report = self.recover(Strategy::Default).await?;
+            match self.recover(Strategy::Default).await {
+                Ok(r) => report = r,
+                // From SAFE no alpha turn can touch a neighbour, so the datum search may
+                // go the whole way (slower than a move, but needing no counts).
+                Err(ControlError::Unverified(why)) if self.status().safe && self.status().known => {
+                    self.note(format!(
+                        "initialise: the move near the datum was refused ({why}); the datum search goes the whole way from SAFE"
+                    ));
+                }
+                Err(e) => return Err(e),
+            }
         }
         self.datum().await?;
         report.safe = self.status().safe;
@@ -139,6 +150,7 @@ impl Controller {
     /// Recovery after a fault: free, protect, enable, then a verified move of `strategy`.
     pub async fn recover(&mut self, strategy: Strategy) -> Result<RecoverReport, ControlError> {
         let _ = self.driver.ping(&[]).await;
+        self.settle_motions().await?;
         self.admit(Operation::Recover)?;
         let mut report = RecoverReport::default();
         let obstacles: Vec<usize> = (0..self.len())
@@ -177,13 +189,19 @@ impl Controller {
             return Err(ControlError::StillColliding(f));
         }
         for (k, plan) in rec.moves.iter().enumerate() {
-            self.run_move(
-                &plan.mv,
-                Operation::Recover,
-                &format!("recovery move {}", k + 1),
-            )
-            .await?;
-            report.moves += 1;
+            let label = format!("recovery move {}", k + 1);
+            match self.run_move(&plan.mv, Operation::Recover, &label).await {
+                Ok(_) => report.moves += 1,
+                // A later move refused (its path leaves what the counters can report)
+                // once every FPU is SAFE: SAFE is what recovery is for.
+                Err(ControlError::Unverified(why))
+                    if strategy == Strategy::Safe && self.status().safe =>
+                {
+                    self.note(format!("{label}: not needed, every FPU is SAFE ({why})"));
+                    break;
+                }
+                Err(e) => return Err(e),
+            }
         }
         report.safe = self.status().safe;
         let short: Vec<String> = rec
@@ -212,6 +230,48 @@ impl Controller {
             report.safe
         ));
         Ok(report)
+    }
+
+    /// FPUs still moving (a move or datum search of an earlier session, found after a
+    /// restart) are let finish — it was verified — for as long as the longest waveform
+    /// runs; then whatever still moves is aborted. Nothing is planned around a moving FPU.
+    async fn settle_motions(&mut self) -> Result<(), ControlError> {
+        const LONGEST_MS: u64 = 256 * 250 + 5_000;
+        const POLL_MS: u64 = 500;
+        let busy = |c: &Controller| -> Vec<usize> {
+            (0..c.len())
+                .filter(|&f| {
+                    matches!(
+                        c.driver.core.fpus[f].state,
+                        FpuState::Moving | FpuState::DatumSearch
+                    )
+                })
+                .collect()
+        };
+        if busy(self).is_empty() {
+            return Ok(());
+        }
+        self.note(format!(
+            "recovery: {} FPUs still moving (first {}): letting them finish",
+            busy(self).len(),
+            self.name(busy(self)[0])
+        ));
+        let mut waited = 0;
+        while !busy(self).is_empty() && waited < LONGEST_MS {
+            self.driver.run_for(POLL_MS).await?;
+            waited += POLL_MS;
+        }
+        let still = busy(self);
+        if !still.is_empty() {
+            self.note(format!(
+                "recovery: {} FPUs still moving after {} s: aborting",
+                still.len(),
+                waited / 1000
+            ));
+            self.driver.abort(Dispatch::Unicast, &still).await?;
+        }
+        let _ = self.driver.ping(&[]).await;
+        Ok(())
     }
 
     /// Per FPU, the positions its counters can report (see [`recovery::CountWindows`]),

@@ -182,8 +182,8 @@ pub fn recover(
 /// −10000..55535, beta ±32767) long before the datum may be reached.
 pub type CountWindows = [[[i32; 2]; 2]];
 
-/// [`recover`], every goal kept inside `windows` (goals beyond them are pulled to
-/// their edge: the datum search takes the FPU the rest of the way).
+/// [`recover`], no arm sent to a goal outside `windows` (it stays where it is: the
+/// datum search takes it the rest of the way).
 pub fn recover_within(
     g: &Geometry,
     verifier: &Verifier,
@@ -283,10 +283,15 @@ fn strategy_move(
         })
         .enumerate()
         .map(|(i, goal)| match windows.and_then(|w| w.get(i)) {
-            Some(w) => [
-                goal[0].clamp(w[0][0], w[0][1].max(w[0][0])),
-                goal[1].clamp(w[1][0], w[1][1].max(w[1][0])),
-            ],
+            // An arm whose goal its counters cannot report stays where it is (the datum
+            // search takes it the rest of the way).
+            Some(w) => [0, 1].map(|k| {
+                if (w[k][0]..=w[k][1]).contains(&goal[k]) {
+                    goal[k]
+                } else {
+                    at[i][k]
+                }
+            }),
             None => goal,
         })
         .collect();

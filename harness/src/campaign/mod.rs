@@ -337,6 +337,8 @@ pub fn write_case(
         .collect::<Vec<_>>()
         .join("\n");
     s.expect = Expect::of(&o);
+    // (What must happen: with every fault healed, the grid gets back.)
+    s.expect.recovered = true;
     if o.result == "error" {
         // (The run could not go on: no move result to expect; `fps scenario` reports
         // the error itself.)
