@@ -9,7 +9,7 @@ use fpu_firmware::wire::{
 
 use super::delay::RepeatDelays;
 use super::mirror::{FpuMirror, GridState, Pending, summary};
-use super::timeouts::timeout_ms;
+use super::timeouts::{request_timeout_ms, timeout_ms};
 
 /// How the driver talks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -195,7 +195,7 @@ impl Driver {
         self.queue_raw(addr.gateway as usize, &raw);
         if expects_reply {
             let code = request.code();
-            let deadline_ms = self.now_ms + timeout_ms(code, false);
+            let deadline_ms = self.now_ms + request_timeout_ms(&request);
             self.fpus[fpu].pending.push(Pending {
                 code,
                 seq,

@@ -350,3 +350,54 @@ pub fn write_case(
     std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
     Ok(path)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn small() -> Space {
+        Space {
+            layout: focal_plane::grid::moons_like(),
+            max_fpus: 7,
+            max_faults: 0,
+            max_steps: 0,
+        }
+    }
+
+    #[test]
+    fn a_run_past_its_virtual_deadline_is_a_hang() {
+        let s = generate::scenario(&small(), 3);
+        let (o, v) = run_scenario(&s, Duration::from_millis(200));
+        assert_eq!(o.result, "error");
+        assert_eq!(v.len(), 1);
+        assert_eq!(v[0].kind, Kind::Hang, "{v:?}");
+    }
+
+    #[test]
+    fn a_calm_run_breaks_nothing_and_recovers() {
+        let s = generate::scenario(&small(), 3);
+        assert!(s.faults.is_empty() && s.then.is_empty());
+        let (o, v) = judge(&s, Duration::from_secs(3600));
+        assert!(v.is_empty(), "{v:?}");
+        assert!(o.recovered);
+    }
+
+    #[test]
+    fn a_written_case_expects_what_the_run_did_and_a_recovery() {
+        let dir = tempfile::tempdir().unwrap();
+        let s = generate::scenario(&small(), 4);
+        let path = write_case(
+            dir.path(),
+            4,
+            Kind::LostTrack,
+            &s,
+            Duration::from_secs(3600),
+        )
+        .unwrap();
+        let (back, _) = crate::scenario_check::load(&path).unwrap();
+        assert_eq!(back.name, "campaign seed 4: lost-track");
+        assert!(back.expect.recovered);
+        let (o, _) = judge(&back, Duration::from_secs(3600));
+        assert_eq!(back.expect.result, o.result);
+    }
+}
