@@ -104,6 +104,9 @@ pub struct Grid {
     /// Every waveform motion an FPU started, as it executes it (for auditing that only
     /// verified motions ran; `None`: not kept).
     pub motion_log: Option<Vec<MotionStart>>,
+    /// When a frame an injected corruption fault altered (undetected: a real bus's CRC
+    /// would have caught it) reached which FPU, kept with the motion log.
+    pub corrupted_to: Option<Vec<(Ticks, usize)>>,
     scheduled: Vec<Fault>,
     /// Scheduled faults below this index were cancelled ([`Grid::cancel_pending_faults`]).
     cancelled_faults: usize,
@@ -304,6 +307,7 @@ impl Grid {
             next_tick: 0,
             frame_log: None,
             motion_log: None,
+            corrupted_to: None,
             input_log: Vec::new(),
             scheduled: Vec::new(),
             cancelled_faults: 0,
@@ -510,6 +514,11 @@ impl Grid {
                                 .collect()
                         };
                         for i in targets {
+                            if let (Fate::Corrupted { .. }, Some(log)) =
+                                (fate, self.corrupted_to.as_mut())
+                            {
+                                log.push((self.now, i));
+                            }
                             let was_moving = self.nodes[i].moving();
                             self.nodes[i].receive(&frame);
                             self.poll_node(i, outgoing);

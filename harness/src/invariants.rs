@@ -159,13 +159,20 @@ pub fn contacts(grid: &Grid, spans: &[Span]) -> Vec<Violation> {
 }
 
 /// Motions: every waveform an FPU started must be that FPU's part of a motion the
-/// verification gate admitted (of any controller session of the run).
+/// verification gate admitted (of any controller session of the run), unless a frame a
+/// corruption fault altered reached the FPU before.
 pub fn motions(grid: &Grid, admitted: &[AdmittedMotion]) -> Vec<Violation> {
     let Some(log) = grid.motion_log.as_ref() else {
         return Vec::new();
     };
+    // A frame altered by a corruption fault is one a real bus's CRC rejects; the
+    // simulator delivers it (to test the parsers), so what it makes an FPU do is the
+    // fault's doing, not the controller's.
+    let corrupted = grid.corrupted_to.as_deref().unwrap_or(&[]);
+    let tampered = |f: usize, t: Ticks| corrupted.iter().any(|&(at, g)| g == f && at <= t);
     log.iter()
         .filter(|m| m.segments.iter().any(|s| *s != [0, 0]))
+        .filter(|m| !tampered(m.fpu, m.at))
         .filter(|m| !admitted.iter().any(|a| a.covers(m.fpu, &m.segments)))
         .map(|m| Violation {
             kind: Kind::UnverifiedMotion,

@@ -55,6 +55,7 @@ pub async fn run_with(
         grid.frame_log = Some(Vec::new());
     }
     grid.motion_log = Some(Vec::new());
+    grid.corrupted_to = Some(Vec::new());
     grid.capture = capture.open(grid.buses.len(), 0)?;
     let mut rig = Rig {
         grid: Arc::new(Mutex::new(grid)),

@@ -79,7 +79,7 @@ fn bad_campaign_options_are_refused_before_anything_runs() {
         (vec!["--jobs", "0"], "outside 1..=64"),
         (vec!["--max-fpus", "3"], "outside 7..=1062"),
         (vec!["--max-faults", "99"], "outside 0..=20"),
-        (vec!["--max-steps", "-1"], "not a whole number"),
+        (vec!["--max-steps", "two"], "not a whole number"),
     ] {
         refused(fps().arg("campaign").args(&args), 30, &[says]);
     }

@@ -99,6 +99,11 @@ impl Controller {
             if self.knowledge[f].fixed && self.driver.core.fpus[f].state == FpuState::Unknown {
                 continue;
             }
+            // (An FPU silent when the controller started has no serial number to look up.)
+            if self.serials[f].is_empty() {
+                report.silent.push(f);
+                continue;
+            }
             if silent.contains(&f) && !self.knowledge[f].fixed {
                 if !self.knowledge[f].unknown {
                     self.knowledge[f].unknown = true;

@@ -44,6 +44,13 @@ impl Controller {
     /// FPU within the firmware's search range of the datum: [`Controller::initialise`]
     /// moves there first). The beta direction comes from each FPU's true position.
     pub async fn datum(&mut self) -> Result<(), ControlError> {
+        self.datum_from(false).await
+    }
+
+    /// [`Controller::datum`]; with `far_from_safe`, FPUs beyond the search limits are
+    /// searched without them when every FPU is SAFE (what [`Controller::initialise`] does
+    /// when counted moves cannot bring an FPU near).
+    async fn datum_from(&mut self, far_from_safe: bool) -> Result<(), ControlError> {
         self.admit(Operation::Datum)?;
         let at = self.positions();
         let fixed = self.fixed();
@@ -54,7 +61,7 @@ impl Controller {
             .filter(|&f| !fixed[f] && beyond_reach(at[f]))
             .collect();
         if let Some(&f) = far.first()
-            && !self.status().safe
+            && !(far_from_safe && self.status().safe)
         {
             return Err(ControlError::TooFarForDatum { fpu: f, at: at[f] });
         }
@@ -142,7 +149,7 @@ impl Controller {
                 Err(e) => return Err(e),
             }
         }
-        self.datum().await?;
+        self.datum_from(true).await?;
         report.safe = self.status().safe;
         Ok(report)
     }

@@ -130,6 +130,20 @@ impl Controller {
         let answering: Vec<usize> = (0..n).filter(|f| !silent.contains(f)).collect();
         let _ = driver.firmware_versions(&answering).await;
         tolerate_timeouts(driver.serial_numbers(&answering).await.map(|_| ()))?;
+        // A reply lost on a noisy bus: ask once more; an FPU still without a serial
+        // number cannot be looked up, so it counts as silent.
+        let unnamed: Vec<usize> = answering
+            .iter()
+            .copied()
+            .filter(|&f| driver.core.fpus[f].serial_text().is_empty())
+            .collect();
+        if !unnamed.is_empty() {
+            tolerate_timeouts(driver.serial_numbers(&unnamed).await.map(|_| ()))?;
+        }
+        let silent: Vec<usize> = (0..n)
+            .filter(|&f| silent.contains(&f) || driver.core.fpus[f].serial_text().is_empty())
+            .collect();
+        let answering: Vec<usize> = (0..n).filter(|f| !silent.contains(f)).collect();
         let serials: Vec<String> = driver.core.fpus.iter().map(|m| m.serial_text()).collect();
         check_serials(&serials, &silent)?;
         check_places(&db, &serials, &answering)?;
