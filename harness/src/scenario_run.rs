@@ -66,7 +66,7 @@ pub async fn run_with(
         w.attach(&rig.grid, &format!("scenario: {}", s.name));
     }
     let dir = tempfile::tempdir().map_err(|e| e.to_string())?;
-    let (c, _) = start(&mut rig, dir.path(), &inst).await?;
+    let (c, first) = start(&mut rig, dir.path(), &inst).await?;
     let mut run = Run {
         s,
         rig,
@@ -79,6 +79,7 @@ pub async fn run_with(
         violations: Vec::new(),
         before: Vec::new(),
         cut_off: false,
+        silent_at_start: !first.silent.is_empty(),
     };
     let mut out = Outcome {
         name: s.name.clone(),
@@ -286,6 +287,8 @@ struct Run<'a> {
     before: Vec<[i32; 2]>,
     /// The controller lost its grid (crash, connection) and has not been restarted.
     cut_off: bool,
+    /// FPUs were silent when the controller of the moment started.
+    silent_at_start: bool,
 }
 
 impl Run<'_> {
@@ -336,6 +339,7 @@ impl Run<'_> {
         }
         self.c = Some(c);
         self.cut_off = false;
+        self.silent_at_start = !report.silent.is_empty();
         Ok(report)
     }
 
@@ -373,9 +377,10 @@ impl Run<'_> {
             };
             match result {
                 Ok(_) => return Ok(()),
-                Err(e) if self.cut_off && tries < 3 => {
-                    let _ = e;
-                }
+                Err(_) if self.cut_off && tries < 3 => {}
+                // FPUs silent when this session started are fixed obstacles to it even
+                // once they answer: a new session (`fps recover` again) takes them in.
+                Err(_) if self.silent_at_start && tries < 3 => self.cut_off = true,
                 Err(e) => return Err(e.words()),
             }
         }

@@ -345,6 +345,14 @@ impl Controller {
                 self.driver.free_alpha_limit_breach(f, dir).await?
             };
             sent += 1;
+            // Each free command moves the arm: the database follows it (the interval
+            // grows to the new counts) so that a crash in the series loses nothing.
+            let now = self.positions()[f];
+            let serial = self.serials[f].clone();
+            self.db.update(&[&serial], (0.0, 0.0), |_, r| {
+                r.alpha = r.alpha.union(Interval::at(kinematics::alpha_deg(now[0])));
+                r.beta = r.beta.union(Interval::at(kinematics::beta_deg(now[1])));
+            })?;
             let closed = if arm == 1 {
                 s.collision()
             } else {
@@ -360,6 +368,8 @@ impl Controller {
         let serial = self.serials[f].clone();
         self.db
             .update(&[&serial], (0.0, 0.0), |_, r| r.retries[arm][d] += sent)?;
+        // At rest again where the counts say.
+        self.collapse(&[f], false)?;
         self.note(format!(
             "free: {} {} arm {dir:?} × {sent}",
             self.name(f),
