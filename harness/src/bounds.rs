@@ -9,6 +9,7 @@
 //! | counts (runs) | 1 ≤ n ≤ [`MAX_RUNS`] | a campaign of more runs does not finish in a working day |
 //! | thresholds (ms) | 0 < t ≤ [`MAX_THRESHOLD_MS`] | a SYNC spread is a fraction of a millisecond |
 //! | trace times (s) | 0 ≤ t ≤ [`MAX_SECONDS`] | seconds since the first frame, or a Unix time before 2200 |
+//! | soak observations | 1 ≤ n ≤ [`MAX_OBSERVATIONS`] | a night has a few dozen; at ~5 s each on the full grid, more than this is over half a day |
 
 /// Densest generated field (targets per arcmin²).
 pub const MAX_DENSITY: f64 = 100.0;
@@ -83,6 +84,14 @@ pub fn parse_runs(s: &str) -> Result<usize, String> {
 /// clap parser for a number of FPUs given to the driver.
 pub fn parse_fpus(s: &str) -> Result<usize, String> {
     count_in(s, focal_plane::canmap::MAX_FPUS)
+}
+
+/// Most observations of one soak.
+pub const MAX_OBSERVATIONS: usize = 10_000;
+
+/// clap parser for a number of soak observations.
+pub fn parse_observations(s: &str) -> Result<usize, String> {
+    count_in(s, MAX_OBSERVATIONS)
 }
 
 /// Most health-log entries kept per FPU.

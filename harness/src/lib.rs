@@ -1,6 +1,7 @@
 //! The `fps` command line's library: loading layouts and targets, planning, the
 //! observation cycle through the FPS controller (on the in-process simulator in virtual or
-//! real time, or on external gateways), sync-timing campaigns, and their reports.
+//! real time, or on external gateways), soaks of many observations in a row,
+//! sync-timing campaigns, and their reports.
 
 pub mod address;
 pub mod bounds;
@@ -9,6 +10,7 @@ pub mod conformance;
 pub mod fpu;
 pub mod ids;
 pub mod link;
+pub mod memory;
 pub mod observe;
 pub mod ops;
 pub mod outputs;
@@ -22,6 +24,7 @@ pub mod scenario;
 pub mod scenario_check;
 pub mod scenario_report;
 pub mod setup;
+pub mod soak;
 pub mod status_text;
 pub mod sync;
 pub mod sync_svg;

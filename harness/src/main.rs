@@ -69,9 +69,14 @@ enum Command {
         #[arg(long)]
         db: Option<PathBuf>,
         /// External gateways, comma-separated host:port in gateway order (real hardware
-        /// or `fps sim`), in real time; no metrology camera.
+        /// or `fps sim`), in real time; no metrology camera unless `--metrology` is given.
         #[arg(long, value_delimiter = ',', value_parser = harness::address::parse_gateway)]
         gateways: Vec<std::net::SocketAddr>,
+        /// Metrology camera on external gateways, HOST:PORT (`fps sim` serves one on the
+        /// port after its gateways'): every FPU is measured before planning (UNKNOWN ones
+        /// restored, as `fps recover --metrology` does) and again after the move.
+        #[arg(long, requires = "gateways", value_parser = harness::address::parse_gateway)]
+        metrology: Option<std::net::SocketAddr>,
         /// Run the in-process simulator in real time instead of virtual time.
         #[arg(long)]
         real_time: bool,
@@ -98,6 +103,11 @@ enum Command {
         #[arg(long, value_name = "ADDR", value_parser = harness::address::parse_web)]
         web: Option<std::net::SocketAddr>,
     },
+    /// A soak: many observations in a row (each a different generated field, each
+    /// followed by the way home) on one simulated grid, one controller and one status
+    /// database, in virtual time; a line of figures per observation (wall time, RSS,
+    /// database size, on-target counts, contacts), then whether they stayed flat.
+    Soak(harness::soak::Args),
     /// Plan a target file (or a generated field) into a verified path file.
     Plan {
         #[command(flatten)]
@@ -420,6 +430,7 @@ fn run(cli: Cli) -> Result<(), String> {
             report: dir,
             db,
             gateways,
+            metrology,
             real_time,
             adopt_counts,
             log_level,
@@ -453,6 +464,7 @@ fn run(cli: Cli) -> Result<(), String> {
                 } else {
                     Gateways::Simulated
                 },
+                metrology,
                 adopt_counts,
                 progress: harness::progress::wanted(),
                 record: record.as_ref().map(|_| harness::record::Source::Observe {
@@ -541,12 +553,13 @@ fn run(cli: Cli) -> Result<(), String> {
             );
             match &obs.metrology {
                 Some(m) => println!(
-                    "  metrology: {} of {} within 50 µm, mean {:.1} µm, max {:.1} µm; contacts {}; back at datum {}; time-outs {}",
+                    "  metrology: {} of {} within 50 µm, mean {:.1} µm, max {:.1} µm; {}back at datum {}; time-outs {}",
                     m.on_target,
                     m.measured,
                     m.mean_um,
                     m.max_um,
-                    obs.contacts.unwrap_or(0),
+                    obs.contacts
+                        .map_or(String::new(), |k| format!("contacts {k}; ")),
                     obs.back_at_datum,
                     obs.timeouts
                 ),
@@ -581,6 +594,7 @@ fn run(cli: Cli) -> Result<(), String> {
             }
             Ok(())
         }
+        Command::Soak(args) => harness::soak::main(args),
         Command::Plan { field, out, svg } => {
             harness::outputs::check_file(&out, "--out")?;
             if let Some(p) = &svg {

@@ -5,20 +5,23 @@
 //!
 //! The grid is the in-process simulator behind in-memory pipes — in virtual time when the
 //! tokio clock is paused ([`virtual_runtime`]), in real time otherwise — or external
-//! gateways over TCP (real hardware, or `fps sim`), where no metrology camera is at hand.
+//! gateways over TCP (real hardware, or `fps sim`), with the metrology camera on the
+//! network if one is given. [`Session`] holds the grid and the controller from one
+//! observation to the next (`fps soak` runs many on one).
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-use controller::control::Controller;
+use controller::control::{Controller, StartReport};
 use controller::db::StatusDb;
 use controller::driver::DriverConfig;
+use controller::metrology::{Camera, TcpCamera};
 use controller::plan::pathfile::Outcome;
 use controller::plan::problem::Why;
 use controller::plan::{Goal, Plan, Problem};
-use focal_plane::Point;
+use focal_plane::metrology::Sighting;
 use focal_plane::targets::TargetSet;
 use gateway_sim::{Fault, Grid, GridConfig, Trigger};
 use serde::Serialize;
@@ -50,6 +53,10 @@ pub struct ObserveOptions {
     pub db: Option<PathBuf>,
     /// The grid.
     pub gateways: Gateways,
+    /// The metrology camera on the network, for external gateways (`fps sim` serves one
+    /// on the port after its gateways'): every FPU is measured before planning (UNKNOWN
+    /// ones restored) and again after the move.
+    pub metrology: Option<SocketAddr>,
     /// Take the counts of FPUs the database does not know as true (no metrology).
     pub adopt_counts: bool,
     /// Faults to schedule in the in-process simulator.
@@ -80,6 +87,7 @@ impl Default for ObserveOptions {
             on_target_mm: 0.05,
             db: None,
             gateways: Gateways::Simulated,
+            metrology: None,
             adopt_counts: false,
             faults: Vec::new(),
             progress: false,
@@ -157,7 +165,7 @@ pub struct Observation {
     pub virtual_s: Phases,
     /// Wall time of the whole observation (s).
     pub wall_s: f64,
-    /// Metrology after the move (in-process simulator only).
+    /// Metrology after the move (with a camera: the in-process simulator's, or `--metrology`).
     pub metrology: Option<Metrology>,
     /// Contacts the simulated world saw (in-process simulator only; must be 0).
     pub contacts: Option<usize>,
@@ -260,8 +268,375 @@ struct Simulated {
     _stop: tokio::sync::oneshot::Sender<()>,
 }
 
+/// An open observing session: the grid (the in-process simulator or external gateways),
+/// its metrology camera if there is one, and the controller on its status database,
+/// started and with every working FPU known. One session serves one observation (`fps
+/// observe`) or a night of them on one grid and one database (`fps soak`): opening,
+/// observing and closing are apart so that both run the very same phases.
+pub struct Session {
+    /// The controller.
+    pub c: Controller,
+    /// What start found.
+    pub start: StartReport,
+    /// The status database's directory.
+    pub db_dir: PathBuf,
+    /// Driver-clock time the start and the first metrology took (s).
+    pub started_s: f64,
+    sim: Option<Simulated>,
+    camera: Option<TcpCamera>,
+    metrology_sigma_mm: f64,
+    tap: crate::tap::Tap,
+    // Dropped last: the database lives in it when no directory was given.
+    _temporary: Option<tempfile::TempDir>,
+}
+
+/// What one observation of a session did.
+#[derive(Debug, Clone)]
+pub struct Cycle {
+    /// Driver-clock time of its phases (`initialise` and `total` are the session's).
+    pub phases: Phases,
+    /// What the camera saw after the move (with a camera).
+    pub metrology: Option<Metrology>,
+    /// FPUs at step counts 0 / 0 after the reverse move.
+    pub back_at_datum: usize,
+    /// The controller's journal lines since the previous observation (taken out of the
+    /// controller, so that a long session does not keep every line of the night).
+    pub journal: Vec<String>,
+    /// The planning problem.
+    pub problem: Problem,
+    /// The verified plan.
+    pub plan: Plan,
+}
+
+impl Session {
+    /// Connects to the grid, opens the status database, starts the controller (recall)
+    /// and measures what it does not know: with the in-process simulator's camera, or
+    /// with the camera at `--metrology` on external gateways (every FPU measured first,
+    /// as `fps recover` does), or adopted counts (`adopt_counts`); without any of them
+    /// FPUs the database does not know stop the session.
+    pub async fn open(
+        inst: &Arc<Instrument>,
+        options: &ObserveOptions,
+    ) -> Result<Session, ObserveError> {
+        let n = inst.layout.units.len();
+        let config = DriverConfig::new(n);
+        let mut tap = crate::tap::Tap::default();
+        let (driver, sim) = match &options.gateways {
+            Gateways::Simulated => {
+                let mut grid = Grid::new(
+                    inst.layout.clone(),
+                    GridConfig {
+                        seed: options.seed,
+                        ..GridConfig::default()
+                    },
+                )
+                .map_err(|e| ObserveError::new(e.to_string()))?;
+                // (Recording starts before the faults are scheduled: they are inputs.)
+                if options.record.is_some() {
+                    grid.frame_log = Some(Vec::new());
+                }
+                for (t, f) in &options.faults {
+                    grid.schedule_fault(*t, f.clone());
+                }
+                grid.capture = options
+                    .capture
+                    .open(grid.buses.len(), options.capture_epoch_ns)
+                    .map_err(ObserveError::new)?;
+                let grid = Arc::new(Mutex::new(grid));
+                if let Some(w) = &options.web {
+                    w.attach(&grid, &format!("observation: {}", inst.layout.source));
+                }
+                let pace = options.web.as_ref().and_then(|w| w.pace());
+                let (driver, stop) = crate::link::connect_paced(&grid, pace)
+                    .await
+                    .map_err(|e| ObserveError::new(e.to_string()))?;
+                (driver, Some(Simulated { grid, _stop: stop }))
+            }
+            Gateways::Tcp(_) if options.web.is_some() => {
+                return Err(ObserveError::new(
+                    "--web shows the in-process simulator; on external gateways run the view on the simulator's side (`fps sim --web ADDR`)",
+                ));
+            }
+            Gateways::Tcp(addresses) => {
+                let (driver, t) = crate::tap::connect_tcp(addresses, config, &options.capture)
+                    .await
+                    .map_err(ObserveError::new)?;
+                tap = t;
+                (driver, None)
+            }
+        };
+        let camera = match (&options.gateways, options.metrology) {
+            (Gateways::Tcp(_), Some(address)) => Some(
+                crate::ops::camera(address)
+                    .await
+                    .map_err(ObserveError::new)?,
+            ),
+            _ => None,
+        };
+        let mut temporary = None;
+        let db_dir = match &options.db {
+            Some(d) => d.clone(),
+            None => {
+                let t =
+                    tempfile::tempdir().map_err(|e| ObserveError::new(format!("database: {e}")))?;
+                let p = t.path().to_path_buf();
+                temporary = Some(t);
+                p
+            }
+        };
+        let mut db = StatusDb::open(&db_dir).map_err(|e| ObserveError::new(e.to_string()))?;
+        db.keep_health(options.health_keep);
+        if options.progress {
+            crate::progress::show(driver.progress());
+        }
+        let (mut c, start) = Controller::start(driver, db, inst.clone())
+            .await
+            .map_err(fail("start", &inst.layout))?;
+        if let Some(w) = &options.web {
+            c.set_watch(w.controller_watch());
+        }
+        if !start.silent.is_empty() {
+            return Err(ObserveError::new(format!(
+                "start: {} FPUs do not answer (first FPU {})",
+                start.silent.len(),
+                crate::ids::layout_id(&inst.layout, start.silent[0])
+            )));
+        }
+        if !start.new.is_empty() && options.adopt_counts && sim.is_none() {
+            c.adopt_counts(&start.new)
+                .map_err(fail("start", &inst.layout))?;
+        }
+        let mut session = Session {
+            c,
+            start,
+            db_dir,
+            started_s: 0.0,
+            sim,
+            camera,
+            metrology_sigma_mm: options.metrology_sigma_mm,
+            tap,
+            _temporary: temporary,
+        };
+        if let Some(camera) = &mut session.camera {
+            crate::ops::measured(&mut session.c, camera)
+                .await
+                .map_err(ObserveError::new)?;
+        } else if !session.c.status().known {
+            let seen = session.exposure().await?.ok_or_else(|| {
+                ObserveError::new(format!(
+                    "start: {} FPUs new to the database and {} whose counts contradict it, and no metrology camera (--metrology HOST:PORT) on external gateways: {}",
+                    session.start.new.len(),
+                    session.start.mismatched.len(),
+                    crate::way_out::MEASURE
+                ))
+            })?;
+            session
+                .c
+                .measure_sightings(&seen)
+                .await
+                .map_err(fail("metrology", &inst.layout))?;
+        }
+        session.started_s = secs(session.c.driver.now_ms());
+        Ok(session)
+    }
+
+    /// One exposure of the camera: the in-process simulator's, or the one on the
+    /// network; `None` without a camera.
+    async fn exposure(&mut self) -> Result<Option<Vec<Option<Sighting>>>, ObserveError> {
+        if let Some(s) = &self.sim {
+            let seen = s
+                .grid
+                .lock()
+                .expect("grid lock")
+                .metrology_targets(self.metrology_sigma_mm);
+            return Ok(Some(
+                seen.into_iter()
+                    .map(|[fibre, target]| {
+                        Some(Sighting {
+                            fibre,
+                            target: Some(target),
+                        })
+                    })
+                    .collect(),
+            ));
+        }
+        match &mut self.camera {
+            Some(camera) => camera.measure().await.map(Some).map_err(|e| {
+                ObserveError::new(crate::way_out::explain(
+                    "metrology",
+                    &controller::control::ControlError::Camera(e),
+                ))
+            }),
+            None => Ok(None),
+        }
+    }
+
+    /// Contacts the simulated world saw so far (in-process simulator only).
+    pub fn contacts(&self) -> Option<usize> {
+        self.sim
+            .as_ref()
+            .map(|s| s.grid.lock().expect("grid lock").world.contacts.len())
+    }
+
+    /// One observation of `set`: initialise (near the datum where needed, then the
+    /// datum), plan (planner seed `seed`) within the database's per-FPU limits, the
+    /// verified move, the metrology check (with a camera), and the way home: the move
+    /// reversed. The next observation's initialisation finds the datum again.
+    pub async fn observe(
+        &mut self,
+        set: &TargetSet,
+        options: &ObserveOptions,
+        seed: u64,
+    ) -> Result<Cycle, ObserveError> {
+        let inst = self.c.instrument.clone();
+        let layout = &inst.layout;
+        let n = layout.units.len();
+        let mut phases = Phases::default();
+        let t = self.c.driver.now_ms();
+        self.c
+            .initialise()
+            .await
+            .map_err(fail("initialise", layout))?;
+        phases.datum = secs(self.c.driver.now_ms() - t);
+
+        // The controller's instrument: within the per-FPU limits of its status database.
+        let c = &mut self.c;
+        let problem = c.instrument.problem_at(set, &c.positions(), &c.fixed());
+        if let Some(w) = &options.web {
+            w.set_goals(&problem.goals);
+        }
+        let spinner = if options.progress {
+            crate::progress::spinner("planning and verification")
+        } else {
+            indicatif::ProgressBar::hidden()
+        };
+        let plan = c
+            .instrument
+            .plan(&problem, options.planner, seed)
+            .map_err(|e| ObserveError::new(format!("planning: {e}")))?;
+        spinner.finish_and_clear();
+        let moved = c
+            .move_to(&plan.mv, "observation")
+            .await
+            .map_err(fail("observation move", layout))?;
+        phases.upload = secs(moved.upload_ms);
+        phases.execute = secs(moved.motion_ms);
+        let net = plan.mv.net();
+        let planned: Vec<[i32; 2]> = problem
+            .start
+            .iter()
+            .zip(&net)
+            .map(|(s, d)| [s[0] + d[0], s[1] + d[1]])
+            .collect();
+        if let Some(f) = (0..n).find(|&f| c.positions()[f] != planned[f]) {
+            return Err(ObserveError::new(format!(
+                "FPU {} is at {}; the plan ends at {}",
+                layout.units[f].id,
+                crate::words::steps(c.positions()[f]),
+                crate::words::steps(planned[f])
+            )));
+        }
+        let seen = self.exposure().await?;
+        let metrology = seen
+            .as_ref()
+            .map(|seen| on_target(seen, &problem, &plan, options.on_target_mm));
+        let c = &mut self.c;
+        if let Some(seen) = &seen {
+            let check = c
+                .measure_sightings(seen)
+                .await
+                .map_err(fail("metrology check", layout))?;
+            if !check.corrected.is_empty() {
+                return Err(ObserveError::new(format!(
+                    "metrology: {} FPUs are not where their counts say (first FPU {}, off by {} alpha and {} beta steps)",
+                    check.corrected.len(),
+                    crate::ids::layout_id(layout, check.corrected[0].0),
+                    check.corrected[0].1[0],
+                    check.corrected[0].1[1]
+                )));
+            }
+        }
+        let back = c.reverse().await.map_err(fail("reverse", layout))?;
+        phases.reverse = secs(back.upload_ms + back.motion_ms);
+        let back_at_datum = c.positions().iter().filter(|p| **p == [0, 0]).count();
+        Ok(Cycle {
+            phases,
+            metrology,
+            back_at_datum,
+            journal: std::mem::take(&mut c.journal),
+            problem,
+            plan,
+        })
+    }
+
+    /// Shuts the controller down (positions stored) and writes the capture files out.
+    /// The journal lines since the last observation are returned.
+    pub async fn close(
+        mut self,
+        options: &ObserveOptions,
+    ) -> Result<(Vec<String>, Option<crate::record::RunRecording>), ObserveError> {
+        let layout = self.c.instrument.layout.clone();
+        // (The shutdown's own line is logged; the journal is taken before it.)
+        let journal = std::mem::take(&mut self.c.journal);
+        self.c.shutdown().await.map_err(fail("shutdown", &layout))?;
+        if let Some(s) = &self.sim {
+            let sink = s.grid.lock().expect("grid lock").capture.take();
+            if let Some(mut sink) = sink {
+                sink.finish().map_err(|e| {
+                    ObserveError::new(format!("capture {}: {e}", options.capture.describe()))
+                })?;
+            }
+        }
+        self.tap.finish().map_err(ObserveError::new)?;
+        let recording = match (&options.record, &self.sim) {
+            (Some(source), Some(s)) => Some(crate::record::RunRecording::capture(
+                &s.grid.lock().expect("grid lock"),
+                source.clone(),
+            )),
+            _ => None,
+        };
+        Ok((journal, recording))
+    }
+}
+
+fn secs(ms: u64) -> f64 {
+    ms as f64 / 1000.0
+}
+
+/// How far each fibre the plan put on target was seen from its target.
+fn on_target(
+    seen: &[Option<Sighting>],
+    problem: &Problem,
+    plan: &Plan,
+    on_target_mm: f64,
+) -> Metrology {
+    let mut m = Metrology::default();
+    let mut sum = 0.0;
+    for (i, at) in seen.iter().enumerate() {
+        if let (Goal::Target { point, .. }, Outcome::Reached) =
+            (problem.goals[i], plan.results[i].outcome)
+        {
+            m.measured += 1;
+            // A fibre the camera did not see is not on target.
+            let Some(at) = at else {
+                continue;
+            };
+            let d = at.fibre.distance(point) * 1000.0;
+            sum += d;
+            m.max_um = m.max_um.max(d);
+            m.on_target += usize::from(d <= on_target_mm * 1000.0);
+        }
+    }
+    m.mean_um = if m.measured > 0 {
+        sum / m.measured as f64
+    } else {
+        0.0
+    };
+    m
+}
+
 /// Runs a full observation of `set` (inside a tokio runtime: [`virtual_runtime`] for
-/// virtual time).
+/// virtual time): a session opened, one observation, the session closed.
 pub async fn observe(
     inst: Arc<Instrument>,
     set: &TargetSet,
@@ -270,212 +645,25 @@ pub async fn observe(
     let wall = Instant::now();
     let n = inst.layout.units.len();
     nothing_to_move(&inst, set)?;
-    let config = DriverConfig::new(n);
-    let mut tap = crate::tap::Tap::default();
-    let (driver, sim) = match &options.gateways {
-        Gateways::Simulated => {
-            let mut grid = Grid::new(
-                inst.layout.clone(),
-                GridConfig {
-                    seed: options.seed,
-                    ..GridConfig::default()
-                },
-            )
-            .map_err(|e| ObserveError::new(e.to_string()))?;
-            for (t, f) in &options.faults {
-                grid.schedule_fault(*t, f.clone());
-            }
-            if options.record.is_some() {
-                grid.frame_log = Some(Vec::new());
-            }
-            grid.capture = options
-                .capture
-                .open(grid.buses.len(), options.capture_epoch_ns)
-                .map_err(ObserveError::new)?;
-            let grid = Arc::new(Mutex::new(grid));
-            if let Some(w) = &options.web {
-                w.attach(&grid, &format!("observation: {}", inst.layout.source));
-            }
-            let pace = options.web.as_ref().and_then(|w| w.pace());
-            let (driver, stop) = crate::link::connect_paced(&grid, pace)
-                .await
-                .map_err(|e| ObserveError::new(e.to_string()))?;
-            (driver, Some(Simulated { grid, _stop: stop }))
-        }
-        Gateways::Tcp(_) if options.web.is_some() => {
-            return Err(ObserveError::new(
-                "--web shows the in-process simulator; on external gateways run the view on the simulator's side (`fps sim --web ADDR`)",
-            ));
-        }
-        Gateways::Tcp(addresses) => {
-            let (driver, t) = crate::tap::connect_tcp(addresses, config, &options.capture)
-                .await
-                .map_err(ObserveError::new)?;
-            tap = t;
-            (driver, None)
-        }
-    };
-    let metrology = |sim: &Option<Simulated>| -> Option<Vec<[Point; 2]>> {
-        sim.as_ref().map(|s| {
-            s.grid
-                .lock()
-                .expect("grid lock")
-                .metrology_targets(options.metrology_sigma_mm)
-        })
-    };
-    let _temporary;
-    let dir = match &options.db {
-        Some(d) => d.clone(),
-        None => {
-            let t = tempfile::tempdir().map_err(|e| ObserveError::new(format!("database: {e}")))?;
-            let p = t.path().to_path_buf();
-            _temporary = t;
-            p
-        }
-    };
-    let mut db = StatusDb::open(&dir).map_err(|e| ObserveError::new(e.to_string()))?;
-    db.keep_health(options.health_keep);
-    if options.progress {
-        crate::progress::show(driver.progress());
-    }
-    let mut phases = Phases::default();
-    let secs = |ms: u64| ms as f64 / 1000.0;
-
-    let (mut c, start) = Controller::start(driver, db, inst.clone())
-        .await
-        .map_err(fail("start", &inst.layout))?;
-    if let Some(w) = &options.web {
-        c.set_watch(w.controller_watch());
-    }
-    if !start.silent.is_empty() {
-        return Err(ObserveError::new(format!(
-            "start: {} FPUs do not answer (first FPU {})",
-            start.silent.len(),
-            crate::ids::layout_id(&inst.layout, start.silent[0])
-        )));
-    }
-    if !start.new.is_empty() && options.adopt_counts && sim.is_none() {
-        c.adopt_counts(&start.new)
-            .map_err(fail("start", &inst.layout))?;
-    }
-    if !c.status().known {
-        let seen = metrology(&sim).ok_or_else(|| {
-            ObserveError::new(format!(
-                "start: {} FPUs new to the database and {} whose counts contradict it, and no metrology camera on external gateways: {}",
-                start.new.len(),
-                start.mismatched.len(),
-                crate::way_out::MEASURE
-            ))
-        })?;
-        c.measure(&seen)
-            .await
-            .map_err(fail("metrology", &inst.layout))?;
-    }
-    phases.initialise = secs(c.driver.now_ms());
-    let t = c.driver.now_ms();
-    c.initialise()
-        .await
-        .map_err(fail("initialise", &inst.layout))?;
-    phases.datum = secs(c.driver.now_ms() - t);
-
-    // The controller's instrument: within the per-FPU limits of its status database.
-    let problem = c.instrument.problem_at(set, &c.positions(), &c.fixed());
-    if let Some(w) = &options.web {
-        w.set_goals(&problem.goals);
-    }
-    let spinner = if options.progress {
-        crate::progress::spinner("planning and verification")
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    let plan = c
-        .instrument
-        .plan(&problem, options.planner, options.seed)
-        .map_err(|e| ObserveError::new(format!("planning: {e}")))?;
-    spinner.finish_and_clear();
-    let moved = c
-        .move_to(&plan.mv, "observation")
-        .await
-        .map_err(fail("observation move", &inst.layout))?;
-    phases.upload = secs(moved.upload_ms);
-    phases.execute = secs(moved.motion_ms);
-    let net = plan.mv.net();
-    let planned: Vec<[i32; 2]> = problem
-        .start
-        .iter()
-        .zip(&net)
-        .map(|(s, d)| [s[0] + d[0], s[1] + d[1]])
-        .collect();
-    if let Some(f) = (0..n).find(|&f| c.positions()[f] != planned[f]) {
-        return Err(ObserveError::new(format!(
-            "FPU {} is at {}; the plan ends at {}",
-            inst.layout.units[f].id,
-            crate::words::steps(c.positions()[f]),
-            crate::words::steps(planned[f])
-        )));
-    }
-    let seen = metrology(&sim);
-    let m = seen.as_ref().map(|seen| {
-        let mut m = Metrology::default();
-        let mut sum = 0.0;
-        for (i, at) in seen.iter().enumerate() {
-            if let (Goal::Target { point, .. }, Outcome::Reached) =
-                (problem.goals[i], plan.results[i].outcome)
-            {
-                let d = at[0].distance(point) * 1000.0;
-                m.measured += 1;
-                sum += d;
-                m.max_um = m.max_um.max(d);
-                m.on_target += usize::from(d <= options.on_target_mm * 1000.0);
-            }
-        }
-        m.mean_um = if m.measured > 0 {
-            sum / m.measured as f64
-        } else {
-            0.0
-        };
-        m
-    });
-    if let Some(seen) = &seen {
-        let check = c
-            .measure(seen)
-            .await
-            .map_err(fail("metrology check", &inst.layout))?;
-        if !check.corrected.is_empty() {
-            return Err(ObserveError::new(format!(
-                "metrology: {} FPUs are not where their counts say (first FPU {}, off by {} alpha and {} beta steps)",
-                check.corrected.len(),
-                crate::ids::layout_id(&inst.layout, check.corrected[0].0),
-                check.corrected[0].1[0],
-                check.corrected[0].1[1]
-            )));
-        }
-    }
-    let back = c.reverse().await.map_err(fail("reverse", &inst.layout))?;
-    phases.reverse = secs(back.upload_ms + back.motion_ms);
-    phases.total = secs(c.driver.now_ms());
-    let back_at_datum = c.positions().iter().filter(|p| **p == [0, 0]).count();
-    let timeouts = c.driver.core.fpus.iter().map(|m| m.timeouts).sum();
-    let journal = c.journal.clone();
-    c.shutdown().await.map_err(fail("shutdown", &inst.layout))?;
-
-    if let Some(s) = &sim {
-        let sink = s.grid.lock().expect("grid lock").capture.take();
-        if let Some(mut sink) = sink {
-            sink.finish().map_err(|e| {
-                ObserveError::new(format!("capture {}: {e}", options.capture.describe()))
-            })?;
-        }
-    }
-    tap.finish().map_err(ObserveError::new)?;
-
+    let mut session = Session::open(&inst, options).await?;
+    let cycle = session.observe(set, options, options.seed).await?;
+    let mut phases = cycle.phases;
+    phases.initialise = session.started_s;
+    phases.total = secs(session.c.driver.now_ms());
+    let timeouts = session.c.driver.core.fpus.iter().map(|m| m.timeouts).sum();
+    let start = crate::ids::StartIds::of(&inst.layout, &session.start);
+    let contacts = session.contacts();
+    let mut journal = cycle.journal;
+    let (rest, recording) = session.close(options).await?;
+    journal.extend(rest);
+    let (problem, plan) = (cycle.problem, cycle.plan);
     let count = |w: Why| problem.rejected.iter().filter(|r| **r == Some(w)).count();
     let obs = Observation {
         layout: inst.layout.source.clone(),
         fpus: n,
         planner: options.planner,
         seed: options.seed,
-        start: crate::ids::StartIds::of(&inst.layout, &start),
+        start,
         targets: set.targets.len(),
         conflict_rejected: count(Why::TargetConflict),
         unreachable: count(Why::OutOfReach),
@@ -487,20 +675,12 @@ pub async fn observe(
         verification_s: plan.verification.as_secs_f64(),
         virtual_s: phases,
         wall_s: wall.elapsed().as_secs_f64(),
-        metrology: m,
-        contacts: sim
-            .as_ref()
-            .map(|s| s.grid.lock().expect("grid lock").world.contacts.len()),
-        back_at_datum,
+        metrology: cycle.metrology,
+        contacts,
+        back_at_datum: cycle.back_at_datum,
         timeouts,
         journal,
-        recording: match (&options.record, &sim) {
-            (Some(source), Some(s)) => Some(crate::record::RunRecording::capture(
-                &s.grid.lock().expect("grid lock"),
-                source.clone(),
-            )),
-            _ => None,
-        },
+        recording,
     };
     Ok((obs, problem, plan))
 }

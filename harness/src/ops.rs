@@ -9,7 +9,7 @@ use controller::control::{ControlError, Controller, MeasureReport, StartReport};
 use controller::db::{FpuRecord, StatusDb};
 use controller::driver::{DriverConfig, GridDriver};
 use controller::fps::FpsStatus;
-use controller::metrology::TcpCamera;
+use controller::metrology::{Camera, TcpCamera};
 use serde::Serialize;
 
 use crate::setup::Instrument;
@@ -98,13 +98,24 @@ fn unknown(c: &Controller) -> Vec<usize> {
 /// A metrology exposure through the camera at `address`; UNKNOWN FPUs it cannot
 /// restore are named, with why.
 async fn measure(c: &mut Controller, address: SocketAddr) -> Result<MeasureReport, String> {
-    let mut camera = TcpCamera::connect(address)
+    let mut camera = camera(address).await?;
+    measured(c, &mut camera).await
+}
+
+/// Connects to the metrology camera at `address`.
+pub(crate) async fn camera(address: SocketAddr) -> Result<TcpCamera, String> {
+    TcpCamera::connect(address)
         .await
-        .map_err(|e| crate::way_out::explain("metrology", &ControlError::Camera(e)))?;
-    let m = c
-        .measure_with(&mut camera)
-        .await
-        .map_err(with("metrology"))?;
+        .map_err(|e| crate::way_out::explain("metrology", &ControlError::Camera(e)))
+}
+
+/// One exposure of `camera`, every FPU measured; UNKNOWN FPUs it cannot restore are
+/// named, with why, and stop what was to follow (nothing is moved).
+pub(crate) async fn measured(
+    c: &mut Controller,
+    camera: &mut impl Camera,
+) -> Result<MeasureReport, String> {
+    let m = c.measure_with(camera).await.map_err(with("metrology"))?;
     let left = unknown(c);
     if left.is_empty() {
         return Ok(m);
