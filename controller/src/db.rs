@@ -230,6 +230,18 @@ fn decode<T: serde::de::DeserializeOwned>(
     })
 }
 
+/// Pages of the two tables as LMDB counts them (branch, leaf and overflow pages): what
+/// the data takes, apart from the pages the file keeps free for reuse.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct TablePages {
+    /// Page size (bytes).
+    pub page_size: u64,
+    /// Pages of the FPU records.
+    pub records: u64,
+    /// Pages of the health log.
+    pub health: u64,
+}
+
 /// The open database.
 pub struct StatusDb {
     env: Env,
@@ -428,6 +440,20 @@ impl StatusDb {
         }
         wtxn.commit()?;
         Ok(())
+    }
+
+    /// The pages each table holds now.
+    pub fn pages(&self) -> Result<TablePages, DbError> {
+        let rtxn = self.env.read_txn()?;
+        let count =
+            |s: heed::DatabaseStat| (s.branch_pages + s.leaf_pages + s.overflow_pages) as u64;
+        let records = self.fpus.stat(&rtxn)?;
+        let health = self.health.stat(&rtxn)?;
+        Ok(TablePages {
+            page_size: u64::from(records.page_size),
+            records: count(records),
+            health: count(health),
+        })
     }
 
     /// An FPU's health log, oldest first.

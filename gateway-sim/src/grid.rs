@@ -97,8 +97,11 @@ pub struct Grid {
     /// does next (a replay without the measurements stays identical).
     metrology_rng: ChaCha8Rng,
     /// Frames delivered on the buses, in order, with their bus and time (for recording).
+    /// Recording is on while this is `Some`: set it before the first input.
     pub frame_log: Option<Vec<(Ticks, usize, CanFrame)>>,
-    /// Every input, for recording: client bytes and applied faults with their times.
+    /// Every input while recording is on ([`Grid::frame_log`] is `Some`): client bytes
+    /// and applied faults with their times. Off, nothing is kept: a grid that serves for
+    /// hours (`fps sim`, `fps soak`) would otherwise hold every byte it was ever sent.
     pub input_log: Vec<Input>,
     scheduled: Vec<Fault>,
     on_reply: Vec<(u8, Ticks, Fault)>,
@@ -313,11 +316,13 @@ impl Grid {
 
     /// Bytes from the client of gateway `g` (its TCP stream), arriving now.
     pub fn client_send(&mut self, g: usize, bytes: &[u8]) {
-        self.input_log.push(Input::Client {
-            at: self.now,
-            gateway: g,
-            bytes: bytes.to_vec(),
-        });
+        if self.recording_on() {
+            self.input_log.push(Input::Client {
+                at: self.now,
+                gateway: g,
+                bytes: bytes.to_vec(),
+            });
+        }
         self.capture_stream(g, bytes, true);
         let rng = &mut self.rng;
         let actions = self.gateways[g].from_client(self.now, bytes, |max| jitter(rng, max));
@@ -550,11 +555,13 @@ impl Grid {
 
     /// Schedules a fault.
     pub fn schedule_fault(&mut self, trigger: Trigger, fault: Fault) {
-        self.input_log.push(Input::Schedule {
-            at: self.now,
-            trigger,
-            fault: fault.clone(),
-        });
+        if self.recording_on() {
+            self.input_log.push(Input::Schedule {
+                at: self.now,
+                trigger,
+                fault: fault.clone(),
+            });
+        }
         match trigger {
             Trigger::At(t) => {
                 self.scheduled.push(fault);
@@ -566,7 +573,13 @@ impl Grid {
         }
     }
 
-    /// What this run received from outside so far.
+    /// Whether inputs are being recorded ([`Grid::frame_log`] is on).
+    fn recording_on(&self) -> bool {
+        self.frame_log.is_some()
+    }
+
+    /// What this run received from outside since recording was turned on (with
+    /// [`Grid::frame_log`]; nothing if it never was).
     pub fn recording(&self) -> Recording {
         Recording {
             inputs: self.input_log.clone(),
@@ -605,10 +618,12 @@ impl Grid {
 
     /// Applies a fault now (from outside: it is recorded).
     pub fn apply(&mut self, fault: Fault) {
-        self.input_log.push(Input::Fault {
-            at: self.now,
-            fault: fault.clone(),
-        });
+        if self.recording_on() {
+            self.input_log.push(Input::Fault {
+                at: self.now,
+                fault: fault.clone(),
+            });
+        }
         self.apply_now(fault);
     }
 

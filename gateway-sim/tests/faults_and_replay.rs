@@ -32,7 +32,17 @@ const RAMP: [(i32, i32); 7] = [
 
 /// A grid of `n` FPUs, enabled, loaded with the ramp, SYNC configured (not yet fired).
 fn loaded(n: usize, config: GridConfig) -> (Grid, Client) {
+    load(Grid::new(grid::moons_like().central(n), config).unwrap(), n)
+}
+
+/// [`loaded`] with recording on from the start (inputs are kept only while it is).
+fn loaded_recording(n: usize, config: GridConfig) -> (Grid, Client) {
     let mut g = Grid::new(grid::moons_like().central(n), config).unwrap();
+    g.frame_log = Some(Vec::new());
+    load(g, n)
+}
+
+fn load(mut g: Grid, n: usize) -> (Grid, Client) {
     let mut c = Client::new(&g);
     c.configure_sync(&mut g);
     for i in 0..n {
@@ -176,8 +186,7 @@ fn a_recorded_run_replays_to_identical_frames() {
         seed: 77,
         ..GridConfig::default()
     };
-    let (mut g, mut c) = loaded(7, config.clone());
-    g.frame_log = Some(Vec::new());
+    let (mut g, mut c) = loaded_recording(7, config.clone());
     g.schedule_fault(
         Trigger::At(g.now + 300 * MS),
         Fault::ForceContact {
@@ -193,7 +202,7 @@ fn a_recorded_run_replays_to_identical_frames() {
     assert!(original.len() > 20);
     let replayed = Grid::replay(grid::moons_like().central(7), config.clone(), &recording).unwrap();
     let again = replayed.frame_log.unwrap();
-    // The replay logs from the start; the original log began at the SYNC.
+    // Both logged from the start (the tail is then all of it).
     let start = original[0].0;
     let tail: Vec<_> = again.iter().filter(|f| f.0 >= start).cloned().collect();
     assert_eq!(tail, original);

@@ -254,7 +254,10 @@ enum Command {
         broadcast: Option<(usize, u8)>,
         /// Status database: before the command is sent, the FPU's serial number is
         /// checked against where the database last saw it (gateways given in another
-        /// order answer as "FPU N" from another FPU).
+        /// order answer as "FPU N" from another FPU). Without it only a cheap check runs:
+        /// each gateway must answer with the number of FPUs the layout puts there (the
+        /// MOONS grid: 380, 380, 302), which cannot tell gateways of the same population
+        /// apart (0 and 1 swapped).
         #[arg(long, conflicts_with = "broadcast")]
         db: Option<PathBuf>,
         /// The command and its arguments.
@@ -945,8 +948,11 @@ fn run(cli: Cli) -> Result<(), String> {
                 _ => return Err("give --fpu ID or --broadcast GATEWAY:BUS".into()),
             };
             let (rt, mut d, tap) = grid.connect()?;
-            if let (Some(db), Some(f)) = (&db, fpu) {
-                rt.block_on(harness::place::check(&mut d, f, db, &grid.gateways))?;
+            match (&db, fpu) {
+                (Some(db), Some(f)) => {
+                    rt.block_on(harness::place::check(&mut d, f, db, &grid.gateways))?
+                }
+                _ => rt.block_on(harness::population::check(&mut d, &grid.gateways))?,
             }
             let sent = rt.block_on(harness::fpu::send(&mut d, to, request))?;
             drop(d);

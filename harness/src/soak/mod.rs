@@ -109,15 +109,18 @@ pub async fn run(
     let mut out = Vec::with_capacity(fields.len());
     for (i, (seed, set)) in fields.iter().enumerate() {
         let wall = Instant::now();
+        let cpu = crate::process::cpu_s();
         let contacts = session.contacts().unwrap_or(0);
         let cycle = session
             .observe(set, &options, *seed)
             .await
             .map_err(|e| format!("observation {} (seed {seed}): {e}", i + 1))?;
         let wall_s = wall.elapsed().as_secs_f64();
-        let memory = crate::memory::now();
+        let cpu_s = cpu.zip(crate::process::cpu_s()).map(|(a, b)| b - a);
+        let memory = crate::process::resident();
         let (db_file_bytes, db_used_bytes) = figures::database_size(&session.db_dir);
         let c = &session.c;
+        let pages = c.db.pages().ok();
         let health_entries = match c.serials.first() {
             Some(s) => c.db.health_log(s).map_err(|e| e.to_string())?.len(),
             None => 0,
@@ -127,11 +130,15 @@ pub async fn run(
             index: i + 1,
             seed: *seed,
             wall_s,
+            cpu_s,
             virtual_s: p.datum + p.upload + p.execute + p.reverse,
             rss_kb: memory.map(|m| m.rss_kb),
             hwm_kb: memory.map(|m| m.hwm_kb),
+            rss_file_kb: memory.and_then(|m| m.file_kb),
             db_file_bytes,
             db_used_bytes,
+            db_records_bytes: pages.map(|p| p.records * p.page_size),
+            db_health_bytes: pages.map(|p| p.health * p.page_size),
             health_entries,
             targets: set.targets.len(),
             planned: cycle.problem.assigned(),
@@ -148,7 +155,7 @@ pub async fn run(
 }
 
 /// `fps soak`: the soak, a line per observation, the summary; exit status 1 on contacts
-/// or when memory, the database or the on-target share did not stay flat.
+/// or when CPU time, memory, the database or the on-target share did not stay flat.
 pub fn main(args: Args) -> Result<(), String> {
     if let Some(p) = &args.json {
         crate::outputs::check_file(p, "--json")?;

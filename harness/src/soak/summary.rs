@@ -1,17 +1,19 @@
 //! The end of a soak: each figure's mean over the first and the last observations, its
 //! least-squares slope per observation, and whether it stayed flat.
 //!
-//! Flat means what a night at the telescope needs, not statistical stillness:
+//! Flat means what a night at the telescope needs, not statistical stillness. Memory and
+//! time are judged after the first [`WINDOW`] observations (the first carries the start
+//! and the metrology of every FPU; the planners' bounded caches and the allocator fill
+//! up over the next few):
 //!
-//! | figure | flat when, over the whole run | why |
+//! | figure | flat when | why |
 //! | --- | --- | --- |
-//! | resident memory | grows by at most [`RSS_GROWTH`] of its early mean | a leak of even a few KiB per observation shows over a run of 100; allocator noise does not |
-//! | database | once the health log is at its retention, grows by at most [`DB_GROWTH`] | before that the log grows by design (one datum entry per FPU per observation) |
-//! | on target | the share of planned FPUs the camera saw on target moves by at most [`ON_TARGET_DRIFT_PP`] percentage points | the fields differ, so the counts do; the share must not drift (lost steps, wear) |
-//! | wall time | grows by at most [`WALL_GROWTH`] of its early mean | reported, not judged: it is this machine's load as much as the software's |
+//! | resident memory | grows by at most [`RSS_GROWTH`] of its mean | a leak of even a few hundred KiB per observation shows over a run of 100; allocator noise does not |
+//! | CPU time | grows by at most [`TIME_GROWTH`] of its mean | work that grows with the night is a leak too; CPU time, because the wall clock of a shared machine counts the neighbours' work (it is reported beside it) |
+//! | database | once the health log is at its retention, its live data (records and health log) grow by at most [`DB_GROWTH`], and the file stays within [`FILE_PER_DATA`] times the largest live data | before that the log grows by design (one datum entry per FPU per observation); the records vary with each plan's waveforms; LMDB's file is the high-water mark of its pages and its copy-on-write writes need free pages beside the data |
+//! | on target | the share of the FPUs the plans put on target that the camera saw on target moves by at most [`ON_TARGET_DRIFT_PP`] percentage points | the fields differ, so the counts do; the share must not drift (lost steps, wear) |
 //!
-//! Fewer than [`MIN_JUDGED`] observations are summarised but not judged: the first few
-//! carry the start and the allocator's warm-up.
+//! Fewer than [`MIN_JUDGED`] observations are summarised but not judged.
 
 use serde::Serialize;
 
@@ -21,15 +23,20 @@ use super::figures::Figures;
 pub const WINDOW: usize = 10;
 /// Fewest observations a verdict is given for (two windows that do not overlap).
 pub const MIN_JUDGED: usize = 2 * WINDOW;
-/// Largest growth of resident memory over the run, as a share of its early mean.
+/// Largest growth of resident memory after the warm-up, as a share of its mean then.
 pub const RSS_GROWTH: f64 = 0.02;
-/// Largest growth of the database over the observations after its health log is full,
-/// as a share of its size then.
-pub const DB_GROWTH: f64 = 0.02;
+/// Largest growth of the CPU time per observation after the warm-up, as a share of its
+/// mean then.
+pub const TIME_GROWTH: f64 = 0.10;
+/// Largest growth of the live data once the health log is full, as a share of its mean
+/// then (the records alone vary by more than this from plan to plan, the trend must not).
+pub const DB_GROWTH: f64 = 0.10;
+/// Largest data file, in multiples of the largest live data seen: a write that rewrites
+/// every record needs as many free pages again, and the pages it frees stay free until
+/// the next write.
+pub const FILE_PER_DATA: f64 = 4.0;
 /// Largest drift of the on-target share over the run (percentage points).
 pub const ON_TARGET_DRIFT_PP: f64 = 0.5;
-/// Largest growth of the wall time over the run, as a share of its early mean.
-pub const WALL_GROWTH: f64 = 0.10;
 
 /// One figure over the run.
 #[derive(Debug, Clone, Serialize)]
@@ -103,11 +110,9 @@ pub struct Summary {
 }
 
 impl Summary {
-    /// Whether something that must stay flat did not (wall time aside).
+    /// Whether something that must stay flat did not.
     pub fn failed(&self) -> bool {
-        self.verdicts
-            .iter()
-            .any(|v| v.flat == Some(false) && v.figure != "wall time")
+        self.verdicts.iter().any(|v| v.flat == Some(false))
     }
 
     /// The table and verdict lines, for the terminal.
@@ -143,6 +148,19 @@ fn kib(bytes: u64) -> f64 {
     bytes as f64 / 1024.0
 }
 
+fn mean(v: &[f64]) -> f64 {
+    if v.is_empty() {
+        0.0
+    } else {
+        v.iter().sum::<f64>() / v.len() as f64
+    }
+}
+
+/// The growth over `v` by its least-squares slope.
+fn growth(v: &[f64]) -> f64 {
+    slope(v) * v.len().saturating_sub(1) as f64
+}
+
 /// The on-target share of one observation (percent of the FPUs the plan put on target).
 fn share(f: &Figures) -> f64 {
     100.0 * f.on_target as f64 / f.reached.max(1) as f64
@@ -151,26 +169,34 @@ fn share(f: &Figures) -> f64 {
 /// Summarises a soak whose database keeps `health_keep` health-log entries per FPU.
 pub fn summarise(figures: &[Figures], health_keep: usize) -> Summary {
     let n = figures.len();
-    let rss = series(figures, |f| f.rss_kb.unwrap_or(0) as f64 / 1024.0);
-    let used = series(figures, |f| kib(f.db_used_bytes.unwrap_or(f.db_file_bytes)));
+    let mib = |kb: Option<u64>| kb.unwrap_or(0) as f64 / 1024.0;
+    let wall = series(figures, |f| f.wall_s);
+    let cpu = series(figures, |f| f.cpu_s.unwrap_or(0.0));
+    let rss = series(figures, |f| mib(f.rss_kb));
+    let file = series(figures, |f| kib(f.db_used_bytes.unwrap_or(f.db_file_bytes)));
+    let data = series(figures, |f| kib(f.tables().unwrap_or(0)));
+    let shares = series(figures, share);
     let trends = vec![
-        Trend::of("wall time (s)", &series(figures, |f| f.wall_s)),
+        Trend::of("wall time (s)", &wall),
+        Trend::of("CPU time (s)", &cpu),
         Trend::of("RSS (MiB)", &rss),
+        Trend::of("peak RSS (MiB)", &series(figures, |f| mib(f.hwm_kb))),
         Trend::of(
-            "peak RSS (MiB)",
-            &series(figures, |f| f.hwm_kb.unwrap_or(0) as f64 / 1024.0),
+            "RSS of files (MiB)",
+            &series(figures, |f| mib(f.rss_file_kb)),
         ),
         Trend::of(
             "data.mdb file (KiB)",
             &series(figures, |f| kib(f.db_file_bytes)),
         ),
-        Trend::of("LMDB pages used (KiB)", &used),
+        Trend::of("LMDB pages used (KiB)", &file),
+        Trend::of("LMDB live data (KiB)", &data),
         Trend::of(
             "health entries / FPU",
             &series(figures, |f| f.health_entries as f64),
         ),
         Trend::of("on target (FPUs)", &series(figures, |f| f.on_target as f64)),
-        Trend::of("on target (% reached)", &series(figures, share)),
+        Trend::of("on target (% reached)", &shares),
         Trend::of("contacts", &series(figures, |f| f.contacts as f64)),
     ];
     let judged = n >= MIN_JUDGED;
@@ -179,56 +205,59 @@ pub fn summarise(figures: &[Figures], health_keep: usize) -> Summary {
         flat: None,
         words: format!("{n} observations; {MIN_JUDGED} are needed to judge"),
     };
-    let growth = |t: &Trend| t.slope * (n.saturating_sub(1)) as f64;
+    let settled = |v: &[f64]| v[WINDOW.min(v.len())..].to_vec();
     let mut verdicts = Vec::new();
-    let memory = &trends[1];
     verdicts.push(if !judged || figures.iter().any(|f| f.rss_kb.is_none()) {
         not_judged("memory")
     } else {
-        let g = growth(memory);
+        let after = settled(&rss);
+        let g = growth(&after);
         Verdict {
             figure: "memory".into(),
-            flat: Some(g <= RSS_GROWTH * memory.first),
+            flat: Some(g <= RSS_GROWTH * mean(&after)),
             words: format!(
-                "RSS {:+.1} KiB per observation, {:+.1} MiB over the run ({:.0} → {:.0} MiB; allowed {:.0} % of {:.0} MiB)",
-                memory.slope * 1024.0,
+                "after observation {WINDOW}: RSS {:+.1} KiB per observation, {:+.1} MiB over {} observations (mean {:.1} MiB; allowed {:.0} %); over the whole run {:.1} → {:.1} MiB",
+                slope(&after) * 1024.0,
                 g,
-                memory.first,
-                memory.last,
+                after.len(),
+                mean(&after),
                 RSS_GROWTH * 100.0,
-                memory.first
+                rss[0],
+                rss[n - 1]
             ),
         }
     });
-    verdicts.push(database(figures, &used, health_keep, judged));
-    let on = Trend::of("", &series(figures, share));
+    verdicts.push(if !judged || figures.iter().any(|f| f.cpu_s.is_none()) {
+        not_judged("CPU time")
+    } else {
+        let after = settled(&cpu);
+        let g = growth(&after);
+        Verdict {
+            figure: "CPU time".into(),
+            flat: Some(g <= TIME_GROWTH * mean(&after)),
+            words: format!(
+                "after observation {WINDOW}: {:+.4} s per observation (mean {:.2} s; allowed {:.0} % over the run); wall time {:+.4} s per observation (mean {:.2} s; this machine's load counts in it)",
+                slope(&after),
+                mean(&after),
+                TIME_GROWTH * 100.0,
+                slope(&settled(&wall)),
+                mean(&settled(&wall))
+            ),
+        }
+    });
+    verdicts.push(database(figures, &file, &data, health_keep, judged));
     verdicts.push(if !judged {
         not_judged("on target")
     } else {
-        let g = growth(&on);
+        let g = growth(&shares);
         Verdict {
             figure: "on target".into(),
             flat: Some(g.abs() <= ON_TARGET_DRIFT_PP),
             words: format!(
-                "{:.2} % → {:.2} % of the FPUs the plans put on target, {:+.3} points over the run (allowed ±{ON_TARGET_DRIFT_PP})",
-                on.first, on.last, g
-            ),
-        }
-    });
-    let wall = &trends[0];
-    verdicts.push(if !judged {
-        not_judged("wall time")
-    } else {
-        let g = growth(wall);
-        Verdict {
-            figure: "wall time".into(),
-            flat: Some(g <= WALL_GROWTH * wall.first),
-            words: format!(
-                "{:+.3} s per observation ({:.2} → {:.2} s; allowed {:.0} %; this machine's load counts too, so it does not set the exit status)",
-                wall.slope,
-                wall.first,
-                wall.last,
-                WALL_GROWTH * 100.0
+                "{:.2} % of the FPUs the plans put on target (lowest {:.2} %), {:+.3} points over the run (allowed ±{ON_TARGET_DRIFT_PP})",
+                mean(&shares),
+                shares.iter().copied().fold(f64::INFINITY, f64::min),
+                g
             ),
         }
     });
@@ -241,40 +270,52 @@ pub fn summarise(figures: &[Figures], health_keep: usize) -> Summary {
 
 /// The database: judged over the observations after its health log reached the
 /// retention (before that it grows by design).
-fn database(figures: &[Figures], used_kib: &[f64], keep: usize, judged: bool) -> Verdict {
+fn database(
+    figures: &[Figures],
+    file_kib: &[f64],
+    data_kib: &[f64],
+    keep: usize,
+    judged: bool,
+) -> Verdict {
     let n = figures.len();
-    let full = figures.iter().position(|f| f.health_entries >= keep);
-    let filling = |words: String| Verdict {
+    let open = |words: String| Verdict {
         figure: "database".into(),
         flat: None,
         words,
     };
     if !judged {
-        return filling(format!(
-            "{n} observations; {MIN_JUDGED} are needed to judge ({:+.1} KiB per observation)",
-            slope(used_kib)
+        return open(format!(
+            "{n} observations; {MIN_JUDGED} are needed to judge ({:+.1} KiB of pages per observation)",
+            slope(file_kib)
         ));
     }
+    let full = figures.iter().position(|f| f.health_entries >= keep);
     let Some(j) = full.filter(|&j| n - j >= WINDOW) else {
         let last = figures.last().map_or(0, |f| f.health_entries);
-        return filling(format!(
-            "{:+.1} KiB per observation while the health log fills ({last} of {keep} entries per FPU at the end); give --health-keep well below --observations to see it level off",
-            slope(used_kib)
+        return open(format!(
+            "{:+.1} KiB of pages per observation while the health log fills ({last} of {keep} entries per FPU at the end); give --health-keep well below --observations to see it level off",
+            slope(file_kib)
         ));
     };
-    let after = &used_kib[j..];
-    let g = slope(after) * (after.len() - 1) as f64;
+    let data = &data_kib[j..];
+    let most = data_kib.iter().copied().fold(0.0, f64::max);
+    let file = &file_kib[j..];
+    let biggest = file.iter().copied().fold(0.0, f64::max);
+    let g = growth(data);
+    let flat = g <= DB_GROWTH * mean(data) && biggest <= FILE_PER_DATA * most;
     Verdict {
         figure: "database".into(),
-        flat: Some(g <= DB_GROWTH * after[0]),
+        flat: Some(flat),
         words: format!(
-            "health log full ({keep} entries per FPU) from observation {}: LMDB pages {:.0} → {:.0} KiB, {:+.1} KiB per observation since (allowed {:.0} % over the run; {:+.1} KiB per observation before, while it filled)",
+            "health log full ({keep} entries per FPU) from observation {}: live data {:.0} KiB on average, {:+.1} KiB per observation since (allowed {:.0} % over the run); data.mdb {:.0} → {:.0} KiB, {:.1} times the largest live data ({most:.0} KiB; allowed {FILE_PER_DATA}); {:+.1} KiB of pages per observation before, while the log filled",
             figures[j].index,
-            after[0],
-            after[after.len() - 1],
-            slope(after),
+            mean(data),
+            slope(data),
             DB_GROWTH * 100.0,
-            slope(&used_kib[..=j])
+            file[0],
+            file[file.len() - 1],
+            biggest / most.max(1.0),
+            slope(&file_kib[..=j])
         ),
     }
 }
