@@ -268,6 +268,38 @@ struct Simulated {
     _stop: tokio::sync::oneshot::Sender<()>,
 }
 
+/// The metrology camera of a session: the in-process simulator's (noise `sigma_mm`), or
+/// one on the network.
+enum Eye {
+    Simulated {
+        grid: Arc<Mutex<Grid>>,
+        sigma_mm: f64,
+    },
+    Tcp(TcpCamera),
+}
+
+impl Camera for Eye {
+    async fn measure(
+        &mut self,
+    ) -> Result<Vec<Option<Sighting>>, controller::metrology::CameraError> {
+        match self {
+            Eye::Simulated { grid, sigma_mm } => {
+                let seen = grid.lock().expect("grid lock").metrology_targets(*sigma_mm);
+                Ok(seen
+                    .into_iter()
+                    .map(|[fibre, target]| {
+                        Some(Sighting {
+                            fibre,
+                            target: Some(target),
+                        })
+                    })
+                    .collect())
+            }
+            Eye::Tcp(camera) => camera.measure().await,
+        }
+    }
+}
+
 /// An open observing session: the grid (the in-process simulator or external gateways),
 /// its metrology camera if there is one, and the controller on its status database,
 /// started and with every working FPU known. One session serves one observation (`fps
@@ -283,8 +315,7 @@ pub struct Session {
     /// Driver-clock time the start and the first metrology took (s).
     pub started_s: f64,
     sim: Option<Simulated>,
-    camera: Option<TcpCamera>,
-    metrology_sigma_mm: f64,
+    eye: Option<Eye>,
     tap: crate::tap::Tap,
     // Dropped last: the database lives in it when no directory was given.
     _temporary: Option<tempfile::TempDir>,
@@ -365,12 +396,16 @@ impl Session {
                 (driver, None)
             }
         };
-        let camera = match (&options.gateways, options.metrology) {
-            (Gateways::Tcp(_), Some(address)) => Some(
+        let eye = match (&options.gateways, options.metrology, &sim) {
+            (_, _, Some(s)) => Some(Eye::Simulated {
+                grid: s.grid.clone(),
+                sigma_mm: options.metrology_sigma_mm,
+            }),
+            (Gateways::Tcp(_), Some(address), _) => Some(Eye::Tcp(
                 crate::ops::camera(address)
                     .await
                     .map_err(ObserveError::new)?,
-            ),
+            )),
             _ => None,
         };
         let mut temporary = None;
@@ -406,69 +441,43 @@ impl Session {
             c.adopt_counts(&start.new)
                 .map_err(fail("start", &inst.layout))?;
         }
+        let external_camera = matches!(eye, Some(Eye::Tcp(_)));
         let mut session = Session {
             c,
             start,
             db_dir,
             started_s: 0.0,
             sim,
-            camera,
-            metrology_sigma_mm: options.metrology_sigma_mm,
+            eye,
             tap,
             _temporary: temporary,
         };
-        if let Some(camera) = &mut session.camera {
-            crate::ops::measured(&mut session.c, camera)
-                .await
-                .map_err(ObserveError::new)?;
-        } else if !session.c.status().known {
-            let seen = session.exposure().await?.ok_or_else(|| {
-                ObserveError::new(format!(
+        match &mut session.eye {
+            // On external gateways every FPU is measured first, as `fps recover` does.
+            Some(eye) if external_camera => {
+                crate::ops::measured(&mut session.c, eye)
+                    .await
+                    .map_err(ObserveError::new)?;
+            }
+            _ if session.c.status().known => {}
+            Some(eye) => {
+                session
+                    .c
+                    .measure_with(eye)
+                    .await
+                    .map_err(fail("metrology", &inst.layout))?;
+            }
+            None => {
+                return Err(ObserveError::new(format!(
                     "start: {} FPUs new to the database and {} whose counts contradict it, and no metrology camera (--metrology HOST:PORT) on external gateways: {}",
                     session.start.new.len(),
                     session.start.mismatched.len(),
                     crate::way_out::MEASURE
-                ))
-            })?;
-            session
-                .c
-                .measure_sightings(&seen)
-                .await
-                .map_err(fail("metrology", &inst.layout))?;
+                )));
+            }
         }
         session.started_s = secs(session.c.driver.now_ms());
         Ok(session)
-    }
-
-    /// One exposure of the camera: the in-process simulator's, or the one on the
-    /// network; `None` without a camera.
-    async fn exposure(&mut self) -> Result<Option<Vec<Option<Sighting>>>, ObserveError> {
-        if let Some(s) = &self.sim {
-            let seen = s
-                .grid
-                .lock()
-                .expect("grid lock")
-                .metrology_targets(self.metrology_sigma_mm);
-            return Ok(Some(
-                seen.into_iter()
-                    .map(|[fibre, target]| {
-                        Some(Sighting {
-                            fibre,
-                            target: Some(target),
-                        })
-                    })
-                    .collect(),
-            ));
-        }
-        match &mut self.camera {
-            Some(camera) => camera.measure().await.map(Some).map_err(|e| {
-                ObserveError::new(crate::way_out::explain(
-                    "metrology",
-                    &controller::control::ControlError::Camera(e),
-                ))
-            }),
-            None => Ok(None),
-        }
     }
 
     /// Contacts the simulated world saw so far (in-process simulator only).
@@ -536,16 +545,14 @@ impl Session {
                 crate::words::steps(planned[f])
             )));
         }
-        let seen = self.exposure().await?;
-        let metrology = seen
-            .as_ref()
-            .map(|seen| on_target(seen, &problem, &plan, options.on_target_mm));
         let c = &mut self.c;
-        if let Some(seen) = &seen {
-            let check = c
-                .measure_sightings(seen)
+        let mut metrology = None;
+        if let Some(eye) = &mut self.eye {
+            let (check, seen) = c
+                .measure_exposed(eye)
                 .await
                 .map_err(fail("metrology check", layout))?;
+            metrology = Some(on_target(&seen, &problem, &plan, options.on_target_mm));
             if !check.corrected.is_empty() {
                 return Err(ObserveError::new(format!(
                     "metrology: {} FPUs are not where their counts say (first FPU {}, off by {} alpha and {} beta steps)",

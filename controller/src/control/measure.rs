@@ -40,11 +40,53 @@ pub struct MeasureReport {
 
 impl Controller {
     /// One exposure of `camera`, then [`Controller::measure_sightings`]. The camera must
-    /// see as many FPUs as the grid has (another count is another grid's camera).
+    /// see as many FPUs as the grid has (another count is another grid's camera). Where a
+    /// KNOWN FPU is seen further from its counts than [`METROLOGY_AGREEMENT_MM`], a second
+    /// exposure is taken and its sightings averaged with the first before anything is
+    /// corrected ([`Controller::measure_exposed`]).
     pub async fn measure_with(
         &mut self,
         camera: &mut impl Camera,
     ) -> Result<MeasureReport, ControlError> {
+        self.measure_exposed(camera).await.map(|(report, _)| report)
+    }
+
+    /// [`Controller::measure_with`], also returning the first exposure (what the camera
+    /// saw of every FPU, e.g. to tell how far each fibre is from its target).
+    ///
+    /// Why a second look: the camera's noise (12 µm, 1σ, per axis) puts a point beyond the
+    /// 60 µm agreement once in about 270 000 sightings — on a full grid, two points per
+    /// FPU, about once in 130 metrology checks (`fps soak` met one at its 81st
+    /// observation): a false "lost steps", and a correction by a noisy offset that then is
+    /// real. Lost steps stay where they are in the second exposure; noise does not, and
+    /// the mean of two halves its variance (60 µm is then 7σ: once in about 10¹¹
+    /// sightings).
+    pub async fn measure_exposed(
+        &mut self,
+        camera: &mut impl Camera,
+    ) -> Result<(MeasureReport, Vec<Option<Sighting>>), ControlError> {
+        let first = self.expose(camera).await?;
+        let suspects = self.disagreeing(&first);
+        let mut seen = first.clone();
+        if !suspects.is_empty() {
+            let second = self.expose(camera).await?;
+            for &f in &suspects {
+                seen[f] = mean_of(first[f], second[f]);
+            }
+            self.note(format!(
+                "metrology: {} FPUs seen off their counts in one exposure{}: a second exposure taken, the two averaged",
+                suspects.len(),
+                self.layout_ids(&suspects)
+            ));
+        }
+        let report = self.measure_sightings(&seen).await?;
+        Ok((report, first))
+    }
+
+    async fn expose(
+        &self,
+        camera: &mut impl Camera,
+    ) -> Result<Vec<Option<Sighting>>, ControlError> {
         let seen = camera.measure().await.map_err(ControlError::Camera)?;
         if seen.len() != self.len() {
             return Err(ControlError::Camera(crate::metrology::CameraError(
@@ -55,7 +97,21 @@ impl Controller {
                 ),
             )));
         }
-        self.measure_sightings(&seen).await
+        Ok(seen)
+    }
+
+    /// KNOWN FPUs (not fixed) that `seen` puts further than [`METROLOGY_AGREEMENT_MM`]
+    /// from where their counts say.
+    fn disagreeing(&self, seen: &[Option<Sighting>]) -> Vec<usize> {
+        let at = self.positions();
+        let mechanical = kinematics::Arms::of_layout(&self.instrument.layout);
+        (0..self.len().min(seen.len()))
+            .filter(|&f| !self.knowledge[f].unknown && !self.knowledge[f].fixed)
+            .filter(|&f| {
+                seen[f]
+                    .is_some_and(|s| off_counts(&mechanical[f], at[f], &s) > METROLOGY_AGREEMENT_MM)
+            })
+            .collect()
     }
 
     /// A measurement of both metrology points (the fibre and the beta-arm target) of
@@ -136,15 +192,7 @@ impl Controller {
                 self.log_health(f, "restored by metrology")?;
                 continue;
             }
-            let believed = crate::plan::verify::angles_of(at[f]);
-            let off = match sighting.target {
-                Some(t) => arms
-                    .fibre(believed)
-                    .distance(sighting.fibre)
-                    .max(arms.metrology_target(believed).distance(t)),
-                None => arms.fibre(believed).distance(sighting.fibre),
-            };
-            if off > METROLOGY_AGREEMENT_MM {
+            if off_counts(&arms, at[f], &sighting) > METROLOGY_AGREEMENT_MM {
                 self.knowledge[f].offset = offset;
                 let delta = [measured[0] - at[f][0], measured[1] - at[f][1]];
                 report.corrected.push((f, delta));
@@ -198,6 +246,33 @@ impl Controller {
         tracing::warn!("{line}");
         self.journal.push(line);
         self.log_health(f, "metrology ambiguous: still unknown")
+    }
+}
+
+/// How far (mm) a sighting is from where the counts `at` put the FPU's points: the
+/// larger of the fibre's and the target's distances.
+fn off_counts(arms: &kinematics::Arms, at: [i32; 2], sighting: &Sighting) -> f64 {
+    let believed = crate::plan::verify::angles_of(at);
+    let fibre = arms.fibre(believed).distance(sighting.fibre);
+    match sighting.target {
+        Some(t) => fibre.max(arms.metrology_target(believed).distance(t)),
+        None => fibre,
+    }
+}
+
+/// The mean of two sightings of one FPU (a point seen in one only is taken as seen; the
+/// target kept only where both saw it); `None` if neither saw the FPU.
+fn mean_of(a: Option<Sighting>, b: Option<Sighting>) -> Option<Sighting> {
+    let mid = |p: Point, q: Point| (p + q) * 0.5;
+    match (a, b) {
+        (Some(a), Some(b)) => Some(Sighting {
+            fibre: mid(a.fibre, b.fibre),
+            target: match (a.target, b.target) {
+                (Some(p), Some(q)) => Some(mid(p, q)),
+                _ => None,
+            },
+        }),
+        (one, other) => one.or(other),
     }
 }
 

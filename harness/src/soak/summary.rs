@@ -210,40 +210,31 @@ pub fn summarise(figures: &[Figures], health_keep: usize) -> Summary {
     verdicts.push(if !judged || figures.iter().any(|f| f.rss_kb.is_none()) {
         not_judged("memory")
     } else {
-        let after = settled(&rss);
-        let g = growth(&after);
-        Verdict {
-            figure: "memory".into(),
-            flat: Some(g <= RSS_GROWTH * mean(&after)),
-            words: format!(
-                "after observation {WINDOW}: RSS {:+.1} KiB per observation, {:+.1} MiB over {} observations (mean {:.1} MiB; allowed {:.0} %); over the whole run {:.1} → {:.1} MiB",
-                slope(&after) * 1024.0,
-                g,
+        after_warm_up("memory", &rss, RSS_GROWTH, |after, g| {
+            format!(
+                "after observation {WINDOW}: RSS {:+.1} KiB per observation, {g:+.1} MiB over {} observations (mean {:.1} MiB; allowed {:.0} %); over the whole run {:.1} → {:.1} MiB",
+                slope(after) * 1024.0,
                 after.len(),
-                mean(&after),
+                mean(after),
                 RSS_GROWTH * 100.0,
                 rss[0],
                 rss[n - 1]
-            ),
-        }
+            )
+        })
     });
     verdicts.push(if !judged || figures.iter().any(|f| f.cpu_s.is_none()) {
         not_judged("CPU time")
     } else {
-        let after = settled(&cpu);
-        let g = growth(&after);
-        Verdict {
-            figure: "CPU time".into(),
-            flat: Some(g <= TIME_GROWTH * mean(&after)),
-            words: format!(
+        after_warm_up("CPU time", &cpu, TIME_GROWTH, |after, _| {
+            format!(
                 "after observation {WINDOW}: {:+.4} s per observation (mean {:.2} s; allowed {:.0} % over the run); wall time {:+.4} s per observation (mean {:.2} s; this machine's load counts in it)",
-                slope(&after),
-                mean(&after),
+                slope(after),
+                mean(after),
                 TIME_GROWTH * 100.0,
                 slope(&settled(&wall)),
                 mean(&settled(&wall))
-            ),
-        }
+            )
+        })
     });
     verdicts.push(database(figures, &file, &data, health_keep, judged));
     verdicts.push(if !judged {
@@ -265,6 +256,23 @@ pub fn summarise(figures: &[Figures], health_keep: usize) -> Summary {
         observations: n,
         trends,
         verdicts,
+    }
+}
+
+/// A figure judged after the first [`WINDOW`] observations: flat when it grows by at most
+/// `allowed` of its mean there; `say` words it from those values and their growth.
+fn after_warm_up(
+    figure: &str,
+    values: &[f64],
+    allowed: f64,
+    say: impl Fn(&[f64], f64) -> String,
+) -> Verdict {
+    let after = &values[WINDOW.min(values.len())..];
+    let g = growth(after);
+    Verdict {
+        figure: figure.into(),
+        flat: Some(g <= allowed * mean(after)),
+        words: say(after, g),
     }
 }
 
