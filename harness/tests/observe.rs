@@ -208,6 +208,7 @@ fn help_everywhere() {
     for sub in [
         &["--help"][..],
         &["observe", "--help"],
+        &["soak", "--help"],
         &["plan", "--help"],
         &["verify", "--help"],
         &["sim", "--help"],

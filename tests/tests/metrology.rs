@@ -111,3 +111,75 @@ async fn a_sighting_the_last_known_interval_cannot_place_leaves_the_fpu_unknown(
     assert!(c.status().known);
     assert!(c.positions()[3][0].abs() < 200, "{:?}", c.positions()[3]);
 }
+
+#[tokio::test(start_paused = true)]
+async fn one_exposure_off_the_counts_is_looked_at_again_before_anything_is_corrected() {
+    let n = 7;
+    let inst = Arc::new(Instrument::of(focal_plane::grid::moons_like().central(n)).unwrap());
+    let mut sim = Sim::new(inst.layout.clone(), vec![]);
+    let dir = tempfile::tempdir().unwrap();
+    let db = StatusDb::open(dir.path()).unwrap();
+    let (mut c, _) = Controller::start(sim.connect().await, db, inst.clone())
+        .await
+        .unwrap();
+    let exact = |grid: &Arc<Mutex<Grid>>| {
+        grid.lock()
+            .unwrap()
+            .metrology_targets(0.0)
+            .into_iter()
+            .map(|[fibre, target]| {
+                Some(focal_plane::metrology::Sighting {
+                    fibre,
+                    target: Some(target),
+                })
+            })
+            .collect::<Vec<_>>()
+    };
+    let grid = sim.grid.clone();
+    c.measure_with(&mut Exposures(move || exact(&grid)))
+        .await
+        .unwrap();
+    assert!(c.status().known);
+    // FPU 2's fibre seen 80 µm off in the first exposure only (what the camera's noise
+    // does about once in 270 000 sightings): a second look, the mean 40 µm off, agrees.
+    let (grid, mut k) = (sim.grid.clone(), 0);
+    let mut camera = Exposures(move || {
+        let mut seen = exact(&grid);
+        if k == 0 {
+            let s = seen[2].as_mut().unwrap();
+            s.fibre = s.fibre + focal_plane::Point::new(0.08, 0.0);
+        }
+        k += 1;
+        seen
+    });
+    let before = c.positions();
+    let m = c.measure_with(&mut camera).await.unwrap();
+    assert!(m.corrected.is_empty(), "{m:?}");
+    assert_eq!(c.positions(), before);
+    assert!(
+        c.journal
+            .iter()
+            .any(|l| l.contains("a second exposure taken")),
+        "{:?}",
+        c.journal
+    );
+    // Seen half a degree of alpha away in every exposure (lost steps): corrected.
+    let arms = focal_plane::kinematics::Arms::of_layout(&inst.layout)[2];
+    let mut lost = controller::plan::verify::angles_of(c.positions()[2]);
+    lost.alpha += 0.5;
+    let grid = sim.grid.clone();
+    let mut camera = Exposures(move || {
+        let mut seen = exact(&grid);
+        seen[2] = Some(focal_plane::metrology::Sighting {
+            fibre: arms.fibre(lost),
+            target: Some(arms.metrology_target(lost)),
+        });
+        seen
+    });
+    let m = c.measure_with(&mut camera).await.unwrap();
+    assert_eq!(
+        m.corrected.iter().map(|c| c.0).collect::<Vec<_>>(),
+        [2],
+        "{m:?}"
+    );
+}
