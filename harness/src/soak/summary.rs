@@ -2,9 +2,10 @@
 //! least-squares slope per observation, and whether it stayed flat.
 //!
 //! Flat means what a night at the telescope needs, not statistical stillness. Memory and
-//! time are judged after the first [`WINDOW`] observations (the first carries the start
-//! and the metrology of every FPU; the planners' bounded caches and the allocator fill
-//! up over the next few):
+//! time are judged after a warm-up: the first [`WINDOW`] observations (the first carries
+//! the start and the metrology of every FPU; the planners' bounded caches and the
+//! allocator fill up over the next few), and the observations while the health log fills
+//! if enough are left after them (the database's map is part of the resident set):
 //!
 //! | figure | flat when | why |
 //! | --- | --- | --- |
@@ -205,14 +206,17 @@ pub fn summarise(figures: &[Figures], health_keep: usize) -> Summary {
         flat: None,
         words: format!("{n} observations; {MIN_JUDGED} are needed to judge"),
     };
-    let settled = |v: &[f64]| v[WINDOW.min(v.len())..].to_vec();
+    // Memory and time are judged from where the warm-up is over and the database stops
+    // growing by design: its map is part of the resident set.
+    let from = warm_up(figures, health_keep);
+    let settled = |v: &[f64]| v[from.min(v.len())..].to_vec();
     let mut verdicts = Vec::new();
     verdicts.push(if !judged || figures.iter().any(|f| f.rss_kb.is_none()) {
         not_judged("memory")
     } else {
-        after_warm_up("memory", &rss, RSS_GROWTH, |after, g| {
+        after_warm_up("memory", &rss, from, RSS_GROWTH, |after, g| {
             format!(
-                "after observation {WINDOW}: RSS {:+.1} KiB per observation, {g:+.1} MiB over {} observations (mean {:.1} MiB; allowed {:.0} %); over the whole run {:.1} → {:.1} MiB",
+                "after observation {from}: RSS {:+.1} KiB per observation, {g:+.1} MiB over {} observations (mean {:.1} MiB; allowed {:.0} %); over the whole run {:.1} → {:.1} MiB",
                 slope(after) * 1024.0,
                 after.len(),
                 mean(after),
@@ -225,9 +229,9 @@ pub fn summarise(figures: &[Figures], health_keep: usize) -> Summary {
     verdicts.push(if !judged || figures.iter().any(|f| f.cpu_s.is_none()) {
         not_judged("CPU time")
     } else {
-        after_warm_up("CPU time", &cpu, TIME_GROWTH, |after, _| {
+        after_warm_up("CPU time", &cpu, from, TIME_GROWTH, |after, _| {
             format!(
-                "after observation {WINDOW}: {:+.4} s per observation (mean {:.2} s; allowed {:.0} % over the run); wall time {:+.4} s per observation (mean {:.2} s; this machine's load counts in it)",
+                "after observation {from}: {:+.4} s per observation (mean {:.2} s; allowed {:.0} % over the run); wall time {:+.4} s per observation (mean {:.2} s; this machine's load counts in it)",
                 slope(after),
                 mean(after),
                 TIME_GROWTH * 100.0,
@@ -259,15 +263,30 @@ pub fn summarise(figures: &[Figures], health_keep: usize) -> Summary {
     }
 }
 
-/// A figure judged after the first [`WINDOW`] observations: flat when it grows by at most
+/// Observations of the warm-up: the first [`WINDOW`], and those while the health log
+/// fills if enough observations are left after them to judge.
+fn warm_up(figures: &[Figures], keep: usize) -> usize {
+    let full = figures
+        .iter()
+        .position(|f| f.health_entries >= keep)
+        .map_or(usize::MAX, |j| j + 1);
+    if full.saturating_add(WINDOW) <= figures.len() {
+        full.max(WINDOW)
+    } else {
+        WINDOW
+    }
+}
+
+/// A figure judged after the first `from` observations: flat when it grows by at most
 /// `allowed` of its mean there; `say` words it from those values and their growth.
 fn after_warm_up(
     figure: &str,
     values: &[f64],
+    from: usize,
     allowed: f64,
     say: impl Fn(&[f64], f64) -> String,
 ) -> Verdict {
-    let after = &values[WINDOW.min(values.len())..];
+    let after = &values[from.min(values.len())..];
     let g = growth(after);
     Verdict {
         figure: figure.into(),
