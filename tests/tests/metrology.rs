@@ -45,17 +45,23 @@ async fn the_tcp_camera_reads_every_fpu_of_the_simulators_camera() {
     );
 }
 
-#[tokio::test(start_paused = true)]
-async fn a_sighting_the_last_known_interval_cannot_place_leaves_the_fpu_unknown() {
-    let n = 7;
+/// A controller started on a fresh database and the central `n` FPUs of a simulated grid.
+async fn started(n: usize) -> (Controller, Sim, tempfile::TempDir, Arc<Instrument>) {
     let inst = Arc::new(Instrument::of(focal_plane::grid::moons_like().central(n)).unwrap());
     let mut sim = Sim::new(inst.layout.clone(), vec![]);
     let dir = tempfile::tempdir().unwrap();
     let db = StatusDb::open(dir.path()).unwrap();
-    let (mut c, report) = Controller::start(sim.connect().await, db, inst.clone())
+    let (c, report) = Controller::start(sim.connect().await, db, inst.clone())
         .await
         .unwrap();
     assert_eq!(report.new.len(), n);
+    (c, sim, dir, inst)
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_sighting_the_last_known_interval_cannot_place_leaves_the_fpu_unknown() {
+    let n = 7;
+    let (mut c, sim, _dir, _) = started(n).await;
     // FPU 3 was last known anywhere on a full alpha turn: at the datum (alpha −180°) the
     // camera cannot tell −180° from +180°, and the database does not decide.
     let serial = c.serials[3].clone();
@@ -114,14 +120,7 @@ async fn a_sighting_the_last_known_interval_cannot_place_leaves_the_fpu_unknown(
 
 #[tokio::test(start_paused = true)]
 async fn one_exposure_off_the_counts_is_looked_at_again_before_anything_is_corrected() {
-    let n = 7;
-    let inst = Arc::new(Instrument::of(focal_plane::grid::moons_like().central(n)).unwrap());
-    let mut sim = Sim::new(inst.layout.clone(), vec![]);
-    let dir = tempfile::tempdir().unwrap();
-    let db = StatusDb::open(dir.path()).unwrap();
-    let (mut c, _) = Controller::start(sim.connect().await, db, inst.clone())
-        .await
-        .unwrap();
+    let (mut c, sim, _dir, inst) = started(7).await;
     let exact = |grid: &Arc<Mutex<Grid>>| {
         grid.lock()
             .unwrap()
