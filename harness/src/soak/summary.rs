@@ -208,11 +208,27 @@ pub fn summarise(figures: &[Figures], health_keep: usize) -> Summary {
     };
     // Memory and time are judged from where the warm-up is over and the database stops
     // growing by design: its map is part of the resident set.
-    let from = warm_up(figures, health_keep);
+    let settled_from = warm_up(figures, health_keep);
+    let from = settled_from.unwrap_or(WINDOW);
     let settled = |v: &[f64]| v[from.min(v.len())..].to_vec();
     let mut verdicts = Vec::new();
     verdicts.push(if !judged || figures.iter().any(|f| f.rss_kb.is_none()) {
         not_judged("memory")
+    } else if settled_from.is_none() {
+        // The database's map, and LMDB's own buffers with it, grow while the health log
+        // fills: a leak cannot be told from that growth.
+        let heap = settled(&series(figures, |f| {
+            mib(f.rss_kb) - mib(f.rss_file_kb.or(Some(0)))
+        }));
+        Verdict {
+            figure: "memory".into(),
+            flat: None,
+            words: format!(
+                "the health log fills until the end (retention {health_keep}), and the database's map and buffers grow with it: after observation {from} RSS {:+.1} KiB per observation, of which mapped files {:+.1}; give --health-keep well below --observations to judge it",
+                slope(&settled(&rss)) * 1024.0,
+                (slope(&settled(&rss)) - slope(&heap)) * 1024.0
+            ),
+        }
     } else {
         after_warm_up("memory", &rss, from, RSS_GROWTH, |after, g| {
             format!(
@@ -265,16 +281,10 @@ pub fn summarise(figures: &[Figures], health_keep: usize) -> Summary {
 
 /// Observations of the warm-up: the first [`WINDOW`], and those while the health log
 /// fills if enough observations are left after them to judge.
-fn warm_up(figures: &[Figures], keep: usize) -> usize {
-    let full = figures
-        .iter()
-        .position(|f| f.health_entries >= keep)
-        .map_or(usize::MAX, |j| j + 1);
-    if full.saturating_add(WINDOW) <= figures.len() {
-        full.max(WINDOW)
-    } else {
-        WINDOW
-    }
+/// `None` when the health log fills too late to leave [`WINDOW`] observations after it.
+fn warm_up(figures: &[Figures], keep: usize) -> Option<usize> {
+    let full = figures.iter().position(|f| f.health_entries >= keep)? + 1;
+    (full + WINDOW <= figures.len()).then_some(full.max(WINDOW))
 }
 
 /// A figure judged after the first `from` observations: flat when it grows by at most
@@ -349,7 +359,51 @@ fn database(
 
 #[cfg(test)]
 mod tests {
-    use super::slope;
+    use super::{Figures, slope, summarise};
+
+    /// Observation `i` of a soak whose resident set grows by `leak_kb` per observation and
+    /// whose health log is full (`keep`) from observation `full`.
+    fn figures(i: usize, leak_kb: u64, full: usize, keep: usize) -> Figures {
+        Figures {
+            index: i + 1,
+            seed: i as u64,
+            wall_s: 5.0,
+            cpu_s: Some(5.0),
+            virtual_s: 60.0,
+            rss_kb: Some(100_000 + leak_kb * i as u64),
+            hwm_kb: Some(120_000 + leak_kb * i as u64),
+            rss_file_kb: Some(20_000),
+            db_file_bytes: 20 << 20,
+            db_used_bytes: Some(20 << 20),
+            db_records_bytes: Some(4 << 20),
+            db_health_bytes: Some(2 << 20),
+            health_entries: (i + 1).min(full).min(keep),
+            targets: 1000,
+            planned: 900,
+            reached: 900,
+            on_target: 899,
+            contacts: 0,
+            back_at_datum: 1062,
+        }
+    }
+
+    fn memory(leak_kb: u64, full: usize, keep: usize) -> Option<bool> {
+        let run: Vec<Figures> = (0..100).map(|i| figures(i, leak_kb, full, keep)).collect();
+        let s = summarise(&run, keep);
+        s.verdicts
+            .iter()
+            .find(|v| v.figure == "memory")
+            .unwrap()
+            .flat
+    }
+
+    #[test]
+    fn a_leak_is_not_flat_a_steady_state_is_and_a_filling_log_is_not_judged() {
+        assert_eq!(memory(0, 20, 20), Some(true));
+        // 100 KiB per observation: 8 MiB over the 80 judged, 8 % of ~104 MiB.
+        assert_eq!(memory(100, 20, 20), Some(false));
+        assert_eq!(memory(0, 100, 100), None);
+    }
 
     #[test]
     fn the_slope_of_a_line_is_its_gradient() {
