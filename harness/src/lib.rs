@@ -1,6 +1,7 @@
 //! The `fps` command line's library: loading layouts and targets, planning, the
 //! observation cycle through the FPS controller (on the in-process simulator in virtual or
-//! real time, or on external gateways), sync-timing campaigns, and their reports.
+//! real time, or on external gateways), soaks of many observations in a row,
+//! sync-timing campaigns, and their reports.
 
 pub mod address;
 pub mod bounds;
@@ -16,6 +17,8 @@ pub mod ops;
 pub mod outputs;
 pub mod pathclaims;
 pub mod place;
+pub mod population;
+pub mod process;
 pub mod progress;
 pub mod record;
 pub mod replay;
@@ -25,6 +28,7 @@ pub mod scenario_check;
 pub mod scenario_report;
 pub mod scenario_run;
 pub mod setup;
+pub mod soak;
 pub mod status_text;
 pub mod sync;
 pub mod sync_svg;
