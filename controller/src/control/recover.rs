@@ -338,7 +338,9 @@ impl Controller {
             .map_or(0, |r| r.retries[arm][d]);
         let mut sent = 0;
         let mut clear_after = None;
-        while used + sent < MAX_FREE_COMMANDS {
+        // Beyond the budget, one command still probes (and one more gives the margin): a
+        // contact that has gone since the budget was spent needs no more than that.
+        while used + sent < MAX_FREE_COMMANDS || sent < 2 {
             let s = if arm == 1 {
                 self.driver.free_beta_collision(f, dir).await?
             } else {
