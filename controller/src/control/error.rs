@@ -36,6 +36,9 @@ pub enum ControlError {
     Planning(Rejected),
     /// The collision circuit of an FPU stays closed however far it is freed.
     StillColliding(usize),
+    /// The model sees an FPU touching a neighbour although no collision circuit is
+    /// closed: no verified move can start from there.
+    TouchingInModel(usize),
     /// An FPU is too far from the datum for the firmware's search (move there first).
     TooFarForDatum {
         /// FPU.
@@ -75,6 +78,10 @@ impl std::fmt::Display for ControlError {
             ControlError::StillColliding(fpu) => write!(
                 f,
                 "FPU {fpu}: the collision circuit stays closed after the largest free move"
+            ),
+            ControlError::TouchingInModel(fpu) => write!(
+                f,
+                "FPU {fpu} touches a neighbour in the model although no collision circuit is closed: measure the grid again (`fps recover --metrology …`)"
             ),
         }
     }

@@ -147,6 +147,7 @@ impl Controller {
             _ => Vec::new(),
         };
         let mut report = MeasureReport::default();
+        let mut stale = Vec::new();
         let at = self.positions();
         // The camera sees where an FPU physically is, anywhere its mechanical limits allow
         // (a fault can leave it beyond the ranges plans keep to).
@@ -227,13 +228,29 @@ impl Controller {
                         delta[0], delta[1]
                     ),
                 )?;
+            } else if believed.distance(kinematics::angles_of_steps(at[f])) > TOLERANCE_DEG {
+                // The camera agrees with the counts, the database does not: it followed
+                // counts a damaged reply gave (a real bus's CRC would have dropped it).
+                stale.push(f);
+                self.log_health(
+                    f,
+                    "the database disagreed with the counts; metrology sides with the counts",
+                )?;
             }
+        }
+        if !stale.is_empty() {
+            self.note(format!(
+                "metrology: the database of {} FPUs (first {}) disagreed with their counts, which the camera confirms: it follows the counts",
+                stale.len(),
+                self.name(stale[0])
+            ));
         }
         let changed: Vec<usize> = report
             .restored
             .iter()
             .copied()
             .chain(report.corrected.iter().map(|c| c.0))
+            .chain(stale)
             .collect();
         self.collapse(&changed, false)?;
         self.note(format!(

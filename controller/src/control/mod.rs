@@ -21,7 +21,9 @@ mod error;
 mod measure;
 mod moves;
 mod order;
+mod parting;
 mod recover;
+mod retrace;
 mod start;
 mod watch;
 
@@ -62,6 +64,9 @@ pub struct Controller {
     pub admitted: Option<Vec<AdmittedMotion>>,
     /// The last move loaded (what REVERSE plays backwards).
     last_move: Option<crate::plan::Move>,
+    /// The last forward move (target or calibration move), until it is reversed, a
+    /// datum search runs or recovery has retraced it.
+    retraceable: Option<retrace::Executed>,
     /// Who is told of every journal line ([`Controller::set_watch`]).
     watch: Option<Box<dyn Watch>>,
 }

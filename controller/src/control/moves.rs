@@ -147,6 +147,12 @@ impl Controller {
             .map(|&f| (f, mv.waveforms[f].clone()))
             .collect();
         self.last_move = Some(mv.clone());
+        self.retraceable = matches!(op, Operation::Move | Operation::Calibrate).then(|| {
+            super::retrace::Executed {
+                start: start.clone(),
+                mv: mv.clone(),
+            }
+        });
         let up: UploadReport = self
             .driver
             .config_motion(
@@ -378,6 +384,7 @@ impl Controller {
                 *reversed = !*reversed;
             }
         })?;
+        self.retraceable = None;
         self.driver.reverse(&movers).await?;
         let mut report = MoveReport {
             fpus: movers.len(),

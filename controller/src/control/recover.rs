@@ -33,6 +33,10 @@ pub struct RecoverReport {
     pub freed: Vec<(usize, u32)>,
     /// FPUs enabled after an abort.
     pub enabled: Vec<usize>,
+    /// Parting moves run (pairs nearer than the free clearance, no circuit closed).
+    pub parted: usize,
+    /// FPUs that played the last move backwards (those that had completed it).
+    pub retraced: usize,
     /// Recovery moves run.
     pub moves: usize,
     /// Whether the FPS is SAFE at the end.
@@ -98,6 +102,7 @@ impl Controller {
             r.beta = r.beta.union(Interval::at(0.0));
         })?;
         self.note(format!("datum: {} FPUs", movers.len()));
+        self.retraceable = None;
         let result = self.driver.find_datum(&options, &movers).await;
         let _ = self.driver.ping(&[]).await;
         let done: Vec<usize> = movers
@@ -179,6 +184,8 @@ impl Controller {
         }
         let known = self.known_answering();
         self.collapse(&known, false)?;
+        report.retraced = self.retrace().await?;
+        report.parted = self.part_near_contacts().await?;
         let inst = self.instrument.clone();
         let windows = self.count_windows();
         let rec = recovery::recover_within(
@@ -193,7 +200,7 @@ impl Controller {
         if let Some(&(f, _)) = rec.free.first() {
             // Touching in the model, yet no collision reported: the model and the grid
             // disagree; nothing the free commands may do.
-            return Err(ControlError::StillColliding(f));
+            return Err(ControlError::TouchingInModel(f));
         }
         for (k, plan) in rec.moves.iter().enumerate() {
             let label = format!("recovery move {}", k + 1);
@@ -230,9 +237,10 @@ impl Controller {
             ));
         }
         self.note(format!(
-            "recovery {strategy:?}: {} FPUs freed, {} enabled, {} moves, SAFE: {}",
+            "recovery {strategy:?}: {} FPUs freed, {} enabled, {} parted, {} moves, SAFE: {}",
             report.freed.len(),
             report.enabled.len(),
+            report.parted,
             report.moves,
             report.safe
         ));
@@ -303,33 +311,36 @@ impl Controller {
     }
 
     /// Backs one FPU out of its collision or limit breach with free commands until the
-    /// collision circuit (or the limit switch) opens, plus one more for margin.
+    /// collision circuit (or the limit switch) opens, plus one more for margin, and for a
+    /// collision on while the model sees it within the free clearance of a neighbour
+    /// and each command parts them further.
     async fn free(&mut self, f: usize) -> Result<u32, ControlError> {
         let status = self.driver.core.fpus[f].status;
         let at = self.positions()[f];
         let limit = status.alpha_limit() && !status.collision();
         // Beta folds towards zero (away from the neighbours); alpha turns back inside.
-        let (arm, dir) = if limit {
-            let mid = (self.instrument.geometry.travel[f][0][0]
-                + self.instrument.geometry.travel[f][0][1])
-                / 2;
-            (
-                0,
-                if at[0] > mid {
-                    Direction::Clockwise
-                } else {
-                    Direction::AntiClockwise
-                },
-            )
+        // The model picks the way out of a contact (the neighbour's arm may be where
+        // folding goes); without a contact in the model, or for a limit breach, the rule:
+        // beta folds towards zero (away from the neighbours), alpha turns back inside.
+        let arm = if limit { 0 } else { 1 };
+        let by_model = if limit {
+            None
         } else {
-            (
-                1,
-                if at[1] > 0 {
-                    Direction::Clockwise
-                } else {
-                    Direction::AntiClockwise
-                },
-            )
+            recovery::free_direction(&self.instrument.geometry, &self.positions(), f, arm)
+        };
+        let sign = by_model.unwrap_or_else(|| {
+            let mid = if limit {
+                let travel = self.instrument.geometry.travel[f][0];
+                (travel[0] + travel[1]) / 2
+            } else {
+                0
+            };
+            if at[arm] > mid { -1 } else { 1 }
+        });
+        let dir = if sign < 0 {
+            Direction::Clockwise
+        } else {
+            Direction::AntiClockwise
         };
         let d = usize::from(dir == Direction::Clockwise);
         let used = self
@@ -338,6 +349,7 @@ impl Controller {
             .map_or(0, |r| r.retries[arm][d]);
         let mut sent = 0;
         let mut clear_after = None;
+        let mut last_clearance: Option<f64> = None;
         // Beyond the budget, one command still probes (and one more gives the margin): a
         // contact that has gone since the budget was spent needs no more than that.
         while used + sent < MAX_FREE_COMMANDS || sent < 2 {
@@ -363,7 +375,16 @@ impl Controller {
             if !closed && clear_after.is_none() {
                 clear_after = Some(sent);
             }
-            if clear_after.is_some_and(|c| sent > c) {
+            // One more for margin, and on while the model sees the arm nearer than the
+            // free clearance and each command takes it further off (the circuit opens at
+            // contact; the model, with the camera's uncertainty, may still see the two
+            // touching, and it is the model that plans the next move).
+            let clearance = recovery::clearance_of(&self.instrument.geometry, &self.positions(), f);
+            let model_clear = limit
+                || clearance >= recovery::FREE_CLEARANCE
+                || last_clearance.is_some_and(|c| clearance <= c);
+            last_clearance = Some(clearance);
+            if clear_after.is_some_and(|c| sent > c) && model_clear {
                 break;
             }
         }

@@ -208,6 +208,7 @@ impl Controller {
             journal: Vec::new(),
             admitted: None,
             last_move: None,
+            retraceable: None,
             watch: None,
         };
         for &f in &report.mismatched {

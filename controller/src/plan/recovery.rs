@@ -95,7 +95,13 @@ impl std::error::Error for RecoveryError {}
 pub const FREE_LIMIT: i32 = 2_000;
 
 /// Separation (mm) a free move must reach.
-const FREE_CLEARANCE: f64 = 0.05;
+pub const FREE_CLEARANCE: f64 = 0.05;
+
+/// Separation (mm) below which two FPUs touch in the model (the padded zones overlap):
+/// only the firmware's free commands may part them. Pairs apart but nearer than
+/// [`FREE_CLEARANCE`] (a move cut short can leave them 0.02 mm apart) are parted by a
+/// small verified move: the planners' conservative engine cannot start that close.
+pub const TOUCHING: f64 = 1e-9;
 
 fn separation(g: &Geometry, i: usize, p: [i32; 2], j: usize, q: [i32; 2]) -> f64 {
     let (a, b) = (
@@ -165,6 +171,41 @@ pub fn free_moves(
     }
 }
 
+/// The model's separation (mm) of FPU `i` from its nearest neighbour.
+pub fn clearance_of(g: &Geometry, at: &[[i32; 2]], i: usize) -> f64 {
+    nearest(g, at, i, at[i])
+}
+
+/// Which way (+1 or −1 steps) one arm (`arm`: 0 alpha, 1 beta) of FPU `i` should be
+/// freed, by the model: the direction that reaches the free clearance from every
+/// neighbour in the fewest steps (up to [`FREE_LIMIT`]), or else the one that ends
+/// furthest from them. `None` when the model sees no neighbour within the clearance
+/// (the grid and the model disagree: the caller falls back on its own rule).
+pub fn free_direction(g: &Geometry, at: &[[i32; 2]], i: usize, arm: usize) -> Option<i32> {
+    if nearest(g, at, i, at[i]) >= FREE_CLEARANCE {
+        return None;
+    }
+    let moved = |sign: i32, size: i32| {
+        let mut p = at[i];
+        p[arm] += sign * size;
+        p
+    };
+    let clear_at = |sign: i32| {
+        (50..=FREE_LIMIT)
+            .step_by(50)
+            .find(|&s| nearest(g, at, i, moved(sign, s)) >= FREE_CLEARANCE)
+    };
+    match (clear_at(1), clear_at(-1)) {
+        (Some(up), Some(down)) => Some(if up <= down { 1 } else { -1 }),
+        (Some(_), None) => Some(1),
+        (None, Some(_)) => Some(-1),
+        (None, None) => {
+            let end = |sign| nearest(g, at, i, moved(sign, FREE_LIMIT));
+            Some(if end(1) >= end(-1) { 1 } else { -1 })
+        }
+    }
+}
+
 /// Recovers from `start` with `strategy`; `fixed` FPUs never move.
 pub fn recover(
     g: &Geometry,
@@ -203,36 +244,16 @@ pub fn recover_within(
         std::slice::from_ref(&strategy)
     };
     for &phase in phases {
-        // FPUs a move left short, and their neighbours, try more spacious SAFE goals next
-        // time (so that the neighbours can make room).
-        let mut retry = vec![false; g.len()];
-        for round in 0..MAX_MOVES {
-            let plan = strategy_move(g, verifier, &at, fixed, phase, &retry, windows)?;
-            let net = plan.mv.net();
-            for (p, d) in at.iter_mut().zip(&net) {
-                *p = [p[0] + d[0], p[1] + d[1]];
-            }
-            let short = plan
-                .results
-                .iter()
-                .filter(|r| r.outcome == Outcome::Stopped)
-                .count();
-            let moved = net.iter().any(|d| *d != [0, 0]);
-            retry = vec![false; g.len()];
-            for (i, p) in plan.results.iter().enumerate() {
-                if p.outcome == Outcome::Stopped {
-                    retry[i] = true;
-                    for &j in &g.reach[i] {
-                        retry[j] = true;
-                    }
-                }
-            }
-            if moved {
-                moves.push(plan);
-            }
-            if short == 0 || (!moved && round > 0) || phase == Strategy::Space {
+        let mut short = rounds(g, verifier, &mut at, fixed, phase, windows, &mut moves)?;
+        // A deadlock the SAFE rounds cannot untie (arms interlocked, each waiting for the
+        // other): spread the grid apart, or bounce it to random SAFE places, and fold again.
+        let escapes = [Strategy::Space, Strategy::RSafe(1), Strategy::RSafe(2)];
+        for escape in escapes {
+            if short == 0 || phase != Strategy::Safe {
                 break;
             }
+            rounds(g, verifier, &mut at, fixed, escape, windows, &mut moves)?;
+            short = rounds(g, verifier, &mut at, fixed, phase, windows, &mut moves)?;
         }
     }
     let safe = at
@@ -246,6 +267,54 @@ pub fn recover_within(
         end: at,
         safe,
     })
+}
+
+/// Up to [`MAX_MOVES`] moves of one strategy from `at` (FPUs a move leaves short, and
+/// their neighbours, try more spacious goals the next time, so that the neighbours can
+/// make room), appended to `moves`; `at` follows. Returns how many the last one left short.
+fn rounds(
+    g: &Geometry,
+    verifier: &Verifier,
+    at: &mut [[i32; 2]],
+    fixed: &[bool],
+    phase: Strategy,
+    windows: Option<&CountWindows>,
+    moves: &mut Vec<Plan>,
+) -> Result<usize, RecoveryError> {
+    let mut retry = vec![false; g.len()];
+    let mut short = 0;
+    for round in 0..MAX_MOVES {
+        let plan = strategy_move(g, verifier, at, fixed, phase, &retry, windows)?;
+        let net = plan.mv.net();
+        for (p, d) in at.iter_mut().zip(&net) {
+            *p = [p[0] + d[0], p[1] + d[1]];
+        }
+        short = plan
+            .results
+            .iter()
+            .filter(|r| r.outcome == Outcome::Stopped)
+            .count();
+        let moved = net.iter().any(|d| *d != [0, 0]);
+        retry = vec![false; g.len()];
+        for (i, p) in plan.results.iter().enumerate() {
+            if p.outcome == Outcome::Stopped {
+                retry[i] = true;
+                for &j in &g.reach[i] {
+                    retry[j] = true;
+                }
+            }
+        }
+        if moved {
+            moves.push(plan);
+        }
+        if short == 0
+            || (!moved && round > 0)
+            || matches!(phase, Strategy::Space | Strategy::RSafe(_))
+        {
+            break;
+        }
+    }
+    Ok(short)
 }
 
 /// One move of a strategy from `at`.

@@ -1,0 +1,46 @@
+//! Parting FPUs the model sees nearly touching while no collision circuit is closed: a
+//! move cut short (an FPU powered off mid-move while its neighbour went on) can leave two
+//! FPUs 0.02 mm apart. The planners' conservative engine cannot start that close, and the
+//! firmware's free commands work only after a contact, so each such pair is parted by the
+//! smallest single-arm move that clears it, run as an ordinary verified move (the exact
+//! swept test of verification admits any path that never touches).
+
+use super::{ControlError, Controller};
+use crate::fps::Operation;
+use crate::plan::recovery;
+use crate::plan::waveform::Move;
+
+impl Controller {
+    /// Parts every pair nearer than the free clearance (after the free commands, which
+    /// leave no circuit closed): one verified move per pair. A pair the model sees
+    /// touching although no circuit is closed is not for a verified move: that is
+    /// [`ControlError::TouchingInModel`].
+    pub(super) async fn part_near_contacts(&mut self) -> Result<usize, ControlError> {
+        let inst = self.instrument.clone();
+        let g = &inst.geometry;
+        let mut at = self.positions();
+        let fixed = self.fixed();
+        let partings = recovery::free_moves(g, &mut at, &fixed).map_err(ControlError::Recovery)?;
+        let mut done = 0;
+        for (who, d) in partings {
+            let start = self.positions();
+            if recovery::clearance_of(g, &start, who) < recovery::TOUCHING {
+                return Err(ControlError::TouchingInModel(who));
+            }
+            let mut target = start.clone();
+            target[who] = [start[who][0] + d[0], start[who][1] + d[1]];
+            let mv = Move::direct(&start, &target, &self.driver.limits);
+            let label = format!("parting move {}", done + 1);
+            self.note(format!(
+                "{label}: {} is {:.3} mm from a neighbour: alpha {:+}, beta {:+} steps",
+                self.name(who),
+                recovery::clearance_of(g, &start, who),
+                d[0],
+                d[1]
+            ));
+            self.run_move(&mv, Operation::Recover, &label).await?;
+            done += 1;
+        }
+        Ok(done)
+    }
+}
