@@ -141,10 +141,58 @@ impl Controller {
         Ok(())
     }
 
+    /// Locks again every fixed FPU that answers but is no longer locked (a power cycle
+    /// unlocks an FPU: it would take part in a SYNC execute, and in the planners' eyes it
+    /// is an obstacle that never moves).
+    async fn relock_fixed(&mut self) -> Result<(), ControlError> {
+        use fpu_firmware::wire::FpuState;
+        for f in 0..self.len() {
+            let state = self.driver.core.fpus[f].state;
+            if !self.knowledge[f].fixed
+                || !self.answers(f)
+                || matches!(
+                    state,
+                    FpuState::Locked | FpuState::Moving | FpuState::DatumSearch
+                )
+            {
+                continue;
+            }
+            // A reboot restarted its counters where it stands: a fixed FPU has not moved,
+            // so the database's position gives the offset back.
+            let rebooted =
+                state == FpuState::Uninitialized && !self.driver.core.fpus[f].status.referenced();
+            if rebooted && let Some(r) = self.db.get(&self.serials[f])? {
+                let held = [
+                    focal_plane::kinematics::alpha_steps((r.alpha.lo + r.alpha.hi) / 2.0),
+                    focal_plane::kinematics::beta_steps((r.beta.lo + r.beta.hi) / 2.0),
+                ];
+                let counts = self.driver.core.fpus[f].steps;
+                self.knowledge[f].offset = [held[0] - counts[0], held[1] - counts[1]];
+            }
+            match self.driver.lock(f).await {
+                Ok(()) => {
+                    self.note(format!(
+                        "{} is fixed but was found {state:?} (power cycled?): locked again{}",
+                        self.name(f),
+                        if rebooted {
+                            ", where the database holds it"
+                        } else {
+                            ""
+                        }
+                    ));
+                    self.log_health(f, "found unlocked: locked again")?;
+                }
+                Err(e) => self.note(format!("{}: locking it again failed: {e}", self.name(f))),
+            }
+        }
+        Ok(())
+    }
+
     /// Pings every FPU and writes the measured positions of the known ones: what the
     /// controller does when it stops.
     pub async fn shutdown(mut self) -> Result<(), ControlError> {
         let _ = self.driver.ping(&[]).await;
+        self.relock_fixed().await?;
         let known = self.known_answering();
         self.collapse(&known, false)?;
         self.note("shutdown: positions stored".into());

@@ -94,6 +94,7 @@ impl Controller {
         label: &str,
     ) -> Result<MoveReport, ControlError> {
         self.admit(op)?;
+        self.relock_fixed().await?;
         let n = self.len();
         if mv.waveforms.len() != n {
             return Err(ControlError::Unverified(format!(

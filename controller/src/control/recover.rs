@@ -56,6 +56,7 @@ impl Controller {
     /// when counted moves cannot bring an FPU near).
     async fn datum_from(&mut self, far_from_safe: bool) -> Result<(), ControlError> {
         self.admit(Operation::Datum)?;
+        self.relock_fixed().await?;
         let at = self.positions();
         let fixed = self.fixed();
         // Beyond the firmware's search limits, a search runs only without them, and only
@@ -164,6 +165,7 @@ impl Controller {
         let _ = self.driver.ping(&[]).await;
         self.settle_motions().await?;
         self.admit(Operation::Recover)?;
+        self.relock_fixed().await?;
         let mut report = RecoverReport::default();
         let obstacles: Vec<usize> = (0..self.len())
             .filter(|&f| self.driver.core.fpus[f].state == FpuState::ObstacleError)
