@@ -42,6 +42,10 @@ pub struct FpuKnowledge {
     /// How far (steps) the true position may lie from counts + offset: zero after a
     /// datum, the metrology's uncertainty after it placed the FPU.
     pub spread: [i32; 2],
+    /// Where its last motion since the datum took it (true steps, `[[alpha lo, hi],
+    /// [beta lo, hi]]`): an arm that lost steps or stuck lies in there, which decides
+    /// between poses the camera cannot tell apart (the two ends of a full alpha turn).
+    pub travelled: Option<[[i32; 2]; 2]>,
 }
 
 /// Conventional angles of a mirror's counts, corrected by the known offset.

@@ -76,6 +76,7 @@ fn flags_follow_the_fpus() {
         unknown: true,
         offset: [0, 0],
         spread: [0, 0],
+        travelled: None,
     };
     let mut parked = parked.clone();
     parked[1] = fpu(FpuState::Locked, 20.0, 140.0, false, false);

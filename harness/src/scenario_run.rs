@@ -235,6 +235,8 @@ enum Failure {
     Plan(String),
     /// The planned controller crash came first.
     Crash,
+    /// No controller: its restart failed (the grid unreachable), nothing can run.
+    NoController,
 }
 
 impl From<ControlError> for Failure {
@@ -249,6 +251,7 @@ impl Failure {
             Failure::Control(e) => class(e),
             Failure::Plan(_) => "planning".into(),
             Failure::Crash => "crash".into(),
+            Failure::NoController => "no-controller".into(),
         }
     }
 
@@ -257,6 +260,7 @@ impl Failure {
             Failure::Control(e) => e.to_string(),
             Failure::Plan(e) => format!("planning: {e}"),
             Failure::Crash => "the controller crashed".into(),
+            Failure::NoController => "no controller: its restart failed".into(),
         }
     }
 
@@ -265,6 +269,7 @@ impl Failure {
         matches!(
             self,
             Failure::Crash
+                | Failure::NoController
                 | Failure::Control(ControlError::Driver(DriverError::NoConnection { .. }))
         )
     }
@@ -305,7 +310,9 @@ impl Run<'_> {
     ) -> Result<Option<MoveReport>, Failure> {
         let from = self.rig.now();
         let inst = self.inst.clone();
-        let c = self.c.as_mut().expect("a controller");
+        let Some(c) = self.c.as_mut() else {
+            return Err(Failure::NoController);
+        };
         let result = match crash_after {
             Some(ms) => {
                 match tokio::time::timeout(Duration::from_millis(ms), op.run(c, &inst)).await {
@@ -346,8 +353,12 @@ impl Run<'_> {
     /// A metrology exposure; the database must then hold every known FPU's true place.
     async fn measure(&mut self, when: &str) -> Result<Vec<usize>, String> {
         let seen = self.rig.grid.lock().expect("grid").metrology_targets(0.012);
-        let m = self
-            .c()
+        let Some(c) = self.c.as_mut() else {
+            return Err(format!(
+                "metrology {when}: no controller: its restart failed"
+            ));
+        };
+        let m = c
             .measure(&seen)
             .await
             .map_err(|e| format!("metrology {when}: {e}"))?;
@@ -508,7 +519,12 @@ impl Run<'_> {
     /// The end: where everything is, the database against the grid, the invariants.
     /// Returns where the controller has the FPUs at the end.
     async fn finish(&mut self, out: &mut Outcome) -> Result<Vec<[i32; 2]>, String> {
-        let c = self.c.as_mut().expect("a controller");
+        let Some(c) = self.c.as_mut() else {
+            return Err(format!(
+                "no controller at the end: its restart failed ({})",
+                out.recovery_error.as_deref().unwrap_or("no error kept")
+            ));
+        };
         let st = c.status();
         out.recovered = out.recovery_error.is_none() && st.known && st.safe && st.initialised;
         let at = c.positions();

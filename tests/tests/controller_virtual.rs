@@ -300,3 +300,84 @@ async fn per_fpu_limits_of_the_database_bound_plans_and_moves() {
     let mv = Move::direct(&c.positions(), &to, &Limits::default());
     c.move_to(&mv, "within the limits").await.unwrap();
 }
+
+/// Model separation (mm) of FPUs `a` and `b` at step counts `p`.
+fn separation(inst: &Instrument, p: &[[i32; 2]], a: usize, b: usize) -> f64 {
+    let g = &inst.geometry;
+    let placed = |i: usize| g.placed(i, [p[i][0] as f64, p[i][1] as f64]);
+    focal_plane::contact::distance(&g.zones, &placed(a), &placed(b))
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_pair_left_nearly_touching_is_parted_before_recovery_plans() {
+    // A move may end two FPUs a few hundredths of a millimetre apart (a cut-short move
+    // does): no circuit is closed, the free commands cannot help, and the planners'
+    // conservative engine cannot start that close. Recovery parts them with a small
+    // verified move first.
+    let inst = instrument(7);
+    let (a, b) = (0, inst.geometry.reach[0][0]);
+    // Both turned out towards each other; a's beta bisected to 0.005..0.045 mm from b,
+    // where the direct move from the datum verifies.
+    let mut found = None;
+    'search: for b_at in [
+        [20_000, 6_000],
+        [20_000, -6_000],
+        [10_000, 9_000],
+        [30_000, 9_000],
+    ] {
+        for alpha in (2_000..38_000).step_by(1_000) {
+            for sign in [1, -1] {
+                let config = |beta: i32| {
+                    let mut p = vec![[0, 0]; 7];
+                    p[b] = b_at;
+                    p[a] = [alpha, sign * beta];
+                    p
+                };
+                let apart = |beta: i32| separation(&inst, &config(beta), a, b);
+                if apart(0) < 0.045 {
+                    continue;
+                }
+                let Some(mut hi) = (0..11_000).step_by(100).find(|&beta| apart(beta) < 0.045)
+                else {
+                    continue;
+                };
+                let mut lo = hi - 100;
+                while hi - lo > 1 {
+                    let mid = (lo + hi) / 2;
+                    if apart(mid) < 0.045 {
+                        hi = mid
+                    } else {
+                        lo = mid
+                    }
+                }
+                let d = apart(hi);
+                let end = config(hi);
+                let mv = Move::direct(&[[0, 0]; 7], &end, &Limits::default());
+                if d > 0.005 && inst.verifier.verify(&[[0, 0]; 7], &mv).ok() {
+                    found = Some(end);
+                    break 'search;
+                }
+            }
+        }
+    }
+    let end = found.expect("a configuration 0.005..0.045 mm from the neighbour");
+    let mut sim = Sim::new(inst.layout.clone(), vec![]);
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = initialised(&mut sim, &inst, dir.path()).await;
+    let start = c.positions();
+    let mv = Move::direct(&start, &end, &Limits::default());
+    c.move_to(&mv, "near contact").await.unwrap();
+    assert_eq!(c.positions(), end);
+    assert!(c.driver.core.fpus.iter().all(|m| !m.status.collision()));
+    let report = c.recover(Strategy::Safe).await.unwrap();
+    assert_eq!(report.parted, 1, "{report:?}");
+    assert!(report.safe, "{report:?}");
+    assert!(
+        c.journal.iter().any(|l| l.starts_with("parting move 1:")),
+        "{:?}",
+        c.journal
+    );
+    assert!(separation(&inst, &c.positions(), a, b) >= 0.045);
+    c.initialise().await.unwrap();
+    assert!(c.status().initialised);
+}

@@ -184,7 +184,27 @@ impl Controller {
                     beta: kinematics::beta_deg(at[f][1]),
                 }),
             };
-            let angles = match pose::resolve(&arms, &sighting, Some(believed), TOLERANCE_DEG) {
+            let mut solution = pose::resolve(&arms, &sighting, Some(believed), TOLERANCE_DEG);
+            // A KNOWN FPU the belief cannot place (it lost steps on the way): where its
+            // motions since the datum took it decides.
+            if let (Solution::Ambiguous(_), false, Some(t)) = (
+                &solution,
+                self.knowledge[f].unknown,
+                self.knowledge[f].travelled,
+            ) {
+                let wider = Believed {
+                    alpha: (
+                        believed.alpha.0.min(kinematics::alpha_deg(t[0][0])),
+                        believed.alpha.1.max(kinematics::alpha_deg(t[0][1])),
+                    ),
+                    beta: (
+                        believed.beta.0.min(kinematics::beta_deg(t[1][0])),
+                        believed.beta.1.max(kinematics::beta_deg(t[1][1])),
+                    ),
+                };
+                solution = pose::resolve(&arms, &sighting, Some(wider), TOLERANCE_DEG);
+            }
+            let angles = match solution {
                 Solution::Unique(a) => a,
                 Solution::Unexplained => {
                     report.unexplained.push(f);
@@ -192,6 +212,14 @@ impl Controller {
                 }
                 Solution::Ambiguous(poses) => {
                     if self.knowledge[f].unknown {
+                        self.ambiguous(f, &poses, believed)?;
+                        report.ambiguous.push(f);
+                    } else if off_counts(&arms, at[f], &sighting) > METROLOGY_AGREEMENT_MM {
+                        // Several poses fit, none where the counts say (a stuck motor, lost
+                        // steps, the two ends of a full alpha turn): the FPU is not where it
+                        // is believed, and the camera cannot say where.
+                        self.knowledge[f].unknown = true;
+                        self.log_health(f, "several poses fit, none at the counts: unknown")?;
                         self.ambiguous(f, &poses, believed)?;
                         report.ambiguous.push(f);
                     }
@@ -207,7 +235,7 @@ impl Controller {
             ];
             let counts = self.driver.core.fpus[f].steps;
             let offset = [measured[0] - counts[0], measured[1] - counts[1]];
-            let spread = spread_of(&arms, angles);
+            let spread = spread_of(&arms, angles, &sighting);
             if self.knowledge[f].unknown {
                 self.knowledge[f].unknown = false;
                 self.knowledge[f].offset = offset;
@@ -329,10 +357,50 @@ fn clamp_near(v: i32, range: [i32; 2], steps_per_degree: f64) -> i32 {
 }
 
 /// How far (steps, per arm) a pose measured at `angles` may be from the truth: the turn of
-/// each arm that moves the fibre by [`METROLOGY_AGREEMENT_MM`] (five times the camera's
-/// repeatability), so the database's interval holds the true position, not only the
-/// estimate.
-fn spread_of(arms: &kinematics::Arms, angles: ArmAngles) -> [i32; 2] {
+/// each arm that moves a sighted point by [`METROLOGY_AGREEMENT_MM`] (five times the
+/// camera's repeatability), so the database's interval holds the true position, not only
+/// the estimate.
+fn spread_of(arms: &kinematics::Arms, angles: ArmAngles, sighting: &Sighting) -> [i32; 2] {
+    let by_fibre = fibre_spread(arms, angles);
+    let Some(target) = sighting.target else {
+        return by_fibre;
+    };
+    // With the beta-arm target seen, the pose comes from two points a few millimetres
+    // apart: the beta arm's direction, and through it the elbow and alpha, moves much
+    // more than the fibre's lever says (near beta 0 a 0.06 mm error of one point turns
+    // alpha by most of a degree). Each point moved by the agreement distance, the pose
+    // solved again: the largest change of each arm.
+    let d = METROLOGY_AGREEMENT_MM;
+    let shifts = [(d, 0.0), (-d, 0.0), (0.0, d), (0.0, -d)];
+    let mut worst = [0.0f64; 2];
+    for (moved_fibre, (dx, dy)) in [true, false]
+        .into_iter()
+        .flat_map(|m| shifts.into_iter().map(move |s| (m, s)))
+    {
+        let shift = |p: Point| Point {
+            x: p.x + dx,
+            y: p.y + dy,
+        };
+        let (f, t) = if moved_fibre {
+            (shift(sighting.fibre), target)
+        } else {
+            (sighting.fibre, shift(target))
+        };
+        if let Some(a) = arms.from_metrology(f, t) {
+            let turn = |x: f64| (x + 540.0).rem_euclid(360.0) - 180.0;
+            worst[0] = worst[0].max(turn(a.alpha - angles.alpha).abs());
+            worst[1] = worst[1].max(turn(a.beta - angles.beta).abs());
+        }
+    }
+    let steps = [
+        (worst[0] * kinematics::ALPHA_STEPS_PER_DEGREE).ceil() as i32,
+        (worst[1] * kinematics::BETA_STEPS_PER_DEGREE).ceil() as i32,
+    ];
+    [by_fibre[0].max(steps[0]), by_fibre[1].max(steps[1])]
+}
+
+/// The spread the fibre alone allows: the agreement distance over each arm's lever.
+fn fibre_spread(arms: &kinematics::Arms, angles: ArmAngles) -> [i32; 2] {
     const H: f64 = 0.01;
     let here = arms.fibre(angles);
     let turned = |da: f64, db: f64| {

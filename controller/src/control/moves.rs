@@ -167,6 +167,14 @@ impl Controller {
         report.upload_repeats = (up.resends, up.fpus_resent);
         // Uploaded; before anything moves, every FPU's tracked interval grows to its path
         // (an upload cut short leaves the database as it was).
+        for &f in &movers {
+            let e = envelope(start[f], &mv.waveforms[f]);
+            let k = &mut self.knowledge[f];
+            k.travelled = Some(match k.travelled {
+                Some(t) => [0, 1].map(|a| [t[a][0].min(e[a][0]), t[a][1].max(e[a][1])]),
+                None => e,
+            });
+        }
         let serials = self.serial_refs(&movers);
         let knowledge = &self.knowledge;
         self.db.update(&serials, (0.0, 0.0), |k, r| {

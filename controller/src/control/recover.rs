@@ -114,6 +114,7 @@ impl Controller {
         for &f in &done {
             self.knowledge[f].offset = [0, 0];
             self.knowledge[f].spread = [0, 0];
+            self.knowledge[f].travelled = None;
             self.knowledge[f].unknown = false;
         }
         let serials = self.serial_refs(&done);

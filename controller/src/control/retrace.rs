@@ -36,15 +36,18 @@ impl Controller {
         if last.start.len() != n || last.mv.waveforms.len() != n {
             return Ok(0);
         }
+        let moved = |f: usize| last.mv.waveforms[f].iter().any(|s| *s != [0, 0]);
+        let completed = |f: usize| {
+            let end = [last.start[f][0] + net[f][0], last.start[f][1] + net[f][1]];
+            at[f] == end
+        };
         let mut back: Vec<bool> = (0..n)
-            .map(|f| {
-                let end = [last.start[f][0] + net[f][0], last.start[f][1] + net[f][1]];
-                !fixed[f] && net[f] != [0, 0] && at[f] == end
-            })
+            .map(|f| !fixed[f] && moved(f) && completed(f))
             .collect();
-        let held = back.iter().filter(|&&b| !b).count();
-        if held == n || held == 0 {
-            // Nobody completed it, or everybody did: REVERSE (or recovery) is the way.
+        let short = (0..n).filter(|&f| moved(f) && !completed(f)).count();
+        if short == 0 || !back.contains(&true) {
+            // Nobody stopped short (REVERSE, or recovery, is the way), or nobody
+            // completed it.
             return Ok(0);
         }
         let segments = last.mv.segments();
