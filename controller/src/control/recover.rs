@@ -14,7 +14,7 @@ use serde::Serialize;
 
 use super::{ControlError, Controller};
 use crate::db::Interval;
-use crate::driver::{CLOCKWISE_BETA_FLOOR, DatumOptions, Dispatch, SearchMode};
+use crate::driver::{CLOCKWISE_BETA_FLOOR, DatumOptions, Dispatch, DriverError, SearchMode};
 use crate::fps::Operation;
 use crate::plan::recovery::{self, Strategy};
 
@@ -104,13 +104,51 @@ impl Controller {
         })?;
         self.note(format!("datum: {} FPUs", movers.len()));
         self.retraceable = None;
-        let result = self.driver.find_datum(&options, &movers).await;
-        let _ = self.driver.ping(&[]).await;
-        let done: Vec<usize> = movers
+        // A half-loaded waveform (an upload cut short, or a damaged CONFIG_MOTION frame
+        // that started one) leaves an FPU LOADING, where FIND_DATUM is refused: an abort
+        // returns it to RESTING.
+        let loading: Vec<usize> = movers
             .iter()
             .copied()
-            .filter(|&f| self.driver.core.fpus[f].state == FpuState::AtDatum)
+            .filter(|&f| self.driver.core.fpus[f].state == FpuState::Loading)
             .collect();
+        if !loading.is_empty() {
+            self.note(format!(
+                "datum: {} FPUs hold a half-loaded waveform (first {}): aborted first",
+                loading.len(),
+                self.name(loading[0])
+            ));
+            let _ = self.driver.abort(Dispatch::Unicast, &loading).await;
+        }
+        let mut result = self.driver.find_datum(&options, &movers).await;
+        let _ = self.driver.ping(&[]).await;
+        let at_datum = |c: &Controller| -> Vec<usize> {
+            movers
+                .iter()
+                .copied()
+                .filter(|&f| c.driver.core.fpus[f].state == FpuState::AtDatum)
+                .collect()
+        };
+        // An FPU that did not understand its FIND_DATUM (a damaged frame: "invalid
+        // command") has not moved: it is asked once more.
+        if let Err(DriverError::Rejected { fpu, error }) = &result
+            && *error == fpu_firmware::wire::ErrorCode::InvalidCommand
+        {
+            let done = at_datum(self);
+            let again: Vec<usize> = movers
+                .iter()
+                .copied()
+                .filter(|f| !done.contains(f))
+                .collect();
+            self.note(format!(
+                "datum: {} did not understand the command (a damaged frame?): {} FPUs asked again",
+                self.name(*fpu),
+                again.len()
+            ));
+            result = self.driver.find_datum(&options, &again).await;
+            let _ = self.driver.ping(&[]).await;
+        }
+        let done = at_datum(self);
         for &f in &done {
             self.knowledge[f].offset = [0, 0];
             self.knowledge[f].spread = [0, 0];
