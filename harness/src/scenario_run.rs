@@ -340,7 +340,20 @@ impl Run<'_> {
             self.admitted
                 .extend(old.admitted.take().unwrap_or_default());
         }
-        let (mut c, report) = start(&mut self.rig, self.dir.path(), &self.inst).await?;
+        // The connection may drop again while the new controller starts (a gateway that
+        // closes its client's connection): the operator starts it again, up to three times.
+        let mut tries = 0;
+        let (mut c, report) = loop {
+            tries += 1;
+            match start(&mut self.rig, self.dir.path(), &self.inst).await {
+                Ok(started) => break started,
+                Err(e) if tries < 3 && e.contains("no connection") => {
+                    self.journal
+                        .push(format!("restart {tries} failed ({e}): starting again"));
+                }
+                Err(e) => return Err(e),
+            }
+        };
         for &f in &self.s.broken {
             c.knowledge[f].fixed = true;
         }
