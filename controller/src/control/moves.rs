@@ -147,13 +147,10 @@ impl Controller {
             .iter()
             .map(|&f| (f, mv.waveforms[f].clone()))
             .collect();
-        self.last_move = Some(mv.clone());
-        self.retraceable = matches!(op, Operation::Move | Operation::Calibrate).then(|| {
-            super::retrace::Executed {
-                start: start.clone(),
-                mv: mv.clone(),
-            }
-        });
+        // REVERSE plays what the firmware holds: until this upload has reached every
+        // mover, what each holds is unknown (an FPU the upload never reached still holds
+        // the waveform before), so there is no move to reverse.
+        self.last_move = None;
         let up: UploadReport = self
             .driver
             .config_motion(
@@ -163,6 +160,13 @@ impl Controller {
                 },
             )
             .await?;
+        self.last_move = Some(mv.clone());
+        self.retraceable = matches!(op, Operation::Move | Operation::Calibrate).then(|| {
+            super::retrace::Executed {
+                start: start.clone(),
+                mv: mv.clone(),
+            }
+        });
         report.upload_ms = up.elapsed_ms;
         report.upload_repeats = (up.resends, up.fpus_resent);
         // Uploaded; before anything moves, every FPU's tracked interval grows to its path
