@@ -184,15 +184,12 @@ impl Controller {
                     beta: kinematics::beta_deg(at[f][1]),
                 }),
             };
-            let mut solution = pose::resolve(&arms, &sighting, Some(believed), TOLERANCE_DEG);
-            // A KNOWN FPU the belief cannot place (it lost steps on the way): where its
-            // motions since the datum took it decides.
-            if let (Solution::Ambiguous(_), false, Some(t)) = (
-                &solution,
-                self.knowledge[f].unknown,
-                self.knowledge[f].travelled,
-            ) {
-                let wider = Believed {
+            // Where a KNOWN FPU's motions since the datum took it belongs to the belief: an
+            // arm that stuck or lost steps lies in there, not where its counts say, and it
+            // decides between poses the camera cannot tell apart (the two ends of a full
+            // alpha turn: nearest to the counts is then the wrong end).
+            let belief = match (self.knowledge[f].unknown, self.knowledge[f].travelled) {
+                (false, Some(t)) => Believed {
                     alpha: (
                         believed.alpha.0.min(kinematics::alpha_deg(t[0][0])),
                         believed.alpha.1.max(kinematics::alpha_deg(t[0][1])),
@@ -201,9 +198,10 @@ impl Controller {
                         believed.beta.0.min(kinematics::beta_deg(t[1][0])),
                         believed.beta.1.max(kinematics::beta_deg(t[1][1])),
                     ),
-                };
-                solution = pose::resolve(&arms, &sighting, Some(wider), TOLERANCE_DEG);
-            }
+                },
+                _ => believed,
+            };
+            let solution = pose::resolve(&arms, &sighting, Some(belief), TOLERANCE_DEG);
             let angles = match solution {
                 Solution::Unique(a) => a,
                 Solution::Unexplained => {
@@ -212,7 +210,7 @@ impl Controller {
                 }
                 Solution::Ambiguous(poses) => {
                     if self.knowledge[f].unknown {
-                        self.ambiguous(f, &poses, believed)?;
+                        self.ambiguous(f, &poses, belief)?;
                         report.ambiguous.push(f);
                     } else if off_counts(&arms, at[f], &sighting) > METROLOGY_AGREEMENT_MM {
                         // Several poses fit, none where the counts say (a stuck motor, lost
@@ -220,7 +218,7 @@ impl Controller {
                         // is believed, and the camera cannot say where.
                         self.knowledge[f].unknown = true;
                         self.log_health(f, "several poses fit, none at the counts: unknown")?;
-                        self.ambiguous(f, &poses, believed)?;
+                        self.ambiguous(f, &poses, belief)?;
                         report.ambiguous.push(f);
                     }
                     continue;
