@@ -93,6 +93,18 @@ impl Controller {
         op: Operation,
         label: &str,
     ) -> Result<MoveReport, ControlError> {
+        self.run_move_tolerating(mv, op, label, &[]).await
+    }
+
+    /// [`Controller::run_move`], verification tolerating contacts of the pairs in
+    /// `tolerated` (`(a, b)`, `a < b`): the caller has checked them otherwise.
+    pub(super) async fn run_move_tolerating(
+        &mut self,
+        mv: &Move,
+        op: Operation,
+        label: &str,
+        tolerated: &[(usize, usize)],
+    ) -> Result<MoveReport, ControlError> {
         self.admit(op)?;
         self.relock_fixed().await?;
         let n = self.len();
@@ -122,7 +134,7 @@ impl Controller {
             segments: mv.segments(),
             ..MoveReport::default()
         };
-        report.overridden = self.gate(&start, mv, label)?;
+        report.overridden = self.gate(&start, mv, label, tolerated)?;
         let movers: Vec<usize> = (0..n).filter(|&f| !fixed[f]).collect();
         report.fpus = movers.len();
         // Unreferenced FPUs (restored by metrology after a power failure) and aborted
@@ -330,8 +342,17 @@ impl Controller {
 
     /// The verification gate: `Ok(false)` if the motion verifies from `start`, `Ok(true)`
     /// if it does not but the engineering override lets it run (logged), else refused.
-    fn gate(&mut self, start: &[[i32; 2]], mv: &Move, label: &str) -> Result<bool, ControlError> {
-        let verdict = self.instrument.verifier.verify(start, mv);
+    fn gate(
+        &mut self,
+        start: &[[i32; 2]],
+        mv: &Move,
+        label: &str,
+        tolerated: &[(usize, usize)],
+    ) -> Result<bool, ControlError> {
+        let mut verdict = self.instrument.verifier.verify(start, mv);
+        verdict
+            .collisions
+            .retain(|c| !tolerated.contains(&(c.a.min(c.b), c.a.max(c.b))));
         let admit = |overridden: bool| AdmittedMotion {
             label: label.to_string(),
             start: start.to_vec(),
@@ -376,7 +397,7 @@ impl Controller {
                 .map(|w| w.iter().rev().map(|s| [-s[0], -s[1]]).collect())
                 .collect(),
         };
-        let overridden = self.gate(&start, &backward, "reverse")?;
+        let overridden = self.gate(&start, &backward, "reverse", &[])?;
         let fixed = self.fixed();
         let movers: Vec<usize> = (0..self.len()).filter(|&f| !fixed[f]).collect();
         let serials = self.serial_refs(&movers);

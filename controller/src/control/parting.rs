@@ -13,8 +13,8 @@ use crate::plan::waveform::Move;
 impl Controller {
     /// Parts every pair nearer than the free clearance (after the free commands, which
     /// leave no circuit closed): one verified move per pair. A pair the model sees
-    /// touching although no circuit is closed is not for a verified move: that is
-    /// [`ControlError::TouchingInModel`].
+    /// overlapping is parted only by a move that takes it steadily apart, with neither
+    /// circuit closed; otherwise [`ControlError::TouchingInModel`].
     pub(super) async fn part_near_contacts(&mut self) -> Result<usize, ControlError> {
         let inst = self.instrument.clone();
         let g = &inst.geometry;
@@ -24,9 +24,30 @@ impl Controller {
         let mut done = 0;
         for (who, d) in partings {
             let start = self.positions();
-            if recovery::clearance_of(g, &start, who) < recovery::TOUCHING {
+            // Overlapping in the model with no circuit closed: the two are apart (the
+            // circuit says so) but the model, with the camera's uncertainty, places them
+            // into each other, and verification refuses any path from there. A move that
+            // takes them steadily apart is what a free command would do: verified against
+            // every other neighbour, this pair by the steady parting alone.
+            let overlapping: Vec<usize> = g.reach[who]
+                .iter()
+                .copied()
+                .filter(|&j| {
+                    recovery::separation(g, who, start[who], j, start[j]) < recovery::TOUCHING
+                })
+                .collect();
+            let closed = |f: usize| self.driver.core.fpus[f].status.collision();
+            if closed(who)
+                || overlapping
+                    .iter()
+                    .any(|&j| closed(j) || !recovery::parts_steadily(g, &start, who, d, j))
+            {
                 return Err(ControlError::TouchingInModel(who));
             }
+            let tolerated: Vec<(usize, usize)> = overlapping
+                .iter()
+                .map(|&j| (who.min(j), who.max(j)))
+                .collect();
             let mut target = start.clone();
             target[who] = [start[who][0] + d[0], start[who][1] + d[1]];
             let mv = Move::direct(&start, &target, &self.driver.limits);
@@ -38,7 +59,8 @@ impl Controller {
                 d[0],
                 d[1]
             ));
-            self.run_move(&mv, Operation::Recover, &label).await?;
+            self.run_move_tolerating(&mv, Operation::Recover, &label, &tolerated)
+                .await?;
             done += 1;
         }
         Ok(done)

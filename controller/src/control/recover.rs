@@ -200,7 +200,26 @@ impl Controller {
     }
 
     /// Recovery after a fault: free, protect, enable, then a verified move of `strategy`.
+    /// A contact on the way (a model the camera placed slightly wrong) stops the move
+    /// with a closed circuit, which the free commands of the next round clear: up to
+    /// three rounds.
     pub async fn recover(&mut self, strategy: Strategy) -> Result<RecoverReport, ControlError> {
+        let mut round = 1;
+        loop {
+            match self.recover_once(strategy).await {
+                Err(ControlError::Driver(
+                    e @ (DriverError::Collision(_) | DriverError::LimitBreach(_)),
+                )) if round < 3 => {
+                    self.note(format!("recovery round {round}: {e}: freeing and again"));
+                    round += 1;
+                }
+                other => return other,
+            }
+        }
+    }
+
+    /// One round of [`Controller::recover`].
+    async fn recover_once(&mut self, strategy: Strategy) -> Result<RecoverReport, ControlError> {
         let _ = self.driver.ping(&[]).await;
         self.settle_motions().await?;
         self.admit(Operation::Recover)?;

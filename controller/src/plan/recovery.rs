@@ -103,7 +103,8 @@ pub const FREE_CLEARANCE: f64 = 0.05;
 /// small verified move: the planners' conservative engine cannot start that close.
 pub const TOUCHING: f64 = 1e-9;
 
-fn separation(g: &Geometry, i: usize, p: [i32; 2], j: usize, q: [i32; 2]) -> f64 {
+/// The model's separation (mm) of FPU `i` at `p` and FPU `j` at `q`.
+pub fn separation(g: &Geometry, i: usize, p: [i32; 2], j: usize, q: [i32; 2]) -> f64 {
     let (a, b) = (
         g.placed(i, [p[0] as f64, p[1] as f64]),
         g.placed(j, [q[0] as f64, q[1] as f64]),
@@ -169,6 +170,23 @@ pub fn free_moves(
     } else {
         Err(RecoveryError::Entangled(left))
     }
+}
+
+/// Whether moving FPU `i` from `at[i]` by `d` (one arm) takes it steadily away from
+/// neighbour `j`: the model's separation, sampled every 10 steps (a free command's
+/// size), never falls on the way.
+pub fn parts_steadily(g: &Geometry, at: &[[i32; 2]], i: usize, d: [i32; 2], j: usize) -> bool {
+    let n = (d[0].abs().max(d[1].abs()) / 10).max(1);
+    let mut last = separation(g, i, at[i], j, at[j]);
+    for k in 1..=n {
+        let p = [at[i][0] + d[0] * k / n, at[i][1] + d[1] * k / n];
+        let now = separation(g, i, p, j, at[j]);
+        if now + 1e-9 < last {
+            return false;
+        }
+        last = now;
+    }
+    true
 }
 
 /// The model's separation (mm) of FPU `i` from its nearest neighbour.
