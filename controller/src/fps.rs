@@ -46,6 +46,10 @@ pub struct FpuKnowledge {
     /// [beta lo, hi]]`): an arm that lost steps or stuck lies in there, which decides
     /// between poses the camera cannot tell apart (the two ends of a full alpha turn).
     pub travelled: Option<[[i32; 2]; 2]>,
+    /// Silent when this session started: a fixed obstacle to it without being locked
+    /// (when it answers again, a new session takes it in; locking it would keep it out
+    /// of every session after).
+    pub silent_at_start: bool,
 }
 
 /// Conventional angles of a mirror's counts, corrected by the known offset.

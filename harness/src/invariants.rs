@@ -90,6 +90,9 @@ pub struct Span {
     pub to: Ticks,
     /// Whether it returned success.
     pub ok: bool,
+    /// FPUs whose contacts it reported stopping and freeing on its way to success (a
+    /// recovery's earlier round): a contact of theirs in it was not driven through.
+    pub handled: Vec<usize>,
 }
 
 /// How long a moving FPU may go on after a contact: the firmware looks at its collision
@@ -141,7 +144,13 @@ pub fn contacts(grid: &Grid, spans: &[Span]) -> Vec<Violation> {
         let was_moving = moving(c.a).is_some() || moving(c.b).is_some();
         if let Some(s) = spans
             .iter()
-            .find(|s| was_moving && s.ok && s.from <= c.at && c.at <= s.to)
+            .find(|s| {
+                was_moving
+                    && s.ok
+                    && s.from <= c.at
+                    && c.at <= s.to
+                    && !(s.handled.contains(&c.a) || s.handled.contains(&c.b))
+            })
         {
             out.push(Violation {
                 kind: Kind::UnstoppedContact,
@@ -301,6 +310,7 @@ mod tests {
             from: at.saturating_sub(10),
             to: at + 10,
             ok,
+            handled: Vec::new(),
         };
         let v = contacts(&g, &[span(true)]);
         assert!(v.is_empty(), "nothing moved, nothing to stop: {v:?}");
@@ -328,6 +338,22 @@ mod tests {
         assert!(
             !v.iter().any(|v| v.kind == Kind::UnstoppedContact),
             "an operation that failed on it stopped: {v:?}"
+        );
+        // A recovery that reports the contact stopped and freed, then succeeded.
+        let freed = Span {
+            handled: vec![1],
+            ..span(true)
+        };
+        let v = contacts(&g, &[freed]);
+        assert!(v.is_empty(), "a contact handled within the operation: {v:?}");
+        let other = Span {
+            handled: vec![5],
+            ..span(true)
+        };
+        let v = contacts(&g, &[other]);
+        assert!(
+            v.iter().any(|v| v.kind == Kind::UnstoppedContact),
+            "handling another FPU's contact does not cover this one: {v:?}"
         );
     }
 

@@ -1149,7 +1149,18 @@ fn run(cli: Cli) -> Result<(), String> {
     }
 }
 
+/// A closed pipe on stdout (`fps … | head`) ends the process quietly, as it does any Unix
+/// tool; Rust's runtime ignores SIGPIPE, and every print would panic instead.
+fn quiet_on_closed_pipe() {
+    #[cfg(unix)]
+    // SAFETY: restoring a signal's default disposition before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> ExitCode {
+    quiet_on_closed_pipe();
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

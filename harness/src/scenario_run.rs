@@ -80,6 +80,7 @@ pub async fn run_with(
         before: Vec::new(),
         cut_off: false,
         silent_at_start: !first.silent.is_empty(),
+        restart_error: None,
     };
     let mut out = Outcome {
         name: s.name.clone(),
@@ -205,8 +206,8 @@ impl Op {
         &self,
         c: &mut Controller,
         inst: &Instrument,
-    ) -> Result<Option<MoveReport>, Failure> {
-        Ok(match self {
+    ) -> Result<Done, Failure> {
+        let report = match self {
             Op::Planned(mv) => Some(c.move_to(mv, "scenario move").await?),
             Op::Observe {
                 density,
@@ -223,10 +224,27 @@ impl Op {
             }
             Op::Calibrate(delta) => Some(c.calibrate(*delta).await?),
             Op::Reverse => Some(c.reverse().await?),
-            Op::Recover => c.recover(Strategy::Safe).await.map(|_| None)?,
+            Op::Recover => {
+                let r = c.recover(Strategy::Safe).await?;
+                return Ok(Done {
+                    report: None,
+                    contacts_met: r.contacts_met,
+                });
+            }
             Op::Datum => c.initialise().await.map(|_| None)?,
+        };
+        Ok(Done {
+            report,
+            contacts_met: Vec::new(),
         })
     }
+}
+
+/// What a completed operation says: a move what it took; a recovery the FPUs whose
+/// contacts it stopped and freed on its way.
+struct Done {
+    report: Option<MoveReport>,
+    contacts_met: Vec<usize>,
 }
 
 /// Why an operation did not complete.
@@ -235,8 +253,8 @@ enum Failure {
     Plan(String),
     /// The planned controller crash came first.
     Crash,
-    /// No controller: its restart failed (the grid unreachable), nothing can run.
-    NoController,
+    /// No controller: its restart failed (the grid unreachable; why), nothing can run.
+    NoController(String),
 }
 
 impl From<ControlError> for Failure {
@@ -251,7 +269,7 @@ impl Failure {
             Failure::Control(e) => class(e),
             Failure::Plan(_) => "planning".into(),
             Failure::Crash => "crash".into(),
-            Failure::NoController => "no-controller".into(),
+            Failure::NoController(_) => "no-controller".into(),
         }
     }
 
@@ -260,8 +278,17 @@ impl Failure {
             Failure::Control(e) => e.to_string(),
             Failure::Plan(e) => format!("planning: {e}"),
             Failure::Crash => "the controller crashed".into(),
-            Failure::NoController => "no controller: its restart failed".into(),
+            Failure::NoController(why) => format!("no controller: its restart failed ({why})"),
         }
+    }
+
+    /// A contact the firmware detected and stopped (the controller's way forward from
+    /// there is recovery again, as an operator runs `fps recover` again).
+    fn is_contact(&self) -> bool {
+        matches!(
+            self,
+            Failure::Control(ControlError::Driver(DriverError::Collision(_)))
+        )
     }
 
     /// Whether the controller must be restarted on its database.
@@ -269,7 +296,7 @@ impl Failure {
         matches!(
             self,
             Failure::Crash
-                | Failure::NoController
+                | Failure::NoController(_)
                 | Failure::Control(ControlError::Driver(DriverError::NoConnection { .. }))
         )
     }
@@ -294,9 +321,18 @@ struct Run<'a> {
     cut_off: bool,
     /// FPUs were silent when the controller of the moment started.
     silent_at_start: bool,
+    /// Why the last restart failed.
+    restart_error: Option<String>,
 }
 
 impl Run<'_> {
+    /// Why there is no controller, in words.
+    fn restart_failure(&self) -> String {
+        self.restart_error
+            .clone()
+            .unwrap_or_else(|| "no error kept".into())
+    }
+
     fn c(&mut self) -> &mut Controller {
         self.c.as_mut().expect("a controller between restarts")
     }
@@ -311,7 +347,7 @@ impl Run<'_> {
         let from = self.rig.now();
         let inst = self.inst.clone();
         let Some(c) = self.c.as_mut() else {
-            return Err(Failure::NoController);
+            return Err(Failure::NoController(self.restart_failure()));
         };
         let result = match crash_after {
             Some(ms) => {
@@ -327,9 +363,13 @@ impl Run<'_> {
             from,
             to: self.rig.now(),
             ok: result.is_ok(),
+            handled: result
+                .as_ref()
+                .map(|d| d.contacts_met.clone())
+                .unwrap_or_default(),
         });
         self.cut_off |= result.as_ref().is_err_and(Failure::needs_restart);
-        result
+        result.map(|d| d.report)
     }
 
     /// The controller dies (if it has not) and a new one starts on the same database;
@@ -351,7 +391,10 @@ impl Run<'_> {
                     self.journal
                         .push(format!("restart {tries} failed ({e}): starting again"));
                 }
-                Err(e) => return Err(e),
+                Err(e) => {
+                    self.restart_error = Some(e.clone());
+                    return Err(e);
+                }
             }
         };
         for &f in &self.s.broken {
@@ -366,9 +409,10 @@ impl Run<'_> {
     /// A metrology exposure; the database must then hold every known FPU's true place.
     async fn measure(&mut self, when: &str) -> Result<Vec<usize>, String> {
         let seen = self.rig.grid.lock().expect("grid").metrology_targets(0.012);
+        let why = self.restart_failure();
         let Some(c) = self.c.as_mut() else {
             return Err(format!(
-                "metrology {when}: no controller: its restart failed"
+                "metrology {when}: no controller: its restart failed ({why})"
             ));
         };
         let m = c
@@ -402,6 +446,10 @@ impl Run<'_> {
             match result {
                 Ok(_) => return Ok(()),
                 Err(_) if self.cut_off && tries < 3 => {}
+                Err(e) if e.is_contact() && tries < 3 => {
+                    self.journal
+                        .push(format!("recovery try {tries}: {}: recovering again", e.words()));
+                }
                 // FPUs silent when this session started are fixed obstacles to it even
                 // once they answer: a new session (`fps recover` again) takes them in.
                 Err(_) if self.silent_at_start && tries < 3 => self.cut_off = true,

@@ -490,3 +490,32 @@ fn sim_refuses_a_contact_fault_between_fpus_that_are_not_neighbours() {
         &["apart.faults", "line 3", "not neighbours"],
     );
 }
+
+#[test]
+fn output_into_a_pipe_closed_early_ends_quietly() {
+    use std::io::{BufRead, BufReader};
+    use std::process::Stdio;
+    // `fps campaign … | head -1`: the reader goes away after one line.
+    let dir = tempfile::tempdir().unwrap();
+    let mut child = fps()
+        .args(["campaign", "--runs", "40", "--max-fpus", "7", "--jobs", "1"])
+        .arg("--out")
+        .arg(dir.path())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    assert!(first.starts_with("[1/40]"), "{first}");
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(
+        common::ended_quietly_on_a_closed_pipe(out.status),
+        "{:?}: {stderr}",
+        out.status
+    );
+}

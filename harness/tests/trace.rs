@@ -179,8 +179,9 @@ fn a_scenario_capture_reads_back_through_fps_trace() {
     assert!(first.contains("PING_FPU"), "{first}");
     let out = child.wait_with_output().unwrap();
     assert!(
-        out.status.success(),
-        "{}",
+        common::ended_quietly_on_a_closed_pipe(out.status),
+        "{:?}: {}",
+        out.status,
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(

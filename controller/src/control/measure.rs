@@ -142,10 +142,7 @@ impl Controller {
         &mut self,
         seen: &[Option<Sighting>],
     ) -> Result<MeasureReport, ControlError> {
-        let silent = match self.driver.ping(&[]).await {
-            Err(DriverError::Timeout(fpus)) => fpus,
-            _ => Vec::new(),
-        };
+        let (silent, doubtful) = self.read_counts_twice().await;
         let mut report = MeasureReport::default();
         let mut stale = Vec::new();
         let at = self.positions();
@@ -161,7 +158,7 @@ impl Controller {
                 report.silent.push(f);
                 continue;
             }
-            if silent.contains(&f) && !self.knowledge[f].fixed {
+            if (silent.contains(&f) || doubtful.contains(&f)) && !self.knowledge[f].fixed {
                 if !self.knowledge[f].unknown {
                     self.knowledge[f].unknown = true;
                     self.log_health(f, "silent at metrology: unknown")?;
@@ -289,6 +286,43 @@ impl Controller {
             report.silent.len()
         ));
         Ok(report)
+    }
+
+    /// Pings every FPU twice and a third time those whose counts differed (an FPU at rest
+    /// counts nothing, so two readings apart mean a damaged reply: the offset metrology
+    /// gives is taken against counts two readings agree on). Returns the silent FPUs and
+    /// those with no two readings alike.
+    async fn read_counts_twice(&mut self) -> (Vec<usize>, Vec<usize>) {
+        let mut timed_out = Vec::new();
+        let mut readings = Vec::new();
+        for _ in 0..2 {
+            timed_out.push(match self.driver.ping(&[]).await {
+                Err(DriverError::Timeout(fpus)) => fpus,
+                _ => Vec::new(),
+            });
+            readings.push(self.driver.core.fpus.iter().map(|m| m.steps).collect::<Vec<_>>());
+        }
+        // Silent: no answer to either ping (one lost reply is a noisy bus).
+        let silent: Vec<usize> = timed_out[0]
+            .iter()
+            .copied()
+            .filter(|f| timed_out[1].contains(f))
+            .collect();
+        let differ: Vec<usize> = (0..self.len())
+            .filter(|&f| !silent.contains(&f) && readings[0][f] != readings[1][f])
+            .collect();
+        if differ.is_empty() {
+            return (silent, Vec::new());
+        }
+        let _ = self.driver.ping(&differ).await;
+        let doubtful: Vec<usize> = differ
+            .into_iter()
+            .filter(|&f| {
+                let third = self.driver.core.fpus[f].steps;
+                third != readings[0][f] && third != readings[1][f]
+            })
+            .collect();
+        (silent, doubtful)
     }
 
     /// Journals an UNKNOWN FPU that several poses fit.

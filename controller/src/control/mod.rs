@@ -17,6 +17,7 @@
 //! * [`recover`] — datum, initialisation, recovery after faults.
 
 mod audit;
+mod envelope;
 mod error;
 mod measure;
 mod moves;
@@ -67,6 +68,9 @@ pub struct Controller {
     /// The last forward move (target or calibration move), until it is reversed, a
     /// datum search runs or recovery has retraced it.
     retraceable: Option<retrace::Executed>,
+    /// Parting moves (FPU, direction) that met a contact in this recovery: not tried
+    /// again in its next rounds.
+    blocked_partings: Vec<(usize, [i32; 2])>,
     /// Who is told of every journal line ([`Controller::set_watch`]).
     watch: Option<Box<dyn Watch>>,
 }
@@ -143,12 +147,27 @@ impl Controller {
 
     /// Locks again every fixed FPU that answers but is no longer locked (a power cycle
     /// unlocks an FPU: it would take part in a SYNC execute, and in the planners' eyes it
-    /// is an obstacle that never moves).
+    /// is an obstacle that never moves); not one silent when the session started, which
+    /// was never locked. First, a mover the last reply showed LOCKED (this controller
+    /// locks only fixed FPUs: a damaged reply) is asked again, so that no upload or
+    /// datum search refuses or skips it on a damaged reply's word.
     async fn relock_fixed(&mut self) -> Result<(), ControlError> {
         use fpu_firmware::wire::FpuState;
+        let doubtful: Vec<usize> = (0..self.len())
+            .filter(|&f| {
+                !self.knowledge[f].fixed && self.driver.core.fpus[f].state == FpuState::Locked
+            })
+            .collect();
+        if !doubtful.is_empty() {
+            match self.driver.ping(&doubtful).await {
+                Ok(()) | Err(crate::driver::DriverError::Timeout(_)) => {}
+                Err(e) => return Err(e.into()),
+            }
+        }
         for f in 0..self.len() {
             let state = self.driver.core.fpus[f].state;
             if !self.knowledge[f].fixed
+                || self.knowledge[f].silent_at_start
                 || !self.answers(f)
                 || matches!(
                     state,

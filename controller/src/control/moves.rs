@@ -9,6 +9,7 @@ use fpu_firmware::wire::{
 };
 use serde::Serialize;
 
+use super::envelope::{countable, envelope, widened};
 use super::{AdmittedMotion, ControlError, Controller};
 use crate::db::Interval;
 use crate::driver::{Dispatch, DriverError, UploadOptions, UploadReport};
@@ -30,35 +31,6 @@ pub struct MoveReport {
     pub motion_ms: u64,
     /// Whether the verification was overridden.
     pub overridden: bool,
-}
-
-/// The envelope of a path from `start`: the range each arm passes through (steps).
-pub fn envelope(start: [i32; 2], waveform: &[[i32; 2]]) -> [[i32; 2]; 2] {
-    let mut at = start;
-    let mut env = [[start[0], start[0]], [start[1], start[1]]];
-    for s in waveform {
-        for k in 0..2 {
-            at[k] += s[k];
-            env[k] = [env[k][0].min(at[k]), env[k][1].max(at[k])];
-        }
-    }
-    env
-}
-
-/// Whether the firmware's counters (position − `offset`) stay strictly inside what the
-/// wire can report all along `waveform` from `start`.
-fn countable(offset: [i32; 2], start: [i32; 2], waveform: &[[i32; 2]]) -> bool {
-    let e = envelope(start, waveform);
-    let inside = |v: i32, lo: i32, hi: i32| v > lo && v < hi;
-    inside(e[0][0] - offset[0], ALPHA_MIN_COUNT, ALPHA_MAX_COUNT)
-        && inside(e[0][1] - offset[0], ALPHA_MIN_COUNT, ALPHA_MAX_COUNT)
-        && inside(e[1][0] - offset[1], BETA_MIN_COUNT, BETA_MAX_COUNT)
-        && inside(e[1][1] - offset[1], BETA_MIN_COUNT, BETA_MAX_COUNT)
-}
-
-/// An envelope widened by how far the true position may be from the counted one.
-fn widened(e: [[i32; 2]; 2], spread: [i32; 2]) -> [[i32; 2]; 2] {
-    [0, 1].map(|k| [e[k][0] - spread[k], e[k][1] + spread[k]])
 }
 
 impl Controller {
@@ -136,6 +108,12 @@ impl Controller {
         };
         report.overridden = self.gate(&start, mv, label, tolerated)?;
         let movers: Vec<usize> = (0..n).filter(|&f| !fixed[f]).collect();
+        if movers.is_empty() {
+            self.note(format!(
+                "{label}: every FPU is fixed (locked, broken or silent): nothing can move"
+            ));
+            return Err(ControlError::Driver(DriverError::NoMovableFpus));
+        }
         report.fpus = movers.len();
         // Unreferenced FPUs (restored by metrology after a power failure) and aborted
         // ones are enabled first.

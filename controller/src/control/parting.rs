@@ -6,6 +6,7 @@
 //! swept test of verification admits any path that never touches).
 
 use super::{ControlError, Controller};
+use crate::driver::DriverError;
 use crate::fps::Operation;
 use crate::plan::recovery;
 use crate::plan::waveform::Move;
@@ -20,7 +21,8 @@ impl Controller {
         let g = &inst.geometry;
         let mut at = self.positions();
         let fixed = self.fixed();
-        let partings = recovery::free_moves(g, &mut at, &fixed).map_err(ControlError::Recovery)?;
+        let partings = recovery::free_moves_avoiding(g, &mut at, &fixed, &self.blocked_partings)
+            .map_err(ControlError::Recovery)?;
         let mut done = 0;
         for (who, d) in partings {
             let start = self.positions();
@@ -59,8 +61,15 @@ impl Controller {
                 d[0],
                 d[1]
             ));
-            self.run_move_tolerating(&mv, Operation::Recover, &label, &tolerated)
-                .await?;
+            let result = self
+                .run_move_tolerating(&mv, Operation::Recover, &label, &tolerated)
+                .await;
+            if let Err(ControlError::Driver(DriverError::Collision(_))) = &result {
+                // The grid has a neighbour that way the model has not: the next round
+                // (after the free commands) parts the pair another way.
+                self.blocked_partings.push((who, d.map(i32::signum)));
+            }
+            result?;
             done += 1;
         }
         Ok(done)

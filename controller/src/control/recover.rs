@@ -41,6 +41,8 @@ pub struct RecoverReport {
     pub moves: usize,
     /// Whether the FPS is SAFE at the end.
     pub safe: bool,
+    /// FPUs a contact stopped in an earlier round (freed in the next one).
+    pub contacts_met: Vec<usize>,
 }
 
 impl Controller {
@@ -205,13 +207,22 @@ impl Controller {
     /// three rounds.
     pub async fn recover(&mut self, strategy: Strategy) -> Result<RecoverReport, ControlError> {
         let mut round = 1;
+        let mut met = Vec::new();
+        self.blocked_partings.clear();
         loop {
             match self.recover_once(strategy).await {
                 Err(ControlError::Driver(
                     e @ (DriverError::Collision(_) | DriverError::LimitBreach(_)),
                 )) if round < 3 => {
+                    if let DriverError::Collision(fpus) = &e {
+                        met.extend_from_slice(fpus);
+                    }
                     self.note(format!("recovery round {round}: {e}: freeing and again"));
                     round += 1;
+                }
+                Ok(mut report) => {
+                    report.contacts_met = met;
+                    return Ok(report);
                 }
                 other => return other,
             }
@@ -228,9 +239,25 @@ impl Controller {
         let obstacles: Vec<usize> = (0..self.len())
             .filter(|&f| self.driver.core.fpus[f].state == FpuState::ObstacleError)
             .collect();
+        // A contact the free commands of one FPU cannot open may be its neighbour's to
+        // open (its arm, not this one's, is caught): every collided FPU is freed before
+        // one still closed fails the round, and that one is tried once more after.
+        let mut stuck = Vec::new();
         for &f in &obstacles {
-            let sent = self.free(f).await?;
-            report.freed.push((f, sent));
+            match self.free(f).await {
+                Ok(sent) => report.freed.push((f, sent)),
+                Err(ControlError::StillColliding(_)) => stuck.push(f),
+                Err(e) => return Err(e),
+            }
+        }
+        if !stuck.is_empty() && stuck.len() < obstacles.len() {
+            let _ = self.driver.ping(&stuck).await;
+            for &f in &stuck {
+                let sent = self.free(f).await?;
+                report.freed.push((f, sent));
+            }
+        } else if let Some(&f) = stuck.first() {
+            return Err(ControlError::StillColliding(f));
         }
         if !obstacles.is_empty() {
             self.driver.enable_beta_collision_protection().await?;
@@ -410,6 +437,9 @@ impl Controller {
         let mut sent = 0;
         let mut clear_after = None;
         let mut last_clearance: Option<f64> = None;
+        let touching_before =
+            recovery::touching_neighbours(&self.instrument.geometry, &self.positions(), f);
+        let mut drove_into = None;
         // Beyond the budget, one command still probes (and one more gives the margin): a
         // contact that has gone since the budget was spent needs no more than that.
         while used + sent < MAX_FREE_COMMANDS || sent < 2 {
@@ -435,6 +465,20 @@ impl Controller {
             if !closed && clear_after.is_none() {
                 clear_after = Some(sent);
             }
+            // A circuit that stays closed while the arm reaches another neighbour in the
+            // model: going on would drive one contact into a second (a switch stuck
+            // closed, or a neighbour where the model did not have it).
+            drove_into = recovery::touching_neighbours(&self.instrument.geometry, &self.positions(), f)
+                .into_iter()
+                .find(|j| !touching_before.contains(j));
+            if let Some(j) = drove_into {
+                self.note(format!(
+                    "free: {} stopped: the model has it reaching {}",
+                    self.name(f),
+                    self.name(j)
+                ));
+                break;
+            }
             // One more for margin, and on while the model sees the arm nearer than the
             // free clearance and each command takes it further off (the circuit opens at
             // contact; the model, with the camera's uncertainty, may still see the two
@@ -459,7 +503,11 @@ impl Controller {
             if arm == 0 { "alpha" } else { "beta" }
         ));
         if clear_after.is_none() {
-            self.log_health(f, "free commands exhausted: collision circuit still closed")?;
+            let why = match drove_into {
+                Some(_) => "free commands stopped before another neighbour: collision circuit still closed",
+                None => "free commands exhausted: collision circuit still closed",
+            };
+            self.log_health(f, why)?;
             return Err(ControlError::StillColliding(f));
         }
         Ok(sent)

@@ -41,8 +41,19 @@ impl Controller {
             let end = [last.start[f][0] + net[f][0], last.start[f][1] + net[f][1]];
             at[f] == end
         };
+        let backwards = |f: usize| -> Vec<[i32; 2]> {
+            last.mv.waveforms[f]
+                .iter()
+                .rev()
+                .map(|s| [-s[0], -s[1]])
+                .collect()
+        };
+        // An FPU whose counters restarted at its end (a power cycle after it arrived)
+        // may not count the way back: it is held.
+        let countable =
+            |f: usize| super::envelope::countable(self.knowledge[f].offset, at[f], &backwards(f));
         let mut back: Vec<bool> = (0..n)
-            .map(|f| !fixed[f] && moved(f) && completed(f))
+            .map(|f| !fixed[f] && moved(f) && completed(f) && countable(f))
             .collect();
         let short = (0..n).filter(|&f| moved(f) && !completed(f)).count();
         if short == 0 || !back.contains(&true) {
@@ -56,11 +67,7 @@ impl Controller {
                 waveforms: (0..n)
                     .map(|f| {
                         if back[f] {
-                            last.mv.waveforms[f]
-                                .iter()
-                                .rev()
-                                .map(|s| [-s[0], -s[1]])
-                                .collect()
+                            backwards(f)
                         } else {
                             vec![[0, 0]; segments]
                         }

@@ -145,6 +145,13 @@ impl Controller {
             .collect();
         let answering: Vec<usize> = (0..n).filter(|f| !silent.contains(f)).collect();
         let serials: Vec<String> = driver.core.fpus.iter().map(|m| m.serial_text()).collect();
+        // A damaged reply can read as another FPU's serial number or as one the database
+        // holds at another place: ask those FPUs once more before refusing the grid.
+        let doubtful = doubtful_serials(&db, &serials, &answering)?;
+        if !doubtful.is_empty() {
+            tolerate_timeouts(driver.serial_numbers(&doubtful).await.map(|_| ()))?;
+        }
+        let serials: Vec<String> = driver.core.fpus.iter().map(|m| m.serial_text()).collect();
         check_serials(&serials, &silent)?;
         check_places(&db, &serials, &answering)?;
 
@@ -159,6 +166,7 @@ impl Controller {
             if silent.contains(&f) {
                 k.fixed = true;
                 k.unknown = true;
+                k.silent_at_start = true;
                 report.silent.push(f);
                 continue;
             }
@@ -209,6 +217,7 @@ impl Controller {
             admitted: None,
             last_move: None,
             retraceable: None,
+            blocked_partings: Vec::new(),
             watch: None,
         };
         for &f in &report.mismatched {
@@ -364,6 +373,30 @@ fn check_places(
     } else {
         Err(ControlError::GatewayOrder(super::GatewayOrder { moved }))
     }
+}
+
+/// Answering FPUs whose serial number another answering FPU shares, or which the
+/// database last saw at another driver id.
+fn doubtful_serials(
+    db: &StatusDb,
+    serials: &[String],
+    answering: &[usize],
+) -> Result<Vec<usize>, ControlError> {
+    let mut count = std::collections::HashMap::new();
+    for &f in answering {
+        *count.entry(serials[f].as_str()).or_insert(0usize) += 1;
+    }
+    let mut doubtful = Vec::new();
+    for &f in answering {
+        let elsewhere = db
+            .get(&serials[f])?
+            .and_then(|r| r.driver)
+            .is_some_and(|was| was != f);
+        if count[serials[f].as_str()] > 1 || elsewhere {
+            doubtful.push(f);
+        }
+    }
+    Ok(doubtful)
 }
 
 fn check_serials(serials: &[String], silent: &[usize]) -> Result<(), ControlError> {

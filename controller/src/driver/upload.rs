@@ -46,6 +46,9 @@ impl GridDriver {
         table: &[(usize, Vec<[i32; 2]>)],
         options: UploadOptions,
     ) -> Result<UploadReport, DriverError> {
+        if table.is_empty() {
+            return Err(DriverError::NoMovableFpus);
+        }
         self.check_table(table, options)?;
         let start = self.now_ms();
         let mut report = UploadReport::default();

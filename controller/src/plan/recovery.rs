@@ -131,6 +131,17 @@ pub fn free_moves(
     at: &mut [[i32; 2]],
     fixed: &[bool],
 ) -> Result<Vec<(usize, [i32; 2])>, RecoveryError> {
+    free_moves_avoiding(g, at, fixed, &[])
+}
+
+/// [`free_moves`], never moving an FPU in a direction of `avoid` (`(fpu, [±1, 0])` or
+/// `(fpu, [0, ±1])`: where the grid showed a contact the model did not have).
+pub fn free_moves_avoiding(
+    g: &Geometry,
+    at: &mut [[i32; 2]],
+    fixed: &[bool],
+    avoid: &[(usize, [i32; 2])],
+) -> Result<Vec<(usize, [i32; 2])>, RecoveryError> {
     let touching = |at: &[[i32; 2]]| -> Vec<(usize, usize)> {
         (0..g.len())
             .flat_map(|i| g.reach[i].iter().map(move |&j| (i, j)))
@@ -150,6 +161,9 @@ pub fn free_moves(
                     continue;
                 }
                 for d in [[0, size], [0, -size], [size, 0], [-size, 0]] {
+                    if avoid.contains(&(who, d.map(i32::signum))) {
+                        continue;
+                    }
                     let p = [at[who][0] + d[0], at[who][1] + d[1]];
                     if in_travel(g, who, at[who], p) && nearest(g, at, who, p) >= FREE_CLEARANCE {
                         best = Some((who, d));
@@ -187,6 +201,15 @@ pub fn parts_steadily(g: &Geometry, at: &[[i32; 2]], i: usize, d: [i32; 2], j: u
         last = now;
     }
     true
+}
+
+/// The neighbours FPU `i` touches in the model (separation below [`TOUCHING`]).
+pub fn touching_neighbours(g: &Geometry, at: &[[i32; 2]], i: usize) -> Vec<usize> {
+    g.reach[i]
+        .iter()
+        .copied()
+        .filter(|&j| separation(g, i, at[i], j, at[j]) < TOUCHING)
+        .collect()
 }
 
 /// The model's separation (mm) of FPU `i` from its nearest neighbour.

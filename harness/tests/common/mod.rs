@@ -10,6 +10,19 @@ pub fn fps() -> Command {
     Command::new(env!("CARGO_BIN_EXE_fps"))
 }
 
+/// Whether a process whose reader went away ended as a Unix tool does: by SIGPIPE (the
+/// default disposition `fps` restores), or successfully.
+pub fn ended_quietly_on_a_closed_pipe(status: std::process::ExitStatus) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::process::ExitStatusExt;
+        if status.signal() == Some(libc::SIGPIPE) {
+            return true;
+        }
+    }
+    status.success()
+}
+
 /// `fps sim --fpus N` on an ephemeral port, killed on drop.
 pub struct Sim {
     child: Child,
