@@ -291,6 +291,11 @@ impl Failure {
         )
     }
 
+    /// The FPS is not KNOWN (the way forward is metrology).
+    fn is_not_known(&self) -> bool {
+        matches!(self, Failure::Control(ControlError::Refused(r)) if r.needs == "KNOWN")
+    }
+
     /// Whether the controller must be restarted on its database.
     fn needs_restart(&self) -> bool {
         matches!(
@@ -449,6 +454,13 @@ impl Run<'_> {
                 Err(e) if e.is_contact() && tries < 3 => {
                     self.journal
                         .push(format!("recovery try {tries}: {}: recovering again", e.words()));
+                }
+                // UNKNOWN FPUs (moving when the camera looked, stopped by the recovery
+                // since): measured, as `fps recover` does before it recovers.
+                Err(e) if e.is_not_known() && tries < 3 => {
+                    self.journal
+                        .push(format!("recovery try {tries}: {}: measuring", e.words()));
+                    self.measure("before recovering again").await?;
                 }
                 // FPUs silent when this session started are fixed obstacles to it even
                 // once they answer: a new session (`fps recover` again) takes them in.

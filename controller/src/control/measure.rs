@@ -41,6 +41,10 @@ pub struct MeasureReport {
     /// restarts them from zero when power returns), so a sighting cannot place them.
     /// They are UNKNOWN until they answer and are measured again.
     pub silent: Vec<usize>,
+    /// FPUs still moving (a move or a datum search of a controller before): the driver
+    /// does not ask a moving FPU for its counts, so a sighting has none to offset; they
+    /// are left as they were, to be measured once at rest.
+    pub moving: Vec<usize>,
 }
 
 impl Controller {
@@ -166,6 +170,13 @@ impl Controller {
                 report.silent.push(f);
                 continue;
             }
+            if matches!(
+                self.driver.core.fpus[f].state,
+                FpuState::Moving | FpuState::DatumSearch
+            ) {
+                report.moving.push(f);
+                continue;
+            }
             let Some(sighting) = seen[f] else {
                 report.unseen.push(f);
                 continue;
@@ -277,13 +288,18 @@ impl Controller {
             .collect();
         self.collapse(&changed, false)?;
         self.note(format!(
-            "metrology: {} restored, {} corrected, {} unexplained, {} ambiguous, {} unseen, {} silent",
+            "metrology: {} restored, {} corrected, {} unexplained, {} ambiguous, {} unseen, {} silent{}",
             report.restored.len(),
             report.corrected.len(),
             report.unexplained.len(),
             report.ambiguous.len(),
             report.unseen.len(),
-            report.silent.len()
+            report.silent.len(),
+            if report.moving.is_empty() {
+                String::new()
+            } else {
+                format!(", {} still moving (not measured)", report.moving.len())
+            }
         ));
         Ok(report)
     }

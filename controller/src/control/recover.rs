@@ -436,6 +436,7 @@ impl Controller {
             .map_or(0, |r| r.retries[arm][d]);
         let mut sent = 0;
         let mut clear_after = None;
+        let mut closed_at_end = true;
         let mut last_clearance: Option<f64> = None;
         let touching_before =
             recovery::touching_neighbours(&self.instrument.geometry, &self.positions(), f);
@@ -462,15 +463,21 @@ impl Controller {
             } else {
                 s.alpha_switch() || s.alpha_limit()
             };
+            closed_at_end = closed;
             if !closed && clear_after.is_none() {
                 clear_after = Some(sent);
             }
             // A circuit that stays closed while the arm reaches another neighbour in the
             // model: going on would drive one contact into a second (a switch stuck
             // closed, or a neighbour where the model did not have it).
-            drove_into = recovery::touching_neighbours(&self.instrument.geometry, &self.positions(), f)
-                .into_iter()
-                .find(|j| !touching_before.contains(j));
+            // (Once the circuit is open, the clearance rule below keeps the arm off them.)
+            drove_into = if closed {
+                recovery::touching_neighbours(&self.instrument.geometry, &self.positions(), f)
+                    .into_iter()
+                    .find(|j| !touching_before.contains(j))
+            } else {
+                None
+            };
             if let Some(j) = drove_into {
                 self.note(format!(
                     "free: {} stopped: the model has it reaching {}",
@@ -502,10 +509,13 @@ impl Controller {
             self.name(f),
             if arm == 0 { "alpha" } else { "beta" }
         ));
-        if clear_after.is_none() {
-            let why = match drove_into {
-                Some(_) => "free commands stopped before another neighbour: collision circuit still closed",
-                None => "free commands exhausted: collision circuit still closed",
+        // A collision circuit that opened and closed again: the arm met another
+        // neighbour on the way out (squeezed between two), which the next free frees.
+        if clear_after.is_none() || (closed_at_end && !limit) {
+            let why = match (clear_after, drove_into) {
+                (Some(_), _) => "free commands met another neighbour: collision circuit closed again",
+                (None, Some(_)) => "free commands stopped before another neighbour: collision circuit still closed",
+                (None, None) => "free commands exhausted: collision circuit still closed",
             };
             self.log_health(f, why)?;
             return Err(ControlError::StillColliding(f));
