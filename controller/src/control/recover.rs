@@ -405,17 +405,11 @@ impl Controller {
         let status = self.driver.core.fpus[f].status;
         let at = self.positions()[f];
         let limit = status.alpha_limit() && !status.collision();
-        // Beta folds towards zero (away from the neighbours); alpha turns back inside.
-        // The model picks the way out of a contact (the neighbour's arm may be where
-        // folding goes); without a contact in the model, or for a limit breach, the rule:
-        // beta folds towards zero (away from the neighbours), alpha turns back inside.
+        // The rule: beta folds towards zero (away from the neighbours), alpha turns back
+        // inside. For a collision the model may overrule it (the neighbour's arm may be
+        // where folding goes).
         let arm = if limit { 0 } else { 1 };
-        let by_model = if limit {
-            None
-        } else {
-            recovery::free_direction(&self.instrument.geometry, &self.positions(), f, arm)
-        };
-        let sign = by_model.unwrap_or_else(|| {
+        let rule = {
             let mid = if limit {
                 let travel = self.instrument.geometry.travel[f][0];
                 (travel[0] + travel[1]) / 2
@@ -423,7 +417,12 @@ impl Controller {
                 0
             };
             if at[arm] > mid { -1 } else { 1 }
-        });
+        };
+        let sign = if limit {
+            rule
+        } else {
+            recovery::free_direction(&self.instrument.geometry, &self.positions(), f, arm, rule)
+        };
         let dir = if sign < 0 {
             Direction::Clockwise
         } else {
@@ -444,6 +443,25 @@ impl Controller {
         // Beyond the budget, one command still probes (and one more gives the margin): a
         // contact that has gone since the budget was spent needs no more than that.
         while used + sent < MAX_FREE_COMMANDS || sent < 2 {
+            // The protection is off: no command that would take the arm onto another
+            // neighbour in the model (a switch stuck closed, or a neighbour the arm was
+            // freed from moving back) is sent.
+            drove_into = recovery::free_would_reach(
+                &self.instrument.geometry,
+                &self.positions(),
+                f,
+                arm,
+                sign,
+                &touching_before,
+            );
+            if let Some(j) = drove_into {
+                self.note(format!(
+                    "free: {} stopped: the next command would take it onto {}",
+                    self.name(f),
+                    self.name(j)
+                ));
+                break;
+            }
             let s = if arm == 1 {
                 self.driver.free_beta_collision(f, dir).await?
             } else {
@@ -466,25 +484,6 @@ impl Controller {
             closed_at_end = closed;
             if !closed && clear_after.is_none() {
                 clear_after = Some(sent);
-            }
-            // A circuit that stays closed while the arm reaches another neighbour in the
-            // model: going on would drive one contact into a second (a switch stuck
-            // closed, or a neighbour where the model did not have it).
-            // (Once the circuit is open, the clearance rule below keeps the arm off them.)
-            drove_into = if closed {
-                recovery::touching_neighbours(&self.instrument.geometry, &self.positions(), f)
-                    .into_iter()
-                    .find(|j| !touching_before.contains(j))
-            } else {
-                None
-            };
-            if let Some(j) = drove_into {
-                self.note(format!(
-                    "free: {} stopped: the model has it reaching {}",
-                    self.name(f),
-                    self.name(j)
-                ));
-                break;
             }
             // One more for margin, and on while the model sees the arm nearer than the
             // free clearance and each command takes it further off (the circuit opens at
@@ -514,7 +513,7 @@ impl Controller {
         if clear_after.is_none() || (closed_at_end && !limit) {
             let why = match (clear_after, drove_into) {
                 (Some(_), _) => "free commands met another neighbour: collision circuit closed again",
-                (None, Some(_)) => "free commands stopped before another neighbour: collision circuit still closed",
+                (None, Some(_)) => "free commands stopped before reaching another neighbour: collision circuit still closed",
                 (None, None) => "free commands exhausted: collision circuit still closed",
             };
             self.log_health(f, why)?;

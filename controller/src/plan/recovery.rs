@@ -217,34 +217,86 @@ pub fn clearance_of(g: &Geometry, at: &[[i32; 2]], i: usize) -> f64 {
     nearest(g, at, i, at[i])
 }
 
+/// Steps one free command moves its arm (spec: FREE_BETA_COLLISION and
+/// FREE_ALPHA_LIMIT_BREACH move 10 steps with protection off).
+pub const FREE_COMMAND_STEPS: i32 = 10;
+
+/// Separation (mm) within which a free command must not bring an arm to a neighbour it
+/// was not touching: the camera places each FPU to about 0.012 mm, so the model may see
+/// twice that where the two already touch (the protection is off during free commands).
+pub const FREE_APPROACH: f64 = 0.025;
+
+/// How far (steps) a free series is looked ahead when choosing its direction.
+const FREE_LOOKAHEAD: i32 = 200;
+
 /// Which way (+1 or −1 steps) one arm (`arm`: 0 alpha, 1 beta) of FPU `i` should be
-/// freed, by the model: the direction that reaches the free clearance from every
-/// neighbour in the fewest steps (up to [`FREE_LIMIT`]), or else the one that ends
-/// furthest from them. `None` when the model sees no neighbour within the clearance
-/// (the grid and the model disagree: the caller falls back on its own rule).
-pub fn free_direction(g: &Geometry, at: &[[i32; 2]], i: usize, arm: usize) -> Option<i32> {
-    if nearest(g, at, i, at[i]) >= FREE_CLEARANCE {
-        return None;
-    }
+/// freed, by the model. Touching in the model: the direction that reaches the free
+/// clearance from every neighbour in the fewest steps (up to [`FREE_LIMIT`]), or else
+/// the one that ends furthest from them. Otherwise `rule` (the caller's way out when
+/// the model sees no contact), unless its first [`FREE_LOOKAHEAD`] steps take the arm
+/// nearer a neighbour than [`FREE_CLEARANCE`] and the other way does not (a circuit may
+/// stay closed after the neighbour it touched moved off: folding may lead into it).
+pub fn free_direction(g: &Geometry, at: &[[i32; 2]], i: usize, arm: usize, rule: i32) -> i32 {
     let moved = |sign: i32, size: i32| {
         let mut p = at[i];
         p[arm] += sign * size;
         p
     };
+    if nearest(g, at, i, at[i]) >= FREE_CLEARANCE {
+        // The nearest approach along the first steps each way.
+        let closest = |sign: i32| {
+            (1..=FREE_LOOKAHEAD / FREE_COMMAND_STEPS)
+                .map(|k| nearest(g, at, i, moved(sign, k * FREE_COMMAND_STEPS)))
+                .fold(f64::INFINITY, f64::min)
+        };
+        let (ruled, other) = (closest(rule), closest(-rule));
+        return if ruled < FREE_CLEARANCE && other > ruled {
+            -rule
+        } else {
+            rule
+        };
+    }
     let clear_at = |sign: i32| {
         (50..=FREE_LIMIT)
             .step_by(50)
             .find(|&s| nearest(g, at, i, moved(sign, s)) >= FREE_CLEARANCE)
     };
     match (clear_at(1), clear_at(-1)) {
-        (Some(up), Some(down)) => Some(if up <= down { 1 } else { -1 }),
-        (Some(_), None) => Some(1),
-        (None, Some(_)) => Some(-1),
+        (Some(up), Some(down)) => {
+            if up <= down {
+                1
+            } else {
+                -1
+            }
+        }
+        (Some(_), None) => 1,
+        (None, Some(_)) => -1,
         (None, None) => {
             let end = |sign| nearest(g, at, i, moved(sign, FREE_LIMIT));
-            Some(if end(1) >= end(-1) { 1 } else { -1 })
+            if end(1) >= end(-1) { 1 } else { -1 }
         }
     }
+}
+
+/// The first neighbour of FPU `i` (other than those in `touching`) that one more free
+/// command of `arm` in direction `sign` would bring nearer than [`FREE_APPROACH`] while
+/// closing on it: the command is not sent.
+pub fn free_would_reach(
+    g: &Geometry,
+    at: &[[i32; 2]],
+    i: usize,
+    arm: usize,
+    sign: i32,
+    touching: &[usize],
+) -> Option<usize> {
+    let mut next = at[i];
+    next[arm] += sign * FREE_COMMAND_STEPS;
+    g.reach[i].iter().copied().find(|&j| {
+        !touching.contains(&j) && {
+            let after = separation(g, i, next, j, at[j]);
+            after < FREE_APPROACH && after < separation(g, i, at[i], j, at[j])
+        }
+    })
 }
 
 /// Recovers from `start` with `strategy`; `fixed` FPUs never move.
