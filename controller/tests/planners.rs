@@ -387,3 +387,67 @@ fn recovery_from_a_collision_reaches_safe() {
     let home = r.end.iter().filter(|&&p| p == recovery::NEAR_DATUM).count();
     assert_eq!(home, 19, "{home} of 19 back just short of the datum");
 }
+
+/// Free commands run with the protection off: their direction keeps an arm off a
+/// neighbour it is near but not touching, and the command that would reach one is not
+/// sent (campaign seed 200040: a circuit still closed after the neighbour moved off, the
+/// fold rule led the arm back onto it).
+#[test]
+fn free_commands_keep_off_a_neighbour_they_are_not_touching() {
+    let s = Instrument::with_ranges(
+        focal_plane::grid::moons_like().central(7),
+        controller::plan::ranges::Ranges::Mechanical,
+    )
+    .unwrap();
+    let g = &s.geometry;
+    let mut at = vec![[0, 0]; 7];
+    let (a, b) = (0, g.reach[0][0]);
+    let sep = |at: &[[i32; 2]]| recovery::separation(g, a, at[a], b, at[b]);
+    // Turn a's arms towards b until they touch, then back beta off step by step to just
+    // beyond the free clearance.
+    let mut found = None;
+    'search: for alpha in (0..41_000).step_by(250) {
+        at[a] = [alpha, 6_000];
+        if sep(&at) < recovery::TOUCHING {
+            for back in [-1, 1] {
+                let mut p = at.clone();
+                while sep(&p) < recovery::FREE_CLEARANCE && (p[a][1] - 6_000).abs() < 4_000 {
+                    p[a][1] += back;
+                }
+                if sep(&p) >= recovery::FREE_CLEARANCE {
+                    found = Some((p, back));
+                    break 'search;
+                }
+            }
+        }
+    }
+    let (at, back) = found.expect("a pose of FPU 0 just off its neighbour");
+    let d = sep(&at);
+    assert!(
+        (recovery::FREE_CLEARANCE..0.06).contains(&d),
+        "{d} mm apart"
+    );
+    // Towards the neighbour (−back) is refused as the rule; away from it stands.
+    assert_eq!(recovery::free_direction(g, &at, a, 1, -back), back);
+    assert_eq!(recovery::free_direction(g, &at, a, 1, back), back);
+    // Far from every neighbour the rule stands either way.
+    let home = vec![[0, 0]; 7];
+    for rule in [-1, 1] {
+        assert_eq!(recovery::free_direction(g, &home, a, 1, rule), rule);
+    }
+    // Command by command towards it: the last one sent leaves it no nearer than the
+    // approach limit, and the one that would cross it is named.
+    let mut p = at.clone();
+    let mut sent = 0;
+    while recovery::free_would_reach(g, &p, a, 1, -back, &[]).is_none() {
+        p[a][1] -= back * recovery::FREE_COMMAND_STEPS;
+        sent += 1;
+        assert!(sent < 100, "never stopped");
+    }
+    assert_eq!(recovery::free_would_reach(g, &p, a, 1, -back, &[]), Some(b));
+    assert!(sep(&p) >= recovery::FREE_APPROACH, "{} mm", sep(&p));
+    // A neighbour it touched when the series began is the one it is freed from.
+    assert_eq!(recovery::free_would_reach(g, &p, a, 1, -back, &[b]), None);
+    // Away from it nothing stops the series.
+    assert_eq!(recovery::free_would_reach(g, &p, a, 1, back, &[]), None);
+}
