@@ -170,10 +170,7 @@ impl Controller {
                 report.silent.push(f);
                 continue;
             }
-            if matches!(
-                self.driver.core.fpus[f].state,
-                FpuState::Moving | FpuState::DatumSearch
-            ) {
+            if self.moving(f) {
                 report.moving.push(f);
                 continue;
             }

@@ -218,11 +218,20 @@ impl Controller {
         Ok(())
     }
 
-    /// Known FPUs that answered their last command.
+    /// Known FPUs that answered their last command and are at rest (the driver pings no
+    /// FPU it has moving: a lost end-of-motion message leaves its counts of before).
     fn known_answering(&self) -> Vec<usize> {
         (0..self.len())
-            .filter(|&f| !self.knowledge[f].unknown && self.answers(f))
+            .filter(|&f| !self.knowledge[f].unknown && self.answers(f) && !self.moving(f))
             .collect()
+    }
+
+    /// Whether the driver has the FPU moving (a waveform or a datum search).
+    fn moving(&self, f: usize) -> bool {
+        matches!(
+            self.driver.core.fpus[f].state,
+            fpu_firmware::wire::FpuState::Moving | fpu_firmware::wire::FpuState::DatumSearch
+        )
     }
 
     /// Whether the FPU's last command was answered (it is powered and connected).

@@ -251,6 +251,15 @@ impl Controller {
                 ));
                 continue;
             }
+            // The end of its motion not heard (the message lost): its counts are of before
+            // it, and the driver pings no FPU it has moving; recovery stops and counts it.
+            if self.moving(f) {
+                self.note(format!(
+                    "{label}: {} still moving for the driver (the end of its motion not heard): its envelope kept",
+                    self.name(f)
+                ));
+                continue;
+            }
             // A collision or an abort clears the reference too, but leaves the FPU in its
             // own state; a reboot leaves it UNINITIALIZED.
             let m = &self.driver.core.fpus[f];

@@ -69,6 +69,11 @@ pub struct StartReport {
     /// FPUs that were still moving when the controller started (a motion started by a
     /// predecessor); start waited for them.
     pub were_moving: Vec<usize>,
+    /// Of those, FPUs the driver still had moving when start gave up waiting (the end of
+    /// their motion not heard: the driver pings no FPU it has moving), so their counts are
+    /// of before it: they keep the envelope of their path until stopped and counted.
+    #[serde(default)]
+    pub still_moving: Vec<usize>,
     /// FPUs whose database record still held a whole path's envelope (the predecessor
     /// stopped before the move's end was written) and whose counts lie inside it.
     pub interrupted_moves: Vec<usize>,
@@ -124,6 +129,7 @@ impl Controller {
             tolerate_timeouts(driver.ping(&still).await)?;
         }
         tolerate_timeouts(driver.ping(&[]).await)?;
+        report.still_moving = busy(&driver);
         let silent: Vec<usize> = (0..n)
             .filter(|&f| driver.core.fpus[f].state == FpuState::Unknown)
             .collect();
@@ -194,7 +200,8 @@ impl Controller {
             {
                 k.offset = r.offset;
                 k.spread = r.spread;
-                if !point {
+                // (One still moving keeps its envelope until it is stopped and counted.)
+                if !point && !report.still_moving.contains(&f) {
                     report.interrupted_moves.push(f);
                 }
             } else {
@@ -252,6 +259,13 @@ impl Controller {
             tracing::warn!("{line}");
             c.journal.push(line);
             c.log_health(f, "mismatch at start: unknown until measured")?;
+        }
+        for &f in &report.still_moving {
+            c.note(format!(
+                "start: {} still moving after {} s (the end of its motion not heard): its counts are of before it; its path's envelope kept until it is stopped and counted",
+                c.name(f),
+                WAIT_FOR_MOTION_MS / 1000
+            ));
         }
         // Waveforms loaded by a predecessor are of a plan nobody holds any more.
         for &f in &report.interrupted_uploads {
