@@ -406,12 +406,15 @@ fn free_commands_keep_off_a_neighbour_they_are_not_touching() {
     // Turn a's arms towards b until they touch, then back beta off step by step to just
     // beyond the free clearance.
     let mut found = None;
-    'search: for alpha in (0..41_000).step_by(250) {
-        at[a] = [alpha, 6_000];
-        if sep(&at) < recovery::TOUCHING {
+    'search: for alpha in (0..41_000).step_by(500) {
+        for beta in (0..12_600).step_by(500) {
+            at[a] = [alpha, beta];
+            if sep(&at) >= recovery::TOUCHING {
+                continue;
+            }
             for back in [-1, 1] {
                 let mut p = at.clone();
-                while sep(&p) < recovery::FREE_CLEARANCE && (p[a][1] - 6_000).abs() < 4_000 {
+                while sep(&p) < recovery::FREE_CLEARANCE && (p[a][1] - beta).abs() < 4_000 {
                     p[a][1] += back;
                 }
                 if sep(&p) >= recovery::FREE_CLEARANCE {
