@@ -77,6 +77,7 @@ fn flags_follow_the_fpus() {
         offset: [0, 0],
         spread: [0, 0],
         travelled: None,
+        silent_at_start: false,
     };
     let mut parked = parked.clone();
     parked[1] = fpu(FpuState::Locked, 20.0, 140.0, false, false);

@@ -142,16 +142,13 @@ pub fn contacts(grid: &Grid, spans: &[Span]) -> Vec<Violation> {
             }
         }
         let was_moving = moving(c.a).is_some() || moving(c.b).is_some();
-        if let Some(s) = spans
-            .iter()
-            .find(|s| {
-                was_moving
-                    && s.ok
-                    && s.from <= c.at
-                    && c.at <= s.to
-                    && !(s.handled.contains(&c.a) || s.handled.contains(&c.b))
-            })
-        {
+        if let Some(s) = spans.iter().find(|s| {
+            was_moving
+                && s.ok
+                && s.from <= c.at
+                && c.at <= s.to
+                && !(s.handled.contains(&c.a) || s.handled.contains(&c.b))
+        }) {
             out.push(Violation {
                 kind: Kind::UnstoppedContact,
                 detail: format!(
@@ -345,7 +342,10 @@ mod tests {
             ..span(true)
         };
         let v = contacts(&g, &[freed]);
-        assert!(v.is_empty(), "a contact handled within the operation: {v:?}");
+        assert!(
+            v.is_empty(),
+            "a contact handled within the operation: {v:?}"
+        );
         let other = Span {
             handled: vec![5],
             ..span(true)

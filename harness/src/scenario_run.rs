@@ -202,11 +202,7 @@ impl Op {
 
     /// Runs it (a move says what it took); a planning failure is an error in words
     /// (nothing moved).
-    async fn run(
-        &self,
-        c: &mut Controller,
-        inst: &Instrument,
-    ) -> Result<Done, Failure> {
+    async fn run(&self, c: &mut Controller, inst: &Instrument) -> Result<Done, Failure> {
         let report = match self {
             Op::Planned(mv) => Some(c.move_to(mv, "scenario move").await?),
             Op::Observe {
@@ -452,8 +448,10 @@ impl Run<'_> {
                 Ok(_) => return Ok(()),
                 Err(_) if self.cut_off && tries < 3 => {}
                 Err(e) if e.is_contact() && tries < 3 => {
-                    self.journal
-                        .push(format!("recovery try {tries}: {}: recovering again", e.words()));
+                    self.journal.push(format!(
+                        "recovery try {tries}: {}: recovering again",
+                        e.words()
+                    ));
                 }
                 // UNKNOWN FPUs (moving when the camera looked, stopped by the recovery
                 // since): measured, as `fps recover` does before it recovers.

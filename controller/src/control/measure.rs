@@ -313,7 +313,14 @@ impl Controller {
                 Err(DriverError::Timeout(fpus)) => fpus,
                 _ => Vec::new(),
             });
-            readings.push(self.driver.core.fpus.iter().map(|m| m.steps).collect::<Vec<_>>());
+            readings.push(
+                self.driver
+                    .core
+                    .fpus
+                    .iter()
+                    .map(|m| m.steps)
+                    .collect::<Vec<_>>(),
+            );
         }
         // Silent: no answer to either ping (one lost reply is a noisy bus).
         let silent: Vec<usize> = timed_out[0]

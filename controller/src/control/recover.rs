@@ -512,8 +512,12 @@ impl Controller {
         // neighbour on the way out (squeezed between two), which the next free frees.
         if clear_after.is_none() || (closed_at_end && !limit) {
             let why = match (clear_after, drove_into) {
-                (Some(_), _) => "free commands met another neighbour: collision circuit closed again",
-                (None, Some(_)) => "free commands stopped before reaching another neighbour: collision circuit still closed",
+                (Some(_), _) => {
+                    "free commands met another neighbour: collision circuit closed again"
+                }
+                (None, Some(_)) => {
+                    "free commands stopped before reaching another neighbour: collision circuit still closed"
+                }
                 (None, None) => "free commands exhausted: collision circuit still closed",
             };
             self.log_health(f, why)?;
