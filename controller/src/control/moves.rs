@@ -237,6 +237,12 @@ impl Controller {
             Err(DriverError::Timeout(fpus)) => fpus,
             _ => Vec::new(),
         };
+        // Those still moving here once the motion is over (their end-of-motion message
+        // lost) are asked too: at rest, their counts are of the end.
+        let moving: Vec<usize> = (0..self.len()).filter(|&f| self.moving(f)).collect();
+        if !moving.is_empty() {
+            let _ = self.driver.ping_busy(&moving).await;
+        }
         let at = self.positions();
         let mut fine = Vec::new();
         for (f, &was_referenced) in referenced.iter().enumerate() {

@@ -358,10 +358,16 @@ impl Controller {
             busy(self).len(),
             self.name(busy(self)[0])
         ));
+        // Asked now and then: one whose end-of-motion message was lost answers at rest.
+        const ASK_EVERY_MS: u64 = 5_000;
         let mut waited = 0;
         while !busy(self).is_empty() && waited < LONGEST_MS {
             self.driver.run_for(POLL_MS).await?;
             waited += POLL_MS;
+            if waited % ASK_EVERY_MS == 0 {
+                let still = busy(self);
+                let _ = self.driver.ping_busy(&still).await;
+            }
         }
         let still = busy(self);
         if !still.is_empty() {

@@ -122,11 +122,16 @@ impl Controller {
                 .collect::<Vec<_>>()
         };
         report.were_moving = busy(&driver);
+        // Asked every 2 s: one whose end-of-motion message was lost answers at rest.
         let t0 = driver.now_ms();
+        let mut polls = 0;
         while !busy(&driver).is_empty() && driver.now_ms() - t0 < WAIT_FOR_MOTION_MS {
             driver.run_for(250).await?;
-            let still = busy(&driver);
-            tolerate_timeouts(driver.ping(&still).await)?;
+            polls += 1;
+            if polls % 8 == 0 {
+                let still = busy(&driver);
+                tolerate_timeouts(driver.ping_busy(&still).await)?;
+            }
         }
         tolerate_timeouts(driver.ping(&[]).await)?;
         report.still_moving = busy(&driver);

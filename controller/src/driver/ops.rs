@@ -125,6 +125,19 @@ impl GridDriver {
         self.settle().await
     }
 
+    /// PING the selected FPUs this driver has moving or searching their datum, which
+    /// [`GridDriver::ping`] skips (as the grid driver's pingFPUs does). The firmware
+    /// answers a ping in any state (spec §5.2), so an end-of-motion message lost on the
+    /// bus does not leave an FPU moving here for good, its counts of before the move.
+    pub async fn ping_busy(&mut self, fpus: &[usize]) -> Result<(), DriverError> {
+        for f in self.select(fpus)? {
+            if BUSY.contains(&self.state(f)) {
+                self.core.send(f, Request::PingFpu);
+            }
+        }
+        self.settle().await
+    }
+
     /// initializeGrid: ping, firmware versions and serial numbers of every FPU.
     pub async fn initialize_grid(&mut self) -> Result<(), DriverError> {
         self.ping(&[]).await?;
