@@ -243,7 +243,6 @@ impl Controller {
         if !moving.is_empty() {
             let _ = self.driver.ping_busy(&moving).await;
         }
-        let at = self.positions();
         let mut fine = Vec::new();
         for (f, &was_referenced) in referenced.iter().enumerate() {
             if self.knowledge[f].unknown || self.knowledge[f].fixed {
@@ -266,54 +265,8 @@ impl Controller {
                 ));
                 continue;
             }
-            // A collision or an abort clears the reference too, but leaves the FPU in its
-            // own state; a reboot leaves it UNINITIALIZED.
-            let m = &self.driver.core.fpus[f];
-            if was_referenced && !m.status.referenced() && m.state == FpuState::Uninitialized {
-                self.knowledge[f].unknown = true;
-                self.note(format!(
-                    "{label}: {} lost its reference (power cycle): UNKNOWN",
-                    self.name(f)
-                ));
-                self.log_health(f, "power cycled during a move: unknown")?;
-                continue;
-            }
-            // A counter at the wire's underflow/overflow marker has lost count.
-            let c = m.steps;
-            if c[0] <= ALPHA_MIN_COUNT
-                || c[0] >= ALPHA_MAX_COUNT
-                || c[1] <= BETA_MIN_COUNT
-                || c[1] >= BETA_MAX_COUNT
-            {
-                self.knowledge[f].unknown = true;
-                self.note(format!(
-                    "{label}: {} counts alpha {} beta {} steps sit at the counter's limit: UNKNOWN",
-                    self.name(f),
-                    c[0],
-                    c[1]
-                ));
-                self.log_health(f, "counter saturated: unknown")?;
-                continue;
-            }
-            let Some(r) = self.db.get(&self.serials[f])? else {
-                continue;
-            };
-            let p = at[f];
-            let (a, b) = (kinematics::alpha_deg(p[0]), kinematics::beta_deg(p[1]));
-            if r.alpha.contains(a, crate::db::TOLERANCE_DEG)
-                && r.beta.contains(b, crate::db::TOLERANCE_DEG)
-            {
+            if self.judge_at_rest(label, f, was_referenced)? {
                 fine.push(f);
-            } else {
-                self.knowledge[f].unknown = true;
-                let steps = self.driver.core.fpus[f].steps;
-                self.note(format!(
-                    "{label}: {} counts alpha {} beta {} steps left the path's envelope (power failure?): UNKNOWN",
-                    self.name(f),
-                    steps[0],
-                    steps[1]
-                ));
-                self.log_health(f, "counts outside the path envelope after a move: unknown")?;
             }
         }
         self.collapse(&fine, true)?;
@@ -331,6 +284,65 @@ impl Controller {
             self.note(format!("{label}: {e}{}", self.layout_ids(&e.fpus())));
         }
         Ok(())
+    }
+
+    /// Whether a known FPU at rest after a motion is where its counts say: a reboot
+    /// (reference lost, UNINITIALIZED), a saturated counter or counts outside the path's
+    /// envelope (a power failure) make it UNKNOWN instead (logged).
+    pub(super) fn judge_at_rest(
+        &mut self,
+        label: &str,
+        f: usize,
+        was_referenced: bool,
+    ) -> Result<bool, ControlError> {
+        // A collision or an abort clears the reference too, but leaves the FPU in its
+        // own state; a reboot leaves it UNINITIALIZED.
+        let m = &self.driver.core.fpus[f];
+        if was_referenced && !m.status.referenced() && m.state == FpuState::Uninitialized {
+            self.knowledge[f].unknown = true;
+            self.note(format!(
+                "{label}: {} lost its reference (power cycle): UNKNOWN",
+                self.name(f)
+            ));
+            self.log_health(f, "power cycled during a move: unknown")?;
+            return Ok(false);
+        }
+        // A counter at the wire's underflow/overflow marker has lost count.
+        let c = m.steps;
+        if c[0] <= ALPHA_MIN_COUNT
+            || c[0] >= ALPHA_MAX_COUNT
+            || c[1] <= BETA_MIN_COUNT
+            || c[1] >= BETA_MAX_COUNT
+        {
+            self.knowledge[f].unknown = true;
+            self.note(format!(
+                "{label}: {} counts alpha {} beta {} steps sit at the counter's limit: UNKNOWN",
+                self.name(f),
+                c[0],
+                c[1]
+            ));
+            self.log_health(f, "counter saturated: unknown")?;
+            return Ok(false);
+        }
+        let Some(r) = self.db.get(&self.serials[f])? else {
+            return Ok(false);
+        };
+        let p = self.positions()[f];
+        let (a, b) = (kinematics::alpha_deg(p[0]), kinematics::beta_deg(p[1]));
+        if r.alpha.contains(a, crate::db::TOLERANCE_DEG)
+            && r.beta.contains(b, crate::db::TOLERANCE_DEG)
+        {
+            return Ok(true);
+        }
+        self.knowledge[f].unknown = true;
+        self.note(format!(
+            "{label}: {} counts alpha {} beta {} steps left the path's envelope (power failure?): UNKNOWN",
+            self.name(f),
+            c[0],
+            c[1]
+        ));
+        self.log_health(f, "counts outside the path envelope after a move: unknown")?;
+        Ok(false)
     }
 
     /// The verification gate: `Ok(false)` if the motion verifies from `start`, `Ok(true)`

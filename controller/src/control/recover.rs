@@ -350,7 +350,8 @@ impl Controller {
                 })
                 .collect()
         };
-        if busy(self).is_empty() {
+        let waited_for = busy(self);
+        if waited_for.is_empty() {
             return Ok(());
         }
         self.note(format!(
@@ -379,6 +380,20 @@ impl Controller {
             self.driver.abort(Dispatch::Unicast, &still).await?;
         }
         let _ = self.driver.ping(&[]).await;
+        // Now at rest (or stopped), they are judged as after any motion: one rebooted on
+        // the way (its end never came) is UNKNOWN, not placed by counts that restarted.
+        let mut fine = Vec::new();
+        for f in waited_for {
+            let k = &self.knowledge[f];
+            if k.unknown || k.fixed || self.moving(f) || !self.answers(f) {
+                continue;
+            }
+            let referenced = self.db.get(&self.serials[f])?.is_some_and(|r| r.referenced);
+            if self.judge_at_rest("recovery", f, referenced)? {
+                fine.push(f);
+            }
+        }
+        self.collapse(&fine, true)?;
         Ok(())
     }
 
