@@ -17,6 +17,7 @@
 //! * [`recover`] — datum, initialisation, recovery after faults.
 
 mod audit;
+mod confirm;
 mod envelope;
 mod error;
 mod measure;
@@ -213,6 +214,7 @@ impl Controller {
         let _ = self.driver.ping(&[]).await;
         self.relock_fixed().await?;
         let known = self.known_answering();
+        let known = self.confirmed(&known).await?;
         self.collapse(&known, false)?;
         self.note("shutdown: positions stored".into());
         Ok(())

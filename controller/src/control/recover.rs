@@ -270,6 +270,7 @@ impl Controller {
             }
         }
         let known = self.known_answering();
+        let known = self.confirmed(&known).await?;
         self.collapse(&known, false)?;
         report.retraced = self.retrace().await?;
         report.parted = self.part_near_contacts().await?;
