@@ -107,6 +107,12 @@ pub struct FpuRecord {
     /// another order. `None` in records of before it was kept.
     #[serde(default)]
     pub driver: Option<usize>,
+    /// Where its motions since the last datum took it (true steps, `[[alpha lo, hi],
+    /// [beta lo, hi]]`), kept so that a later session too can decide between poses the
+    /// camera cannot tell apart (a stuck alpha at either end of a full turn). `None`
+    /// after a datum, and in records of before it was kept.
+    #[serde(default)]
+    pub travelled: Option<[[i32; 2]; 2]>,
 }
 
 impl FpuRecord {
@@ -157,6 +163,7 @@ impl FpuRecord {
             spread: [0, 0],
             referenced: false,
             driver: None,
+            travelled: None,
         }
     }
 }

@@ -224,3 +224,25 @@ fn the_health_log_keeps_only_the_newest_entries_per_fpu() {
     assert_eq!(db.health_log("S00008").unwrap().len(), 1);
     assert_eq!(controller::db::HEALTH_KEEP, 100);
 }
+
+/// Where an FPU's motions since the datum took it outlives the session (a later one
+/// decides between the two ends of a full alpha turn by it); records written before the
+/// field was kept still read, without it.
+#[test]
+fn the_travel_since_the_datum_survives_a_reopen_and_old_records_read_without_it() {
+    let dir = tempfile::tempdir().unwrap();
+    {
+        let db = StatusDb::open(dir.path()).unwrap();
+        let mut r = FpuRecord::new("S00007", -180.0, 0.0);
+        r.travelled = Some([[0, 13_600], [-1_000, 0]]);
+        db.put(&[r]).unwrap();
+    }
+    let db = StatusDb::open(dir.path()).unwrap();
+    let r = db.get("S00007").unwrap().unwrap();
+    assert_eq!(r.travelled, Some([[0, 13_600], [-1_000, 0]]));
+    let mut json = serde_json::to_value(&r).unwrap();
+    json.as_object_mut().unwrap().remove("travelled");
+    let old: FpuRecord = serde_json::from_value(json).unwrap();
+    assert_eq!(old.travelled, None);
+    assert_eq!(old.alpha, r.alpha);
+}

@@ -189,12 +189,13 @@ impl Controller {
                     beta: kinematics::beta_deg(at[f][1]),
                 }),
             };
-            // Where a KNOWN FPU's motions since the datum took it belongs to the belief: an
-            // arm that stuck or lost steps lies in there, not where its counts say, and it
-            // decides between poses the camera cannot tell apart (the two ends of a full
-            // alpha turn: nearest to the counts is then the wrong end).
-            let belief = match (self.knowledge[f].unknown, self.knowledge[f].travelled) {
-                (false, Some(t)) => Believed {
+            // Where the FPU's motions since the datum took it (this session's, or those a
+            // session before recorded) belongs to the belief: an arm that stuck or lost
+            // steps lies in there, not where its counts say, and it decides between poses
+            // the camera cannot tell apart (the two ends of a full alpha turn: nearest to
+            // the counts is then the wrong end).
+            let belief = match self.knowledge[f].travelled {
+                Some(t) => Believed {
                     alpha: (
                         believed.alpha.0.min(kinematics::alpha_deg(t[0][0])),
                         believed.alpha.1.max(kinematics::alpha_deg(t[0][1])),

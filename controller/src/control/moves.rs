@@ -190,6 +190,7 @@ impl Controller {
             r.alpha = r.alpha.union(deg(0, e[0]));
             r.beta = r.beta.union(deg(1, e[1]));
             r.waveform = Some((mv.waveforms[f].clone(), false));
+            r.travelled = knowledge[f].travelled;
         })?;
         self.note(format!(
             "{label}: envelopes of {} FPUs written",

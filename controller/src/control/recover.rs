@@ -165,6 +165,7 @@ impl Controller {
             r.spread = [0, 0];
             r.retries = [[0; 2]; 2];
             r.referenced = true;
+            r.travelled = None;
             r.counters.datums += 1;
         })?;
         for &f in &done {
@@ -494,9 +495,14 @@ impl Controller {
             // grows to the new counts) so that a crash in the series loses nothing.
             let now = self.positions()[f];
             let serial = self.serials[f].clone();
+            let travelled = self.knowledge[f]
+                .travelled
+                .map(|t| [0, 1].map(|a| [t[a][0].min(now[a]), t[a][1].max(now[a])]));
+            self.knowledge[f].travelled = travelled;
             self.db.update(&[&serial], (0.0, 0.0), |_, r| {
                 r.alpha = r.alpha.union(Interval::at(kinematics::alpha_deg(now[0])));
                 r.beta = r.beta.union(Interval::at(kinematics::beta_deg(now[1])));
+                r.travelled = travelled;
             })?;
             let closed = if arm == 1 {
                 s.collision()

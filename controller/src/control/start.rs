@@ -192,6 +192,7 @@ impl Controller {
                 report.new.push(f);
                 continue;
             };
+            k.travelled = r.travelled;
             let counted = [m.steps[0] + r.offset[0], m.steps[1] + r.offset[1]];
             let (a, b) = (
                 kinematics::alpha_deg(counted[0]),
