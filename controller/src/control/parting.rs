@@ -8,6 +8,7 @@
 use super::{ControlError, Controller};
 use crate::driver::DriverError;
 use crate::fps::Operation;
+use crate::plan::geometry::Geometry;
 use crate::plan::recovery;
 use crate::plan::waveform::Move;
 
@@ -46,10 +47,13 @@ impl Controller {
             {
                 return Err(ControlError::TouchingInModel(who));
             }
-            let tolerated: Vec<(usize, usize)> = overlapping
+            let mut tolerated: Vec<(usize, usize)> = overlapping
                 .iter()
                 .map(|&j| (who.min(j), who.max(j)))
                 .collect();
+            // Two others overlapping in the model stand still in this move, so it cannot
+            // change their contact: their own parting comes in its turn.
+            tolerated.extend(standing_overlaps(g, &start, who));
             let mut target = start.clone();
             target[who] = [start[who][0] + d[0], start[who][1] + d[1]];
             let mv = Move::direct(&start, &target, &self.driver.limits);
@@ -74,4 +78,19 @@ impl Controller {
         }
         Ok(done)
     }
+}
+
+/// Pairs `(a, b)`, `a < b`, neither of them `mover`, that overlap in the model at `at`.
+fn standing_overlaps(g: &Geometry, at: &[[i32; 2]], mover: usize) -> Vec<(usize, usize)> {
+    (0..g.reach.len())
+        .filter(|&a| a != mover)
+        .flat_map(|a| {
+            g.reach[a]
+                .iter()
+                .copied()
+                .filter(move |&b| b > a && b != mover)
+                .map(move |b| (a, b))
+        })
+        .filter(|&(a, b)| recovery::separation(g, a, at[a], b, at[b]) < recovery::TOUCHING)
+        .collect()
 }
