@@ -342,16 +342,8 @@ impl Controller {
     async fn settle_motions(&mut self) -> Result<(), ControlError> {
         const LONGEST_MS: u64 = 256 * 250 + 5_000;
         const POLL_MS: u64 = 500;
-        let busy = |c: &Controller| -> Vec<usize> {
-            (0..c.len())
-                .filter(|&f| {
-                    matches!(
-                        c.driver.core.fpus[f].state,
-                        FpuState::Moving | FpuState::DatumSearch
-                    )
-                })
-                .collect()
-        };
+        let busy =
+            |c: &Controller| -> Vec<usize> { (0..c.len()).filter(|&f| c.moving(f)).collect() };
         let waited_for = busy(self);
         if waited_for.is_empty() {
             return Ok(());
