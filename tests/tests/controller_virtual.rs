@@ -1,7 +1,8 @@
 //! The FPS controller (driver + status database + state machine + recovery) against the
 //! simulator in virtual time: a night from a fresh database to a restart, the
 //! verification gate, a collision recovered to SAFE, a gateway power failure mid-move
-//! recovered through metrology, and a second controller refused.
+//! recovered through metrology, a second controller refused, counters set after a restart
+//! far from the datum, and a datum search that runs out of its travel.
 
 mod common;
 
@@ -380,4 +381,86 @@ async fn a_pair_left_nearly_touching_is_parted_before_recovery_plans() {
     assert!(separation(&inst, &c.positions(), a, b) >= 0.045);
     c.initialise().await.unwrap();
     assert!(c.status().initialised);
+}
+
+/// An FPU that restarts far from its datum counts from zero there: its counters (alpha
+/// −10000..55535 on the wire) cannot report the way back. Metrology sets them to the
+/// measured position, and the way home is no longer refused.
+#[tokio::test(start_paused = true)]
+async fn a_restart_far_from_the_datum_gets_its_counters_set_and_goes_home() {
+    let inst = instrument(7);
+    let mut sim = Sim::new(inst.layout.clone(), vec![]);
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = initialised(&mut sim, &inst, dir.path()).await;
+    let far = [kinematics::alpha_steps(120.0), 0];
+    c.calibrate(far).await.unwrap();
+    sim.fault(Fault::PowerOff(Scope::Fpu(0)));
+    sim.fault(Fault::PowerOn(Scope::Fpu(0)));
+    let m = c.measure(&sim.metrology()).await.unwrap();
+    let fixed: Vec<usize> = m
+        .restored
+        .iter()
+        .copied()
+        .chain(m.corrected.iter().map(|c| c.0))
+        .collect();
+    assert_eq!(fixed, vec![0]);
+    let p = c.positions()[0];
+    assert!((p[0] - far[0]).abs() < 200, "FPU 0 measured at {p:?}");
+    assert_eq!(c.knowledge[0].offset, [0, 0]);
+    assert_eq!(
+        c.driver.core.fpus[0].steps, p,
+        "the counters hold the position"
+    );
+    c.initialise().await.unwrap();
+    assert!(c.status().initialised && c.status().known);
+    assert!(c.positions().iter().all(|p| *p == [0, 0]));
+    let truth = sim.grid.lock().unwrap().nodes[0].physical.angles();
+    assert!(
+        (truth.alpha - kinematics::ALPHA_DATUM_DEG).abs() < 0.1,
+        "{truth:?}"
+    );
+}
+
+/// A datum search that runs out of its travel has shown that the FPU was not where it
+/// was believed (here its alpha motor is stuck, so the move before counted steps it never
+/// made): the FPU is UNKNOWN, not left at the datum or at its counts.
+#[tokio::test(start_paused = true)]
+async fn a_datum_search_that_times_out_leaves_its_fpu_unknown() {
+    let inst = instrument(7);
+    let mut sim = Sim::new(inst.layout.clone(), vec![]);
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = initialised(&mut sim, &inst, dir.path()).await;
+    c.calibrate([kinematics::alpha_steps(-120.0), 0])
+        .await
+        .unwrap();
+    sim.fault(Fault::StuckMotor {
+        fpu: 0,
+        arm: 0,
+        on: true,
+    });
+    c.calibrate([-kinematics::alpha_steps(-120.0), 0])
+        .await
+        .unwrap();
+    // Believed at the datum, truly at −120°.
+    assert_eq!(c.positions()[0], [0, 0]);
+    match c.initialise().await {
+        Err(ControlError::Driver(DriverError::DatumTimeout(v))) => assert_eq!(v, vec![0]),
+        other => panic!("{other:?}"),
+    }
+    assert!(c.knowledge[0].unknown);
+    assert!((1..7).all(|f| !c.knowledge[f].unknown));
+    sim.fault(Fault::StuckMotor {
+        fpu: 0,
+        arm: 0,
+        on: false,
+    });
+    let m = c.measure(&sim.metrology()).await.unwrap();
+    assert_eq!(m.restored, vec![0]);
+    let p = c.positions()[0];
+    assert!(
+        (p[0] - kinematics::alpha_steps(-120.0)).abs() < 200,
+        "{p:?}"
+    );
+    c.initialise().await.unwrap();
+    assert!(c.status().initialised && c.status().known);
 }

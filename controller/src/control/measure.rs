@@ -285,6 +285,7 @@ impl Controller {
             .chain(stale)
             .collect();
         self.collapse(&changed, false)?;
+        self.rebase_counters(&changed, "metrology").await?;
         self.note(format!(
             "metrology: {} restored, {} corrected, {} unexplained, {} ambiguous, {} unseen, {} silent{}",
             report.restored.len(),

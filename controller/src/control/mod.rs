@@ -14,6 +14,8 @@
 //! * [`moves`] — verified moves, reverse, calibration moves.
 //! * [`measure`] — metrology: sightings to angles, UNKNOWN FPUs restored.
 //! * [`order`] — FPUs answering elsewhere than before: gateways in another order.
+//! * [`rebase`] — counters set to the measured position when their range cannot cover
+//!   the travel (restarted far from the datum).
 //! * [`recover`] — datum, initialisation, recovery after faults.
 
 mod audit;
@@ -24,6 +26,7 @@ mod measure;
 mod moves;
 mod order;
 mod parting;
+mod rebase;
 mod recover;
 mod retrace;
 mod start;

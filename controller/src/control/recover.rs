@@ -151,6 +151,32 @@ impl Controller {
             let _ = self.driver.ping(&[]).await;
         }
         let done = at_datum(self);
+        // A search that ran out of its travel (the firmware's time-out), or is still
+        // running when the driver stopped waiting, went on far longer than the way to the
+        // datum from where the FPU was believed: it is not there (a stuck arm counts
+        // steps it never makes), and its counts say nothing of where it is.
+        let lost: Vec<usize> = match &result {
+            Err(DriverError::Timeout(late)) => {
+                late.iter().copied().filter(|&f| self.moving(f)).collect()
+            }
+            Err(DriverError::DatumTimeout(late)) => late.clone(),
+            _ => Vec::new(),
+        };
+        let lost: Vec<usize> = lost
+            .into_iter()
+            .filter(|&f| movers.contains(&f) && !self.knowledge[f].unknown)
+            .collect();
+        for &f in &lost {
+            self.knowledge[f].unknown = true;
+            self.log_health(f, "datum not found where it was believed: unknown")?;
+        }
+        if let Some(&f) = lost.first() {
+            self.note(format!(
+                "datum: {} FPUs did not find their datum in time (first {}): UNKNOWN",
+                lost.len(),
+                self.name(f)
+            ));
+        }
         for &f in &done {
             self.knowledge[f].offset = [0, 0];
             self.knowledge[f].spread = [0, 0];
