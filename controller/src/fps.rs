@@ -50,6 +50,10 @@ pub struct FpuKnowledge {
     /// (when it answers again, a new session takes it in; locking it would keep it out
     /// of every session after).
     pub silent_at_start: bool,
+    /// May hold a loaded waveform that a SYNC would start: sent an upload (or silent
+    /// since this session started, so a predecessor may have sent one) and not seen in
+    /// a state without one since.
+    pub may_hold_waveform: bool,
 }
 
 /// Conventional angles of a mirror's counts, corrected by the known offset.

@@ -11,7 +11,7 @@ use std::sync::Arc;
 use common::Sim;
 use controller::control::{ControlError, Controller};
 use controller::db::{DbError, StatusDb};
-use controller::driver::DriverError;
+use controller::driver::{DriverError, UploadOptions};
 use controller::fps::Operation;
 use controller::plan::instrument::{Instrument, Planner};
 use controller::plan::ranges::Ranges;
@@ -463,4 +463,99 @@ async fn a_datum_search_that_times_out_leaves_its_fpu_unknown() {
     );
     c.initialise().await.unwrap();
     assert!(c.status().initialised && c.status().known);
+}
+
+/// A SYNC starts every FPU holding a loaded waveform. An FPU silent when a controller
+/// starts may hold one of its predecessor's: before a SYNC it is asked and its waveform
+/// discarded, and while it does not answer the movers are started one by one.
+#[tokio::test(start_paused = true)]
+async fn a_waveform_left_outside_a_move_is_discarded_or_kept_out_of_the_sync() {
+    let inst = instrument(80);
+    let mut sim = Sim::new(inst.layout.clone(), vec![]);
+    let dir = tempfile::tempdir().unwrap();
+    let (x, bus) = {
+        let g = sim.grid.lock().unwrap();
+        let first = &g.nodes[0];
+        let n = g
+            .nodes
+            .iter()
+            .find(|n| (n.gateway, n.bus) != (first.gateway, first.bus))
+            .expect("FPUs on two buses");
+        (n.index, n.gateway * 5 + n.bus)
+    };
+    let on_bus: Vec<usize> = {
+        let g = sim.grid.lock().unwrap();
+        let b = (g.nodes[x].gateway, g.nodes[x].bus);
+        g.nodes
+            .iter()
+            .filter(|n| (n.gateway, n.bus) == b)
+            .map(|n| n.index)
+            .collect()
+    };
+    {
+        // A predecessor loaded FPU x and went before executing it.
+        let mut a = initialised(&mut sim, &inst, dir.path()).await;
+        let waveform = vec![[40, 0], [80, 0], [80, 0], [40, 0]];
+        a.driver
+            .config_motion(&[(x, waveform)], UploadOptions::default())
+            .await
+            .unwrap();
+    }
+    let truth = |sim: &Sim, f: usize| sim.grid.lock().unwrap().nodes[f].physical.steps;
+    let x_before = truth(&sim, x);
+    let moved_before = truth(&sim, 0);
+    sim.fault(Fault::FrameLoss {
+        bus,
+        probability: 1.0,
+    });
+    let mut b = started(&mut sim, &inst, dir.path()).await;
+    assert!(on_bus.iter().all(|&f| b.knowledge[f].fixed));
+    // Heard once (the driver moves nothing while an FPU's state is unknown), then
+    // silent again: the movers start one by one.
+    sim.fault(Fault::FrameLoss {
+        bus,
+        probability: 0.0,
+    });
+    b.driver.ping(&[]).await.unwrap();
+    assert_eq!(
+        b.driver.core.fpus[x].state,
+        fpu_firmware::wire::FpuState::ReadyForward
+    );
+    sim.fault(Fault::FrameLoss {
+        bus,
+        probability: 1.0,
+    });
+    if let Err(e) = b.calibrate([300, 0]).await {
+        panic!("{e:?}: {:#?}", b.journal);
+    }
+    assert!(
+        b.journal.iter().any(|l| l.contains("started one by one")),
+        "{:#?}",
+        b.journal
+    );
+    assert_eq!(truth(&sim, x), x_before);
+    assert_eq!(truth(&sim, 0)[0], moved_before[0] + 300);
+    // It answers again: its waveform is discarded, and the next move goes by SYNC.
+    sim.fault(Fault::FrameLoss {
+        bus,
+        probability: 0.0,
+    });
+    b.calibrate([-300, 0]).await.unwrap();
+    assert!(
+        b.journal
+            .iter()
+            .any(|l| l.contains("outside the move discarded")),
+        "{:#?}",
+        b.journal
+    );
+    assert_eq!(truth(&sim, x), x_before);
+    assert_eq!(
+        sim.grid.lock().unwrap().nodes[x]
+            .firmware
+            .as_ref()
+            .unwrap()
+            .state(),
+        fpu_firmware::wire::FpuState::Resting
+    );
+    assert_eq!(truth(&sim, 0), moved_before);
 }

@@ -16,6 +16,7 @@
 //! * [`order`] — FPUs answering elsewhere than before: gateways in another order.
 //! * [`rebase`] — counters set to the measured position when their range cannot cover
 //!   the travel (restarted far from the datum).
+//! * [`strays`] — waveforms outside a move discarded before its SYNC.
 //! * [`recover`] — datum, initialisation, recovery after faults.
 
 mod audit;
@@ -30,6 +31,7 @@ mod rebase;
 mod recover;
 mod retrace;
 mod start;
+mod strays;
 mod watch;
 
 use std::sync::Arc;

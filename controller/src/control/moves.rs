@@ -141,6 +141,9 @@ impl Controller {
         // mover, what each holds is unknown (an FPU the upload never reached still holds
         // the waveform before), so there is no move to reverse.
         self.last_move = None;
+        for &f in &movers {
+            self.knowledge[f].may_hold_waveform = true;
+        }
         let up: UploadReport = self
             .driver
             .config_motion(
@@ -196,18 +199,23 @@ impl Controller {
             "{label}: envelopes of {} FPUs written",
             movers.len()
         ));
-        self.execute_loaded(label, &mut report).await?;
+        self.execute_loaded(label, &movers, &mut report).await?;
         Ok(report)
     }
 
-    /// SYNC execute of what is loaded, then the database.
+    /// SYNC execute of what is loaded, then the database. A SYNC starts every FPU that
+    /// holds a loaded waveform, so one outside the move (an upload cut short, a
+    /// predecessor's) is discarded first; one that may hold a waveform but does not
+    /// answer cannot be, and the movers are then started one by one instead.
     async fn execute_loaded(
         &mut self,
         label: &str,
+        movers: &[usize],
         report: &mut MoveReport,
     ) -> Result<(), ControlError> {
         // A gateway that lost power forgot its SYNC configuration: refresh it.
         self.driver.configure_sync().await?;
+        let dispatch = self.discard_strays(label, movers).await?;
         self.note(format!("{label}: executing"));
         let referenced: Vec<bool> = self
             .driver
@@ -217,7 +225,10 @@ impl Controller {
             .map(|m| m.status.referenced())
             .collect();
         let t0 = self.driver.now_ms();
-        let result = self.driver.execute(Dispatch::Sync, &[]).await;
+        let result = match dispatch {
+            Dispatch::Sync => self.driver.execute(Dispatch::Sync, &[]).await,
+            _ => self.driver.execute(Dispatch::Unicast, movers).await,
+        };
         report.motion_ms = self.driver.now_ms() - t0;
         self.after_motion(label, &result, &referenced).await?;
         result.map_err(ControlError::from)
@@ -432,7 +443,7 @@ impl Controller {
             overridden,
             ..MoveReport::default()
         };
-        self.execute_loaded("reverse", &mut report).await?;
+        self.execute_loaded("reverse", &movers, &mut report).await?;
         Ok(report)
     }
 }

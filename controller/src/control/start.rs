@@ -178,6 +178,7 @@ impl Controller {
                 k.fixed = true;
                 k.unknown = true;
                 k.silent_at_start = true;
+                k.may_hold_waveform = true;
                 report.silent.push(f);
                 continue;
             }
