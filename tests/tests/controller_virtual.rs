@@ -2,7 +2,8 @@
 //! simulator in virtual time: a night from a fresh database to a restart, the
 //! verification gate, a collision recovered to SAFE, a gateway power failure mid-move
 //! recovered through metrology, a second controller refused, counters set after a restart
-//! far from the datum, and a datum search that runs out of its travel.
+//! far from the datum, a datum search that runs out of its travel, a waveform left
+//! outside a move, and an FPU restarted on its alpha switch.
 
 mod common;
 
@@ -558,4 +559,43 @@ async fn a_waveform_left_outside_a_move_is_discarded_or_kept_out_of_the_sync() {
         fpu_firmware::wire::FpuState::Resting
     );
     assert_eq!(truth(&sim, 0), moved_before);
+}
+
+/// Power cut while a datum search backs out of the alpha switch leaves the arm in the
+/// switch band, where FIND_DATUM is refused: the FPU is freed off the switch first (a
+/// breach provoked by a step off it, then FREE_ALPHA_LIMIT_BREACH), and the datum found.
+#[tokio::test(start_paused = true)]
+async fn an_fpu_restarted_on_its_alpha_switch_is_freed_and_datumed() {
+    let inst = instrument(7);
+    let mut sim = Sim::new(inst.layout.clone(), vec![]);
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = initialised(&mut sim, &inst, dir.path()).await;
+    {
+        let mut g = sim.grid.lock().unwrap();
+        let switches = g.config.switches;
+        let in_band = focal_plane::kinematics::ArmAngles {
+            alpha: kinematics::ALPHA_DATUM_DEG - 0.9,
+            beta: 0.0,
+        };
+        g.nodes[0].physical = gateway_sim::node::Physical::at(in_band, &switches);
+    }
+    sim.fault(Fault::PowerOff(Scope::Fpu(0)));
+    sim.fault(Fault::PowerOn(Scope::Fpu(0)));
+    // Seen a hair beyond the travel's end, which metrology takes for noise: it is at
+    // the datum for the controller, and on the switch.
+    c.measure(&sim.metrology()).await.unwrap();
+    if let Err(e) = c.initialise().await {
+        panic!("{e:?}: {:#?}", c.journal);
+    }
+    assert!(
+        c.journal.iter().any(|l| l.contains("alpha limit switch")),
+        "{:#?}",
+        c.journal
+    );
+    assert!(c.status().initialised && c.status().known);
+    let truth = sim.grid.lock().unwrap().nodes[0].physical.angles();
+    assert!(
+        (truth.alpha - kinematics::ALPHA_DATUM_DEG).abs() < 0.1,
+        "{truth:?}"
+    );
 }

@@ -17,12 +17,14 @@
 //! * [`rebase`] — counters set to the measured position when their range cannot cover
 //!   the travel (restarted far from the datum).
 //! * [`strays`] — waveforms outside a move discarded before its SYNC.
+//! * [`limit_switch`] — FPUs on their alpha limit switch freed before a datum search.
 //! * [`recover`] — datum, initialisation, recovery after faults.
 
 mod audit;
 mod confirm;
 mod envelope;
 mod error;
+mod limit_switch;
 mod measure;
 mod moves;
 mod order;

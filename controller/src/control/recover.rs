@@ -80,6 +80,10 @@ impl Controller {
             ));
         }
         let movers: Vec<usize> = (0..self.len()).filter(|&f| !fixed[f]).collect();
+        if !self.leave_alpha_switch(&movers).await?.is_empty() {
+            self.admit(Operation::Datum)?;
+        }
+        let at = self.positions();
         let options = DatumOptions {
             modes: movers
                 .iter()
@@ -442,7 +446,7 @@ impl Controller {
     /// collision circuit (or the limit switch) opens, plus one more for margin, and for a
     /// collision on while the model sees it within the free clearance of a neighbour
     /// and each command parts them further.
-    async fn free(&mut self, f: usize) -> Result<u32, ControlError> {
+    pub(super) async fn free(&mut self, f: usize) -> Result<u32, ControlError> {
         let status = self.driver.core.fpus[f].status;
         let at = self.positions()[f];
         let limit = status.alpha_limit() && !status.collision();
