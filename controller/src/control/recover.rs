@@ -274,9 +274,16 @@ impl Controller {
         // open (its arm, not this one's, is caught): every collided FPU is freed before
         // one still closed fails the round, and that one is tried once more after.
         let mut stuck = Vec::new();
+        let mut opened = Vec::new();
         for &f in &obstacles {
+            if self.partners_opened(f, &opened) {
+                continue;
+            }
             match self.free(f).await {
-                Ok(sent) => report.freed.push((f, sent)),
+                Ok(sent) => {
+                    report.freed.push((f, sent));
+                    opened.push(f);
+                }
                 Err(ControlError::StillColliding(_)) => stuck.push(f),
                 Err(e) => return Err(e),
             }
@@ -284,8 +291,12 @@ impl Controller {
         if !stuck.is_empty() && stuck.len() < obstacles.len() {
             let _ = self.driver.ping(&stuck).await;
             for &f in &stuck {
+                if self.partners_opened(f, &opened) {
+                    continue;
+                }
                 let sent = self.free(f).await?;
                 report.freed.push((f, sent));
+                opened.push(f);
             }
         } else if let Some(&f) = stuck.first() {
             return Err(ControlError::StillColliding(f));
@@ -440,6 +451,30 @@ impl Controller {
                 ]
             })
             .collect()
+    }
+
+    /// Whether every neighbour collided FPU `f` touches in the model was freed in this
+    /// round with its circuit open: an open circuit touches nothing, so `f` does not touch
+    /// them, and a free command of `f` (protection off) towards where the model, wrong
+    /// by as much as the two overlap, places them could close on them again. Its latch is
+    /// cleared with the protection; a contact it still has elsewhere stops the next move
+    /// at once.
+    fn partners_opened(&mut self, f: usize, opened: &[usize]) -> bool {
+        let status = self.driver.core.fpus[f].status;
+        if !status.collision() || status.alpha_limit() {
+            return false;
+        }
+        let partners =
+            recovery::touching_neighbours(&self.instrument.geometry, &self.positions(), f);
+        if partners.is_empty() || !partners.iter().all(|j| opened.contains(j)) {
+            return false;
+        }
+        self.note(format!(
+            "free: {} not freed: the neighbours it touches in the model{} were freed and touch nothing now",
+            self.name(f),
+            self.layout_ids(&partners)
+        ));
+        true
     }
 
     /// Backs one FPU out of its collision or limit breach with free commands until the
