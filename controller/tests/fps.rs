@@ -78,6 +78,7 @@ fn flags_follow_the_fpus() {
         spread: [0, 0],
         travelled: None,
         silent_at_start: false,
+        may_hold_waveform: false,
     };
     let mut parked = parked.clone();
     parked[1] = fpu(FpuState::Locked, 20.0, 140.0, false, false);
