@@ -158,7 +158,8 @@ impl Controller {
     /// is an obstacle that never moves); not one silent when the session started, which
     /// was never locked. First, a mover the last reply showed LOCKED (this controller
     /// locks only fixed FPUs: a damaged reply) is asked again, so that no upload or
-    /// datum search refuses or skips it on a damaged reply's word.
+    /// datum search refuses or skips it on a damaged reply's word; one that is truly
+    /// locked becomes a fixed obstacle.
     async fn relock_fixed(&mut self) -> Result<(), ControlError> {
         use fpu_firmware::wire::FpuState;
         let doubtful: Vec<usize> = (0..self.len())
@@ -170,6 +171,19 @@ impl Controller {
             match self.driver.ping(&doubtful).await {
                 Ok(()) | Err(crate::driver::DriverError::Timeout(_)) => {}
                 Err(e) => return Err(e.into()),
+            }
+            // Locked still, by none of this controller's commands (a damaged frame, an
+            // engineer's `fps fpu … lock`): it is respected, as at the start, and every
+            // plan goes round it.
+            for &f in &doubtful {
+                if self.driver.core.fpus[f].state == FpuState::Locked && self.answers(f) {
+                    self.knowledge[f].fixed = true;
+                    self.note(format!(
+                        "{} was found LOCKED, not by this controller: a fixed obstacle (`fps fpu --gateways … --fpu {f} unlock`, then `fps recover --metrology …`, brings it back)",
+                        self.name(f)
+                    ));
+                    self.log_health(f, "found locked: a fixed obstacle")?;
+                }
             }
         }
         for f in 0..self.len() {
