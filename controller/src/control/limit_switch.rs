@@ -5,7 +5,7 @@
 //! on the way leaves the arm in the band. FIND_DATUM is refused there (error 0xD), and a
 //! motion stops at once as a limit breach (the firmware checks the switch as it runs,
 //! spec §5.3). The way out is the grid driver's for a breach: FREE_ALPHA_LIMIT_BREACH,
-//! which needs the FPU in OBSTACLE_ERROR. So a verified one-move step off the switch is
+//! which needs the FPU in OBSTACLE_ERROR. So a verified move off the switch is
 //! started; the firmware stops it as a breach before it steps, and the breach is then
 //! freed as recovery frees any.
 
