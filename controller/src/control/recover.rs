@@ -242,13 +242,22 @@ impl Controller {
         self.blocked_partings.clear();
         loop {
             match self.recover_once(strategy).await {
+                // A CAN overflow in an FPU lost frames of the round's commands (the
+                // FPU warned of it): the next round starts again from where all stand.
                 Err(ControlError::Driver(
-                    e @ (DriverError::Collision(_) | DriverError::LimitBreach(_)),
+                    e @ (DriverError::Collision(_)
+                    | DriverError::LimitBreach(_)
+                    | DriverError::CanOverflow(_)),
                 )) if round < 3 => {
                     if let DriverError::Collision(fpus) = &e {
                         met.extend_from_slice(fpus);
                     }
-                    self.note(format!("recovery round {round}: {e}: freeing and again"));
+                    let next = if matches!(e, DriverError::CanOverflow(_)) {
+                        "again from where every FPU stands"
+                    } else {
+                        "freeing and again"
+                    };
+                    self.note(format!("recovery round {round}: {e}: {next}"));
                     round += 1;
                 }
                 Ok(mut report) => {
