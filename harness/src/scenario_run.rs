@@ -97,8 +97,13 @@ pub async fn run_with(
             g.apply(f);
         }
     }
-    if !s.then.is_empty() || !s.finally.is_empty() {
-        run.measure("before the last way home").await?;
+    // The last way home: after operations or faults that came after the first, and for a
+    // controller that ended cut off from its grid (its way home did not get through).
+    if !s.then.is_empty() || !s.finally.is_empty() || run.cut_off {
+        // (A controller cut off is restarted, and measures then, on its way home.)
+        if !run.cut_off {
+            run.measure("before the last way home").await?;
+        }
         let home = run.recover().await;
         out.recovery_error = home.err();
     }
@@ -408,18 +413,29 @@ impl Run<'_> {
     }
 
     /// A metrology exposure; the database must then hold every known FPU's true place.
+    /// A connection that dropped after the operation before ended is found here: the
+    /// controller is started again, as an operator would, and measures then.
     async fn measure(&mut self, when: &str) -> Result<Vec<usize>, String> {
-        let seen = self.rig.grid.lock().expect("grid").metrology_targets(0.012);
-        let why = self.restart_failure();
-        let Some(c) = self.c.as_mut() else {
-            return Err(format!(
-                "metrology {when}: no controller: its restart failed ({why})"
-            ));
+        let mut restarted = false;
+        let m = loop {
+            let seen = self.rig.grid.lock().expect("grid").metrology_targets(0.012);
+            let why = self.restart_failure();
+            let Some(c) = self.c.as_mut() else {
+                return Err(format!(
+                    "metrology {when}: no controller: its restart failed ({why})"
+                ));
+            };
+            match c.measure(&seen).await {
+                Ok(m) => break m,
+                Err(ControlError::Driver(DriverError::NoConnection { .. })) if !restarted => {
+                    restarted = true;
+                    self.restart()
+                        .await
+                        .map_err(|e| format!("metrology {when}: re{e}"))?;
+                }
+                Err(e) => return Err(format!("metrology {when}: {e}")),
+            }
         };
-        let m = c
-            .measure(&seen)
-            .await
-            .map_err(|e| format!("metrology {when}: {e}"))?;
         let grid = self.rig.grid.clone();
         let g = grid.lock().expect("grid");
         let c = self.c.as_ref().expect("a controller");

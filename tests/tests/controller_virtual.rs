@@ -3,7 +3,8 @@
 //! verification gate, a collision recovered to SAFE, a gateway power failure mid-move
 //! recovered through metrology, a second controller refused, counters set after a restart
 //! far from the datum, a datum search that runs out of its travel, a waveform left
-//! outside a move, and an FPU restarted on its alpha switch.
+//! outside a move, an FPU restarted on its alpha switch, and metrology that records only
+//! what the camera vouches for.
 
 mod common;
 
@@ -598,4 +599,62 @@ async fn an_fpu_restarted_on_its_alpha_switch_is_freed_and_datumed() {
         (truth.alpha - kinematics::ALPHA_DATUM_DEG).abs() < 0.1,
         "{truth:?}"
     );
+}
+
+/// Steps lost below the camera's resolution: metrology agrees with the counts, so the
+/// record must claim no more than the camera vouches for, and it holds the true angles.
+/// Metrology without a connection to the grid has no counts to go by: an error.
+#[tokio::test(start_paused = true)]
+async fn metrology_records_what_the_camera_vouches_for_and_needs_the_grid() {
+    let inst = instrument(7);
+    let mut sim = Sim::new(inst.layout.clone(), vec![]);
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = initialised(&mut sim, &inst, dir.path()).await;
+    // One alpha step in 50 lost over 15°: 0.3° short, folded at beta 0 (the alpha
+    // arm's lever short), so the fibre stays within the agreement distance.
+    sim.fault(Fault::StepLoss {
+        fpu: 0,
+        arm: 0,
+        every: 50,
+    });
+    c.calibrate([kinematics::turn_steps(15.0, 0.0)[0], 0])
+        .await
+        .unwrap();
+    sim.fault(Fault::StepLoss {
+        fpu: 0,
+        arm: 0,
+        every: 0,
+    });
+    let truth = sim.grid.lock().unwrap().nodes[0].physical.angles();
+    let record = c.db.get(&c.serials[0]).unwrap().unwrap();
+    assert!(
+        !record.alpha.contains(truth.alpha, 0.0),
+        "the counts overstate the move: {record:?} vs {truth:?}"
+    );
+    let m = c.measure(&sim.metrology()).await.unwrap();
+    let record = c.db.get(&c.serials[0]).unwrap().unwrap();
+    assert!(m.corrected.is_empty(), "the camera saw it: {m:?}");
+    assert!(
+        record.alpha.contains(truth.alpha, 0.0) && record.beta.contains(truth.beta, 0.0),
+        "not widened to the truth: {record:?} vs {truth:?}"
+    );
+    assert!(c.knowledge[0].spread[0] > 0);
+    // FPUs whose counts were exact are within their record too.
+    for f in 1..7 {
+        let t = sim.grid.lock().unwrap().nodes[f].physical.angles();
+        let r = c.db.get(&c.serials[f]).unwrap().unwrap();
+        assert!(
+            r.alpha.contains(t.alpha, 0.0) && r.beta.contains(t.beta, 0.0),
+            "FPU {f}"
+        );
+    }
+    // The next datum needs no camera: the spread goes with it.
+    c.initialise().await.unwrap();
+    assert_eq!(c.knowledge[0].spread, [0, 0]);
+
+    sim.fault(Fault::TcpDisconnect { gateway: 0 });
+    match c.measure(&sim.metrology()).await {
+        Err(ControlError::Driver(DriverError::NoConnection { gateway: 0, .. })) => {}
+        other => panic!("metrology without the grid: {other:?}"),
+    }
 }

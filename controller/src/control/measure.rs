@@ -146,9 +146,10 @@ impl Controller {
         &mut self,
         seen: &[Option<Sighting>],
     ) -> Result<MeasureReport, ControlError> {
-        let (silent, doubtful) = self.read_counts_twice().await;
+        let (silent, doubtful) = self.read_counts_twice().await?;
         let mut report = MeasureReport::default();
         let mut stale = Vec::new();
+        let mut widened = Vec::new();
         let at = self.positions();
         // The camera sees where an FPU physically is, anywhere its mechanical limits allow
         // (a fault can leave it beyond the ranges plans keep to).
@@ -260,14 +261,25 @@ impl Controller {
                         delta[0], delta[1]
                     ),
                 )?;
-            } else if believed.distance(kinematics::angles_of_steps(at[f])) > TOLERANCE_DEG {
-                // The camera agrees with the counts, the database does not: it followed
-                // counts a damaged reply gave (a real bus's CRC would have dropped it).
-                stale.push(f);
-                self.log_health(
-                    f,
-                    "the database disagreed with the counts; metrology sides with the counts",
-                )?;
+            } else {
+                // The camera agrees with the counts, but only to its resolution: steps
+                // lost below it are invisible, so the record claims no more than the
+                // camera vouches for (the measured pose ± its uncertainty).
+                let vouched = vouched_spread(self.knowledge[f].spread, spread, measured, at[f]);
+                if let Some(wider) = vouched {
+                    self.knowledge[f].spread = wider;
+                }
+                if believed.distance(kinematics::angles_of_steps(at[f])) > TOLERANCE_DEG {
+                    // The database does not agree: it followed counts a damaged reply
+                    // gave (a real bus's CRC would have dropped it).
+                    stale.push(f);
+                    self.log_health(
+                        f,
+                        "the database disagreed with the counts; metrology sides with the counts",
+                    )?;
+                } else if vouched.is_some() {
+                    widened.push(f);
+                }
             }
         }
         if !stale.is_empty() {
@@ -283,6 +295,7 @@ impl Controller {
             .copied()
             .chain(report.corrected.iter().map(|c| c.0))
             .chain(stale)
+            .chain(widened)
             .collect();
         self.collapse(&changed, false)?;
         self.rebase_counters(&changed, "metrology").await?;
@@ -306,13 +319,15 @@ impl Controller {
     /// Pings every FPU twice and a third time those whose counts differed (an FPU at rest
     /// counts nothing, so two readings apart mean a damaged reply: the offset metrology
     /// gives is taken against counts two readings agree on). Returns the silent FPUs and
-    /// those with no two readings alike.
-    async fn read_counts_twice(&mut self) -> (Vec<usize>, Vec<usize>) {
+    /// those with no two readings alike. Without a connection to the grid there are no
+    /// counts to offset a sighting against (the mirror's are a lost session's): an error.
+    async fn read_counts_twice(&mut self) -> Result<(Vec<usize>, Vec<usize>), ControlError> {
         let mut timed_out = Vec::new();
         let mut readings = Vec::new();
         for _ in 0..2 {
             timed_out.push(match self.driver.ping(&[]).await {
                 Err(DriverError::Timeout(fpus)) => fpus,
+                Err(e @ DriverError::NoConnection { .. }) => return Err(e.into()),
                 _ => Vec::new(),
             });
             readings.push(
@@ -334,7 +349,7 @@ impl Controller {
             .filter(|&f| !silent.contains(&f) && readings[0][f] != readings[1][f])
             .collect();
         if differ.is_empty() {
-            return (silent, Vec::new());
+            return Ok((silent, Vec::new()));
         }
         let _ = self.driver.ping(&differ).await;
         let doubtful: Vec<usize> = differ
@@ -344,7 +359,7 @@ impl Controller {
                 third != readings[0][f] && third != readings[1][f]
             })
             .collect();
-        (silent, doubtful)
+        Ok((silent, doubtful))
     }
 
     /// Journals an UNKNOWN FPU that several poses fit.
@@ -398,6 +413,21 @@ fn mean_of(a: Option<Sighting>, b: Option<Sighting>) -> Option<Sighting> {
         }),
         (one, other) => one.or(other),
     }
+}
+
+/// The spread (steps, per arm) a record at the counts `at` must carry after the camera
+/// measured `measured` with uncertainty `camera`: the truth lies within `camera` of the
+/// measurement, the measurement within |measured − at| of the counts. `None` when the
+/// spread already held, `known`, covers it.
+fn vouched_spread(
+    known: [i32; 2],
+    camera: [i32; 2],
+    measured: [i32; 2],
+    at: [i32; 2],
+) -> Option<[i32; 2]> {
+    let needed = [0, 1].map(|k| camera[k] + (measured[k] - at[k]).abs());
+    let wider = [0, 1].map(|k| known[k].max(needed[k]));
+    (wider != known).then_some(wider)
 }
 
 /// `v` moved into `range` if it lies less than a degree outside it.
