@@ -1,5 +1,6 @@
 //! The planners: official test cases, a real field, generated problems (property test),
-//! determinism, tampering, recovery strategies, and the speed ladder's rule safety.
+//! determinism, tampering, recovery strategies and free commands (one arm, two axes at
+//! once, within the travel), and the speed ladder's rule safety.
 
 use std::path::PathBuf;
 
@@ -453,4 +454,97 @@ fn free_commands_keep_off_a_neighbour_they_are_not_touching() {
     assert_eq!(recovery::free_would_reach(g, &p, a, 1, -back, &[b]), None);
     // Away from it nothing stops the series.
     assert_eq!(recovery::free_would_reach(g, &p, a, 1, back, &[]), None);
+}
+
+/// A collided FPU one arm's free commands cannot part is freed on two axes at once: its
+/// beta with its neighbour's, or its alpha with its beta. Whatever turns the search
+/// returns end with both FPUs clear, within their travel, and the commands in their
+/// order never close on anyone once near (campaign seeds 302244, 305856, 305141).
+#[test]
+fn a_joint_free_parts_what_one_arm_cannot_and_never_closes_on_the_way() {
+    use controller::plan::joint_free::{self, Order};
+    let s = Instrument::with_ranges(
+        focal_plane::grid::moons_like().central(7),
+        controller::plan::ranges::Ranges::Mechanical,
+    )
+    .unwrap();
+    let g = &s.geometry;
+    let (a, b) = (0, g.reach[0][0]);
+    let sep = |at: &[[i32; 2]], i: usize, j: usize| recovery::separation(g, i, at[i], j, at[j]);
+    // Both arms turned into each other, as deep as the search allows.
+    let mut at = vec![[0, 0]; 7];
+    let mut poses = 0;
+    for alpha in (0..41_000).step_by(2_000) {
+        for beta in (2_000..12_600).step_by(2_000) {
+            at[a] = [alpha, beta];
+            if sep(&at, a, b) >= recovery::TOUCHING {
+                continue;
+            }
+            for (n, axes) in [[(a, 1), (b, 1)], [(a, 0), (a, 1)]].into_iter().enumerate() {
+                let Some((d, order)) = joint_free::joint_free(g, &at, axes) else {
+                    continue;
+                };
+                poses += 1;
+                let commands = d.map(|x| x.unsigned_abs() / recovery::FREE_COMMAND_STEPS as u32);
+                let plan = joint_free::schedule(commands, order);
+                assert_eq!(plan.iter().filter(|&&i| i == 0).count() as u32, commands[0]);
+                assert_eq!(plan.iter().filter(|&&i| i == 1).count() as u32, commands[1]);
+                let mut p = at.clone();
+                for i in plan {
+                    let (f, arm) = axes[i];
+                    let mut next = p.clone();
+                    next[f][arm] += d[i].signum() * recovery::FREE_COMMAND_STEPS;
+                    for &j in &g.reach[f] {
+                        let (now, then) = (sep(&p, f, j), sep(&next, f, j));
+                        assert!(
+                            then >= recovery::FREE_APPROACH || then >= now,
+                            "case {n} at {at:?}: {f} closes on {j} ({now} → {then} mm)"
+                        );
+                    }
+                    p = next;
+                }
+                for f in [axes[0].0, axes[1].0] {
+                    assert!(recovery::clearance_of(g, &p, f) >= recovery::FREE_CLEARANCE);
+                    let t = g.travel[f];
+                    assert!((0..2).all(|k| (t[k][0]..=t[k][1]).contains(&p[f][k])));
+                }
+            }
+        }
+    }
+    assert!(poses > 0, "no pose parted");
+    // The orders: in proportion, both arrive together; or one axis after the other.
+    assert_eq!(
+        joint_free::schedule([2, 4], Order::Together),
+        vec![1, 0, 1, 1, 0, 1]
+    );
+    assert_eq!(
+        joint_free::schedule([2, 1], Order::FirstThenSecond),
+        vec![0, 0, 1]
+    );
+    assert_eq!(
+        joint_free::schedule([2, 1], Order::SecondThenFirst),
+        vec![1, 0, 0]
+    );
+    assert!(joint_free::schedule([0, 0], Order::Together).is_empty());
+}
+
+/// Beyond its travel beta's collision circuit is closed by the range itself: free
+/// commands go back inside, and never further out (campaign seed 305141: 200 free
+/// commands drove a beta from 134° to 158°, past the 150.5° where the circuit closes).
+#[test]
+fn free_commands_never_take_an_arm_beyond_its_travel() {
+    let s = small_grid(7);
+    let g = &s.geometry;
+    let [lo, hi] = g.travel[0][1];
+    for (beta, back) in [(hi + 50, -1), (lo - 50, 1)] {
+        let at = vec![[0, beta]; 7];
+        for rule in [-1, 1] {
+            assert_eq!(recovery::free_direction(g, &at, 0, 1, rule), back);
+        }
+        assert!(recovery::free_would_leave_travel(g, &at, 0, 1, -back));
+        assert!(!recovery::free_would_leave_travel(g, &at, 0, 1, back));
+    }
+    let edge = vec![[0, hi]; 7];
+    assert!(recovery::free_would_leave_travel(g, &edge, 0, 1, 1));
+    assert!(!recovery::free_would_leave_travel(g, &edge, 0, 1, -1));
 }

@@ -24,6 +24,7 @@ mod audit;
 mod confirm;
 mod envelope;
 mod error;
+mod joint_free;
 mod limit_switch;
 mod measure;
 mod moves;

@@ -297,18 +297,37 @@ impl Controller {
                 Err(e) => return Err(e),
             }
         }
-        if !stuck.is_empty() && stuck.len() < obstacles.len() {
+        // Once others opened, a stuck one is freed again alone; one caught with a collided
+        // neighbour so that neither alone gets out turns with it.
+        let others_opened = stuck.len() < obstacles.len();
+        if others_opened && !stuck.is_empty() {
             let _ = self.driver.ping(&stuck).await;
-            for &f in &stuck {
-                if self.partners_opened(f, &opened) {
-                    continue;
-                }
-                let sent = self.free(f).await?;
-                report.freed.push((f, sent));
-                opened.push(f);
+        }
+        for &f in &stuck {
+            if opened.contains(&f) || self.partners_opened(f, &opened) {
+                continue;
             }
-        } else if let Some(&f) = stuck.first() {
-            return Err(ControlError::StillColliding(f));
+            let alone = if others_opened {
+                self.free(f).await
+            } else {
+                Err(ControlError::StillColliding(f))
+            };
+            match alone {
+                Ok(sent) => {
+                    report.freed.push((f, sent));
+                    opened.push(f);
+                }
+                Err(ControlError::StillColliding(_)) => {
+                    let Some(pair) = self.free_jointly(f, &obstacles).await? else {
+                        return Err(ControlError::StillColliding(f));
+                    };
+                    for (g, sent) in pair {
+                        report.freed.push((g, sent));
+                        opened.push(g);
+                    }
+                }
+                Err(e) => return Err(e),
+            }
         }
         if !obstacles.is_empty() {
             self.driver.enable_beta_collision_protection().await?;
@@ -551,25 +570,21 @@ impl Controller {
                 ));
                 break;
             }
-            let s = if arm == 1 {
-                self.driver.free_beta_collision(f, dir).await?
-            } else {
-                self.driver.free_alpha_limit_breach(f, dir).await?
-            };
+            if recovery::free_would_leave_travel(
+                &self.instrument.geometry,
+                &self.positions(),
+                f,
+                arm,
+                sign,
+            ) {
+                self.note(format!(
+                    "free: {} stopped: the next command would take it beyond its travel",
+                    self.name(f)
+                ));
+                break;
+            }
+            let s = self.free_command(f, arm, dir).await?;
             sent += 1;
-            // Each free command moves the arm: the database follows it (the interval
-            // grows to the new counts) so that a crash in the series loses nothing.
-            let now = self.positions()[f];
-            let serial = self.serials[f].clone();
-            let travelled = self.knowledge[f]
-                .travelled
-                .map(|t| [0, 1].map(|a| [t[a][0].min(now[a]), t[a][1].max(now[a])]));
-            self.knowledge[f].travelled = travelled;
-            self.db.update(&[&serial], (0.0, 0.0), |_, r| {
-                r.alpha = r.alpha.union(Interval::at(kinematics::alpha_deg(now[0])));
-                r.beta = r.beta.union(Interval::at(kinematics::beta_deg(now[1])));
-                r.travelled = travelled;
-            })?;
             let closed = if arm == 1 {
                 s.collision()
             } else {

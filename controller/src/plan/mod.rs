@@ -5,6 +5,7 @@ pub mod dnf;
 pub mod engine;
 pub mod geometry;
 pub mod instrument;
+pub mod joint_free;
 pub mod motion;
 pub mod outcomes;
 pub mod pathfile;

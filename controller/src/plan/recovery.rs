@@ -112,7 +112,7 @@ pub fn separation(g: &Geometry, i: usize, p: [i32; 2], j: usize, q: [i32; 2]) ->
     contact::distance(&g.zones, &a, &b)
 }
 
-fn nearest(g: &Geometry, at: &[[i32; 2]], i: usize, p: [i32; 2]) -> f64 {
+pub(crate) fn nearest(g: &Geometry, at: &[[i32; 2]], i: usize, p: [i32; 2]) -> f64 {
     g.reach[i]
         .iter()
         .map(|&j| separation(g, i, p, j, at[j]))
@@ -120,7 +120,7 @@ fn nearest(g: &Geometry, at: &[[i32; 2]], i: usize, p: [i32; 2]) -> f64 {
 }
 
 /// Whether `p` is inside FPU `i`'s travel ranges, or no further outside than `from`.
-fn in_travel(g: &Geometry, i: usize, from: [i32; 2], p: [i32; 2]) -> bool {
+pub(crate) fn in_travel(g: &Geometry, i: usize, from: [i32; 2], p: [i32; 2]) -> bool {
     let t = &g.travel[i];
     (0..2).all(|k| (t[k][0].min(from[k])..=t[k][1].max(from[k])).contains(&p[k]))
 }
@@ -242,6 +242,16 @@ pub fn free_direction(g: &Geometry, at: &[[i32; 2]], i: usize, arm: usize, rule:
         p[arm] += sign * size;
         p
     };
+    // Beyond its travel the arm goes back in: out there beta's collision circuit is
+    // closed by the range itself (spec §5), and no neighbour parts it.
+    let [lo, hi] = g.travel[i][arm];
+    if at[i][arm] > hi {
+        return -1;
+    }
+    if at[i][arm] < lo {
+        return 1;
+    }
+    let inside = |sign: i32, size: i32| in_travel(g, i, at[i], moved(sign, size));
     if nearest(g, at, i, at[i]) >= FREE_CLEARANCE {
         // The nearest approach along the first steps each way.
         let closest = |sign: i32| {
@@ -259,6 +269,7 @@ pub fn free_direction(g: &Geometry, at: &[[i32; 2]], i: usize, arm: usize, rule:
     let clear_at = |sign: i32| {
         (50..=FREE_LIMIT)
             .step_by(50)
+            .take_while(|&s| inside(sign, s))
             .find(|&s| nearest(g, at, i, moved(sign, s)) >= FREE_CLEARANCE)
     };
     match (clear_at(1), clear_at(-1)) {
@@ -272,7 +283,14 @@ pub fn free_direction(g: &Geometry, at: &[[i32; 2]], i: usize, arm: usize, rule:
         (Some(_), None) => 1,
         (None, Some(_)) => -1,
         (None, None) => {
-            let end = |sign| nearest(g, at, i, moved(sign, FREE_LIMIT));
+            // The furthest from the neighbours that stays within the travel.
+            let end = |sign: i32| {
+                let size = (FREE_COMMAND_STEPS..=FREE_LIMIT)
+                    .step_by(FREE_COMMAND_STEPS as usize)
+                    .take_while(|&s| inside(sign, s))
+                    .last();
+                size.map_or(f64::NEG_INFINITY, |s| nearest(g, at, i, moved(sign, s)))
+            };
             if end(1) >= end(-1) { 1 } else { -1 }
         }
     }
@@ -297,6 +315,20 @@ pub fn free_would_reach(
             after < FREE_APPROACH && after < separation(g, i, at[i], j, at[j])
         }
     })
+}
+
+/// Whether one more free command of `arm` in direction `sign` would take FPU `i` out of
+/// its travel (or further out): the command is not sent.
+pub fn free_would_leave_travel(
+    g: &Geometry,
+    at: &[[i32; 2]],
+    i: usize,
+    arm: usize,
+    sign: i32,
+) -> bool {
+    let mut next = at[i];
+    next[arm] += sign * FREE_COMMAND_STEPS;
+    !in_travel(g, i, at[i], next)
 }
 
 /// Recovers from `start` with `strategy`; `fixed` FPUs never move.
