@@ -308,6 +308,11 @@ impl Failure {
     }
 }
 
+/// Starts of a controller after a crash or a lost connection before the run gives up:
+/// more than the drops a campaign injects (each drop is one event; campaign seed 307731
+/// lost three starts in a row to three drops).
+const STARTS: usize = 6;
+
 /// A scenario run in progress.
 struct Run<'a> {
     s: &'a Scenario,
@@ -387,13 +392,14 @@ impl Run<'_> {
                 .extend(old.admitted.take().unwrap_or_default());
         }
         // The connection may drop again while the new controller starts (a gateway that
-        // closes its client's connection): the operator starts it again, up to three times.
+        // closes its client's connection): the operator starts it again, up to
+        // [`STARTS`] times in all.
         let mut tries = 0;
         let (mut c, report) = loop {
             tries += 1;
             match start(&mut self.rig, self.dir.path(), &self.inst).await {
                 Ok(started) => break started,
-                Err(e) if tries < 3 && e.contains("no connection") => {
+                Err(e) if tries < STARTS && e.contains("no connection") => {
                     self.journal
                         .push(format!("restart {tries} failed ({e}): starting again"));
                 }

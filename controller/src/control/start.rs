@@ -109,7 +109,7 @@ impl Controller {
             fpus: n,
             ..StartReport::default()
         };
-        tolerate_timeouts(driver.ping(&[]).await)?;
+        tolerate_lost_frames(driver.ping(&[]).await)?;
         // Motions a predecessor started run on; wait for them before trusting counts.
         let busy = |d: &GridDriver| {
             (0..n)
@@ -130,17 +130,17 @@ impl Controller {
             polls += 1;
             if polls % 8 == 0 {
                 let still = busy(&driver);
-                tolerate_timeouts(driver.ping_busy(&still).await)?;
+                tolerate_lost_frames(driver.ping_busy(&still).await)?;
             }
         }
-        tolerate_timeouts(driver.ping(&[]).await)?;
+        tolerate_lost_frames(driver.ping(&[]).await)?;
         report.still_moving = busy(&driver);
         let silent: Vec<usize> = (0..n)
             .filter(|&f| driver.core.fpus[f].state == FpuState::Unknown)
             .collect();
         let answering: Vec<usize> = (0..n).filter(|f| !silent.contains(f)).collect();
         let _ = driver.firmware_versions(&answering).await;
-        tolerate_timeouts(driver.serial_numbers(&answering).await.map(|_| ()))?;
+        tolerate_lost_frames(driver.serial_numbers(&answering).await.map(|_| ()))?;
         // A reply lost on a noisy bus: ask once more; an FPU still without a serial
         // number cannot be looked up, so it counts as silent.
         let unnamed: Vec<usize> = answering
@@ -149,20 +149,36 @@ impl Controller {
             .filter(|&f| driver.core.fpus[f].serial_text().is_empty())
             .collect();
         if !unnamed.is_empty() {
-            tolerate_timeouts(driver.serial_numbers(&unnamed).await.map(|_| ()))?;
+            tolerate_lost_frames(driver.serial_numbers(&unnamed).await.map(|_| ()))?;
         }
         let silent: Vec<usize> = (0..n)
             .filter(|&f| silent.contains(&f) || driver.core.fpus[f].serial_text().is_empty())
             .collect();
         let answering: Vec<usize> = (0..n).filter(|f| !silent.contains(f)).collect();
-        let serials: Vec<String> = driver.core.fpus.iter().map(|m| m.serial_text()).collect();
+        let serial_texts = |d: &GridDriver| -> Vec<String> {
+            d.core.fpus.iter().map(|m| m.serial_text()).collect()
+        };
         // A damaged reply can read as another FPU's serial number or as one the database
-        // holds at another place: ask those FPUs once more before refusing the grid.
-        let doubtful = doubtful_serials(&db, &serials, &answering)?;
-        if !doubtful.is_empty() {
-            tolerate_timeouts(driver.serial_numbers(&doubtful).await.map(|_| ()))?;
+        // holds at another place: those FPUs are asked again (what they said forgotten,
+        // so that a reply lost on the noisy bus is not taken for the damaged one), up to
+        // three times, before the grid is refused.
+        let mut doubtful = doubtful_serials(&db, &serial_texts(&driver), &answering)?;
+        for _ in 0..3 {
+            if doubtful.is_empty() {
+                break;
+            }
+            for &f in &doubtful {
+                driver.core.fpus[f].serial = None;
+            }
+            tolerate_lost_frames(driver.serial_numbers(&doubtful).await.map(|_| ()))?;
+            doubtful = doubtful_serials(&db, &serial_texts(&driver), &answering)?;
         }
-        let serials: Vec<String> = driver.core.fpus.iter().map(|m| m.serial_text()).collect();
+        // Still without a serial number: it cannot be looked up, so it counts as silent.
+        let silent: Vec<usize> = (0..n)
+            .filter(|&f| silent.contains(&f) || driver.core.fpus[f].serial_text().is_empty())
+            .collect();
+        let answering: Vec<usize> = (0..n).filter(|f| !silent.contains(f)).collect();
+        let serials = serial_texts(&driver);
         check_serials(&serials, &silent)?;
         check_places(&db, &serials, &answering)?;
 
@@ -281,7 +297,7 @@ impl Controller {
                 .send(f, fpu_firmware::wire::Request::AbortMotion);
         }
         if !report.interrupted_uploads.is_empty() {
-            tolerate_timeouts(c.driver.settle().await)?;
+            tolerate_lost_frames(c.driver.settle().await)?;
             c.note(format!(
                 "start: {} FPUs held waveforms of an interrupted upload: discarded",
                 report.interrupted_uploads.len()
@@ -366,10 +382,12 @@ impl Controller {
     }
 }
 
-/// Silent FPUs are found by their missing replies; only other failures stop the start.
-fn tolerate_timeouts(r: Result<(), DriverError>) -> Result<(), ControlError> {
+/// Silent FPUs are found by their missing replies, and a CAN buffer overflow an FPU
+/// warns of lost a frame the start asks again for (every reply came, or it would be a
+/// time-out); only other failures stop the start.
+fn tolerate_lost_frames(r: Result<(), DriverError>) -> Result<(), ControlError> {
     match r {
-        Ok(()) | Err(DriverError::Timeout(_)) => Ok(()),
+        Ok(()) | Err(DriverError::Timeout(_) | DriverError::CanOverflow(_)) => Ok(()),
         Err(e) => Err(e.into()),
     }
 }
@@ -409,6 +427,11 @@ fn doubtful_serials(
     }
     let mut doubtful = Vec::new();
     for &f in answering {
+        // (Not read: nothing to look up.)
+        if serials[f].is_empty() {
+            doubtful.push(f);
+            continue;
+        }
         let elsewhere = db
             .get(&serials[f])?
             .and_then(|r| r.driver)
