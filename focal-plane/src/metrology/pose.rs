@@ -41,6 +41,14 @@ impl Believed {
         let out = |v: f64, (lo, hi): (f64, f64)| (lo - v).max(v - hi).max(0.0);
         out(a.alpha, self.alpha).max(out(a.beta, self.beta))
     }
+
+    /// How far (degrees, both arms added) `a` lies outside: poses that differ in one
+    /// arm only (the two ends of a full alpha turn) are told apart by that arm even when
+    /// the other lies far outside.
+    pub fn total_distance(&self, a: ArmAngles) -> f64 {
+        let out = |v: f64, (lo, hi): (f64, f64)| (lo - v).max(v - hi).max(0.0);
+        out(a.alpha, self.alpha) + out(a.beta, self.beta)
+    }
 }
 
 /// What a sighting says about an FPU.
@@ -116,8 +124,8 @@ fn into_reach(arms: &Arms, fibre: Point) -> Point {
 
 /// The pose of a sighting, chosen by what was believed before (`None`: nothing is
 /// known). A pose inside the believed interval (within `tolerance_deg`) wins if it is
-/// the only one there; with none there, the nearest wins if it is less than half as far
-/// as the next; otherwise the sighting stays ambiguous.
+/// the only one there; with none there, the nearest (both arms' distances added) wins if
+/// it is less than half as far as the next; otherwise the sighting stays ambiguous.
 pub fn resolve(
     arms: &Arms,
     s: &Sighting,
@@ -130,11 +138,12 @@ pub fn resolve(
         (1, _) => Solution::Unique(all[0]),
         (_, None) => Solution::Ambiguous(all),
         (_, Some(b)) => {
-            let mut by: Vec<(f64, ArmAngles)> = all.iter().map(|&a| (b.distance(a), a)).collect();
+            let mut by: Vec<(f64, ArmAngles)> =
+                all.iter().map(|&a| (b.total_distance(a), a)).collect();
             by.sort_by(|x, y| x.0.total_cmp(&y.0));
             let inside: Vec<ArmAngles> = by
                 .iter()
-                .filter(|(d, _)| *d <= tolerance_deg)
+                .filter(|(_, a)| b.distance(*a) <= tolerance_deg)
                 .map(|(_, a)| *a)
                 .collect();
             match inside.len() {
@@ -218,6 +227,16 @@ mod tests {
             resolve(&a, &s, Some(middle), 0.5),
             Solution::Ambiguous(_)
         ));
+        // Beta far from what was believed (a damaged frame moved it) says nothing of
+        // which end alpha is at: the alpha interval still decides (campaign seed 300439).
+        let beta_off = Believed {
+            alpha: (-180.0, -100.0),
+            beta: (-180.0, -170.0),
+        };
+        match resolve(&a, &s, Some(beta_off), 0.5) {
+            Solution::Unique(q) => assert!((q.alpha - p.alpha).abs() < 1e-6, "{q:?}"),
+            other => panic!("{other:?}"),
+        }
     }
 
     #[test]
