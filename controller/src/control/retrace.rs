@@ -55,10 +55,9 @@ impl Controller {
         let mut back: Vec<bool> = (0..n)
             .map(|f| !fixed[f] && moved(f) && completed(f) && countable(f))
             .collect();
-        let short = (0..n).filter(|&f| moved(f) && !completed(f)).count();
-        if short == 0 || !back.contains(&true) {
-            // Nobody stopped short (REVERSE, or recovery, is the way), or nobody
-            // completed it.
+        // (Nobody stopped short: the whole move played backwards, as REVERSE would; it
+        // is the way home recovery planning may not find from a dense field.)
+        if !back.contains(&true) {
             return Ok(0);
         }
         let segments = last.mv.segments();
