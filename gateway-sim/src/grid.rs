@@ -705,6 +705,14 @@ impl Grid {
                     disconnects: &mut self.disconnects,
                 };
                 plant.apply(other);
+                // A motion a fault ended (a power cut) ends in the log too.
+                if let Some(log) = self.motion_log.as_mut() {
+                    for m in log.iter_mut().filter(|m| m.end.is_none()) {
+                        if !self.nodes[m.fpu].moving() {
+                            m.end = Some(self.now);
+                        }
+                    }
+                }
             }
         }
     }
