@@ -458,6 +458,7 @@ impl Run<'_> {
         let mut tries = 0;
         loop {
             tries += 1;
+            self.unlock_strays().await;
             if self.cut_off {
                 self.restart().await.map_err(|e| format!("re{e}"))?;
                 self.measure("after the restart").await?;
@@ -488,6 +489,31 @@ impl Run<'_> {
                 Err(e) => return Err(e.words()),
             }
         }
+    }
+
+    /// FPUs locked by none of the scenario's locks (a damaged frame that became
+    /// LOCK_UNIT): the operator follows the journal's way back — `fps fpu … unlock`, then
+    /// a new controller measures them and recovers.
+    async fn unlock_strays(&mut self) {
+        let Some(c) = self.c.as_mut() else {
+            return;
+        };
+        let strays: Vec<usize> = (0..c.len())
+            .filter(|f| {
+                !self.s.broken.contains(f)
+                    && c.driver.core.fpus[*f].state == fpu_firmware::wire::FpuState::Locked
+            })
+            .collect();
+        if strays.is_empty() {
+            return;
+        }
+        for &f in &strays {
+            let _ = c.driver.unlock(f).await;
+        }
+        self.journal.push(format!(
+            "operator: FPUs {strays:?} (driver ids) locked by a damaged frame unlocked (`fps fpu … unlock`); a new controller measures and recovers"
+        ));
+        self.cut_off = true;
     }
 
     /// The scenario's own move, from the datum, and its way home.
