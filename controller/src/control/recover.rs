@@ -243,16 +243,20 @@ impl Controller {
         loop {
             match self.recover_once(strategy).await {
                 // A CAN overflow in an FPU lost frames of the round's commands (the
-                // FPU warned of it): the next round starts again from where all stand.
+                // FPU warned of it), and an abort recovery never sent came from a
+                // damaged frame: the next round starts again from where all stand (it
+                // enables aborted FPUs first).
                 Err(ControlError::Driver(
                     e @ (DriverError::Collision(_)
                     | DriverError::LimitBreach(_)
-                    | DriverError::CanOverflow(_)),
+                    | DriverError::CanOverflow(_)
+                    | DriverError::Aborted(_)),
                 )) if round < 3 => {
                     if let DriverError::Collision(fpus) = &e {
                         met.extend_from_slice(fpus);
                     }
-                    let next = if matches!(e, DriverError::CanOverflow(_)) {
+                    let next = if matches!(e, DriverError::CanOverflow(_) | DriverError::Aborted(_))
+                    {
                         "again from where every FPU stands"
                     } else {
                         "freeing and again"
