@@ -23,6 +23,44 @@ pub struct Executed {
 }
 
 impl Controller {
+    /// The move a predecessor left running (`moved`: the FPUs start found it had moved,
+    /// their waveforms in their records), for [`Controller::retrace`] as if this
+    /// controller had started it. Each is taken as run to its end (a move is let finish;
+    /// the way back is verified again from where they stand before it runs). `None`
+    /// unless every one of them holds a forward waveform of one length.
+    pub(super) fn interrupted_move(
+        &self,
+        moved: &[usize],
+    ) -> Result<Option<Executed>, ControlError> {
+        if moved.is_empty() {
+            return Ok(None);
+        }
+        let n = self.len();
+        let mut waveforms: Vec<Option<Vec<[i32; 2]>>> = vec![None; n];
+        for &f in moved {
+            match self.db.get(&self.serials[f])?.and_then(|r| r.waveform) {
+                Some((w, false)) => waveforms[f] = Some(w),
+                _ => return Ok(None),
+            }
+        }
+        let len = waveforms.iter().flatten().map(Vec::len).max().unwrap_or(0);
+        if len == 0 || waveforms.iter().flatten().any(|w| w.len() != len) {
+            return Ok(None);
+        }
+        let mv = Move {
+            waveforms: waveforms
+                .into_iter()
+                .map(|w| w.unwrap_or_else(|| vec![[0, 0]; len]))
+                .collect(),
+        };
+        let at = self.positions();
+        let net = mv.net();
+        let start = (0..n)
+            .map(|f| [at[f][0] - net[f][0], at[f][1] - net[f][1]])
+            .collect();
+        Ok(Some(Executed { start, mv }))
+    }
+
     /// Plays the last forward move backwards for the FPUs that completed it (if any
     /// completed it and the way back verifies for some of them); returns how many moved.
     pub(super) async fn retrace(&mut self) -> Result<usize, ControlError> {
@@ -80,7 +118,14 @@ impl Controller {
                     "retrace: {moved} FPUs that completed the last move play it backwards, {} held",
                     n - moved
                 ));
-                self.run_move(&mv, Operation::Recover, "retrace").await?;
+                if let Err(e) = self.run_move(&mv, Operation::Recover, "retrace").await {
+                    // Nothing moved (the upload failed: damaged or lost frames): the next
+                    // round may play it backwards still.
+                    if self.positions() == at {
+                        self.retraceable = Some(last);
+                    }
+                    return Err(e);
+                }
                 return Ok(moved);
             }
             let before = back.clone();

@@ -307,6 +307,8 @@ impl Controller {
         // envelope), so it counts, and the intervals collapse to where the FPUs are.
         let moved = report.interrupted_moves.clone();
         c.collapse(&moved, true)?;
+        // It is the move a recovery may play backwards, as if this controller had run it.
+        c.retraceable = c.interrupted_move(&moved)?;
         c.note(format!(
             "start: {n} FPUs, {} silent, {} new, {} mismatched, {} were moving, {} interrupted moves, {} interrupted uploads",
             report.silent.len(),
