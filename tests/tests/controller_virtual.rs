@@ -372,6 +372,10 @@ async fn a_pair_left_nearly_touching_is_parted_before_recovery_plans() {
     c.move_to(&mv, "near contact").await.unwrap();
     assert_eq!(c.positions(), end);
     assert!(c.driver.core.fpus.iter().all(|m| !m.status.collision()));
+    // The controller that ran the move would play it backwards; one started after it
+    // ended holds no move to retrace, and the pair is parted.
+    c.shutdown().await.unwrap();
+    let mut c = started(&mut sim, &inst, dir.path()).await;
     let report = c.recover(Strategy::Safe).await.unwrap();
     assert_eq!(report.parted, 1, "{report:?}");
     assert!(report.safe, "{report:?}");
