@@ -141,25 +141,12 @@ impl Controller {
         let answering: Vec<usize> = (0..n).filter(|f| !silent.contains(f)).collect();
         let _ = driver.firmware_versions(&answering).await;
         tolerate_lost_frames(driver.serial_numbers(&answering).await.map(|_| ()))?;
-        // A reply lost on a noisy bus: ask once more; an FPU still without a serial
-        // number cannot be looked up, so it counts as silent.
-        let unnamed: Vec<usize> = answering
-            .iter()
-            .copied()
-            .filter(|&f| driver.core.fpus[f].serial_text().is_empty())
-            .collect();
-        if !unnamed.is_empty() {
-            tolerate_lost_frames(driver.serial_numbers(&unnamed).await.map(|_| ()))?;
-        }
-        let silent: Vec<usize> = (0..n)
-            .filter(|&f| silent.contains(&f) || driver.core.fpus[f].serial_text().is_empty())
-            .collect();
-        let answering: Vec<usize> = (0..n).filter(|f| !silent.contains(f)).collect();
         let serial_texts = |d: &GridDriver| -> Vec<String> {
             d.core.fpus.iter().map(|m| m.serial_text()).collect()
         };
-        // A damaged reply can read as another FPU's serial number or as one the database
-        // holds at another place: those FPUs are asked again (what they said forgotten,
+        // A reply lost on a noisy bus leaves an FPU unread; a damaged one can read as
+        // another FPU's serial number or as one the database holds at another place:
+        // those FPUs are asked again (what they said forgotten,
         // so that a reply lost on the noisy bus is not taken for the damaged one), up to
         // three times, before the grid is refused.
         let mut doubtful = doubtful_serials(&db, &serial_texts(&driver), &answering)?;
