@@ -15,6 +15,10 @@ pub fn hint(e: &ControlError) -> Option<String> {
         ControlError::TooFarForDatum { .. } => {
             Some("`fps recover` moves every FPU near the datum first".into())
         }
+        ControlError::DatumBlocked(b) => Some(format!(
+            "an FPU locked by mistake goes back into service with `fps fpu --gateways … --fpu {} unlock` (then `fps recover` folds it to SAFE); one that does not answer needs its power back; otherwise `fps recover` moves FPU {} near its datum by a verified path first",
+            b.obstacle, b.fpu
+        )),
         ControlError::StillColliding(fpu) => Some(format!(
             "this needs an engineer: `fps fpu --gateways … --fpu {fpu} free-beta cw` (or `acw`) one step at a time while watching the FPU, then `fps recover`"
         )),

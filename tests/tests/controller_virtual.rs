@@ -3,8 +3,9 @@
 //! verification gate, a collision recovered to SAFE, a gateway power failure mid-move
 //! recovered through metrology, a second controller refused, counters set after a restart
 //! far from the datum, a datum search that runs out of its travel, a waveform left
-//! outside a move, an FPU restarted on its alpha switch, and metrology that records only
-//! what the camera vouches for.
+//! outside a move, an FPU restarted on its alpha switch, metrology that records only
+//! what the camera vouches for, and a datum search refused that would run into a locked
+//! neighbour.
 
 mod common;
 
@@ -661,4 +662,89 @@ async fn metrology_records_what_the_camera_vouches_for_and_needs_the_grid() {
         Err(ControlError::Driver(DriverError::NoConnection { gateway: 0, .. })) => {}
         other => panic!("metrology without the grid: {other:?}"),
     }
+}
+
+/// A neighbour locked while turned out over an FPU's patrol area: the FPU's datum search
+/// (both arms stepping together to the switches) would run into it, and no search is
+/// sent; back in service, the neighbour is folded and the datum found.
+#[tokio::test(start_paused = true)]
+async fn a_datum_search_that_would_run_into_a_locked_neighbour_is_refused() {
+    let inst = instrument(7);
+    let g = &inst.geometry;
+    let (a, b) = (0, inst.geometry.reach[0][0]);
+    let apart =
+        |pa: [i32; 2], pb: [i32; 2]| controller::plan::recovery::separation(g, a, pa, b, pb);
+    // The way a search takes, sampled every 4 steps of both arms.
+    let way = |from: [i32; 2]| {
+        let n = from[0].abs().max(from[1].abs()) / 4 + 1;
+        (0..=n).map(move |k| {
+            let left = |v: i32| v.signum() * (v.abs() - 4 * k).max(0);
+            [left(from[0]), left(from[1])]
+        })
+    };
+    // `a` near the datum with its beta out (within the search's reach and SAFE), `b`
+    // turned out over the arc `a`'s beta sweeps as it folds.
+    let configs = (0..72).flat_map(|k| {
+        [150.0, 120.0, 90.0, 60.0].into_iter().flat_map(move |bb| {
+            [20.0, 15.0, -15.0].map(|ab| {
+                let pb = [
+                    kinematics::alpha_steps(-180.0 + 5.0 * k as f64),
+                    kinematics::beta_steps(bb),
+                ];
+                ([200, kinematics::beta_steps(ab)], pb)
+            })
+        })
+    });
+    let (pa, pb) = configs
+        .filter(|&(pa, pb)| apart(pa, pb) > 0.3)
+        .find(|&(pa, pb)| way(pa).any(|p| apart(p, pb) <= 0.0))
+        .expect("a neighbour's pose over the arc of a folding beta");
+    let mut sim = Sim::new(inst.layout.clone(), vec![]);
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = initialised(&mut sim, &inst, dir.path()).await;
+    // First `a` out, then `b` over it (each move verified).
+    let mut end = c.positions();
+    end[a] = pa;
+    c.move_to(
+        &Move::direct(&c.positions(), &end, &Limits::default()),
+        "a out",
+    )
+    .await
+    .unwrap();
+    end[b] = pb;
+    c.move_to(
+        &Move::direct(&c.positions(), &end, &Limits::default()),
+        "b over a",
+    )
+    .await
+    .unwrap();
+    c.lock(b).await.unwrap();
+    assert!(c.status().safe, "b is fixed, the others SAFE: {end:?}");
+    match c.datum().await {
+        Err(ControlError::DatumBlocked(blocked)) => {
+            assert_eq!((blocked.fpu, blocked.obstacle), (a, b));
+            let text = ControlError::DatumBlocked(blocked).to_string();
+            assert!(
+                text.contains(&format!("FPU {a} would run into FPU {b}")),
+                "{text}"
+            );
+        }
+        other => panic!("the search runs into the locked neighbour: {other:?}"),
+    }
+    assert_eq!(c.positions(), end, "nothing moved");
+    assert_eq!(sim.grid.lock().unwrap().world.touching().count(), 0);
+    // The way out the error names: the neighbour back in service (`fps fpu … unlock`,
+    // with no controller running), folded by recovery, then the datum.
+    c.shutdown().await.unwrap();
+    let mut engineer = sim.reconnect().await;
+    engineer.ping(&[]).await.unwrap();
+    engineer.unlock(b).await.unwrap();
+    drop(engineer);
+    let mut c = started(&mut sim, &inst, dir.path()).await;
+    assert!(!c.fixed()[b]);
+    let report = c.recover(Strategy::Safe).await.unwrap();
+    assert!(report.moves >= 1 && report.safe, "{report:?}");
+    c.initialise().await.unwrap();
+    assert!(c.status().initialised);
+    assert_eq!(sim.grid.lock().unwrap().world.touching().count(), 0);
 }

@@ -3,6 +3,7 @@
 use crate::db::DbError;
 use crate::driver::DriverError;
 use crate::fps::Refusal;
+use crate::plan::datum_search::Blocked;
 use crate::plan::problem::Rejected;
 use crate::plan::recovery::RecoveryError;
 
@@ -46,6 +47,9 @@ pub enum ControlError {
         /// Its position (steps from the datum).
         at: [i32; 2],
     },
+    /// An FPU's datum search would pass a fixed obstacle (a locked or silent neighbour
+    /// standing out of SAFE): nothing was sent.
+    DatumBlocked(Blocked),
 }
 
 impl std::fmt::Display for ControlError {
@@ -74,6 +78,11 @@ impl std::fmt::Display for ControlError {
                 f,
                 "FPU {fpu} is at alpha {} beta {} steps from the datum, beyond the firmware's search: initialise moves it there first",
                 at[0], at[1]
+            ),
+            ControlError::DatumBlocked(b) => write!(
+                f,
+                "the datum search of FPU {} would run into FPU {}, a fixed obstacle (locked or not answering) standing where the search passes: no datum search was sent",
+                b.fpu, b.obstacle
             ),
             ControlError::StillColliding(fpu) => write!(
                 f,

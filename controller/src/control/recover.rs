@@ -16,6 +16,7 @@ use super::{ControlError, Controller};
 use crate::db::Interval;
 use crate::driver::{CLOCKWISE_BETA_FLOOR, DatumOptions, Dispatch, DriverError, SearchMode};
 use crate::fps::Operation;
+use crate::plan::datum_search;
 use crate::plan::recovery::{self, Strategy};
 
 /// How far from the datum (alpha, beta steps) a datum search is started directly: well
@@ -80,6 +81,16 @@ impl Controller {
             ));
         }
         let movers: Vec<usize> = (0..self.len()).filter(|&f| !fixed[f]).collect();
+        if let Some(b) =
+            datum_search::first_blocked(&self.instrument.geometry, &at, &movers, &fixed)
+        {
+            self.note(format!(
+                "datum: the search of {} would run into {}, a fixed obstacle: refused",
+                self.name(b.fpu),
+                self.name(b.obstacle)
+            ));
+            return Err(ControlError::DatumBlocked(b));
+        }
         if !self.leave_alpha_switch(&movers).await?.is_empty() {
             self.admit(Operation::Datum)?;
         }

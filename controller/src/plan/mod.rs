@@ -1,6 +1,7 @@
 //! Moves of the whole grid: the planners, their waveforms and rules, and the independent
 //! verification every move must pass before it may run.
 
+pub mod datum_search;
 pub mod dnf;
 pub mod engine;
 pub mod geometry;

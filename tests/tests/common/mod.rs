@@ -37,6 +37,15 @@ impl Sim {
         driver
     }
 
+    /// A new driver after every earlier link is closed (an earlier link still served
+    /// would take the replies meant for the new one).
+    pub async fn reconnect(&mut self) -> GridDriver {
+        for s in self.stops.drain(..) {
+            let _ = s.send(());
+        }
+        self.connect().await
+    }
+
     /// Applies a fault now.
     pub fn fault(&self, fault: Fault) {
         self.grid.lock().unwrap().apply(fault);
