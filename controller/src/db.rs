@@ -212,6 +212,14 @@ pub enum DbError {
         why: String,
     },
     /// A record does not decode: which table and key (for FPU records, the serial).
+    /// A serial number that cannot key a record: empty, too long for LMDB's keys, or
+    /// holding the `/` that separates the health log's keys.
+    BadSerial {
+        /// The serial number as given.
+        serial: String,
+        /// What is wrong with it.
+        why: &'static str,
+    },
     BadRecord {
         /// `fpu` or `healthlog`.
         table: &'static str,
@@ -231,6 +239,10 @@ impl std::fmt::Display for DbError {
                 f,
                 "status database {file} is damaged, not opened: {why}; restore it from a backup, or move the database directory aside and start fresh (the FPUs are then new: measure them with metrology before moving)"
             ),
+            DbError::BadSerial { serial, why } => write!(
+                f,
+                "status database: serial number {serial:?} cannot key a record: {why} (1 to {MAX_SERIAL_BYTES} bytes, no `/`); read it again from the FPU (`fps fpu … serial`)"
+            ),
             DbError::BadRecord { table, key, why } => write!(
                 f,
                 "status database: the {table} record `{key}` is damaged ({why}); restore the database from a backup, or move it aside and start fresh after metrology"
@@ -245,6 +257,28 @@ impl From<heed::Error> for DbError {
     fn from(e: heed::Error) -> Self {
         DbError::Storage(e.to_string())
     }
+}
+
+/// Longest serial number kept (bytes): LMDB keys are at most 511 bytes, and a health-log
+/// key adds 21 to the serial number.
+pub const MAX_SERIAL_BYTES: usize = 256;
+
+/// Refuses a serial number LMDB would refuse (MDB_BAD_VALSIZE), or that would mix up
+/// FPUs' health-log keys, before any transaction.
+fn usable(serial: &str) -> Result<(), DbError> {
+    let why = if serial.is_empty() {
+        "it is empty"
+    } else if serial.len() > MAX_SERIAL_BYTES {
+        "it is too long"
+    } else if serial.contains('/') {
+        "it holds a `/`"
+    } else {
+        return Ok(());
+    };
+    Err(DbError::BadSerial {
+        serial: serial.to_string(),
+        why,
+    })
 }
 
 type Fpus = Database<'static, Str, SerdeJson<FpuRecord>>;
@@ -335,6 +369,7 @@ impl StatusDb {
 
     /// A record read in `txn`, decoded with its serial named if it is damaged.
     fn record(&self, txn: &heed::RoTxn, serial: &str) -> Result<Option<FpuRecord>, DbError> {
+        usable(serial)?;
         match self.fpus.remap_data_type::<Bytes>().get(txn, serial)? {
             Some(b) => decode("fpu", serial, b).map(Some),
             None => Ok(None),
@@ -345,6 +380,7 @@ impl StatusDb {
     pub fn put(&self, records: &[FpuRecord]) -> Result<(), DbError> {
         let mut wtxn = self.env.write_txn()?;
         for r in records {
+            usable(&r.serial)?;
             self.fpus.put(&mut wtxn, &r.serial, r)?;
         }
         wtxn.commit()?;
@@ -452,6 +488,7 @@ impl StatusDb {
     /// Appends to an FPU's health log, deleting its oldest entries beyond the retention
     /// ([`StatusDb::keep_health`]) in the same transaction.
     pub fn log_health(&self, serial: &str, entry: &HealthEntry) -> Result<(), DbError> {
+        usable(serial)?;
         let mut wtxn = self.env.write_txn()?;
         // Entries of the same second keep their order by a running number.
         let prefix = format!("{serial}/{:012}-", entry.at_s);
@@ -492,6 +529,7 @@ impl StatusDb {
 
     /// An FPU's health log, oldest first.
     pub fn health_log(&self, serial: &str) -> Result<Vec<HealthEntry>, DbError> {
+        usable(serial)?;
         let rtxn = self.env.read_txn()?;
         let prefix = format!("{serial}/");
         let mut out = Vec::new();

@@ -246,3 +246,46 @@ fn the_travel_since_the_datum_survives_a_reopen_and_old_records_read_without_it(
     assert_eq!(old.travelled, None);
     assert_eq!(old.alpha, r.alpha);
 }
+
+/// LMDB refuses an empty key with MDB_BAD_VALSIZE, which named nothing; a serial number
+/// with a `/` would mix its health log with another FPU's. Each is refused by name,
+/// before any transaction, and the database is unchanged.
+#[test]
+fn a_serial_number_that_cannot_key_a_record_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = StatusDb::open(dir.path()).unwrap();
+    db.put(&[FpuRecord::new("S00001", -180.0, 0.0)]).unwrap();
+    let long = "S".repeat(600);
+    let entry = HealthEntry {
+        at_s: 1,
+        event: "x".into(),
+        counters: Counters::default(),
+    };
+    for (serial, why) in [("", "empty"), (long.as_str(), "too long"), ("S1/2", "`/`")] {
+        let errors = [
+            db.get(serial).unwrap_err(),
+            db.put(&[FpuRecord::new(serial, 0.0, 0.0)]).unwrap_err(),
+            db.update(&["S00001", serial], (0.0, 0.0), |_, r| {
+                r.alpha = Interval::at(9.0)
+            })
+            .unwrap_err(),
+            db.log_health(serial, &entry).unwrap_err(),
+            db.health_log(serial).unwrap_err(),
+        ];
+        for e in errors {
+            let text = e.to_string();
+            assert!(
+                matches!(e, controller::db::DbError::BadSerial { .. })
+                    && text.contains(&format!("{serial:?}"))
+                    && text.contains(why),
+                "{text}"
+            );
+        }
+    }
+    // The update that met the bad serial changed no record.
+    assert_eq!(
+        db.get("S00001").unwrap().unwrap().alpha,
+        Interval::at(-180.0)
+    );
+    assert_eq!(db.all().unwrap().len(), 1);
+}
