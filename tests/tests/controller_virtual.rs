@@ -748,3 +748,44 @@ async fn a_datum_search_that_would_run_into_a_locked_neighbour_is_refused() {
     assert!(c.status().initialised);
     assert_eq!(sim.grid.lock().unwrap().world.touching().count(), 0);
 }
+
+/// Seed 320875: a controller started on a dark grid holds every FPU silent, so fixed; the
+/// grid's power came back, and its datum, with no working FPU, went to the whole grid
+/// (the driver's empty selection): FPUs left out by a move searched their datum from
+/// there and collided. Nothing is sent now, and nothing moves.
+#[tokio::test(start_paused = true)]
+async fn a_datum_with_every_fpu_fixed_sends_nothing() {
+    let inst = instrument(7);
+    let mut sim = Sim::new(inst.layout.clone(), vec![]);
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = initialised(&mut sim, &inst, dir.path()).await;
+    c.calibrate([
+        kinematics::turn_steps(40.0, 0.0)[0],
+        kinematics::beta_steps(30.0),
+    ])
+    .await
+    .unwrap();
+    sim.fault(Fault::PowerOff(Scope::Grid));
+    drop(c);
+    let driver = sim.reconnect().await;
+    let db = StatusDb::open(dir.path()).unwrap();
+    let mut c = Controller::start(driver, db, inst.clone()).await.unwrap().0;
+    assert!(
+        c.fixed().iter().all(|&f| f),
+        "every FPU silent at the start"
+    );
+    sim.fault(Fault::PowerOn(Scope::Grid));
+    let before: Vec<_> = (0..7)
+        .map(|f| sim.grid.lock().unwrap().nodes[f].physical.angles())
+        .collect();
+    c.datum().await.unwrap();
+    assert!(
+        c.journal.iter().any(|l| l.contains("no working FPU")),
+        "{:#?}",
+        c.journal
+    );
+    let after: Vec<_> = (0..7)
+        .map(|f| sim.grid.lock().unwrap().nodes[f].physical.angles())
+        .collect();
+    assert_eq!(before, after, "no FPU searched its datum");
+}

@@ -81,6 +81,13 @@ impl Controller {
             ));
         }
         let movers: Vec<usize> = (0..self.len()).filter(|&f| !fixed[f]).collect();
+        // The driver takes an empty selection for the whole grid: with every FPU fixed
+        // (locked, or silent when this session started and perhaps powered since, where
+        // a move left it), a search must go to none of them.
+        if movers.is_empty() {
+            self.note("datum: no working FPU (all fixed or silent): nothing sent".into());
+            return Ok(());
+        }
         if let Some(b) =
             datum_search::first_blocked(&self.instrument.geometry, &at, &movers, &fixed)
         {
