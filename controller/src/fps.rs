@@ -50,6 +50,10 @@ pub struct FpuKnowledge {
     /// (when it answers again, a new session takes it in; locking it would keep it out
     /// of every session after).
     pub silent_at_start: bool,
+    /// Where the database last saw an FPU silent at the start at rest (true steps), by
+    /// the driver id it last answered at: its counts say nothing (a new driver never
+    /// heard them, a power cycle restarted them), and plans go round it there.
+    pub last_seen: Option<[i32; 2]>,
     /// May hold a loaded waveform that a SYNC would start: sent an upload (or silent
     /// since this session started, so a predecessor may have sent one) and not seen in
     /// a state without one since.

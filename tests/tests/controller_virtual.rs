@@ -752,7 +752,8 @@ async fn a_datum_search_that_would_run_into_a_locked_neighbour_is_refused() {
 /// Seed 320875: a controller started on a dark grid holds every FPU silent, so fixed; the
 /// grid's power came back, and its datum, with no working FPU, went to the whole grid
 /// (the driver's empty selection): FPUs left out by a move searched their datum from
-/// there and collided. Nothing is sent now, and nothing moves.
+/// there and collided. Nothing is sent now (an error: there is no FPU to datum), and
+/// nothing moves.
 #[tokio::test(start_paused = true)]
 async fn a_datum_with_every_fpu_fixed_sends_nothing() {
     let inst = instrument(7);
@@ -778,7 +779,10 @@ async fn a_datum_with_every_fpu_fixed_sends_nothing() {
     let before: Vec<_> = (0..7)
         .map(|f| sim.grid.lock().unwrap().nodes[f].physical.angles())
         .collect();
-    c.datum().await.unwrap();
+    match c.datum().await {
+        Err(ControlError::Driver(DriverError::NoMovableFpus)) => {}
+        other => panic!("a datum of no working FPU: {other:?}"),
+    }
     assert!(
         c.journal.iter().any(|l| l.contains("no working FPU")),
         "{:#?}",
@@ -788,4 +792,102 @@ async fn a_datum_with_every_fpu_fixed_sends_nothing() {
         .map(|f| sim.grid.lock().unwrap().nodes[f].physical.angles())
         .collect();
     assert_eq!(before, after, "no FPU searched its datum");
+}
+
+/// An FPU that lost power where a move left it, turned out over a neighbour's patrol
+/// area, is silent to the next controller: its counts say nothing, and it was planned
+/// round as if at its datum. It is now a fixed obstacle where the database last saw it,
+/// and a move into it fails the verification.
+#[tokio::test(start_paused = true)]
+async fn a_silent_fpu_is_an_obstacle_where_it_was_last_seen() {
+    let inst = instrument(7);
+    let g = &inst.geometry;
+    let (a, b) = (0, inst.geometry.reach[0][0]);
+    let apart =
+        |pa: [i32; 2], pb: [i32; 2]| controller::plan::recovery::separation(g, a, pa, b, pb);
+    let datum = vec![[0, 0]; 7];
+    let with = |pa: [i32; 2], pb: [i32; 2]| {
+        let mut p = datum.clone();
+        p[a] = pa;
+        p[b] = pb;
+        p
+    };
+    // `b` turned out, and a place of `a` overlapping it that `a` reaches by a move the
+    // verifier passes while `b` stands at its datum.
+    let (pb, pa) = (0..72)
+        .flat_map(|k| {
+            [150.0, 120.0, 90.0].map(|beta| {
+                [
+                    kinematics::alpha_steps(-180.0 + 5.0 * k as f64),
+                    kinematics::beta_steps(beta),
+                ]
+            })
+        })
+        .filter(|&pb| {
+            apart([0, 0], pb) > 0.3
+                && inst
+                    .verifier
+                    .verify(
+                        &datum,
+                        &Move::direct(&datum, &with([0, 0], pb), &Limits::default()),
+                    )
+                    .ok()
+        })
+        .find_map(|pb| {
+            (0..36)
+                .flat_map(|k| {
+                    [10.0, 40.0, 80.0].map(|beta| {
+                        [
+                            kinematics::alpha_steps(-180.0 + 10.0 * k as f64),
+                            kinematics::beta_steps(beta),
+                        ]
+                    })
+                })
+                .find(|&pa| {
+                    apart(pa, pb) <= 0.0
+                        && inst
+                            .verifier
+                            .verify(
+                                &datum,
+                                &Move::direct(&datum, &with(pa, [0, 0]), &Limits::default()),
+                            )
+                            .ok()
+                })
+                .map(|pa| (pb, pa))
+        })
+        .expect("a pose of b that a place of a overlaps");
+    let mut sim = Sim::new(inst.layout.clone(), vec![]);
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = initialised(&mut sim, &inst, dir.path()).await;
+    c.move_to(
+        &Move::direct(&datum, &with([0, 0], pb), &Limits::default()),
+        "b out",
+    )
+    .await
+    .unwrap();
+    c.shutdown().await.unwrap();
+    sim.fault(Fault::PowerOff(Scope::Fpu(b)));
+    let driver = sim.reconnect().await;
+    let db = StatusDb::open(dir.path()).unwrap();
+    let (mut c, report) = Controller::start(driver, db, inst.clone()).await.unwrap();
+    assert_eq!(report.silent, vec![b]);
+    assert_eq!(c.positions()[b], pb, "where the database last saw it");
+    assert!(
+        c.journal
+            .iter()
+            .any(|l| l.contains("silent: a fixed obstacle where the database last saw it")),
+        "{:#?}",
+        c.journal
+    );
+    let start = c.positions();
+    let mut end = start.clone();
+    end[a] = pa;
+    match c
+        .move_to(&Move::direct(&start, &end, &Limits::default()), "into b")
+        .await
+    {
+        Err(ControlError::Unverified(_)) => {}
+        other => panic!("a move into the silent FPU: {other:?}"),
+    }
+    assert_eq!(sim.grid.lock().unwrap().world.touching().count(), 0);
 }

@@ -102,7 +102,10 @@ impl Controller {
             .fpus
             .iter()
             .zip(&self.knowledge)
-            .map(|(m, k)| [m.steps[0] + k.offset[0], m.steps[1] + k.offset[1]])
+            .map(|(m, k)| match k.last_seen {
+                Some(p) if k.silent_at_start => p,
+                _ => [m.steps[0] + k.offset[0], m.steps[1] + k.offset[1]],
+            })
             .collect()
     }
 

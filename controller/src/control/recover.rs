@@ -86,7 +86,7 @@ impl Controller {
         // a move left it), a search must go to none of them.
         if movers.is_empty() {
             self.note("datum: no working FPU (all fixed or silent): nothing sent".into());
-            return Ok(());
+            return Err(ControlError::Driver(DriverError::NoMovableFpus));
         }
         if let Some(b) =
             datum_search::first_blocked(&self.instrument.geometry, &at, &movers, &fixed)

@@ -222,6 +222,10 @@ impl Controller {
                 }
             }
         }
+        let seen = last_seen(&db, &report.silent)?;
+        for (&f, place) in &seen {
+            knowledge[f].last_seen = *place;
+        }
         let instrument = with_recorded_ranges(instrument, &db, &serials)?;
         let mut c = Controller {
             driver,
@@ -276,6 +280,20 @@ impl Controller {
                 c.name(f),
                 WAIT_FOR_MOTION_MS / 1000
             ));
+        }
+        for (&f, place) in &seen {
+            c.note(match place {
+                Some(p) => format!(
+                    "start: {} silent: a fixed obstacle where the database last saw it at rest, alpha {:.2}° beta {:.2}°",
+                    c.name(f),
+                    kinematics::alpha_deg(p[0]),
+                    kinematics::beta_deg(p[1])
+                ),
+                None => format!(
+                    "start: {} silent: the database last saw it inside a move's envelope, so where it stopped is not known; plans take it at its datum until metrology sees it again",
+                    c.name(f)
+                ),
+            });
         }
         // Waveforms loaded by a predecessor are of a plan nobody holds any more.
         for &f in &report.interrupted_uploads {
@@ -401,6 +419,32 @@ fn check_places(
     } else {
         Err(ControlError::GatewayOrder(super::GatewayOrder { moved }))
     }
+}
+
+/// Where the database last saw each of the `silent` FPUs, by the driver id it last
+/// answered at (one record only may claim it): its position if at rest there, `None` if
+/// inside a move's envelope. FPUs no record claims are left out.
+fn last_seen(
+    db: &StatusDb,
+    silent: &[usize],
+) -> Result<std::collections::BTreeMap<usize, Option<[i32; 2]>>, ControlError> {
+    let mut seen = std::collections::BTreeMap::new();
+    if silent.is_empty() {
+        return Ok(seen);
+    }
+    let records = db.all()?;
+    for &f in silent {
+        let mut claims = records.iter().filter(|r| r.driver == Some(f));
+        if let (Some(r), None) = (claims.next(), claims.next()) {
+            let mid = |i: &crate::db::Interval| (i.lo + i.hi) / 2.0;
+            let place = [
+                kinematics::alpha_steps(mid(&r.alpha)),
+                kinematics::beta_steps(mid(&r.beta)),
+            ];
+            seen.insert(f, r.at_rest().then_some(place));
+        }
+    }
+    Ok(seen)
 }
 
 /// Answering FPUs whose serial number another answering FPU shares, or which the
