@@ -78,6 +78,7 @@ fn flags_follow_the_fpus() {
         spread: [0, 0],
         travelled: None,
         silent_at_start: false,
+        last_seen: None,
         may_hold_waveform: false,
     };
     let mut parked = parked.clone();
