@@ -290,7 +290,7 @@ impl Controller {
                     kinematics::beta_deg(p[1])
                 ),
                 None => format!(
-                    "start: {} silent: the database last saw it inside a move's envelope, so where it stopped is not known; plans take it at its datum until metrology sees it again",
+                    "start: {} silent: the database last saw it inside a move's envelope, so where it stopped is not known; plans take it at its datum until a session started after it answers again measures it (`fps recover --metrology …`)",
                     c.name(f)
                 ),
             });
