@@ -315,7 +315,15 @@ impl Controller {
                     report.freed.push((f, sent));
                     opened.push(f);
                 }
-                Err(ControlError::StillColliding(_)) => stuck.push(f),
+                Err(ControlError::StillColliding(_)) => {
+                    stuck.push(f);
+                    // Its circuit still closed after its free commands, it may have
+                    // closed on a neighbour freed before it: that one's open circuit
+                    // says nothing of now.
+                    let g = &self.instrument.geometry;
+                    let touching = recovery::touching_neighbours(g, &self.positions(), f);
+                    opened.retain(|j| !touching.contains(j));
+                }
                 Err(e) => return Err(e),
             }
         }
