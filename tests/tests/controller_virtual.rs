@@ -664,6 +664,18 @@ async fn metrology_records_what_the_camera_vouches_for_and_needs_the_grid() {
     }
 }
 
+/// Poses turned out at each of `betas`, alpha every 5° of the turn.
+fn turned_out(betas: &[f64]) -> impl Iterator<Item = [i32; 2]> + '_ {
+    (0..72).flat_map(move |k| {
+        betas.iter().map(move |&beta| {
+            [
+                kinematics::alpha_steps(-180.0 + 5.0 * k as f64),
+                kinematics::beta_steps(beta),
+            ]
+        })
+    })
+}
+
 /// A neighbour locked while turned out over an FPU's patrol area: the FPU's datum search
 /// (both arms stepping together to the switches) would run into it, and no search is
 /// sent; back in service, the neighbour is folded and the datum found.
@@ -684,17 +696,8 @@ async fn a_datum_search_that_would_run_into_a_locked_neighbour_is_refused() {
     };
     // `a` near the datum with its beta out (within the search's reach and SAFE), `b`
     // turned out over the arc `a`'s beta sweeps as it folds.
-    let configs = (0..72).flat_map(|k| {
-        [150.0, 120.0, 90.0, 60.0].into_iter().flat_map(move |bb| {
-            [20.0, 15.0, -15.0].map(|ab| {
-                let pb = [
-                    kinematics::alpha_steps(-180.0 + 5.0 * k as f64),
-                    kinematics::beta_steps(bb),
-                ];
-                ([200, kinematics::beta_steps(ab)], pb)
-            })
-        })
-    });
+    let configs = turned_out(&[150.0, 120.0, 90.0, 60.0])
+        .flat_map(|pb| [20.0, 15.0, -15.0].map(|ab| ([200, kinematics::beta_steps(ab)], pb)));
     let (pa, pb) = configs
         .filter(|&(pa, pb)| apart(pa, pb) > 0.3)
         .find(|&(pa, pb)| way(pa).any(|p| apart(p, pb) <= 0.0))
@@ -814,15 +817,7 @@ async fn a_silent_fpu_is_an_obstacle_where_it_was_last_seen() {
     };
     // `b` turned out, and a place of `a` overlapping it that `a` reaches by a move the
     // verifier passes while `b` stands at its datum.
-    let (pb, pa) = (0..72)
-        .flat_map(|k| {
-            [150.0, 120.0, 90.0].map(|beta| {
-                [
-                    kinematics::alpha_steps(-180.0 + 5.0 * k as f64),
-                    kinematics::beta_steps(beta),
-                ]
-            })
-        })
+    let (pb, pa) = turned_out(&[150.0, 120.0, 90.0])
         .filter(|&pb| {
             apart([0, 0], pb) > 0.3
                 && inst
