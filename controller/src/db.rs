@@ -211,7 +211,6 @@ pub enum DbError {
         /// What is wrong with it.
         why: String,
     },
-    /// A record does not decode: which table and key (for FPU records, the serial).
     /// A serial number that cannot key a record: empty, too long for LMDB's keys, or
     /// holding the `/` that separates the health log's keys.
     BadSerial {
@@ -220,6 +219,7 @@ pub enum DbError {
         /// What is wrong with it.
         why: &'static str,
     },
+    /// A record does not decode: which table and key (for FPU records, the serial).
     BadRecord {
         /// `fpu` or `healthlog`.
         table: &'static str,

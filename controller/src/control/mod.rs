@@ -95,16 +95,18 @@ impl Controller {
         self.knowledge.is_empty()
     }
 
-    /// True positions (counts + offsets), in steps from the datum.
+    /// True positions (counts + offsets, or where the database last saw an FPU silent at
+    /// the start), in steps from the datum.
     pub fn positions(&self) -> Vec<[i32; 2]> {
         self.driver
             .core
             .fpus
             .iter()
             .zip(&self.knowledge)
-            .map(|(m, k)| match k.last_seen {
-                Some(p) if k.silent_at_start => p,
-                _ => [m.steps[0] + k.offset[0], m.steps[1] + k.offset[1]],
+            .map(|(m, k)| {
+                // (Only an FPU silent at the start has a place of the database's.)
+                k.last_seen
+                    .unwrap_or([m.steps[0] + k.offset[0], m.steps[1] + k.offset[1]])
             })
             .collect()
     }

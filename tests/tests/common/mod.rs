@@ -40,10 +40,15 @@ impl Sim {
     /// A new driver after every earlier link is closed (an earlier link still served
     /// would take the replies meant for the new one).
     pub async fn reconnect(&mut self) -> GridDriver {
+        self.close_links();
+        self.connect().await
+    }
+
+    /// Stops serving every link connected so far.
+    fn close_links(&mut self) {
         for s in self.stops.drain(..) {
             let _ = s.send(());
         }
-        self.connect().await
     }
 
     /// Applies a fault now.
@@ -59,9 +64,7 @@ impl Sim {
 
 impl Drop for Sim {
     fn drop(&mut self) {
-        for s in self.stops.drain(..) {
-            let _ = s.send(());
-        }
+        self.close_links();
     }
 }
 
