@@ -10,6 +10,7 @@ use focal_plane::Point;
 use focal_plane::kinematics::{self, ArmAngles};
 use focal_plane::metrology::Sighting;
 use focal_plane::metrology::pose::{self, Believed, Solution};
+use focal_plane::metrology::uncertainty::{SIGHTING_ERROR_MM, pose_uncertainty};
 use fpu_firmware::wire::FpuState;
 use serde::Serialize;
 
@@ -21,7 +22,7 @@ use crate::plan::problem::steps_of;
 
 /// A metrology point further than this from where the counts put it means the counts are
 /// wrong (five times the camera's 12 µm repeatability).
-pub const METROLOGY_AGREEMENT_MM: f64 = 0.06;
+pub const METROLOGY_AGREEMENT_MM: f64 = SIGHTING_ERROR_MM;
 
 /// What a metrology measurement changed.
 #[derive(Debug, Clone, Default, Serialize)]
@@ -231,12 +232,14 @@ impl Controller {
                     continue;
                 }
             };
-            // An arm at its travel limit can be seen a hair beyond it: that is noise.
+            // An arm at its travel limit can be seen beyond it by the camera's noise
+            // (a folded arm's alpha by a degree or more).
             let travel = self.instrument.geometry.travel[f];
+            let slack = degrees_to_steps(pose::limit_slack(&arms, angles, &sighting));
             let measured = steps_of(angles);
             let measured = [
-                clamp_near(measured[0], travel[0], kinematics::ALPHA_STEPS_PER_DEGREE),
-                clamp_near(measured[1], travel[1], kinematics::BETA_STEPS_PER_DEGREE),
+                clamp_near(measured[0], travel[0], slack[0]),
+                clamp_near(measured[1], travel[1], slack[1]),
             ];
             let counts = self.driver.core.fpus[f].steps;
             let offset = [measured[0] - counts[0], measured[1] - counts[1]];
@@ -430,9 +433,8 @@ fn vouched_spread(
     (wider != known).then_some(wider)
 }
 
-/// `v` moved into `range` if it lies less than a degree outside it.
-fn clamp_near(v: i32, range: [i32; 2], steps_per_degree: f64) -> i32 {
-    let slack = steps_per_degree.round() as i32;
+/// `v` moved into `range` if it lies no more than `slack` (steps) outside it.
+fn clamp_near(v: i32, range: [i32; 2], slack: i32) -> i32 {
     if v >= range[0] - slack && v <= range[1] + slack {
         v.clamp(range[0], range[1])
     } else {
@@ -440,66 +442,23 @@ fn clamp_near(v: i32, range: [i32; 2], steps_per_degree: f64) -> i32 {
     }
 }
 
-/// How far (steps, per arm) a pose measured at `angles` may be from the truth: the turn of
-/// each arm that moves a sighted point by [`METROLOGY_AGREEMENT_MM`] (five times the
-/// camera's repeatability), so the database's interval holds the true position, not only
-/// the estimate.
+/// How far (steps, per arm) a pose measured at `angles` may be from the truth: its
+/// uncertainty ([`pose_uncertainty`]) for an error of [`METROLOGY_AGREEMENT_MM`] (five
+/// times the camera's repeatability) in each coordinate of each sighted point, so the
+/// database's interval holds the true position, not only the estimate.
 fn spread_of(arms: &kinematics::Arms, angles: ArmAngles, sighting: &Sighting) -> [i32; 2] {
-    let by_fibre = fibre_spread(arms, angles);
-    let Some(target) = sighting.target else {
-        return by_fibre;
-    };
-    // With the beta-arm target seen, the pose comes from two points a few millimetres
-    // apart: the beta arm's direction, and through it the elbow and alpha, moves much
-    // more than the fibre's lever says (near beta 0 a 0.06 mm error of one point turns
-    // alpha by most of a degree). Each point moved by the agreement distance, the pose
-    // solved again: the largest change of each arm.
-    let d = METROLOGY_AGREEMENT_MM;
-    let shifts = [(d, 0.0), (-d, 0.0), (0.0, d), (0.0, -d)];
-    let mut worst = [0.0f64; 2];
-    for (moved_fibre, (dx, dy)) in [true, false]
-        .into_iter()
-        .flat_map(|m| shifts.into_iter().map(move |s| (m, s)))
-    {
-        let shift = |p: Point| Point {
-            x: p.x + dx,
-            y: p.y + dy,
-        };
-        let (f, t) = if moved_fibre {
-            (shift(sighting.fibre), target)
-        } else {
-            (sighting.fibre, shift(target))
-        };
-        if let Some(a) = arms.from_metrology(f, t) {
-            let turn = |x: f64| (x + 540.0).rem_euclid(360.0) - 180.0;
-            worst[0] = worst[0].max(turn(a.alpha - angles.alpha).abs());
-            worst[1] = worst[1].max(turn(a.beta - angles.beta).abs());
-        }
-    }
-    let steps = [
-        (worst[0] * kinematics::ALPHA_STEPS_PER_DEGREE).ceil() as i32,
-        (worst[1] * kinematics::BETA_STEPS_PER_DEGREE).ceil() as i32,
-    ];
-    [by_fibre[0].max(steps[0]), by_fibre[1].max(steps[1])]
+    degrees_to_steps(pose_uncertainty(
+        arms,
+        angles,
+        sighting,
+        METROLOGY_AGREEMENT_MM,
+    ))
 }
 
-/// The spread the fibre alone allows: the agreement distance over each arm's lever.
-fn fibre_spread(arms: &kinematics::Arms, angles: ArmAngles) -> [i32; 2] {
-    const H: f64 = 0.01;
-    let here = arms.fibre(angles);
-    let turned = |da: f64, db: f64| {
-        arms.fibre(ArmAngles {
-            alpha: angles.alpha + da,
-            beta: angles.beta + db,
-        })
-        .distance(here)
-            / H
-    };
-    // mm per degree of each arm (the alpha arm's lever is never shorter than l2 − l1).
-    let per_deg = [turned(H, 0.0), turned(0.0, H)];
-    let steps_per_deg = [
-        kinematics::ALPHA_STEPS_PER_DEGREE,
-        kinematics::BETA_STEPS_PER_DEGREE,
-    ];
-    [0, 1].map(|k| (METROLOGY_AGREEMENT_MM / per_deg[k].max(1e-3) * steps_per_deg[k]).ceil() as i32)
+/// Degrees of each arm as steps, rounded up.
+fn degrees_to_steps(deg: [f64; 2]) -> [i32; 2] {
+    [
+        (deg[0] * kinematics::ALPHA_STEPS_PER_DEGREE).ceil() as i32,
+        (deg[1] * kinematics::BETA_STEPS_PER_DEGREE).ceil() as i32,
+    ]
 }

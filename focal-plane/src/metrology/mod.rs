@@ -6,8 +6,11 @@
 //!   two never drift apart.
 //! * [`pose`] — inverse kinematics of a sighting: every pose of an FPU that explains it,
 //!   and the choice among them by the position last known.
+//! * [`uncertainty`] — how far a solved pose may be from the truth (it depends on the
+//!   pose: a folded arm's alpha is poorly seen).
 
 pub mod pose;
+pub mod uncertainty;
 pub mod wire;
 
 use crate::geometry::Point;

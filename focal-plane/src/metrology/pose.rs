@@ -8,10 +8,11 @@
 //! neighbours.
 
 use super::Sighting;
+use super::uncertainty::{SIGHTING_ERROR_MM, pose_uncertainty};
 use crate::geometry::Point;
 use crate::kinematics::{ArmAngles, Arms, Parity};
 
-/// Angles an arm may be seen beyond its travel limit (camera noise at a hard stop).
+/// Angles an arm may always be seen beyond its travel limit (camera noise at a hard stop).
 const LIMIT_SLACK_DEG: f64 = 1.0;
 /// A fibre seen this far outside the patrol annulus is still read at its edge.
 const REACH_SLACK_MM: f64 = 0.5;
@@ -62,7 +63,18 @@ pub enum Solution {
     Unexplained,
 }
 
-/// Every pose within the travel limits (a degree of slack) that explains the sighting.
+/// How far (degrees, alpha and beta) a pose solved from `s` may lie beyond a travel
+/// limit and still be the FPU at that limit: the pose's own uncertainty for twice the
+/// worst error of a sighted point, at least [`LIMIT_SLACK_DEG`]. A folded arm's alpha is
+/// seen a degree off at five σ; generous, because dropping the true pose leaves only its
+/// twin a full turn away, and a plan would drive the FPU through that turn (campaign
+/// seed 400072). A pose kept in error only makes the choice between poses harder.
+pub fn limit_slack(arms: &Arms, angles: ArmAngles, s: &Sighting) -> [f64; 2] {
+    pose_uncertainty(arms, angles, s, 2.0 * SIGHTING_ERROR_MM).map(|d| d.max(LIMIT_SLACK_DEG))
+}
+
+/// Every pose within the travel limits (with [`limit_slack`]) that explains the
+/// sighting.
 pub fn poses(arms: &Arms, s: &Sighting) -> Vec<ArmAngles> {
     let base: Vec<ArmAngles> = match s.target {
         Some(t) => arms.from_metrology(s.fibre, t).into_iter().collect(),
@@ -80,10 +92,11 @@ pub fn poses(arms: &Arms, s: &Sighting) -> Vec<ArmAngles> {
         }
     };
     let turns = [-720.0, -360.0, 0.0, 360.0, 720.0];
-    let near =
-        |v: f64, (lo, hi): (f64, f64)| v >= lo - LIMIT_SLACK_DEG && v <= hi + LIMIT_SLACK_DEG;
+    let near = |v: f64, (lo, hi): (f64, f64), slack: f64| v >= lo - slack && v <= hi + slack;
     let mut out: Vec<ArmAngles> = Vec::new();
     for a in base {
+        // (Whole turns of either arm are the same pose: one slack for all.)
+        let [alpha_slack, beta_slack] = limit_slack(arms, a, s);
         for da in turns {
             for db in turns {
                 let p = ArmAngles {
@@ -94,7 +107,10 @@ pub fn poses(arms: &Arms, s: &Sighting) -> Vec<ArmAngles> {
                     (q.alpha - p.alpha).abs() > SAME_POSE_DEG
                         || (q.beta - p.beta).abs() > SAME_POSE_DEG
                 });
-                if near(p.alpha, arms.alpha_limits) && near(p.beta, arms.beta_limits) && fresh {
+                if near(p.alpha, arms.alpha_limits, alpha_slack)
+                    && near(p.beta, arms.beta_limits, beta_slack)
+                    && fresh
+                {
                     out.push(p);
                 }
             }
@@ -237,6 +253,44 @@ mod tests {
             Solution::Unique(q) => assert!((q.alpha - p.alpha).abs() < 1e-6, "{q:?}"),
             other => panic!("{other:?}"),
         }
+    }
+
+    #[test]
+    fn a_folded_arm_seen_beyond_its_datum_keeps_the_pose_at_the_datum() {
+        // Campaign seed 400072: an FPU at its datum (alpha −180°, beta 0°) was seen at
+        // alpha −181.05°, beta 0.44° (five σ of camera noise, alpha's lever being short
+        // when folded). A fixed degree of slack dropped that pose, and only its twin a
+        // full turn away (+178.95°) was left to choose.
+        let a = arms();
+        let seen_at = ArmAngles {
+            alpha: -181.05,
+            beta: 0.44,
+        };
+        let s = seen(&a, seen_at, true);
+        let all = poses(&a, &s);
+        assert!(
+            all.iter().any(|q| (q.alpha - seen_at.alpha).abs() < 1e-6),
+            "{all:?}"
+        );
+        let counts_at_datum = Believed::at(ArmAngles {
+            alpha: -180.0,
+            beta: 0.0,
+        });
+        match resolve(&a, &s, Some(counts_at_datum), 0.5) {
+            Solution::Unique(q) => assert!((q.alpha - seen_at.alpha).abs() < 1e-6, "{q:?}"),
+            other => panic!("{other:?}"),
+        }
+        // An open arm is seen sharply: the same degree beyond the limit is no pose.
+        let open = ArmAngles {
+            alpha: -183.0,
+            beta: 150.0,
+        };
+        let s = seen(&a, open, true);
+        assert!(
+            poses(&a, &s).iter().all(|q| q.alpha > -180.0),
+            "{:?}",
+            poses(&a, &s)
+        );
     }
 
     #[test]
