@@ -54,6 +54,15 @@ pub struct FpuKnowledge {
     /// the driver id it last answered at: its counts say nothing (a new driver never
     /// heard them, a power cycle restarted them), and plans go round it there.
     pub last_seen: Option<[i32; 2]>,
+    /// For an FPU silent at the start, the interval (true steps, `[[alpha lo, hi], [beta
+    /// lo, hi]]`) of the record that last answered at its driver id: at rest a point, or
+    /// the envelope of the path its power was cut in. Metrology looks for it there.
+    pub last_record: Option<[[i32; 2]; 2]>,
+    /// Held still: a reach neighbour of an FPU silent at the start that has no place
+    /// ([`FpuKnowledge::last_seen`] unknown: it may stand anywhere on the path its power
+    /// was cut in), so nothing moves that could touch it until metrology places it. An
+    /// obstacle to plans and left out of the flags, like a fixed FPU, but never locked.
+    pub held: bool,
     /// May hold a loaded waveform that a SYNC would start: sent an upload (or silent
     /// since this session started, so a predecessor may have sent one) and not seen in
     /// a state without one since.
@@ -74,12 +83,12 @@ pub fn status(fpus: &[FpuMirror], knowledge: &[FpuKnowledge]) -> FpsStatus {
     let working: Vec<(&FpuMirror, &FpuKnowledge)> = fpus
         .iter()
         .zip(knowledge.iter().chain(std::iter::repeat(&none)))
-        .filter(|(m, k)| !k.fixed && m.state != FpuState::Locked)
+        .filter(|(m, k)| !k.fixed && !k.held && m.state != FpuState::Locked)
         .collect();
     let known = fpus
         .iter()
         .zip(knowledge.iter().chain(std::iter::repeat(&none)))
-        .all(|(m, k)| k.fixed || (!k.unknown && m.state != FpuState::Unknown));
+        .all(|(m, k)| k.fixed || k.held || (!k.unknown && m.state != FpuState::Unknown));
     let initialised = working.iter().all(|(m, _)| m.status.referenced());
     let safe = known
         && working

@@ -74,17 +74,22 @@ fn flags_follow_the_fpus() {
     k[1] = FpuKnowledge {
         fixed: true,
         unknown: true,
-        offset: [0, 0],
-        spread: [0, 0],
-        travelled: None,
-        silent_at_start: false,
-        last_seen: None,
-        may_hold_waveform: false,
+        ..FpuKnowledge::default()
     };
     let mut parked = parked.clone();
     parked[1] = fpu(FpuState::Locked, 20.0, 140.0, false, false);
     let s = fps::status(&parked, &k);
     assert!(s.known && s.safe && s.can_calibrate, "{s:?}");
+    // One held still beside a silent FPU with no known place is out of the flags too:
+    // unfolded and not referenced, it keeps neither SAFE nor INITIALISED from the rest.
+    let mut k = [ok; 3];
+    k[1].held = true;
+    let mut parked_out = parked.clone();
+    parked_out[1] = fpu(FpuState::Resting, 20.0, 140.0, false, false);
+    let s = fps::status(&parked_out, &k);
+    assert!(s.known && s.safe && s.can_calibrate, "{s:?}");
+    k[1].held = false;
+    assert!(!fps::status(&parked_out, &k).safe);
     // An FPU the driver has never heard from is not known.
     let silent = vec![FpuMirror::default()];
     assert!(!fps::status(&silent, &[ok]).known);

@@ -459,7 +459,8 @@ impl Session {
                     .await
                     .map_err(ObserveError::new)?;
             }
-            _ if session.c.status().known => {}
+            // (A silent FPU with no known place holds its neighbours until measured.)
+            _ if session.c.status().known && session.c.unplaced().is_empty() => {}
             Some(eye) => {
                 session
                     .c
@@ -467,6 +468,8 @@ impl Session {
                     .await
                     .map_err(fail("metrology", &inst.layout))?;
             }
+            // (Without a camera the held neighbours stay held: the start's journal says so.)
+            None if session.c.status().known => {}
             None => {
                 return Err(ObserveError::new(format!(
                     "start: {} FPUs new to the database and {} whose counts contradict it, and no metrology camera (--metrology HOST:PORT) on external gateways: {}",

@@ -886,3 +886,84 @@ async fn a_silent_fpu_is_an_obstacle_where_it_was_last_seen() {
     }
     assert_eq!(sim.grid.lock().unwrap().world.touching().count(), 0);
 }
+
+/// An FPU whose power is cut mid-move, and then a new controller: the database last saw
+/// it inside the move's envelope, so it may stand anywhere on that path. Its reach
+/// neighbours are held still (no plan may move them) until metrology places it where the
+/// camera sees it; then they are let go. Before, plans took it at its datum.
+#[tokio::test(start_paused = true)]
+async fn a_silent_fpu_cut_off_mid_move_holds_its_neighbours_until_metrology_places_it() {
+    let inst = instrument(7);
+    let u = 0;
+    let neighbours = inst.geometry.reach[u].clone();
+    assert!(!neighbours.is_empty());
+    let mut sim = Sim::new(inst.layout.clone(), vec![]);
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = initialised(&mut sim, &inst, dir.path()).await;
+    let datum = vec![[0, 0]; 7];
+    let mut out = datum.clone();
+    out[u] = [kinematics::alpha_steps(0.0), kinematics::beta_steps(60.0)];
+    let now = sim.grid.lock().unwrap().now;
+    let ms = 10_000;
+    sim.grid.lock().unwrap().schedule_fault(
+        Trigger::At(now + 2_000 * ms),
+        Fault::PowerOff(Scope::Fpu(u)),
+    );
+    let got = c
+        .move_to(&Move::direct(&datum, &out, &Limits::default()), "u out")
+        .await;
+    assert!(got.is_err(), "the power cut ends the move: {got:?}");
+    drop(c);
+    let truth = sim.grid.lock().unwrap().nodes[u].physical.angles();
+    assert!(
+        truth.alpha > -170.0 && truth.alpha < -10.0,
+        "stopped on its path: {truth:?}"
+    );
+
+    let driver = sim.reconnect().await;
+    let db = StatusDb::open(dir.path()).unwrap();
+    let (mut c, report) = Controller::start(driver, db, inst.clone()).await.unwrap();
+    assert_eq!(report.silent, vec![u]);
+    assert_eq!(c.unplaced(), vec![u]);
+    let fixed = c.fixed();
+    assert!(
+        (0..7).all(|f| fixed[f] == (f == u || neighbours.contains(&f))),
+        "{fixed:?}"
+    );
+    assert!(
+        c.journal.iter().any(|l| l.contains("are held still")),
+        "{:#?}",
+        c.journal
+    );
+    assert!(c.status().known, "held neighbours are out of the flags");
+    let start = c.positions();
+    let mut end = start.clone();
+    end[neighbours[0]][1] += kinematics::beta_steps(10.0);
+    match c
+        .move_to(
+            &Move::direct(&start, &end, &Limits::default()),
+            "a held one",
+        )
+        .await
+    {
+        Err(ControlError::FixedWouldMove(f)) => assert_eq!(f, neighbours[0]),
+        other => panic!("a held neighbour moved: {other:?}"),
+    }
+
+    let m = c.measure(&sim.metrology()).await.unwrap();
+    assert_eq!(m.placed, vec![u], "{m:?}");
+    assert!(c.unplaced().is_empty());
+    let fixed = c.fixed();
+    assert!((0..7).all(|f| fixed[f] == (f == u)), "{fixed:?}");
+    let placed = kinematics::angles_of_steps(c.positions()[u]);
+    assert!(
+        (placed.alpha - truth.alpha).abs() < 0.5 && (placed.beta - truth.beta).abs() < 0.5,
+        "placed at {placed:?}, truly at {truth:?}"
+    );
+    assert!(
+        c.journal.iter().any(|l| l.contains("silent FPUs placed")),
+        "{:#?}",
+        c.journal
+    );
+    assert_eq!(sim.grid.lock().unwrap().world.touching().count(), 0);
+}

@@ -65,7 +65,7 @@ impl std::fmt::Display for ControlError {
             ControlError::FixedWouldMove(fpu) => {
                 write!(
                     f,
-                    "FPU {fpu} is fixed (locked or broken) but the motion moves it"
+                    "FPU {fpu} is fixed (locked, broken, silent, or held beside a silent FPU whose place is not known) but the motion moves it"
                 )
             }
             ControlError::Serials(why) => write!(f, "serial numbers: {why}"),

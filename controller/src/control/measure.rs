@@ -42,6 +42,9 @@ pub struct MeasureReport {
     /// restarts them from zero when power returns), so a sighting cannot place them.
     /// They are UNKNOWN until they answer and are measured again.
     pub silent: Vec<usize>,
+    /// FPUs silent when this session started that the camera placed: fixed obstacles
+    /// where it saw them (their counts are unknown, so they stay out of every move).
+    pub placed: Vec<usize>,
     /// FPUs still moving (a move or a datum search of a controller before): the driver
     /// does not ask a moving FPU for its counts, so a sighting has none to offset; they
     /// are left as they were, to be measured once at rest.
@@ -156,12 +159,22 @@ impl Controller {
         // (a fault can leave it beyond the ranges plans keep to).
         let mechanical = kinematics::Arms::of_layout(&self.instrument.layout);
         for f in 0..self.len().min(seen.len()) {
-            if self.knowledge[f].fixed && self.driver.core.fpus[f].state == FpuState::Unknown {
+            // An FPU silent when the controller started has no serial number to look up
+            // nor counts to offset: the camera only tells where it stands as an obstacle.
+            if self.knowledge[f].silent_at_start || self.serials[f].is_empty() {
+                match seen[f] {
+                    Some(s) if self.knowledge[f].silent_at_start => {
+                        if self.place_silent(f, &mechanical[f], &s) {
+                            report.placed.push(f);
+                        } else {
+                            report.silent.push(f);
+                        }
+                    }
+                    _ => report.silent.push(f),
+                }
                 continue;
             }
-            // (An FPU silent when the controller started has no serial number to look up.)
-            if self.serials[f].is_empty() {
-                report.silent.push(f);
+            if self.knowledge[f].fixed && self.driver.core.fpus[f].state == FpuState::Unknown {
                 continue;
             }
             if (silent.contains(&f) || doubtful.contains(&f)) && !self.knowledge[f].fixed {
@@ -300,6 +313,17 @@ impl Controller {
             .chain(stale)
             .chain(widened)
             .collect();
+        if !report.placed.is_empty() {
+            let still = self.unplaced();
+            let held = self.hold_beside_unplaced();
+            self.note(format!(
+                "metrology: {} silent FPUs placed{} as fixed obstacles where the camera saw them; {} still without a place, {} neighbours held",
+                report.placed.len(),
+                self.layout_ids(&report.placed),
+                still.len(),
+                held.len()
+            ));
+        }
         self.collapse(&changed, false)?;
         self.rebase_counters(&changed, "metrology").await?;
         self.note(format!(
@@ -363,6 +387,45 @@ impl Controller {
             })
             .collect();
         Ok((silent, doubtful))
+    }
+
+    /// Places FPU `f`, silent since this session started, where `sighting` shows it (the
+    /// pose chosen by the record that last answered at its driver id, or by its datum
+    /// with none): returns whether one pose was chosen.
+    fn place_silent(&mut self, f: usize, arms: &kinematics::Arms, sighting: &Sighting) -> bool {
+        let deg = |r: [i32; 2], of: fn(i32) -> f64| (of(r[0]), of(r[1]));
+        let belief = match self.knowledge[f].last_record {
+            Some([alpha, beta]) => Believed {
+                alpha: deg(alpha, kinematics::alpha_deg),
+                beta: deg(beta, kinematics::beta_deg),
+            },
+            None => Believed::at(kinematics::angles_of_steps([0, 0])),
+        };
+        match pose::resolve(arms, sighting, Some(belief), TOLERANCE_DEG) {
+            Solution::Unique(a) => {
+                let travel = self.instrument.geometry.travel[f];
+                let slack = degrees_to_steps(pose::limit_slack(arms, a, sighting));
+                let at = steps_of(a);
+                self.knowledge[f].last_seen = Some([
+                    clamp_near(at[0], travel[0], slack[0]),
+                    clamp_near(at[1], travel[1], slack[1]),
+                ]);
+                true
+            }
+            Solution::Ambiguous(poses) => {
+                let fits: Vec<String> = poses
+                    .iter()
+                    .map(|a| format!("alpha {:.2}° beta {:.2}°", a.alpha, a.beta))
+                    .collect();
+                self.note(format!(
+                    "metrology: {}, silent, is seen where {} all fit: its place is still not known",
+                    self.name(f),
+                    fits.join(" or ")
+                ));
+                false
+            }
+            Solution::Unexplained => false,
+        }
     }
 
     /// Journals an UNKNOWN FPU that several poses fit.

@@ -121,9 +121,33 @@ impl Controller {
         fps::admit(op, self.status()).map_err(ControlError::Refused)
     }
 
-    /// Fixed obstacles: locked in the layout, locked now, or not answering.
+    /// Fixed obstacles: locked in the layout, locked now, not answering, or held beside
+    /// a silent FPU with no known place.
     pub fn fixed(&self) -> Vec<bool> {
-        self.knowledge.iter().map(|k| k.fixed).collect()
+        self.knowledge.iter().map(|k| k.fixed || k.held).collect()
+    }
+
+    /// FPUs silent at the start whose place is not known (the database last saw them
+    /// inside a move's envelope, or not at all): their reach neighbours are held.
+    pub fn unplaced(&self) -> Vec<usize> {
+        (0..self.len())
+            .filter(|&f| self.knowledge[f].silent_at_start && self.knowledge[f].last_seen.is_none())
+            .collect()
+    }
+
+    /// Holds still every reach neighbour of an [`Controller::unplaced`] FPU (and lets go
+    /// of the others): returns those held now.
+    fn hold_beside_unplaced(&mut self) -> Vec<usize> {
+        let mut held = vec![false; self.len()];
+        for u in self.unplaced() {
+            for &j in &self.instrument.geometry.reach[u] {
+                held[j] = !self.knowledge[j].fixed;
+            }
+        }
+        for (k, h) in self.knowledge.iter_mut().zip(&held) {
+            k.held = *h;
+        }
+        (0..self.len()).filter(|&f| held[f]).collect()
     }
 
     /// FPU `f` (driver id) for the journal and the log: "FPU 213 (driver 212)", the

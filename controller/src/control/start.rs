@@ -223,8 +223,9 @@ impl Controller {
             }
         }
         let seen = last_seen(&db, &report.silent)?;
-        for (&f, place) in &seen {
+        for (&f, (place, record)) in &seen {
             knowledge[f].last_seen = *place;
+            knowledge[f].last_record = Some(*record);
         }
         let instrument = with_recorded_ranges(instrument, &db, &serials)?;
         let mut c = Controller {
@@ -281,7 +282,7 @@ impl Controller {
                 WAIT_FOR_MOTION_MS / 1000
             ));
         }
-        for (&f, place) in &seen {
+        for (&f, (place, _)) in &seen {
             c.note(match place {
                 Some(p) => format!(
                     "start: {} silent: a fixed obstacle where the database last saw it at rest, alpha {:.2}° beta {:.2}°",
@@ -290,10 +291,21 @@ impl Controller {
                     kinematics::beta_deg(p[1])
                 ),
                 None => format!(
-                    "start: {} silent: the database last saw it inside a move's envelope, so where it stopped is not known; plans take it at its datum until a session started after it answers again measures it (`fps recover --metrology …`)",
+                    "start: {} silent: the database last saw it inside a move's envelope, so where it stopped is not known",
                     c.name(f)
                 ),
             });
+        }
+        let held = c.hold_beside_unplaced();
+        if !held.is_empty() {
+            let unplaced = c.unplaced();
+            c.note(format!(
+                "start: {} silent FPUs have no known place{}: their {} reach neighbours{} are held still (nothing that could touch them moves) until metrology places them (`fps recover --metrology …`)",
+                unplaced.len(),
+                c.layout_ids(&unplaced),
+                held.len(),
+                c.layout_ids(&held)
+            ));
         }
         // Waveforms loaded by a predecessor are of a plan nobody holds any more.
         for &f in &report.interrupted_uploads {
@@ -422,12 +434,12 @@ fn check_places(
 }
 
 /// Where the database last saw each of the `silent` FPUs, by the driver id it last
-/// answered at (one record only may claim it): its position if at rest there, `None` if
-/// inside a move's envelope. FPUs no record claims are left out.
-fn last_seen(
-    db: &StatusDb,
-    silent: &[usize],
-) -> Result<std::collections::BTreeMap<usize, Option<[i32; 2]>>, ControlError> {
+/// answered at (one record only may claim it): its position if at rest there (`None` if
+/// inside a move's envelope), and the record's interval (true steps). FPUs no record
+/// claims are left out.
+type LastSeen = std::collections::BTreeMap<usize, (Option<[i32; 2]>, [[i32; 2]; 2])>;
+
+fn last_seen(db: &StatusDb, silent: &[usize]) -> Result<LastSeen, ControlError> {
     let mut seen = std::collections::BTreeMap::new();
     if silent.is_empty() {
         return Ok(seen);
@@ -441,7 +453,17 @@ fn last_seen(
                 kinematics::alpha_steps(mid(&r.alpha)),
                 kinematics::beta_steps(mid(&r.beta)),
             ];
-            seen.insert(f, r.at_rest().then_some(place));
+            let interval = [
+                [
+                    kinematics::alpha_steps(r.alpha.lo),
+                    kinematics::alpha_steps(r.alpha.hi),
+                ],
+                [
+                    kinematics::beta_steps(r.beta.lo),
+                    kinematics::beta_steps(r.beta.hi),
+                ],
+            ];
+            seen.insert(f, (r.at_rest().then_some(place), interval));
         }
     }
     Ok(seen)
