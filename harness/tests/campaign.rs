@@ -78,6 +78,11 @@ fn bad_campaign_options_are_refused_before_anything_runs() {
         (vec!["--runs", "nan"], "not a count"),
         (vec!["--jobs", "0"], "outside 1..=64"),
         (vec!["--max-fpus", "3"], "outside 7..=1062"),
+        (vec!["--min-fpus", "2000"], "outside 7..=1062"),
+        (
+            vec!["--min-fpus", "400", "--max-fpus", "37"],
+            "--min-fpus 400 is more than --max-fpus 37",
+        ),
         (vec!["--max-faults", "99"], "outside 0..=20"),
         (vec!["--max-steps", "two"], "not a whole number"),
     ] {

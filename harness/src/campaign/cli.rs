@@ -20,6 +20,10 @@ pub struct CampaignArgs {
     /// Runs at once (1..=64; default: the machine's cores).
     #[arg(long, value_parser = parse_jobs)]
     pub jobs: Option<usize>,
+    /// Smallest grid drawn (7..=1062 FPUs; e.g. 381 for grids of two gateways, where
+    /// trigger faults happen; at most --max-fpus).
+    #[arg(long, default_value_t = 7, value_parser = parse_max_fpus)]
+    pub min_fpus: usize,
     /// Largest grid drawn (7..=1062 FPUs of the generated MOONS-like grid).
     #[arg(long, default_value_t = 1062, value_parser = parse_max_fpus)]
     pub max_fpus: usize,
@@ -73,6 +77,12 @@ fn parse_max_steps(s: &str) -> Result<usize, String> {
 
 /// Runs `fps campaign`; an error if any invariant failed.
 pub fn run(a: CampaignArgs) -> Result<(), String> {
+    if a.min_fpus > a.max_fpus {
+        return Err(format!(
+            "--min-fpus {} is more than --max-fpus {}",
+            a.min_fpus, a.max_fpus
+        ));
+    }
     crate::outputs::check_dir(&a.out, "--out")?;
     if let Some(j) = &a.json {
         crate::outputs::check_file(j, "--json")?;
@@ -86,6 +96,7 @@ pub fn run(a: CampaignArgs) -> Result<(), String> {
         jobs,
         space: Space {
             layout: focal_plane::grid::moons_like(),
+            min_fpus: a.min_fpus,
             max_fpus: a.max_fpus,
             max_faults: a.max_faults,
             max_steps: a.max_steps,

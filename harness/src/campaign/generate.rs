@@ -18,6 +18,9 @@ use crate::scenario::{
 pub struct Space {
     /// The full layout runs take their central FPUs from.
     pub layout: Layout,
+    /// Smallest grid drawn (7 leaves the draw as it is; more, e.g. 381 for grids of two
+    /// gateways where trigger faults can happen, draws those below it again uniformly).
+    pub min_fpus: usize,
     /// Largest grid drawn (at most the layout's size).
     pub max_fpus: usize,
     /// Most faults in one run.
@@ -46,7 +49,13 @@ pub const FAULT_KINDS: [&str; 13] = [
 /// The run of `seed`.
 pub fn scenario(space: &Space, seed: u64) -> Scenario {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let n = grid_size(&mut rng, space.max_fpus.min(space.layout.units.len()));
+    let max = space.max_fpus.min(space.layout.units.len());
+    let mut n = grid_size(&mut rng, max);
+    // (Drawn again only below the minimum: with the default the runs of a seed stay
+    // what they were.)
+    if n < space.min_fpus {
+        n = rng.random_range(space.min_fpus.min(max)..=max);
+    }
     let layout = space.layout.central(n);
     let mut s = Scenario {
         name: format!("campaign run {seed}"),
@@ -310,10 +319,35 @@ mod tests {
     fn space() -> Space {
         Space {
             layout: focal_plane::grid::moons_like(),
+            min_fpus: 7,
             max_fpus: 1062,
             max_faults: 4,
             max_steps: 3,
         }
+    }
+
+    #[test]
+    fn a_minimum_grid_size_keeps_every_run_at_or_above_it() {
+        let wide = Space {
+            min_fpus: 381,
+            ..space()
+        };
+        let mut two_gateways = 0;
+        for seed in 0..100 {
+            let s = scenario(&wide, seed);
+            let n = s.grid.fpus.unwrap_or(1062);
+            assert!(n >= 381, "seed {seed}: {n} FPUs");
+            two_gateways += usize::from(
+                s.faults
+                    .iter()
+                    .any(|f| f.contains("trigger-delay") || f.contains("broken-trigger")),
+            );
+        }
+        assert!(two_gateways > 0, "trigger faults happen on such grids");
+        // The default minimum draws what it always drew: seed 400072 was the full grid
+        // on simulator seed 998081 before there was a minimum.
+        let before = scenario(&space(), 400072);
+        assert_eq!((before.grid.fpus, before.grid.seed), (None, 998081));
     }
 
     #[test]

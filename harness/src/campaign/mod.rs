@@ -358,6 +358,7 @@ mod tests {
     fn small() -> Space {
         Space {
             layout: focal_plane::grid::moons_like(),
+            min_fpus: 7,
             max_fpus: 7,
             max_faults: 0,
             max_steps: 0,

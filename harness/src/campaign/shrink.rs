@@ -165,6 +165,7 @@ mod tests {
     fn shrinks_to_the_one_fault_that_matters() {
         let space = Space {
             layout: focal_plane::grid::moons_like(),
+            min_fpus: 7,
             max_fpus: 200,
             max_faults: 6,
             max_steps: 3,
@@ -195,6 +196,7 @@ mod tests {
     fn a_budget_of_zero_leaves_the_run_as_it_was() {
         let space = Space {
             layout: focal_plane::grid::moons_like(),
+            min_fpus: 7,
             max_fpus: 37,
             max_faults: 3,
             max_steps: 2,
