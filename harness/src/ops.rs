@@ -28,6 +28,9 @@ pub struct Status {
     pub states: Vec<String>,
     /// FPUs whose position the controller does not know (UNKNOWN until metrology).
     pub unknown: Vec<usize>,
+    /// FPUs held still beside a silent FPU with no known place (until metrology places
+    /// it).
+    pub held: Vec<usize>,
     /// The database records, by driver id.
     pub records: Vec<Option<FpuRecord>>,
 }
@@ -182,6 +185,7 @@ pub async fn status(
         unknown: (0..c.len())
             .filter(|&f| c.knowledge[f].unknown && !c.knowledge[f].fixed)
             .collect(),
+        held: (0..c.len()).filter(|&f| c.knowledge[f].held).collect(),
         records,
     };
     c.shutdown().await.map_err(with("shutdown"))?;

@@ -47,6 +47,10 @@ pub fn attention(s: &Status) -> BTreeMap<usize, Vec<&'static str>> {
         "an interrupted upload was discarded",
     );
     add(&st.fixed, FIXED);
+    add(
+        &s.held,
+        "held still beside a silent FPU whose place is not known, until metrology places it",
+    );
     let unknown: Vec<usize> = s
         .unknown
         .iter()
@@ -157,6 +161,7 @@ mod tests {
             positions: vec![[0, 0]; n],
             states: vec!["AT_DATUM".into(); n],
             unknown: Vec::new(),
+            held: vec![1],
             records: vec![None; n],
         }
     }
@@ -176,6 +181,13 @@ mod tests {
             "{t}"
         );
         assert!(t.contains("collided"), "{t}");
+        let id1 = layout.units[1].id;
+        assert!(
+            t.contains(&format!(
+                "FPU {id1:>4} (driver    1): held still beside a silent FPU"
+            )),
+            "{t}"
+        );
         assert!(!t.contains("FpsStatus") && !t.contains("α steps"), "{t}");
         assert!(table(&layout, &s, true).contains("α steps"));
     }

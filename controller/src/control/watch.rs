@@ -62,7 +62,8 @@ impl super::Controller {
                     alpha: record.as_ref().map(|r| r.alpha),
                     beta: record.as_ref().map(|r| r.beta),
                     unknown: self.knowledge[f].unknown,
-                    fixed: self.knowledge[f].fixed,
+                    // (One held beside an unplaced silent FPU is an obstacle too.)
+                    fixed: self.knowledge[f].fixed || self.knowledge[f].held,
                 }
             })
             .collect();
