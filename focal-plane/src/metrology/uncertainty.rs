@@ -128,6 +128,47 @@ mod tests {
         }
     }
 
+    /// The camera's noise, simulated: Gaussian, `sigma` per axis of each point.
+    fn noisy(rng: &mut rand_chacha::ChaCha8Rng, p: Point, sigma: f64) -> Point {
+        use rand::RngExt;
+        let (u1, u2): (f64, f64) = (rng.random::<f64>().max(f64::MIN_POSITIVE), rng.random());
+        let r = sigma * (-2.0 * u1.ln()).sqrt();
+        let t = std::f64::consts::TAU * u2;
+        Point::new(p.x + r * t.cos(), p.y + r * t.sin())
+    }
+
+    #[test]
+    fn at_three_sigma_the_bound_holds_as_often_as_a_gaussian_says() {
+        // Each arm's error is one Gaussian (a sum over four noisy coordinates): within
+        // its 3σ bound 99.73 % of the time. A bound from one coordinate at a time (the
+        // largest shift, as before seed 400072) is exceeded several times as often.
+        use rand::SeedableRng;
+        let a = arms();
+        let sigma = 0.012;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(400072);
+        let (mut samples, mut beyond) = (0usize, [0usize; 2]);
+        for (alpha, beta) in [(-180.0, 0.0), (-90.0, 10.0), (0.0, 60.0), (120.0, 140.0)] {
+            let p = ArmAngles { alpha, beta };
+            let exact = seen(&a, p);
+            let bound = pose_uncertainty(&a, p, &exact, 3.0 * sigma);
+            for _ in 0..5_000 {
+                let s = Sighting {
+                    fibre: noisy(&mut rng, exact.fibre, sigma),
+                    target: exact.target.map(|t| noisy(&mut rng, t, sigma)),
+                };
+                let q = a.from_metrology(s.fibre, s.target.unwrap()).unwrap();
+                let turn = |x: f64| ((x + 540.0).rem_euclid(360.0) - 180.0).abs();
+                samples += 1;
+                beyond[0] += usize::from(turn(q.alpha - p.alpha) > bound[0]);
+                beyond[1] += usize::from(turn(q.beta - p.beta) > bound[1]);
+            }
+        }
+        for (arm, n) in ["alpha", "beta"].iter().zip(beyond) {
+            let share = n as f64 / samples as f64;
+            assert!(share < 0.006, "{arm}: {n} of {samples} beyond the 3σ bound");
+        }
+    }
+
     #[test]
     fn without_the_target_only_the_levers_count() {
         let a = arms();
