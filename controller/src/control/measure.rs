@@ -151,6 +151,7 @@ impl Controller {
         seen: &[Option<Sighting>],
     ) -> Result<MeasureReport, ControlError> {
         let (silent, doubtful) = self.read_counts_twice().await?;
+        let unplaced_before = self.unplaced();
         let mut report = MeasureReport::default();
         let mut stale = Vec::new();
         let mut widened = Vec::new();
@@ -313,13 +314,19 @@ impl Controller {
             .chain(stale)
             .chain(widened)
             .collect();
-        if !report.placed.is_empty() {
+        let newly: Vec<usize> = report
+            .placed
+            .iter()
+            .copied()
+            .filter(|f| unplaced_before.contains(f))
+            .collect();
+        if !newly.is_empty() {
             let still = self.unplaced();
             let held = self.hold_beside_unplaced();
             self.note(format!(
                 "metrology: {} silent FPUs placed{} as fixed obstacles where the camera saw them; {} still without a place, {} neighbours held",
-                report.placed.len(),
-                self.layout_ids(&report.placed),
+                newly.len(),
+                self.layout_ids(&newly),
                 still.len(),
                 held.len()
             ));
@@ -327,13 +334,18 @@ impl Controller {
         self.collapse(&changed, false)?;
         self.rebase_counters(&changed, "metrology").await?;
         self.note(format!(
-            "metrology: {} restored, {} corrected, {} unexplained, {} ambiguous, {} unseen, {} silent{}",
+            "metrology: {} restored, {} corrected, {} unexplained, {} ambiguous, {} unseen, {} silent{}{}",
             report.restored.len(),
             report.corrected.len(),
             report.unexplained.len(),
             report.ambiguous.len(),
             report.unseen.len(),
             report.silent.len(),
+            if report.placed.is_empty() {
+                String::new()
+            } else {
+                format!(" (and {} silent since the start, placed)", report.placed.len())
+            },
             if report.moving.is_empty() {
                 String::new()
             } else {
