@@ -246,15 +246,7 @@ impl Controller {
                     continue;
                 }
             };
-            // An arm at its travel limit can be seen beyond it by the camera's noise
-            // (a folded arm's alpha by a degree or more).
-            let travel = self.instrument.geometry.travel[f];
-            let slack = degrees_to_steps(pose::limit_slack(&arms, angles, &sighting));
-            let measured = steps_of(angles);
-            let measured = [
-                clamp_near(measured[0], travel[0], slack[0]),
-                clamp_near(measured[1], travel[1], slack[1]),
-            ];
+            let measured = self.measured_steps(f, &arms, angles, &sighting);
             let counts = self.driver.core.fpus[f].steps;
             let offset = [measured[0] - counts[0], measured[1] - counts[1]];
             let spread = spread_of(&arms, angles, &sighting);
@@ -415,29 +407,38 @@ impl Controller {
         };
         match pose::resolve(arms, sighting, Some(belief), TOLERANCE_DEG) {
             Solution::Unique(a) => {
-                let travel = self.instrument.geometry.travel[f];
-                let slack = degrees_to_steps(pose::limit_slack(arms, a, sighting));
-                let at = steps_of(a);
-                self.knowledge[f].last_seen = Some([
-                    clamp_near(at[0], travel[0], slack[0]),
-                    clamp_near(at[1], travel[1], slack[1]),
-                ]);
+                self.knowledge[f].last_seen = Some(self.measured_steps(f, arms, a, sighting));
                 true
             }
             Solution::Ambiguous(poses) => {
-                let fits: Vec<String> = poses
-                    .iter()
-                    .map(|a| format!("alpha {:.2}° beta {:.2}°", a.alpha, a.beta))
-                    .collect();
                 self.note(format!(
                     "metrology: {}, silent, is seen where {} all fit: its place is still not known",
                     self.name(f),
-                    fits.join(" or ")
+                    fits(&poses)
                 ));
                 false
             }
             Solution::Unexplained => false,
         }
+    }
+
+    /// The pose `angles` of FPU `f` as steps from the datum. An arm at its travel limit
+    /// can be seen beyond it by the camera's noise (a folded arm's alpha by a degree or
+    /// more): within [`pose::limit_slack`] it is read at the limit.
+    fn measured_steps(
+        &self,
+        f: usize,
+        arms: &kinematics::Arms,
+        angles: ArmAngles,
+        sighting: &Sighting,
+    ) -> [i32; 2] {
+        let travel = self.instrument.geometry.travel[f];
+        let slack = degrees_to_steps(pose::limit_slack(arms, angles, sighting));
+        let at = steps_of(angles);
+        [
+            clamp_near(at[0], travel[0], slack[0]),
+            clamp_near(at[1], travel[1], slack[1]),
+        ]
     }
 
     /// Journals an UNKNOWN FPU that several poses fit.
@@ -447,14 +448,10 @@ impl Controller {
         poses: &[ArmAngles],
         believed: Believed,
     ) -> Result<(), ControlError> {
-        let fits: Vec<String> = poses
-            .iter()
-            .map(|a| format!("alpha {:.2}° beta {:.2}°", a.alpha, a.beta))
-            .collect();
         let line = format!(
             "metrology: {} is seen where {} all fit; the last known alpha {:.2}..{:.2}°, beta {:.2}..{:.2}° does not decide: still UNKNOWN",
             self.name(f),
-            fits.join(" or "),
+            fits(poses),
             believed.alpha.0,
             believed.alpha.1,
             believed.beta.0,
@@ -464,6 +461,15 @@ impl Controller {
         self.journal.push(line);
         self.log_health(f, "metrology ambiguous: still unknown")
     }
+}
+
+/// Poses for the journal: "alpha A° beta B° or …".
+fn fits(poses: &[ArmAngles]) -> String {
+    let each: Vec<String> = poses
+        .iter()
+        .map(|a| format!("alpha {:.2}° beta {:.2}°", a.alpha, a.beta))
+        .collect();
+    each.join(" or ")
 }
 
 /// How far (mm) a sighting is from where the counts `at` put the FPU's points: the
