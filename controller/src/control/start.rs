@@ -433,12 +433,12 @@ fn check_places(
     }
 }
 
-/// Where the database last saw each of the `silent` FPUs, by the driver id it last
-/// answered at (one record only may claim it): its position if at rest there (`None` if
-/// inside a move's envelope), and the record's interval (true steps). FPUs no record
-/// claims are left out.
+/// Per silent FPU: its position if the record was at rest (`None` inside a move's
+/// envelope), and the record's interval (true steps).
 type LastSeen = std::collections::BTreeMap<usize, (Option<[i32; 2]>, [[i32; 2]; 2])>;
 
+/// Where the database last saw each of the `silent` FPUs, by the driver id it last
+/// answered at (one record only may claim it). FPUs no record claims are left out.
 fn last_seen(db: &StatusDb, silent: &[usize]) -> Result<LastSeen, ControlError> {
     let mut seen = std::collections::BTreeMap::new();
     if silent.is_empty() {
