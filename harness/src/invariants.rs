@@ -194,11 +194,18 @@ pub fn motions(grid: &Grid, admitted: &[AdmittedMotion]) -> Vec<Violation> {
         .collect()
 }
 
+/// How far (degrees, either arm) the place of an obstacle silent since the start may be
+/// from the truth: the camera's noise (a folded alpha about a degree at 5σ), not another
+/// pose (the far end of a turn, the other elbow side).
+const PLACE_SLACK_DEG: f64 = 2.0;
+
 /// Tracking: for every working FPU the controller does not call UNKNOWN, the database's
-/// intervals hold the arms' true angles. Meaningful right after metrology (before it,
-/// lost steps are invisible to anyone); `when` says which moment this is.
+/// intervals hold the arms' true angles; every FPU silent since the start is an obstacle
+/// near its true place, or has none and every reach neighbour is held. Meaningful right
+/// after metrology (before it, lost steps are invisible to anyone); `when` says which
+/// moment this is.
 pub fn tracking(c: &Controller, grid: &Grid, when: &str) -> Vec<Violation> {
-    let mut out = Vec::new();
+    let mut out = obstacles(c, grid, when);
     for f in 0..c.len().min(grid.nodes.len()) {
         let k = &c.knowledge[f];
         if k.fixed || k.unknown {
@@ -226,6 +233,45 @@ pub fn tracking(c: &Controller, grid: &Grid, when: &str) -> Vec<Violation> {
                 "{when}: FPU {f} is truly at alpha {:.2}°, beta {:.2}°; the database has {miss}",
                 truth.alpha, truth.beta
             ),
+        });
+    }
+    out
+}
+
+/// Obstacles silent since the start: placed near the truth, or their neighbours held.
+fn obstacles(c: &Controller, grid: &Grid, when: &str) -> Vec<Violation> {
+    let fixed = c.fixed();
+    let mut out = Vec::new();
+    for (f, node) in grid.nodes.iter().enumerate().take(c.len()) {
+        if !c.knowledge[f].silent_at_start {
+            continue;
+        }
+        let truth = node.physical.angles();
+        let detail = match c.knowledge[f].last_seen {
+            Some(place) => {
+                let placed = focal_plane::kinematics::angles_of_steps(place);
+                if (placed.alpha - truth.alpha).abs() <= PLACE_SLACK_DEG
+                    && (placed.beta - truth.beta).abs() <= PLACE_SLACK_DEG
+                {
+                    continue;
+                }
+                format!(
+                    "{when}: FPU {f}, silent since the start, is an obstacle at alpha {:.2}°, beta {:.2}°; it is truly at alpha {:.2}°, beta {:.2}°",
+                    placed.alpha, placed.beta, truth.alpha, truth.beta
+                )
+            }
+            None => {
+                let Some(&j) = c.instrument.geometry.reach[f].iter().find(|&&j| !fixed[j]) else {
+                    continue;
+                };
+                format!(
+                    "{when}: FPU {f}, silent since the start, has no known place, yet its neighbour FPU {j} may move"
+                )
+            }
+        };
+        out.push(Violation {
+            kind: Kind::LostTrack,
+            detail,
         });
     }
     out

@@ -936,6 +936,21 @@ async fn a_silent_fpu_cut_off_mid_move_holds_its_neighbours_until_metrology_plac
         c.journal
     );
     assert!(c.status().known, "held neighbours are out of the flags");
+    // The campaign's tracking invariant sees a neighbour let go too early.
+    let judged = |c: &Controller| {
+        harness::invariants::tracking(c, &sim.grid.lock().unwrap(), "test")
+            .into_iter()
+            .map(|v| v.detail)
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(judged(&c), Vec::<String>::new());
+    c.knowledge[neighbours[0]].held = false;
+    assert!(
+        judged(&c).iter().any(|d| d.contains("has no known place")),
+        "{:?}",
+        judged(&c)
+    );
+    c.knowledge[neighbours[0]].held = true;
     let start = c.positions();
     let mut end = start.clone();
     end[neighbours[0]][1] += kinematics::beta_steps(10.0);
@@ -965,5 +980,15 @@ async fn a_silent_fpu_cut_off_mid_move_holds_its_neighbours_until_metrology_plac
         "{:#?}",
         c.journal
     );
+    assert_eq!(judged(&c), Vec::<String>::new());
+    // An obstacle placed at the far end of a turn would be seen too.
+    let placed_at = c.knowledge[u].last_seen;
+    c.knowledge[u].last_seen = Some([kinematics::alpha_steps(truth.alpha + 180.0), 0]);
+    assert!(
+        judged(&c).iter().any(|d| d.contains("is an obstacle at")),
+        "{:?}",
+        judged(&c)
+    );
+    c.knowledge[u].last_seen = placed_at;
     assert_eq!(sim.grid.lock().unwrap().world.touching().count(), 0);
 }
