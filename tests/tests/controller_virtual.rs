@@ -992,3 +992,40 @@ async fn a_silent_fpu_cut_off_mid_move_holds_its_neighbours_until_metrology_plac
     c.knowledge[u].last_seen = placed_at;
     assert_eq!(sim.grid.lock().unwrap().world.touching().count(), 0);
 }
+
+/// A CAN buffer overflow in one FPU while every FPU searches its datum: the driver fails
+/// the whole call (spec: DE_FIRMWARE_CAN_BUFFER_OVERFLOW), although the searches went on.
+/// The datum stands when every FPU is at its datum after all, and those that are not are
+/// asked again; before, the datum failed and the campaign's run ended with no way
+/// forward (seed 341670).
+#[tokio::test(start_paused = true)]
+async fn a_can_overflow_during_the_datum_does_not_undo_it() {
+    let inst = instrument(7);
+    let mut sim = Sim::new(inst.layout.clone(), vec![]);
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = initialised(&mut sim, &inst, dir.path()).await;
+    c.calibrate([250, 400]).await.unwrap();
+    let now = sim.grid.lock().unwrap().now;
+    let ms = 10_000;
+    sim.grid
+        .lock()
+        .unwrap()
+        .schedule_fault(Trigger::At(now + 100 * ms), Fault::CanOverflow { fpu: 3 });
+    c.datum().await.unwrap();
+    assert!(c.status().initialised && c.status().known);
+    assert!(c.positions().iter().all(|p| *p == [0, 0]));
+    assert!(
+        c.journal
+            .iter()
+            .any(|l| l.contains("CAN buffer overflow") && l.contains("found its datum")),
+        "{:#?}",
+        c.journal
+    );
+    let g = sim.grid.lock().unwrap();
+    assert!(
+        g.nodes
+            .iter()
+            .all(|n| (n.physical.angles().alpha - kinematics::ALPHA_DATUM_DEG).abs() < 0.1),
+        "every FPU truly at its datum"
+    );
+}

@@ -153,24 +153,44 @@ impl Controller {
                 .filter(|&f| c.driver.core.fpus[f].state == FpuState::AtDatum)
                 .collect()
         };
-        // An FPU that did not understand its FIND_DATUM (a damaged frame: "invalid
-        // command") has not moved: it is asked once more.
-        if let Err(DriverError::Rejected { fpu, error }) = &result
-            && *error == fpu_firmware::wire::ErrorCode::InvalidCommand
-        {
+        // Frames lost on the way in are no reason to give up the datum: an FPU that did
+        // not understand its FIND_DATUM (a damaged frame: "invalid command") has not
+        // moved, and one whose CAN buffer overflowed (the driver fails the whole call)
+        // may have lost any command. Those not at their datum are asked once more; with
+        // every one there, the datum stands.
+        let lost_frames = match &result {
+            Err(DriverError::Rejected { fpu, error })
+                if *error == fpu_firmware::wire::ErrorCode::InvalidCommand =>
+            {
+                Some(format!(
+                    "{} did not understand the command (a damaged frame?)",
+                    self.name(*fpu)
+                ))
+            }
+            Err(DriverError::CanOverflow(v)) => Some(format!(
+                "a CAN buffer overflow on {} FPUs{} lost frames",
+                v.len(),
+                self.layout_ids(v)
+            )),
+            _ => None,
+        };
+        if let Some(why) = lost_frames {
             let done = at_datum(self);
             let again: Vec<usize> = movers
                 .iter()
                 .copied()
                 .filter(|f| !done.contains(f))
                 .collect();
-            self.note(format!(
-                "datum: {} did not understand the command (a damaged frame?): {} FPUs asked again",
-                self.name(*fpu),
-                again.len()
-            ));
-            result = self.driver.find_datum(&options, &again).await;
-            let _ = self.driver.ping(&[]).await;
+            if again.is_empty() {
+                self.note(format!(
+                    "datum: {why}; every FPU found its datum all the same"
+                ));
+                result = Ok(());
+            } else {
+                self.note(format!("datum: {why}: {} FPUs asked again", again.len()));
+                result = self.driver.find_datum(&options, &again).await;
+                let _ = self.driver.ping(&[]).await;
+            }
         }
         let done = at_datum(self);
         // A search that ran out of its travel (the firmware's time-out), or is still
