@@ -224,3 +224,49 @@ fn path_files_round_trip_and_are_checked() {
             .contains("line 1")
     );
 }
+
+/// A planner that stops an FPU a couple of steps short of its goal steps, with its fibre
+/// still within the tolerance of its target, labels it stopped; the verification then
+/// found "labelled stopped but ends on its target" and the whole plan was rejected, so
+/// nothing moved (campaign seed 342691, DNF). Labels now follow where FPUs end; one that
+/// ends far from its target stays stopped.
+#[test]
+fn a_stop_on_the_target_is_labelled_reached() {
+    use controller::plan::problem::{Goal, Problem, finish};
+    let (layout, v) = verifier(7);
+    let n = layout.units.len();
+    let start = vec![[0, 0]; n];
+    let arms = focal_plane::kinematics::Arms::of_layout(&layout);
+    let goal = [20_000, 6_000];
+    let target = |i: usize| arms[i].fibre(kinematics::angles_of_steps(goal));
+    let problem = Problem {
+        start: start.clone(),
+        goals: (0..n)
+            .map(|i| {
+                if i < 2 {
+                    Goal::Target {
+                        steps: goal,
+                        point: target(i),
+                    }
+                } else {
+                    Goal::Stay
+                }
+            })
+            .collect(),
+        rejected: vec![None; n],
+        wanted: vec![None; n],
+        conflict_with: vec![None; n],
+    };
+    // FPU 0 ends two alpha steps short (a few µm), FPU 1 a tenth of its way.
+    let mut end = start.clone();
+    end[0] = [goal[0] - 2, goal[1]];
+    end[1] = [goal[0] / 10, goal[1] / 10];
+    let mv = Move::direct(&start, &end, &L);
+    let stopped = problem.results(|_| false);
+    let plan = finish(&problem, &v, mv, stopped, std::time::Instant::now())
+        .unwrap_or_else(|r| panic!("{r}"));
+    assert_eq!(plan.results[0].outcome, Outcome::Reached);
+    assert_eq!(plan.results[0].why, None);
+    assert_eq!(plan.results[1].outcome, Outcome::Stopped);
+    assert!(plan.report.ok());
+}

@@ -395,11 +395,51 @@ impl std::fmt::Display for Rejected {
                 .shape
                 .as_ref()
                 .map_or(String::new(), |s| format!(", {s}"))
-        )
+        )?;
+        // (Driver ids: the layout is not at hand here.)
+        if let Some((i, why)) = self.report.outcomes.first() {
+            write!(f, "; first, FPU driver id {i}: {why}")?;
+        }
+        Ok(())
     }
 }
 
 impl std::error::Error for Rejected {}
+
+/// An FPU labelled stopped whose fibre ends within the positioning tolerance of its target
+/// after all is on it: reached (a planner that stopped it a step or two short of its goal
+/// steps, or a conflict that kept it where its target already lay, campaign seed 342691).
+/// Labels follow where FPUs end, as the verification judges them.
+fn on_target_is_reached(
+    problem: &Problem,
+    verifier: &Verifier,
+    mv: &Move,
+    mut results: Vec<FpuResult>,
+) -> Vec<FpuResult> {
+    let net = mv.net();
+    for (i, r) in results.iter_mut().enumerate() {
+        let (Outcome::Stopped, Some(target), Some(arms), Some(d)) = (
+            r.outcome,
+            problem.target(i),
+            verifier.arms().get(i),
+            net.get(i),
+        ) else {
+            continue;
+        };
+        let end = [problem.start[i][0] + d[0], problem.start[i][1] + d[1]];
+        if arms
+            .fibre(kinematics::angles_of_steps(end))
+            .distance(target)
+            <= verifier.tolerance_mm()
+        {
+            *r = FpuResult {
+                outcome: Outcome::Reached,
+                why: None,
+            };
+        }
+    }
+    results
+}
 
 /// Verifies a planned move and wraps it up; a move that fails is never returned as a plan.
 pub fn finish(
@@ -410,6 +450,7 @@ pub fn finish(
     t0: Instant,
 ) -> Result<Plan, Rejected> {
     let planning = t0.elapsed();
+    let results = on_target_is_reached(problem, verifier, &mv, results);
     let t1 = Instant::now();
     let claims: Vec<Claim> = results
         .iter()

@@ -186,6 +186,11 @@ impl Verifier {
             && inside(a.beta, s.beta, self.arms[i].beta_limits)
     }
 
+    /// How near (mm) a fibre must end to its target to be on it.
+    pub fn tolerance_mm(&self) -> f64 {
+        self.tolerance_mm
+    }
+
     /// The arms verification checks against (their limits are the allowed ranges).
     pub fn arms(&self) -> &[Arms] {
         &self.arms
