@@ -276,10 +276,31 @@ impl Controller {
     /// three rounds.
     pub async fn recover(&mut self, strategy: Strategy) -> Result<RecoverReport, ControlError> {
         let mut round = 1;
-        let mut met = Vec::new();
+        let mut met: Vec<usize> = Vec::new();
         self.blocked_partings.clear();
         loop {
             match self.recover_once(strategy).await {
+                // The same FPUs collide again in a move verified from the model, freed
+                // and planned anew: the model is wrong there (steps lost since the camera
+                // last looked), and a third round would plan from the same counts. They
+                // are UNKNOWN until measured; recovery is refused until then.
+                Err(ControlError::Driver(DriverError::Collision(fpus)))
+                    if fpus.iter().any(|f| met.contains(f)) =>
+                {
+                    let again: Vec<usize> =
+                        fpus.iter().copied().filter(|f| met.contains(f)).collect();
+                    for &f in &again {
+                        self.knowledge[f].unknown = true;
+                        self.log_health(f, "collided again in a verified recovery move: unknown")?;
+                    }
+                    self.note(format!(
+                        "recovery round {round}: {} FPUs collided again{} in a move verified from their counts: the counts are wrong there (lost steps?); UNKNOWN until measured",
+                        again.len(),
+                        self.layout_ids(&again)
+                    ));
+                    self.admit(Operation::Recover)?;
+                    return Err(ControlError::Driver(DriverError::Collision(fpus)));
+                }
                 // A CAN overflow in an FPU lost frames of the round's commands (the
                 // FPU warned of it), and an abort recovery never sent came from a
                 // damaged frame: the next round starts again from where all stand (it
