@@ -392,7 +392,7 @@ fn recovery_from_a_collision_reaches_safe() {
 /// Free commands run with the protection off: their direction keeps an arm off a
 /// neighbour it is near but not touching, and the command that would reach one is not
 /// sent (campaign seed 200040: a circuit still closed after the neighbour moved off, the
-/// fold rule led the arm back onto it).
+/// fold rule led the arm back onto it), unless the neighbour makes way.
 #[test]
 fn free_commands_keep_off_a_neighbour_they_are_not_touching() {
     let s = Instrument::with_ranges(
@@ -454,6 +454,32 @@ fn free_commands_keep_off_a_neighbour_they_are_not_touching() {
     assert_eq!(recovery::free_would_reach(g, &p, a, 1, -back, &[b]), None);
     // Away from it nothing stops the series.
     assert_eq!(recovery::free_would_reach(g, &p, a, 1, back, &[]), None);
+    // The neighbour in the way can make way (seed 351496: the FPU caught between two):
+    // command by command its beta goes the way that takes it off the next step, within
+    // its travel, until the series towards it may go on.
+    let next = |q: &[[i32; 2]]| {
+        let mut n = q[a];
+        n[1] -= back * recovery::FREE_COMMAND_STEPS;
+        n
+    };
+    let mut q = p.clone();
+    let mut made = 0;
+    while recovery::free_would_reach(g, &q, a, 1, -back, &[]) == Some(b) {
+        let s = recovery::make_way_direction(g, &q, b, a, next(&q)).expect("a way for b");
+        let before = recovery::separation(g, a, next(&q), b, q[b]);
+        q[b][1] += s * recovery::FREE_COMMAND_STEPS;
+        assert!(recovery::separation(g, a, next(&q), b, q[b]) > before);
+        let [lo, hi] = g.travel[b][1];
+        assert!(
+            (lo..=hi).contains(&q[b][1]),
+            "b's beta {} in its travel",
+            q[b][1]
+        );
+        made += 1;
+        assert!(made < 50, "never made way");
+    }
+    assert!(made > 0);
+    assert_eq!(recovery::free_would_reach(g, &q, a, 1, -back, &[]), None);
 }
 
 /// A collided FPU one arm's free commands cannot part is freed on two axes at once: its

@@ -158,6 +158,11 @@ pub struct MotionSpec {
     pub targets: Option<TargetsSpec>,
     /// Every FPU by the same angles.
     pub calibrate: Option<CalibrateSpec>,
+    /// The controller lets a move run on after a contact, as the MOONS driver's wait
+    /// does, instead of aborting the FPUs still moving: the cascades of contacts a
+    /// controller crash mid-move leaves, which recovery must undo.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub run_on_contact: bool,
 }
 
 /// A generated field and its planner.

@@ -66,7 +66,8 @@ pub async fn run_with(
         w.attach(&rig.grid, &format!("scenario: {}", s.name));
     }
     let dir = tempfile::tempdir().map_err(|e| e.to_string())?;
-    let (c, first) = start(&mut rig, dir.path(), &inst).await?;
+    let halt = !s.motion.run_on_contact;
+    let (c, first) = start(&mut rig, dir.path(), &inst, halt).await?;
     let mut run = Run {
         s,
         rig,
@@ -155,6 +156,7 @@ async fn start(
     rig: &mut Rig<'_>,
     dir: &Path,
     inst: &Arc<Instrument>,
+    halt_on_contact: bool,
 ) -> Result<(Controller, StartReport), String> {
     let driver = rig.connect().await?;
     let db = StatusDb::open(dir).map_err(|e| e.to_string())?;
@@ -162,6 +164,7 @@ async fn start(
         .await
         .map_err(|e| format!("start: {e}"))?;
     c.admitted = Some(Vec::new());
+    c.halt_on_contact = halt_on_contact;
     if let Some(w) = rig.web {
         c.set_watch(w.controller_watch());
     }
@@ -397,7 +400,8 @@ impl Run<'_> {
         let mut tries = 0;
         let (mut c, report) = loop {
             tries += 1;
-            match start(&mut self.rig, self.dir.path(), &self.inst).await {
+            let halt = !self.s.motion.run_on_contact;
+            match start(&mut self.rig, self.dir.path(), &self.inst, halt).await {
                 Ok(started) => break started,
                 Err(e) if tries < STARTS && e.contains("no connection") => {
                     self.journal

@@ -145,7 +145,8 @@ fn a_scenario_capture_reads_back_through_fps_trace() {
     let from_pcapng = succeed(fps().arg("trace").arg(&cap));
     let from_candump = succeed(fps().arg("trace").arg(&log));
     let n = std::fs::read_to_string(&log).unwrap().lines().count();
-    assert!(n > 1000, "{n} frames");
+    // The datum, the upload, the motion and the recovery of 7 FPUs.
+    assert!(n > 400, "{n} frames");
     assert_eq!(from_pcapng.lines().count(), n);
     assert_eq!(from_candump.lines().count(), n);
     // The collision: a FINISHED_MOTION in OBSTACLE_ERROR with the collision error, and the
@@ -162,6 +163,14 @@ fn a_scenario_capture_reads_back_through_fps_trace() {
             .any(|l| l.contains("state ObstacleError, error Collision,")),
         "{finished}"
     );
+    // The contact halted the move: the FPUs still moving were aborted one by one.
+    let aborts = succeed(
+        fps()
+            .arg("trace")
+            .arg(&cap)
+            .args(["--command", "ABORT_MOTION"]),
+    );
+    assert!(aborts.lines().count() >= 2, "{aborts}");
     // A reader that stops after one line (`fps trace … | head -1`) ends it quietly.
     let mut child = fps()
         .arg("trace")

@@ -174,28 +174,48 @@ async fn an_unverified_motion_is_refused_unless_overridden_and_a_second_controll
 #[tokio::test(start_paused = true)]
 async fn a_collision_mid_move_is_freed_and_recovered_to_safe() {
     let inst = instrument(7);
-    let faults = vec![(
-        Trigger::OnReplyCode(2),
+    let mut sim = Sim::new(inst.layout.clone(), vec![]);
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = initialised(&mut sim, &inst, dir.path()).await;
+    // The contact closes 1.5 s in (the move starts after an upload of ~0.3 s).
+    let now = sim.grid.lock().unwrap().now;
+    sim.grid.lock().unwrap().schedule_fault(
+        Trigger::At(now + 1_800 * 10_000),
         Fault::ForceContact {
             a: 0,
             b: 1,
             on: true,
         },
-    )];
-    let mut sim = Sim::new(inst.layout.clone(), faults);
-    let dir = tempfile::tempdir().unwrap();
-    let mut c = initialised(&mut sim, &inst, dir.path()).await;
+    );
     let delta = [4_000, kinematics::beta_steps(60.0)];
     match c.calibrate(delta).await {
-        // The neighbours that drive on into the stopped pair collide too.
-        Err(ControlError::Driver(DriverError::Collision(v))) => {
-            assert!(v.starts_with(&[0, 1]), "{v:?}")
-        }
+        // Only the pair: the contact halted the move, so no neighbour drove on into it.
+        Err(ControlError::Driver(DriverError::Collision(v))) => assert_eq!(v, vec![0, 1]),
         other => panic!("{other:?}"),
     }
+    assert!(
+        c.journal
+            .iter()
+            .any(|l| l.contains("a contact stopped an FPU: the 5 FPUs still moving aborted")),
+        "{:?}",
+        c.journal
+    );
+    // The five were enabled again at once, where they stopped, and known there.
+    for f in 2..7 {
+        assert_eq!(
+            c.driver.core.fpus[f].state,
+            fpu_firmware::wire::FpuState::Resting,
+            "FPU {f}"
+        );
+        assert!(!c.knowledge[f].unknown, "FPU {f}");
+    }
+    assert_eq!(sim.grid.lock().unwrap().world.contacts.len(), 1);
     let r = c.db.get(&c.serials[0]).unwrap().unwrap();
     assert_eq!(r.counters.collisions, 1);
-    assert!(!c.status().safe);
+    assert_eq!(
+        c.driver.core.fpus[0].state,
+        fpu_firmware::wire::FpuState::ObstacleError
+    );
     // While the circuit stays closed, the free commands cannot clear it.
     sim.fault(Fault::ForceContact {
         a: 0,

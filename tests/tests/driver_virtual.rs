@@ -222,6 +222,43 @@ async fn an_alpha_limit_breach_is_its_own_error() {
 }
 
 #[tokio::test(start_paused = true)]
+async fn a_contact_mid_move_aborts_the_fpus_still_moving() {
+    let mut rig = datumed(7, vec![]).await;
+    upload(&mut rig, [8_000, 2_000]).await;
+    let moving = rig.driver.start_execute(Dispatch::Sync, &[]).await.unwrap();
+    rig.driver.run_for(1_000).await.unwrap();
+    rig.fault(Fault::ForceContact {
+        a: 0,
+        b: 1,
+        on: true,
+    });
+    let t0 = rig.driver.now_ms();
+    let (got, aborted) = rig.driver.wait_motion_halting(&moving).await;
+    assert_eq!(got, Err(DriverError::Collision(vec![0, 1])));
+    assert_eq!(aborted, vec![2, 3, 4, 5, 6], "the FPUs still moving");
+    // They stopped where they were when the contact came, far short of their targets.
+    for f in 2..7 {
+        let m = &rig.driver.core.fpus[f];
+        assert_eq!(m.state, FpuState::Aborted, "FPU {f}");
+        assert!(m.steps[0] < 4_000, "FPU {f} ran on to {:?}", m.steps);
+    }
+    assert!(rig.driver.now_ms() - t0 < 500, "the wait ended at once");
+    // Without a contact the halting wait is the plain wait.
+    let mut rig = datumed(7, vec![]).await;
+    upload(&mut rig, [8_000, 2_000]).await;
+    let moving = rig.driver.start_execute(Dispatch::Sync, &[]).await.unwrap();
+    let (got, aborted) = rig.driver.wait_motion_halting(&moving).await;
+    assert_eq!((got, aborted), (Ok(()), vec![]));
+    assert!(
+        rig.driver
+            .core
+            .fpus
+            .iter()
+            .all(|m| m.steps == [8_000, 2_000])
+    );
+}
+
+#[tokio::test(start_paused = true)]
 async fn abort_mid_move() {
     let mut rig = datumed(7, vec![]).await;
     upload(&mut rig, [8_000, 2_000]).await;

@@ -26,6 +26,7 @@ mod envelope;
 mod error;
 mod joint_free;
 mod limit_switch;
+mod make_way;
 mod measure;
 mod moves;
 mod order;
@@ -67,6 +68,10 @@ pub struct Controller {
     pub serials: Vec<String>,
     /// Lets an unverified motion run. Off by default; every use is logged.
     pub engineering_override: bool,
+    /// Aborts the FPUs still moving when one meets a contact (on by default). Off, a
+    /// move runs on as the MOONS driver's wait lets it, and neighbours may run into the
+    /// stopped FPU: the cascades recovery must undo after a controller crash mid-move.
+    pub halt_on_contact: bool,
     /// What the controller did, in order (also logged with `tracing`).
     pub journal: Vec<String>,
     /// Every motion the verification gate let through, when kept (`None`, the default:

@@ -225,13 +225,42 @@ impl Controller {
             .map(|m| m.status.referenced())
             .collect();
         let t0 = self.driver.now_ms();
-        let result = match dispatch {
-            Dispatch::Sync => self.driver.execute(Dispatch::Sync, &[]).await,
-            _ => self.driver.execute(Dispatch::Unicast, movers).await,
+        let started = match dispatch {
+            Dispatch::Sync => self.driver.start_execute(Dispatch::Sync, &[]).await,
+            _ => self.driver.start_execute(Dispatch::Unicast, movers).await,
+        };
+        let result = match started {
+            Ok(moving) if !self.halt_on_contact => self.driver.wait_motion(&moving).await,
+            Ok(moving) => {
+                let (result, aborted) = self.driver.wait_motion_halting(&moving).await;
+                if !aborted.is_empty() {
+                    self.note(format!(
+                        "{label}: a contact stopped an FPU: the {} FPUs still moving aborted",
+                        aborted.len()
+                    ));
+                    self.enable_aborted(label, &aborted).await;
+                }
+                result
+            }
+            Err(e) => Err(e),
         };
         report.motion_ms = self.driver.now_ms() - t0;
         self.after_motion(label, &result, &referenced).await?;
         result.map_err(ControlError::from)
+    }
+
+    /// The FPUs this controller aborted itself (a contact elsewhere halted the move)
+    /// are enabled at once: their abort is no fault of theirs. One that does not take
+    /// it stays ABORTED for recovery.
+    async fn enable_aborted(&mut self, label: &str, aborted: &[usize]) {
+        for &f in aborted {
+            if self.driver.core.fpus[f].state != FpuState::Aborted {
+                continue;
+            }
+            if let Err(e) = self.driver.enable_move(f).await {
+                self.note(format!("{label}: {} not enabled again: {e}", self.name(f)));
+            }
+        }
     }
 
     /// After a motion, whatever its outcome: fresh counts; known FPUs that answer have

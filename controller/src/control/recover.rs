@@ -619,6 +619,7 @@ impl Controller {
         let touching_before =
             recovery::touching_neighbours(&self.instrument.geometry, &self.positions(), f);
         let mut drove_into = None;
+        let mut ways = 0;
         // Beyond the budget, one command still probes (and one more gives the margin): a
         // contact that has gone since the budget was spent needs no more than that.
         while used + sent < MAX_FREE_COMMANDS || sent < 2 {
@@ -634,6 +635,12 @@ impl Controller {
                 &touching_before,
             );
             if let Some(j) = drove_into {
+                // A neighbour freed before it may stand just beyond the clearance on its
+                // way out: that one makes way, a few times at most.
+                if ways < 3 && self.make_way(f, arm, sign, j).await? > 0 {
+                    ways += 1;
+                    continue;
+                }
                 self.note(format!(
                     "free: {} stopped: the next command would take it onto {}",
                     self.name(f),

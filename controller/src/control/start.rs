@@ -235,6 +235,7 @@ impl Controller {
             knowledge,
             serials,
             engineering_override: false,
+            halt_on_contact: true,
             journal: Vec::new(),
             admitted: None,
             last_move: None,

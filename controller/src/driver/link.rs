@@ -227,12 +227,37 @@ impl GridDriver {
 
     /// As [`GridDriver::settle`], keeping the events gathered so far.
     pub(super) async fn settle_keeping_events(&mut self) -> Result<(), DriverError> {
+        self.settle_until(|_| false).await?;
+        if let Some((what, _, total)) = self.tracking.take() {
+            self.report(what, total, total);
+        }
+        let timed_out = self.timed_out();
+        if !timed_out.is_empty() {
+            return Err(DriverError::Timeout(timed_out));
+        }
+        let overflowed = self.overflowed();
+        if !overflowed.is_empty() {
+            return Err(DriverError::CanOverflow(overflowed));
+        }
+        Ok(())
+    }
+
+    /// Sends what is queued and processes replies until nothing is pending, or until
+    /// `stop` says so of the core after a batch of replies: `Ok(true)` then, with
+    /// commands still pending (the caller acts, then settles).
+    pub(super) async fn settle_until(
+        &mut self,
+        mut stop: impl FnMut(&Driver) -> bool,
+    ) -> Result<bool, DriverError> {
         loop {
             self.flush().await?;
             self.core.set_time(self.now_ms());
             self.core.expire();
             if self.core.idle() {
-                break;
+                return Ok(false);
+            }
+            if stop(&self.core) {
+                return Ok(true);
             }
             let deadline = self.core.next_deadline_ms().unwrap_or(self.now_ms() + 1);
             let at = self.start + Duration::from_millis(deadline);
@@ -249,18 +274,6 @@ impl GridDriver {
             }
             self.tick_progress();
         }
-        if let Some((what, _, total)) = self.tracking.take() {
-            self.report(what, total, total);
-        }
-        let timed_out = self.timed_out();
-        if !timed_out.is_empty() {
-            return Err(DriverError::Timeout(timed_out));
-        }
-        let overflowed = self.overflowed();
-        if !overflowed.is_empty() {
-            return Err(DriverError::CanOverflow(overflowed));
-        }
-        Ok(())
     }
 
     /// FPUs that warned of a CAN buffer overflow since the events were last cleared.

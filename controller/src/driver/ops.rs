@@ -3,9 +3,10 @@
 //!
 //! An FPU selection is a list of driver ids; an empty list means every FPU.
 
-use fpu_firmware::wire::{Code, DatumFlags, Direction, FpuState, Request, StatusWord};
+use fpu_firmware::wire::{Code, DatumFlags, Direction, FpuState, MessageCode, Request, StatusWord};
 
 use super::classify::outcome;
+use super::core::{Driver, Event};
 use super::error::DriverError;
 use super::link::GridDriver;
 use super::mirror::GridState;
@@ -368,6 +369,46 @@ impl GridDriver {
         self.track("motion", Code::ExecuteMotion, moving.len());
         self.settle_keeping_events().await?;
         outcome(&self.core.fpus, moving, &[S::Resting])
+    }
+
+    /// Waits for the motions of `moving` as [`GridDriver::wait_motion`] does, except
+    /// that the first collision or limit breach among them stops the rest: those still
+    /// moving are aborted (unicast, so FPUs that finished keep their waveform for a
+    /// reverse). Once one FPU stopped off its path the rest of the plan is no longer
+    /// verified, and its neighbours would run on into it. Returns the outcome and the
+    /// FPUs aborted (none if no contact came). The MOONS driver's wait only waits.
+    pub async fn wait_motion_halting(
+        &mut self,
+        moving: &[usize],
+    ) -> (Result<(), DriverError>, Vec<usize>) {
+        self.track("motion", Code::ExecuteMotion, moving.len());
+        let contact = |core: &Driver| {
+            core.events.iter().any(|e| {
+                matches!(e, Event::Reply { fpu, reply } if moving.contains(fpu)
+                    && matches!(reply.message(),
+                        Some(MessageCode::WarnCollisionBeta | MessageCode::WarnLimitAlpha)))
+            })
+        };
+        let mut aborted = Vec::new();
+        match self.settle_until(contact).await {
+            Err(e) => return (Err(e), aborted),
+            Ok(false) => {}
+            Ok(true) => {
+                aborted = moving
+                    .iter()
+                    .copied()
+                    .filter(|&f| self.core.fpus[f].state == S::Moving)
+                    .collect();
+                for &f in &aborted {
+                    self.core.send(f, Request::AbortMotion);
+                }
+            }
+        }
+        let result = match self.settle_keeping_events().await {
+            Ok(()) => outcome(&self.core.fpus, moving, &[S::Resting]),
+            Err(e) => Err(e),
+        };
+        (result, aborted)
     }
 
     /// executeMotion: start and wait.

@@ -317,6 +317,36 @@ pub fn free_would_reach(
     })
 }
 
+/// How neighbour `j` (freed, its circuit open, still in OBSTACLE_ERROR) can make way for
+/// FPU `i`, whose next free step to `next` would bring it within [`FREE_APPROACH`] of
+/// `j` (an FPU caught between two: the first freed stands just beyond the clearance, on
+/// the second's way out). The direction (+1 or −1) of one free command of `j`'s beta
+/// that takes `j` furthest from `i` at `next`, without bringing it within
+/// [`FREE_APPROACH`] of another neighbour or out of its travel; `None` if neither does.
+pub fn make_way_direction(
+    g: &Geometry,
+    at: &[[i32; 2]],
+    j: usize,
+    i: usize,
+    next: [i32; 2],
+) -> Option<i32> {
+    let now = separation(g, i, next, j, at[j]);
+    [1, -1]
+        .into_iter()
+        .filter(|&s| {
+            free_would_reach(g, at, j, 1, s, &[i]).is_none()
+                && !free_would_leave_travel(g, at, j, 1, s)
+        })
+        .map(|s| {
+            let mut q = at[j];
+            q[1] += s * FREE_COMMAND_STEPS;
+            (s, separation(g, i, next, j, q))
+        })
+        .filter(|&(_, d)| d > now)
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(s, _)| s)
+}
+
 /// Whether one more free command of `arm` in direction `sign` would take FPU `i` out of
 /// its travel (or further out): the command is not sent.
 pub fn free_would_leave_travel(

@@ -91,6 +91,9 @@ pub fn scenario(space: &Space, seed: u64) -> Scenario {
     for _ in 0..steps {
         s.then.push(step(&mut rng));
     }
+    // Drawn last, so the rest of a seed's run is what it was before the controller
+    // halted moves on a contact: a fifth of the runs let the cascades happen.
+    s.motion.run_on_contact = rng.random_bool(0.2);
     s
 }
 
@@ -120,11 +123,13 @@ fn motion(rng: &mut impl Rng) -> MotionSpec {
                 },
             }),
             calibrate: None,
+            run_on_contact: false,
         }
     } else {
         MotionSpec {
             targets: None,
             calibrate: Some(turn(rng)),
+            run_on_contact: false,
         }
     }
 }
