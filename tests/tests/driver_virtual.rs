@@ -243,6 +243,25 @@ async fn a_contact_mid_move_aborts_the_fpus_still_moving() {
         assert!(m.steps[0] < 4_000, "FPU {f} ran on to {:?}", m.steps);
     }
     assert!(rig.driver.now_ms() - t0 < 500, "the wait ended at once");
+    // A contact as the motion starts: the FPUs whose start is not yet heard stop too.
+    let at_once = (
+        Trigger::OnReplyCode(2),
+        Fault::ForceContact {
+            a: 0,
+            b: 1,
+            on: true,
+        },
+    );
+    let mut rig = datumed(7, vec![at_once]).await;
+    upload(&mut rig, [8_000, 2_000]).await;
+    let moving = rig.driver.start_execute(Dispatch::Sync, &[]).await.unwrap();
+    let (got, aborted) = rig.driver.wait_motion_halting(&moving).await;
+    assert_eq!(got, Err(DriverError::Collision(vec![0, 1])));
+    assert_eq!(aborted, vec![2, 3, 4, 5, 6]);
+    for f in 2..7 {
+        let m = &rig.driver.core.fpus[f];
+        assert!(m.steps[0] < 1_000, "FPU {f} ran on to {:?}", m.steps);
+    }
     // Without a contact the halting wait is the plain wait.
     let mut rig = datumed(7, vec![]).await;
     upload(&mut rig, [8_000, 2_000]).await;

@@ -394,10 +394,15 @@ impl GridDriver {
             Err(e) => return (Err(e), aborted),
             Ok(false) => {}
             Ok(true) => {
+                // Not finished: moving, or started with no reply heard yet (a contact
+                // at once); those the contact stopped are left alone.
                 aborted = moving
                     .iter()
                     .copied()
-                    .filter(|&f| self.core.fpus[f].state == S::Moving)
+                    .filter(|&f| {
+                        let m = &self.core.fpus[f];
+                        m.is_pending(Code::ExecuteMotion) && m.state != S::ObstacleError
+                    })
                     .collect();
                 for &f in &aborted {
                     self.core.send(f, Request::AbortMotion);
