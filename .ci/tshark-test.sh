@@ -2,8 +2,8 @@
 # The Wireshark dissector against the real tshark: a short scenario run writes a capture
 # (pcapng and candump), tshark reads it with tools/wireshark/moons_fpu.lua and the decoded
 # fields are checked — against an independent decode of the raw payloads here, and for
-# the events the scenario must show (a FINISHED_MOTION with a collision, the SYNC-
-# triggered EXECUTE on every bus). tshark must read every file without a warning.
+# the events the scenario must show (a FINISHED_MOTION with a collision, the aborts that
+# halt the move, the SYNC-triggered EXECUTE on every bus). tshark must read every file without a warning.
 #
 # Uses the `fps` binary `cargo test --workspace` built (target/debug/fps); needs tshark.
 set -euo pipefail
@@ -38,7 +38,8 @@ ts() {
 ts -r "$work/run.pcapng" -T fields -e frame.interface_name -e can.id >"$work/plain.txt"
 packets=$(wc -l <"$work/plain.txt")
 lines=$(wc -l <"$work/run.log")
-[ "$packets" -gt 1000 ] || fail "only $packets packets"
+# (The datum, upload, motion and recovery of 7 FPUs: the contact halts the move.)
+[ "$packets" -gt 400 ] || fail "only $packets packets"
 [ "$packets" -eq "$lines" ] || fail "$packets packets but $lines candump lines"
 grep -qv '^gw[0-2]-can[0-4]	' "$work/plain.txt" && fail "an interface not named gwG-canB"
 
@@ -87,6 +88,16 @@ ts -r "$work/run.pcapng" -X lua_script:$lua -Y 'moons.name == "FINISHED_MOTION"'
     >"$work/finished.txt"
 grep -qP '^\d+\t11\t0x01\t-?\d+\t-?\d+$' "$work/finished.txt" \
     || { cat "$work/finished.txt"; fail "no FINISHED_MOTION with a collision"; }
+
+# 4b. The halt: the five FPUs still moving at the contact (all but the pair 0 and 1) are
+#     sent ABORT_MOTION one by one, and answer ABORTED.
+ts -r "$work/run.pcapng" -X lua_script:$lua \
+    -Y 'moons.name == "ABORT_MOTION" && moons.broadcast == 0' \
+    -T fields -e moons.kind -e moons.fpu -e moons.state >"$work/aborts.txt"
+[ "$(awk '$1 == "request" { print $2 }' "$work/aborts.txt" | sort -u | tr '\n' ' ')" = "2 3 4 5 6 " ] \
+    || { cat "$work/aborts.txt"; fail "not the five FPUs still moving sent ABORT_MOTION"; }
+awk '$1 == "reply" && $3 != 10 { bad = 1 } END { exit bad }' "$work/aborts.txt" \
+    || { cat "$work/aborts.txt"; fail "an ABORT_MOTION reply not in state ABORTED (10)"; }
 
 # 5. The SYNC-triggered EXECUTE: a broadcast EXECUTE_MOTION with sequence number 1 on
 #    every bus that has FPUs (the scenario's 7 FPUs sit on gateway 0, bus 0).
