@@ -11,10 +11,9 @@
 //! * [`control`] — the FPS controller: driver, database and instrument model together;
 //!   start-up recall, verified moves, metrology, datum, initialisation, recovery.
 //! * [`metrology`] — the metrology camera behind a small trait, and its network client.
-//! * [`plan`] — moves of the whole grid: the instrument model for planning, the planners
-//!   (Scrooge, DNF, recovery strategies), motor rules and waveforms, the independent
-//!   verification, path files.
 //!
+//! Moves are planned and verified by the `planner` crate, below this one: the driver
+//! checks uploads against its motor rules, the controller plans recovery moves with it.
 //! The controller shares only the protocol (`fpu-firmware`) and the instrument model
 //! (`focal-plane`) with the simulator.
 
@@ -24,4 +23,3 @@ pub mod dbfile;
 pub mod driver;
 pub mod fps;
 pub mod metrology;
-pub mod plan;

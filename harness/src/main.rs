@@ -4,13 +4,13 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use controller::plan::pathfile::{Outcome, PathFile};
-use controller::plan::ranges::Ranges;
 use gateway_sim::capture::CaptureArgs;
 use harness::observe::{self, Gateways, ObserveOptions};
 use harness::setup::{Instrument, Planner};
 use harness::sync;
 use harness::{ops, report, scenario};
+use planner::check::pathfile::{Outcome, PathFile};
+use planner::model::ranges::Ranges;
 
 #[derive(Parser)]
 #[command(

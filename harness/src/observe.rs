@@ -18,12 +18,12 @@ use controller::control::{Controller, StartReport};
 use controller::db::StatusDb;
 use controller::driver::DriverConfig;
 use controller::metrology::{Camera, TcpCamera};
-use controller::plan::pathfile::Outcome;
-use controller::plan::problem::Why;
-use controller::plan::{Goal, Plan, Problem};
 use focal_plane::metrology::Sighting;
 use focal_plane::targets::TargetSet;
 use gateway_sim::{Fault, Grid, GridConfig, Trigger};
+use planner::check::pathfile::Outcome;
+use planner::problem::Why;
+use planner::{Goal, Plan, Problem};
 use serde::Serialize;
 
 use crate::setup::{Instrument, Planner};

@@ -246,7 +246,7 @@ pub async fn recover(
             (None, Vec::new())
         }
     };
-    c.recover(controller::plan::recovery::Strategy::Safe)
+    c.recover(planner::planners::recovery::Strategy::Safe)
         .await
         .map_err(with("recovery"))?;
     c.initialise().await.map_err(with("initialise"))?;

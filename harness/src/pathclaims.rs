@@ -2,8 +2,8 @@
 //! file planned for another layout, or with another segment duration, describes a
 //! different move even if every step of it happens to verify on this one.
 
-use controller::plan::pathfile::PathFile;
 use focal_plane::layout::Layout;
+use planner::check::pathfile::PathFile;
 use std::path::PathBuf;
 
 /// The segment duration every waveform runs at (ms): the firmware's default ticks per

@@ -2,11 +2,11 @@
 
 use std::path::{Path, PathBuf};
 
-use controller::plan::pathfile::Outcome;
-use controller::plan::problem::Why;
-use controller::plan::verify::angles_of;
-use controller::plan::{Goal, Plan, Problem};
 use focal_plane::svg::{Mark, Picture};
+use planner::check::pathfile::Outcome;
+use planner::check::verify::angles_of;
+use planner::problem::Why;
+use planner::{Goal, Plan, Problem};
 
 use crate::observe::Observation;
 use crate::setup::Instrument;

@@ -9,11 +9,11 @@ use std::time::Duration;
 use controller::control::{AdmittedMotion, ControlError, Controller, MoveReport, StartReport};
 use controller::db::{StatusDb, TOLERANCE_DEG};
 use controller::driver::{DriverError, GridDriver};
-use controller::plan::recovery::Strategy;
 use focal_plane::kinematics;
 use fpu_firmware::Ticks;
 use gateway_sim::capture::CaptureArgs;
 use gateway_sim::{Grid, GridConfig, Trigger};
+use planner::planners::recovery::Strategy;
 
 use crate::invariants::{self, Span, Violation};
 use crate::record::{RunRecording, Source};
@@ -174,7 +174,7 @@ async fn start(
 /// One operation of the controller.
 enum Op {
     /// A verified plan made beforehand.
-    Planned(controller::plan::Move),
+    Planned(planner::Move),
     /// A generated field, planned from where the FPUs are.
     Observe {
         density: f64,
@@ -652,7 +652,7 @@ impl Run<'_> {
         out.recovered = out.recovery_error.is_none() && st.known && st.safe && st.initialised;
         let at = c.positions();
         out.not_safe = (0..c.len())
-            .filter(|&f| !kinematics::is_safe(controller::plan::verify::angles_of(at[f])))
+            .filter(|&f| !kinematics::is_safe(planner::check::verify::angles_of(at[f])))
             .map(|f| (f, at[f]))
             .collect();
         for (f, p) in at.iter().enumerate() {

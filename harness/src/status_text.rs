@@ -5,9 +5,9 @@
 use std::collections::BTreeMap;
 use std::fmt::Write;
 
-use controller::plan::verify::angles_of;
 use focal_plane::kinematics;
 use focal_plane::layout::Layout;
+use planner::check::verify::angles_of;
 
 use crate::ops::Status;
 

@@ -5,9 +5,9 @@ use std::path::PathBuf;
 mod common;
 
 use common::{fps, succeed};
-use controller::plan::pathfile::PathFile;
 use harness::observe::{self, ObserveOptions};
 use harness::setup::{Instrument, Planner};
+use planner::check::pathfile::PathFile;
 
 fn data() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/moons")
@@ -29,11 +29,7 @@ fn run(
     inst: Instrument,
     set: &focal_plane::targets::TargetSet,
     options: &ObserveOptions,
-) -> (
-    observe::Observation,
-    controller::plan::Problem,
-    controller::plan::Plan,
-) {
+) -> (observe::Observation, planner::Problem, planner::Plan) {
     observe::virtual_runtime()
         .unwrap()
         .block_on(observe::observe(std::sync::Arc::new(inst), set, options))
@@ -123,7 +119,7 @@ fn plan_then_verify_a_test_case_and_refuse_a_tampered_file() {
     let f = file
         .fpus
         .iter_mut()
-        .find(|f| f.outcome == controller::plan::pathfile::Outcome::Reached)
+        .find(|f| f.outcome == planner::check::pathfile::Outcome::Reached)
         .unwrap();
     let id = f.fpu;
     f.target.as_mut().unwrap().x_mm += 0.034;

@@ -2,9 +2,9 @@
 
 use std::sync::Arc;
 
-use controller::plan::instrument::Instrument;
 use focal_plane::conflict::{ConflictReport, Verdict};
 use numpy::PyArray1;
+use planner::instrument::Instrument;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 

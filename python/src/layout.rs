@@ -4,12 +4,12 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use controller::plan::instrument::Instrument;
-use controller::plan::ranges::Ranges;
-use controller::plan::verify::angles_of;
 use focal_plane::geometry::Point;
 use focal_plane::kinematics::{self, ArmAngles, Parity};
 use numpy::{PyArray1, PyReadonlyArray1};
+use planner::check::verify::angles_of;
+use planner::instrument::Instrument;
+use planner::model::ranges::Ranges;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 

@@ -41,7 +41,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(layout::degrees_to_steps, m)?)?;
     m.add(
         "DEFAULT_PLATE_SCALE",
-        controller::plan::instrument::DEFAULT_PLATE_SCALE,
+        planner::instrument::DEFAULT_PLATE_SCALE,
     )?;
     m.add("GENERATED_LAYOUT", focal_plane::grid::SOURCE)?;
     m.add("OUTCOME_COLOURS", plan::outcome_colours(m.py())?)?;

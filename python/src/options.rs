@@ -1,10 +1,10 @@
 //! Planner options from Python keyword arguments: every field of `ScroogeOptions` and
 //! `DnfOptions` by its Rust name, defaults the crates' own, unknown names refused.
 
-use controller::plan::dnf::DnfOptions;
-use controller::plan::instrument::Planner;
-use controller::plan::scrooge::ScroogeOptions;
-use controller::plan::waveform::MAX_SEGMENTS;
+use planner::instrument::Planner;
+use planner::model::waveform::MAX_SEGMENTS;
+use planner::planners::dnf::DnfOptions;
+use planner::planners::scrooge::ScroogeOptions;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;

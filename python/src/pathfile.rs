@@ -3,9 +3,9 @@
 
 use std::path::PathBuf;
 
-use controller::plan::instrument::Instrument;
-use controller::plan::pathfile::PathFile as File;
 use numpy::PyArray1;
+use planner::check::pathfile::PathFile as File;
+use planner::instrument::Instrument;
 use pyo3::prelude::*;
 
 use crate::arrays::{pairs, shaped, vec1};

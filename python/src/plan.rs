@@ -4,15 +4,15 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use controller::plan::dnf;
-use controller::plan::instrument::{Instrument, Planner};
-use controller::plan::pathfile::Outcome;
-use controller::plan::problem::Rejected;
-use controller::plan::scrooge;
-use controller::plan::verify::angles_of;
-use controller::plan::{Plan as Planned, Problem};
 use focal_plane::targets::TargetSet;
 use numpy::PyArray1;
+use planner::check::pathfile::Outcome;
+use planner::check::verify::angles_of;
+use planner::instrument::{Instrument, Planner};
+use planner::planners::dnf;
+use planner::planners::scrooge;
+use planner::problem::Rejected;
+use planner::{Plan as Planned, Problem};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -357,7 +357,7 @@ impl Plan {
 }
 
 impl Plan {
-    fn to_path_file_inner(&self) -> controller::plan::pathfile::PathFile {
+    fn to_path_file_inner(&self) -> planner::check::pathfile::PathFile {
         self.plan
             .to_path_file(&self.inst.layout, &self.problem, &self.inst.layout.source)
     }

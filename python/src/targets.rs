@@ -4,12 +4,12 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use controller::plan::instrument::{DEFAULT_PLATE_SCALE, Instrument};
 use focal_plane::conflict::{self, CheckOptions};
 use focal_plane::generate;
 use focal_plane::kinematics::ArmAngles;
 use focal_plane::targets::TargetSet;
 use numpy::PyArray1;
+use planner::instrument::{DEFAULT_PLATE_SCALE, Instrument};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 

@@ -3,8 +3,8 @@
 
 use std::sync::Arc;
 
-use controller::plan::instrument::Instrument;
-use controller::plan::verify::Report;
+use planner::check::verify::Report;
+use planner::instrument::Instrument;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 

@@ -16,13 +16,13 @@ use controller::control::{ControlError, Controller};
 use controller::db::{DbError, StatusDb};
 use controller::driver::{DriverError, UploadOptions};
 use controller::fps::Operation;
-use controller::plan::instrument::{Instrument, Planner};
-use controller::plan::ranges::Ranges;
-use controller::plan::recovery::Strategy;
-use controller::plan::rules::Limits;
-use controller::plan::waveform::Move;
 use focal_plane::kinematics;
 use gateway_sim::{Fault, Scope, Trigger};
+use planner::instrument::{Instrument, Planner};
+use planner::model::ranges::Ranges;
+use planner::model::rules::Limits;
+use planner::model::waveform::Move;
+use planner::planners::recovery::Strategy;
 
 fn instrument(n: usize) -> Arc<Instrument> {
     Arc::new(Instrument::of(focal_plane::grid::moons_like().central(n)).unwrap())
@@ -705,7 +705,7 @@ async fn a_datum_search_that_would_run_into_a_locked_neighbour_is_refused() {
     let g = &inst.geometry;
     let (a, b) = (0, inst.geometry.reach[0][0]);
     let apart =
-        |pa: [i32; 2], pb: [i32; 2]| controller::plan::recovery::separation(g, a, pa, b, pb);
+        |pa: [i32; 2], pb: [i32; 2]| planner::planners::recovery::separation(g, a, pa, b, pb);
     // The way a search takes, sampled every 4 steps of both arms.
     let way = |from: [i32; 2]| {
         let n = from[0].abs().max(from[1].abs()) / 4 + 1;
@@ -827,7 +827,7 @@ async fn a_silent_fpu_is_an_obstacle_where_it_was_last_seen() {
     let g = &inst.geometry;
     let (a, b) = (0, inst.geometry.reach[0][0]);
     let apart =
-        |pa: [i32; 2], pb: [i32; 2]| controller::plan::recovery::separation(g, a, pa, b, pb);
+        |pa: [i32; 2], pb: [i32; 2]| planner::planners::recovery::separation(g, a, pa, b, pb);
     let datum = vec![[0, 0]; 7];
     let with = |pa: [i32; 2], pb: [i32; 2]| {
         let mut p = datum.clone();

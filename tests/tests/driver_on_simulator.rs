@@ -2,12 +2,12 @@
 //! bytes a TCP connection would carry, the clock advanced by the simulation.
 
 use controller::driver::{Driver, DriverConfig, Event, GridState};
-use controller::plan::rules::{self, Limits};
-use controller::plan::waveform::Move;
 use focal_plane::layout::Layout;
 use fpu_firmware::wire::{Code, ErrorCode, FpuState, Request};
 use gateway_sim::{Fault, Grid, GridConfig, Scope};
 use harness::link::run_until_idle;
+use planner::model::rules::{self, Limits};
+use planner::model::waveform::Move;
 
 /// Simulator ticks per millisecond.
 const MS: u64 = 10_000;

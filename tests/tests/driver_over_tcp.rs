@@ -3,10 +3,10 @@
 use controller::driver::{
     DatumOptions, Dispatch, DriverConfig, DriverError, GridDriver, UploadOptions,
 };
-use controller::plan::rules::Limits;
-use controller::plan::waveform::Move;
 use fpu_firmware::wire::FpuState;
 use gateway_sim::{Fault, Grid, GridConfig, Trigger, server};
+use planner::model::rules::Limits;
+use planner::model::waveform::Move;
 
 async fn start(
     n: usize,

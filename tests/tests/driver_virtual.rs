@@ -7,11 +7,11 @@ use common::{Rig, real_layout};
 use controller::driver::{
     ArmSelection, DatumOptions, Dispatch, DriverError, GridState, SearchMode, UploadOptions,
 };
-use controller::plan::rules::Limits;
-use controller::plan::waveform::Move;
 use focal_plane::kinematics;
 use fpu_firmware::wire::{Direction, FpuState, WaveformError};
 use gateway_sim::{Fault, Scope, Trigger};
+use planner::model::rules::Limits;
+use planner::model::waveform::Move;
 
 /// Simulator ticks per millisecond.
 const MS: u64 = 10_000;

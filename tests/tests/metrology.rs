@@ -10,8 +10,8 @@ use common::Sim;
 use controller::control::Controller;
 use controller::db::{Interval, StatusDb};
 use controller::metrology::{Camera, Exposures, TcpCamera};
-use controller::plan::instrument::Instrument;
 use gateway_sim::{Grid, GridConfig, camera};
+use planner::instrument::Instrument;
 
 #[tokio::test]
 async fn the_tcp_camera_reads_every_fpu_of_the_simulators_camera() {
@@ -164,7 +164,7 @@ async fn one_exposure_off_the_counts_is_looked_at_again_before_anything_is_corre
     );
     // Seen half a degree of alpha away in every exposure (lost steps): corrected.
     let arms = focal_plane::kinematics::Arms::of_layout(&inst.layout)[2];
-    let mut lost = controller::plan::verify::angles_of(c.positions()[2]);
+    let mut lost = planner::check::verify::angles_of(c.positions()[2]);
     lost.alpha += 0.5;
     let grid = sim.grid.clone();
     let mut camera = Exposures(move || {

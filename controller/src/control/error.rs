@@ -3,9 +3,9 @@
 use crate::db::DbError;
 use crate::driver::DriverError;
 use crate::fps::Refusal;
-use crate::plan::datum_search::Blocked;
-use crate::plan::problem::Rejected;
-use crate::plan::recovery::RecoveryError;
+use planner::planners::datum_search::Blocked;
+use planner::planners::recovery::RecoveryError;
+use planner::problem::Rejected;
 
 pub use super::order::GatewayOrder;
 

@@ -8,8 +8,8 @@ use fpu_firmware::wire::{Direction, FpuState, StatusWord};
 
 use super::{ControlError, Controller};
 use crate::db::Interval;
-use crate::plan::joint_free::{joint_free, schedule};
-use crate::plan::recovery::{self, FREE_COMMAND_STEPS};
+use planner::planners::joint_free::{joint_free, schedule};
+use planner::planners::recovery::{self, FREE_COMMAND_STEPS};
 
 impl Controller {
     /// One free command (FREE_BETA_COLLISION for `arm` 1, FREE_ALPHA_LIMIT_BREACH for 0);

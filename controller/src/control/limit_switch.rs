@@ -14,7 +14,7 @@ use fpu_firmware::wire::FpuState;
 use super::{ControlError, Controller};
 use crate::driver::DriverError;
 use crate::fps::Operation;
-use crate::plan::waveform::Move;
+use planner::model::waveform::Move;
 
 /// Steps of the move off the switch: more than the switch band (2°).
 const OFF_SWITCH_STEPS: i32 = 300;

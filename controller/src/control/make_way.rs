@@ -6,7 +6,7 @@
 use fpu_firmware::wire::{Direction, FpuState};
 
 use super::{ControlError, Controller};
-use crate::plan::recovery::{self, FREE_CLEARANCE, FREE_COMMAND_STEPS};
+use planner::planners::recovery::{self, FREE_CLEARANCE, FREE_COMMAND_STEPS};
 
 /// Most free commands one making of way sends.
 const MAKE_WAY_COMMANDS: u32 = 30;

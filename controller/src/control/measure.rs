@@ -18,7 +18,7 @@ use super::{ControlError, Controller};
 use crate::db::TOLERANCE_DEG;
 use crate::driver::DriverError;
 use crate::metrology::Camera;
-use crate::plan::problem::steps_of;
+use planner::problem::steps_of;
 
 /// A metrology point further than this from where the counts put it means the counts are
 /// wrong (five times the camera's 12 µm repeatability).
@@ -475,7 +475,7 @@ fn fits(poses: &[ArmAngles]) -> String {
 /// How far (mm) a sighting is from where the counts `at` put the FPU's points: the
 /// larger of the fibre's and the target's distances.
 fn off_counts(arms: &kinematics::Arms, at: [i32; 2], sighting: &Sighting) -> f64 {
-    let believed = crate::plan::verify::angles_of(at);
+    let believed = planner::check::verify::angles_of(at);
     let fibre = arms.fibre(believed).distance(sighting.fibre);
     match sighting.target {
         Some(t) => fibre.max(arms.metrology_target(believed).distance(t)),

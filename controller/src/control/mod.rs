@@ -43,7 +43,7 @@ use std::sync::Arc;
 use crate::db::StatusDb;
 use crate::driver::GridDriver;
 use crate::fps::{self, FpsStatus, FpuKnowledge, Operation};
-use crate::plan::instrument::Instrument;
+use planner::instrument::Instrument;
 
 pub use audit::AdmittedMotion;
 pub use error::ControlError;
@@ -78,7 +78,7 @@ pub struct Controller {
     /// not kept; a test harness sets `Some(vec![])` to audit what the FPUs executed).
     pub admitted: Option<Vec<AdmittedMotion>>,
     /// The last move loaded (what REVERSE plays backwards).
-    last_move: Option<crate::plan::Move>,
+    last_move: Option<planner::Move>,
     /// The last forward move (target or calibration move), until it is reversed, a
     /// datum search runs or recovery has retraced it.
     retraceable: Option<retrace::Executed>,

@@ -14,7 +14,7 @@ use super::{AdmittedMotion, ControlError, Controller};
 use crate::db::Interval;
 use crate::driver::{Dispatch, DriverError, UploadOptions, UploadReport};
 use crate::fps::Operation;
-use crate::plan::waveform::Move;
+use planner::model::waveform::Move;
 
 /// What a move took.
 #[derive(Debug, Clone, Default, Serialize)]
@@ -478,7 +478,7 @@ impl Controller {
 }
 
 /// One line naming what a failed verification found, FPUs by layout id.
-fn describe(r: &crate::plan::verify::Report, layout: &focal_plane::layout::Layout) -> String {
+fn describe(r: &planner::check::verify::Report, layout: &focal_plane::layout::Layout) -> String {
     let id = |f: usize| layout.units.get(f).map_or(0, |u| u.id);
     if let Some(c) = r.collisions.first() {
         return format!(
@@ -511,8 +511,8 @@ fn describe(r: &crate::plan::verify::Report, layout: &focal_plane::layout::Layou
 #[cfg(test)]
 mod tests {
     use super::describe;
-    use crate::plan::rules::{Rule, Violation};
-    use crate::plan::verify::{Collision, Report};
+    use planner::check::verify::{Collision, Report};
+    use planner::model::rules::{Rule, Violation};
 
     #[test]
     fn a_refused_move_is_described_by_layout_id_in_words() {

@@ -8,9 +8,9 @@
 use super::{ControlError, Controller};
 use crate::driver::DriverError;
 use crate::fps::Operation;
-use crate::plan::geometry::Geometry;
-use crate::plan::recovery;
-use crate::plan::waveform::Move;
+use planner::model::geometry::Geometry;
+use planner::model::waveform::Move;
+use planner::planners::recovery;
 
 impl Controller {
     /// Parts every pair nearer than the free clearance (after the free commands, which

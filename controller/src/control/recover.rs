@@ -16,8 +16,8 @@ use super::{ControlError, Controller};
 use crate::db::Interval;
 use crate::driver::{CLOCKWISE_BETA_FLOOR, DatumOptions, Dispatch, DriverError, SearchMode};
 use crate::fps::Operation;
-use crate::plan::datum_search;
-use crate::plan::recovery::{self, Strategy};
+use planner::planners::datum_search;
+use planner::planners::recovery::{self, Strategy};
 
 /// How far from the datum (alpha, beta steps) a datum search is started directly: well
 /// inside the firmware's search limits (500 / 2500 steps).
@@ -454,7 +454,7 @@ impl Controller {
                 p.results
                     .iter()
                     .enumerate()
-                    .filter(|(_, r)| r.outcome == crate::plan::pathfile::Outcome::Stopped)
+                    .filter(|(_, r)| r.outcome == planner::check::pathfile::Outcome::Stopped)
                     .map(|(f, _)| self.name(f))
                     .collect()
             })

@@ -11,7 +11,7 @@
 
 use super::{ControlError, Controller};
 use crate::fps::Operation;
-use crate::plan::waveform::Move;
+use planner::model::waveform::Move;
 
 /// A move run to its end by some FPUs: where it started, and its waveforms.
 #[derive(Debug, Clone)]

@@ -13,8 +13,8 @@ use super::{ControlError, Controller};
 use crate::db::{StatusDb, TOLERANCE_DEG};
 use crate::driver::{DriverError, GridDriver};
 use crate::fps::FpuKnowledge;
-use crate::plan::instrument::Instrument;
-use crate::plan::ranges::{DRIVER_ALPHA, DRIVER_BETA, Ranges};
+use planner::instrument::Instrument;
+use planner::model::ranges::{DRIVER_ALPHA, DRIVER_BETA, Ranges};
 
 /// The instrument within the per-FPU limits the database records, where it records any
 /// that differ from the driver's defaults (an explicit choice of other ranges is kept).

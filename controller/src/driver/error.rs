@@ -2,7 +2,7 @@
 
 use fpu_firmware::wire::{ErrorCode, FpuState, WaveformError};
 
-use crate::plan::rules::Violation;
+use planner::model::rules::Violation;
 
 /// Why an operation failed. [`DriverError::code`] gives the MOONS driver's number.
 #[derive(Debug, Clone, PartialEq)]
@@ -280,7 +280,7 @@ impl std::error::Error for DriverError {}
 #[cfg(test)]
 mod tests {
     use super::DriverError;
-    use crate::plan::rules::{Rule, Violation};
+    use planner::model::rules::{Rule, Violation};
 
     #[test]
     fn a_waveform_refusal_names_rule_segment_and_arm_in_words() {

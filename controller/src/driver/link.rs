@@ -12,7 +12,7 @@ use tokio::time::Instant;
 
 use super::core::{Driver, DriverConfig, Event};
 use super::error::DriverError;
-use crate::plan::rules::Limits;
+use planner::model::rules::Limits;
 
 /// What a reader task hands the driver.
 enum Incoming {

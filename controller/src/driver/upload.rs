@@ -8,7 +8,7 @@ use fpu_firmware::wire::{FpuState, WaveformError};
 use super::core::oversized;
 use super::error::DriverError;
 use super::link::GridDriver;
-use crate::plan::rules;
+use planner::model::rules;
 
 use FpuState as S;
 

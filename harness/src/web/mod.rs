@@ -167,11 +167,11 @@ impl Web {
     }
 
     /// The planned targets (by driver id) for the page, and for "on target".
-    pub fn set_goals(&self, goals: &[controller::plan::Goal]) {
+    pub fn set_goals(&self, goals: &[planner::Goal]) {
         let targets: Vec<Option<Point>> = goals
             .iter()
             .map(|g| match g {
-                controller::plan::Goal::Target { point, .. } => Some(*point),
+                planner::Goal::Target { point, .. } => Some(*point),
                 _ => None,
             })
             .collect();

@@ -1,0 +1,177 @@
+//! The instrument as the controller sees it: a layout with everything planning and
+//! verification need, built once, and the planners by name.
+
+use std::path::Path;
+
+use crate::check::verify::Verifier;
+use crate::model::ranges::Ranges;
+use crate::model::rules::Limits;
+use crate::planners::dnf::{self, DnfOptions};
+use crate::planners::engine::Geometry;
+use crate::planners::scrooge::{self, ScroogeOptions};
+use crate::problem::{DATUM, Rejected};
+use crate::{Plan, Problem};
+use focal_plane::generate;
+use focal_plane::layout::Layout;
+use focal_plane::neighbours::Neighbours;
+use focal_plane::targets::TargetSet;
+use focal_plane::zones::ZoneSet;
+
+/// The plate scale of the generated default (arcsec/mm, the MOONS value).
+pub const DEFAULT_PLATE_SCALE: f64 = 1.718;
+
+/// Which planner.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Planner {
+    /// Backward greedy / Markov chain (seed §3.3).
+    Scrooge,
+    /// Navigation function with tiptoe (seed §3.1–3.2).
+    Dnf,
+}
+
+impl std::str::FromStr for Planner {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Planner, String> {
+        match s {
+            "scrooge" => Ok(Planner::Scrooge),
+            "dnf" => Ok(Planner::Dnf),
+            other => Err(format!("unknown planner `{other}` (scrooge or dnf)")),
+        }
+    }
+}
+
+impl std::fmt::Display for Planner {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Planner::Scrooge => "scrooge",
+            Planner::Dnf => "dnf",
+        })
+    }
+}
+
+/// A layout with everything planning and verification need.
+pub struct Instrument {
+    /// The layout.
+    pub layout: Layout,
+    /// Its zones.
+    pub zones: ZoneSet,
+    /// Its neighbour graph.
+    pub neighbours: Neighbours,
+    /// The planners' geometry.
+    pub geometry: Geometry,
+    /// The independent verifier.
+    pub verifier: Verifier,
+    /// The travel ranges plans and verification keep to.
+    pub ranges: Ranges,
+}
+
+impl Instrument {
+    /// The generated MOONS-like grid, or the PAF layout at `path`, within the driver's
+    /// default safe ranges.
+    pub fn load(path: Option<&Path>) -> Result<Instrument, String> {
+        Instrument::load_with(path, Ranges::Driver)
+    }
+
+    /// Like [`Instrument::load`], within `ranges`.
+    pub fn load_with(path: Option<&Path>, ranges: Ranges) -> Result<Instrument, String> {
+        let layout = match path {
+            None => focal_plane::grid::moons_like(),
+            Some(p) => Layout::read(p).map_err(|e| format!("{}: {e}", p.display()))?,
+        };
+        Instrument::with_ranges(layout, ranges)
+    }
+
+    /// For a layout, within the driver's default safe ranges.
+    pub fn of(layout: Layout) -> Result<Instrument, String> {
+        Instrument::with_ranges(layout, Ranges::Driver)
+    }
+
+    /// For a layout, within `ranges`.
+    pub fn with_ranges(layout: Layout, ranges: Ranges) -> Result<Instrument, String> {
+        let zones =
+            ZoneSet::from_params(&layout.params).map_err(|e| format!("{}: {e}", layout.source))?;
+        let arms = ranges
+            .arms(&layout)
+            .map_err(|e| format!("{}: {e}", layout.source))?;
+        Ok(Instrument {
+            neighbours: Neighbours::of(&layout),
+            geometry: Geometry::new(&layout, arms.clone(), zones.clone(), Limits::default()),
+            verifier: Verifier::new(&layout, arms, zones.exact(), Limits::default()),
+            zones,
+            layout,
+            ranges,
+        })
+    }
+
+    /// The same instrument within other ranges (e.g. the status database's per-FPU
+    /// limits).
+    pub fn within(&self, ranges: Ranges) -> Result<Instrument, String> {
+        Instrument::with_ranges(self.layout.clone(), ranges)
+    }
+
+    /// The target file at `path` (MOONS text forms or our JSON), or a generated STARE
+    /// field of `density` targets per arcmin².
+    pub fn targets(
+        &self,
+        path: Option<&Path>,
+        density: f64,
+        seed: u64,
+    ) -> Result<TargetSet, String> {
+        match path {
+            Some(p) => TargetSet::read(p, &self.layout).map_err(|e| e.to_string()),
+            None => {
+                let scale = self
+                    .layout
+                    .params
+                    .plate_scale
+                    .unwrap_or(DEFAULT_PLATE_SCALE);
+                Ok(generate::stare(&self.layout, scale, density, seed))
+            }
+        }
+    }
+
+    /// The problem of moving every FPU from the datum to `set` (FPUs the layout marks
+    /// locked stay where they are).
+    pub fn problem(&self, set: &TargetSet) -> Problem {
+        let n = self.layout.units.len();
+        let fixed: Vec<bool> = self.layout.units.iter().map(|u| u.locked).collect();
+        self.problem_at(set, &vec![DATUM; n], &fixed)
+    }
+
+    /// The problem of moving every FPU from `start` (steps) to `set`; `fixed` FPUs are
+    /// obstacles that stay.
+    pub fn problem_at(&self, set: &TargetSet, start: &[[i32; 2]], fixed: &[bool]) -> Problem {
+        let fixed: Vec<usize> = (0..fixed.len()).filter(|&i| fixed[i]).collect();
+        Problem::from_targets(
+            &self.layout,
+            &self.geometry.arms,
+            &self.zones,
+            &self.neighbours,
+            set,
+            start.to_vec(),
+            &fixed,
+        )
+    }
+
+    /// Plans and verifies.
+    pub fn plan(&self, problem: &Problem, planner: Planner, seed: u64) -> Result<Plan, Rejected> {
+        match planner {
+            Planner::Scrooge => scrooge::plan(
+                &self.geometry,
+                problem,
+                &self.verifier,
+                &ScroogeOptions {
+                    seed,
+                    ..ScroogeOptions::default()
+                },
+            ),
+            Planner::Dnf => dnf::plan(
+                &self.geometry,
+                problem,
+                &self.verifier,
+                &DnfOptions::default(),
+            ),
+        }
+    }
+}
