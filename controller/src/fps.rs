@@ -13,19 +13,47 @@ pub const SAFE_BETA_DEG: f64 = 20.0;
 /// All FPUs within this of each other's angles: identical moves cannot collide.
 pub const CALIBRATE_TOLERANCE_DEG: f64 = 0.1;
 
-/// The flags of Table 2.
+/// The five flags of Table 2 over one set of FPUs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
-pub struct FpsStatus {
-    /// Every working FPU datumed since its last reset.
+pub struct Flags {
+    /// Every FPU of the set datumed since its last reset.
     pub initialised: bool,
-    /// The software reliably knows every working FPU's position.
+    /// The software reliably knows every FPU's position.
     pub known: bool,
-    /// Every working FPU inside its local patrol area.
+    /// Every FPU inside its local patrol area.
     pub safe: bool,
-    /// Every working FPU at the same motor angles.
+    /// Every FPU at the same motor angles.
     pub can_calibrate: bool,
     /// A waveform was loaded and executed, and can be played backwards.
     pub can_reverse: bool,
+}
+
+/// The FPS state: Table 2's flags twice, over two sets of FPUs.
+///
+/// The top-level flags are the grid's, and every FPU counts, silent, fixed and held ones
+/// too: they are what an operator (or a planner) is told, so they never read safer than
+/// the grid is. A grid with one FPU silent is not KNOWN, however well the others are
+/// known. [`FpsStatus::movers`] are the same flags over the FPUs the controller may move
+/// (answering, neither fixed nor held), the others being obstacles: operations are
+/// admitted by those. An empty set of movers has every flag false: nothing can move.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub struct FpsStatus {
+    /// Every FPU of the grid datumed since its last reset.
+    pub initialised: bool,
+    /// The software reliably knows every FPU's position.
+    pub known: bool,
+    /// Every FPU inside its local patrol area.
+    pub safe: bool,
+    /// Every FPU at the same motor angles, and some can move.
+    pub can_calibrate: bool,
+    /// A waveform was loaded and executed on every mover, and can be played backwards.
+    pub can_reverse: bool,
+    /// FPUs in the grid.
+    pub fpus: usize,
+    /// FPUs the controller may move: answering, neither fixed nor held.
+    pub movable: usize,
+    /// The flags over the movable FPUs only, which admit operations.
+    pub movers: Flags,
 }
 
 /// What the controller knows of one FPU beyond its mirror.
@@ -77,41 +105,71 @@ fn angles(m: &FpuMirror, k: &FpuKnowledge) -> (f64, f64) {
     )
 }
 
-/// Derives the flags.
-pub fn status(fpus: &[FpuMirror], knowledge: &[FpuKnowledge]) -> FpsStatus {
-    let none = FpuKnowledge::default();
-    let working: Vec<(&FpuMirror, &FpuKnowledge)> = fpus
-        .iter()
-        .zip(knowledge.iter().chain(std::iter::repeat(&none)))
-        .filter(|(m, k)| !k.fixed && !k.held && m.state != FpuState::Locked)
-        .collect();
-    let known = fpus
-        .iter()
-        .zip(knowledge.iter().chain(std::iter::repeat(&none)))
-        .all(|(m, k)| k.fixed || k.held || (!k.unknown && m.state != FpuState::Unknown));
-    let initialised = working.iter().all(|(m, _)| m.status.referenced());
-    let safe = known
-        && working
-            .iter()
-            .all(|(m, k)| angles(m, k).1.abs() <= SAFE_BETA_DEG);
+/// Whether an FPU's position is reliably known: it answered, and neither the database
+/// nor the firmware contradicts what the controller holds.
+fn is_known(m: &FpuMirror, k: &FpuKnowledge) -> bool {
+    !k.unknown && m.state != FpuState::Unknown
+}
+
+/// Whether the controller may move an FPU.
+fn is_movable(m: &FpuMirror, k: &FpuKnowledge) -> bool {
+    !k.fixed && !k.held && !k.silent_at_start && m.state != FpuState::Locked
+}
+
+/// Table 2's flags over `set`; `others_known` says whether the FPUs outside it are known
+/// (the movers' KNOWN also needs the obstacles known: plans go round them where they are).
+fn flags(set: &[(&FpuMirror, &FpuKnowledge)], others_known: bool) -> Flags {
+    if set.is_empty() {
+        return Flags::default();
+    }
+    let known = others_known && set.iter().all(|(m, k)| is_known(m, k));
+    let initialised = set.iter().all(|(m, _)| m.status.referenced());
+    let safe = known && set.iter().all(|(m, k)| angles(m, k).1.abs() <= SAFE_BETA_DEG);
     let can_calibrate = known
-        && working.windows(2).all(|w| {
+        && set.windows(2).all(|w| {
             let (a, b) = (angles(w[0].0, w[0].1), angles(w[1].0, w[1].1));
             (a.0 - b.0).abs() <= CALIBRATE_TOLERANCE_DEG
                 && (a.1 - b.1).abs() <= CALIBRATE_TOLERANCE_DEG
         });
     let can_reverse = known
-        && !working.is_empty()
-        && working.iter().all(|(m, _)| {
+        && set.iter().all(|(m, _)| {
             m.status.waveform_valid()
                 && matches!(m.state, FpuState::Resting | FpuState::ReadyReverse)
         });
-    FpsStatus {
+    Flags {
         initialised,
         known,
         safe,
         can_calibrate,
         can_reverse,
+    }
+}
+
+/// Derives the flags: the grid's over every FPU, the movers' over those that may move.
+pub fn status(fpus: &[FpuMirror], knowledge: &[FpuKnowledge]) -> FpsStatus {
+    let none = FpuKnowledge::default();
+    let all: Vec<(&FpuMirror, &FpuKnowledge)> = fpus
+        .iter()
+        .zip(knowledge.iter().chain(std::iter::repeat(&none)))
+        .collect();
+    let (movers, obstacles): (Vec<_>, Vec<_>) =
+        all.iter().partition(|(m, k)| is_movable(m, k));
+    // Obstacles count as known to the movers where the controller placed them (fixed or
+    // held on purpose, or silent with a place): the movers' plans go round them there.
+    let obstacles_placed = obstacles
+        .iter()
+        .all(|(m, k)| k.fixed || k.held || k.silent_at_start || is_known(m, k));
+    let movers_flags = flags(&movers, obstacles_placed);
+    let grid = flags(&all, true);
+    FpsStatus {
+        initialised: grid.initialised,
+        known: grid.known,
+        safe: grid.safe,
+        can_calibrate: grid.can_calibrate && movers_flags.can_calibrate,
+        can_reverse: grid.known && movers_flags.can_reverse,
+        fpus: all.len(),
+        movable: movers.len(),
+        movers: movers_flags,
     }
 }
 
@@ -155,6 +213,7 @@ impl std::error::Error for Refusal {}
 
 /// Whether `operation` is allowed now.
 pub fn admit(operation: Operation, s: FpsStatus) -> Result<(), Refusal> {
+    let s = s.movers;
     let need = |ok: bool, needs| {
         if ok {
             Ok(())

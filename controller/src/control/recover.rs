@@ -69,7 +69,7 @@ impl Controller {
             .filter(|&f| !fixed[f] && beyond_reach(at[f]))
             .collect();
         if let Some(&f) = far.first()
-            && !(far_from_safe && self.status().safe)
+            && !(far_from_safe && self.status().movers.safe)
         {
             return Err(ControlError::TooFarForDatum { fpu: f, at: at[f] });
         }
@@ -252,12 +252,12 @@ impl Controller {
         let at = self.positions();
         let fixed = self.fixed();
         let far = (0..self.len()).any(|f| !fixed[f] && beyond_reach(at[f]));
-        if !self.status().safe || far {
+        if !self.status().movers.safe || far {
             match self.recover(Strategy::Default).await {
                 Ok(r) => report = r,
                 // From SAFE no alpha turn can touch a neighbour, so the datum search may
                 // go the whole way (slower than a move, but needing no counts).
-                Err(ControlError::Unverified(why)) if self.status().safe && self.status().known => {
+                Err(ControlError::Unverified(why)) if self.status().movers.safe && self.status().movers.known => {
                     self.note(format!(
                         "initialise: the move near the datum was refused ({why}); the datum search goes the whole way from SAFE"
                     ));
@@ -266,7 +266,7 @@ impl Controller {
             }
         }
         self.datum_from(true).await?;
-        report.safe = self.status().safe;
+        report.safe = self.status().movers.safe;
         Ok(report)
     }
 
@@ -438,7 +438,7 @@ impl Controller {
                 // A later move refused (its path leaves what the counters can report)
                 // once every FPU is SAFE: SAFE is what recovery is for.
                 Err(ControlError::Unverified(why))
-                    if strategy == Strategy::Safe && self.status().safe =>
+                    if strategy == Strategy::Safe && self.status().movers.safe =>
                 {
                     self.note(format!("{label}: not needed, every FPU is SAFE ({why})"));
                     break;
@@ -446,7 +446,7 @@ impl Controller {
                 Err(e) => return Err(e),
             }
         }
-        report.safe = self.status().safe;
+        report.safe = self.status().movers.safe;
         let short: Vec<String> = rec
             .moves
             .last()
