@@ -5,6 +5,7 @@ use focal_plane::kinematics::ArmAngles;
 use fpu_firmware::{FirmwareConfig, Ticks};
 
 use crate::gateway::GatewayTiming;
+use crate::mechanics::ErrorModel;
 use crate::node::SwitchGeometry;
 
 /// How the grid is built.
@@ -31,6 +32,8 @@ pub struct GridConfig {
     /// small grid still serves three, the ones beyond its FPUs with empty buses. Raised to
     /// what the FPUs need if lower.
     pub gateways: usize,
+    /// The positioning error model (default: none, the mechanics exact).
+    pub errors: ErrorModel,
 }
 
 impl Default for GridConfig {
@@ -48,6 +51,7 @@ impl Default for GridConfig {
             broken_line: [false; 3],
             extra_line_delay: [0; 3],
             gateways: focal_plane::canmap::MAX_GATEWAYS,
+            errors: ErrorModel::default(),
         }
     }
 }

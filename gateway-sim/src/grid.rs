@@ -97,6 +97,12 @@ pub struct Grid {
     /// The metrology camera's own noise stream: measuring never changes what the grid
     /// does next (a replay without the measurements stays identical).
     metrology_rng: ChaCha8Rng,
+    /// The error model's per-move draws (repeatability), apart from every other stream.
+    moves_rng: ChaCha8Rng,
+    /// The camera's stream for [`Grid::exposure`] (centroid noise and turbulence).
+    exposure_rng: ChaCha8Rng,
+    /// Plate temperature above the layout's reference (K).
+    plate_delta_k: f64,
     /// Frames delivered on the buses, in order, with their bus and time (for recording).
     /// Recording is on while this is `Some`: set it before the first input.
     pub frame_log: Option<Vec<(Ticks, usize, CanFrame)>>,
@@ -228,7 +234,8 @@ impl Parts {
                     can_id: NodeId::new(addr.can_id).expect("1..=76"),
                     firmware: None,
                     config: config.firmware,
-                    physical: Physical::at(config.start, &config.switches),
+                    physical: Physical::at(config.start, &config.switches)
+                        .with_errors(config.errors.fpu(config.seed, i)),
                     serial: serial_for(i),
                 };
                 node.power_on(0, &config.switches);
@@ -289,7 +296,8 @@ impl Grid {
             by_address[global_bus][node.can_id.get() as usize] = Some(i);
             members[global_bus].push(i);
         }
-        Ok(Grid {
+        let plate_delta_k = config.errors.thermal.delta_k;
+        let mut grid = Grid {
             now: 0,
             first_steps: vec![None; nodes.len()],
             first_steps_wall: vec![None; nodes.len()],
@@ -301,6 +309,9 @@ impl Grid {
             world,
             rng: ChaCha8Rng::seed_from_u64(config.seed),
             metrology_rng: ChaCha8Rng::seed_from_u64(config.seed ^ 0x6d65_7472_6f6c_6f67),
+            moves_rng: ChaCha8Rng::seed_from_u64(config.seed ^ crate::mechanics::MOVES_SALT),
+            exposure_rng: ChaCha8Rng::seed_from_u64(config.seed ^ crate::mechanics::EXPOSURE_SALT),
+            plate_delta_k,
             config,
             layout,
             by_address,
@@ -322,7 +333,11 @@ impl Grid {
             disconnects: Vec::new(),
             capture: None,
             capture_stream_tap: StreamTap::default(),
-        })
+        };
+        if plate_delta_k != 0.0 {
+            grid.set_plate_temperature(plate_delta_k);
+        }
+        Ok(grid)
     }
 
     fn schedule(&mut self, at: Ticks, e: Event) {
@@ -542,7 +557,17 @@ impl Grid {
         outgoing.clear();
         let node = &mut self.nodes[i];
         let was_moving = node.moving();
+        let jumps = node.physical.jumps;
         node.poll(self.now, &self.config.switches, outgoing);
+        if node.physical.unsettled() && node.next_step().is_none() {
+            // The motion ended: the arms come to rest with their random error.
+            node.physical.settle(&mut self.moves_rng);
+        }
+        if node.physical.jumps != jumps {
+            // Moved beyond what the speed bound covers: the world looks again.
+            self.world.invalidate(i);
+        }
+        let node = &mut self.nodes[i];
         if let Some(log) = self.motion_log.as_mut()
             && was_moving != node.moving()
         {
@@ -705,6 +730,13 @@ impl Grid {
                     disconnects: &mut self.disconnects,
                 };
                 plant.apply(other);
+                // Arms a power cut stopped come to rest there.
+                for (i, n) in self.nodes.iter_mut().enumerate() {
+                    if n.firmware.is_none() && n.physical.unsettled() {
+                        n.physical.settle(&mut self.moves_rng);
+                        self.world.invalidate(i);
+                    }
+                }
                 // A motion a fault ended (a power cut) ends in the log too.
                 if let Some(log) = self.motion_log.as_mut() {
                     for m in log.iter_mut().filter(|m| m.end.is_none()) {
@@ -731,9 +763,7 @@ impl Grid {
     pub fn metrology_targets(&mut self, sigma_mm: f64) -> Vec<[focal_plane::Point; 2]> {
         let mut out = Vec::with_capacity(self.nodes.len());
         for (i, n) in self.nodes.iter().enumerate() {
-            let u = &self.layout.units[i];
-            let arms =
-                focal_plane::kinematics::Arms::new(&self.layout.params, u.centre, u.orientation);
+            let arms = self.world.arms()[i];
             let a = n.physical.angles();
             let mut noisy = |p: focal_plane::Point| {
                 // Box–Muller from two uniform draws.
@@ -748,6 +778,88 @@ impl Grid {
             out.push([noisy(arms.fibre(a)), noisy(arms.metrology_target(a))]);
         }
         out
+    }
+}
+
+impl Grid {
+    /// Sets the focal plate's temperature, in kelvin above the layout's reference: the
+    /// true FPU centres (the world's contact geometry and what the camera sees) scale
+    /// about the plate centre by `1 + α·ΔT`, α the error model's
+    /// [`crate::mechanics::Thermal::expansion_per_k`] (0 by default: nothing moves).
+    pub fn set_plate_temperature(&mut self, delta_k: f64) {
+        self.plate_delta_k = delta_k;
+        let arms = self.true_arms();
+        self.world.set_arms(arms);
+    }
+
+    /// The plate temperature above the reference (K).
+    pub fn plate_temperature(&self) -> f64 {
+        self.plate_delta_k
+    }
+
+    /// The FPUs' geometry as the plate truly holds it now (thermal expansion applied).
+    fn true_arms(&self) -> Vec<focal_plane::kinematics::Arms> {
+        self.layout
+            .units
+            .iter()
+            .map(|u| {
+                let centre = self
+                    .config
+                    .errors
+                    .thermal_position(u.centre, self.plate_delta_k);
+                focal_plane::kinematics::Arms::new(&self.layout.params, centre, u.orientation)
+            })
+            .collect()
+    }
+
+    /// Every FPU's true centre now (thermal expansion applied).
+    pub fn true_centres(&self) -> Vec<focal_plane::Point> {
+        self.world.arms().iter().map(|a| a.centre).collect()
+    }
+
+    /// Every fibre where it truly is (no camera error): what accuracy is measured against.
+    pub fn true_fibre_positions(&self) -> Vec<focal_plane::Point> {
+        self.true_targets().into_iter().map(|m| m[0]).collect()
+    }
+
+    /// Every FPU's fibre and beta-arm metrology target where they truly are.
+    pub fn true_targets(&self) -> Vec<[focal_plane::Point; 2]> {
+        self.nodes
+            .iter()
+            .zip(self.world.arms())
+            .map(|(n, arms)| {
+                let a = n.physical.angles();
+                [arms.fibre(a), arms.metrology_target(a)]
+            })
+            .collect()
+    }
+
+    /// One exposure of the error model's camera: both metrology points of every FPU, each
+    /// displaced by this exposure's turbulence field and its own centroid noise (from the
+    /// camera's exposure stream: measuring changes nothing the grid does). With the
+    /// default model it is the truth.
+    pub fn exposure(&mut self) -> Vec<[focal_plane::Point; 2]> {
+        let camera = &self.config.errors.camera;
+        let truth = self.true_targets();
+        let turbulence = (camera.turbulence_mm != 0.0)
+            .then(|| crate::mechanics::Turbulence::draw(camera, &mut self.exposure_rng));
+        let sigma = camera.centroid_sigma_mm;
+        let rng = &mut self.exposure_rng;
+        let mut seen = |p: focal_plane::Point| {
+            let mut q = p;
+            if let Some(t) = &turbulence {
+                let d = t.at(p);
+                q = focal_plane::Point::new(q.x + d.x, q.y + d.y);
+            }
+            if sigma != 0.0 {
+                q = focal_plane::Point::new(
+                    q.x + sigma * crate::mechanics::gauss(rng),
+                    q.y + sigma * crate::mechanics::gauss(rng),
+                );
+            }
+            q
+        };
+        truth.into_iter().map(|[f, t]| [seen(f), seen(t)]).collect()
     }
 }
 

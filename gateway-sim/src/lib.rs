@@ -4,6 +4,7 @@
 //! * [`capture`] — every frame on every bus to a sink: pcapng (Wireshark) and candump
 //!   logs.
 //! * [`node`] — an FPU: the real `fpu-firmware` behind a simulated board.
+//! * [`mechanics`] — the error model: gearbox, repeatability, backlash, camera, heat.
 //! * [`world`] — the physical focal plane: arm angles from motor steps, switches, exact
 //!   contact from the instrument model, the collision-protection circuit.
 //! * [`gateway`] — EtherCAN gateways: framing, pseudo-addresses, SYNC and trigger lines.
@@ -27,6 +28,7 @@ pub mod config;
 pub mod faults;
 pub mod gateway;
 pub mod grid;
+pub mod mechanics;
 pub mod node;
 pub mod script_check;
 pub mod server;
@@ -37,4 +39,5 @@ pub mod world;
 pub use backend::Backend;
 pub use faults::{Fault, Scope, ScriptError, Trigger, parse_script};
 pub use grid::{Grid, GridConfig, Input, MotionStart, Recording};
+pub use mechanics::ErrorModel;
 pub use script_check::{ScriptGrid, parse_script_for};

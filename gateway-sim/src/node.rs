@@ -5,6 +5,8 @@ use focal_plane::kinematics::{self, ArmAngles};
 use fpu_firmware::wire::{CanFrame, NodeId};
 use fpu_firmware::{Arm, Board, Firmware, FirmwareConfig, Switches, Ticks};
 
+use crate::mechanics::FpuMechanics;
+
 /// Where the switches sit, in physical steps from each arm's datum edge.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SwitchGeometry {
@@ -58,6 +60,17 @@ pub struct Physical {
     pub lost: [u64; 2],
     /// Relative gearbox error per arm: the true angle per step is (1 + e) × nominal.
     pub gear_error: [f64; 2],
+    /// The error model's mechanics of this FPU (`None`: exact, the default).
+    pub errors: Option<Box<FpuMechanics>>,
+    /// Each arm's random error of its latest move (output deg; see [`crate::mechanics`]).
+    pub move_error: [f64; 2],
+    /// Sign of each arm's latest motion (0: not moved yet), for the backlash.
+    pub last_direction: [i8; 2],
+    /// Steps each arm moved since its latest move error was drawn.
+    pub travel: [u64; 2],
+    /// Counts the jumps of the true position not made by steps (a move error drawn, a
+    /// backlash taken up), so the world can look again.
+    pub jumps: u64,
 }
 
 impl Physical {
@@ -77,6 +90,11 @@ impl Physical {
             step_count: [0; 2],
             lost: [0; 2],
             gear_error: [0.0; 2],
+            errors: None,
+            move_error: [0.0; 2],
+            last_direction: [0; 2],
+            travel: [0; 2],
+            jumps: 0,
         };
         for i in 0..2 {
             p.update_latch(i, geometry);
@@ -84,15 +102,63 @@ impl Physical {
         p
     }
 
-    /// Physical arm angles (with the gearbox error).
+    /// The same arms with the error model's mechanics (`None`: exact).
+    pub fn with_errors(mut self, errors: Option<FpuMechanics>) -> Physical {
+        self.errors = errors.map(Box::new);
+        self
+    }
+
+    /// Physical arm angles: the constant `gear_error`, and with an error model the
+    /// gearbox curve, the backlash and the latest move's random error.
     pub fn angles(&self) -> ArmAngles {
         let g = self.gear_error;
-        ArmAngles {
+        let mut a = ArmAngles {
             alpha: self.steps[0] as f64 * (1.0 + g[0]) / kinematics::ALPHA_STEPS_PER_DEGREE
                 + kinematics::ALPHA_DATUM_DEG,
             beta: self.steps[1] as f64 * (1.0 + g[1]) / kinematics::BETA_STEPS_PER_DEGREE
                 + kinematics::BETA_DATUM_DEG,
+        };
+        if let Some(m) = self.errors.as_deref() {
+            a.alpha += self.error_deg(m, 0);
+            a.beta += self.error_deg(m, 1);
         }
+        a
+    }
+
+    /// Arm `i`'s output error (deg) from the error model.
+    fn error_deg(&self, m: &FpuMechanics, i: usize) -> f64 {
+        m.gearbox_deg(i, self.steps[i])
+            + m.backlash_offset_deg(i, self.last_direction[i])
+            + self.move_error[i]
+    }
+
+    /// The arms come to rest: each arm that moved since the last draw gets its new random
+    /// move error from `rng` (nothing is drawn without an error model, or if no arm
+    /// moved). Returns whether anything was drawn.
+    pub fn settle<R: rand::Rng>(&mut self, rng: &mut R) -> bool {
+        let Some(m) = self.errors.as_deref() else {
+            return false;
+        };
+        let mut drew = false;
+        for i in 0..2 {
+            if self.travel[i] > 0 {
+                let sigma = m.move_sigma_deg(i, self.travel[i]);
+                self.travel[i] = 0;
+                if sigma > 0.0 {
+                    self.move_error[i] = sigma * crate::mechanics::gauss(rng);
+                    drew = true;
+                }
+            }
+        }
+        if drew {
+            self.jumps += 1;
+        }
+        drew
+    }
+
+    /// Whether some arm moved since its move error was last drawn.
+    pub fn unsettled(&self) -> bool {
+        self.errors.is_some() && self.travel != [0, 0]
     }
 
     fn band(i: usize, g: &SwitchGeometry) -> i64 {
@@ -121,7 +187,9 @@ impl Physical {
         self.steps[1] < g.beta_range.0 || self.steps[1] > g.beta_range.1
     }
 
-    fn apply_steps(&mut self, arm: Arm, steps: i32, g: &SwitchGeometry) {
+    /// Steps arm `arm` by `steps` as the motor driver does (nothing moves unpowered or
+    /// stuck; step loss applies).
+    pub fn apply_steps(&mut self, arm: Arm, steps: i32, g: &SwitchGeometry) {
         let i = arm.index();
         let n = steps.unsigned_abs() as u64;
         if !self.motor_power || self.stuck[i] {
@@ -138,6 +206,14 @@ impl Physical {
         }
         self.step_count[i] += n;
         self.steps[i] += steps.signum() as i64 * moved as i64;
+        if moved > 0 && self.errors.is_some() {
+            self.travel[i] += moved;
+            let direction = steps.signum() as i8;
+            if direction != self.last_direction[i] {
+                self.last_direction[i] = direction;
+                self.jumps += 1;
+            }
+        }
         self.update_latch(i, g);
     }
 }

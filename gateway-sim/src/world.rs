@@ -222,6 +222,23 @@ impl World {
         }
     }
 
+    /// The true geometry of every FPU (its centre as the plate truly holds it).
+    pub fn arms(&self) -> &[Arms] {
+        &self.arms
+    }
+
+    /// Replaces the FPUs' true geometry (thermal expansion moved the centres): every pair
+    /// is looked at again on the next update.
+    pub fn set_arms(&mut self, arms: Vec<Arms>) {
+        assert_eq!(arms.len(), self.arms.len(), "one Arms per FPU");
+        self.arms = arms;
+        for (k, p) in self.pairs.iter_mut().enumerate() {
+            p.recheck_at = 0;
+            p.seen = [[i64::MIN; 2]; 2];
+            self.due.push(Reverse((0, k)));
+        }
+    }
+
     /// Pairs currently touching.
     pub fn touching(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
         self.pairs.iter().filter(|p| p.touching).map(|p| (p.a, p.b))
