@@ -78,8 +78,15 @@ impl Backend for crate::Grid {
     fn take_capture(&mut self) -> Option<Box<dyn FrameSink>> {
         self.capture.take()
     }
+    /// With the error model's camera on ([`crate::mechanics::Camera::is_on`]) the
+    /// exposure is the model's ([`crate::Grid::exposure`]) and `sigma_mm` is not used;
+    /// otherwise Gaussian noise of `sigma_mm`, as always.
     fn metrology(&mut self, sigma_mm: f64) -> Result<Vec<[focal_plane::Point; 2]>, String> {
-        Ok(self.metrology_targets(sigma_mm))
+        if self.config.errors.camera.is_on() {
+            Ok(self.exposure())
+        } else {
+            Ok(self.metrology_targets(sigma_mm))
+        }
     }
 }
 

@@ -29,7 +29,8 @@
 //!    motor by half the backlash, `−sign(last motion)·b/2` (0 before the arm first moves).
 //!    Both offsets live in `Physical` and enter `Physical::angles()`, so contact and the
 //!    camera see the same truth.
-//! 3. **Camera** ([`Camera`]): each exposure ([`crate::Grid::exposure`]) adds independent
+//! 3. **Camera** ([`Camera`]): each exposure ([`crate::Grid::exposure`]; the TCP camera
+//!    uses it too when the model's camera is on) adds independent
 //!    Gaussian centroid noise of σ per axis (DESI's fibre view camera reaches ~3 µm) and,
 //!    optionally, a smooth displacement field over the plate re-drawn every exposure
 //!    (dome turbulence): per axis `A·√(2/M)·Σⱼ cos(kⱼ·p + φⱼ)` with `M` modes,
@@ -223,6 +224,14 @@ impl ErrorModel {
         } else {
             Point::new(nominal.x * (1.0 + k), nominal.y * (1.0 + k))
         }
+    }
+}
+
+impl Camera {
+    /// Whether the camera adds any error (then the simulated camera server exposes with
+    /// it instead of its own `sigma_mm`).
+    pub fn is_on(&self) -> bool {
+        self.centroid_sigma_mm != 0.0 || self.turbulence_mm != 0.0
     }
 }
 

@@ -322,6 +322,18 @@ fn the_camera_noise_is_the_presets_and_metrology_targets_is_unchanged() {
     let c = ErrorModel::moons().camera;
     let expected = c.centroid_sigma_mm.hypot(c.turbulence_mm);
     assert!((rms - expected).abs() < 0.1 * expected, "camera {rms} mm");
+    // The camera server exposes with the model's camera, not its own sigma.
+    let served: Vec<_> = (0..50)
+        .map(|_| gateway_sim::Backend::metrology(&mut g, 0.5).unwrap())
+        .collect();
+    let rms = axis_rms(&served, &truth);
+    assert!((rms - expected).abs() < 0.2 * expected, "served {rms} mm");
+    // Without it, the server's own sigma as before.
+    let served: Vec<_> = (0..50)
+        .map(|_| gateway_sim::Backend::metrology(&mut h, 0.5).unwrap())
+        .collect();
+    let rms = axis_rms(&served, &h.true_targets());
+    assert!((rms - 0.5).abs() < 0.05, "legacy served {rms} mm");
 }
 
 fn correlation(xs: &[f64], ys: &[f64]) -> f64 {
