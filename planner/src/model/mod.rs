@@ -6,7 +6,9 @@
 //! * [`geometry`] — arms within their ranges, zones, who can touch whom, the speed ladder.
 //! * [`motion`] — one arm's motion on the speed ladder.
 //! * [`safety`] — the planners' conservative pair test over committed motions.
+//! * [`calibration`] — gearbox calibration tables: arm angle errors by nominal angle.
 
+pub mod calibration;
 pub mod geometry;
 pub mod motion;
 pub mod ranges;
