@@ -8,6 +8,8 @@ use std::path::Path;
 
 use crate::geometry::Point;
 use crate::paf::{Paf, PafError};
+use crate::sizes;
+use crate::text::number;
 
 pub use crate::params::PositionerParams;
 
@@ -85,24 +87,28 @@ impl Layout {
             let k = |s: &str| format!("INS.ACQ{id}.{s}");
             acquisition.push(AcquisitionCamera {
                 id,
-                centre: Point::from_polar(
-                    paf.required(&k("RFOCAL"))?,
-                    paf.required(&k("THFOCAL"))?,
-                ),
-                fov_arcsec: paf.required(&k("FOV"))?,
-                column: paf.integer(&k("COLUMN"))? as i32,
-                row: paf.integer(&k("ROW"))? as i32,
+                centre: centre(
+                    paf,
+                    &format!("acquisition camera {id}"),
+                    &k("RFOCAL"),
+                    &k("THFOCAL"),
+                )?,
+                fov_arcsec: positive(paf, &k("FOV"), sizes::MAX_FOV_ARCSEC, "field of view", "″")?,
+                column: grid_index(paf, &k("COLUMN"))?,
+                row: grid_index(paf, &k("ROW"))?,
             });
         }
         if units.is_empty() {
             return Err(paf.error("INS.POS1.RFOCAL", "no positioner units in the file"));
         }
-        Ok(Layout {
+        let layout = Layout {
             source: paf.file.clone(),
             params,
             units,
             acquisition,
-        })
+        };
+        sizes::check_sites(paf, &layout)?;
+        Ok(layout)
     }
 
     /// The `n` units nearest the field centre (a compact patch, in id order), for tests
@@ -228,11 +234,8 @@ impl PositionerParams {
             fp_diameter: o("FPDIAM")?,
             default_angles: pair(o("DEF1")?, o("DEF2")?),
             speed_limits: speed(1)?.zip(speed(2)?).map(|(a, b)| [a, b]),
-            max_steps: match o("MAXSTEP")? {
-                Some(v) if v >= 0.0 && v.fract() == 0.0 => Some(v as u32),
-                Some(v) => {
-                    return Err(paf.error("INS.POS.MAXSTEP", format!("{v} is not a step count")));
-                }
+            max_steps: match paf.get("INS.POS.MAXSTEP") {
+                Some(_) => Some(paf.integer_in("INS.POS.MAXSTEP", 1..=u32::from(u16::MAX))?),
                 None => None,
             },
             all,
@@ -270,9 +273,17 @@ fn indices(paf: &Paf, prefix: &str, suffix: &str) -> Result<Vec<u32>, PafError> 
         if rest.is_empty() || rest.contains('.') {
             continue;
         }
+        // Written the one way: `INS.POS02` next to `INS.POS2` would be a second unit 2.
         let id = rest
             .parse::<u32>()
-            .map_err(|_| paf.error(key, format!("`{rest}` is not a unit number")))?;
+            .ok()
+            .filter(|id| id.to_string() == rest)
+            .ok_or_else(|| {
+                paf.error(
+                    key,
+                    format!("`{rest}` is not a unit number (decimal digits, no leading zero, at most {})", u32::MAX),
+                )
+            })?;
         ids.push(id);
     }
     ids.sort_unstable();
@@ -282,9 +293,22 @@ fn indices(paf: &Paf, prefix: &str, suffix: &str) -> Result<Vec<u32>, PafError> 
 fn unit(paf: &Paf, id: u32) -> Result<Unit, PafError> {
     let p = |s: &str| format!("INS.POS{id}.{s}");
     let f = |s: &str| format!("INS.FIBRE{id}.{s}");
-    let centre = Point::from_polar(paf.required(&p("RFOCAL"))?, paf.required(&p("THFOCAL"))?);
-    let fibre = match (paf.number(&f("RFOCAL"))?, paf.number(&f("THFOCAL"))?) {
-        (Some(r), Some(t)) => Some(Point::from_polar(r, t)),
+    let centre = centre(paf, &format!("FPU {id}"), &p("RFOCAL"), &p("THFOCAL"))?;
+    let fibre = match (paf.get(&f("RFOCAL")), paf.get(&f("THFOCAL"))) {
+        // Not checked against the arms' reach: the official 6-FPU test-case file puts
+        // fibre 2 at 30.8 mm from its centre (a copy of another unit's position).
+        (Some(_), Some(_)) => {
+            let fibre = Point::from_polar(
+                paf.required_in(
+                    &f("RFOCAL"),
+                    0.0..=sizes::MAX_PLATE_RADIUS_MM,
+                    "fibre radius",
+                    " mm",
+                )?,
+                paf.required_in(&f("THFOCAL"), -360.0..=360.0, "fibre angle", "°")?,
+            );
+            Some(fibre)
+        }
         (None, None) => None,
         (None, Some(_)) => return Err(paf.error(&f("RFOCAL"), "missing (THFOCAL is given)")),
         (Some(_), None) => return Err(paf.error(&f("THFOCAL"), "missing (RFOCAL is given)")),
@@ -292,13 +316,60 @@ fn unit(paf: &Paf, id: u32) -> Result<Unit, PafError> {
     Ok(Unit {
         id,
         centre,
-        orientation: paf.required(&p("ORIENT"))?,
-        column: paf.integer(&p("COLUMN"))? as i32,
-        row: paf.integer(&p("ROW"))? as i32,
+        orientation: paf.required_in(&p("ORIENT"), -360.0..=360.0, "orientation", "°")?,
+        column: grid_index(paf, &p("COLUMN"))?,
+        row: grid_index(paf, &p("ROW"))?,
         simulated: paf.flag(&p("SIM"))?,
         locked: paf.flag(&p("LOCK"))?,
         fibre_default: fibre,
         fibre_healthy: paf.flag(&f("HEALTH"))?,
         spectrograph: paf.string(&f("SPECTRO"))?.to_string(),
     })
+}
+
+/// The centre of `site` (e.g. "FPU 14") on the plate: `0 ≤ r ≤ MAX_PLATE_RADIUS_MM`,
+/// `−360 ≤ θ ≤ 360`.
+fn centre(paf: &Paf, site: &str, r: &str, theta: &str) -> Result<Point, PafError> {
+    let max = sizes::MAX_PLATE_RADIUS_MM;
+    let rv = paf.required(r)?;
+    if !(0.0..=max).contains(&rv) {
+        return Err(paf.error(
+            r,
+            format!(
+                "{site}: centre radius {} mm is off the plate (0 ≤ RFOCAL ≤ {max} mm)",
+                number(rv)
+            ),
+        ));
+    }
+    let tv = paf.required(theta)?;
+    if !(-360.0..=360.0).contains(&tv) {
+        return Err(paf.error(
+            theta,
+            format!(
+                "{site}: centre angle {}° outside −360 ≤ THFOCAL ≤ 360°",
+                number(tv)
+            ),
+        ));
+    }
+    Ok(Point::from_polar(rv, tv))
+}
+
+/// A grid column or row: an exact integer in `0..=MAX_GRID_INDEX`.
+fn grid_index(paf: &Paf, key: &str) -> Result<i32, PafError> {
+    paf.integer_in(key, 0..=sizes::MAX_GRID_INDEX)
+}
+
+/// A positive number no larger than `max`.
+fn positive(paf: &Paf, key: &str, max: f64, what: &str, unit: &str) -> Result<f64, PafError> {
+    let v = paf.required(key)?;
+    if !(v > 0.0 && v <= max) {
+        return Err(paf.error(
+            key,
+            format!(
+                "{what} {}{unit} outside 0 < {what} ≤ {max}{unit}",
+                number(v)
+            ),
+        ));
+    }
+    Ok(v)
 }

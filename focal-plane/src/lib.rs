@@ -14,6 +14,7 @@
 //! * [`zones`] — avoidance zones from the layout parameters, with their levels.
 //! * [`contact`] — exact (parry2d) and fast contact tests, and a swept test.
 //! * [`targets`] — target files (MOONS formats and our JSON).
+//! * [`text`] — what every reader of outside files does first (a byte-order mark).
 //! * [`generate`] — seeded STARE and XSWITCH target generators.
 //! * [`conflict`] — conflict check of a target set and the choice of free parities.
 
@@ -33,6 +34,7 @@ pub mod params;
 pub mod sizes;
 pub mod svg;
 pub mod targets;
+pub mod text;
 pub mod voltage;
 pub mod zones;
 

@@ -7,6 +7,10 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::path::Path;
 
+/// [`Paf::integer`] accepts a number not written as plain digits only below 2⁵³ in
+/// magnitude, where every integer is a double.
+pub const MAX_EXACT_INTEGER: i64 = 1 << 53;
+
 /// A value as written in the file.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Value {
@@ -76,8 +80,10 @@ impl Paf {
         Paf::parse(&name, &text)
     }
 
-    /// Parses text; `file` names it in errors.
+    /// Parses text; `file` names it in errors. A leading byte-order mark is dropped
+    /// ([`crate::text::strip_bom`]).
     pub fn parse(file: &str, text: &str) -> Result<Paf, PafError> {
+        let text = crate::text::strip_bom(text);
         let mut entries = BTreeMap::new();
         for (i, raw) in text.lines().enumerate() {
             let line = i + 1;
@@ -175,13 +181,72 @@ impl Paf {
         self.number(key)?.ok_or_else(|| self.error(key, "missing"))
     }
 
-    /// An integer value that must be there.
-    pub fn integer(&self, key: &str) -> Result<i64, PafError> {
+    /// A numeric value that must be there and lie in `range`; the error says what the
+    /// value is (`what`, e.g. "tolerance") and the range, with `unit` after each number.
+    pub fn required_in(
+        &self,
+        key: &str,
+        range: std::ops::RangeInclusive<f64>,
+        what: &str,
+        unit: &str,
+    ) -> Result<f64, PafError> {
         let v = self.required(key)?;
+        if !range.contains(&v) {
+            return Err(self.error(
+                key,
+                format!(
+                    "{what} {}{unit} outside {}{unit} ≤ {what} ≤ {}{unit}",
+                    crate::text::number(v),
+                    range.start(),
+                    range.end()
+                ),
+            ));
+        }
+        Ok(v)
+    }
+
+    /// An integer value that must be there. Digits alone are read exactly as an `i64`;
+    /// any other number (`128.0`, `1e2`) must be whole and smaller in magnitude than 2⁵³
+    /// ([`MAX_EXACT_INTEGER`]), beyond which a double no longer holds every integer and the
+    /// file's digits would be silently rounded.
+    pub fn integer(&self, key: &str) -> Result<i64, PafError> {
+        if let Some(Value::Bare(s)) = self.get(key).map(|e| &e.value)
+            && let Ok(n) = s.parse::<i64>()
+        {
+            return Ok(n);
+        }
+        let v = self.required(key)?;
+        let shown = crate::text::number(v);
         if v.fract() != 0.0 {
-            return Err(self.error(key, format!("{v} is not an integer")));
+            return Err(self.error(key, format!("{shown} is not an integer")));
+        }
+        if v.abs() >= MAX_EXACT_INTEGER as f64 {
+            return Err(self.error(
+                key,
+                format!("{shown} is too large for an exact integer (|n| < 2^53)"),
+            ));
         }
         Ok(v as i64)
+    }
+
+    /// An integer value that must be there and lie in `range` (an error names the range
+    /// instead of the value wrapping or saturating in a narrower type).
+    pub fn integer_in<T>(
+        &self,
+        key: &str,
+        range: std::ops::RangeInclusive<T>,
+    ) -> Result<T, PafError>
+    where
+        T: TryFrom<i64> + PartialOrd + Copy + fmt::Display,
+    {
+        let v = self.integer(key)?;
+        match T::try_from(v) {
+            Ok(t) if range.contains(&t) => Ok(t),
+            _ => Err(self.error(
+                key,
+                format!("{v} outside {}..={}", range.start(), range.end()),
+            )),
+        }
     }
 
     /// A quoted `"T"` / `"F"` flag that must be there.

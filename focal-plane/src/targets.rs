@@ -150,15 +150,21 @@ impl TargetSet {
             line: 0,
             message: format!("cannot read: {e}"),
         })?;
+        let text = crate::text::strip_bom(&text);
         if text.trim_start().starts_with('{') {
-            TargetSet::from_json(&name, &text, layout)
+            TargetSet::json(&name, text, layout)
         } else {
-            TargetSet::parse_moons(&name, &text, layout)
+            TargetSet::moons(&name, text, layout)
         }
     }
 
-    /// Parses our JSON format and checks it against the layout.
+    /// Parses our JSON format and checks it against the layout. A leading byte-order mark
+    /// is dropped ([`crate::text::strip_bom`]).
     pub fn from_json(file: &str, text: &str, layout: &Layout) -> Result<TargetSet, TargetError> {
+        TargetSet::json(file, crate::text::strip_bom(text), layout)
+    }
+
+    fn json(file: &str, text: &str, layout: &Layout) -> Result<TargetSet, TargetError> {
         let err = |line: usize, message: String| TargetError {
             file: file.to_string(),
             line,
@@ -220,8 +226,13 @@ impl TargetSet {
         Ok(())
     }
 
-    /// Parses a MOONS target file; the format follows from the number of columns.
+    /// Parses a MOONS target file; the format follows from the number of columns. A
+    /// leading byte-order mark is dropped ([`crate::text::strip_bom`]).
     pub fn parse_moons(file: &str, text: &str, layout: &Layout) -> Result<TargetSet, TargetError> {
+        TargetSet::moons(file, crate::text::strip_bom(text), layout)
+    }
+
+    fn moons(file: &str, text: &str, layout: &Layout) -> Result<TargetSet, TargetError> {
         let mut set = TargetSet::new(layout);
         let mut columns = None;
         for (i, raw) in text.lines().enumerate() {
