@@ -213,7 +213,7 @@ async fn home(d: &mut GridDriver, fpus: &[usize]) -> Result<(), String> {
     let table: Vec<(usize, &[[i32; 2]])> = stuck.iter().map(|&f| (f, off.as_slice())).collect();
     d.core
         .upload(&table)
-        .map_err(crate::words::oversized_step)?;
+        .map_err(fps_app::report::words::oversized_step)?;
     d.settle().await.map_err(|e| e.to_string())?;
     all(d, &stuck, Request::ExecuteMotion).await?;
     for _ in 0..50 {
@@ -263,7 +263,9 @@ async fn set_up(d: &mut GridDriver, fpus: &[usize], state: FpuState) -> Result<(
     let upload = |d: &mut GridDriver| {
         let w = waveform();
         let table: Vec<(usize, &[[i32; 2]])> = fpus.iter().map(|&f| (f, w.as_slice())).collect();
-        d.core.upload(&table).map_err(crate::words::oversized_step)
+        d.core
+            .upload(&table)
+            .map_err(fps_app::report::words::oversized_step)
     };
     match state {
         Locked => all(d, fpus, Request::LockUnit).await?,

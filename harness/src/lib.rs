@@ -1,39 +1,15 @@
-//! The `fps` command line's library: loading layouts and targets, planning, the
-//! observation cycle through the FPS controller (on the in-process simulator in virtual or
-//! real time, or on external gateways), soaks of many observations in a row,
-//! sync-timing campaigns, and their reports.
+//! The `fps` command line: one module per command (`cmd`), and what only the command line
+//! needs — the live view in the browser, progress bars, fault campaigns, soaks, the
+//! firmware developers' single commands and conformance suite, CAN trace decoding. The
+//! flows it runs (observations, scenarios, replay, reports, controller sessions) are the
+//! `fps_app` crate's, shared with the Python package and the integration tests.
 
-pub mod address;
-pub mod bounds;
-pub mod campaign;
-pub mod capture_files;
-pub mod conformance;
-pub mod fpu;
-pub mod ids;
-pub mod invariants;
-pub mod link;
-pub mod observe;
-pub mod ops;
-pub mod outputs;
-pub mod pathclaims;
-pub mod place;
-pub mod population;
-pub mod process;
-pub mod progress;
-pub mod record;
-pub mod replay;
-pub mod report;
-pub mod scenario;
-pub mod scenario_check;
-pub mod scenario_report;
-pub mod scenario_run;
-pub mod setup;
-pub mod soak;
-pub mod status_text;
-pub mod sync;
-pub mod sync_svg;
-pub mod tap;
-pub mod trace;
-pub mod way_out;
-pub mod web;
-pub mod words;
+pub mod campaign; // randomised fault campaigns: generated runs, invariants, shrinking
+pub mod capture_files; // capture file names when one command writes several
+pub mod conformance; // the command × state table of spec §5.2 through the gateways
+pub mod fpu; // one command to one FPU (or a bus), every reply decoded
+pub mod progress; // progress bars on a terminal (indicatif), for `fps_app::progress`
+pub mod soak; // many observations in a row on one grid, controller and database
+pub mod sync_svg; // the sync-timing histogram as SVG
+pub mod trace; // CAN traces (driver logs, captures) as one decoded timeline, to pcapng
+pub mod web; // the live view in the browser (axum), for `fps_app::view`

@@ -4,11 +4,12 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use fps_app::observe::{self, Gateways, ObserveOptions};
+use fps_app::session::ops;
+use fps_app::setup::{Instrument, Planner};
+use fps_app::sync;
+use fps_app::{report, scenario};
 use gateway_sim::capture::CaptureArgs;
-use harness::observe::{self, Gateways, ObserveOptions};
-use harness::setup::{Instrument, Planner};
-use harness::sync;
-use harness::{ops, report, scenario};
 use planner::check::pathfile::{Outcome, PathFile};
 use planner::model::ranges::Ranges;
 
@@ -33,7 +34,7 @@ struct Field {
     #[arg(long)]
     targets: Option<PathBuf>,
     /// Density of the generated field (targets per arcmin², 0 < D ≤ 100).
-    #[arg(long, default_value_t = 5.0, allow_negative_numbers = true, value_parser = harness::bounds::parse_density)]
+    #[arg(long, default_value_t = 5.0, allow_negative_numbers = true, value_parser = fps_app::bounds::parse_density)]
     density: f64,
     /// Planner: scrooge or dnf.
     #[arg(long, default_value_t = Planner::Scrooge)]
@@ -70,12 +71,12 @@ enum Command {
         db: Option<PathBuf>,
         /// External gateways, comma-separated host:port in gateway order (real hardware
         /// or `fps sim`), in real time; no metrology camera unless `--metrology` is given.
-        #[arg(long, value_delimiter = ',', value_parser = harness::address::parse_gateway)]
+        #[arg(long, value_delimiter = ',', value_parser = fps_app::address::parse_gateway)]
         gateways: Vec<std::net::SocketAddr>,
         /// Metrology camera on external gateways, HOST:PORT (`fps sim` serves one on the
         /// port after its gateways'): every FPU is measured before planning (UNKNOWN ones
         /// restored, as `fps recover --metrology` does) and again after the move.
-        #[arg(long, requires = "gateways", value_parser = harness::address::parse_gateway)]
+        #[arg(long, requires = "gateways", value_parser = fps_app::address::parse_gateway)]
         metrology: Option<std::net::SocketAddr>,
         /// Run the in-process simulator in real time instead of virtual time.
         #[arg(long)]
@@ -91,7 +92,7 @@ enum Command {
         #[arg(long)]
         record: Option<PathBuf>,
         /// Health-log entries kept per FPU in the status database (the oldest go first).
-        #[arg(long, default_value_t = controller::db::HEALTH_KEEP, value_parser = harness::bounds::parse_keep)]
+        #[arg(long, default_value_t = controller::db::HEALTH_KEEP, value_parser = fps_app::bounds::parse_keep)]
         health_keep: usize,
         /// Captures of every CAN frame (on external gateways: of the TCP streams).
         #[command(flatten)]
@@ -100,7 +101,7 @@ enum Command {
         /// on 127.0.0.1): the focal plane, FPU states, FPS states, bus load, events. The run
         /// waits for the first browser; in virtual time the page sets its speed (real time
         /// by default, `?speed=0` in the address for as fast as possible).
-        #[arg(long, value_name = "ADDR", value_parser = harness::address::parse_web)]
+        #[arg(long, value_name = "ADDR", value_parser = fps_app::address::parse_web)]
         web: Option<std::net::SocketAddr>,
     },
     /// A soak: many observations in a row (each a different generated field, each
@@ -126,13 +127,13 @@ enum Command {
     /// first step pulses per run, a histogram, runs over a threshold flagged.
     SyncTest {
         /// SYNC-triggered starts (1..=100000).
-        #[arg(long, default_value_t = 300, value_parser = harness::bounds::parse_runs)]
+        #[arg(long, default_value_t = 300, value_parser = fps_app::bounds::parse_runs)]
         runs: usize,
         /// Flag runs whose spread exceeds this (ms, 0 < T ≤ 1000).
-        #[arg(long, default_value_t = 1.0, value_parser = harness::bounds::parse_threshold_ms)]
+        #[arg(long, default_value_t = 1.0, value_parser = fps_app::bounds::parse_threshold_ms)]
         threshold_ms: f64,
         /// Break the trigger line to gateway 1 or 2.
-        #[arg(long, value_parser = harness::bounds::parse_broken_line)]
+        #[arg(long, value_parser = fps_app::bounds::parse_broken_line)]
         broken_line: Option<usize>,
         /// PAF layout (default: the generated MOONS-like grid).
         #[arg(long)]
@@ -160,7 +161,7 @@ enum Command {
         /// Serve a live view of the simulated grid in the browser at ADDR (HOST:PORT, or a
         /// bare PORT on 127.0.0.1): every FPU's true arm positions and state, bus load,
         /// commands, error replies and faults as clients drive it.
-        #[arg(long, value_name = "ADDR", value_parser = harness::address::parse_web)]
+        #[arg(long, value_name = "ADDR", value_parser = fps_app::address::parse_web)]
         web: Option<std::net::SocketAddr>,
     },
     /// The controller's view of a grid: what start finds in the status database and the
@@ -180,16 +181,16 @@ enum Command {
         #[command(flatten)]
         grid: External,
         /// Alpha turn (degrees, −360..=360).
-        #[arg(long, allow_negative_numbers = true, value_parser = harness::bounds::parse_turn_deg)]
+        #[arg(long, allow_negative_numbers = true, value_parser = fps_app::bounds::parse_turn_deg)]
         alpha_deg: f64,
         /// Beta turn (degrees, −360..=360).
-        #[arg(long, allow_negative_numbers = true, value_parser = harness::bounds::parse_turn_deg)]
+        #[arg(long, allow_negative_numbers = true, value_parser = fps_app::bounds::parse_turn_deg)]
         beta_deg: f64,
         /// Take the counts of FPUs the database does not know as true.
         #[arg(long)]
         adopt_counts: bool,
         /// Metrology camera (HOST:PORT): measure every FPU first (UNKNOWN ones restored).
-        #[arg(long, value_parser = harness::address::parse_gateway)]
+        #[arg(long, value_parser = fps_app::address::parse_gateway)]
         metrology: Option<std::net::SocketAddr>,
     },
     /// Recover from any state: measure UNKNOWN FPUs with the metrology camera (restored
@@ -200,7 +201,7 @@ enum Command {
         grid: External,
         /// Metrology camera, HOST:PORT (`fps sim` serves one on the port after its
         /// gateways'): every FPU is measured first. Needed when FPUs are UNKNOWN.
-        #[arg(long, value_parser = harness::address::parse_gateway)]
+        #[arg(long, value_parser = fps_app::address::parse_gateway)]
         metrology: Option<std::net::SocketAddr>,
         /// Print what was done as JSON.
         #[arg(long)]
@@ -229,7 +230,7 @@ enum Command {
         /// on 127.0.0.1): the focal plane, FPU states, FPS states, bus load, events. The run
         /// waits for the first browser; in virtual time the page sets its speed (real time
         /// by default, `?speed=0` in the address for as fast as possible).
-        #[arg(long, value_name = "ADDR", value_parser = harness::address::parse_web)]
+        #[arg(long, value_name = "ADDR", value_parser = fps_app::address::parse_web)]
         web: Option<std::net::SocketAddr>,
     },
     /// Re-run a recorded scenario on a fresh simulator and compare every frame: reports the
@@ -294,14 +295,14 @@ enum Command {
         #[arg(long, value_parser = harness::trace::parse_command)]
         command: Option<u8>,
         /// From this time: seconds since the first frame, or a Unix time (≥ 10⁹ s).
-        #[arg(long, value_parser = harness::bounds::parse_seconds)]
+        #[arg(long, value_parser = fps_app::bounds::parse_seconds)]
         from: Option<f64>,
         /// Up to this time (same).
-        #[arg(long, value_parser = harness::bounds::parse_seconds)]
+        #[arg(long, value_parser = fps_app::bounds::parse_seconds)]
         to: Option<f64>,
         /// FPUs of the grid, for the gateway of TX lines (default: what the driver's
         /// control log states, else the generated MOONS-like grid's).
-        #[arg(long, value_parser = harness::bounds::parse_fpus)]
+        #[arg(long, value_parser = fps_app::bounds::parse_fpus)]
         fpus: Option<usize>,
         /// Write the CAN frames (all of them, unfiltered) to this pcapng file.
         #[arg(long, value_name = "OUT.pcapng")]
@@ -325,10 +326,10 @@ enum Command {
 #[derive(clap::Args)]
 struct Gateway {
     /// Gateways, comma-separated HOST:PORT in gateway order (HOST an address or a name).
-    #[arg(long, value_delimiter = ',', required = true, value_parser = harness::address::parse_gateway)]
+    #[arg(long, value_delimiter = ',', required = true, value_parser = fps_app::address::parse_gateway)]
     gateways: Vec<std::net::SocketAddr>,
     /// FPUs in the grid (driver ids 0..N; default: the generated MOONS-like grid's).
-    #[arg(long, value_parser = harness::bounds::parse_fpus)]
+    #[arg(long, value_parser = fps_app::bounds::parse_fpus)]
     fpus: Option<usize>,
     /// Captures of every CAN frame on the TCP streams to the gateways.
     #[command(flatten)]
@@ -338,7 +339,7 @@ struct Gateway {
 type Connected = (
     tokio::runtime::Runtime,
     controller::driver::GridDriver,
-    harness::tap::Tap,
+    fps_app::session::tap::Tap,
 );
 
 impl Gateway {
@@ -347,7 +348,7 @@ impl Gateway {
             .fpus
             .unwrap_or_else(|| focal_plane::grid::moons_like().units.len());
         let rt = observe::real_time_runtime().map_err(|e| e.to_string())?;
-        let (d, tap) = rt.block_on(harness::tap::connect_tcp(
+        let (d, tap) = rt.block_on(fps_app::session::tap::connect_tcp(
             &self.gateways,
             controller::driver::DriverConfig::new(n),
             &self.capture,
@@ -374,7 +375,7 @@ fn parse_bus(s: &str) -> Result<(usize, u8), String> {
 #[derive(clap::Args)]
 struct External {
     /// Gateways, comma-separated HOST:PORT in gateway order (HOST an address or a name).
-    #[arg(long, value_delimiter = ',', required = true, value_parser = harness::address::parse_gateway)]
+    #[arg(long, value_delimiter = ',', required = true, value_parser = fps_app::address::parse_gateway)]
     gateways: Vec<std::net::SocketAddr>,
     /// Status database directory.
     #[arg(long)]
@@ -389,7 +390,7 @@ struct External {
     #[arg(long, default_value = "info")]
     log_level: tracing::Level,
     /// Health-log entries kept per FPU in the status database (the oldest go first).
-    #[arg(long, default_value_t = controller::db::HEALTH_KEEP, value_parser = harness::bounds::parse_keep)]
+    #[arg(long, default_value_t = controller::db::HEALTH_KEEP, value_parser = fps_app::bounds::parse_keep)]
     health_keep: usize,
 }
 
@@ -455,9 +456,12 @@ fn run(cli: Cli) -> Result<(), String> {
                 .map(|a| harness::web::Web::start(a, !real_time))
                 .transpose()?
                 .map(std::sync::Arc::new);
-            harness::outputs::check_dir(&dir, "--report")?;
+            let view = web
+                .clone()
+                .map(|w| w as std::sync::Arc<dyn fps_app::view::View>);
+            fps_app::report::outputs::check_dir(&dir, "--report")?;
             if let Some(r) = &record {
-                harness::outputs::check_file(r, "--record")?;
+                fps_app::report::outputs::check_file(r, "--record")?;
             }
             let (inst, set) = field.load()?;
             let external = !gateways.is_empty();
@@ -472,8 +476,8 @@ fn run(cli: Cli) -> Result<(), String> {
                 },
                 metrology,
                 adopt_counts,
-                progress: harness::progress::wanted(),
-                record: record.as_ref().map(|_| harness::record::Source::Observe {
+                progress: harness::progress::bars(),
+                record: record.as_ref().map(|_| fps_app::record::Source::Observe {
                     layout: field
                         .layout
                         .as_ref()
@@ -488,10 +492,10 @@ fn run(cli: Cli) -> Result<(), String> {
                     0
                 },
                 capture: capture.clone(),
-                web,
+                web: view,
                 ..ObserveOptions::default()
             };
-            if let Some(w) = &options.web {
+            if let Some(w) = &web {
                 w.wait_for_viewer();
             }
             let runtime = if real_time || external {
@@ -502,7 +506,7 @@ fn run(cli: Cli) -> Result<(), String> {
             .map_err(|e| e.to_string())?;
             let inst = std::sync::Arc::new(inst);
             let result = runtime.block_on(observe::observe(inst.clone(), &set, &options));
-            if let Some(w) = &options.web {
+            if let Some(w) = &web {
                 w.finish(&match &result {
                     Ok((o, _, _)) => format!(
                         "{} of {} planned FPUs on target, {} back at the datum",
@@ -580,7 +584,7 @@ fn run(cli: Cli) -> Result<(), String> {
                 v.total / obs.wall_s.max(1e-9),
             );
             let written = report::write(&dir, &inst, &obs, &problem, &plan)?;
-            println!("  report: {}", harness::outputs::listed(&written));
+            println!("  report: {}", fps_app::report::outputs::listed(&written));
             if capture.wanted() {
                 println!("  capture written ({})", capture.describe());
             }
@@ -602,9 +606,9 @@ fn run(cli: Cli) -> Result<(), String> {
         }
         Command::Soak(args) => harness::soak::main(args),
         Command::Plan { field, out, svg } => {
-            harness::outputs::check_file(&out, "--out")?;
+            fps_app::report::outputs::check_file(&out, "--out")?;
             if let Some(p) = &svg {
-                harness::outputs::check_file(p, "--svg")?;
+                fps_app::report::outputs::check_file(p, "--svg")?;
             }
             let (inst, set) = field.load()?;
             observe::nothing_to_move(&inst, &set).map_err(|e| e.to_string())?;
@@ -627,17 +631,17 @@ fn run(cli: Cli) -> Result<(), String> {
                 plan.verification.as_secs_f64()
             );
             let file = plan.to_path_file(&inst.layout, &problem, &inst.layout.source);
-            harness::outputs::write(&out, &file.to_json())?;
+            fps_app::report::outputs::write(&out, &file.to_json())?;
             let mut written = vec![out];
             if let Some(p) = svg {
                 let title = report::plan_title(&inst, &problem, &plan, planner);
-                harness::outputs::write(
+                fps_app::report::outputs::write(
                     &p,
                     &report::focal_plane_svg(&inst, &problem, &plan, &title),
                 )?;
                 written.push(p);
             }
-            println!("wrote {}", harness::outputs::listed(&written));
+            println!("wrote {}", fps_app::report::outputs::listed(&written));
             Ok(())
         }
         Command::Campaign(a) => harness::campaign::cli::run(a),
@@ -651,7 +655,7 @@ fn run(cli: Cli) -> Result<(), String> {
             real_time,
             capture,
         } => {
-            harness::outputs::check_dir(&dir, "--report")?;
+            fps_app::report::outputs::check_dir(&dir, "--report")?;
             let inst = Instrument::load(layout.as_deref())?;
             let options = sync::SyncOptions {
                 runs,
@@ -689,12 +693,12 @@ fn run(cli: Cli) -> Result<(), String> {
             }
             let json = dir.join("sync.json");
             let svg = dir.join("sync-histogram.svg");
-            harness::outputs::write(
+            fps_app::report::outputs::write(
                 &json,
                 &serde_json::to_string_pretty(&c).map_err(|e| e.to_string())?,
             )?;
-            harness::outputs::write(&svg, &harness::sync_svg::histogram(&c))?;
-            println!("wrote {}", harness::outputs::listed(&[json, svg]));
+            fps_app::report::outputs::write(&svg, &harness::sync_svg::histogram(&c))?;
+            println!("wrote {}", fps_app::report::outputs::listed(&[json, svg]));
             if c.flagged > 0 {
                 return Err(format!("{} of {} runs flagged", c.flagged, c.runs.len()));
             }
@@ -733,7 +737,7 @@ fn run(cli: Cli) -> Result<(), String> {
             } else {
                 print!(
                     "{}",
-                    harness::status_text::table(&inst.layout, &s, positions)
+                    fps_app::report::status_text::table(&inst.layout, &s, positions)
                 );
             }
             Ok(())
@@ -754,12 +758,13 @@ fn run(cli: Cli) -> Result<(), String> {
                 adopt_counts,
                 delta,
                 metrology,
+                &*harness::progress::bars(),
             ))?;
             match at.first() {
                 Some(p) if at.iter().all(|q| q == p) => println!(
                     "calibration move done: {} FPUs, all at {}",
                     at.len(),
-                    harness::words::steps(*p)
+                    fps_app::report::words::steps(*p)
                 ),
                 _ => println!(
                     "calibration move done: {} FPUs, not all at the same counts (`fps status --positions` lists them)",
@@ -774,7 +779,13 @@ fn run(cli: Cli) -> Result<(), String> {
             json,
         } => {
             let inst = grid.instrument()?;
-            let r = grid.block_on(ops::recover(&inst, &grid.gateways, &grid.db(), metrology))?;
+            let r = grid.block_on(ops::recover(
+                &inst,
+                &grid.gateways,
+                &grid.db(),
+                metrology,
+                &*harness::progress::bars(),
+            ))?;
             if json {
                 println!(
                     "{}",
@@ -789,7 +800,7 @@ fn run(cli: Cli) -> Result<(), String> {
                     m.corrected.len()
                 );
             }
-            println!("recovered: {}", harness::words::fps_states(&r.fps));
+            println!("recovered: {}", fps_app::report::words::fps_states(&r.fps));
             Ok(())
         }
         Command::Scenario {
@@ -801,13 +812,13 @@ fn run(cli: Cli) -> Result<(), String> {
         } => {
             let web = web.map(|a| harness::web::Web::start(a, true)).transpose()?;
             if let Some(dir) = &out {
-                harness::outputs::check_dir(dir, "--report")?;
+                fps_app::report::outputs::check_dir(dir, "--report")?;
             }
             if let Some(r) = &record {
                 if files.len() == 1 && r.extension().is_some() {
-                    harness::outputs::check_file(r, "--record")?;
+                    fps_app::report::outputs::check_file(r, "--record")?;
                 } else {
-                    harness::outputs::check_dir(r, "--record")?;
+                    fps_app::report::outputs::check_dir(r, "--record")?;
                 }
             }
             let runtime = observe::virtual_runtime().map_err(|e| e.to_string())?;
@@ -816,7 +827,7 @@ fn run(cli: Cli) -> Result<(), String> {
             }
             let mut failed = 0;
             for file in &files {
-                let (s, text) = harness::scenario_check::load(file)?;
+                let (s, text) = fps_app::scenario::check::load(file)?;
                 let base = file.parent().unwrap_or(std::path::Path::new("."));
                 let stem = file
                     .file_stem()
@@ -826,13 +837,13 @@ fn run(cli: Cli) -> Result<(), String> {
                 } else {
                     capture.clone()
                 };
-                let (o, rec) = match runtime.block_on(harness::scenario_run::run_with(
+                let (o, rec) = match runtime.block_on(fps_app::scenario::run::run_with(
                     &s,
                     &text,
                     base,
                     record.is_some(),
                     &this_capture,
-                    web.as_ref(),
+                    web.as_ref().map(|w| w as &dyn fps_app::view::View),
                 )) {
                     Ok(r) => r,
                     Err(e) => {
@@ -891,18 +902,18 @@ fn run(cli: Cli) -> Result<(), String> {
                 if let Some(dir) = &out {
                     let inst = scenario::instrument(&s, base)?;
                     let p = dir.join(format!("{stem}.json"));
-                    let v = harness::scenario_report::json(&inst, &o);
+                    let v = fps_app::scenario::report::json(&inst, &o);
                     let text = serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?;
-                    harness::outputs::write(&p, &text)?;
+                    fps_app::report::outputs::write(&p, &text)?;
                     let mut written = vec![p];
                     if !o.named.is_empty() && !o.after_move.is_empty() {
                         let title = format!("{}: {}", s.name, o.result);
                         let svg = report::snapshot_svg(&inst, &o.after_move, &o.named, &title);
                         let p = dir.join(format!("{stem}-snapshot.svg"));
-                        harness::outputs::write(&p, &svg)?;
+                        fps_app::report::outputs::write(&p, &svg)?;
                         written.push(p);
                     }
-                    println!("  report: {}", harness::outputs::listed(&written));
+                    println!("  report: {}", fps_app::report::outputs::listed(&written));
                 }
             }
             if let Some(w) = &web {
@@ -920,9 +931,9 @@ fn run(cli: Cli) -> Result<(), String> {
         Command::Replay { recording } => {
             let text = std::fs::read_to_string(&recording)
                 .map_err(|e| format!("{}: {e}", recording.display()))?;
-            let rec: harness::record::RunRecording = serde_json::from_str(&text)
+            let rec: fps_app::record::RunRecording = serde_json::from_str(&text)
                 .map_err(|e| format!("{}: not a recording: {e}", recording.display()))?;
-            match harness::replay::replay(&rec)
+            match fps_app::replay::replay(&rec)
                 .map_err(|e| format!("{}: {e}", recording.display()))?
             {
                 Ok(n) => {
@@ -933,8 +944,8 @@ fn run(cli: Cli) -> Result<(), String> {
                     "{}: first divergence at frame {}:\n  recorded: {}\n  replayed: {}",
                     recording.display(),
                     d.frame,
-                    harness::words::maybe_frame(d.recorded.as_ref()),
-                    harness::words::maybe_frame(d.replayed.as_ref())
+                    fps_app::report::words::maybe_frame(d.recorded.as_ref()),
+                    fps_app::report::words::maybe_frame(d.replayed.as_ref())
                 )),
             }
         }
@@ -954,9 +965,9 @@ fn run(cli: Cli) -> Result<(), String> {
             let (rt, mut d, tap) = grid.connect()?;
             match (&db, fpu) {
                 (Some(db), Some(f)) => {
-                    rt.block_on(harness::place::check(&mut d, f, db, &grid.gateways))?
+                    rt.block_on(harness::fpu::place::check(&mut d, f, db, &grid.gateways))?
                 }
-                _ => rt.block_on(harness::population::check(&mut d, &grid.gateways))?,
+                _ => rt.block_on(harness::fpu::population::check(&mut d, &grid.gateways))?,
             }
             let sent = rt.block_on(harness::fpu::send(&mut d, to, request))?;
             drop(d);
@@ -975,7 +986,7 @@ fn run(cli: Cli) -> Result<(), String> {
         }
         Command::Conformance { grid, under, json } => {
             if let Some(p) = &json {
-                harness::outputs::check_file(p, "--json")?;
+                fps_app::report::outputs::check_file(p, "--json")?;
             }
             let (rt, mut d, tap) = grid.connect()?;
             let fpus: Vec<usize> = if under.is_empty() {
@@ -996,7 +1007,7 @@ fn run(cli: Cli) -> Result<(), String> {
             }
             if let Some(p) = json {
                 let text = serde_json::to_string_pretty(&cells).map_err(|e| e.to_string())?;
-                harness::outputs::write(&p, &text)?;
+                fps_app::report::outputs::write(&p, &text)?;
                 println!("wrote {}", p.display());
             }
             if failed.is_empty() {
@@ -1079,12 +1090,12 @@ fn run(cli: Cli) -> Result<(), String> {
                     let said = format!("layout {} (--layout)", p.display());
                     (Some(p), said)
                 }
-                None => harness::pathclaims::named_layout(&file)
+                None => fps_app::report::pathclaims::named_layout(&file)
                     .map_err(|e| format!("{}: {e}", paths.display()))?,
             };
             println!("{said}");
             let inst = Instrument::load_with(layout.as_deref(), ranges)?;
-            harness::pathclaims::check(&file, &inst.layout)
+            fps_app::report::pathclaims::check(&file, &inst.layout)
                 .map_err(|e| format!("{}: {e}", paths.display()))?;
             let (start, mv) = file
                 .to_move(&inst.layout)

@@ -1,13 +1,47 @@
 //! Progress bars on standard error (indicatif) for datum searches, uploads and motions —
-//! read from the driver's progress channel — and a spinner for planning. Nothing is
-//! drawn when standard error is not a terminal.
+//! read from the driver's progress channel — and a spinner for planning: the command
+//! line's [`fps_app::progress::Progress`]. Nothing is drawn when standard error is not a
+//! terminal.
 
 use std::io::IsTerminal;
+use std::sync::Arc;
 use std::time::Duration;
 
 use controller::driver::Progress;
 use indicatif::{ProgressBar, ProgressStyle};
 use tokio::sync::watch;
+
+/// Bars on standard error.
+#[derive(Debug, Clone, Copy)]
+pub struct Bars;
+
+impl fps_app::progress::Progress for Bars {
+    fn follow(&self, rx: watch::Receiver<Progress>) {
+        show(rx);
+    }
+
+    fn spinner(&self, message: &'static str) -> Box<dyn fps_app::progress::Finish> {
+        Box::new(Spinner(spinner(message)))
+    }
+}
+
+/// A spinner drawn by indicatif.
+struct Spinner(ProgressBar);
+
+impl fps_app::progress::Finish for Spinner {
+    fn finish(self: Box<Self>) {
+        self.0.finish_and_clear();
+    }
+}
+
+/// [`Bars`] on a terminal, nothing otherwise.
+pub fn bars() -> Arc<dyn fps_app::progress::Progress> {
+    if wanted() {
+        Arc::new(Bars)
+    } else {
+        Arc::new(fps_app::progress::Silent)
+    }
+}
 
 /// Whether bars would be seen.
 pub fn wanted() -> bool {

@@ -4,7 +4,7 @@
 
 use std::fmt::Write;
 
-use crate::sync::Campaign;
+use fps_app::sync::Campaign;
 
 /// Picture size and margins (px).
 const W: f64 = 800.0;

@@ -9,10 +9,10 @@ use std::process::Stdio;
 use std::time::Duration;
 
 use common::{Sim, fps, succeed};
+use fps_app::observe::{self, ObserveOptions};
+use fps_app::setup::Instrument;
+use fps_app::sync::{self, SyncOptions};
 use gateway_sim::capture::{CaptureArgs, pcapng};
-use harness::observe::{self, ObserveOptions};
-use harness::setup::Instrument;
-use harness::sync::{self, SyncOptions};
 
 fn capture_in(dir: &Path) -> CaptureArgs {
     CaptureArgs {

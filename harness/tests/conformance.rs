@@ -7,9 +7,9 @@ use std::sync::{Arc, Mutex};
 
 use common::{Sim, fps};
 
+use fps_app::observe::virtual_runtime;
 use gateway_sim::{Grid, GridConfig};
 use harness::conformance;
-use harness::observe::virtual_runtime;
 
 #[test]
 fn the_simulated_firmware_passes_every_cell_of_the_table() {
@@ -21,7 +21,9 @@ fn the_simulated_firmware_passes_every_cell_of_the_table() {
         )
         .unwrap();
         let grid = Arc::new(Mutex::new(grid));
-        let (mut d, _stop) = harness::link::connect_simulated(&grid).await.unwrap();
+        let (mut d, _stop) = fps_app::session::link::connect_simulated(&grid)
+            .await
+            .unwrap();
         let fpus: Vec<usize> = (0..n).collect();
         conformance::run(&mut d, &fpus).await.unwrap()
     });

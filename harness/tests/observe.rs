@@ -5,8 +5,8 @@ use std::path::PathBuf;
 mod common;
 
 use common::{fps, succeed};
-use harness::observe::{self, ObserveOptions};
-use harness::setup::{Instrument, Planner};
+use fps_app::observe::{self, ObserveOptions};
+use fps_app::setup::{Instrument, Planner};
 use planner::check::pathfile::PathFile;
 
 fn data() -> PathBuf {
@@ -228,7 +228,7 @@ fn an_observation_is_recorded_and_replays_identically() {
     let inst = Instrument::of(focal_plane::grid::moons_like().central(37)).unwrap();
     let set = inst.targets(None, 6.0, 2).unwrap();
     let options = ObserveOptions {
-        record: Some(harness::record::Source::Observe {
+        record: Some(fps_app::record::Source::Observe {
             layout: None,
             central: Some(37),
             seed: 1,
@@ -238,13 +238,13 @@ fn an_observation_is_recorded_and_replays_identically() {
     let (obs, _, _) = run(inst, &set, &options);
     let rec = obs.recording.expect("recorded");
     assert!(rec.frames.len() > 1000);
-    assert_eq!(harness::replay::replay(&rec).unwrap(), Ok(rec.frames.len()));
+    assert_eq!(fps_app::replay::replay(&rec).unwrap(), Ok(rec.frames.len()));
     let mut other_seed = rec.clone();
-    other_seed.source = harness::record::Source::Observe {
+    other_seed.source = fps_app::record::Source::Observe {
         layout: None,
         central: Some(37),
         seed: 2,
     };
     // A different seed is a different simulator: the replay finds where it departs.
-    assert!(harness::replay::replay(&other_seed).unwrap().is_err());
+    assert!(fps_app::replay::replay(&other_seed).unwrap().is_err());
 }

@@ -300,8 +300,8 @@ fn status_prints_a_table_with_who_needs_attention_and_logs_without_colour_off_a_
 
 #[test]
 fn summary_json_names_what_start_found_by_layout_and_driver_id() {
-    use harness::observe::{self, ObserveOptions};
-    use harness::setup::Instrument;
+    use fps_app::observe::{self, ObserveOptions};
+    use fps_app::setup::Instrument;
     let layout = focal_plane::grid::moons_like().central(19);
     let inst = Instrument::of(layout.clone()).unwrap();
     let set = inst.targets(None, 6.0, 3).unwrap();
@@ -400,12 +400,12 @@ fn scenario_reports_name_fpus_by_layout_and_driver_id_and_say_where_they_are() {
 
 #[test]
 fn the_paths_picture_of_the_whole_grid_is_small_and_explains_itself() {
-    use harness::setup::{Instrument, Planner};
+    use fps_app::setup::{Instrument, Planner};
     let inst = Instrument::load(None).unwrap();
     let set = inst.targets(None, 5.0, 1).unwrap();
     let problem = inst.problem(&set);
     let plan = inst.plan(&problem, Planner::Scrooge, 1).unwrap();
-    let svg = harness::report::paths_svg(&inst, &problem, &plan, "paths");
+    let svg = fps_app::report::paths_svg(&inst, &problem, &plan, "paths");
     // 5.3 MB before the tracks were simplified and the styles shared.
     assert!(svg.len() < 1_300_000, "{} bytes", svg.len());
     for part in [
@@ -443,8 +443,8 @@ fn sync_test_says_where_it_wrote() {
 
 #[test]
 fn an_observation_stopped_by_a_collision_names_the_fpus_by_layout_id_too() {
-    use harness::observe::{self, ObserveOptions};
-    use harness::setup::Instrument;
+    use fps_app::observe::{self, ObserveOptions};
+    use fps_app::setup::Instrument;
     let layout = focal_plane::grid::moons_like().central(19);
     let inst = Instrument::of(layout.clone()).unwrap();
     let set = inst.targets(None, 6.0, 3).unwrap();

@@ -6,10 +6,10 @@ use std::path::{Path, PathBuf};
 mod common;
 
 use common::fps;
-use harness::observe::virtual_runtime;
-use harness::record::RunRecording;
-use harness::replay::replay;
-use harness::scenario;
+use fps_app::observe::virtual_runtime;
+use fps_app::record::RunRecording;
+use fps_app::replay::replay;
+use fps_app::scenario;
 
 fn library() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios")
@@ -26,10 +26,10 @@ fn files() -> Vec<PathBuf> {
 }
 
 fn run(path: &Path, record: bool) -> (scenario::Outcome, Option<RunRecording>) {
-    let (s, text) = harness::scenario_check::load(path).unwrap();
+    let (s, text) = fps_app::scenario::check::load(path).unwrap();
     virtual_runtime()
         .unwrap()
-        .block_on(harness::scenario_run::run(&s, &text, &library(), record))
+        .block_on(fps_app::scenario::run::run(&s, &text, &library(), record))
         .unwrap()
 }
 
@@ -176,7 +176,7 @@ mod never_panic {
             let mut lines: Vec<&str> = text.lines().collect();
             let k = line % lines.len();
             lines[k] = &junk;
-            if let Err(e) = harness::scenario::parse(&lines.join("\n")) {
+            if let Err(e) = fps_app::scenario::parse(&lines.join("\n")) {
                 prop_assert!(!e.is_empty());
             }
         }

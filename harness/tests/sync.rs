@@ -1,7 +1,7 @@
 //! Sync-timing campaigns with and without a broken trigger line.
 
-use harness::setup::Instrument;
-use harness::sync::{self, SyncOptions};
+use fps_app::setup::Instrument;
+use fps_app::sync::{self, SyncOptions};
 
 #[test]
 fn spread_is_measured_and_a_broken_line_is_detected() {
@@ -69,7 +69,7 @@ fn spread_is_measured_and_a_broken_line_is_detected() {
 #[test]
 fn the_real_time_variant_times_the_process_itself() {
     let inst = Instrument::of(focal_plane::grid::moons_like().central(450)).unwrap();
-    let rt = harness::observe::real_time_runtime().unwrap();
+    let rt = fps_app::observe::real_time_runtime().unwrap();
     let ok = rt
         .block_on(sync::campaign_real_time(
             &inst,

@@ -109,7 +109,7 @@ pub fn target(py: Python<'_>, e: &focal_plane::targets::TargetError) -> PyErr {
 
 /// The error of a failed observation: a [`DriverError`] with the MOONS code and FPUs when
 /// the driver failed, else an [`ObservationError`].
-pub fn observation(py: Python<'_>, e: &harness::observe::ObserveError) -> PyErr {
+pub fn observation(py: Python<'_>, e: &fps_app::observe::ObserveError) -> PyErr {
     match &e.driver {
         Some(d) => with_attrs::<DriverError>(py, e.message.clone(), |v| {
             v.setattr("code", d.code())?;

@@ -156,7 +156,7 @@ impl PathFile {
                 std::sync::Arc::new(l.inst.within(ranges_of(r)?).map_err(LayoutError::new_err)?)
             }
             (None, r) => {
-                let (path, _said) = harness::pathclaims::named_layout(&self.file)
+                let (path, _said) = fps_app::report::pathclaims::named_layout(&self.file)
                     .map_err(PathFileError::new_err)?;
                 let ranges = ranges_of(r.unwrap_or("driver"))?;
                 std::sync::Arc::new(
@@ -164,7 +164,8 @@ impl PathFile {
                 )
             }
         };
-        harness::pathclaims::check(&self.file, &inst.layout).map_err(PathFileError::new_err)?;
+        fps_app::report::pathclaims::check(&self.file, &inst.layout)
+            .map_err(PathFileError::new_err)?;
         let (start, mv) = self
             .file
             .to_move(&inst.layout)

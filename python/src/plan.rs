@@ -41,7 +41,7 @@ pub struct Plan {
 pub fn outcome_colours(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     let d = PyDict::new(py);
     for o in Outcome::ALL {
-        d.set_item(o.word(), harness::report::colour(o))?;
+        d.set_item(o.word(), fps_app::report::colour(o))?;
     }
     Ok(d)
 }
@@ -63,7 +63,7 @@ pub fn plan(
     let options = options::parse(planner, seed, options)?;
     let inst = targets.inst.clone();
     let set = targets.set.clone();
-    harness::observe::nothing_to_move(&inst, &set)
+    fps_app::observe::nothing_to_move(&inst, &set)
         .map_err(|e| TargetError::new_err(e.to_string()))?;
     let work = {
         let inst = inst.clone();
@@ -164,7 +164,7 @@ impl Plan {
     /// Targets dropped before planning: in conflict, and beyond reach.
     #[getter]
     fn dropped(&self) -> (usize, usize) {
-        harness::report::dropped(&self.problem)
+        fps_app::report::dropped(&self.problem)
     }
 
     /// XSWITCH pairs with both fibres on target and all pairs, or None without pairs.
@@ -299,15 +299,15 @@ impl Plan {
     #[pyo3(signature = (kind = "focal-plane"))]
     fn svg(&self, kind: &str) -> PyResult<String> {
         let title =
-            harness::report::plan_title(&self.inst, &self.problem, &self.plan, self.planner);
+            fps_app::report::plan_title(&self.inst, &self.problem, &self.plan, self.planner);
         match kind {
-            "focal-plane" => Ok(harness::report::focal_plane_svg(
+            "focal-plane" => Ok(fps_app::report::focal_plane_svg(
                 &self.inst,
                 &self.problem,
                 &self.plan,
                 &title,
             )),
-            "paths" => Ok(harness::report::paths_svg(
+            "paths" => Ok(fps_app::report::paths_svg(
                 &self.inst,
                 &self.problem,
                 &self.plan,
@@ -322,7 +322,7 @@ impl Plan {
     /// The figures `fps plan` prints, as a dict.
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
-        let (conflict, beyond) = harness::report::dropped(&self.problem);
+        let (conflict, beyond) = fps_app::report::dropped(&self.problem);
         d.set_item("planner", self.planner.to_string())?;
         d.set_item("seed", self.seed)?;
         d.set_item("layout", self.inst.layout.source.clone())?;

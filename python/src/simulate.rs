@@ -6,8 +6,8 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 
 use controller::db::HEALTH_KEEP;
+use fps_app::observe::{Gateways, ObserveOptions};
 use gateway_sim::GridConfig;
-use harness::observe::{Gateways, ObserveOptions};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
@@ -26,7 +26,7 @@ fn to_python<'py, T: serde::Serialize>(py: Python<'py>, v: &T) -> PyResult<Bound
 fn addresses(gateways: &[String]) -> PyResult<Vec<SocketAddr>> {
     gateways
         .iter()
-        .map(|g| harness::address::parse_gateway(g).map_err(PyValueError::new_err))
+        .map(|g| fps_app::address::parse_gateway(g).map_err(PyValueError::new_err))
         .collect()
 }
 
@@ -94,13 +94,13 @@ pub fn observe<'py>(
     let set = targets.set.clone();
     let result = detached(py, "observation", move || {
         let runtime = if real_time {
-            harness::observe::real_time_runtime()
+            fps_app::observe::real_time_runtime()
         } else {
-            harness::observe::virtual_runtime()
+            fps_app::observe::virtual_runtime()
         }
-        .map_err(|e| harness::observe::ObserveError::new(e.to_string()))?;
+        .map_err(|e| fps_app::observe::ObserveError::new(e.to_string()))?;
         runtime
-            .block_on(harness::observe::observe(inst, &set, &options))
+            .block_on(fps_app::observe::observe(inst, &set, &options))
             .map(|(obs, _, _)| obs)
     })?;
     match result {
@@ -119,15 +119,15 @@ pub fn run_scenario<'py>(
     path: PathBuf,
     record: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let (s, text) = harness::scenario_check::load(&path).map_err(ScenarioError::new_err)?;
+    let (s, text) = fps_app::scenario::check::load(&path).map_err(ScenarioError::new_err)?;
     let base = path
         .parent()
         .map_or_else(|| PathBuf::from("."), PathBuf::from);
     let wanted = record.is_some();
     let shown = path.display().to_string();
     let result = detached(py, "scenario", move || {
-        let runtime = harness::observe::virtual_runtime().map_err(|e| e.to_string())?;
-        runtime.block_on(harness::scenario_run::run(&s, &text, &base, wanted))
+        let runtime = fps_app::observe::virtual_runtime().map_err(|e| e.to_string())?;
+        runtime.block_on(fps_app::scenario::run::run(&s, &text, &base, wanted))
     })?;
     let (outcome, recording) =
         result.map_err(|e| ObservationError::new_err(format!("{shown}: {e}")))?;
@@ -151,16 +151,16 @@ pub fn replay(py: Python<'_>, path: PathBuf) -> PyResult<usize> {
     let shown = path.display().to_string();
     let text = std::fs::read_to_string(&path)
         .map_err(|e| ScenarioError::new_err(format!("{shown}: cannot read: {e}")))?;
-    let rec: harness::record::RunRecording = serde_json::from_str(&text)
+    let rec: fps_app::record::RunRecording = serde_json::from_str(&text)
         .map_err(|e| ScenarioError::new_err(format!("{shown}: not a recording: {e}")))?;
-    let result = detached(py, "replay", move || harness::replay::replay(&rec))?;
+    let result = detached(py, "replay", move || fps_app::replay::replay(&rec))?;
     match result.map_err(|e| ScenarioError::new_err(format!("{shown}: {e}")))? {
         Ok(n) => Ok(n),
         Err(d) => Err(ObservationError::new_err(format!(
             "{shown}: first divergence at frame {}: recorded {}, replayed {}",
             d.frame,
-            harness::words::maybe_frame(d.recorded.as_ref()),
-            harness::words::maybe_frame(d.replayed.as_ref())
+            fps_app::report::words::maybe_frame(d.recorded.as_ref()),
+            fps_app::report::words::maybe_frame(d.replayed.as_ref())
         ))),
     }
 }
@@ -177,13 +177,13 @@ pub fn status<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     let addresses = addresses(&gateways)?;
     let inst = layout.inst.clone();
-    let db = harness::ops::Db {
+    let db = fps_app::session::ops::Db {
         dir: db,
         health_keep: HEALTH_KEEP,
     };
     let result = detached(py, "status", move || {
-        let runtime = harness::observe::real_time_runtime().map_err(|e| e.to_string())?;
-        runtime.block_on(harness::ops::status(&inst, &addresses, &db))
+        let runtime = fps_app::observe::real_time_runtime().map_err(|e| e.to_string())?;
+        runtime.block_on(fps_app::session::ops::status(&inst, &addresses, &db))
     })?;
     match result {
         Ok(s) => to_python(py, &s),

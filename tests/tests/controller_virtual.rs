@@ -742,7 +742,14 @@ async fn a_datum_search_that_would_run_into_a_locked_neighbour_is_refused() {
     .await
     .unwrap();
     c.lock(b).await.unwrap();
-    assert!(c.status().safe, "b is fixed, the others SAFE: {end:?}");
+    assert!(
+        c.status().movers.safe,
+        "b is fixed, the others SAFE: {end:?}"
+    );
+    assert!(
+        !c.status().safe,
+        "the grid is not: b stands over a, unfolded"
+    );
     match c.datum().await {
         Err(ControlError::DatumBlocked(blocked)) => {
             assert_eq!((blocked.fpu, blocked.obstacle), (a, b));
@@ -955,10 +962,17 @@ async fn a_silent_fpu_cut_off_mid_move_holds_its_neighbours_until_metrology_plac
         "{:#?}",
         c.journal
     );
-    assert!(c.status().known, "held neighbours are out of the flags");
+    assert!(
+        c.status().movers.known,
+        "held neighbours are out of the movers' flags"
+    );
+    assert!(
+        !c.status().known,
+        "but the silent FPU keeps the grid UNKNOWN"
+    );
     // The campaign's tracking invariant sees a neighbour let go too early.
     let judged = |c: &Controller| {
-        harness::invariants::tracking(c, &sim.grid.lock().unwrap(), "test")
+        fps_app::scenario::invariants::tracking(c, &sim.grid.lock().unwrap(), "test")
             .into_iter()
             .map(|v| v.detail)
             .collect::<Vec<_>>()

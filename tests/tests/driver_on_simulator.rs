@@ -3,9 +3,9 @@
 
 use controller::driver::{Driver, DriverConfig, Event, GridState};
 use focal_plane::layout::Layout;
+use fps_app::session::link::run_until_idle;
 use fpu_firmware::wire::{Code, ErrorCode, FpuState, Request};
 use gateway_sim::{Fault, Grid, GridConfig, Scope};
-use harness::link::run_until_idle;
 use planner::model::rules::{self, Limits};
 use planner::model::waveform::Move;
 

@@ -1,7 +1,7 @@
 //! Recording files: what parses re-serialises to itself; never a panic.
 #![no_main]
 
-use harness::record::RunRecording;
+use fps_app::record::RunRecording;
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {

@@ -12,7 +12,7 @@ use super::{Options, campaign, summary};
 #[derive(Debug, clap::Args)]
 pub struct CampaignArgs {
     /// Runs (1..=100000); run k has seed SEED + k.
-    #[arg(long, default_value_t = 100, value_parser = crate::bounds::parse_runs)]
+    #[arg(long, default_value_t = 100, value_parser = fps_app::bounds::parse_runs)]
     pub runs: usize,
     /// Seed of run 0.
     #[arg(long, default_value_t = 1)]
@@ -83,9 +83,9 @@ pub fn run(a: CampaignArgs) -> Result<(), String> {
             a.min_fpus, a.max_fpus
         ));
     }
-    crate::outputs::check_dir(&a.out, "--out")?;
+    fps_app::report::outputs::check_dir(&a.out, "--out")?;
     if let Some(j) = &a.json {
-        crate::outputs::check_file(j, "--json")?;
+        fps_app::report::outputs::check_file(j, "--json")?;
     }
     let jobs = a
         .jobs
@@ -130,7 +130,7 @@ pub fn run(a: CampaignArgs) -> Result<(), String> {
     print!("{}", summary::text(&c));
     if let Some(j) = &a.json {
         let text = serde_json::to_string_pretty(&c).map_err(|e| e.to_string())?;
-        crate::outputs::write(j, &text)?;
+        fps_app::report::outputs::write(j, &text)?;
     }
     let failed = c.failing().count();
     if failed > 0 {

@@ -9,7 +9,7 @@ use focal_plane::neighbours::Neighbours;
 use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::scenario::{
+use fps_app::scenario::{
     CalibrateSpec, Crash, Expect, GridSpec, MotionSpec, Scenario, Step, TargetsSpec,
 };
 
@@ -398,9 +398,9 @@ mod tests {
         for seed in 0..300 {
             let s = scenario(&space(), seed);
             let text = toml::to_string(&s).unwrap();
-            let back = crate::scenario::parse(&text)
+            let back = fps_app::scenario::parse(&text)
                 .unwrap_or_else(|e| panic!("seed {seed}: {e}\n{text}"));
-            crate::scenario_check::check(&back, std::path::Path::new("."))
+            fps_app::scenario::check::check(&back, std::path::Path::new("."))
                 .unwrap_or_else(|e| panic!("seed {seed}: {e}\n{text}"));
         }
     }

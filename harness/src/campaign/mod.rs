@@ -1,7 +1,7 @@
 //! Randomised fault campaigns (`fps campaign`), in the manner of deterministic
 //! simulation testing: run `k` of a campaign of seed `S` is the scenario generated from
 //! seed `S + k` ([`generate`]) — a grid, an operation sequence and faults at random
-//! times, in virtual time — judged by the [`crate::invariants`] alone. A failing run is
+//! times, in virtual time — judged by the [`fps_app::scenario::invariants`] alone. A failing run is
 //! shrunk ([`shrink`]) and written as a scenario file that `fps scenario` replays with
 //! the same result; `fps campaign --seed S+k --runs 1` runs it again as generated.
 
@@ -16,8 +16,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, mpsc};
 use std::time::{Duration, Instant};
 
-use crate::invariants::{Kind, Violation};
-use crate::scenario::{Expect, Outcome, Scenario};
+use fps_app::scenario::invariants::{Kind, Violation};
+use fps_app::scenario::{Expect, Outcome, Scenario};
 use generate::Space;
 
 /// How a campaign runs.
@@ -115,9 +115,9 @@ impl Campaign {
 pub fn run_scenario(s: &Scenario, deadline: Duration) -> (Outcome, Vec<Violation>) {
     let text = toml::to_string(s).unwrap_or_default();
     let attempt = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        let runtime = crate::observe::virtual_runtime().map_err(|e| e.to_string())?;
+        let runtime = fps_app::observe::virtual_runtime().map_err(|e| e.to_string())?;
         runtime.block_on(async {
-            let run = crate::scenario_run::run(s, &text, Path::new("."), false);
+            let run = fps_app::scenario::run::run(s, &text, Path::new("."), false);
             match tokio::time::timeout(deadline, run).await {
                 Ok(r) => r.map(|(o, _)| Some(o)),
                 Err(_) => Ok(None),
@@ -395,7 +395,7 @@ mod tests {
             Duration::from_secs(3600),
         )
         .unwrap();
-        let (back, _) = crate::scenario_check::load(&path).unwrap();
+        let (back, _) = fps_app::scenario::check::load(&path).unwrap();
         assert_eq!(back.name, "campaign seed 4: lost-track");
         assert!(back.expect.recovered);
         let (o, _) = judge(&back, Duration::from_secs(3600));

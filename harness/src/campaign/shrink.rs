@@ -4,8 +4,8 @@
 //! runs since each one is a whole simulation).
 
 use super::generate::{heal_of, kind_of};
-use crate::invariants::Kind;
-use crate::scenario::Scenario;
+use fps_app::scenario::Scenario;
+use fps_app::scenario::invariants::Kind;
 
 /// Shrinks `s`, which `fails` says breaks `kind`; at most `budget` candidates are run.
 /// Returns the smallest scenario found and how many candidates were tried.
@@ -141,8 +141,8 @@ fn valid(s: &Scenario) -> bool {
     let Ok(text) = toml::to_string(s) else {
         return false;
     };
-    crate::scenario::parse(&text)
-        .and_then(|p| crate::scenario_check::check(&p, std::path::Path::new(".")))
+    fps_app::scenario::parse(&text)
+        .and_then(|p| fps_app::scenario::check::check(&p, std::path::Path::new(".")))
         .is_ok()
 }
 
@@ -174,7 +174,7 @@ mod tests {
         s.grid.fpus = Some(150);
         s.faults.push("at 100 stuck 3 alpha".into());
         s.faults.push("at 900 can-overflow 40".into());
-        s.then.push(crate::scenario::Step {
+        s.then.push(fps_app::scenario::Step {
             op: "datum".into(),
             ..Default::default()
         });

@@ -6,7 +6,7 @@ use std::fmt::Write;
 
 use super::Campaign;
 use super::generate::FAULT_KINDS;
-use crate::invariants::Kind;
+use fps_app::scenario::invariants::Kind;
 
 /// The summary in words (a few aligned tables).
 pub fn text(c: &Campaign) -> String {

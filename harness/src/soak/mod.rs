@@ -12,6 +12,7 @@
 //! initialisation finds the datum again.
 
 pub mod figures;
+pub mod process;
 pub mod summary;
 
 use std::path::PathBuf;
@@ -20,26 +21,26 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::observe::{self, ObserveOptions, Session};
-use crate::setup::{Instrument, Planner};
 pub use figures::Figures;
+use fps_app::observe::{self, ObserveOptions, Session};
+use fps_app::setup::{Instrument, Planner};
 pub use summary::Summary;
 
 /// `fps soak`'s options.
 #[derive(Debug, Clone, clap::Args)]
 pub struct Args {
     /// Observations in a row (1..=10000).
-    #[arg(long, default_value_t = 100, value_parser = crate::bounds::parse_observations)]
+    #[arg(long, default_value_t = 100, value_parser = fps_app::bounds::parse_observations)]
     pub observations: usize,
     /// Seed of the simulator and of the first field; observation i observes the field
     /// of seed S + i.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Only the N FPUs nearest the field centre (default: the whole generated grid).
-    #[arg(long, value_parser = crate::bounds::parse_fpus)]
+    #[arg(long, value_parser = fps_app::bounds::parse_fpus)]
     pub fpus: Option<usize>,
     /// Density of the generated fields (targets per arcmin², 0 < D ≤ 100).
-    #[arg(long, default_value_t = 5.0, allow_negative_numbers = true, value_parser = crate::bounds::parse_density)]
+    #[arg(long, default_value_t = 5.0, allow_negative_numbers = true, value_parser = fps_app::bounds::parse_density)]
     pub density: f64,
     /// Planner: scrooge or dnf.
     #[arg(long, default_value_t = Planner::Scrooge)]
@@ -50,7 +51,7 @@ pub struct Args {
     pub db: Option<PathBuf>,
     /// Health-log entries kept per FPU in the status database. Each observation adds
     /// one (its datum), so the database grows until the log is full, then levels off.
-    #[arg(long, default_value_t = controller::db::HEALTH_KEEP, value_parser = crate::bounds::parse_keep)]
+    #[arg(long, default_value_t = controller::db::HEALTH_KEEP, value_parser = fps_app::bounds::parse_keep)]
     pub health_keep: usize,
     /// Write every observation's figures and the summary as JSON here.
     #[arg(long)]
@@ -109,15 +110,15 @@ pub async fn run(
     let mut out = Vec::with_capacity(fields.len());
     for (i, (seed, set)) in fields.iter().enumerate() {
         let wall = Instant::now();
-        let cpu = crate::process::cpu_s();
+        let cpu = crate::soak::process::cpu_s();
         let contacts = session.contacts().unwrap_or(0);
         let cycle = session
             .observe(set, &options, *seed)
             .await
             .map_err(|e| format!("observation {} (seed {seed}): {e}", i + 1))?;
         let wall_s = wall.elapsed().as_secs_f64();
-        let cpu_s = cpu.zip(crate::process::cpu_s()).map(|(a, b)| b - a);
-        let memory = crate::process::resident();
+        let cpu_s = cpu.zip(crate::soak::process::cpu_s()).map(|(a, b)| b - a);
+        let memory = crate::soak::process::resident();
         let (db_file_bytes, db_used_bytes) = figures::database_size(&session.db_dir);
         let c = &session.c;
         let pages = c.db.pages().ok();
@@ -158,7 +159,7 @@ pub async fn run(
 /// or when CPU time, memory, the database or the on-target share did not stay flat.
 pub fn main(args: Args) -> Result<(), String> {
     if let Some(p) = &args.json {
-        crate::outputs::check_file(p, "--json")?;
+        fps_app::report::outputs::check_file(p, "--json")?;
     }
     if let Some(d) = args.db.as_ref().filter(|d| d.exists() && !d.is_dir()) {
         return Err(format!("--db {}: not a directory", d.display()));
@@ -195,7 +196,7 @@ pub fn main(args: Args) -> Result<(), String> {
             summary: &summary,
         };
         let text = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
-        crate::outputs::write(p, &text)?;
+        fps_app::report::outputs::write(p, &text)?;
         println!("wrote {}", p.display());
     }
     let contacts: usize = figures.iter().map(|f| f.contacts).sum();

@@ -14,8 +14,8 @@ use serde_json::json;
 use tokio::sync::broadcast;
 
 use super::log::{Entry, log_message};
-use super::pace::Pace;
 use super::sample::Attached;
+use fps_app::pace::Pace;
 
 /// Log entries a browser that connects late still gets.
 const LOG_KEPT: usize = 400;

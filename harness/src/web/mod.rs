@@ -13,14 +13,13 @@
 //! * [`server`] — the page, its script and the WebSocket.
 //! * [`hub`] — what browsers are sent and the channel to them; [`log`] the event log.
 //! * [`sample`] — one look at the grid; [`look`] the colours; [`frame`] the wire format.
-//! * [`tally`] — the buses' traffic; [`pace`] the speed control; [`watch`] the
+//! * [`tally`] — the buses' traffic; [`fps_app::pace`] the speed control; [`watch`] the
 //!   controller's side.
 
 pub mod frame;
 pub mod hub;
 pub mod log;
 pub mod look;
-pub mod pace;
 pub mod sample;
 pub mod server;
 pub mod tally;
@@ -33,6 +32,7 @@ use std::time::{Duration, Instant};
 
 use axum::body::Bytes;
 use focal_plane::Point;
+use fps_app::pace::Pace;
 use gateway_sim::Grid;
 use gateway_sim::capture::{FrameSink, Tee};
 use serde_json::json;
@@ -57,6 +57,25 @@ pub struct Web {
 impl std::fmt::Debug for Web {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "Web({})", self.address)
+    }
+}
+
+/// What the flows (observation, scenario run) show the view.
+impl fps_app::view::View for Web {
+    fn attach(&self, grid: &Arc<Mutex<Grid>>, title: &str) {
+        Web::attach(self, grid, title);
+    }
+
+    fn pace(&self) -> Option<&Arc<Pace>> {
+        Web::pace(self)
+    }
+
+    fn controller_watch(&self) -> Box<dyn controller::control::Watch> {
+        Web::controller_watch(self)
+    }
+
+    fn set_goals(&self, goals: &[planner::Goal]) {
+        Web::set_goals(self, goals);
     }
 }
 
@@ -120,7 +139,7 @@ impl Web {
     }
 
     /// The page's speed control, for a grid served in virtual time.
-    pub fn pace(&self) -> Option<&Arc<pace::Pace>> {
+    pub fn pace(&self) -> Option<&Arc<Pace>> {
         self.virtual_time.then_some(&self.hub.pace)
     }
 

@@ -22,7 +22,7 @@ impl Watch for ControllerView {
         let mut state = hub.state.lock().expect("hub lock");
         let fps = json!({
             "t": "fps",
-            "line": crate::words::fps_states(&s.status),
+            "line": fps_app::report::words::fps_states(&s.status),
             "flags": s.status,
         })
         .to_string();

@@ -32,7 +32,9 @@ impl Sim {
 
     /// A new driver connected over new pipes.
     pub async fn connect(&mut self) -> GridDriver {
-        let (driver, stop) = harness::link::connect_simulated(&self.grid).await.unwrap();
+        let (driver, stop) = fps_app::session::link::connect_simulated(&self.grid)
+            .await
+            .unwrap();
         self.stops.push(stop);
         driver
     }

@@ -153,6 +153,7 @@ mod tests {
             safe: true,
             can_calibrate: false,
             can_reverse: false,
+            ..FpsStatus::default()
         });
         assert_eq!(
             s,

@@ -1,4 +1,11 @@
-//! Report folders: the observation's JSON summary and SVG pictures of the focal plane.
+//! Report folders: the observation's JSON summary and SVG pictures of the focal plane;
+//! and, in the submodules, the text and files every command writes for people.
+
+pub mod ids; // layout ids for people, driver ids beside them
+pub mod outputs; // output files and folders, checked before the work starts
+pub mod pathclaims; // what a path file claims about itself (layout, segment duration)
+pub mod status_text; // `fps status` as a table for people
+pub mod words; // values as people read them: steps, FPS flags, decoded frames
 
 use std::path::{Path, PathBuf};
 
@@ -196,7 +203,7 @@ pub fn snapshot_svg(inst: &Instrument, at: &[[i32; 2]], named: &[usize], title: 
             &format!(
                 "FPU {} (driver {i}): {role}; {}",
                 u.id,
-                crate::words::steps(steps)
+                crate::report::words::steps(steps)
             ),
         );
     }
@@ -219,7 +226,7 @@ pub fn write(
     let mut written = Vec::new();
     let mut put = |name: &str, text: String| {
         let p = dir.join(name);
-        crate::outputs::write(&p, &text)?;
+        crate::report::outputs::write(&p, &text)?;
         written.push(p);
         Ok::<(), String>(())
     };

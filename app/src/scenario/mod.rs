@@ -55,6 +55,11 @@
 //! status database against the grid. `contacts` counts every contact the world saw, the
 //! forced ones of a `contact` fault included.
 
+pub mod check; // checks of a parsed scenario against its grid, made when it is read
+pub mod invariants; // what must hold after any run, whatever faults it met
+pub mod report; // the outcome as a person reads it (`fps scenario --report`)
+pub mod run; // running one: the controller against the simulator in virtual time
+
 use std::path::{Path, PathBuf};
 
 use controller::control::{ControlError, StartReport};
@@ -62,7 +67,7 @@ use controller::driver::DriverError;
 use gateway_sim::{Fault, Trigger};
 use serde::{Deserialize, Serialize};
 
-use crate::invariants::Violation;
+use crate::scenario::invariants::Violation;
 use crate::setup::{Instrument, Planner};
 
 /// A scenario file.
@@ -342,7 +347,7 @@ pub struct Outcome {
     pub database_mismatches: Vec<usize>,
     /// The controller's journal.
     pub journal: Vec<String>,
-    /// Invariants broken (see [`crate::invariants`]); each is a failure too.
+    /// Invariants broken (see [`crate::scenario::invariants`]); each is a failure too.
     pub violations: Vec<Violation>,
     /// The operations after the move: what each was and its result class.
     pub steps: Vec<(String, String)>,
@@ -511,7 +516,9 @@ pub(crate) fn judge(
     }
     for f in expand(&e.fixed_unmoved)? {
         if before.get(f) != after.get(f) {
-            let at = |p: Option<&[i32; 2]>| p.map_or("nowhere".into(), |p| crate::words::steps(*p));
+            let at = |p: Option<&[i32; 2]>| {
+                p.map_or("nowhere".into(), |p| crate::report::words::steps(*p))
+            };
             fail(format!(
                 "fixed FPU (driver id) {f} moved from {} to {}",
                 at(before.get(f)),

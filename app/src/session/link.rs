@@ -51,7 +51,7 @@ pub async fn connect_simulated(
 /// [`connect_simulated`], the grid held to the live view's pace when one is given.
 pub async fn connect_paced(
     grid: &std::sync::Arc<std::sync::Mutex<Grid>>,
-    pace: Option<&std::sync::Arc<crate::web::pace::Pace>>,
+    pace: Option<&std::sync::Arc<crate::pace::Pace>>,
 ) -> Result<
     (
         controller::driver::GridDriver,
@@ -63,7 +63,7 @@ pub async fn connect_paced(
     let (stop, rx) = tokio::sync::oneshot::channel();
     let pipes = match pace {
         Some(pace) => {
-            let paced = crate::web::pace::Paced {
+            let paced = crate::pace::Paced {
                 inner: grid.clone(),
                 pace: pace.clone(),
             };

@@ -1,10 +1,10 @@
 //! The scenario report a person reads (`fps scenario --report DIR`): the outcome as
 //! JSON with every FPU by its layout id and, since scenario files name driver ids, the
-//! driver id beside it ([`crate::ids`]).
+//! driver id beside it ([`crate::report::ids`]).
 
 use serde_json::{Value, json};
 
-use crate::ids::{self, FpuRef};
+use crate::report::ids::{self, FpuRef};
 use crate::scenario::Outcome;
 use crate::setup::Instrument;
 
@@ -42,7 +42,7 @@ pub fn json(inst: &Instrument, o: &Outcome) -> Value {
                         "fpu": r.fpu,
                         "driver": r.driver,
                         "steps": at,
-                        "position": crate::words::steps(*at),
+                        "position": crate::report::words::steps(*at),
                     })
                 })
                 .collect::<Vec<Value>>()

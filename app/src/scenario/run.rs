@@ -15,8 +15,8 @@ use gateway_sim::capture::CaptureArgs;
 use gateway_sim::{Grid, GridConfig, Trigger};
 use planner::planners::recovery::Strategy;
 
-use crate::invariants::{self, Span, Violation};
 use crate::record::{RunRecording, Source};
+use crate::scenario::invariants::{self, Span, Violation};
 use crate::scenario::{
     Outcome, Scenario, Step, after_move, class, faults, finally, judge, layout_of,
 };
@@ -42,7 +42,7 @@ pub async fn run_with(
     base: &Path,
     record: bool,
     capture: &CaptureArgs,
-    web: Option<&crate::web::Web>,
+    web: Option<&dyn crate::view::View>,
 ) -> Result<(Outcome, Option<RunRecording>), String> {
     let layout = layout_of(s, base)?;
     let inst = Arc::new(Instrument::of(layout.clone())?);
@@ -133,13 +133,13 @@ pub async fn run_with(
 struct Rig<'a> {
     grid: Arc<Mutex<Grid>>,
     stops: Vec<tokio::sync::oneshot::Sender<()>>,
-    web: Option<&'a crate::web::Web>,
+    web: Option<&'a dyn crate::view::View>,
 }
 
 impl Rig<'_> {
     async fn connect(&mut self) -> Result<GridDriver, String> {
         let pace = self.web.and_then(|w| w.pace());
-        let (driver, stop) = crate::link::connect_paced(&self.grid, pace)
+        let (driver, stop) = crate::session::link::connect_paced(&self.grid, pace)
             .await
             .map_err(|e| e.to_string())?;
         self.stops.push(stop);
@@ -602,7 +602,7 @@ impl Run<'_> {
         // then returns near the datum and finds it. (A reverse the verification refuses —
         // metrology moved an FPU's true start — falls back to recovery as well.)
         let reversed = out.result == "ok"
-            && self.c().status().can_reverse
+            && self.c().status().movers.can_reverse
             && self.op("reverse", &Op::Reverse, None).await.is_ok();
         let home = if reversed {
             self.op("initialisation", &Op::Datum, None)

@@ -1,6 +1,6 @@
 //! `fps status` for a person: how many FPUs are in which state, the FPS states of seed
 //! Table 2, and the FPUs that need attention with why (FPUs by layout id, driver id in
-//! brackets); every position only when asked for. `--json` prints [`crate::ops::Status`].
+//! brackets); every position only when asked for. `--json` prints [`crate::session::ops::Status`].
 
 use std::collections::BTreeMap;
 use std::fmt::Write;
@@ -9,7 +9,7 @@ use focal_plane::kinematics;
 use focal_plane::layout::Layout;
 use planner::check::verify::angles_of;
 
-use crate::ops::Status;
+use crate::session::ops::Status;
 
 const SILENT: &str = "does not answer";
 const FIXED: &str = "locked or broken: a fixed obstacle";
@@ -79,7 +79,7 @@ const LISTED: usize = 40;
 /// The table.
 pub fn table(layout: &Layout, s: &Status, positions: bool) -> String {
     let mut out = String::new();
-    let id = |f: usize| crate::ids::layout_id(layout, f);
+    let id = |f: usize| crate::report::ids::layout_id(layout, f);
     let _ = writeln!(out, "{} FPUs ({})", s.start.fpus, layout.source);
     let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
     for st in &s.states {
@@ -89,7 +89,7 @@ pub fn table(layout: &Layout, s: &Status, positions: bool) -> String {
     for (st, n) in &counts {
         let _ = writeln!(out, "  {st:<16} {n:>5}");
     }
-    let _ = writeln!(out, "FPS: {}", crate::words::fps_states(&s.fps));
+    let _ = writeln!(out, "FPS: {}", crate::report::words::fps_states(&s.fps));
     let why = attention(s);
     if why.is_empty() {
         let _ = writeln!(out, "needing attention: none");
@@ -113,7 +113,7 @@ pub fn table(layout: &Layout, s: &Status, positions: bool) -> String {
         }
         let fixed_only = why.values().flatten().all(|r| *r == FIXED || *r == SILENT);
         let way = if !s.unknown.is_empty() {
-            crate::way_out::MEASURE
+            crate::session::way_out::MEASURE
         } else if fixed_only {
             "none needed: fixed obstacles are planned around (`fps fpu --gateways … --fpu N unlock` returns a locked FPU to service)"
         } else {

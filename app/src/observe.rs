@@ -61,8 +61,8 @@ pub struct ObserveOptions {
     pub adopt_counts: bool,
     /// Faults to schedule in the in-process simulator.
     pub faults: Vec<(Trigger, Fault)>,
-    /// Draw progress bars on standard error.
-    pub progress: bool,
+    /// Where progress goes (datum searches, uploads, motions, planning).
+    pub progress: Arc<dyn crate::progress::Progress>,
     /// Record the in-process simulator's inputs and frames, for `fps replay`, naming
     /// the run as this (its layout and seed must be the run's).
     pub record: Option<crate::record::Source>,
@@ -75,7 +75,7 @@ pub struct ObserveOptions {
     /// time, the wall clock at the start in real time.
     pub capture_epoch_ns: u64,
     /// The live view watching the in-process simulator and the controller.
-    pub web: Option<Arc<crate::web::Web>>,
+    pub web: Option<Arc<dyn crate::view::View>>,
 }
 
 impl Default for ObserveOptions {
@@ -90,7 +90,7 @@ impl Default for ObserveOptions {
             metrology: None,
             adopt_counts: false,
             faults: Vec::new(),
-            progress: false,
+            progress: Arc::new(crate::progress::Silent),
             record: None,
             health_keep: controller::db::HEALTH_KEEP,
             capture: Default::default(),
@@ -142,7 +142,7 @@ pub struct Observation {
     /// Seed.
     pub seed: u64,
     /// What the controller found at start (every FPU by layout and driver id).
-    pub start: crate::ids::StartIds,
+    pub start: crate::report::ids::StartIds,
     /// Targets in the set.
     pub targets: usize,
     /// Targets dropped by the conflict check.
@@ -222,7 +222,7 @@ fn fail<'a>(
             ),
             _ => (String::new(), None),
         };
-        let hint = crate::way_out::hint(&e).map_or(String::new(), |h| format!(" — {h}"));
+        let hint = crate::session::way_out::hint(&e).map_or(String::new(), |h| format!(" — {h}"));
         ObserveError {
             message: format!("{phase}: {e}{ids}{hint}"),
             driver,
@@ -316,7 +316,7 @@ pub struct Session {
     pub started_s: f64,
     sim: Option<Simulated>,
     eye: Option<Eye>,
-    tap: crate::tap::Tap,
+    tap: crate::session::tap::Tap,
     // Dropped last: the database lives in it when no directory was given.
     _temporary: Option<tempfile::TempDir>,
 }
@@ -351,7 +351,7 @@ impl Session {
     ) -> Result<Session, ObserveError> {
         let n = inst.layout.units.len();
         let config = DriverConfig::new(n);
-        let mut tap = crate::tap::Tap::default();
+        let mut tap = crate::session::tap::Tap::default();
         let (driver, sim) = match &options.gateways {
             Gateways::Simulated => {
                 let mut grid = Grid::new(
@@ -378,7 +378,7 @@ impl Session {
                     w.attach(&grid, &format!("observation: {}", inst.layout.source));
                 }
                 let pace = options.web.as_ref().and_then(|w| w.pace());
-                let (driver, stop) = crate::link::connect_paced(&grid, pace)
+                let (driver, stop) = crate::session::link::connect_paced(&grid, pace)
                     .await
                     .map_err(|e| ObserveError::new(e.to_string()))?;
                 (driver, Some(Simulated { grid, _stop: stop }))
@@ -389,9 +389,10 @@ impl Session {
                 ));
             }
             Gateways::Tcp(addresses) => {
-                let (driver, t) = crate::tap::connect_tcp(addresses, config, &options.capture)
-                    .await
-                    .map_err(ObserveError::new)?;
+                let (driver, t) =
+                    crate::session::tap::connect_tcp(addresses, config, &options.capture)
+                        .await
+                        .map_err(ObserveError::new)?;
                 tap = t;
                 (driver, None)
             }
@@ -402,7 +403,7 @@ impl Session {
                 sigma_mm: options.metrology_sigma_mm,
             }),
             (Gateways::Tcp(_), Some(address), _) => Some(Eye::Tcp(
-                crate::ops::camera(address)
+                crate::session::ops::camera(address)
                     .await
                     .map_err(ObserveError::new)?,
             )),
@@ -421,9 +422,7 @@ impl Session {
         };
         let mut db = StatusDb::open(&db_dir).map_err(|e| ObserveError::new(e.to_string()))?;
         db.keep_health(options.health_keep);
-        if options.progress {
-            crate::progress::show(driver.progress());
-        }
+        options.progress.follow(driver.progress());
         let (mut c, start) = Controller::start(driver, db, inst.clone())
             .await
             .map_err(fail("start", &inst.layout))?;
@@ -434,7 +433,7 @@ impl Session {
             return Err(ObserveError::new(format!(
                 "start: {} FPUs do not answer (first FPU {})",
                 start.silent.len(),
-                crate::ids::layout_id(&inst.layout, start.silent[0])
+                crate::report::ids::layout_id(&inst.layout, start.silent[0])
             )));
         }
         if !start.new.is_empty() && options.adopt_counts && sim.is_none() {
@@ -455,12 +454,12 @@ impl Session {
         match &mut session.eye {
             // On external gateways every FPU is measured first, as `fps recover` does.
             Some(eye) if external_camera => {
-                crate::ops::measured(&mut session.c, eye)
+                crate::session::ops::measured(&mut session.c, eye)
                     .await
                     .map_err(ObserveError::new)?;
             }
             // (A silent FPU with no known place holds its neighbours until measured.)
-            _ if session.c.status().known && session.c.unplaced().is_empty() => {}
+            _ if session.c.status().movers.known && session.c.unplaced().is_empty() => {}
             Some(eye) => {
                 session
                     .c
@@ -469,13 +468,13 @@ impl Session {
                     .map_err(fail("metrology", &inst.layout))?;
             }
             // (Without a camera the held neighbours stay held: the start's journal says so.)
-            None if session.c.status().known => {}
+            None if session.c.status().movers.known => {}
             None => {
                 return Err(ObserveError::new(format!(
                     "start: {} FPUs new to the database and {} whose counts contradict it, and no metrology camera (--metrology HOST:PORT) on external gateways: {}",
                     session.start.new.len(),
                     session.start.mismatched.len(),
-                    crate::way_out::MEASURE
+                    crate::session::way_out::MEASURE
                 )));
             }
         }
@@ -517,16 +516,12 @@ impl Session {
         if let Some(w) = &options.web {
             w.set_goals(&problem.goals);
         }
-        let spinner = if options.progress {
-            crate::progress::spinner("planning and verification")
-        } else {
-            indicatif::ProgressBar::hidden()
-        };
+        let spinner = options.progress.spinner("planning and verification");
         let plan = c
             .instrument
             .plan(&problem, options.planner, seed)
             .map_err(|e| ObserveError::new(format!("planning: {e}")))?;
-        spinner.finish_and_clear();
+        spinner.finish();
         let moved = c
             .move_to(&plan.mv, "observation")
             .await
@@ -544,8 +539,8 @@ impl Session {
             return Err(ObserveError::new(format!(
                 "FPU {} is at {}; the plan ends at {}",
                 layout.units[f].id,
-                crate::words::steps(c.positions()[f]),
-                crate::words::steps(planned[f])
+                crate::report::words::steps(c.positions()[f]),
+                crate::report::words::steps(planned[f])
             )));
         }
         let c = &mut self.c;
@@ -560,7 +555,7 @@ impl Session {
                 return Err(ObserveError::new(format!(
                     "metrology: {} FPUs are not where their counts say (first FPU {}, off by {} alpha and {} beta steps)",
                     check.corrected.len(),
-                    crate::ids::layout_id(layout, check.corrected[0].0),
+                    crate::report::ids::layout_id(layout, check.corrected[0].0),
                     check.corrected[0].1[0],
                     check.corrected[0].1[1]
                 )));
@@ -661,7 +656,7 @@ pub async fn observe(
     phases.initialise = session.started_s;
     phases.total = secs(session.c.driver.now_ms());
     let timeouts = session.c.driver.core.fpus.iter().map(|m| m.timeouts).sum();
-    let start = crate::ids::StartIds::of(&inst.layout, &session.start);
+    let start = crate::report::ids::StartIds::of(&inst.layout, &session.start);
     let contacts = session.contacts();
     let mut journal = cycle.journal;
     let (rest, recording) = session.close(options).await?;

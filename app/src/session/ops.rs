@@ -12,6 +12,7 @@ use controller::fps::FpsStatus;
 use controller::metrology::{Camera, TcpCamera};
 use serde::Serialize;
 
+use crate::progress::{Progress, Silent};
 use crate::setup::Instrument;
 
 /// What `fps status` prints.
@@ -44,12 +45,14 @@ pub struct Db {
     pub health_keep: usize,
 }
 
-/// Opens the database and takes over the grid.
+/// Opens the database and takes over the grid, the driver's progress shown on
+/// `progress`.
 pub async fn open(
     inst: &Arc<Instrument>,
     gateways: &[SocketAddr],
     db: &Db,
     adopt_counts: bool,
+    progress: &dyn Progress,
 ) -> Result<(Controller, StartReport), String> {
     // The database first: a second controller is refused before it touches the grid.
     let keep = db.health_keep;
@@ -59,9 +62,7 @@ pub async fn open(
     let driver = GridDriver::connect_tcp(gateways, DriverConfig::new(n))
         .await
         .map_err(|e| e.to_string())?;
-    if crate::progress::wanted() {
-        crate::progress::show(driver.progress());
-    }
+    progress.follow(driver.progress());
     let (mut c, report) =
         Controller::start(driver, db, inst.clone())
             .await
@@ -74,7 +75,7 @@ pub async fn open(
                     ),
                     None => format!("start: {e}; given --gateways {}", list(gateways)),
                 },
-                _ => crate::way_out::explain("start", &e),
+                _ => crate::session::way_out::explain("start", &e),
             })?;
     if adopt_counts && !report.new.is_empty() {
         c.adopt_counts(&report.new).map_err(|e| e.to_string())?;
@@ -88,7 +89,7 @@ fn list(gateways: &[SocketAddr]) -> String {
 }
 
 fn with(phase: &'static str) -> impl Fn(ControlError) -> String {
-    move |e| crate::way_out::explain(phase, &e)
+    move |e| crate::session::way_out::explain(phase, &e)
 }
 
 /// Working FPUs (not fixed) whose position the controller does not know.
@@ -109,7 +110,7 @@ async fn measure(c: &mut Controller, address: SocketAddr) -> Result<MeasureRepor
 pub(crate) async fn camera(address: SocketAddr) -> Result<TcpCamera, String> {
     TcpCamera::connect(address)
         .await
-        .map_err(|e| crate::way_out::explain("metrology", &ControlError::Camera(e)))
+        .map_err(|e| crate::session::way_out::explain("metrology", &ControlError::Camera(e)))
 }
 
 /// One exposure of `camera`, every FPU measured; UNKNOWN FPUs it cannot restore are
@@ -155,17 +156,17 @@ fn need_known(c: &Controller) -> Result<(), String> {
         "{} FPUs are UNKNOWN{} (new to the database, or their counts contradict it: `fps status` says which); {}",
         left.len(),
         c.layout_ids(&left),
-        crate::way_out::MEASURE
+        crate::session::way_out::MEASURE
     ))
 }
 
-/// Start, report, shutdown.
+/// Start, report, shutdown (nothing moves: no progress to show).
 pub async fn status(
     inst: &Arc<Instrument>,
     gateways: &[SocketAddr],
     db: &Db,
 ) -> Result<Status, String> {
-    let (c, start) = open(inst, gateways, db, false).await?;
+    let (c, start) = open(inst, gateways, db, false, &Silent).await?;
     let records = c
         .serials
         .iter()
@@ -180,7 +181,7 @@ pub async fn status(
             .core
             .fpus
             .iter()
-            .map(|m| crate::words::state(m.state))
+            .map(|m| crate::report::words::state(m.state))
             .collect(),
         unknown: (0..c.len())
             .filter(|&f| c.knowledge[f].unknown && !c.knowledge[f].fixed)
@@ -201,8 +202,9 @@ pub async fn calibrate(
     adopt_counts: bool,
     delta: [i32; 2],
     metrology: Option<SocketAddr>,
+    progress: &dyn Progress,
 ) -> Result<Vec<[i32; 2]>, String> {
-    let (mut c, _) = open(inst, gateways, db, adopt_counts).await?;
+    let (mut c, _) = open(inst, gateways, db, adopt_counts, progress).await?;
     match metrology {
         Some(address) => drop(measure(&mut c, address).await?),
         None => need_known(&c)?,
@@ -237,8 +239,9 @@ pub async fn recover(
     gateways: &[SocketAddr],
     db: &Db,
     metrology: Option<SocketAddr>,
+    progress: &dyn Progress,
 ) -> Result<Recovered, String> {
-    let (mut c, start) = open(inst, gateways, db, false).await?;
+    let (mut c, start) = open(inst, gateways, db, false, progress).await?;
     let (measured, measured_at) = match metrology {
         Some(address) => (Some(measure(&mut c, address).await?), c.positions()),
         None => {

@@ -1,6 +1,9 @@
 //! `fps fpu`: one command to one FPU (or a broadcast to a bus) through any gateway, and
 //! every reply decoded — for firmware developers. No driver-side checks: the FPU decides.
 
+pub mod place; // `--db`: the serial number answering as FPU N is the one the database knows there
+pub mod population; // without `--db`: each gateway holds as many FPUs as the layout puts there
+
 use controller::driver::{Event, GridDriver};
 use fpu_firmware::wire::{
     DatumFlags, Direction, MAX_STEPS_PER_SEGMENT, Reply, ReplyBody, Request, SegmentFlags,

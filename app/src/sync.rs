@@ -8,8 +8,8 @@ use fpu_firmware::wire::Request;
 use gateway_sim::{Grid, GridConfig};
 use serde::Serialize;
 
-use crate::link::run_until_idle;
 use crate::observe::ObserveError;
+use crate::session::link::run_until_idle;
 use crate::setup::Instrument;
 
 /// Simulator ticks per microsecond.
@@ -120,7 +120,7 @@ pub fn campaign(inst: &Instrument, o: &SyncOptions) -> Result<Campaign, ObserveE
     let one: &[[i32; 2]] = &[[62, 0]];
     let table: Vec<(usize, &[[i32; 2]])> = (0..n).map(|f| (f, one)).collect();
     d.upload(&table)
-        .map_err(|e| ObserveError::new(crate::words::oversized_step(e)))?;
+        .map_err(|e| ObserveError::new(crate::report::words::oversized_step(e)))?;
     run_until_idle(&mut d, &mut g, 10_000);
     let mut runs = Vec::with_capacity(o.runs);
     for run in 0..o.runs {
@@ -161,7 +161,9 @@ pub async fn campaign_real_time(
         .map_err(ObserveError::new)?;
     let grid = Arc::new(Mutex::new(grid));
     let fail = |e: controller::driver::DriverError| ObserveError::new(e.to_string());
-    let (mut d, _stop) = crate::link::connect_simulated(&grid).await.map_err(fail)?;
+    let (mut d, _stop) = crate::session::link::connect_simulated(&grid)
+        .await
+        .map_err(fail)?;
     d.ping(&[]).await.map_err(fail)?;
     d.find_datum(&DatumOptions::default(), &[])
         .await
