@@ -9,19 +9,36 @@
 //! plus a per-FPU offset, zero after a datum and set when metrology restores an FPU whose
 //! counters were reset (a power failure).
 //!
+//! Start and state:
 //! * [`start`] — recall at start: consistency of the firmware with the database,
-//!   interrupted uploads and moves.
-//! * [`moves`] — verified moves, reverse, calibration moves.
-//! * [`measure`] — metrology: sightings to angles, UNKNOWN FPUs restored.
+//!   interrupted uploads and moves, silent FPUs.
 //! * [`order`] — FPUs answering elsewhere than before: gateways in another order.
-//! * [`rebase`] — counters set to the measured position when their range cannot cover
-//!   the travel (restarted far from the datum).
 //! * [`strays`] — waveforms outside a move discarded before its SYNC.
+//! * [`watch`] — what a live view is handed after every journal line.
+//!
+//! Moving:
+//! * [`moves`] — verified moves, reverse, calibration moves.
+//! * [`audit`] — the ledger of every motion the gate let through.
+//! * [`envelope`] — what a path's counters pass through, for the database.
+//! * [`confirm`] — counts confirmed before they are written.
+//! * [`correct`] — the final adjustment after a blind move, and the way home over it.
+//!
+//! Measuring:
+//! * [`measure`] — metrology: sightings to angles, UNKNOWN FPUs restored.
+//! * [`rebase`] — counters brought back over the FPU's travel.
+//!
+//! Recovering:
+//! * [`recover`] — datum, initialisation, recovery after faults (seed §4.2).
+//! * [`retrace`] — the last move played back after it was cut short.
+//! * [`parting`] — FPUs the model sees nearly touching parted.
+//! * [`joint_free`] — free commands, one arm or both at once.
+//! * [`make_way`] — a freed neighbour making way for an FPU caught between two.
 //! * [`limit_switch`] — FPUs on their alpha limit switch freed before a datum search.
-//! * [`recover`] — datum, initialisation, recovery after faults.
+//! * [`error`] — why an operation did not happen or did not finish.
 
 mod audit;
 mod confirm;
+mod correct;
 mod envelope;
 mod error;
 mod joint_free;
@@ -46,6 +63,7 @@ use crate::fps::{self, FpsStatus, FpuKnowledge, Operation};
 use planner::instrument::Instrument;
 
 pub use audit::AdmittedMotion;
+pub use correct::{Adjustment, CorrectionLimits, CorrectionReport, corrected_steps};
 pub use error::ControlError;
 pub use measure::{METROLOGY_AGREEMENT_MM, MeasureReport};
 pub use moves::MoveReport;
