@@ -124,7 +124,10 @@ fn flags(set: &[(&FpuMirror, &FpuKnowledge)], others_known: bool) -> Flags {
     }
     let known = others_known && set.iter().all(|(m, k)| is_known(m, k));
     let initialised = set.iter().all(|(m, _)| m.status.referenced());
-    let safe = known && set.iter().all(|(m, k)| angles(m, k).1.abs() <= SAFE_BETA_DEG);
+    let safe = known
+        && set
+            .iter()
+            .all(|(m, k)| angles(m, k).1.abs() <= SAFE_BETA_DEG);
     let can_calibrate = known
         && set.windows(2).all(|w| {
             let (a, b) = (angles(w[0].0, w[0].1), angles(w[1].0, w[1].1));
@@ -152,8 +155,7 @@ pub fn status(fpus: &[FpuMirror], knowledge: &[FpuKnowledge]) -> FpsStatus {
         .iter()
         .zip(knowledge.iter().chain(std::iter::repeat(&none)))
         .collect();
-    let (movers, obstacles): (Vec<_>, Vec<_>) =
-        all.iter().partition(|(m, k)| is_movable(m, k));
+    let (movers, obstacles): (Vec<_>, Vec<_>) = all.iter().partition(|(m, k)| is_movable(m, k));
     // Obstacles count as known to the movers where the controller placed them (fixed or
     // held on purpose, or silent with a place): the movers' plans go round them there.
     let obstacles_placed = obstacles

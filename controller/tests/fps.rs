@@ -92,7 +92,10 @@ fn flags_follow_the_fpus() {
     let m = s.movers;
     assert!(m.known && m.safe && m.can_calibrate, "{s:?}");
     // The grid is not: the locked FPU is unfolded and unknown, and the operator is told.
-    assert!(!s.known && !s.safe && !s.can_calibrate && s.movable == 2, "{s:?}");
+    assert!(
+        !s.known && !s.safe && !s.can_calibrate && s.movable == 2,
+        "{s:?}"
+    );
     // One held still beside a silent FPU with no known place is out of the flags too:
     // unfolded and not referenced, it keeps neither SAFE nor INITIALISED from the rest.
     let mut k = [ok; 3];
@@ -141,9 +144,16 @@ fn a_powered_off_grid_reads_as_nothing_known_and_nothing_movable() {
         !s.initialised && !s.known && !s.safe && !s.can_calibrate && !s.can_reverse,
         "{s:?}"
     );
-    assert_eq!(s.movers, Flags::default(), "an empty set of movers is all false");
+    assert_eq!(
+        s.movers,
+        Flags::default(),
+        "an empty set of movers is all false"
+    );
     for op in MOVING {
-        assert!(fps::admit(op, s).is_err(), "{op:?} admitted with nothing movable");
+        assert!(
+            fps::admit(op, s).is_err(),
+            "{op:?} admitted with nothing movable"
+        );
     }
     assert!(fps::admit(Operation::Measure, s).is_ok());
 }
@@ -157,10 +167,16 @@ fn a_grid_of_the_wrong_size_is_not_known() {
     k.extend(vec![silent_at_start(); 1042]);
     let s = fps::status(&fpus, &k);
     assert_eq!((s.fpus, s.movable), (1062, 20));
-    assert!(!s.known && !s.safe && !s.initialised && !s.can_calibrate, "{s:?}");
+    assert!(
+        !s.known && !s.safe && !s.initialised && !s.can_calibrate,
+        "{s:?}"
+    );
     // The 20 may still be moved with the silent ones as obstacles.
     let m = s.movers;
-    assert!(m.known && m.safe && m.initialised && m.can_calibrate, "{s:?}");
+    assert!(
+        m.known && m.safe && m.initialised && m.can_calibrate,
+        "{s:?}"
+    );
     assert!(fps::admit(Operation::Datum, s).is_ok());
 }
 
@@ -173,11 +189,17 @@ fn all_fixed_fpus_leave_nothing_to_move() {
     };
     let s = fps::status(&parked, &[fixed; 4]);
     assert_eq!(s.movable, 0);
-    assert!(!s.initialised && !s.can_calibrate && !s.can_reverse, "{s:?}");
+    assert!(
+        !s.initialised && !s.can_calibrate && !s.can_reverse,
+        "{s:?}"
+    );
     // Locked but answering and where the database has them: their positions are known.
     assert!(s.known && s.safe, "{s:?}");
     for op in MOVING {
-        assert!(fps::admit(op, s).is_err(), "{op:?} admitted with every FPU fixed");
+        assert!(
+            fps::admit(op, s).is_err(),
+            "{op:?} admitted with every FPU fixed"
+        );
     }
 }
 
@@ -186,8 +208,14 @@ fn the_grid_flags_are_never_safer_than_the_movers_flags() {
     // Every combination of three FPUs drawn from a few kinds: the grid's flags never
     // claim what the movers' do not, unless it is about every FPU (then stricter).
     let kinds: Vec<(FpuMirror, FpuKnowledge)> = vec![
-        (fpu(FpuState::AtDatum, -180.0, 0.0, true, false), FpuKnowledge::default()),
-        (fpu(FpuState::Resting, 10.0, 90.0, true, true), FpuKnowledge::default()),
+        (
+            fpu(FpuState::AtDatum, -180.0, 0.0, true, false),
+            FpuKnowledge::default(),
+        ),
+        (
+            fpu(FpuState::Resting, 10.0, 90.0, true, true),
+            FpuKnowledge::default(),
+        ),
         (FpuMirror::default(), silent_at_start()),
         (
             fpu(FpuState::Locked, 20.0, 140.0, false, false),

@@ -257,7 +257,9 @@ impl Controller {
                 Ok(r) => report = r,
                 // From SAFE no alpha turn can touch a neighbour, so the datum search may
                 // go the whole way (slower than a move, but needing no counts).
-                Err(ControlError::Unverified(why)) if self.status().movers.safe && self.status().movers.known => {
+                Err(ControlError::Unverified(why))
+                    if self.status().movers.safe && self.status().movers.known =>
+                {
                     self.note(format!(
                         "initialise: the move near the datum was refused ({why}); the datum search goes the whole way from SAFE"
                     ));

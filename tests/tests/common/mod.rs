@@ -30,6 +30,14 @@ impl Sim {
         }
     }
 
+    /// A grid on `layout` built by `config` (an error model, a seed).
+    pub fn with_config(layout: Layout, config: GridConfig) -> Sim {
+        Sim {
+            grid: Arc::new(Mutex::new(Grid::new(layout, config).unwrap())),
+            stops: Vec::new(),
+        }
+    }
+
     /// A new driver connected over new pipes.
     pub async fn connect(&mut self) -> GridDriver {
         let (driver, stop) = fps_app::session::link::connect_simulated(&self.grid)
