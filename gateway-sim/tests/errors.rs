@@ -505,3 +505,77 @@ fn an_unknown_key_in_the_errors_section_is_refused() {
     let bad = MapDeserializer::<_, Error>::new(vec![("gear_box", 1.0)].into_iter());
     assert!(ErrorModel::deserialize(bad).is_err());
 }
+
+#[test]
+fn a_cooler_plate_brings_neighbours_into_contact() {
+    let model = ErrorModel {
+        thermal: gateway_sim::mechanics::Thermal {
+            expansion_per_k: 12e-6,
+            delta_k: 0.0,
+        },
+        ..ErrorModel::default()
+    };
+    let layout = grid::moons_like().central(7);
+    let config = GridConfig {
+        errors: model,
+        ..GridConfig::default()
+    };
+    let mut g = Grid::new(layout.clone(), config).unwrap();
+    let (a, b) = focal_plane::neighbours::Neighbours::of(&layout)
+        .pairs()
+        .next()
+        .unwrap();
+    let arms: Vec<Arms> = g.world.arms().to_vec();
+    // Alpha of `from` pointing at `to` (to the nearest step).
+    let towards = |from: usize, to: usize| {
+        let d = arms[to].centre - arms[from].centre;
+        let want = d.y.atan2(d.x).to_degrees();
+        (0..3600)
+            .map(|k| -180.0 + k as f64 * 0.1)
+            .min_by(|x, y| {
+                let off = |al: f64| {
+                    let e = (arms[from].alpha_direction(al) - want).rem_euclid(360.0);
+                    e.min(360.0 - e)
+                };
+                off(*x).total_cmp(&off(*y))
+            })
+            .unwrap()
+    };
+    let (alpha_a, alpha_b) = (towards(a, b), towards(b, a));
+    let place = |g: &mut Grid, beta_a_steps: i64| {
+        g.nodes[a].physical.steps = [kinematics::alpha_steps(alpha_a) as i64, beta_a_steps];
+        g.nodes[b].physical.steps = [
+            kinematics::alpha_steps(alpha_b) as i64,
+            kinematics::beta_steps(150.0) as i64,
+        ];
+        g.world.invalidate(a);
+        g.world.invalidate(b);
+        let now = g.now;
+        g.world.update(now, &mut g.nodes);
+        g.world.touching().any(|p| p == (a.min(b), a.max(b)))
+    };
+    // Unfold a's beta towards b (from folded, β = 0, the other way round from b's) until
+    // their beta arms cross, and find the last step clear.
+    let (mut clear, mut touch) = (0i64, kinematics::beta_steps(-150.0) as i64);
+    let ends = (place(&mut g, clear), place(&mut g, touch));
+    assert_eq!(
+        ends,
+        (false, true),
+        "{a}-{b} alpha {alpha_a} {alpha_b}: {:?}",
+        g.world.touching().collect::<Vec<_>>()
+    );
+    while (touch - clear).abs() > 1 {
+        let mid = (clear + touch) / 2;
+        if place(&mut g, mid) {
+            touch = mid;
+        } else {
+            clear = mid;
+        }
+    }
+    assert!(!place(&mut g, clear));
+    // 200 K colder: the pitch shrinks by ~25 mm · 12e-6 · 200 = 60 µm, more than a step.
+    g.set_plate_temperature(-200.0);
+    assert!(place(&mut g, clear), "the colder plate's neighbours touch");
+    g.set_plate_temperature(0.0);
+    assert!(!place(&mut g, clear));
+}
