@@ -45,12 +45,18 @@
 //! How the MOONS preset is sized: a fibre error from arm errors δα, δβ (rad) is
 //! `|d|² ≈ r²δα² + l₂²δβ²` with r the fibre's radius from the FPU centre (mean r² = 353 mm²
 //! over beta, l₁ = 8, l₂ = 17 mm), so 0.1° on each arm is ≈45 µm. The gearbox harmonics
-//! (rms 0.067°, 0.036°, 0.018° for periods of 1, ½ and ⅓ output turn, 0.0005° per motor
+//! (rms 0.067°, 0.036°, 0.018° for periods of 1, ½ and ⅓ output turn, 0.0002° per motor
 //! turn, scale 2.7 × 10⁻⁵) with a 0.02° backlash and the repeatability give blind moves
 //! from the datum to random targets a mean fibre error of ≈36 µm (measured by
 //! `tests/errors.rs`: 35.7 µm, 35.5 µm of it the gearbox's). The repeatability
 //! σ_full = 0.0271° per arm gives `√(353 + 289)·σ` = 12 µm rms for a full move (measured
 //! 12.4 µm at beta 90°), with a floor of 5 % of the travel (σ ≥ 0.22 σ_full).
+//!
+//! The curve's slope stays small: the motor-turn term, the steepest (period 20 steps),
+//! is kept at 0.0002° so that even a 4σ draw speeds an arm by under 3 % (the harmonics
+//! add under 1 %), within the margin of the world's speed bound
+//! ([`crate::world::MAX_STEP_RATE`]), so contacts are still found in time. Jumps the bound does not cover (a move error drawn, backlash
+//! taken up, the plate's temperature set) make the world look at the FPU's pairs again.
 //!
 //! Without the gearbox calibration the rig makes, a controller correcting blind moves
 //! with the camera sees this error shrink towards the repeatability and camera noise.
@@ -150,7 +156,7 @@ impl ErrorModel {
         ErrorModel {
             gearbox: Gearbox {
                 harmonics_deg: vec![0.067, 0.036, 0.018],
-                motor_turn_deg: 0.0005,
+                motor_turn_deg: 0.0002,
                 scale: 2.7e-5,
             },
             repeatability: Repeatability {
