@@ -6,6 +6,7 @@
 
 pub mod campaign; // randomised fault campaigns: generated runs, invariants, shrinking
 pub mod capture_files; // capture file names when one command writes several
+pub mod cmd; // one module per command: its options and what it runs
 pub mod conformance; // the command × state table of spec §5.2 through the gateways
 pub mod fpu; // one command to one FPU (or a bus), every reply decoded
 pub mod progress; // progress bars on a terminal (indicatif), for `fps_app::progress`

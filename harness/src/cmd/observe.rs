@@ -1,0 +1,236 @@
+//! `fps observe`: a full observation through the FPS controller, on the in-process simulator or external gateways, and its report.
+
+use std::path::PathBuf;
+
+use fps_app::observe::{self, Gateways, ObserveOptions};
+use fps_app::report;
+use gateway_sim::capture::CaptureArgs;
+
+use super::common::Field;
+
+/// `fps observe`'s options.
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    pub field: Field,
+    /// Report folder, checked before the observation starts. It receives four files:
+    /// summary.json (the numbers printed, what start found, the controller's journal),
+    /// paths.json (the verified path file, `fps verify` reads it), focal-plane.svg
+    /// (every FPU at its end position, coloured by outcome) and paths.svg (the
+    /// planned fibre tracks).
+    #[arg(long, default_value = "fps-report")]
+    pub report: PathBuf,
+    /// Status database directory (default: a fresh temporary one). A second
+    /// controller on the same directory is refused.
+    #[arg(long)]
+    pub db: Option<PathBuf>,
+    /// External gateways, comma-separated host:port in gateway order (real hardware
+    /// or `fps sim`), in real time; no metrology camera unless `--metrology` is given.
+    #[arg(long, value_delimiter = ',', value_parser = fps_app::address::parse_gateway)]
+    pub gateways: Vec<std::net::SocketAddr>,
+    /// Metrology camera on external gateways, HOST:PORT (`fps sim` serves one on the
+    /// port after its gateways'): every FPU is measured before planning (UNKNOWN ones
+    /// restored, as `fps recover --metrology` does) and again after the move.
+    #[arg(long, requires = "gateways", value_parser = fps_app::address::parse_gateway)]
+    pub metrology: Option<std::net::SocketAddr>,
+    /// Run the in-process simulator in real time instead of virtual time.
+    #[arg(long)]
+    pub real_time: bool,
+    /// Take the counts of FPUs the database does not know as true (needed on
+    /// external gateways without metrology; never used for FPUs that contradict it).
+    #[arg(long)]
+    pub adopt_counts: bool,
+    /// Log level of the controller's journal (error, warn, info, debug, trace).
+    #[arg(long, default_value = "warn")]
+    pub log_level: tracing::Level,
+    /// Record the run (the simulator's inputs and every CAN frame) for `fps replay`.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Health-log entries kept per FPU in the status database (the oldest go first).
+    #[arg(long, default_value_t = controller::db::HEALTH_KEEP, value_parser = fps_app::bounds::parse_keep)]
+    pub health_keep: usize,
+    /// Captures of every CAN frame (on external gateways: of the TCP streams).
+    #[command(flatten)]
+    pub capture: CaptureArgs,
+    /// Serve a live view of the run in the browser at ADDR (HOST:PORT, or a bare PORT
+    /// on 127.0.0.1): the focal plane, FPU states, FPS states, bus load, events. The run
+    /// waits for the first browser; in virtual time the page sets its speed (real time
+    /// by default, `?speed=0` in the address for as fast as possible).
+    #[arg(long, value_name = "ADDR", value_parser = fps_app::address::parse_web)]
+    pub web: Option<std::net::SocketAddr>,
+}
+
+/// Runs `fps observe`.
+pub fn run(args: Args) -> Result<(), String> {
+    let Args {
+        field,
+        report: dir,
+        db,
+        gateways,
+        metrology,
+        real_time,
+        adopt_counts,
+        log_level,
+        record,
+        health_keep,
+        capture,
+        web,
+    } = args;
+    gateway_sim::cli::init_logging(log_level);
+    if web.is_some() && !gateways.is_empty() {
+        return Err("--web shows the in-process simulator; on external gateways run the view on the simulator's side (`fps sim --web ADDR`)".into());
+    }
+    // The view's address is taken first: a busy port stops the command before
+    // anything is written or run.
+    let web = web
+        .map(|a| crate::web::Web::start(a, !real_time))
+        .transpose()?
+        .map(std::sync::Arc::new);
+    let view = web
+        .clone()
+        .map(|w| w as std::sync::Arc<dyn fps_app::view::View>);
+    fps_app::report::outputs::check_dir(&dir, "--report")?;
+    if let Some(r) = &record {
+        fps_app::report::outputs::check_file(r, "--record")?;
+    }
+    let (inst, set) = field.load()?;
+    let external = !gateways.is_empty();
+    let options = ObserveOptions {
+        planner: field.planner,
+        seed: field.seed,
+        db,
+        gateways: if external {
+            Gateways::Tcp(gateways)
+        } else {
+            Gateways::Simulated
+        },
+        metrology,
+        adopt_counts,
+        progress: crate::progress::bars(),
+        record: record.as_ref().map(|_| fps_app::record::Source::Observe {
+            layout: field
+                .layout
+                .as_ref()
+                .map(|p| std::fs::canonicalize(p).unwrap_or_else(|_| p.clone())),
+            central: None,
+            seed: field.seed,
+        }),
+        health_keep,
+        capture_epoch_ns: if real_time && !external {
+            gateway_sim::capture::wall_epoch_ns()
+        } else {
+            0
+        },
+        capture: capture.clone(),
+        web: view,
+        ..ObserveOptions::default()
+    };
+    if let Some(w) = &web {
+        w.wait_for_viewer();
+    }
+    let runtime = if real_time || external {
+        observe::real_time_runtime()
+    } else {
+        observe::virtual_runtime()
+    }
+    .map_err(|e| e.to_string())?;
+    let inst = std::sync::Arc::new(inst);
+    let result = runtime.block_on(observe::observe(inst.clone(), &set, &options));
+    if let Some(w) = &web {
+        w.finish(&match &result {
+            Ok((o, _, _)) => format!(
+                "{} of {} planned FPUs on target, {} back at the datum",
+                o.reached, o.planned, o.back_at_datum
+            ),
+            Err(e) => format!("stopped: {e}"),
+        });
+    }
+    let (obs, problem, plan) = result.map_err(|e| e.to_string())?;
+    let v = &obs.virtual_s;
+    println!("observation of {} FPUs ({})", obs.fpus, obs.layout);
+    println!(
+        "  targets {}: {} dropped in conflict, {} beyond reach, {} planned",
+        obs.targets, obs.conflict_rejected, obs.unreachable, obs.planned
+    );
+    println!(
+        "  on target {} of {} planned ({:.2} %){}",
+        obs.reached,
+        obs.planned,
+        100.0 * obs.reached as f64 / obs.planned.max(1) as f64,
+        obs.pairs.map_or(String::new(), |(b, n)| format!(
+            ", XSWITCH pairs both on target {b} of {n}"
+        ))
+    );
+    println!(
+        "  planning {:.2} s, verification {:.2} s ({:?}, {} segments)",
+        obs.planning_s, obs.verification_s, obs.planner, obs.segments
+    );
+    let st = &obs.start;
+    if !(st.interrupted_moves.is_empty()
+        && st.interrupted_uploads.is_empty()
+        && st.mismatched.is_empty())
+    {
+        println!(
+            "  start: {} interrupted moves (ended inside their envelopes), {} interrupted uploads discarded, {} FPUs contradicting the database (measured)",
+            st.interrupted_moves.len(),
+            st.interrupted_uploads.len(),
+            st.mismatched.len()
+        );
+    }
+    println!(
+        "  {} time: start {:.2} s, initialise {:.2} s, upload {:.2} s, move {:.2} s, reverse {:.2} s, total {:.2} s",
+        if real_time || external {
+            "wall"
+        } else {
+            "virtual"
+        },
+        v.initialise,
+        v.datum,
+        v.upload,
+        v.execute,
+        v.reverse,
+        v.total
+    );
+    match &obs.metrology {
+        Some(m) => println!(
+            "  metrology: {} of {} within 50 µm, mean {:.1} µm, max {:.1} µm; {}back at datum {}; time-outs {}",
+            m.on_target,
+            m.measured,
+            m.mean_um,
+            m.max_um,
+            obs.contacts
+                .map_or(String::new(), |k| format!("contacts {k}; ")),
+            obs.back_at_datum,
+            obs.timeouts
+        ),
+        None => println!(
+            "  no metrology camera; back at datum {}; time-outs {}",
+            obs.back_at_datum, obs.timeouts
+        ),
+    }
+    println!(
+        "  wall time {:.2} s ({:.1}× real time)",
+        obs.wall_s,
+        v.total / obs.wall_s.max(1e-9),
+    );
+    let written = report::write(&dir, &inst, &obs, &problem, &plan)?;
+    println!("  report: {}", fps_app::report::outputs::listed(&written));
+    if capture.wanted() {
+        println!("  capture written ({})", capture.describe());
+    }
+    if let (Some(path), Some(rec)) = (&record, &obs.recording) {
+        let text = serde_json::to_string(rec).map_err(|e| e.to_string())?;
+        std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+        println!(
+            "  recorded {} frames to {}",
+            rec.frames.len(),
+            path.display()
+        );
+    } else if record.is_some() {
+        println!("  nothing recorded: recording needs the in-process simulator");
+    }
+    if let Some(k) = obs.contacts.filter(|&k| k > 0) {
+        return Err(format!("{k} contacts in the simulated world"));
+    }
+    Ok(())
+}
