@@ -18,6 +18,8 @@ use controller::control::{Controller, StartReport};
 use controller::db::StatusDb;
 use controller::driver::DriverConfig;
 use controller::metrology::{Camera, TcpCamera};
+use focal_plane::Point;
+use focal_plane::layout::Layout;
 use focal_plane::metrology::Sighting;
 use focal_plane::targets::TargetSet;
 use gateway_sim::{Fault, Grid, GridConfig, Trigger};
@@ -76,6 +78,16 @@ pub struct ObserveOptions {
     pub capture_epoch_ns: u64,
     /// The live view watching the in-process simulator and the controller.
     pub web: Option<Arc<dyn crate::view::View>>,
+    /// The in-process simulator's positioning error model (none: exact mechanics).
+    pub errors: gateway_sim::ErrorModel,
+    /// Correction moves after the blind move (seed Figure 12), each from a fresh
+    /// measurement; 0: none (needs a camera).
+    pub corrections: usize,
+    /// What a correction may do.
+    pub correction_limits: controller::control::CorrectionLimits,
+    /// A KNOWN FPU seen further than this from its counts has lost steps (mm; `None`:
+    /// the controller's default). Uncalibrated gearboxes need a wider bound.
+    pub lost_steps_mm: Option<f64>,
 }
 
 impl Default for ObserveOptions {
@@ -96,6 +108,10 @@ impl Default for ObserveOptions {
             capture: Default::default(),
             capture_epoch_ns: 0,
             web: None,
+            errors: gateway_sim::ErrorModel::none(),
+            corrections: 0,
+            correction_limits: Default::default(),
+            lost_steps_mm: None,
         }
     }
 }
@@ -128,6 +144,39 @@ pub struct Metrology {
     pub mean_um: f64,
     /// Largest fibre-to-target distance (µm).
     pub max_um: f64,
+    /// Root mean square of the fibre-to-target distances the camera saw (µm).
+    pub rms_um: f64,
+    /// The same distances measured against the true fibre positions (in-process
+    /// simulator only: it knows the truth).
+    pub truth: Option<Accuracy>,
+}
+
+/// How far the true fibres are from their targets (µm).
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct Accuracy {
+    /// Root mean square.
+    pub rms_um: f64,
+    /// 95th percentile.
+    pub p95_um: f64,
+    /// Largest.
+    pub max_um: f64,
+}
+
+impl Accuracy {
+    /// Of distances in µm (`None` if there are none).
+    pub fn of(mut d: Vec<f64>) -> Option<Accuracy> {
+        if d.is_empty() {
+            return None;
+        }
+        d.sort_by(f64::total_cmp);
+        let rms = (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt();
+        let p95 = d[((d.len() as f64 * 0.95).ceil() as usize).clamp(1, d.len()) - 1];
+        Some(Accuracy {
+            rms_um: rms,
+            p95_um: p95,
+            max_um: d[d.len() - 1],
+        })
+    }
 }
 
 /// The result of an observation.
@@ -167,6 +216,8 @@ pub struct Observation {
     pub wall_s: f64,
     /// Metrology after the move (with a camera: the in-process simulator's, or `--metrology`).
     pub metrology: Option<Metrology>,
+    /// Each correction round and the metrology after it.
+    pub corrected: Vec<Correction>,
     /// Contacts the simulated world saw (in-process simulator only; must be 0).
     pub contacts: Option<usize>,
     /// FPUs back at step counts 0 / 0 after the reverse move.
@@ -284,7 +335,13 @@ impl Camera for Eye {
     ) -> Result<Vec<Option<Sighting>>, controller::metrology::CameraError> {
         match self {
             Eye::Simulated { grid, sigma_mm } => {
-                let seen = grid.lock().expect("grid lock").metrology_targets(*sigma_mm);
+                let mut grid = grid.lock().expect("grid lock");
+                // The error model's camera when it has one, else plain noise of sigma.
+                let seen = if grid.config.errors.camera.is_on() {
+                    grid.exposure()
+                } else {
+                    grid.metrology_targets(*sigma_mm)
+                };
                 Ok(seen
                     .into_iter()
                     .map(|[fibre, target]| {
@@ -328,6 +385,8 @@ pub struct Cycle {
     pub phases: Phases,
     /// What the camera saw after the move (with a camera).
     pub metrology: Option<Metrology>,
+    /// What it saw after each correction move, in order.
+    pub corrected: Vec<Correction>,
     /// FPUs at step counts 0 / 0 after the reverse move.
     pub back_at_datum: usize,
     /// The controller's journal lines since the previous observation (taken out of the
@@ -337,6 +396,19 @@ pub struct Cycle {
     pub problem: Problem,
     /// The verified plan.
     pub plan: Plan,
+}
+
+/// One round of corrections, as it went.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Correction {
+    /// FPUs corrected.
+    pub corrected: usize,
+    /// FPUs whose correction was refused as too large (layout ids, distance in µm).
+    pub too_large: Vec<(u32, f64)>,
+    /// Driver-clock time of the correction's upload and move (s).
+    pub move_s: f64,
+    /// What the camera saw after it.
+    pub metrology: Metrology,
 }
 
 impl Session {
@@ -358,6 +430,7 @@ impl Session {
                     inst.layout.clone(),
                     GridConfig {
                         seed: options.seed,
+                        errors: options.errors.clone(),
                         ..GridConfig::default()
                     },
                 )
@@ -428,6 +501,9 @@ impl Session {
             .map_err(fail("start", &inst.layout))?;
         if let Some(w) = &options.web {
             c.set_watch(w.controller_watch());
+        }
+        if let Some(mm) = options.lost_steps_mm {
+            c.lost_steps_mm = mm;
         }
         if !start.silent.is_empty() {
             return Err(ObserveError::new(format!(
@@ -543,35 +619,107 @@ impl Session {
                 crate::report::words::steps(planned[f])
             )));
         }
-        let c = &mut self.c;
         let mut metrology = None;
-        if let Some(eye) = &mut self.eye {
-            let (check, seen) = c
-                .measure_exposed(eye)
-                .await
-                .map_err(fail("metrology check", layout))?;
-            metrology = Some(on_target(&seen, &problem, &plan, options.on_target_mm));
-            if !check.corrected.is_empty() {
-                return Err(ObserveError::new(format!(
-                    "metrology: {} FPUs are not where their counts say (first FPU {}, off by {} alpha and {} beta steps)",
-                    check.corrected.len(),
-                    crate::report::ids::layout_id(layout, check.corrected[0].0),
-                    check.corrected[0].1[0],
-                    check.corrected[0].1[1]
-                )));
+        let mut corrected = Vec::new();
+        let mut executed = vec![plan.mv.clone()];
+        if self.eye.is_some() {
+            let seen = self.metrology_check(layout).await?;
+            metrology = Some(self.on_target(&seen, &problem, &plan, options.on_target_mm));
+            let targets: Vec<Option<Point>> = (0..n)
+                .map(|f| {
+                    problem
+                        .target(f)
+                        .filter(|_| plan.results[f].outcome == Outcome::Reached)
+                })
+                .collect();
+            let mut seen = seen;
+            for _ in 0..options.corrections {
+                let round = self
+                    .c
+                    .correct(&targets, &seen, options.correction_limits)
+                    .await
+                    .map_err(fail("correction", layout))?;
+                seen = self.metrology_check(layout).await?;
+                let mut r = Correction {
+                    corrected: round.corrected().len(),
+                    too_large: round
+                        .too_large()
+                        .iter()
+                        .map(|&(f, d)| (layout.units[f].id, d * 1000.0))
+                        .collect(),
+                    move_s: 0.0,
+                    metrology: self.on_target(&seen, &problem, &plan, options.on_target_mm),
+                };
+                if let Some((mv, ran)) = round.motion {
+                    r.move_s = secs(ran.upload_ms + ran.motion_ms);
+                    executed.push(mv);
+                }
+                corrected.push(r);
             }
         }
-        let back = c.reverse().await.map_err(fail("reverse", layout))?;
-        phases.reverse = secs(back.upload_ms + back.motion_ms);
+        let c = &mut self.c;
+        let t = c.driver.now_ms();
+        c.return_over(&executed)
+            .await
+            .map_err(fail("reverse", layout))?;
+        phases.reverse = secs(c.driver.now_ms() - t);
         let back_at_datum = c.positions().iter().filter(|p| **p == [0, 0]).count();
         Ok(Cycle {
             phases,
             metrology,
+            corrected,
             back_at_datum,
             journal: std::mem::take(&mut c.journal),
             problem,
             plan,
         })
+    }
+
+    /// A metrology exposure after a move: lost steps stop the observation; what the
+    /// camera saw of every FPU is returned.
+    async fn metrology_check(
+        &mut self,
+        layout: &Layout,
+    ) -> Result<Vec<Option<Sighting>>, ObserveError> {
+        let Some(eye) = &mut self.eye else {
+            return Ok(Vec::new());
+        };
+        let (check, seen) = self
+            .c
+            .measure_exposed(eye)
+            .await
+            .map_err(fail("metrology check", layout))?;
+        if let Some(&(f, off)) = check.corrected.first() {
+            return Err(ObserveError::new(format!(
+                "metrology: {} FPUs are not where their counts say (first FPU {}, off by {} alpha and {} beta steps)",
+                check.corrected.len(),
+                crate::report::ids::layout_id(layout, f),
+                off[0],
+                off[1]
+            )));
+        }
+        Ok(seen)
+    }
+
+    /// How far the fibres the plan put on target are from their targets: as the camera
+    /// saw them, and truly (the in-process simulator knows).
+    fn on_target(
+        &self,
+        seen: &[Option<Sighting>],
+        problem: &Problem,
+        plan: &Plan,
+        on_target_mm: f64,
+    ) -> Metrology {
+        let mut m = on_target(seen, problem, plan, on_target_mm);
+        if let Some(sim) = &self.sim {
+            let truth = sim.grid.lock().expect("grid lock").true_fibre_positions();
+            m.truth = Accuracy::of(
+                reached_targets(problem, plan)
+                    .map(|(f, point)| truth[f].distance(point) * 1000.0)
+                    .collect(),
+            );
+        }
+        m
     }
 
     /// Shuts the controller down (positions stored) and writes the capture files out.
@@ -608,6 +756,21 @@ fn secs(ms: u64) -> f64 {
     ms as f64 / 1000.0
 }
 
+/// The FPUs the plan put on target, with their targets.
+fn reached_targets<'a>(
+    problem: &'a Problem,
+    plan: &'a Plan,
+) -> impl Iterator<Item = (usize, Point)> + 'a {
+    problem
+        .goals
+        .iter()
+        .enumerate()
+        .filter_map(|(i, g)| match (g, plan.results[i].outcome) {
+            (Goal::Target { point, .. }, Outcome::Reached) => Some((i, *point)),
+            _ => None,
+        })
+}
+
 /// How far each fibre the plan put on target was seen from its target.
 fn on_target(
     seen: &[Option<Sighting>],
@@ -617,6 +780,7 @@ fn on_target(
 ) -> Metrology {
     let mut m = Metrology::default();
     let mut sum = 0.0;
+    let mut squares = 0.0;
     for (i, at) in seen.iter().enumerate() {
         if let (Goal::Target { point, .. }, Outcome::Reached) =
             (problem.goals[i], plan.results[i].outcome)
@@ -628,14 +792,16 @@ fn on_target(
             };
             let d = at.fibre.distance(point) * 1000.0;
             sum += d;
+            squares += d * d;
             m.max_um = m.max_um.max(d);
             m.on_target += usize::from(d <= on_target_mm * 1000.0);
         }
     }
-    m.mean_um = if m.measured > 0 {
-        sum / m.measured as f64
+    (m.mean_um, m.rms_um) = if m.measured > 0 {
+        let k = m.measured as f64;
+        (sum / k, (squares / k).sqrt())
     } else {
-        0.0
+        (0.0, 0.0)
     };
     m
 }
@@ -681,6 +847,7 @@ pub async fn observe(
         virtual_s: phases,
         wall_s: wall.elapsed().as_secs_f64(),
         metrology: cycle.metrology,
+        corrected: cycle.corrected,
         contacts,
         back_at_datum: cycle.back_at_datum,
         timeouts,

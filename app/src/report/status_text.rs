@@ -73,6 +73,34 @@ pub fn attention(s: &Status) -> BTreeMap<usize, Vec<&'static str>> {
     why
 }
 
+/// How many FPUs can move, and the flags over them when they differ from the grid's:
+/// "18 of 20 FPUs can move (the others are obstacles): INITIALISED, KNOWN, …".
+fn movers_line(s: &Status) -> String {
+    let f = &s.fps;
+    if f.movable == 0 {
+        return format!("0 of {} FPUs can move", f.fpus);
+    }
+    if f.movable == f.fpus {
+        return format!("all {} FPUs can move", f.fpus);
+    }
+    let m = f.movers;
+    let movers = controller::fps::FpsStatus {
+        initialised: m.initialised,
+        known: m.known,
+        safe: m.safe,
+        can_calibrate: m.can_calibrate,
+        can_reverse: m.can_reverse,
+        ..*f
+    };
+    format!(
+        "{} of {} FPUs can move, the others are obstacles; over the {}: {}",
+        f.movable,
+        f.fpus,
+        f.movable,
+        crate::report::words::fps_states(&movers)
+    )
+}
+
 /// At most this many FPUs are listed under "needing attention"; the rest are counted.
 const LISTED: usize = 40;
 
@@ -90,6 +118,7 @@ pub fn table(layout: &Layout, s: &Status, positions: bool) -> String {
         let _ = writeln!(out, "  {st:<16} {n:>5}");
     }
     let _ = writeln!(out, "FPS: {}", crate::report::words::fps_states(&s.fps));
+    let _ = writeln!(out, "{}", movers_line(s));
     let why = attention(s);
     if why.is_empty() {
         let _ = writeln!(out, "needing attention: none");
@@ -111,8 +140,17 @@ pub fn table(layout: &Layout, s: &Status, positions: bool) -> String {
                 why.len() - LISTED
             );
         }
-        let fixed_only = why.values().flatten().all(|r| *r == FIXED || *r == SILENT);
-        let way = if !s.unknown.is_empty() {
+        let fixed_only = why.values().flatten().all(|r| *r == FIXED);
+        let silent = s.start.silent.len();
+        let answering = s.start.fpus - silent;
+        let way = if silent == s.start.fpus {
+            "no FPU answers: check the gateways' power and that the addresses are the grid's gateways (`fps sim` prints them)"
+        } else if silent > 0 {
+            &format!(
+                "the gateways answer for {answering} of the layout's {} FPUs: if the grid is that small, give `--fpus {answering}`; otherwise the {silent} silent FPUs need their power back, then `fps recover --gateways … --db … --metrology HOST:PORT`",
+                s.start.fpus
+            )
+        } else if !s.unknown.is_empty() {
             crate::session::way_out::MEASURE
         } else if fixed_only {
             "none needed: fixed obstacles are planned around (`fps fpu --gateways … --fpu N unlock` returns a locked FPU to service)"
@@ -190,5 +228,58 @@ mod tests {
         );
         assert!(!t.contains("FpsStatus") && !t.contains("α steps"), "{t}");
         assert!(table(&layout, &s, true).contains("α steps"));
+    }
+
+    /// A grid of `n` FPUs of which only the first `answering` answer, at their datum.
+    fn partly_silent(n: usize, answering: usize) -> Status {
+        let silent: Vec<usize> = (answering..n).collect();
+        let mut fpus = vec![controller::driver::FpuMirror::default(); n];
+        let mut k = vec![controller::fps::FpuKnowledge::default(); n];
+        for f in 0..answering {
+            fpus[f].state = fpu_firmware::wire::FpuState::AtDatum;
+        }
+        for &f in &silent {
+            k[f].fixed = true;
+            k[f].unknown = true;
+            k[f].silent_at_start = true;
+        }
+        Status {
+            start: StartReport {
+                fpus: n,
+                silent: silent.clone(),
+                ..StartReport::default()
+            },
+            fps: controller::fps::status(&fpus, &k),
+            positions: vec![[0, 0]; n],
+            states: (0..n)
+                .map(|f| if f < answering { "AT_DATUM" } else { "UNKNOWN" }.into())
+                .collect(),
+            unknown: silent,
+            held: Vec::new(),
+            records: vec![None; n],
+        }
+    }
+
+    #[test]
+    fn a_powered_off_grid_is_neither_known_nor_movable_and_says_why() {
+        let layout = focal_plane::grid::moons_like().central(20);
+        let t = table(&layout, &partly_silent(20, 0), false);
+        assert!(
+            t.contains("FPS: NOT INITIALISED, UNKNOWN, UNSAFE, cannot calibrate, cannot reverse"),
+            "{t}"
+        );
+        assert!(t.contains("0 of 20 FPUs can move"), "{t}");
+        assert!(t.contains("way out: no FPU answers"), "{t}");
+        assert!(!t.contains("none needed"), "{t}");
+    }
+
+    #[test]
+    fn a_grid_smaller_than_the_layout_suggests_fpus() {
+        let layout = focal_plane::grid::moons_like();
+        let n = layout.units.len();
+        let t = table(&layout, &partly_silent(n, 20), false);
+        assert!(t.contains("FPS: NOT INITIALISED, UNKNOWN"), "{t}");
+        assert!(t.contains(&format!("20 of {n} FPUs can move")), "{t}");
+        assert!(t.contains("--fpus 20"), "{t}");
     }
 }

@@ -54,7 +54,7 @@ pub struct MeasureReport {
 impl Controller {
     /// One exposure of `camera`, then [`Controller::measure_sightings`]. The camera must
     /// see as many FPUs as the grid has (another count is another grid's camera). Where a
-    /// KNOWN FPU is seen further from its counts than [`METROLOGY_AGREEMENT_MM`], a second
+    /// KNOWN FPU is seen further from its counts than [`Controller::lost_steps_mm`], a second
     /// exposure is taken and its sightings averaged with the first before anything is
     /// corrected ([`Controller::measure_exposed`]).
     pub async fn measure_with(
@@ -113,7 +113,7 @@ impl Controller {
         Ok(seen)
     }
 
-    /// KNOWN FPUs (not fixed) that `seen` puts further than [`METROLOGY_AGREEMENT_MM`]
+    /// KNOWN FPUs (not fixed) that `seen` puts further than [`Controller::lost_steps_mm`]
     /// from where their counts say.
     fn disagreeing(&self, seen: &[Option<Sighting>]) -> Vec<usize> {
         let at = self.positions();
@@ -122,7 +122,7 @@ impl Controller {
             .filter(|&f| !self.knowledge[f].unknown && !self.knowledge[f].fixed)
             .filter(|&f| {
                 seen[f]
-                    .is_some_and(|s| off_counts(&mechanical[f], at[f], &s) > METROLOGY_AGREEMENT_MM)
+                    .is_some_and(|s| off_counts(&mechanical[f], at[f], &s) > self.lost_steps_mm)
             })
             .collect()
     }
@@ -144,7 +144,7 @@ impl Controller {
 
     /// Takes a metrology measurement: UNKNOWN FPUs become KNOWN at the measured angles
     /// (the firmware's counts get an offset); KNOWN FPUs whose counts put either point
-    /// further than [`METROLOGY_AGREEMENT_MM`] from where it was seen (lost steps) are
+    /// further than [`Controller::lost_steps_mm`] from where it was seen (lost steps) are
     /// corrected and reported.
     pub async fn measure_sightings(
         &mut self,
@@ -234,7 +234,7 @@ impl Controller {
                     if self.knowledge[f].unknown {
                         self.ambiguous(f, &poses, belief)?;
                         report.ambiguous.push(f);
-                    } else if off_counts(&arms, at[f], &sighting) > METROLOGY_AGREEMENT_MM {
+                    } else if off_counts(&arms, at[f], &sighting) > self.lost_steps_mm {
                         // Several poses fit, none where the counts say (a stuck motor, lost
                         // steps, the two ends of a full alpha turn): the FPU is not where it
                         // is believed, and the camera cannot say where.
@@ -258,7 +258,7 @@ impl Controller {
                 self.log_health(f, "restored by metrology")?;
                 continue;
             }
-            if off_counts(&arms, at[f], &sighting) > METROLOGY_AGREEMENT_MM {
+            if off_counts(&arms, at[f], &sighting) > self.lost_steps_mm {
                 self.knowledge[f].offset = offset;
                 self.knowledge[f].spread = spread;
                 let delta = [measured[0] - at[f][0], measured[1] - at[f][1]];

@@ -100,6 +100,11 @@ pub struct Controller {
     /// The last forward move (target or calibration move), until it is reversed, a
     /// datum search runs or recovery has retraced it.
     retraceable: Option<retrace::Executed>,
+    /// A KNOWN FPU seen further than this from where its counts put it has lost steps
+    /// (mm; default [`METROLOGY_AGREEMENT_MM`]). A grid whose gearboxes are not
+    /// calibrated lands blind moves up to ~0.2 mm off its counts, so a session on one
+    /// widens it: lost steps below the bound then go unseen, and corrections take them.
+    pub lost_steps_mm: f64,
     /// Parting moves (FPU, direction) that met a contact in this recovery: not tried
     /// again in its next rounds.
     blocked_partings: Vec<(usize, [i32; 2])>,

@@ -240,6 +240,7 @@ impl Controller {
             admitted: None,
             last_move: None,
             retraceable: None,
+            lost_steps_mm: super::METROLOGY_AGREEMENT_MM,
             blocked_partings: Vec::new(),
             watch: None,
         };
