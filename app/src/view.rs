@@ -1,6 +1,6 @@
 //! What the flows show a live view: the grid to draw, the pace virtual time runs at, the
 //! controller's events and the goals being planned. The CLI's browser view
-//! (`harness::web::Web`) implements it; the flows take `Option<&dyn View>`.
+//! (`harness::web::Web`) implements it; the flows take it as a `dyn View`.
 
 use std::sync::{Arc, Mutex};
 

@@ -312,8 +312,8 @@ impl Failure {
 }
 
 /// Starts of a controller after a crash or a lost connection before the run gives up:
-/// more than the drops a campaign injects (each drop is one event; campaign seed 307731
-/// lost three starts in a row to three drops).
+/// more than the drops a campaign injects (each drop is one event: three drops while the
+/// controller starts again cost three starts in a row, `three-drops-while-restarting`).
 const STARTS: usize = 6;
 
 /// A scenario run in progress.

@@ -146,6 +146,31 @@ pub fn run(args: Args) -> Result<(), String> {
         });
     }
     let (obs, problem, plan) = result.map_err(|e| e.to_string())?;
+    print_summary(&obs, real_time || external);
+    let written = report::write(&dir, &inst, &obs, &problem, &plan)?;
+    println!("  report: {}", fps_app::report::outputs::listed(&written));
+    if capture.wanted() {
+        println!("  capture written ({})", capture.describe());
+    }
+    if let (Some(path), Some(rec)) = (&record, &obs.recording) {
+        let text = serde_json::to_string(rec).map_err(|e| e.to_string())?;
+        std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+        println!(
+            "  recorded {} frames to {}",
+            rec.frames.len(),
+            path.display()
+        );
+    } else if record.is_some() {
+        println!("  nothing recorded: recording needs the in-process simulator");
+    }
+    if let Some(k) = obs.contacts.filter(|&k| k > 0) {
+        return Err(format!("{k} contacts in the simulated world"));
+    }
+    Ok(())
+}
+
+/// The observation's figures, as printed; `wall`: its times are wall-clock times.
+fn print_summary(obs: &fps_app::observe::Observation, wall: bool) {
     let v = &obs.virtual_s;
     println!("observation of {} FPUs ({})", obs.fpus, obs.layout);
     println!(
@@ -179,11 +204,7 @@ pub fn run(args: Args) -> Result<(), String> {
     }
     println!(
         "  {} time: start {:.2} s, initialise {:.2} s, upload {:.2} s, move {:.2} s, reverse {:.2} s, total {:.2} s",
-        if real_time || external {
-            "wall"
-        } else {
-            "virtual"
-        },
+        if wall { "wall" } else { "virtual" },
         v.initialise,
         v.datum,
         v.upload,
@@ -213,24 +234,4 @@ pub fn run(args: Args) -> Result<(), String> {
         obs.wall_s,
         v.total / obs.wall_s.max(1e-9),
     );
-    let written = report::write(&dir, &inst, &obs, &problem, &plan)?;
-    println!("  report: {}", fps_app::report::outputs::listed(&written));
-    if capture.wanted() {
-        println!("  capture written ({})", capture.describe());
-    }
-    if let (Some(path), Some(rec)) = (&record, &obs.recording) {
-        let text = serde_json::to_string(rec).map_err(|e| e.to_string())?;
-        std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))?;
-        println!(
-            "  recorded {} frames to {}",
-            rec.frames.len(),
-            path.display()
-        );
-    } else if record.is_some() {
-        println!("  nothing recorded: recording needs the in-process simulator");
-    }
-    if let Some(k) = obs.contacts.filter(|&k| k > 0) {
-        return Err(format!("{k} contacts in the simulated world"));
-    }
-    Ok(())
 }
