@@ -221,7 +221,7 @@ pub enum DbError {
     },
     /// A record does not decode: which table and key (for FPU records, the serial).
     BadRecord {
-        /// `fpu` or `healthlog`.
+        /// `fpu`, `healthlog` or `calibration`.
         table: &'static str,
         /// The key (the FPU serial number, or `serial/time-n` in the health log).
         key: String,
@@ -283,6 +283,33 @@ fn usable(serial: &str) -> Result<(), DbError> {
 
 type Fpus = Database<'static, Str, SerdeJson<FpuRecord>>;
 type Health = Database<'static, Str, SerdeJson<HealthEntry>>;
+type Calibrations = Database<'static, Str, SerdeJson<CalibrationRecord>>;
+
+/// The format of [`CalibrationRecord`]s: a reader meeting another refuses the record.
+pub const CALIBRATION_FORMAT: &str = "moons-fps-gearbox-table/1";
+
+/// One FPU's gearbox calibration table as stored (seed §5.2), in its own named database
+/// (`calibration`) of the status database's environment, keyed by serial number.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CalibrationRecord {
+    /// [`CALIBRATION_FORMAT`].
+    pub format: String,
+    /// The serial number (the key).
+    pub serial: String,
+    /// 1 for the first table of this serial, one more at each store.
+    pub version: u64,
+    /// When it was stored (seconds since the Unix epoch, the wall clock).
+    pub stored_unix_s: u64,
+    /// When it was measured on the caller's clock (seconds: the virtual or wall time the
+    /// caller gives).
+    pub measured_at_s: f64,
+    /// The fit's rms residual per arm (deg): alpha, beta.
+    pub residual_rms_deg: [f64; 2],
+    /// Samples per arm the fit was made of.
+    pub samples: [usize; 2],
+    /// The tables (knots and values, deg).
+    pub table: planner::model::calibration::FpuCalibration,
+}
 
 /// Decodes a stored record, naming its table and key when it does not decode (heed's own
 /// error says only what the JSON parser expected).
@@ -315,6 +342,7 @@ pub struct StatusDb {
     env: Env,
     fpus: Fpus,
     health: Health,
+    calibrations: Calibrations,
     health_keep: usize,
     _lock: File,
 }
@@ -344,18 +372,25 @@ impl StatusDb {
                 .open(dir)?
         };
         let wtxn = env.write_txn()?;
-        let (fpus, health) = env
+        // (Three named databases of the four the environment allows; a database written
+        // before the calibration tables gets an empty `calibration` one here.)
+        let (fpus, health, calibrations) = env
             .create_databases_and_commit(wtxn, |dbo, wtxn| -> Result<_, heed::Error> {
                 let fpus = dbo.create_database::<Str, SerdeJson<FpuRecord>>(wtxn, Some("fpu"))?;
                 let health =
                     dbo.create_database::<Str, SerdeJson<HealthEntry>>(wtxn, Some("healthlog"))?;
-                Ok(CommitOrAbort::<_, ()>::Commit((fpus, health)))
+                let calibrations = dbo.create_database::<Str, SerdeJson<CalibrationRecord>>(
+                    wtxn,
+                    Some("calibration"),
+                )?;
+                Ok(CommitOrAbort::<_, ()>::Commit((fpus, health, calibrations)))
             })?
             .unwrap_commit();
         Ok(StatusDb {
             env,
             fpus,
             health,
+            calibrations,
             health_keep: HEALTH_KEEP,
             _lock: lock,
         })
@@ -543,4 +578,114 @@ impl StatusDb {
         }
         Ok(out)
     }
+
+    /// Stores a calibration table for `serial` in one durable transaction, as the next
+    /// version of its tables (1 for the first): dated now on the wall clock and at
+    /// `measured_at_s` on the caller's; returns the record stored.
+    pub fn put_calibration(
+        &self,
+        serial: &str,
+        table: &planner::model::calibration::FpuCalibration,
+        residual_rms_deg: [f64; 2],
+        samples: [usize; 2],
+        measured_at_s: f64,
+    ) -> Result<CalibrationRecord, DbError> {
+        usable(serial)?;
+        let mut wtxn = self.env.write_txn()?;
+        let version = self.calibration_in(&wtxn, serial)?.map_or(0, |r| r.version) + 1;
+        let stored_unix_s = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs());
+        let record = CalibrationRecord {
+            format: CALIBRATION_FORMAT.into(),
+            serial: serial.into(),
+            version,
+            stored_unix_s,
+            measured_at_s,
+            residual_rms_deg,
+            samples,
+            table: table.clone(),
+        };
+        self.calibrations.put(&mut wtxn, serial, &record)?;
+        wtxn.commit()?;
+        Ok(record)
+    }
+
+    /// The newest calibration table of a serial number, if it has one.
+    pub fn get_calibration(&self, serial: &str) -> Result<Option<CalibrationRecord>, DbError> {
+        let rtxn = self.env.read_txn()?;
+        self.calibration_in(&rtxn, serial)
+    }
+
+    /// A calibration record read in `txn`: one that does not decode, or is of another
+    /// format, is an error naming its serial number.
+    fn calibration_in(
+        &self,
+        txn: &heed::RoTxn,
+        serial: &str,
+    ) -> Result<Option<CalibrationRecord>, DbError> {
+        usable(serial)?;
+        match self
+            .calibrations
+            .remap_data_type::<Bytes>()
+            .get(txn, serial)?
+        {
+            Some(b) => decode_calibration(serial, b).map(Some),
+            None => Ok(None),
+        }
+    }
+
+    /// Every calibration table, by serial number.
+    pub fn calibrations(&self) -> Result<Vec<CalibrationRecord>, DbError> {
+        let rtxn = self.env.read_txn()?;
+        let mut out = Vec::new();
+        for item in self.calibrations.remap_data_type::<Bytes>().iter(&rtxn)? {
+            let (serial, b) = item?;
+            out.push(decode_calibration(serial, b)?);
+        }
+        Ok(out)
+    }
+
+    /// Writes raw bytes as the calibration record of `serial` (tests of damaged records).
+    #[doc(hidden)]
+    pub fn put_calibration_bytes(&self, serial: &str, bytes: &[u8]) -> Result<(), DbError> {
+        usable(serial)?;
+        let mut wtxn = self.env.write_txn()?;
+        self.calibrations
+            .remap_data_type::<Bytes>()
+            .put(&mut wtxn, serial, bytes)?;
+        wtxn.commit()?;
+        Ok(())
+    }
+}
+
+/// Decodes a calibration record, refusing another format and tables whose knots and
+/// values do not pair up (what the interpolation would index out of bounds on).
+fn decode_calibration(serial: &str, bytes: &[u8]) -> Result<CalibrationRecord, DbError> {
+    let r: CalibrationRecord = decode("calibration", serial, bytes)?;
+    let bad = |why: String| DbError::BadRecord {
+        table: "calibration",
+        key: serial.to_string(),
+        why,
+    };
+    if r.format != CALIBRATION_FORMAT {
+        return Err(bad(format!(
+            "format `{}`, this controller reads `{CALIBRATION_FORMAT}`",
+            r.format
+        )));
+    }
+    for (arm, t) in ["alpha", "beta"].iter().zip(&r.table.arms) {
+        if t.knots.len() != t.values.len()
+            || t.knots.len() < 2
+            || !t.knots.windows(2).all(|w| w[0] < w[1])
+            || t.values.iter().any(|v| !v.is_finite())
+        {
+            return Err(bad(format!(
+                "its {arm} table has {} knots and {} values, not at least 2 increasing knots with finite values",
+                t.knots.len(),
+                t.values.len()
+            )));
+        }
+    }
+    Ok(r)
 }

@@ -53,6 +53,7 @@ mod recover;
 mod retrace;
 mod start;
 mod strays;
+pub mod tables;
 mod watch;
 
 use std::sync::Arc;

@@ -178,6 +178,7 @@ fn hat_weights(t: &ArmTable, x: f64) -> Vec<(usize, f64)> {
 }
 
 /// Solves the symmetric positive definite `a x = b`.
+#[allow(clippy::needless_range_loop)]
 fn cholesky_solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
     let n = b.len();
     for j in 0..n {
