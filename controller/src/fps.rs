@@ -35,7 +35,8 @@ pub struct Flags {
 /// the grid is. A grid with one FPU silent is not KNOWN, however well the others are
 /// known. [`FpsStatus::movers`] are the same flags over the FPUs the controller may move
 /// (answering, neither fixed nor held), the others being obstacles: operations are
-/// admitted by those. An empty set of movers has every flag false: nothing can move.
+/// admitted by those. An empty set of movers is neither INITIALISED nor SAFE and cannot
+/// calibrate or reverse: nothing can move.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 pub struct FpsStatus {
     /// Every FPU of the grid datumed since its last reset.
@@ -120,7 +121,13 @@ fn is_movable(m: &FpuMirror, k: &FpuKnowledge) -> bool {
 /// (the movers' KNOWN also needs the obstacles known: plans go round them where they are).
 fn flags(set: &[(&FpuMirror, &FpuKnowledge)], others_known: bool) -> Flags {
     if set.is_empty() {
-        return Flags::default();
+        // Nothing can move: nothing to datum, move, calibrate or reverse. KNOWN stays
+        // what the others are, so that a recovery (which then moves nothing) and a
+        // measurement are not refused for a reason that is not true.
+        return Flags {
+            known: others_known,
+            ..Flags::default()
+        };
     }
     let known = others_known && set.iter().all(|(m, k)| is_known(m, k));
     let initialised = set.iter().all(|(m, _)| m.status.referenced());

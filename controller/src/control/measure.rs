@@ -121,8 +121,7 @@ impl Controller {
         (0..self.len().min(seen.len()))
             .filter(|&f| !self.knowledge[f].unknown && !self.knowledge[f].fixed)
             .filter(|&f| {
-                seen[f]
-                    .is_some_and(|s| off_counts(&mechanical[f], at[f], &s) > self.lost_steps_mm)
+                seen[f].is_some_and(|s| off_counts(&mechanical[f], at[f], &s) > self.lost_steps_mm)
             })
             .collect()
     }

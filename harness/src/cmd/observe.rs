@@ -58,6 +58,15 @@ pub struct Args {
     /// by default, `?speed=0` in the address for as fast as possible).
     #[arg(long, value_name = "ADDR", value_parser = fps_app::address::parse_web)]
     pub web: Option<std::net::SocketAddr>,
+    /// Correction moves after the blind move, each from a fresh metrology exposure
+    /// (seed Figure 12); 0 for the blind move only. Needs a camera.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(0..=10))]
+    pub corrections: u8,
+    /// The in-process simulator's positioning error model: `moons` (gearbox curves,
+    /// repeatability, backlash, camera noise and turbulence sized to the MOONS test
+    /// rig and DESI's camera) or `none` (exact mechanics, the camera's 12 µm noise).
+    #[arg(long, default_value = "moons", value_parser = ["moons", "none"])]
+    pub errors: String,
 }
 
 /// Runs `fps observe`.
@@ -75,6 +84,8 @@ pub fn run(args: Args) -> Result<(), String> {
         health_keep,
         capture,
         web,
+        corrections,
+        errors,
     } = args;
     gateway_sim::cli::init_logging(log_level);
     if web.is_some() && !gateways.is_empty() {
@@ -95,6 +106,14 @@ pub fn run(args: Args) -> Result<(), String> {
     }
     let (inst, set) = field.load()?;
     let external = !gateways.is_empty();
+    let errors = match errors.as_str() {
+        "moons" if !external => gateway_sim::ErrorModel::moons(),
+        _ => gateway_sim::ErrorModel::none(),
+    };
+    let errors_on = errors.mechanics_on() || errors.camera.is_on();
+    if record.is_some() && errors_on {
+        return Err("--record: a replay rebuilds the simulator without its error model; record with `--errors none`".into());
+    }
     let options = ObserveOptions {
         planner: field.planner,
         seed: field.seed,
@@ -123,6 +142,10 @@ pub fn run(args: Args) -> Result<(), String> {
         },
         capture: capture.clone(),
         web: view,
+        // Uncalibrated gearboxes land blind moves up to ~0.2 mm off their counts.
+        lost_steps_mm: errors_on.then_some(0.3),
+        errors,
+        corrections: corrections.into(),
         ..ObserveOptions::default()
     };
     if let Some(w) = &web {
@@ -212,13 +235,42 @@ fn print_summary(obs: &fps_app::observe::Observation, wall: bool) {
         v.reverse,
         v.total
     );
+    if let Some(m) = &obs.metrology {
+        println!("  {}", accuracy_line("blind move", m));
+    }
+    for (k, r) in obs.corrected.iter().enumerate() {
+        let mut line = accuracy_line(
+            &format!(
+                "after {} correction{}",
+                k + 1,
+                if k == 0 { "" } else { "s" }
+            ),
+            &r.metrology,
+        );
+        line.push_str(&format!(" ({} FPUs moved", r.corrected));
+        if !r.too_large.is_empty() {
+            let ids: Vec<String> = r
+                .too_large
+                .iter()
+                .take(5)
+                .map(|(id, d)| format!("{id} ({d:.0} µm)"))
+                .collect();
+            line.push_str(&format!(
+                "; {} too far to correct: {}",
+                r.too_large.len(),
+                ids.join(", ")
+            ));
+        }
+        line.push(')');
+        println!("  {line}");
+    }
     match &obs.metrology {
         Some(m) => println!(
             "  metrology: {} of {} within 50 µm, mean {:.1} µm, max {:.1} µm; {}back at datum {}; time-outs {}",
-            m.on_target,
+            obs.corrected.last().map_or(m, |r| &r.metrology).on_target,
             m.measured,
-            m.mean_um,
-            m.max_um,
+            obs.corrected.last().map_or(m, |r| &r.metrology).mean_um,
+            obs.corrected.last().map_or(m, |r| &r.metrology).max_um,
             obs.contacts
                 .map_or(String::new(), |k| format!("contacts {k}; ")),
             obs.back_at_datum,
@@ -234,4 +286,16 @@ fn print_summary(obs: &fps_app::observe::Observation, wall: bool) {
         obs.wall_s,
         v.total / obs.wall_s.max(1e-9),
     );
+}
+
+/// "blind move: true rms 35.1 µm, p95 70.2, max 98.0; measured rms 36.0 µm".
+fn accuracy_line(what: &str, m: &fps_app::observe::Metrology) -> String {
+    let measured = format!("measured rms {:.1} µm, max {:.1}", m.rms_um, m.max_um);
+    match &m.truth {
+        Some(t) => format!(
+            "{what}: true rms {:.1} µm, p95 {:.1}, max {:.1}; {measured}",
+            t.rms_um, t.p95_um, t.max_um
+        ),
+        None => format!("{what}: {measured}"),
+    }
 }
