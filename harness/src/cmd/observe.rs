@@ -60,12 +60,12 @@ pub struct Args {
     pub web: Option<std::net::SocketAddr>,
     /// Correction moves after the blind move, each from a fresh metrology exposure
     /// (seed Figure 12); 0 for the blind move only. Needs a camera.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(0..=10))]
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u8).range(0..=10))]
     pub corrections: u8,
     /// The in-process simulator's positioning error model: `moons` (gearbox curves,
     /// repeatability, backlash, camera noise and turbulence sized to the MOONS test
     /// rig and DESI's camera) or `none` (exact mechanics, the camera's 12 µm noise).
-    #[arg(long, default_value = "moons", value_parser = ["moons", "none"])]
+    #[arg(long, default_value = "none", value_parser = ["moons", "none"])]
     pub errors: String,
 }
 
