@@ -235,8 +235,8 @@ mod tests {
         let silent: Vec<usize> = (answering..n).collect();
         let mut fpus = vec![controller::driver::FpuMirror::default(); n];
         let mut k = vec![controller::fps::FpuKnowledge::default(); n];
-        for f in 0..answering {
-            fpus[f].state = fpu_firmware::wire::FpuState::AtDatum;
+        for m in fpus.iter_mut().take(answering) {
+            m.state = fpu_firmware::wire::FpuState::AtDatum;
         }
         for &f in &silent {
             k[f].fixed = true;
