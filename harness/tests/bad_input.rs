@@ -519,3 +519,46 @@ fn output_into_a_pipe_closed_early_ends_quietly() {
         out.status
     );
 }
+
+#[test]
+fn observe_refuses_corrections_and_error_models_it_cannot_honour() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("report");
+    let observe = |args: &[&str]| {
+        let mut c = fps();
+        c.arg("observe").args(args).arg("--report").arg(&report);
+        c
+    };
+    refused(
+        &mut observe(&["--corrections", "11"]),
+        QUICK,
+        &["--corrections", "11"],
+    );
+    refused(
+        &mut observe(&["--corrections", "-1"]),
+        QUICK,
+        &["--corrections"],
+    );
+    refused(
+        &mut observe(&["--errors", "rough"]),
+        QUICK,
+        &["--errors", "rough"],
+    );
+    refused(
+        &mut observe(&["--errors", "moons", "--gateways", "127.0.0.1:9"]),
+        QUICK,
+        &["--errors", "in-process simulator"],
+    );
+    refused(
+        &mut observe(&["--corrections", "1", "--gateways", "127.0.0.1:9"]),
+        QUICK,
+        &["--corrections", "--metrology"],
+    );
+    let rec = dir.path().join("run.json");
+    refused(
+        &mut observe(&["--errors", "moons", "--record", rec.to_str().unwrap()]),
+        QUICK,
+        &["--record", "--errors none"],
+    );
+    assert!(!rec.exists(), "nothing recorded");
+}

@@ -248,3 +248,50 @@ fn an_observation_is_recorded_and_replays_identically() {
     // A different seed is a different simulator: the replay finds where it departs.
     assert!(fps_app::replay::replay(&other_seed).unwrap().is_err());
 }
+
+#[test]
+fn observe_with_the_moons_error_model_corrects_and_prints_true_and_measured_accuracy() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_fps"))
+        .args([
+            "observe",
+            "--errors",
+            "moons",
+            "--corrections",
+            "1",
+            "--density",
+            "0.3",
+        ])
+        .arg("--report")
+        .arg(dir.path().join("r"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let um = |line: &str| -> f64 {
+        let l = stdout
+            .lines()
+            .find(|l| l.trim_start().starts_with(line))
+            .unwrap();
+        let v = l
+            .split("true rms ")
+            .nth(1)
+            .unwrap()
+            .split(' ')
+            .next()
+            .unwrap();
+        v.parse().unwrap()
+    };
+    let (blind, after) = (um("blind move:"), um("after 1 correction:"));
+    assert!(blind > 20.0, "the blind move errs by tens of µm: {stdout}");
+    assert!(after < blind / 2.0, "the correction cuts it: {stdout}");
+    assert!(stdout.contains("measured rms"), "{stdout}");
+    assert!(
+        stdout.contains("contacts 0") && stdout.contains("back at datum 1062"),
+        "{stdout}"
+    );
+}

@@ -106,6 +106,12 @@ pub fn run(args: Args) -> Result<(), String> {
     }
     let (inst, set) = field.load()?;
     let external = !gateways.is_empty();
+    if external && errors == "moons" {
+        return Err("--errors sets the in-process simulator's mechanics; external gateways have their own (`fps sim` serves exact ones)".into());
+    }
+    if external && corrections > 0 && metrology.is_none() {
+        return Err("--corrections needs a metrology camera: give --metrology HOST:PORT".into());
+    }
     let errors = match errors.as_str() {
         "moons" if !external => gateway_sim::ErrorModel::moons(),
         _ => gateway_sim::ErrorModel::none(),
