@@ -535,9 +535,9 @@ fn observe_refuses_corrections_and_error_models_it_cannot_honour() {
         &["--corrections", "11"],
     );
     refused(
-        &mut observe(&["--corrections", "-1"]),
+        &mut observe(&["--corrections=-1"]),
         QUICK,
-        &["--corrections"],
+        &["--corrections", "-1"],
     );
     refused(
         &mut observe(&["--errors", "rough"]),
