@@ -35,8 +35,9 @@ pub struct Flags {
 /// the grid is. A grid with one FPU silent is not KNOWN, however well the others are
 /// known. [`FpsStatus::movers`] are the same flags over the FPUs the controller may move
 /// (answering, neither fixed nor held), the others being obstacles: operations are
-/// admitted by those. An empty set of movers is neither INITIALISED nor SAFE and cannot
-/// calibrate or reverse: nothing can move.
+/// admitted by those (an empty set of movers reads as it always did, vacuously; the
+/// operations then find nothing to move and say so). With nothing movable the grid cannot
+/// calibrate or reverse.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 pub struct FpsStatus {
     /// Every FPU of the grid datumed since its last reset.
@@ -120,15 +121,6 @@ fn is_movable(m: &FpuMirror, k: &FpuKnowledge) -> bool {
 /// Table 2's flags over `set`; `others_known` says whether the FPUs outside it are known
 /// (the movers' KNOWN also needs the obstacles known: plans go round them where they are).
 fn flags(set: &[(&FpuMirror, &FpuKnowledge)], others_known: bool) -> Flags {
-    if set.is_empty() {
-        // Nothing can move: nothing to datum, move, calibrate or reverse. KNOWN stays
-        // what the others are, so that a recovery (which then moves nothing) and a
-        // measurement are not refused for a reason that is not true.
-        return Flags {
-            known: others_known,
-            ..Flags::default()
-        };
-    }
     let known = others_known && set.iter().all(|(m, k)| is_known(m, k));
     let initialised = set.iter().all(|(m, _)| m.status.referenced());
     let safe = known
@@ -142,6 +134,7 @@ fn flags(set: &[(&FpuMirror, &FpuKnowledge)], others_known: bool) -> Flags {
                 && (a.1 - b.1).abs() <= CALIBRATE_TOLERANCE_DEG
         });
     let can_reverse = known
+        && !set.is_empty()
         && set.iter().all(|(m, _)| {
             m.status.waveform_valid()
                 && matches!(m.state, FpuState::Resting | FpuState::ReadyReverse)
@@ -174,7 +167,7 @@ pub fn status(fpus: &[FpuMirror], knowledge: &[FpuKnowledge]) -> FpsStatus {
         initialised: grid.initialised,
         known: grid.known,
         safe: grid.safe,
-        can_calibrate: grid.can_calibrate && movers_flags.can_calibrate,
+        can_calibrate: grid.can_calibrate && movers_flags.can_calibrate && !movers.is_empty(),
         can_reverse: grid.known && movers_flags.can_reverse,
         fpus: all.len(),
         movable: movers.len(),

@@ -124,15 +124,6 @@ fn silent_at_start() -> FpuKnowledge {
     }
 }
 
-/// Every operation that moves something.
-const MOVING: [Operation; 5] = [
-    Operation::Datum,
-    Operation::Move,
-    Operation::Reverse,
-    Operation::Calibrate,
-    Operation::Recover,
-];
-
 #[test]
 fn a_powered_off_grid_reads_as_nothing_known_and_nothing_movable() {
     // All 20 FPUs silent (the grid has no power): start makes them fixed obstacles.
@@ -144,19 +135,10 @@ fn a_powered_off_grid_reads_as_nothing_known_and_nothing_movable() {
         !s.initialised && !s.known && !s.safe && !s.can_calibrate && !s.can_reverse,
         "{s:?}"
     );
-    let m = s.movers;
-    assert!(
-        !m.initialised && !m.safe && !m.can_calibrate && !m.can_reverse,
-        "{s:?}"
-    );
-    // Recovery is admitted (it has nothing to move); every other motion is refused.
-    for op in &MOVING[..4] {
-        let op = *op;
-        assert!(
-            fps::admit(op, s).is_err(),
-            "{op:?} admitted with nothing movable"
-        );
-    }
+    // Admission goes by the movers: none, so an operation finds nothing to move and the
+    // driver says so (`a_datum_with_every_fpu_fixed_sends_nothing`); nothing can reverse.
+    assert!(!s.movers.can_reverse, "{s:?}");
+    assert!(fps::admit(Operation::Reverse, s).is_err());
     assert!(fps::admit(Operation::Measure, s).is_ok());
 }
 
@@ -197,13 +179,7 @@ fn all_fixed_fpus_leave_nothing_to_move() {
     );
     // Locked but answering and where the database has them: their positions are known.
     assert!(s.known && s.safe, "{s:?}");
-    for op in &MOVING[..4] {
-        let op = *op;
-        assert!(
-            fps::admit(op, s).is_err(),
-            "{op:?} admitted with every FPU fixed"
-        );
-    }
+    assert!(fps::admit(Operation::Reverse, s).is_err());
 }
 
 #[test]
@@ -246,8 +222,7 @@ fn the_grid_flags_are_never_safer_than_the_movers_flags() {
         assert!(!s.can_reverse || s.movers.can_reverse, "{pick:?} {s:?}");
         assert!(!s.can_calibrate || s.movers.can_calibrate, "{pick:?} {s:?}");
         if s.movable == 0 {
-            let m = s.movers;
-            assert!(!m.initialised && !m.safe && !m.can_reverse, "{pick:?}");
+            assert!(!s.can_calibrate && !s.can_reverse, "{pick:?} {s:?}");
         }
     }
 }

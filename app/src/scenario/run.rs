@@ -648,7 +648,9 @@ impl Run<'_> {
                 out.recovery_error.as_deref().unwrap_or("no error kept")
             ));
         };
-        let st = c.status();
+        // Recovered: every FPU the controller may move is known, safe and datumed; silent
+        // and fixed FPUs stay obstacles (the grid's own flags then still say UNKNOWN).
+        let st = c.status().movers;
         out.recovered = out.recovery_error.is_none() && st.known && st.safe && st.initialised;
         let at = c.positions();
         out.not_safe = (0..c.len())
