@@ -625,13 +625,10 @@ impl Session {
         if self.eye.is_some() {
             let seen = self.metrology_check(layout).await?;
             metrology = Some(self.on_target(&seen, &problem, &plan, options.on_target_mm));
-            let targets: Vec<Option<Point>> = (0..n)
-                .map(|f| {
-                    problem
-                        .target(f)
-                        .filter(|_| plan.results[f].outcome == Outcome::Reached)
-                })
-                .collect();
+            let mut targets: Vec<Option<Point>> = vec![None; n];
+            for (f, point) in reached_targets(&problem, &plan) {
+                targets[f] = Some(point);
+            }
             let mut seen = seen;
             for _ in 0..options.corrections {
                 let round = self
@@ -781,21 +778,17 @@ fn on_target(
     let mut m = Metrology::default();
     let mut sum = 0.0;
     let mut squares = 0.0;
-    for (i, at) in seen.iter().enumerate() {
-        if let (Goal::Target { point, .. }, Outcome::Reached) =
-            (problem.goals[i], plan.results[i].outcome)
-        {
-            m.measured += 1;
-            // A fibre the camera did not see is not on target.
-            let Some(at) = at else {
-                continue;
-            };
-            let d = at.fibre.distance(point) * 1000.0;
-            sum += d;
-            squares += d * d;
-            m.max_um = m.max_um.max(d);
-            m.on_target += usize::from(d <= on_target_mm * 1000.0);
-        }
+    for (i, point) in reached_targets(problem, plan) {
+        m.measured += 1;
+        // A fibre the camera did not see is not on target.
+        let Some(at) = seen.get(i).copied().flatten() else {
+            continue;
+        };
+        let d = at.fibre.distance(point) * 1000.0;
+        sum += d;
+        squares += d * d;
+        m.max_um = m.max_um.max(d);
+        m.on_target += usize::from(d <= on_target_mm * 1000.0);
     }
     (m.mean_um, m.rms_um) = if m.measured > 0 {
         let k = m.measured as f64;
