@@ -28,6 +28,12 @@
 -- of `--capture-tcp` (interfaces gwG-tcp, link type USER0: one unstuffed gateway message
 -- per packet, spec §2.3-2.4): bus id or pseudo-address (DELY, SYNC trigger, COBn, MSKn,
 -- diagnostics), CAN identifier, and the CAN payload decoded as above.
+--
+-- Every field is read only when its bytes are in the payload: a payload shorter or longer
+-- than its command's (spec §3.3, §4.1) is decoded as far as its bytes go and marked
+-- malformed (expert info moons.expert.length, `[bad length: ...]` in the Info column),
+-- a gateway message too short for its address likewise (moons_gw.expert.length). Serial
+-- numbers are the bytes present, not a NUL-terminated string (six characters have none).
 
 local bit = bit32 or bit
 
@@ -161,7 +167,9 @@ local ex_warning = ProtoExpert.new("moons.expert.warning", "Collision, limit or 
     expert.group.SEQUENCE, expert.severity.WARN)
 local ex_length = ProtoExpert.new("moons.expert.length", "Unexpected payload length",
     expert.group.MALFORMED, expert.severity.ERROR)
-moons.experts = { ex_error, ex_warning, ex_length }
+local ex_truncated = ProtoExpert.new("moons.expert.truncated", "Field missing from a short payload",
+    expert.group.MALFORMED, expert.severity.ERROR)
+moons.experts = { ex_error, ex_warning, ex_length, ex_truncated }
 
 local can_id_field = Field.new("can.id")
 local can_xtd_field = Field.new("can.flags.xtd")
@@ -169,8 +177,6 @@ local can_rtr_field = Field.new("can.flags.rtr")
 local can_err_field = Field.new("can.flags.err")
 local direction_field = Field.new("frame.packet_flags_direction")
 local interface_field = Field.new("frame.interface_name")
-
-local function u16le(tvb, k) return tvb(k, 2):le_uint() end
 
 local function flag(v, b) return bit.band(v, bit.lshift(1, b)) ~= 0 end
 
@@ -209,6 +215,55 @@ local function is_reply(id)
     return prio == 1 or prio == 2
 end
 
+-- Every read of a payload's body goes through one of these: have(k, len, what) is true
+-- when bytes k..k+len-1 are in the payload. A field that is not is left out; the payload
+-- is then marked malformed (once: the length check has usually done so already).
+local function body_reader(tvb, tree, expected, what)
+    local n = tvb:len()
+    local r = { n = n, flagged = false }
+    if n ~= expected then
+        tree:add_proto_expert_info(ex_length,
+            string.format("%s are %d bytes, this is %d", what, expected, n))
+        r.flagged = true
+        r.bad = string.format(" [bad length: %d bytes, not %d]", n, expected)
+    end
+    function r.have(k, len, field)
+        if k + len <= n then return true end
+        if not r.flagged then
+            tree:add_proto_expert_info(ex_truncated,
+                string.format("%s (bytes %d..%d) missing: the payload is %d bytes", field, k, k + len - 1, n))
+            r.flagged = true
+            r.bad = r.bad or string.format(" [truncated: %d bytes]", n)
+        end
+        return false
+    end
+    function r.u8(k) return tvb(k, 1):uint() end
+    function r.u16le(k) return tvb(k, 2):le_uint() end
+    return r
+end
+
+-- The serial number in bytes 2..7: exactly the bytes present (none need be a NUL), ASCII,
+-- up to the first NUL (the padding of shorter serials); other bytes outside 32..126 as \xNN.
+local function serial(tree, tvb, r)
+    local m = math.min(r.n, 8) - 2
+    r.have(2, 6, "Serial number")
+    if m <= 0 then return "(absent)" end
+    local chars = {}
+    for k = 2, 1 + m do
+        local c = r.u8(k)
+        if c == 0 then break end
+        if c >= 32 and c <= 126 then
+            chars[#chars + 1] = string.char(c)
+        else
+            chars[#chars + 1] = string.format("\\x%02X", c)
+        end
+    end
+    local s = table.concat(chars)
+    tree:add(f.serial, tvb(2, m), s)
+    if s == "" then return "(empty)" end
+    return '"' .. s .. '"'
+end
+
 local function segment_word(tree, tvb, k, arm)
     local af = arm_fields[arm]
     local lo, hi = tvb(k, 1):uint(), tvb(k + 1, 1):uint()
@@ -226,79 +281,110 @@ local function segment_word(tree, tvb, k, arm)
     return steps
 end
 
+-- The parameters of a request: the summary text (each part " ...", "" when it has none)
+-- and the length note of a malformed payload (nil when there is none).
 local function dissect_request(tvb, tree, code)
-    local n = tvb:len()
+    local r = body_reader(tvb, tree, request_len(code), (CODES[code] or "?") .. " requests")
+    local have = r.have
     local info = ""
-    if n ~= request_len(code) then
-        tree:add_proto_expert_info(ex_length,
-            string.format("%s requests are %d bytes, this is %d", CODES[code] or "?", request_len(code), n))
-        return " (bad length)"
-    end
     if code == 1 then
-        local flags = tvb(2, 1):uint()
-        tree:add(f.seg_first, tvb(2, 1), flag(flags, 0))
-        tree:add(f.seg_last, tvb(2, 1), flag(flags, 1))
-        tree:add(f.seg_confirm, tvb(2, 1), flag(flags, 2))
-        local a = segment_word(tree, tvb, 3, "alpha")
-        local b = segment_word(tree, tvb, 5, "beta")
-        local marks = {}
-        if flag(flags, 0) then marks[#marks + 1] = "first" end
-        if flag(flags, 1) then marks[#marks + 1] = "last" end
-        if flag(flags, 2) then marks[#marks + 1] = "confirm" end
-        info = string.format(" alpha %d beta %d%s", a, b,
-            #marks > 0 and (" [" .. table.concat(marks, ",") .. "]") or "")
+        if have(2, 1, "Segment flags") then
+            local flags = r.u8(2)
+            tree:add(f.seg_first, tvb(2, 1), flag(flags, 0))
+            tree:add(f.seg_last, tvb(2, 1), flag(flags, 1))
+            tree:add(f.seg_confirm, tvb(2, 1), flag(flags, 2))
+            local marks = {}
+            if flag(flags, 0) then marks[#marks + 1] = "first" end
+            if flag(flags, 1) then marks[#marks + 1] = "last" end
+            if flag(flags, 2) then marks[#marks + 1] = "confirm" end
+            if have(3, 2, "Alpha segment word") then
+                info = info .. string.format(" alpha %d", segment_word(tree, tvb, 3, "alpha"))
+            end
+            if have(5, 2, "Beta segment word") then
+                info = info .. string.format(" beta %d", segment_word(tree, tvb, 5, "beta"))
+            end
+            if #marks > 0 then info = info .. " [" .. table.concat(marks, ",") .. "]" end
+        end
     elseif code == 6 then
-        local addr = tvb(2, 1):uint() * 256 + tvb(3, 1):uint()
-        tree:add(f.register, tvb(2, 2), addr)
-        info = string.format(" 0x%04X", addr)
+        if have(2, 2, "Register address") then
+            local addr = r.u8(2) * 256 + r.u8(3)
+            tree:add(f.register, tvb(2, 2), addr)
+            info = string.format(" 0x%04X", addr)
+        end
     elseif code == 9 then
-        local flags = tvb(2, 1):uint()
-        tree:add(f.datum_skip_alpha, tvb(2, 1), flag(flags, 0))
-        tree:add(f.datum_skip_beta, tvb(2, 1), flag(flags, 1))
-        tree:add(f.datum_auto, tvb(2, 1), flag(flags, 2))
-        tree:add(f.datum_beta_acw, tvb(2, 1), flag(flags, 3))
-        tree:add(f.datum_no_timeout, tvb(2, 1), flag(flags, 4))
-        info = string.format(" flags 0x%02X", flags)
+        if have(2, 1, "Datum flags") then
+            local flags = r.u8(2)
+            tree:add(f.datum_skip_alpha, tvb(2, 1), flag(flags, 0))
+            tree:add(f.datum_skip_beta, tvb(2, 1), flag(flags, 1))
+            tree:add(f.datum_auto, tvb(2, 1), flag(flags, 2))
+            tree:add(f.datum_beta_acw, tvb(2, 1), flag(flags, 3))
+            tree:add(f.datum_no_timeout, tvb(2, 1), flag(flags, 4))
+            info = string.format(" flags 0x%02X", flags)
+        end
     elseif code == 10 then
-        local a = sign24(tvb(2, 3):le_uint())
-        local b = sign24(tvb(5, 3):le_uint())
-        tree:add(f.reset_alpha, tvb(2, 3), a)
-        tree:add(f.reset_beta, tvb(5, 3), b)
-        info = string.format(" alpha %d beta %d", a, b)
+        if have(2, 3, "New alpha count") then
+            local a = sign24(tvb(2, 3):le_uint())
+            tree:add(f.reset_alpha, tvb(2, 3), a)
+            info = info .. string.format(" alpha %d", a)
+        end
+        if have(5, 3, "New beta count") then
+            local b = sign24(tvb(5, 3):le_uint())
+            tree:add(f.reset_beta, tvb(5, 3), b)
+            info = info .. string.format(" beta %d", b)
+        end
     elseif code == 14 or code == 18 then
-        local d = tvb(2, 1):uint()
-        local name = (d == 1 and "clockwise") or (d == 0 and "anti-clockwise") or string.format("invalid (%d)", d)
-        tree:add(f.free_direction, tvb(2, 1), name)
-        info = " " .. name
+        if have(2, 1, "Direction") then
+            local d = r.u8(2)
+            local name = (d == 1 and "clockwise") or (d == 0 and "anti-clockwise") or string.format("invalid (%d)", d)
+            tree:add(f.free_direction, tvb(2, 1), name)
+            info = " " .. name
+        end
     elseif code == 15 then
-        tree:add(f.ustep, tvb(2, 1))
-        info = " level " .. tvb(2, 1):uint()
+        if have(2, 1, "Microstep level") then
+            tree:add(f.ustep, tvb(2, 1))
+            info = " level " .. r.u8(2)
+        end
     elseif code == 20 then
-        tree:add(f.ticks, tvb(2, 3), tvb(2, 3):le_uint())
-        info = " " .. tvb(2, 3):le_uint() .. " ticks"
+        if have(2, 3, "Ticks per segment") then
+            local ticks = tvb(2, 3):le_uint()
+            tree:add(f.ticks, tvb(2, 3), ticks)
+            info = " " .. ticks .. " ticks"
+        end
     elseif code == 21 then
-        tree:add(f.steps_min, tvb(2, 2), u16le(tvb, 2))
-        tree:add(f.steps_max, tvb(4, 2), u16le(tvb, 4))
-        info = string.format(" %d..%d", u16le(tvb, 2), u16le(tvb, 4))
+        if have(2, 2, "Minimum steps per segment") then
+            tree:add(f.steps_min, tvb(2, 2), r.u16le(2))
+            info = " " .. r.u16le(2) .. ".."
+            if have(4, 2, "Maximum steps per segment") then
+                tree:add(f.steps_max, tvb(4, 2), r.u16le(4))
+                info = info .. r.u16le(4)
+            else
+                info = info .. "?"
+            end
+        end
     elseif code == 24 then
-        local s = tvb(2, 6):stringz()
-        tree:add(f.serial, tvb(2, 6), s)
-        info = " " .. s
+        info = " serial " .. serial(tree, tvb, r)
     end
-    return info
+    return info, r.bad
 end
 
-local function header(tree, tvb, code, status_width)
-    -- Status word: bits 0..2 in d1 bits 5..7, bits 3..10 in d2.
-    local d1 = tvb(1, 1):uint()
+-- Status word: bits 0..2 in d1 bits 5..7, bits 3..10 in d2 (when the reply has them and
+-- the frame is long enough).
+local function header(tree, tvb, r, status_width)
+    local d1 = r.u8(1)
     local status = bit.rshift(d1, 5)
-    if status_width > 3 then status = status + tvb(2, 1):uint() * 8 end
+    if status_width > 3 then
+        if r.have(2, 1, "Status word bits 3..10") then
+            status = status + r.u8(2) * 8
+        else
+            status_width = 3
+        end
+    end
     local st = tree:add(f.status, tvb(1, status_width > 3 and 2 or 1), status)
     local set = {}
     for i, b in ipairs(STATUS_BITS) do
         if i <= status_width then
             local on = flag(status, i - 1)
-            st:add(status_fields[i], tvb(1, 1), on)
+            st:add(status_fields[i], tvb(i <= 3 and 1 or 2, 1), on)
             if on then set[#set + 1] = b[1] end
         end
     end
@@ -306,8 +392,9 @@ local function header(tree, tvb, code, status_width)
     return status
 end
 
-local function state_error(tree, tvb)
-    local d3 = tvb(3, 1):uint()
+local function state_error(tree, tvb, r)
+    if not r.have(3, 1, "State and error code") then return "" end
+    local d3 = r.u8(3)
     local state, err = bit.band(d3, 0xF), bit.rshift(d3, 4)
     tree:add(f.state, tvb(3, 1), state)
     local e = tree:add(f.error, tvb(3, 1), err)
@@ -317,80 +404,122 @@ local function state_error(tree, tvb)
     return string.format(" %s, %s", STATES[state] or ("state " .. state), ERRORS[err] or "?")
 end
 
-local function counts(tree, tvb)
-    local a = alpha_count(u16le(tvb, 4))
-    local b = beta_count(u16le(tvb, 6))
-    tree:add(f.alpha, tvb(4, 2), a)
-    tree:add(f.beta, tvb(6, 2), b)
-    if a == -10000 then tree:add(f.alpha_marker, tvb(4, 2), "underflow") end
-    if a == 55535 then tree:add(f.alpha_marker, tvb(4, 2), "overflow") end
-    if b == -32768 then tree:add(f.beta_marker, tvb(6, 2), "underflow") end
-    if b == 32767 then tree:add(f.beta_marker, tvb(6, 2), "overflow") end
-    return string.format(", alpha %d beta %d", a, b)
-end
-
-local function dissect_reply(tvb, tree, code)
-    local n = tvb:len()
-    if n ~= reply_len(code) then
-        tree:add_proto_expert_info(ex_length,
-            string.format("%s replies are %d bytes, this is %d", CODES[code] or "?", reply_len(code), n))
-        return " (bad length)"
+local function counts(tree, tvb, r)
+    local info = ""
+    if r.have(4, 2, "Alpha step count") then
+        local a = alpha_count(r.u16le(4))
+        tree:add(f.alpha, tvb(4, 2), a)
+        if a == -10000 then tree:add(f.alpha_marker, tvb(4, 2), "underflow") end
+        if a == 55535 then tree:add(f.alpha_marker, tvb(4, 2), "overflow") end
+        info = info .. string.format(", alpha %d", a)
     end
-    if code == 23 then
-        header(tree, tvb, code, 3)
-        local s = tvb(2, 6):stringz()
-        tree:add(f.serial, tvb(2, 6), s)
-        return " " .. s
-    end
-    header(tree, tvb, code, 11)
-    if code == 16 then
-        local date = u16le(tvb, 6)
-        local text = string.format("%04d-%02d-%02d", 2000 + bit.band(date, 0x7F),
-            bit.band(bit.rshift(date, 7), 0xF), bit.rshift(date, 11))
-        tree:add(f.fw_major, tvb(3, 1))
-        tree:add(f.fw_minor, tvb(4, 1))
-        tree:add(f.fw_patch, tvb(5, 1))
-        tree:add(f.fw_date, tvb(6, 2), text)
-        return string.format(" %d.%d.%d of %s", tvb(3, 1):uint(), tvb(4, 1):uint(), tvb(5, 1):uint(), text)
-    end
-    local info = state_error(tree, tvb)
-    if code == 1 then
-        tree:add(f.segments, tvb(4, 1))
-        local w = tvb(5, 1):uint()
-        local item = tree:add(f.waveform_error, tvb(5, 1))
-        if w ~= 0 then item:add_proto_expert_info(ex_error, "waveform " .. (WAVEFORM_ERRORS[w] or "?")) end
-        info = info .. string.format(", %d segments, waveform %s", tvb(4, 1):uint(), WAVEFORM_ERRORS[w] or w)
-    elseif code == 6 then
-        tree:add(f.register, tvb(4, 2), tvb(4, 1):uint() * 256 + tvb(5, 1):uint())
-        tree:add(f.register_value, tvb(6, 1))
-        info = info .. string.format(", 0x%04X = 0x%02X", tvb(4, 1):uint() * 256 + tvb(5, 1):uint(), tvb(6, 1):uint())
-    elseif code == 17 then
-        tree:add(f.crc32, tvb(4, 4), tvb(4, 4):le_uint())
-        info = info .. string.format(", CRC32 0x%08X", tvb(4, 4):le_uint())
-    elseif code == 26 then
-        local a, b = beta_count(u16le(tvb, 4)), beta_count(u16le(tvb, 6))
-        tree:add(f.alpha_deviation, tvb(4, 2), a)
-        tree:add(f.beta_deviation, tvb(6, 2), b)
-        info = info .. string.format(", deviations alpha %d beta %d", a, b)
-    else
-        info = info .. counts(tree, tvb)
-    end
-    if code == 27 or code == 28 or code == 29 or code == 30 then
-        tree:add_proto_expert_info(ex_warning, CODES[code])
+    if r.have(6, 2, "Beta step count") then
+        local b = beta_count(r.u16le(6))
+        tree:add(f.beta, tvb(6, 2), b)
+        if b == -32768 then tree:add(f.beta_marker, tvb(6, 2), "underflow") end
+        if b == 32767 then tree:add(f.beta_marker, tvb(6, 2), "overflow") end
+        info = info .. string.format(" beta %d", b)
     end
     return info
 end
 
+-- The header and body of a reply or message: the summary text (each part " ...") and the
+-- length note, as for requests.
+local function dissect_reply(tvb, tree, code)
+    local r = body_reader(tvb, tree, reply_len(code),
+        (CODES[code] or "?") .. (code >= 25 and " messages" or " replies"))
+    local have = r.have
+    if code == 23 then
+        header(tree, tvb, r, 3)
+        return " serial " .. serial(tree, tvb, r), r.bad
+    end
+    header(tree, tvb, r, 11)
+    if code == 16 then
+        local info = ""
+        if have(3, 3, "Firmware version") then
+            tree:add(f.fw_major, tvb(3, 1))
+            tree:add(f.fw_minor, tvb(4, 1))
+            tree:add(f.fw_patch, tvb(5, 1))
+            info = string.format(" %d.%d.%d", r.u8(3), r.u8(4), r.u8(5))
+            if have(6, 2, "Firmware date") then
+                local date = r.u16le(6)
+                local text = string.format("%04d-%02d-%02d", 2000 + bit.band(date, 0x7F),
+                    bit.band(bit.rshift(date, 7), 0xF), bit.rshift(date, 11))
+                tree:add(f.fw_date, tvb(6, 2), text)
+                info = info .. " of " .. text
+            end
+        end
+        return info, r.bad
+    end
+    local info = state_error(tree, tvb, r)
+    if code == 1 then
+        if have(4, 1, "Segments stored") then
+            tree:add(f.segments, tvb(4, 1))
+            info = info .. string.format(", %d segments", r.u8(4))
+        end
+        if have(5, 1, "Waveform error") then
+            local w = r.u8(5)
+            local item = tree:add(f.waveform_error, tvb(5, 1))
+            if w ~= 0 then item:add_proto_expert_info(ex_error, "waveform " .. (WAVEFORM_ERRORS[w] or "?")) end
+            info = info .. string.format(", waveform %s", WAVEFORM_ERRORS[w] or w)
+        end
+    elseif code == 6 then
+        if have(4, 2, "Register address") then
+            local addr = r.u8(4) * 256 + r.u8(5)
+            tree:add(f.register, tvb(4, 2), addr)
+            info = info .. string.format(", 0x%04X", addr)
+            if have(6, 1, "Register value") then
+                tree:add(f.register_value, tvb(6, 1))
+                info = info .. string.format(" = 0x%02X", r.u8(6))
+            end
+        end
+    elseif code == 17 then
+        if have(4, 4, "Firmware CRC32") then
+            tree:add(f.crc32, tvb(4, 4), tvb(4, 4):le_uint())
+            info = info .. string.format(", CRC32 0x%08X", tvb(4, 4):le_uint())
+        end
+    elseif code == 26 then
+        local parts = {}
+        if have(4, 2, "Alpha datum deviation") then
+            local a = beta_count(r.u16le(4))
+            tree:add(f.alpha_deviation, tvb(4, 2), a)
+            parts[#parts + 1] = "alpha " .. a
+        end
+        if have(6, 2, "Beta datum deviation") then
+            local b = beta_count(r.u16le(6))
+            tree:add(f.beta_deviation, tvb(6, 2), b)
+            parts[#parts + 1] = "beta " .. b
+        end
+        if #parts > 0 then info = info .. ", deviations " .. table.concat(parts, " ") end
+    else
+        info = info .. counts(tree, tvb, r)
+    end
+    if code == 27 or code == 28 or code == 29 or code == 30 then
+        tree:add_proto_expert_info(ex_warning, CODES[code])
+    end
+    return info, r.bad
+end
+
+-- One MOONS payload (at least the 2-byte header: callers check). The Info column reads
+-- `NAME KIND seq N to/from WHO`, then `: DETAIL` only when there is some, then a
+-- `[bad length: ...]` note on a malformed payload.
 local function dissect(tvb, pinfo, tree, id, reply, tcp_bus)
     local node = bit.band(id, 0x7F)
     local prio = bit.rshift(id, 7)
+    pinfo.cols.protocol = "MOONS"
+    if tvb:len() < 2 then
+        local t = tree:add(moons, tvb(), "MOONS (too short)")
+        t:add_proto_expert_info(ex_length,
+            string.format("a MOONS payload has a 2-byte header, this is %d bytes", tvb:len()))
+        pinfo.cols.info = string.format("MOONS payload of %d bytes (malformed)", tvb:len())
+        return true
+    end
     local code = bit.band(tvb(1, 1):uint(), 0x1F)
     if reply == nil then reply = is_reply(id) end
     local kind = "request"
     if reply then kind = (code >= 25) and "message" or "reply" end
     local name = CODES[code] or string.format("code %d", code)
 
-    pinfo.cols.protocol = "MOONS"
     local t = tree:add(moons, tvb(), string.format("MOONS %s %s", name, kind))
     t:add(f.kind, tvb(1, 1), kind)
     t:add(f.priority, tvb(0, 0), prio)
@@ -402,8 +531,8 @@ local function dissect(tvb, pinfo, tree, id, reply, tcp_bus)
     t:add(f.code, tvb(1, 1), code)
     t:add(f.name, tvb(1, 1), name)
 
-    local detail
-    if reply then detail = dissect_reply(tvb, t, code) else detail = dissect_request(tvb, t, code) end
+    local detail, bad
+    if reply then detail, bad = dissect_reply(tvb, t, code) else detail, bad = dissect_request(tvb, t, code) end
     local who
     if node == 0 then
         who = "all FPUs"
@@ -413,7 +542,9 @@ local function dissect(tvb, pinfo, tree, id, reply, tcp_bus)
         who = "can id " .. node
     end
     local arrow = reply and ("from " .. who) or ("to " .. who)
-    pinfo.cols.info = string.format("%s %s seq %d %s:%s", name, kind, tvb(0, 1):uint(), arrow, detail)
+    local info = string.format("%s %s seq %d %s", name, kind, tvb(0, 1):uint(), arrow)
+    if detail ~= "" then info = info .. ":" .. detail end
+    pinfo.cols.info = info .. (bad or "")
     return true
 end
 
@@ -472,40 +603,63 @@ g.slot = ProtoField.uint8("moons_gw.sync_slot", "SYNC slot")
 g.mask = ProtoField.uint8("moons_gw.bus_mask", "Bus mask", base.HEX)
 g.data = ProtoField.bytes("moons_gw.data", "Data")
 
+local ex_gw_length = ProtoExpert.new("moons_gw.expert.length", "Gateway message too short",
+    expert.group.MALFORMED, expert.severity.ERROR)
+gw.experts = { ex_gw_length }
+
+-- The bytes each kind of message needs: bus id and CAN identifier (3), then a MOONS header
+-- (2) for a bus, a delay / slot / mask byte (1), or a stored frame's header (2) for COBn.
+local function gw_needs(a)
+    if a <= 5 or a == 8 or a == 9 then return 5 elseif a == 6 or a == 7 or a == 10 or a == 11 then return 4 end
+    return 3
+end
+
 function gw.dissector(tvb, pinfo, tree)
     local n = tvb:len()
-    if n < 3 then return 0 end
     local d = last(direction_field)
     local to_gateway = not (d and d.value == 2)
+    local arrow = to_gateway and "to gateway" or "from gateway"
+    pinfo.cols.protocol = "MOONS-GW"
+    if n < 3 then
+        local t = tree:add(gw, tvb(), "MOONS gateway message (too short)")
+        t:add_proto_expert_info(ex_gw_length,
+            string.format("a gateway message has 3 bytes of bus id and CAN identifier, this is %d", n))
+        pinfo.cols.info = string.format("[%s] message of %d bytes (malformed)", arrow, n)
+        return n
+    end
     local a = tvb(0, 1):uint()
     local id = tvb(1, 2):le_uint()
-    pinfo.cols.protocol = "MOONS-GW"
-    local t = tree:add(gw, tvb(), "MOONS gateway message: " .. (ADDRESSES[a] or string.format("address 0x%02X", a)))
+    local what = ADDRESSES[a] or string.format("address 0x%02X", a)
+    local t = tree:add(gw, tvb(), "MOONS gateway message: " .. what)
     t:add(g.to_gateway, tvb(0, 0), to_gateway)
     t:add(g.address, tvb(0, 1))
     t:add(g.can_id, tvb(1, 2), id)
-    local arrow = to_gateway and "to gateway" or "from gateway"
-    if a <= 5 and n >= 5 then
+    if n < gw_needs(a) then
+        if n > 3 then t:add(g.data, tvb(3)) end
+        t:add_proto_expert_info(ex_gw_length,
+            string.format("%s messages are at least %d bytes, this is %d", what, gw_needs(a), n))
+        pinfo.cols.info = string.format("[%s] %s, %d bytes (malformed)", arrow, what, n)
+    elseif a <= 5 then
         dissect(tvb(3):tvb(), pinfo, tree, id, not to_gateway, a)
         pinfo.cols.info = string.format("[%s bus %d] %s", arrow, a, tostring(pinfo.cols.info))
-    elseif a == 6 and n >= 4 then
+    elseif a == 6 then
         t:add(g.delay, tvb(3, 1))
         pinfo.cols.info = string.format("[%s] DELY %d ms", arrow, tvb(3, 1):uint())
-    elseif a == 7 and n >= 4 then
+    elseif a == 7 then
         t:add(g.slot, tvb(3, 1))
         local slot = tvb(3, 1):uint()
         pinfo.cols.info = string.format("[%s] SYNC trigger slot %d (%s)", arrow, slot,
             slot == 1 and "execute" or (slot == 0 and "abort" or "?"))
-    elseif (a == 8 or a == 9) and n >= 5 then
+    elseif a == 8 or a == 9 then
         pinfo.cols.info = string.format("[%s] COB%d: store %s for SYNC slot %d", arrow, a - 8,
             CODES[bit.band(tvb(4, 1):uint(), 0x1F)] or "?", a - 8)
         t:add(g.data, tvb(3))
-    elseif (a == 10 or a == 11) and n >= 4 then
+    elseif a == 10 or a == 11 then
         t:add(g.mask, tvb(3, 1))
         pinfo.cols.info = string.format("[%s] MSK%d: bus mask 0x%02X", arrow, a - 10, tvb(3, 1):uint())
     else
         if n > 3 then t:add(g.data, tvb(3)) end
-        pinfo.cols.info = string.format("[%s] %s", arrow, ADDRESSES[a] or string.format("address 0x%02X", a))
+        pinfo.cols.info = string.format("[%s] %s", arrow, what)
     end
     return n
 end
