@@ -2,8 +2,10 @@
 
 use std::path::PathBuf;
 
+use focal_plane::kinematics;
 use fps_app::setup::Instrument;
 use planner::check::pathfile::{Outcome, PathFile};
+use planner::check::verify::ARM_NAMES;
 use planner::model::ranges::Ranges;
 
 /// `fps verify`'s options.
@@ -46,50 +48,80 @@ pub fn run(args: Args) -> Result<(), String> {
         .map_err(|e| format!("{}: {e}", paths.display()))?;
     let claims = file.claims(&inst.layout);
     let report = inst.verifier.verify_claims(&start, &mv, &claims);
+    // Which pose, arm, value and limit of every breach the report counts.
+    let ranges = inst.verifier.range_findings(&start, &mv);
     let id = |i: usize| inst.layout.units[i].id;
-    for (i, why) in &report.outcomes {
-        println!("outcome: FPU {} {why}", id(*i));
+    let ranges_name = inst.ranges.name();
+    // Every finding, FPUs by layout id, what makes the move unsafe first; printed, and the
+    // first named in the error.
+    let mut findings = Vec::new();
+    if let Some(s) = &report.shape {
+        findings.push(format!("shape: {s}"));
+    }
+    for b in &ranges.breaches {
+        findings.push(format!(
+            "limit breach: {}",
+            b.describe(id(b.fpu), ranges_name)
+        ));
     }
     for c in &report.collisions {
-        println!(
+        findings.push(format!(
             "collision: FPUs {} and {} in segment {} at {:.2}",
             id(c.a),
             id(c.b),
             c.segment,
             c.at
-        );
-    }
-    for (i, k) in &report.limits {
-        let arms = &inst.verifier.arms()[*i];
-        println!(
-            "limit breach: FPU {} leaves {} (alpha {:.1}..{:.1}°, beta {:.1}..{:.1}°) after segment {k}",
-            id(*i),
-            inst.ranges.name(),
-            arms.alpha_limits.0,
-            arms.alpha_limits.1,
-            arms.beta_limits.0,
-            arms.beta_limits.1
-        );
+        ));
     }
     for (i, v) in &report.rules {
-        println!(
+        findings.push(format!(
             "motor rule {:?}: FPU {} segment {} {}",
             v.rule,
             id(*i),
             v.segment,
-            if v.arm == 0 { "alpha" } else { "beta" }
-        );
+            ARM_NAMES[v.arm.min(1)]
+        ));
     }
-    if let Some(s) = &report.shape {
-        println!("shape: {s}");
+    for (i, why) in &report.outcomes {
+        findings.push(format!("outcome: FPU {} {why}", id(*i)));
+    }
+    for f in &findings {
+        println!("{f}");
+    }
+    for &(i, arm) in &ranges.returning {
+        let a = &inst.verifier.arms()[i];
+        let (lo, hi) = if arm == 0 {
+            a.alpha_limits
+        } else {
+            a.beta_limits
+        };
+        println!(
+            "way back: FPU {} starts with {} {:.1}° ({} steps), outside {ranges_name} ({lo:.1}..{hi:.1}°), and the move brings it back inside",
+            id(i),
+            ARM_NAMES[arm],
+            if arm == 0 {
+                kinematics::alpha_deg(start[i][0])
+            } else {
+                kinematics::beta_deg(start[i][1])
+            },
+            start[i][arm]
+        );
     }
     if report.ok() {
         println!(
-            "{}: {} FPUs, {} segments: verified, no contact, within {}, both rule sets hold, every outcome label true ({} on target within {} µm)",
+            "{}: {} FPUs, {} segments: verified, no contact, within {}{}, both rule sets hold, every outcome label true ({} on target within {} µm)",
             paths.display(),
             mv.waveforms.len(),
             mv.segments(),
-            inst.ranges.name(),
+            ranges_name,
+            if ranges.returning.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    " (but for {} arm(s) that start outside them and are brought back inside)",
+                    ranges.returning.len()
+                )
+            },
             claims
                 .iter()
                 .filter(|c| c.outcome == Outcome::Reached)
@@ -98,6 +130,14 @@ pub fn run(args: Args) -> Result<(), String> {
         );
         Ok(())
     } else {
-        Err(format!("{}: verification failed", paths.display()))
+        Err(format!(
+            "{}: verification failed: {}{}",
+            paths.display(),
+            findings.first().map_or("", String::as_str),
+            match findings.len() {
+                0 | 1 => String::new(),
+                n => format!(" (and {} more, listed above)", n - 1),
+            }
+        ))
     }
 }

@@ -22,6 +22,13 @@
 //! the conflict check; the target is kept in the file), "beyond reach", "no target",
 //! "stopped short: …", "fixed: …"; `segments` the signed
 //! alpha/beta step counts of every segment (all FPUs have the same number).
+//!
+//! The reader refuses, naming what and where, anything no move can be: numbers that are
+//! not integers of their type (`NaN`, `1e99`, a step count past ±2³¹, an id past 2³²), a
+//! segment duration that is not a positive number of milliseconds, waveforms of unequal
+//! length or longer than the firmware holds, and step counts a segment word cannot carry.
+//! Whether the poses stay inside the travel ranges is the verifier's to say
+//! ([`crate::check::verify`]), as are the motor rules.
 
 use serde::{Deserialize, Serialize};
 
@@ -29,6 +36,12 @@ use serde::{Deserialize, Serialize};
 pub const FORMAT: &str = "moons-fps-paths";
 /// The format's version.
 pub const VERSION: u32 = 1;
+/// Most segments the firmware holds.
+pub const MAX_FILE_SEGMENTS: usize = 256;
+/// Largest step count (either sign) a segment word carries: its 14-bit magnitude field
+/// (the firmware's `MAX_SEGMENT_MAGNITUDE`). The driver's rule set refuses far less
+/// (more than MAX + 1, spec §6.4); that is the verifier's to report.
+pub const MAX_SEGMENT_STEPS: u32 = 0x3FFF;
 
 pub use crate::check::outcomes::Outcome;
 
@@ -105,6 +118,13 @@ impl PathFile {
             if start[i].is_some() {
                 return Err(PathFileError(format!("FPU {} appears twice", f.fpu)));
             }
+            if f.segments.len() != len {
+                return Err(PathFileError(format!(
+                    "FPU {} has {} segments, the others {len}: a move's waveforms must be equally long",
+                    f.fpu,
+                    f.segments.len()
+                )));
+            }
             start[i] = Some(f.start_steps);
             waveforms[i] = f.segments.clone();
         }
@@ -120,7 +140,6 @@ impl PathFile {
                 })
             })
             .collect::<Result<Vec<_>, _>>()?;
-        debug_assert!(waveforms.iter().all(|w| w.len() == len));
         Ok((start, crate::model::waveform::Move { waveforms }))
     }
 
@@ -171,18 +190,42 @@ impl PathFile {
                 p.version
             )));
         }
-        let n = p.fpus.first().map_or(0, |f| f.segments.len());
-        if let Some(bad) = p.fpus.iter().find(|f| f.segments.len() != n) {
+        if !(p.segment_ms.is_finite() && p.segment_ms > 0.0) {
             return Err(PathFileError(format!(
-                "FPU {} has {} segments, the others {n}: a move's waveforms must be equally long",
-                bad.fpu,
-                bad.segments.len()
+                "`segment_ms`: {} is not a duration (positive milliseconds)",
+                p.segment_ms
             )));
         }
-        if n > 256 {
+        let Some(first) = p.fpus.first() else {
+            return Ok(p);
+        };
+        let n = first.segments.len();
+        if n > MAX_FILE_SEGMENTS {
             return Err(PathFileError(format!(
-                "{n} segments: the firmware holds at most 256"
+                "FPU {} has {n} segments: the firmware holds at most {MAX_FILE_SEGMENTS}",
+                first.fpu
             )));
+        }
+        for f in &p.fpus {
+            if f.segments.len() != n {
+                return Err(PathFileError(format!(
+                    "FPU {} has {} segments, FPU {} {n}: a move's waveforms must be equally long",
+                    f.fpu,
+                    f.segments.len(),
+                    first.fpu
+                )));
+            }
+            for (k, s) in f.segments.iter().enumerate() {
+                for (arm, &v) in s.iter().enumerate() {
+                    if v.unsigned_abs() > MAX_SEGMENT_STEPS {
+                        return Err(PathFileError(format!(
+                            "FPU {} segment {k}: {} {v} steps, more than a segment carries (at most {MAX_SEGMENT_STEPS} either way)",
+                            f.fpu,
+                            crate::check::verify::ARM_NAMES[arm]
+                        )));
+                    }
+                }
+            }
         }
         Ok(p)
     }

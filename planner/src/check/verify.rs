@@ -8,6 +8,13 @@
 //! FPUs' stop times, and each piece is checked with the swept test, which advances
 //! conservatively and cannot miss a contact. Discrete steps stay within one step (< 5 µm
 //! at the fibre) of the linear path; the zones' 0.5 mm safety padding covers that.
+//!
+//! Every pose of every FPU — the start, the end of every segment, hence the end — is
+//! checked against the travel ranges in force ([`Breach`]), in 64-bit arithmetic: a step
+//! count an `i32` counter cannot hold is refused as wrapping, never wrapped. An arm that
+//! starts outside its range (after a fault, say) passes only on its way back: it must end
+//! inside and never go further out than it started; one that stays outside is refused at
+//! its start.
 
 use focal_plane::contact::{self, AngleMove};
 use focal_plane::kinematics::{self, ArmAngles, Arms};
@@ -26,7 +33,9 @@ use crate::model::waveform::{MAX_SEGMENTS, Move};
 pub struct Report {
     /// Pairs that touch, with the segment and the fraction of it where they first do.
     pub collisions: Vec<Collision>,
-    /// FPUs that leave their travel limits, with the segment where they end outside.
+    /// FPUs with a pose outside their travel limits (or a step count that would wrap),
+    /// once each, with the segment of the first such pose (0 also when it is the start):
+    /// [`Verifier::range_findings`] says which pose, arm, value and limit.
     pub limits: Vec<(usize, usize)>,
     /// Waveforms that break a motor rule.
     pub rules: Vec<(usize, Violation)>,
@@ -35,6 +44,145 @@ pub struct Report {
     /// FPUs whose end contradicts their outcome label (e.g. "reached" but off target).
     #[serde(default)]
     pub outcomes: Vec<(usize, String)>,
+}
+
+/// The arms' names, by index (0 alpha, 1 beta).
+pub const ARM_NAMES: [&str; 2] = ["alpha", "beta"];
+
+/// A pose of an FPU in a move.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Pose {
+    /// Before the first segment.
+    Start,
+    /// After segment `k` (0-based); after the last segment it is the end.
+    After(usize),
+}
+
+/// Why a pose is refused.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BreachKind {
+    /// Outside the range, from a start inside it.
+    Outside,
+    /// The arm starts outside its range and the move does not bring it back inside (it
+    /// stays there, or ends outside still).
+    NotBack,
+    /// The arm starts outside its range (at `start_deg`) and goes beyond where it started:
+    /// a move from outside a range may only head back.
+    FurtherOut {
+        /// Where the arm starts (degrees).
+        start_deg: f64,
+    },
+    /// The step count leaves what a 32-bit counter holds (it would wrap).
+    Wraps,
+}
+
+/// A pose of one arm of one FPU outside the travel range in force.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Breach {
+    /// FPU index (layout order).
+    pub fpu: usize,
+    /// Which pose.
+    pub pose: Pose,
+    /// Whether it is the move's last pose.
+    pub end: bool,
+    /// 0 alpha, 1 beta.
+    pub arm: usize,
+    /// The arm's step count at that pose.
+    pub steps: i64,
+    /// The same in conventional degrees.
+    pub degrees: f64,
+    /// The arm's range in force (degrees).
+    pub range: (f64, f64),
+    /// What is wrong.
+    pub kind: BreachKind,
+}
+
+impl Breach {
+    /// In words, naming the FPU by its layout `id` and the ranges in force by `ranges`
+    /// (e.g. "the driver's default safe ranges").
+    pub fn describe(&self, id: u32, ranges: &str) -> String {
+        let arm = ARM_NAMES[self.arm];
+        let pose = match (self.pose, self.end) {
+            (Pose::Start, _) => "at the start".to_string(),
+            (Pose::After(k), true) => format!("at the end (after segment {k})"),
+            (Pose::After(k), false) => format!("after segment {k}"),
+        };
+        let (lo, hi) = self.range;
+        let what = format!("{arm} {:.1}° ({} steps)", self.degrees, self.steps);
+        if self.kind == BreachKind::Wraps {
+            return format!(
+                "FPU {id} {pose}: {what} would wrap: a step count holds {}..{}",
+                i32::MIN,
+                i32::MAX
+            );
+        }
+        let below = self.degrees < lo;
+        let (side, limit, within) = if below {
+            ("below the lower limit", lo, "≥")
+        } else {
+            ("above the upper limit", hi, "≤")
+        };
+        let inside = inside_count(self.arm, limit, below);
+        let breach = format!(
+            "FPU {id} {pose}: {what} is {side} {limit:.1}° ({within} {inside} steps) of {ranges} ({arm} {lo:.1}..{hi:.1}°)"
+        );
+        match self.kind {
+            BreachKind::NotBack => {
+                format!("{breach}, and the move does not bring it back inside")
+            }
+            BreachKind::FurtherOut { start_deg } => format!(
+                "{breach}: it starts outside (at {start_deg:.1}°), and a move from outside its range may not go beyond where it starts"
+            ),
+            BreachKind::Outside | BreachKind::Wraps => breach,
+        }
+    }
+}
+
+/// Degrees of `arm` at step count `steps`.
+fn degrees_of(arm: usize, steps: i64) -> f64 {
+    if arm == 0 {
+        steps as f64 / kinematics::ALPHA_STEPS_PER_DEGREE + kinematics::ALPHA_DATUM_DEG
+    } else {
+        steps as f64 / kinematics::BETA_STEPS_PER_DEGREE + kinematics::BETA_DATUM_DEG
+    }
+}
+
+/// The step count nearest `limit` (degrees) on the inside: the lowest inside a lower
+/// limit, the highest inside an upper one.
+fn inside_count(arm: usize, limit: f64, lower: bool) -> i64 {
+    let (per, datum) = if arm == 0 {
+        (
+            kinematics::ALPHA_STEPS_PER_DEGREE,
+            kinematics::ALPHA_DATUM_DEG,
+        )
+    } else {
+        (
+            kinematics::BETA_STEPS_PER_DEGREE,
+            kinematics::BETA_DATUM_DEG,
+        )
+    };
+    let x = (limit - datum) * per;
+    let mut c = if lower { x.ceil() } else { x.floor() } as i64;
+    // Rounding of the product: step to the inside if the count itself falls outside.
+    if lower && degrees_of(arm, c) < limit {
+        c += 1;
+    } else if !lower && degrees_of(arm, c) > limit {
+        c -= 1;
+    }
+    c
+}
+
+/// What verification found about the travel ranges ([`Verifier::range_findings`]).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RangeFindings {
+    /// Every arm with a pose outside its travel range (the first such pose of each), or
+    /// whose step count would wrap.
+    pub breaches: Vec<Breach>,
+    /// `(FPU, arm)` that start outside their range and that the move brings back inside
+    /// without going further out: allowed (the way back from beyond a range).
+    pub returning: Vec<(usize, usize)>,
 }
 
 /// A contact found by verification.
@@ -111,20 +259,27 @@ impl Verifier {
                 report.rules.push((i, v));
             }
         }
-        // Positions at every segment boundary.
-        let mut at: Vec<Vec<[i32; 2]>> = Vec::with_capacity(start.len());
-        for (i, w) in mv.waveforms.iter().enumerate() {
-            let mut p = start[i];
-            let mut v = Vec::with_capacity(n + 1);
-            v.push(p);
-            for (k, s) in w.iter().enumerate() {
-                p = [p[0] + s[0], p[1] + s[1]];
-                v.push(p);
-                if !self.within_limits(i, start[i], p) && !report.limits.iter().any(|l| l.0 == i) {
-                    report.limits.push((i, k));
-                }
+        // Every pose of every FPU: the start and the end of every segment, in 64-bit
+        // arithmetic (a step count that leaves i32 is refused, not wrapped).
+        let at: Vec<Vec<[i64; 2]>> = start
+            .iter()
+            .zip(&mv.waveforms)
+            .map(|(s, w)| poses(*s, w))
+            .collect();
+        let ranges = self.findings_of(&at);
+        for b in &ranges.breaches {
+            let k = match b.pose {
+                Pose::Start => 0,
+                Pose::After(k) => k,
+            };
+            match report.limits.last_mut() {
+                Some(l) if l.0 == b.fpu => l.1 = l.1.min(k),
+                _ => report.limits.push((b.fpu, k)),
             }
-            at.push(v);
+        }
+        if ranges.breaches.iter().any(|b| b.kind == BreachKind::Wraps) {
+            // No counter holds these poses: there is no motion to replay.
+            return report;
         }
         // Pairs are independent: checked on every core, collected in pair order.
         let found: Vec<Option<Collision>> = self
@@ -158,9 +313,16 @@ impl Verifier {
             ));
             return report;
         }
-        let net = mv.net();
         for (i, claim) in claims.iter().enumerate() {
-            let end = [start[i][0] + net[i][0], start[i][1] + net[i][1]];
+            let last = poses(start[i], &mv.waveforms[i])
+                .last()
+                .copied()
+                .unwrap_or([start[i][0].into(), start[i][1].into()]);
+            // A step count that wraps is refused already (a breach): no end to judge.
+            let (Ok(a), Ok(b)) = (i32::try_from(last[0]), i32::try_from(last[1])) else {
+                continue;
+            };
+            let end = [a, b];
             let moved = mv.waveforms[i].iter().any(|s| *s != [0, 0]);
             if let Some(why) = contradiction(
                 &self.arms[i],
@@ -176,14 +338,79 @@ impl Verifier {
         report
     }
 
-    /// Whether FPU `i` at `p` is inside its ranges, or no further outside than it started
-    /// (a move back from beyond a range must be possible).
-    fn within_limits(&self, i: usize, start: [i32; 2], p: [i32; 2]) -> bool {
-        let (a, s) = (angles_of(p), angles_of(start));
-        let inside =
-            |x: f64, from: f64, (lo, hi): (f64, f64)| (lo.min(from)..=hi.max(from)).contains(&x);
-        inside(a.alpha, s.alpha, self.arms[i].alpha_limits)
-            && inside(a.beta, s.beta, self.arms[i].beta_limits)
+    /// Every pose of every FPU of `mv` from `start` checked against the travel ranges:
+    /// the first pose outside of each arm (or whose step count would wrap), FPU by FPU,
+    /// and the arms on their way back from beyond a range. `verify` counts the same
+    /// breaches in [`Report::limits`]; this says which pose, arm, value and limit.
+    pub fn range_findings(&self, start: &[[i32; 2]], mv: &Move) -> RangeFindings {
+        let at: Vec<Vec<[i64; 2]>> = start
+            .iter()
+            .zip(&mv.waveforms)
+            .map(|(s, w)| poses(*s, w))
+            .collect();
+        self.findings_of(&at)
+    }
+
+    /// [`Verifier::range_findings`] of the poses `at` (per FPU, layout order).
+    fn findings_of(&self, at: &[Vec<[i64; 2]>]) -> RangeFindings {
+        let mut found = RangeFindings::default();
+        for (i, p) in at.iter().enumerate().take(self.arms.len()) {
+            for arm in 0..2 {
+                match self.arm_poses(i, arm, p) {
+                    Ok(true) => found.returning.push((i, arm)),
+                    Ok(false) => {}
+                    Err(b) => found.breaches.push(b),
+                }
+            }
+        }
+        found
+    }
+
+    /// Checks every pose `p` of one arm of FPU `i` against its range: `Ok(true)` if it
+    /// starts outside and the move brings it back inside without going further out,
+    /// `Ok(false)` if every pose is inside, else the first pose refused.
+    fn arm_poses(&self, i: usize, arm: usize, p: &[[i64; 2]]) -> Result<bool, Breach> {
+        let range = if arm == 0 {
+            self.arms[i].alpha_limits
+        } else {
+            self.arms[i].beta_limits
+        };
+        let last = p.len().saturating_sub(1);
+        let breach = |k: usize, kind: BreachKind| Breach {
+            fpu: i,
+            pose: if k == 0 {
+                Pose::Start
+            } else {
+                Pose::After(k - 1)
+            },
+            end: k == last && k > 0,
+            arm,
+            steps: p[k][arm],
+            degrees: degrees_of(arm, p[k][arm]),
+            range,
+            kind,
+        };
+        if let Some(k) = p.iter().position(|x| i32::try_from(x[arm]).is_err()) {
+            return Err(breach(k, BreachKind::Wraps));
+        }
+        let deg = |k: usize| degrees_of(arm, p[k][arm]);
+        let inside = |x: f64| (range.0..=range.1).contains(&x);
+        let from = deg(0);
+        if inside(from) {
+            return match (0..p.len()).find(|&k| !inside(deg(k))) {
+                Some(k) => Err(breach(k, BreachKind::Outside)),
+                None => Ok(false),
+            };
+        }
+        // From beyond the range: only the way back, never further out than the start.
+        let wider = (range.0.min(from), range.1.max(from));
+        if let Some(k) = (1..p.len()).find(|&k| !(wider.0..=wider.1).contains(&deg(k))) {
+            return Err(breach(k, BreachKind::FurtherOut { start_deg: from }));
+        }
+        if !inside(deg(last)) {
+            return Err(breach(0, BreachKind::NotBack));
+        }
+        Ok(true)
     }
 
     /// How near (mm) a fibre must end to its target to be on it.
@@ -199,7 +426,7 @@ impl Verifier {
     /// First contact of a pair over the whole move.
     // `k` indexes both FPUs' positions and waveforms at once.
     #[allow(clippy::needless_range_loop)]
-    fn pair(&self, a: usize, b: usize, at: &[Vec<[i32; 2]>], mv: &Move) -> Option<(usize, f64)> {
+    fn pair(&self, a: usize, b: usize, at: &[Vec<[i64; 2]>], mv: &Move) -> Option<(usize, f64)> {
         let n = mv.segments();
         for k in 0..n.max(1) {
             let (sa, sb) = (
@@ -266,4 +493,21 @@ impl Verifier {
             (m as f64 / self.limits.min as f64).min(1.0)
         }
     }
+}
+
+/// The poses of one FPU from `start` through `waveform`: the start, then the end of every
+/// segment, in 64-bit step counts: `i32` steps from an `i32` start stay far inside `i64`
+/// for any move short of billions of segments, and the sums saturate all the same.
+pub fn poses(start: [i32; 2], waveform: &[[i32; 2]]) -> Vec<[i64; 2]> {
+    let mut p = [i64::from(start[0]), i64::from(start[1])];
+    let mut v = Vec::with_capacity(waveform.len() + 1);
+    v.push(p);
+    for s in waveform {
+        p = [
+            p[0].saturating_add(s[0].into()),
+            p[1].saturating_add(s[1].into()),
+        ];
+        v.push(p);
+    }
+    v
 }
