@@ -9,6 +9,7 @@
 //! | counts (runs) | 1 ≤ n ≤ [`MAX_RUNS`] | a campaign of more runs does not finish in a working day |
 //! | thresholds (ms) | 0 < t ≤ [`MAX_THRESHOLD_MS`] | a SYNC spread is a fraction of a millisecond |
 //! | trace times (s) | 0 ≤ t ≤ [`MAX_SECONDS`] | seconds since the first frame, or a Unix time before 2200 |
+//! | positioning margin | 0 ≤ m ≤ 1000 µm per zone | beyond a millimetre neighbours' targets conflict nearly everywhere |
 //! | soak observations | 1 ≤ n ≤ [`MAX_OBSERVATIONS`] | a night has a few dozen; at ~5 s each on the full grid, more than this is over half a day |
 
 /// Densest generated field (targets per arcmin²).
@@ -46,6 +47,16 @@ pub fn density(v: f64) -> Result<f64, String> {
 /// A turn of one arm (degrees).
 pub fn turn_deg(v: f64) -> Result<f64, String> {
     number_in(v, -MAX_TURN_DEG, MAX_TURN_DEG, false).map_err(|e| format!("{e} degrees"))
+}
+
+/// `--margin-um`: the planners' positioning margin (µm per zone).
+pub fn parse_margin_um(s: &str) -> Result<f64, String> {
+    number_in(
+        float(s)?,
+        0.0,
+        planner::instrument::MAX_MARGIN_MM * 1000.0,
+        false,
+    )
 }
 
 /// clap parser for a density.

@@ -6,7 +6,8 @@
 
 pub mod address; // gateway and live-view addresses as users give them
 pub mod bounds; // allowed ranges of numeric options and scenario keys
-pub mod observe; // one observation: start, datum, plan, verify, upload, SYNC, metrology, reverse
+pub mod night; // a night of observation blocks on one session: tracking, repeats, recovery
+pub mod observe; // one observation: start, datum, plan or a path file, verify, move, metrology, corrections, way home
 pub mod pace; // holding virtual time to a wall-clock speed for a live view
 pub mod progress; // what the flows report progress through (no-op: `Silent`)
 pub mod record; // recordings of a run's simulator inputs and CAN frames

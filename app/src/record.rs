@@ -28,6 +28,9 @@ pub enum Source {
         central: Option<usize>,
         /// Simulator seed.
         seed: u64,
+        /// The simulator's positioning error model (absent in older recordings: none).
+        #[serde(default)]
+        errors: gateway_sim::ErrorModel,
     },
 }
 

@@ -27,15 +27,20 @@ pub fn replay(r: &RunRecording) -> Result<Result<usize, Divergence>, String> {
             r.version
         ));
     }
-    let (layout, seed) = match &r.source {
+    let (layout, seed, errors) = match &r.source {
         Source::Scenario { text, base } => {
             let s = crate::scenario::parse(text)?;
-            (crate::scenario::layout_of(&s, base)?, s.grid.seed)
+            (
+                crate::scenario::layout_of(&s, base)?,
+                s.grid.seed,
+                gateway_sim::ErrorModel::none(),
+            )
         }
         Source::Observe {
             layout,
             central,
             seed,
+            errors,
         } => {
             let l = match layout {
                 Some(p) => focal_plane::layout::Layout::read(p).map_err(|e| e.to_string())?,
@@ -45,11 +50,12 @@ pub fn replay(r: &RunRecording) -> Result<Result<usize, Divergence>, String> {
                 Some(n) => l.patch(*n).map_err(|e| format!("`central`: {e}"))?,
                 None => l,
             };
-            (l, *seed)
+            (l, *seed, errors.clone())
         }
     };
     let config = GridConfig {
         seed,
+        errors,
         ..GridConfig::default()
     };
     let g = Grid::replay(layout, config, &r.recording).map_err(|e| e.to_string())?;

@@ -8,6 +8,7 @@
 use std::net::SocketAddr;
 use std::time::Duration;
 
+use focal_plane::Point;
 use focal_plane::metrology::{Sighting, wire};
 use tokio::io::{AsyncBufReadExt, AsyncReadExt, AsyncWriteExt, BufReader};
 use tokio::net::TcpStream;
@@ -33,6 +34,49 @@ pub trait Camera {
     fn measure(
         &mut self,
     ) -> impl std::future::Future<Output = Result<Vec<Option<Sighting>>, CameraError>>;
+}
+
+/// A camera whose every measurement is the mean of `exposures` exposures of another: the
+/// centroid noise and the seeing of independent exposures average down (by √k), what
+/// stays where it is (an FPU's true place, its lost steps) does not. A point seen in only
+/// some of the exposures is the mean of those.
+pub struct Averaged<'a, C> {
+    /// The camera.
+    pub camera: &'a mut C,
+    /// Exposures per measurement (at least 1).
+    pub exposures: usize,
+}
+
+impl<C: Camera> Camera for Averaged<'_, C> {
+    async fn measure(&mut self) -> Result<Vec<Option<Sighting>>, CameraError> {
+        let mut all = Vec::with_capacity(self.exposures.max(1));
+        for _ in 0..self.exposures.max(1) {
+            all.push(self.camera.measure().await?);
+        }
+        let n = all[0].len();
+        if let Some(other) = all.iter().find(|e| e.len() != n) {
+            return Err(CameraError(format!(
+                "one exposure saw {n} FPUs, another {}",
+                other.len()
+            )));
+        }
+        Ok((0..n).map(|f| mean(all.iter().map(|e| e[f]))).collect())
+    }
+}
+
+/// The mean of the sightings that saw something (the target point from those that saw it).
+fn mean(seen: impl Iterator<Item = Option<Sighting>>) -> Option<Sighting> {
+    let (mut fibre, mut target) = ((Point::default(), 0.0), (Point::default(), 0.0));
+    for s in seen.flatten() {
+        fibre = (fibre.0 + s.fibre, fibre.1 + 1.0);
+        if let Some(t) = s.target {
+            target = (target.0 + t, target.1 + 1.0);
+        }
+    }
+    (fibre.1 > 0.0).then(|| Sighting {
+        fibre: fibre.0 * (1.0 / fibre.1),
+        target: (target.1 > 0.0).then(|| target.0 * (1.0 / target.1)),
+    })
 }
 
 /// A camera on the network.

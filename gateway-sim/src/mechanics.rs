@@ -20,10 +20,14 @@
 //!    its stream number: an FPU's curve depends on nothing else. The constant relative
 //!    `gear_error` of [`crate::node::Physical`] (a fault may set it) still applies on top.
 //! 2. **Repeatability** ([`Repeatability`]): when a motion ends (the firmware has no step
-//!    pulse due any more, or lost power), each arm that moved gets a fresh random output
-//!    error `N(0, σ²)`, `σ = σ_full · √max(travel / full, floor)`, where travel is the steps
-//!    it moved since its last draw, `full` the steps of a full move (360° alpha, 180°
-//!    beta) and the fraction is capped at 1. Draws come from the grid's own stream
+//!    pulse due any more, or lost power), each arm that moved gets a new random output
+//!    error `e' = √(1 − f)·e + σ_full·√f·ξ`, `ξ ~ N(0, 1)`, `f = max(travel / full, floor)`
+//!    capped at 1, where travel is the steps it moved since its last draw and `full` the
+//!    steps of a full move (360° alpha, 180° beta). A full move lands with a fresh error
+//!    of σ_full; a short one keeps most of the error it started with and adds a little
+//!    (the error stays σ_full in the long run whatever the moves): a correction move of a
+//!    few steps therefore corrects the error the camera saw, as on a real gear train,
+//!    instead of the arm jumping to a new random place. Draws come from the grid's own stream
 //!    (seed-derived), apart from the gateway jitter and the camera: switching it on changes
 //!    no other draw. **Backlash** ([`ErrorModel::backlash_deg`]): the output lags the
 //!    motor by half the backlash, `−sign(last motion)·b/2` (0 before the arm first moves).
@@ -298,11 +302,21 @@ impl FpuMechanics {
         -(direction as f64) * self.backlash_deg[i] / 2.0
     }
 
-    /// σ of arm `i`'s error after a move of `travel` steps (deg).
-    pub fn move_sigma_deg(&self, i: usize, travel: u64) -> f64 {
+    /// Arm `i`'s error after a move of `travel` steps that started with error `before`
+    /// (deg), for a standard normal draw `xi`.
+    pub fn move_error_deg(&self, i: usize, travel: u64, before: f64, xi: f64) -> f64 {
+        let fraction = self.fraction(i, travel);
+        (1.0 - fraction).sqrt() * before + self.full_move_deg[i] * fraction.sqrt() * xi
+    }
+
+    /// Whether a move of arm `i` draws anything (its repeatability is on).
+    pub fn scatters(&self, i: usize) -> bool {
+        self.full_move_deg[i] > 0.0
+    }
+
+    fn fraction(&self, i: usize, travel: u64) -> f64 {
         let full = FULL_MOVE_DEG[i] * STEPS_PER_DEGREE[i];
-        let fraction = (travel as f64 / full).min(1.0).max(self.floor);
-        self.full_move_deg[i] * fraction.sqrt()
+        (travel as f64 / full).min(1.0).max(self.floor)
     }
 }
 

@@ -142,10 +142,10 @@ impl Physical {
         let mut drew = false;
         for i in 0..2 {
             if self.travel[i] > 0 {
-                let sigma = m.move_sigma_deg(i, self.travel[i]);
-                self.travel[i] = 0;
-                if sigma > 0.0 {
-                    self.move_error[i] = sigma * crate::mechanics::gauss(rng);
+                let travel = std::mem::take(&mut self.travel[i]);
+                if m.scatters(i) {
+                    let xi = crate::mechanics::gauss(rng);
+                    self.move_error[i] = m.move_error_deg(i, travel, self.move_error[i], xi);
                     drew = true;
                 }
             }

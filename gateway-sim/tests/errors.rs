@@ -180,8 +180,12 @@ fn moons_blind_moves_land_about_36_microns_off() {
     assert!(g > 0.8 * m && g < 1.02 * m, "gearbox alone {g} µm");
 }
 
-/// The rms (mm) scatter of the fibre over repeated identical moves of `fraction` of the
-/// full travel, ending at beta +90° (mean fibre radius).
+/// The repeatability (mm) of moves of `fraction` of the full travel, ending at beta +90°
+/// (mean fibre radius): the rms change of the fibre between successive arrivals at the
+/// same place (out and back between them), over √2. Each arrival keeps `√(1 − f)` of the
+/// error it left with and adds a fresh `σ_full·√f`, so two moves apart the change has
+/// variance `2fσ²` whatever the error was: the estimate is `σ_full·√f` (the figure the
+/// seed's test rig quotes for full moves).
 fn repeat_rms(fraction: f64) -> f64 {
     let model = ErrorModel::moons();
     let arms = arms();
@@ -206,17 +210,12 @@ fn repeat_rms(fraction: f64) -> f64 {
             drive(&mut p, Arm::Beta, -beta_steps);
             p.settle(&mut moves);
         }
-        let c = Point::new(
-            mean(&seen.iter().map(|q| q.x).collect::<Vec<_>>()),
-            mean(&seen.iter().map(|q| q.y).collect::<Vec<_>>()),
-        );
-        for q in &seen {
-            sq += q.distance(c).powi(2);
+        for w in seen.windows(2) {
+            sq += w[1].distance(w[0]).powi(2);
             n += 1;
         }
     }
-    // Unbiased: each FPU's mean is fitted from its 12 moves.
-    (sq / n as f64 * 12.0 / 11.0).sqrt()
+    (sq / n as f64 / 2.0).sqrt()
 }
 
 #[test]

@@ -23,6 +23,11 @@ enum Command {
     /// initialise, datum, conflict check, plan, verify, upload, SYNC execute, metrology,
     /// reverse. By default on the in-process simulator in virtual time.
     Observe(cmd::observe::Args),
+    /// A night of observation blocks on one controller session and one status database:
+    /// paths planned ahead or live, measurement and correction before every exposure as
+    /// the plate drifts, repeated targets kept without reversing, failed blocks
+    /// recovered, every FPU home at the end; a table per block and for the night.
+    Night(cmd::night::Args),
     /// A soak: many observations in a row (each a different generated field, each
     /// followed by the way home) on one simulated grid, one controller and one status
     /// database, in virtual time; a line of figures per observation (wall time, RSS,
@@ -79,6 +84,7 @@ enum Command {
 fn run(cli: Cli) -> Result<(), String> {
     match cli.command {
         Command::Observe(args) => cmd::observe::run(args),
+        Command::Night(args) => cmd::night::run(args),
         Command::Soak(args) => harness::soak::main(args),
         Command::Plan(args) => cmd::plan::run(args),
         Command::Campaign(args) => harness::campaign::cli::run(args),

@@ -554,11 +554,38 @@ fn observe_refuses_corrections_and_error_models_it_cannot_honour() {
         QUICK,
         &["--corrections", "--metrology"],
     );
-    let rec = dir.path().join("run.json");
     refused(
-        &mut observe(&["--errors", "moons", "--record", rec.to_str().unwrap()]),
+        &mut observe(&["--exposures", "0"]),
         QUICK,
-        &["--record", "--errors none"],
+        &["--exposures", "0"],
     );
-    assert!(!rec.exists(), "nothing recorded");
+    refused(
+        &mut observe(&["--margin-um", "1001"]),
+        QUICK,
+        &["--margin-um", "1001"],
+    );
+    refused(
+        &mut observe(&["--margin-um", "NaN"]),
+        QUICK,
+        &["--margin-um", "NaN"],
+    );
+    let missing = dir.path().join("no-such-paths.json");
+    refused(
+        &mut observe(&["--paths", missing.to_str().unwrap()]),
+        QUICK,
+        &["--paths", "no-such-paths.json"],
+    );
+    let junk = dir.path().join("junk.json");
+    std::fs::write(&junk, "{\"format\": 7}").unwrap();
+    refused(
+        &mut observe(&["--paths", junk.to_str().unwrap()]),
+        QUICK,
+        &["--paths", "junk.json"],
+    );
+    refused(
+        &mut observe(&["--paths", junk.to_str().unwrap(), "--density", "3"]),
+        QUICK,
+        &["--paths", "--density"],
+    );
+    assert!(!report.exists(), "nothing written");
 }

@@ -49,7 +49,7 @@ fn an_observation_captures_every_frame_of_its_buses() {
         .unwrap()
         .block_on(observe::observe(
             std::sync::Arc::new(Instrument::of(layout).unwrap()),
-            &set,
+            observe::Arrival::Targets(&set),
             &options,
         ))
         .unwrap();

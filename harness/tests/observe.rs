@@ -32,7 +32,11 @@ fn run(
 ) -> (observe::Observation, planner::Problem, planner::Plan) {
     observe::virtual_runtime()
         .unwrap()
-        .block_on(observe::observe(std::sync::Arc::new(inst), set, options))
+        .block_on(observe::observe(
+            std::sync::Arc::new(inst),
+            observe::Arrival::Targets(set),
+            options,
+        ))
         .unwrap()
 }
 
@@ -232,6 +236,7 @@ fn an_observation_is_recorded_and_replays_identically() {
             layout: None,
             central: Some(37),
             seed: 1,
+            errors: gateway_sim::ErrorModel::none(),
         }),
         ..ObserveOptions::default()
     };
@@ -244,9 +249,45 @@ fn an_observation_is_recorded_and_replays_identically() {
         layout: None,
         central: Some(37),
         seed: 2,
+        errors: gateway_sim::ErrorModel::none(),
     };
     // A different seed is a different simulator: the replay finds where it departs.
     assert!(fps_app::replay::replay(&other_seed).unwrap().is_err());
+}
+
+#[test]
+fn an_observation_with_the_error_model_and_a_correction_replays_identically() {
+    let inst = Instrument::of(focal_plane::grid::moons_like().central(37))
+        .unwrap()
+        .with_margin(fps_app::observe::MOONS_MARGIN_UM / 1000.0)
+        .unwrap();
+    let set = inst.targets(None, 6.0, 2).unwrap();
+    let source = |errors| fps_app::record::Source::Observe {
+        layout: None,
+        central: Some(37),
+        seed: 1,
+        errors,
+    };
+    let options = ObserveOptions {
+        record: Some(source(gateway_sim::ErrorModel::moons())),
+        errors: gateway_sim::ErrorModel::moons(),
+        corrections: 1,
+        exposures: 3,
+        lost_steps_mm: Some(0.3),
+        ..ObserveOptions::default()
+    };
+    let (obs, _, _) = run(inst, &set, &options);
+    assert_eq!(obs.corrected.len(), 1);
+    assert!(obs.corrected[0].corrected > 0, "{:?}", obs.corrected);
+    let rec = obs.recording.expect("recorded");
+    assert_eq!(fps_app::replay::replay(&rec).unwrap(), Ok(rec.frames.len()));
+    // The recording names its error model, and the replay rebuilds it.
+    let text = serde_json::to_string(&rec).unwrap();
+    let back: fps_app::record::RunRecording = serde_json::from_str(&text).unwrap();
+    assert!(matches!(
+        &back.source,
+        fps_app::record::Source::Observe { errors, .. } if *errors == gateway_sim::ErrorModel::moons()
+    ));
 }
 
 #[test]
@@ -293,5 +334,69 @@ fn observe_with_the_moons_error_model_corrects_and_prints_true_and_measured_accu
     assert!(
         stdout.contains("contacts 0") && stdout.contains("back at datum 1062"),
         "{stdout}"
+    );
+}
+
+/// Seed §4.1: paths planned in advance (`fps plan`) are executed later (`fps observe
+/// --paths`), verified again against the grid as the controller finds it; a file whose
+/// start is not where the grid is, is refused before anything moves, naming the FPU.
+#[test]
+fn a_path_file_planned_earlier_is_observed_and_one_starting_elsewhere_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let paths = dir.path().join("paths.json");
+    let fps = || std::process::Command::new(env!("CARGO_BIN_EXE_fps"));
+    let planned = fps()
+        .args(["plan", "--density", "0.3", "--out"])
+        .arg(&paths)
+        .output()
+        .unwrap();
+    assert!(planned.status.success(), "{planned:?}");
+    let out = fps()
+        .args(["observe", "--paths"])
+        .arg(&paths)
+        .arg("--report")
+        .arg(dir.path().join("r"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("after 1 correction: true rms"), "{stdout}");
+    assert!(stdout.contains("contacts 0"), "{stdout}");
+    assert!(
+        stdout.contains("planning 0.00 s"),
+        "nothing planned: {stdout}"
+    );
+
+    let mut file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&paths).unwrap()).unwrap();
+    let fpu14 = file["fpus"]
+        .as_array_mut()
+        .unwrap()
+        .iter_mut()
+        .find(|f| f["fpu"] == 14)
+        .unwrap();
+    fpu14["start_steps"] = serde_json::json!([-500, 0]);
+    let elsewhere = dir.path().join("elsewhere.json");
+    std::fs::write(&elsewhere, file.to_string()).unwrap();
+    let out = fps()
+        .args(["observe", "--paths"])
+        .arg(&elsewhere)
+        .arg("--report")
+        .arg(dir.path().join("r2"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        stderr.contains("does not start where the grid is") && stderr.contains("FPU 14"),
+        "{stderr}"
+    );
+    assert!(
+        !stderr.contains("observation move"),
+        "nothing moved: {stderr}"
     );
 }

@@ -309,7 +309,7 @@ fn summary_json_names_what_start_found_by_layout_and_driver_id() {
         .unwrap()
         .block_on(observe::observe(
             std::sync::Arc::new(inst),
-            &set,
+            observe::Arrival::Targets(&set),
             &ObserveOptions::default(),
         ))
         .unwrap();
@@ -454,7 +454,11 @@ fn an_observation_stopped_by_a_collision_names_the_fpus_by_layout_id_too() {
     };
     let e = observe::virtual_runtime()
         .unwrap()
-        .block_on(observe::observe(std::sync::Arc::new(inst), &set, &options))
+        .block_on(observe::observe(
+            std::sync::Arc::new(inst),
+            observe::Arrival::Targets(&set),
+            &options,
+        ))
         .unwrap_err()
         .to_string();
     let (a, b) = (layout.units[0].id, layout.units[1].id);

@@ -20,6 +20,10 @@ use focal_plane::zones::ZoneSet;
 /// The plate scale of the generated default (arcsec/mm, the MOONS value).
 pub const DEFAULT_PLATE_SCALE: f64 = 1.718;
 
+/// The largest positioning margin an instrument takes (mm): beyond it neighbours' targets
+/// conflict nearly everywhere.
+pub const MAX_MARGIN_MM: f64 = 1.0;
+
 /// Which planner.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -64,6 +68,11 @@ pub struct Instrument {
     pub verifier: Verifier,
     /// The travel ranges plans and verification keep to.
     pub ranges: Ranges,
+    /// Padding (mm) the planners, the conflict check and the verifier add to every zone on
+    /// top of the layout's SAFETY: room for the blind move's positioning error, so that arms
+    /// that land off their commanded poses still keep the layout's tolerance (the simulated
+    /// world judges contact on the layout's own padding). 0 plans to the layout.
+    pub margin_mm: f64,
 }
 
 impl Instrument {
@@ -89,25 +98,45 @@ impl Instrument {
 
     /// For a layout, within `ranges`.
     pub fn with_ranges(layout: Layout, ranges: Ranges) -> Result<Instrument, String> {
+        Instrument::build(layout, ranges, 0.0)
+    }
+
+    /// The same instrument keeping `margin_mm` more between zones than the layout asks
+    /// (see [`Instrument::margin_mm`]).
+    pub fn with_margin(&self, margin_mm: f64) -> Result<Instrument, String> {
+        Instrument::build(self.layout.clone(), self.ranges.clone(), margin_mm)
+    }
+
+    fn build(layout: Layout, ranges: Ranges, margin_mm: f64) -> Result<Instrument, String> {
+        if !(0.0..=MAX_MARGIN_MM).contains(&margin_mm) {
+            return Err(format!(
+                "a positioning margin of {margin_mm} mm: give 0 to {MAX_MARGIN_MM} mm"
+            ));
+        }
+        // Everything the planners derive is built from the layout with the wider padding;
+        // the layout itself stays as it is (the simulated world is built from it).
+        let mut padded = layout.clone();
+        padded.params.safety += margin_mm;
         let zones =
-            ZoneSet::from_params(&layout.params).map_err(|e| format!("{}: {e}", layout.source))?;
+            ZoneSet::from_params(&padded.params).map_err(|e| format!("{}: {e}", layout.source))?;
         let arms = ranges
             .arms(&layout)
             .map_err(|e| format!("{}: {e}", layout.source))?;
         Ok(Instrument {
-            neighbours: Neighbours::of(&layout),
-            geometry: Geometry::new(&layout, arms.clone(), zones.clone(), Limits::default()),
-            verifier: Verifier::new(&layout, arms, zones.exact(), Limits::default()),
+            neighbours: Neighbours::of(&padded),
+            geometry: Geometry::new(&padded, arms.clone(), zones.clone(), Limits::default()),
+            verifier: Verifier::new(&padded, arms, zones.exact(), Limits::default()),
             zones,
             layout,
             ranges,
+            margin_mm,
         })
     }
 
     /// The same instrument within other ranges (e.g. the status database's per-FPU
     /// limits).
     pub fn within(&self, ranges: Ranges) -> Result<Instrument, String> {
-        Instrument::with_ranges(self.layout.clone(), ranges)
+        Instrument::build(self.layout.clone(), ranges, self.margin_mm)
     }
 
     /// The target file at `path` (MOONS text forms or our JSON), or a generated STARE

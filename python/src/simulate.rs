@@ -100,7 +100,11 @@ pub fn observe<'py>(
         }
         .map_err(|e| fps_app::observe::ObserveError::new(e.to_string()))?;
         runtime
-            .block_on(fps_app::observe::observe(inst, &set, &options))
+            .block_on(fps_app::observe::observe(
+                inst,
+                fps_app::observe::Arrival::Targets(&set),
+                &options,
+            ))
             .map(|(obs, _, _)| obs)
     })?;
     match result {

@@ -109,7 +109,12 @@ async fn one_correction_brings_the_true_fibres_within_microns_and_the_way_home_e
 
     let seen = mean_exposure(&sim, 4);
     let report = c
-        .correct(&targets, &sightings(&seen), CorrectionLimits::default())
+        .correct(
+            &targets,
+            &sightings(&seen),
+            CorrectionLimits::default(),
+            &[],
+        )
         .await
         .unwrap();
     assert!(report.corrected().len() > n / 2, "{:?}", report.adjustments);
@@ -117,7 +122,12 @@ async fn one_correction_brings_the_true_fibres_within_microns_and_the_way_home_e
     let (rms, max, _) = true_error(&sim, &targets);
     let seen = mean_exposure(&sim, 4);
     let again = c
-        .correct(&targets, &sightings(&seen), CorrectionLimits::default())
+        .correct(
+            &targets,
+            &sightings(&seen),
+            CorrectionLimits::default(),
+            &[],
+        )
         .await
         .unwrap();
     let (rms2, max2, _) = true_error(&sim, &targets);
@@ -159,7 +169,7 @@ async fn a_correction_above_the_bound_is_refused_and_reported() {
     }
     let limits = CorrectionLimits::default();
     let report = c
-        .correct(&targets, &sightings(&seen), limits)
+        .correct(&targets, &sightings(&seen), limits, &[])
         .await
         .unwrap();
     let with_target = targets.iter().filter(|t| t.is_some()).count();
@@ -187,7 +197,7 @@ async fn a_correction_above_the_bound_is_refused_and_reported() {
             (_, s) => s,
         })
         .collect();
-    let report = c.correct(&targets, &exact, limits).await.unwrap();
+    let report = c.correct(&targets, &exact, limits, &[]).await.unwrap();
     assert!(
         report
             .adjustments

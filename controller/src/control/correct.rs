@@ -10,6 +10,12 @@
 //! A correction is a move like any other: verified, uploaded and executed together, and
 //! written to the database before it runs.
 //!
+//! Backlash: gears driven one way and then the other lose their backlash in between, so
+//! a correction against the direction the arm last turned would land short by it. Such
+//! an arm overshoots by [`CorrectionLimits::overshoot_deg`] and comes back, so that every
+//! arm ends its correction turning the way it approached its target (a one-way approach:
+//! no backlash value is needed, only one larger than it).
+//!
 //! The way home after corrections: the firmware's REVERSE covers only the last waveform,
 //! so [`Controller::return_over`] plays the last one backwards and uploads every earlier
 //! one reversed, each verified from where the FPUs then are.
@@ -32,13 +38,17 @@ pub struct CorrectionLimits {
     /// A fibre further than this from its target is not corrected but reported (mm):
     /// the blind move's error is tens of µm, so hundreds mean another fault.
     pub bound_mm: f64,
+    /// How far an arm corrected against its last direction goes past its goal before
+    /// coming back to it (deg): more than any gear's backlash. 0 moves straight.
+    pub overshoot_deg: f64,
 }
 
 impl Default for CorrectionLimits {
     fn default() -> Self {
         CorrectionLimits {
             threshold_mm: 0.002,
-            bound_mm: 0.25,
+            bound_mm: 0.3,
+            overshoot_deg: 0.1,
         }
     }
 }
@@ -50,12 +60,18 @@ pub enum Adjustment {
     Within,
     /// Corrected by these steps.
     Corrected([i32; 2]),
+    /// The whole correction would leave the travel range: corrected by these steps, this
+    /// fraction of the way (the largest of ¾, ½, ¼ that stays within it).
+    Partial([i32; 2], f64),
     /// Seen further from its target than the bound (mm): left alone.
     TooLarge(f64),
     /// The corrected pose is outside its travel range, or no pose reaches it.
     OutOfReach,
     /// Not seen by the camera, or its sighting fits no pose.
     Unseen,
+    /// Its correction would bring it too close to this neighbour (driver id), whose
+    /// correction is left out too: both keep their blind places.
+    Blocked(usize),
 }
 
 /// What one round of corrections found and did.
@@ -72,7 +88,7 @@ pub struct CorrectionReport {
 impl CorrectionReport {
     /// FPUs corrected.
     pub fn corrected(&self) -> Vec<usize> {
-        self.pick(|a| matches!(a, Adjustment::Corrected(_)))
+        self.pick(|a| matches!(a, Adjustment::Corrected(_) | Adjustment::Partial(..)))
     }
 
     /// FPUs whose correction was refused as too large, with their distance (mm).
@@ -86,9 +102,15 @@ impl CorrectionReport {
             .collect()
     }
 
-    /// FPUs that could not be corrected for another reason (out of reach, unseen).
+    /// FPUs that could not be corrected for another reason (out of reach, unseen, a
+    /// neighbour too close).
     pub fn uncorrectable(&self) -> Vec<usize> {
-        self.pick(|a| matches!(a, Adjustment::OutOfReach | Adjustment::Unseen))
+        self.pick(|a| {
+            matches!(
+                a,
+                Adjustment::OutOfReach | Adjustment::Unseen | Adjustment::Blocked(_)
+            )
+        })
     }
 
     fn pick(&self, p: impl Fn(&Adjustment) -> bool) -> Vec<usize> {
@@ -122,16 +144,63 @@ pub fn corrected_steps(arms: &Arms, at: [i32; 2], seen: Point, target: Point) ->
     Some(steps_of(ArmAngles { alpha, ..pose }))
 }
 
+/// Where each FPU goes first on its way from `start` to `end`: past `end` by
+/// `overshoot_deg` on every arm that would turn against its `approach`, so that it comes
+/// back the way it approached; `end` itself for the others.
+pub fn overshoot(
+    start: &[[i32; 2]],
+    end: &[[i32; 2]],
+    approach: &[[i8; 2]],
+    overshoot_deg: f64,
+) -> Vec<[i32; 2]> {
+    let past = [
+        (overshoot_deg * kinematics::ALPHA_STEPS_PER_DEGREE).ceil() as i32,
+        (overshoot_deg * kinematics::BETA_STEPS_PER_DEGREE).ceil() as i32,
+    ];
+    start
+        .iter()
+        .zip(end)
+        .enumerate()
+        .map(|(f, (s, e))| {
+            let way = approach.get(f).copied().unwrap_or([0, 0]);
+            [0, 1].map(|arm| {
+                let turn = (e[arm] - s[arm]).signum();
+                let back = i32::from(way[arm]);
+                if turn != 0 && back != 0 && turn != back {
+                    e[arm] - back * past[arm]
+                } else {
+                    e[arm]
+                }
+            })
+        })
+        .collect()
+}
+
+/// Rounds of dropping pairs that would come too close before the correction runs as it
+/// stands (each round drops every pair found; the verification gate has the last word).
+const MAX_BLOCKED_ROUNDS: usize = 4;
+
+/// Marks FPU `f`'s correction as left out for `other`, a neighbour too close.
+fn block(report: &mut CorrectionReport, f: usize, other: usize) {
+    for adjustment in report.adjustments.iter_mut().filter(|a| a.0 == f) {
+        adjustment.2 = Adjustment::Blocked(other);
+    }
+}
+
 impl Controller {
     /// One round of corrections: every FPU with a target in `targets` (by driver id) that
     /// `seen` puts further than the threshold from it, and within the bound, is moved by
     /// the correction; the move is verified and executed like any other (the FPS must be
-    /// KNOWN and INITIALISED). Fixed FPUs are left out.
+    /// KNOWN and INITIALISED). Fixed FPUs are left out. `approach` is the direction each
+    /// arm last turned in (by driver id, as [`Move::last_directions`] gives it; 0 or
+    /// missing where not known): an arm to be corrected the other way overshoots and comes
+    /// back (see the module's header).
     pub async fn correct(
         &mut self,
         targets: &[Option<Point>],
         seen: &[Option<Sighting>],
         limits: CorrectionLimits,
+        approach: &[[i8; 2]],
     ) -> Result<CorrectionReport, ControlError> {
         let mut report = CorrectionReport {
             adjustments: self.adjustments(targets, seen, limits)?,
@@ -140,17 +209,62 @@ impl Controller {
         let start = self.positions();
         let mut end = start.clone();
         for &(f, _, a) in &report.adjustments {
-            if let Adjustment::Corrected(d) = a {
+            if let Adjustment::Corrected(d) | Adjustment::Partial(d, _) = a {
                 end[f] = [start[f][0] + d[0], start[f][1] + d[1]];
             }
         }
+        let mut mv = self.correction_move(&start, &end, approach, limits)?;
+        // Neighbours sit close at their targets: a pair whose corrections would bring them
+        // too close keeps its blind place (both are named), and the rest is checked again.
+        for _ in 0..MAX_BLOCKED_ROUNDS {
+            let found = self.instrument.verifier.verify(&start, &mv);
+            if found.collisions.is_empty() {
+                break;
+            }
+            for c in &found.collisions {
+                for (f, other) in [(c.a, c.b), (c.b, c.a)] {
+                    if end[f] != start[f] {
+                        end[f] = start[f];
+                        block(&mut report, f, other);
+                    }
+                }
+            }
+            mv = self.correction_move(&start, &end, approach, limits)?;
+        }
         self.journal_corrections(&report);
         if end != start {
-            let mv = Move::direct(&start, &end, &self.driver.limits);
             let ran = self.run_move(&mv, Operation::Move, "correction").await?;
             report.motion = Some((mv, ran));
         }
         Ok(report)
+    }
+
+    /// The move from `start` to `end`, arms against their approach going past and back
+    /// (where that stays within their travel range).
+    fn correction_move(
+        &self,
+        start: &[[i32; 2]],
+        end: &[[i32; 2]],
+        approach: &[[i8; 2]],
+        limits: CorrectionLimits,
+    ) -> Result<Move, ControlError> {
+        let arms = self
+            .instrument
+            .ranges
+            .arms(&self.instrument.layout)
+            .map_err(ControlError::Unverified)?;
+        let mut via = overshoot(start, end, approach, limits.overshoot_deg);
+        for (f, v) in via.iter_mut().enumerate() {
+            if !arms[f].within_limits(kinematics::angles_of_steps(*v)) {
+                *v = end[f];
+            }
+        }
+        let l = &self.driver.limits;
+        Ok(if via == end {
+            Move::direct(start, end, l)
+        } else {
+            Move::direct(start, &via, l).then(&Move::direct(&via, end, l))
+        })
     }
 
     /// What each FPU with a target needs, from the measurement.
@@ -183,9 +297,17 @@ impl Controller {
             } else if off > limits.bound_mm {
                 Adjustment::TooLarge(off)
             } else {
+                let by = |s: [i32; 2]| [s[0] - at[f][0], s[1] - at[f][1]];
                 match corrected_steps(&arms[f], at[f], fibre, target) {
-                    Some(s) => Adjustment::Corrected([s[0] - at[f][0], s[1] - at[f][1]]),
-                    None => Adjustment::OutOfReach,
+                    Some(s) => Adjustment::Corrected(by(s)),
+                    None => [0.75, 0.5, 0.25]
+                        .into_iter()
+                        .find_map(|k| {
+                            let part = fibre + (target - fibre) * k;
+                            corrected_steps(&arms[f], at[f], fibre, part)
+                                .map(|s| Adjustment::Partial(by(s), k))
+                        })
+                        .unwrap_or(Adjustment::OutOfReach),
                 }
             };
             out.push((f, off, a));
@@ -215,7 +337,7 @@ impl Controller {
         let unseen = report.uncorrectable();
         if !unseen.is_empty() {
             self.note(format!(
-                "correction: {} FPUs unseen or out of reach{}",
+                "correction: {} FPUs unseen, out of reach or too close to a neighbour to correct{}",
                 unseen.len(),
                 self.layout_ids(&unseen)
             ));

@@ -34,6 +34,11 @@ pub struct Field {
     /// With a status database, its per-FPU limits replace the driver's defaults.
     #[arg(long, default_value = "driver")]
     pub ranges: Ranges,
+    /// Room the planners keep between zones on top of the layout's SAFETY for the blind
+    /// move's positioning error (µm per zone, 0 to 1000). Default: 60, what uncalibrated
+    /// MOONS-like FPUs need (`fps observe --errors none`: 0).
+    #[arg(long, value_name = "UM", value_parser = fps_app::bounds::parse_margin_um)]
+    pub margin_um: Option<f64>,
 }
 
 /// Gateways to talk to directly (no status database).
@@ -128,9 +133,13 @@ impl External {
 }
 
 impl Field {
-    /// The instrument and the target set.
-    pub fn load(&self) -> Result<(Instrument, focal_plane::targets::TargetSet), String> {
-        let inst = Instrument::load_with(self.layout.as_deref(), self.ranges.clone())?;
+    /// The instrument (with `--margin-um`, else `default_margin_um`) and the target set.
+    pub fn load(
+        &self,
+        default_margin_um: f64,
+    ) -> Result<(Instrument, focal_plane::targets::TargetSet), String> {
+        let inst = Instrument::load_with(self.layout.as_deref(), self.ranges.clone())?
+            .with_margin(self.margin_um.unwrap_or(default_margin_um) / 1000.0)?;
         let set = inst.targets(self.targets.as_deref(), self.density, self.seed)?;
         Ok((inst, set))
     }

@@ -5,6 +5,7 @@ pub mod calibrate; // `fps calibrate`: every FPU moved by the same angles
 pub mod common; // option groups several commands share (field, gateways, external grid)
 pub mod conformance; // `fps conformance`: the command × state table of spec §5.2
 pub mod fpu; // `fps fpu`: one command to one FPU or bus, replies decoded
+pub mod night; // `fps night`: a night of observation blocks on one session
 pub mod observe; // `fps observe`: a full observation and its report
 pub mod plan; // `fps plan`: a target file to a verified path file
 pub mod recover; // `fps recover`: recovery from any state

@@ -58,15 +58,26 @@ pub struct Args {
     /// by default, `?speed=0` in the address for as fast as possible).
     #[arg(long, value_name = "ADDR", value_parser = fps_app::address::parse_web)]
     pub web: Option<std::net::SocketAddr>,
-    /// Correction moves after the blind move, each from a fresh metrology exposure
-    /// (seed Figure 12); 0 for the blind move only. Needs a camera.
-    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u8).range(0..=10))]
-    pub corrections: u8,
+    /// Correction moves after the blind move, each from a fresh metrology measurement
+    /// (seed Figure 12); 0 for the blind move only. Needs a camera (on external gateways
+    /// without `--metrology` the default is 0).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(0..=10))]
+    pub corrections: Option<u8>,
+    /// Metrology exposures averaged for each measurement after a move (1 to 20): the
+    /// camera's noise and seeing average down.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(1..=20))]
+    pub exposures: u8,
     /// The in-process simulator's positioning error model: `moons` (gearbox curves,
     /// repeatability, backlash, camera noise and turbulence sized to the MOONS test
-    /// rig and DESI's camera) or `none` (exact mechanics, the camera's 12 µm noise).
-    #[arg(long, default_value = "none", value_parser = ["moons", "none"])]
-    pub errors: String,
+    /// rig and DESI's camera; the default) or `none` (exact mechanics, the camera's
+    /// 12 µm noise). External gateways have their own mechanics.
+    #[arg(long, value_parser = ["moons", "none"])]
+    pub errors: Option<String>,
+    /// A path file planned earlier (`fps plan --out`, the Python package): executed
+    /// instead of planning the targets. It must start where the grid is (at the datum
+    /// after initialisation) and is verified again before anything moves.
+    #[arg(long, conflicts_with_all = ["targets", "density"])]
+    pub paths: Option<PathBuf>,
 }
 
 /// Runs `fps observe`.
@@ -85,9 +96,26 @@ pub fn run(args: Args) -> Result<(), String> {
         capture,
         web,
         corrections,
+        exposures,
         errors,
+        paths,
     } = args;
     gateway_sim::cli::init_logging(log_level);
+    let external = !gateways.is_empty();
+    if external && errors.as_deref() == Some("moons") {
+        return Err("--errors sets the in-process simulator's mechanics; external gateways have their own (`fps sim` serves exact ones)".into());
+    }
+    if external && corrections.is_some_and(|k| k > 0) && metrology.is_none() {
+        return Err("--corrections needs a metrology camera: give --metrology HOST:PORT".into());
+    }
+    let paths = paths
+        .map(|p| {
+            let text =
+                std::fs::read_to_string(&p).map_err(|e| format!("--paths {}: {e}", p.display()))?;
+            planner::check::pathfile::PathFile::from_json(&text)
+                .map_err(|e| format!("--paths {}: {e}", p.display()))
+        })
+        .transpose()?;
     if web.is_some() && !gateways.is_empty() {
         return Err("--web shows the in-process simulator; on external gateways run the view on the simulator's side (`fps sim --web ADDR`)".into());
     }
@@ -104,22 +132,18 @@ pub fn run(args: Args) -> Result<(), String> {
     if let Some(r) = &record {
         fps_app::report::outputs::check_file(r, "--record")?;
     }
-    let (inst, set) = field.load()?;
-    let external = !gateways.is_empty();
-    if external && errors == "moons" {
-        return Err("--errors sets the in-process simulator's mechanics; external gateways have their own (`fps sim` serves exact ones)".into());
-    }
-    if external && corrections > 0 && metrology.is_none() {
-        return Err("--corrections needs a metrology camera: give --metrology HOST:PORT".into());
-    }
-    let errors = match errors.as_str() {
-        "moons" if !external => gateway_sim::ErrorModel::moons(),
-        _ => gateway_sim::ErrorModel::none(),
+    let (inst, set) = field.load(if errors.as_deref() == Some("none") || external {
+        0.0
+    } else {
+        observe::MOONS_MARGIN_UM
+    })?;
+    let corrections = corrections.unwrap_or(u8::from(!external || metrology.is_some()));
+    let errors = match errors.as_deref() {
+        Some("none") => gateway_sim::ErrorModel::none(),
+        _ if external => gateway_sim::ErrorModel::none(),
+        _ => gateway_sim::ErrorModel::moons(),
     };
     let errors_on = errors.mechanics_on() || errors.camera.is_on();
-    if record.is_some() && errors_on {
-        return Err("--record: a replay rebuilds the simulator without its error model; record with `--errors none`".into());
-    }
     let options = ObserveOptions {
         planner: field.planner,
         seed: field.seed,
@@ -139,6 +163,7 @@ pub fn run(args: Args) -> Result<(), String> {
                 .map(|p| std::fs::canonicalize(p).unwrap_or_else(|_| p.clone())),
             central: None,
             seed: field.seed,
+            errors: errors.clone(),
         }),
         health_keep,
         capture_epoch_ns: if real_time && !external {
@@ -152,6 +177,7 @@ pub fn run(args: Args) -> Result<(), String> {
         lost_steps_mm: errors_on.then_some(0.3),
         errors,
         corrections: corrections.into(),
+        exposures: exposures.into(),
         ..ObserveOptions::default()
     };
     if let Some(w) = &web {
@@ -164,7 +190,14 @@ pub fn run(args: Args) -> Result<(), String> {
     }
     .map_err(|e| e.to_string())?;
     let inst = std::sync::Arc::new(inst);
-    let result = runtime.block_on(observe::observe(inst.clone(), &set, &options));
+    let result = runtime.block_on(observe::observe(
+        inst.clone(),
+        match &paths {
+            Some(file) => observe::Arrival::Planned(file),
+            None => observe::Arrival::Targets(&set),
+        },
+        &options,
+    ));
     if let Some(w) = &web {
         w.finish(&match &result {
             Ok((o, _, _)) => format!(
@@ -254,6 +287,19 @@ fn print_summary(obs: &fps_app::observe::Observation, wall: bool) {
             &r.metrology,
         );
         line.push_str(&format!(" ({} FPUs moved", r.corrected));
+        if !r.uncorrectable.is_empty() {
+            let ids: Vec<String> = r
+                .uncorrectable
+                .iter()
+                .take(5)
+                .map(|(id, _)| id.to_string())
+                .collect();
+            line.push_str(&format!(
+                "; {} not corrected (out of reach, unseen or a neighbour too close): {}",
+                r.uncorrectable.len(),
+                ids.join(", ")
+            ));
+        }
         if !r.too_large.is_empty() {
             let ids: Vec<String> = r
                 .too_large

@@ -27,7 +27,7 @@ pub fn run(args: Args) -> Result<(), String> {
     if let Some(p) = &svg {
         fps_app::report::outputs::check_file(p, "--svg")?;
     }
-    let (inst, set) = field.load()?;
+    let (inst, set) = field.load(fps_app::observe::MOONS_MARGIN_UM)?;
     observe::nothing_to_move(&inst, &set).map_err(|e| e.to_string())?;
     let planner = field.planner;
     let problem = inst.problem(&set);

@@ -113,7 +113,7 @@ pub async fn run(
         let cpu = crate::soak::process::cpu_s();
         let contacts = session.contacts().unwrap_or(0);
         let cycle = session
-            .observe(set, &options, *seed)
+            .observe(fps_app::observe::Arrival::Targets(set), &options, *seed)
             .await
             .map_err(|e| format!("observation {} (seed {seed}): {e}", i + 1))?;
         let wall_s = wall.elapsed().as_secs_f64();

@@ -69,6 +69,40 @@ impl Move {
             .collect()
     }
 
+    /// This move, one segment at rest, then `next` (a pause between them, so that an arm
+    /// turning back never reverses inside a segment pair).
+    pub fn then(&self, next: &Move) -> Move {
+        Move {
+            waveforms: self
+                .waveforms
+                .iter()
+                .zip(&next.waveforms)
+                .map(|(a, b)| {
+                    let mut w = a.clone();
+                    w.push([0, 0]);
+                    w.extend_from_slice(b);
+                    w
+                })
+                .collect(),
+        }
+    }
+
+    /// The sign of each arm's last step (0 for an arm this move does not turn): the
+    /// direction its gears were last driven in, which is where their backlash sits.
+    pub fn last_directions(&self) -> Vec<[i8; 2]> {
+        self.waveforms
+            .iter()
+            .map(|w| {
+                [0, 1].map(|arm| {
+                    w.iter()
+                        .rev()
+                        .find(|s| s[arm] != 0)
+                        .map_or(0, |s| s[arm].signum() as i8)
+                })
+            })
+            .collect()
+    }
+
     /// The move played backwards (as REVERSE_MOTION does): segments in reverse order with
     /// inverted signs.
     pub fn reversed(&self) -> Move {
