@@ -274,10 +274,11 @@ pub fn real_time_runtime() -> std::io::Result<tokio::runtime::Runtime> {
 }
 
 /// The positioning margin (µm per zone) the planners keep when the simulator runs the
-/// MOONS error model without calibration: blind moves land up to ~0.16 mm off (p99.9 of
-/// the fibre's error), and two neighbours off towards each other must still keep the
-/// layout's SAFETY.
-pub const MOONS_MARGIN_UM: f64 = 60.0;
+/// MOONS error model without calibration: blind moves land up to ~0.2 mm off (the largest
+/// on the real fields: 0.19 mm), and two neighbours off towards each other must still keep
+/// the layout's SAFETY. At 60 µm the real layout's field 9 met a contact; 100 µm costs two
+/// targets more in conflict there.
+pub const MOONS_MARGIN_UM: f64 = 100.0;
 
 pub(crate) fn secs(ms: u64) -> f64 {
     ms as f64 / 1000.0

@@ -215,11 +215,21 @@ impl Controller {
         }
         let mut mv = self.correction_move(&start, &end, approach, limits)?;
         // Neighbours sit close at their targets: a pair whose corrections would bring them
-        // too close keeps its blind place (both are named), and the rest is checked again.
+        // too close keeps its blind place (both are named), as does an FPU whose correction
+        // would leave its travel range; the rest is checked again.
         for _ in 0..MAX_BLOCKED_ROUNDS {
             let found = self.instrument.verifier.verify(&start, &mv);
-            if found.collisions.is_empty() {
+            if found.collisions.is_empty() && found.limits.is_empty() {
                 break;
+            }
+            // (The verifier judges the range in steps, exactly at its ends.)
+            for &(f, _) in &found.limits {
+                if end[f] != start[f] {
+                    end[f] = start[f];
+                    for a in report.adjustments.iter_mut().filter(|a| a.0 == f) {
+                        a.2 = Adjustment::OutOfReach;
+                    }
+                }
             }
             for c in &found.collisions {
                 for (f, other) in [(c.a, c.b), (c.b, c.a)] {

@@ -35,7 +35,7 @@ pub struct Field {
     #[arg(long, default_value = "driver")]
     pub ranges: Ranges,
     /// Room the planners keep between zones on top of the layout's SAFETY for the blind
-    /// move's positioning error (µm per zone, 0 to 1000). Default: 60, what uncalibrated
+    /// move's positioning error (µm per zone, 0 to 1000). Default: 100, what uncalibrated
     /// MOONS-like FPUs need (`fps observe --errors none`: 0).
     #[arg(long, value_name = "UM", value_parser = fps_app::bounds::parse_margin_um)]
     pub margin_um: Option<f64>,
