@@ -9,6 +9,23 @@ fn fps() -> Command {
     Command::new(env!("CARGO_BIN_EXE_fps"))
 }
 
+/// Runs `fps night FILE --report DIR/REPORT`; its output and standard output.
+fn run_night(
+    dir: &std::path::Path,
+    night: &std::path::Path,
+    report: &str,
+) -> (std::process::Output, String) {
+    let out = fps()
+        .arg("night")
+        .arg(night)
+        .arg("--report")
+        .arg(dir.join(report))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    (out, stdout)
+}
+
 fn night_json(dir: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("r/night.json")).unwrap()).unwrap()
 }
@@ -61,14 +78,7 @@ field = 4
 "#,
     )
     .unwrap();
-    let out = fps()
-        .arg("night")
-        .arg(&night)
-        .arg("--report")
-        .arg(dir.path().join("r"))
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
+    let (out, stdout) = run_night(dir.path(), &night, "r");
     assert!(
         out.status.success(),
         "{stdout}{}",
@@ -127,14 +137,7 @@ fn a_night_with_a_path_file_planned_earlier_runs_it_and_refuses_one_for_another_
         "[[block]]\npaths = \"full-grid.json\"\n\n[[block]]\npaths = \"full-grid.json\"\n",
     )
     .unwrap();
-    let out = fps()
-        .arg("night")
-        .arg(&night)
-        .arg("--report")
-        .arg(dir.path().join("r"))
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
+    let (out, stdout) = run_night(dir.path(), &night, "r");
     assert!(
         out.status.success(),
         "{stdout}{}",
@@ -145,15 +148,12 @@ fn a_night_with_a_path_file_planned_earlier_runs_it_and_refuses_one_for_another_
     assert_eq!(r["blocks"][1]["stayed"], true, "{stdout}");
     // On a grid of 61 FPUs the same file is another grid's: refused, the night recovers.
     std::fs::write(&night, "fpus = 61\n[[block]]\npaths = \"full-grid.json\"\n").unwrap();
-    let out = fps()
-        .arg("night")
-        .arg(&night)
-        .arg("--report")
-        .arg(dir.path().join("r2"))
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
+    let (out, stdout) = run_night(dir.path(), &night, "r2");
     assert!(stdout.contains("failed, recovered: path file"), "{stdout}");
+    assert!(
+        out.status.success(),
+        "a recovered block ends the night home: {stdout}"
+    );
 }
 
 #[test]
