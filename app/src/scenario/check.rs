@@ -88,9 +88,7 @@ pub fn check(s: &Scenario, base: &Path) -> Result<(), String> {
         ),
         ("[expect] fixed_unmoved", &s.expect.fixed_unmoved),
     ] {
-        for f in expand(ids).map_err(|e| format!("{key}: {e}"))? {
-            fpu_ok(key, f)?;
-        }
+        expand(ids, n).map_err(|e| format!("{key}: {e}"))?;
     }
     let gateways = CanAddress::gateways_for(n);
     let faults = crate::scenario::faults(s)?

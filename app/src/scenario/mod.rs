@@ -216,21 +216,58 @@ pub enum Ids {
     Range(String),
 }
 
-pub(crate) fn expand(ids: &[Ids]) -> Result<Vec<usize>, String> {
+/// The ends of a range "a-b" (both included, `a <= b`).
+fn range_ends(r: &str) -> Result<(usize, usize), String> {
+    let (a, b) = r
+        .split_once('-')
+        .and_then(|(a, b)| {
+            Some((
+                a.trim().parse::<usize>().ok()?,
+                b.trim().parse::<usize>().ok()?,
+            ))
+        })
+        .ok_or_else(|| format!("`{r}` is not an FPU range like \"380-449\""))?;
+    if a > b {
+        return Err(format!(
+            "`{r}` runs backwards (it would name no FPU); write \"{b}-{a}\""
+        ));
+    }
+    Ok((a, b))
+}
+
+/// Checks the ids' form (ranges that parse and run forwards) without expanding them.
+pub(crate) fn check_ids(ids: &[Ids]) -> Result<(), String> {
+    for i in ids {
+        if let Ids::Range(r) = i {
+            range_ends(r)?;
+        }
+    }
+    Ok(())
+}
+
+/// The FPUs `ids` name on a grid of `n`: every id and both ends of every range are
+/// checked against the grid before a range is expanded (so a range's size is bounded by
+/// the grid, never by what the file says).
+pub(crate) fn expand(ids: &[Ids], n: usize) -> Result<Vec<usize>, String> {
+    let exists = |f: usize, what: &str| {
+        if f < n {
+            Ok(())
+        } else {
+            Err(format!(
+                "{what}FPU {f} does not exist (the grid has FPUs 0..{n})"
+            ))
+        }
+    };
     let mut out = Vec::new();
     for i in ids {
         match i {
-            Ids::One(f) => out.push(*f),
+            Ids::One(f) => {
+                exists(*f, "")?;
+                out.push(*f);
+            }
             Ids::Range(r) => {
-                let (a, b) = r
-                    .split_once('-')
-                    .and_then(|(a, b)| {
-                        Some((
-                            a.trim().parse::<usize>().ok()?,
-                            b.trim().parse::<usize>().ok()?,
-                        ))
-                    })
-                    .ok_or_else(|| format!("`{r}` is not an FPU range like \"380-449\""))?;
+                let (a, b) = range_ends(r)?;
+                exists(b, &format!("`{r}`: "))?;
                 out.extend(a..=b);
             }
         }
@@ -367,8 +404,9 @@ impl Outcome {
     }
 }
 
-/// Parses and checks a scenario.
+/// Parses and checks a scenario (a leading byte-order mark dropped).
 pub fn parse(text: &str) -> Result<Scenario, String> {
+    let text = focal_plane::text::strip_bom(text);
     let s: Scenario = toml::from_str(text).map_err(|e| e.to_string())?;
     if s.motion.targets.is_some() == s.motion.calibrate.is_some() {
         return Err("[motion] needs exactly one of `targets` and `calibrate`".into());
@@ -376,12 +414,15 @@ pub fn parse(text: &str) -> Result<Scenario, String> {
     faults(&s)?;
     after_move(&s)?;
     finally(&s)?;
-    for ids in [
-        &s.expect.named,
-        &s.expect.metrology_corrected,
-        &s.expect.fixed_unmoved,
+    for (key, ids) in [
+        ("[expect] named", &s.expect.named),
+        (
+            "[expect] metrology_corrected",
+            &s.expect.metrology_corrected,
+        ),
+        ("[expect] fixed_unmoved", &s.expect.fixed_unmoved),
     ] {
-        expand(ids)?;
+        check_ids(ids).map_err(|e| format!("{key}: {e}"))?;
     }
     if let Some(t) = &s.motion.targets {
         t.planner.parse::<Planner>()?;
@@ -459,6 +500,9 @@ pub(crate) fn judge(
     after: &[[i32; 2]],
 ) -> Result<(), String> {
     let e = &s.expect;
+    // (The grid's size: the ids were checked against it when the scenario was read; a
+    // scenario run without that check is refused here, never expanded unbounded.)
+    let n = after.len();
     let violations = out.violations.clone();
     let mut fail = |what: String| out.failures.push(what);
     if out.result != e.result {
@@ -469,7 +513,7 @@ pub(crate) fn judge(
             out.error.as_deref().unwrap_or("no error")
         ));
     }
-    let named = expand(&e.named)?;
+    let named = expand(&e.named, n)?;
     let missing: Vec<usize> = named
         .iter()
         .copied()
@@ -487,7 +531,7 @@ pub(crate) fn judge(
             out.unknown, e.unknown
         ));
     }
-    let corrected = expand(&e.metrology_corrected)?;
+    let corrected = expand(&e.metrology_corrected, n)?;
     if corrected != out.metrology_corrected {
         fail(format!(
             "metrology corrected FPUs (driver ids) {:?}, expected {corrected:?}",
@@ -514,7 +558,7 @@ pub(crate) fn judge(
             restart.interrupted_uploads.len()
         ));
     }
-    for f in expand(&e.fixed_unmoved)? {
+    for f in expand(&e.fixed_unmoved, n)? {
         if before.get(f) != after.get(f) {
             let at = |p: Option<&[i32; 2]>| {
                 p.map_or("nowhere".into(), |p| crate::report::words::steps(*p))
@@ -550,4 +594,42 @@ pub(crate) fn judge(
         ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ids(v: &[&str]) -> Vec<Ids> {
+        v.iter().map(|r| Ids::Range(r.to_string())).collect()
+    }
+
+    #[test]
+    fn ranges_are_checked_against_the_grid_before_they_are_expanded() {
+        assert_eq!(expand(&ids(&["2-4"]), 7).unwrap(), vec![2, 3, 4]);
+        assert_eq!(expand(&[Ids::One(6)], 7).unwrap(), vec![6]);
+        for (r, word) in [
+            ("0-18446744073709551615", "18446744073709551615"),
+            ("0-4000000000", "4000000000"),
+            ("0-7", "FPU 7"),
+            ("5-2", "backwards"),
+            (
+                "18446744073709551615-18446744073709551615",
+                "does not exist",
+            ),
+            ("0-18446744073709551616", "not an FPU range"),
+        ] {
+            let e = expand(&ids(&[r]), 7).unwrap_err();
+            assert!(e.contains(word), "{r}: {e}");
+        }
+        assert!(expand(&[Ids::One(7)], 7).unwrap_err().contains("FPU 7"));
+        assert!(check_ids(&ids(&["5-2"])).unwrap_err().contains("backwards"));
+        assert!(check_ids(&ids(&["0-18446744073709551615"])).is_ok());
+    }
+
+    #[test]
+    fn a_byte_order_mark_at_the_start_is_dropped() {
+        let text = "\u{feff}name = \"x\"\n[grid]\nfpus = 7\n[motion]\ncalibrate = { alpha_deg = 1.0, beta_deg = 1.0 }\n[expect]\nmove = \"ok\"\n";
+        assert_eq!(parse(text).unwrap().name, "x");
+    }
 }
