@@ -163,6 +163,8 @@ pub fn parse_script(text: &str) -> Result<Vec<(Trigger, Fault)>, ScriptError> {
 /// [`parse_script`] with each fault's 1-based line.
 pub(crate) fn parse_numbered(text: &str) -> Result<Vec<(usize, Trigger, Fault)>, ScriptError> {
     let mut out = Vec::new();
+    // (A leading byte-order mark is not part of the first line.)
+    let text = focal_plane::text::strip_bom(text);
     for (i, raw) in text.lines().enumerate() {
         let line = i + 1;
         let err = |message: String| ScriptError { line, message };
@@ -181,6 +183,13 @@ pub(crate) fn parse_numbered(text: &str) -> Result<Vec<(usize, Trigger, Fault)>,
                 .ok_or_else(|| err(format!("missing {what}")))?
                 .parse::<u64>()
                 .map_err(|_| err(format!("{what} `{}` is not a whole number", w[k])))
+        };
+        // A period stored in 32 bits: a larger number is an error, never cut to 32 bits
+        // (4294967297 would become 1, 4294967296 would end the fault).
+        let num32 = |k: usize, what: &str| -> Result<u32, ScriptError> {
+            let v = num(k, what)?;
+            u32::try_from(v)
+                .map_err(|_| err(format!("{what} {v} is too large (at most {})", u32::MAX)))
         };
         let prob = |k: usize| -> Result<f64, ScriptError> {
             let v: f64 = w
@@ -261,7 +270,7 @@ pub(crate) fn parse_numbered(text: &str) -> Result<Vec<(usize, Trigger, Fault)>,
             "step-loss" => Fault::StepLoss {
                 fpu: num(3, "FPU")? as usize,
                 arm: arm(4)?,
-                every: num(5, "period")? as u32,
+                every: num32(5, "period")?,
             },
             "frame-loss" => Fault::FrameLoss {
                 bus: num(3, "bus")? as usize,
@@ -277,7 +286,9 @@ pub(crate) fn parse_numbered(text: &str) -> Result<Vec<(usize, Trigger, Fault)>,
             },
             "trigger-delay" => Fault::TriggerDelay {
                 gateway: num(3, "gateway")? as usize,
-                ticks: num(4, "delay (µs)")? * 10,
+                ticks: num(4, "delay (µs)")?
+                    .checked_mul(10)
+                    .ok_or_else(|| err(format!("delay {} µs is too large", w[4])))?,
             },
             "tcp-disconnect" => Fault::TcpDisconnect {
                 gateway: num(3, "gateway")? as usize,

@@ -249,11 +249,34 @@ fn fault_scripts_parse_and_bad_lines_are_named() {
         ("when 1 power-off grid", 1, "starts with"),
         ("at 99999999999999999 power-off grid", 1, "too large"),
         ("on 40 power-off grid", 1, "5-bit"),
+        // Out of range is an error, never cut to 32 bits (issue 34).
+        (
+            "at 1 step-loss 1 alpha 4294967297",
+            1,
+            "4294967297 is too large",
+        ),
+        ("at 1 step-loss 1 alpha 4294967296", 1, "too large"),
+        (
+            "at 1 step-loss 1 alpha 18446744073709551616",
+            1,
+            "not a whole number",
+        ),
+        ("at 1 trigger-delay 1 18446744073709551615", 1, "too large"),
+        ("on 2+18446744073709551615 power-off grid", 1, "delay"),
     ] {
         let e = gateway_sim::parse_script(bad).unwrap_err();
         assert_eq!(e.line, line, "{bad}");
         assert!(e.message.contains(word), "{bad}: {e}");
     }
+    let max = gateway_sim::parse_script("at 1 step-loss 1 alpha 4294967295").unwrap();
+    assert_eq!(
+        max[0].1,
+        Fault::StepLoss {
+            fpu: 1,
+            arm: 0,
+            every: u32::MAX
+        }
+    );
 }
 
 #[test]

@@ -83,6 +83,7 @@ pub fn run(a: CampaignArgs) -> Result<(), String> {
             a.min_fpus, a.max_fpus
         ));
     }
+    super::last_seed(a.seed, a.runs)?;
     fps_app::report::outputs::check_dir(&a.out, "--out")?;
     if let Some(j) = &a.json {
         fps_app::report::outputs::check_file(j, "--json")?;

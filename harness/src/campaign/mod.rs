@@ -42,6 +42,20 @@ pub struct Options {
     pub wall_limit: Duration,
 }
 
+/// The seed of the last of `runs` runs from `seed` (run `k` has seed `seed + k`): an
+/// error naming both options when it would pass `u64::MAX` (never a wrap to seed 0).
+pub fn last_seed(seed: u64, runs: usize) -> Result<u64, String> {
+    u64::try_from(runs.saturating_sub(1))
+        .ok()
+        .and_then(|k| seed.checked_add(k))
+        .ok_or_else(|| {
+            format!(
+                "--seed {seed} with --runs {runs}: the last run's seed would pass {} (run k has seed SEED + k); give a smaller --seed",
+                u64::MAX
+            )
+        })
+}
+
 /// One run's result.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct RunResult {
@@ -215,7 +229,10 @@ pub fn campaign(o: &Options, progress: impl Fn(usize, usize, &RunResult)) -> Cam
                 if k >= runs {
                     break;
                 }
-                let s = seed.wrapping_add(k as u64);
+                // (`last_seed` checked at the start: no run's seed wraps.)
+                let Some(s) = seed.checked_add(k as u64) else {
+                    break;
+                };
                 in_flight
                     .lock()
                     .expect("in flight")
