@@ -61,6 +61,13 @@ pub(crate) fn frames_of(log: &[(u64, usize, fpu_firmware::wire::CanFrame)]) -> V
 }
 
 impl RunRecording {
+    /// Reads a recording's JSON (a leading byte-order mark dropped). Only its form is
+    /// checked here; [`crate::replay::prepare`] checks it against its grid.
+    pub fn from_json(text: &str) -> Result<RunRecording, String> {
+        serde_json::from_str(focal_plane::text::strip_bom(text))
+            .map_err(|e| format!("not a recording: {e}"))
+    }
+
     /// The recording of a run on `grid` (built with its frame log on).
     pub fn capture(grid: &Grid, source: Source) -> RunRecording {
         RunRecording {

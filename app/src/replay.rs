@@ -18,9 +18,12 @@ pub struct Divergence {
     pub replayed: Option<Frame>,
 }
 
-/// Re-runs a recording's simulator inputs on a fresh grid and compares every frame;
-/// `Ok(frames)` if identical, else the first divergence.
-pub fn replay(r: &RunRecording) -> Result<Result<usize, Divergence>, String> {
+/// Checks a recording before anything runs, as strictly as `fps scenario` checks a
+/// scenario: its version, its source (a scenario is parsed and checked against its grid),
+/// and its inputs against the grid they are for ([`gateway_sim::Recording::check`]: time
+/// order, the end within a day of virtual time, gateways and faults the grid has).
+/// Returns the grid to replay it on.
+pub fn prepare(r: &RunRecording) -> Result<(focal_plane::layout::Layout, GridConfig), String> {
     if r.version != VERSION {
         return Err(format!(
             "`version`: {} is not supported (this replays version {VERSION})",
@@ -29,7 +32,9 @@ pub fn replay(r: &RunRecording) -> Result<Result<usize, Divergence>, String> {
     }
     let (layout, seed, errors) = match &r.source {
         Source::Scenario { text, base } => {
-            let s = crate::scenario::parse(text)?;
+            // Checked as `fps scenario` checks it: a recording is no less hostile.
+            let s = crate::scenario::parse(text).map_err(|e| format!("`source`: {e}"))?;
+            crate::scenario::check::check(&s, base).map_err(|e| format!("`source`: {e}"))?;
             (
                 crate::scenario::layout_of(&s, base)?,
                 s.grid.seed,
@@ -58,6 +63,20 @@ pub fn replay(r: &RunRecording) -> Result<Result<usize, Divergence>, String> {
         errors,
         ..GridConfig::default()
     };
+    let grid = gateway_sim::ScriptGrid::of(
+        &layout,
+        gateway_sim::grid::gateway_count(layout.units.len(), &config),
+    );
+    r.recording
+        .check(&grid)
+        .map_err(|e| format!("`recording`: {e}"))?;
+    Ok((layout, config))
+}
+
+/// Re-runs a recording's simulator inputs on a fresh grid and compares every frame;
+/// `Ok(frames)` if identical, else the first divergence.
+pub fn replay(r: &RunRecording) -> Result<Result<usize, Divergence>, String> {
+    let (layout, config) = prepare(r)?;
     let g = Grid::replay(layout, config, &r.recording).map_err(|e| e.to_string())?;
     let again = frames_of(g.frame_log.as_deref().unwrap_or(&[]));
     let n = again.len().max(r.frames.len());

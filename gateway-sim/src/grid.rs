@@ -198,6 +198,70 @@ pub struct Recording {
     pub end: Ticks,
 }
 
+/// Longest virtual time a recording may reach (ticks): a day. No run lasts that long,
+/// and replaying idle time costs wall time (about 10 s for a virtual day), so a time
+/// beyond it (2^63 from a damaged or hostile file) is refused instead of run for ever.
+pub const MAX_RECORDING_TICKS: Ticks = 24 * 3600 * 1000 * fpu_firmware::board::TICKS_PER_MS;
+
+impl Input {
+    /// When it came.
+    pub fn at(&self) -> Ticks {
+        match self {
+            Input::Client { at, .. }
+            | Input::Fault { at, .. }
+            | Input::CancelFaults { at }
+            | Input::Schedule { at, .. } => *at,
+        }
+    }
+}
+
+impl Recording {
+    /// Whether this recording can be replayed on `grid`: inputs in time order, none after
+    /// the end, the end within [`MAX_RECORDING_TICKS`], every gateway a client input names
+    /// one the grid has, every fault one that can happen on it. The error names the input
+    /// (0-based, in `inputs`) and what is wrong.
+    pub fn check(&self, grid: &crate::ScriptGrid) -> Result<(), String> {
+        if self.end > MAX_RECORDING_TICKS {
+            return Err(format!(
+                "`end` {} ticks is beyond a day of virtual time ({MAX_RECORDING_TICKS} ticks of 100 ns)",
+                self.end
+            ));
+        }
+        let mut last = 0;
+        for (k, input) in self.inputs.iter().enumerate() {
+            let bad = |why: String| Err(format!("input {k}: {why}"));
+            let at = input.at();
+            if at < last {
+                return bad(format!(
+                    "`at` {at} is before the input ahead of it ({last}): inputs are in time order"
+                ));
+            }
+            if at > self.end {
+                return bad(format!(
+                    "`at` {at} is after the recording's `end` {}",
+                    self.end
+                ));
+            }
+            last = at;
+            match input {
+                Input::Client { gateway, .. } if *gateway >= grid.gateways => {
+                    return bad(format!(
+                        "gateway {gateway} does not exist (the grid has gateways 0..{})",
+                        grid.gateways
+                    ));
+                }
+                Input::Fault { fault, .. } | Input::Schedule { fault, .. } => {
+                    if let Err(e) = grid.check(fault) {
+                        return bad(format!("fault {fault:?}: {e}"));
+                    }
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+}
+
 /// The parts every backend shares: powered FPU nodes at their CAN addresses, and the
 /// physical world.
 pub struct Parts {
@@ -267,6 +331,8 @@ pub enum GridError {
     Zones(String),
     /// No valid 7-voltage assignment.
     Voltages(String),
+    /// A recording that cannot be replayed on this grid (see [`Recording::check`]).
+    BadRecording(String),
 }
 
 impl std::fmt::Display for GridError {
@@ -275,6 +341,7 @@ impl std::fmt::Display for GridError {
             GridError::TooManyFpus(n) => write!(f, "{n} FPUs: at most 1140 fit on 3 gateways"),
             GridError::Zones(e) => write!(f, "avoidance zones: {e}"),
             GridError::Voltages(e) => write!(f, "collision voltages: {e}"),
+            GridError::BadRecording(e) => write!(f, "recording: {e}"),
         }
     }
 }
@@ -672,6 +739,8 @@ impl Grid {
         config: GridConfig,
         recording: &Recording,
     ) -> Result<Grid, GridError> {
+        let script = crate::ScriptGrid::of(&layout, gateway_count(layout.units.len(), &config));
+        recording.check(&script).map_err(GridError::BadRecording)?;
         let mut g = Grid::new(layout, config)?;
         g.frame_log = Some(Vec::new());
         for input in &recording.inputs {

@@ -86,10 +86,24 @@ impl ScriptGrid {
                 Scope::Gateway(g) => self.gateway(g),
                 Scope::Grid => Ok(()),
             },
-            Fault::StuckMotor { fpu, .. }
-            | Fault::StepLoss { fpu, .. }
-            | Fault::CanOverflow { fpu } => self.fpu(fpu),
-            Fault::FrameLoss { bus, .. } | Fault::FrameCorruption { bus, .. } => {
+            Fault::StuckMotor { fpu, arm, .. } | Fault::StepLoss { fpu, arm, .. } => {
+                self.fpu(fpu)?;
+                if arm < 2 {
+                    Ok(())
+                } else {
+                    Err(format!("arm {arm} does not exist (0 alpha, 1 beta)"))
+                }
+            }
+            Fault::CanOverflow { fpu } => self.fpu(fpu),
+            Fault::FrameLoss {
+                bus, probability, ..
+            }
+            | Fault::FrameCorruption {
+                bus, probability, ..
+            } => {
+                if !(0.0..=1.0).contains(&probability) {
+                    return Err(format!("probability {probability} outside 0..1"));
+                }
                 let buses = self.gateways * BUSES_PER_GATEWAY;
                 if bus < buses {
                     Ok(())

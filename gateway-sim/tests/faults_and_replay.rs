@@ -221,6 +221,96 @@ fn a_recorded_run_replays_to_identical_frames() {
     assert_ne!(times(&other_log), times(&again));
 }
 
+/// Issue 34: a recording is checked against its grid before it runs. A gateway it does
+/// not have was an index out of bounds, a time of 2^63 ran for ever.
+#[test]
+fn a_recording_naming_what_the_grid_lacks_or_a_time_past_a_day_is_refused() {
+    use gateway_sim::{Input, Recording};
+    let layout = || grid::moons_like().central(7);
+    let client = |at: u64, gateway: usize| Input::Client {
+        at,
+        gateway,
+        bytes: vec![1, 2, 3],
+    };
+    let fault = |at: u64, fault: Fault| Input::Fault { at, fault };
+    let cases: Vec<(Recording, &str)> = vec![
+        (
+            Recording {
+                inputs: vec![client(10, 99)],
+                end: 100,
+            },
+            "gateway 99",
+        ),
+        (
+            Recording {
+                inputs: vec![client(1 << 63, 0)],
+                end: 1 << 63,
+            },
+            "beyond a day",
+        ),
+        (
+            Recording {
+                inputs: vec![client(1 << 63, 0)],
+                end: 100,
+            },
+            "after the recording's `end`",
+        ),
+        (
+            Recording {
+                inputs: vec![client(50, 0), client(10, 0)],
+                end: 100,
+            },
+            "time order",
+        ),
+        (
+            Recording {
+                inputs: vec![fault(10, Fault::PowerOff(Scope::Fpu(7)))],
+                end: 100,
+            },
+            "FPU 7",
+        ),
+        (
+            Recording {
+                inputs: vec![fault(
+                    10,
+                    Fault::StepLoss {
+                        fpu: 1,
+                        arm: 5,
+                        every: 2,
+                    },
+                )],
+                end: 100,
+            },
+            "arm 5",
+        ),
+        (
+            Recording {
+                inputs: vec![fault(
+                    10,
+                    Fault::FrameLoss {
+                        bus: 0,
+                        probability: 7.0,
+                    },
+                )],
+                end: 100,
+            },
+            "probability",
+        ),
+    ];
+    for (r, word) in cases {
+        let e = Grid::replay(layout(), GridConfig::default(), &r)
+            .err()
+            .unwrap_or_else(|| panic!("{word}: replayed"))
+            .to_string();
+        assert!(e.contains(word), "{word}: {e}");
+    }
+    let fine = Recording {
+        inputs: vec![client(10, 2)],
+        end: 100,
+    };
+    assert!(Grid::replay(layout(), GridConfig::default(), &fine).is_ok());
+}
+
 #[test]
 fn fault_scripts_parse_and_bad_lines_are_named() {
     let script = "# a scenario\nat 1500 power-off fpu 12\non 25 power-off gateway 1 # on the first FINISHED\nat 0 frame-loss 2 0.1\nat 10 stuck 5 beta\nat 20 step-loss 6 alpha 10\nat 30 contact 3 4\nat 40 trigger-delay 1 500\n";

@@ -14,8 +14,8 @@ pub fn run(args: Args) -> Result<(), String> {
     let Args { recording } = args;
     let text =
         std::fs::read_to_string(&recording).map_err(|e| format!("{}: {e}", recording.display()))?;
-    let rec: fps_app::record::RunRecording = serde_json::from_str(&text)
-        .map_err(|e| format!("{}: not a recording: {e}", recording.display()))?;
+    let rec = fps_app::record::RunRecording::from_json(&text)
+        .map_err(|e| format!("{}: {e}", recording.display()))?;
     match fps_app::replay::replay(&rec).map_err(|e| format!("{}: {e}", recording.display()))? {
         Ok(n) => {
             println!("{}: {n} frames replayed, identical", recording.display());
