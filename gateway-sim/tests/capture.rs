@@ -167,10 +167,14 @@ fn bad_candump_lines_say_what_is_wrong() {
         ("(17.000001) gw0-can0 301#zz", "not hex"),
         ("(17.000001) gw0-can0 301#010203040506070809", "0..8"),
         ("(99999999999999999999.000001) gw0-can0 301#01", "seconds"),
+        ("(17.000001) gw0-can0 301#01 junk", "`junk` after the frame"),
+        ("(17.000001) gw0-can0 301#01 R T", "after the frame"),
     ] {
         let e = candump::parse_line(line).unwrap_err();
         assert!(e.contains(word), "{line}: {e}");
     }
+    // A direction after the frame is candump's own.
+    assert!(candump::parse_line("(17.000001) gw0-can0 301#01 R").is_ok());
 }
 
 /// The body of the `capture_files` fuzz target, also run here on a valid file's random

@@ -71,6 +71,15 @@ pub fn parse_line(text: &str) -> Result<Line, String> {
     let mut words = rest.split_whitespace();
     let interface = words.next().ok_or("no interface name")?.to_string();
     let frame_text = words.next().ok_or("no frame (id#data)")?;
+    // candump may end a line with the direction (` R` received, ` T` sent); anything
+    // else after the frame is not part of the format.
+    let rest: Vec<&str> = words.collect();
+    if !matches!(rest.as_slice(), [] | ["R" | "T"]) {
+        return Err(format!(
+            "`{}` after the frame: a line ends with id#data (or a direction R or T)",
+            rest.join(" ")
+        ));
+    }
     let (id, data) = frame_text
         .split_once('#')
         .ok_or_else(|| format!("frame `{frame_text}` is not id#data"))?;

@@ -47,6 +47,16 @@ pub fn run(args: Args) -> Result<(), String> {
         stated = stated.or(r.fpus);
         entries.extend(r.entries);
     }
+    if entries.is_empty() {
+        return Err(format!(
+            "no CAN frames or gateway messages in {}",
+            files
+                .iter()
+                .map(|f| f.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
     entries.sort_by_key(|e| e.ns);
     let n = fpus
         .or(stated)
@@ -69,6 +79,13 @@ pub fn run(args: Args) -> Result<(), String> {
     use std::io::Write;
     let mut stdout = std::io::BufWriter::new(std::io::stdout().lock());
     let lines = crate::trace::timeline(&entries, &filter);
+    if lines.is_empty() {
+        // (Not an error: the files held frames, the filter kept none; but not silent.)
+        eprintln!(
+            "fps trace: none of the {} entries read passes the filter",
+            entries.len()
+        );
+    }
     let written = lines
         .iter()
         .try_for_each(|line| writeln!(stdout, "{line}"))

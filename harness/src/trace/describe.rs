@@ -154,6 +154,9 @@ fn request_fields(r: &fpu_firmware::wire::Request) -> String {
 
 /// Where: `gw0-can3`, or `gw?-can3 (gateway 0, 1 or 2)` for an ambiguous TX line.
 fn place(e: &Entry) -> String {
+    if let Some(i) = &e.interface {
+        return format!("{i} (gateway and bus unknown)");
+    }
     match &e.gateway {
         GatewayOf::Named(g) => format!("gw{g}-can{}", e.bus),
         GatewayOf::Derived { gateway, .. } => format!("gw{gateway}-can{}", e.bus),

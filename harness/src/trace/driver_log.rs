@@ -85,6 +85,7 @@ fn tx(ns: u64, line: usize, rest: &str) -> Result<Option<Entry>, String> {
         payload: bytes[3..].to_vec(),
         from: Direction::FromGateway,
         notes: Vec::new(),
+        interface: None,
     }))
 }
 
@@ -148,6 +149,7 @@ fn rx(line: usize, text: &str) -> Result<Option<Entry>, String> {
         payload: data,
         from: Direction::FromFpu,
         notes: Vec::new(),
+        interface: None,
     }))
 }
 

@@ -51,6 +51,9 @@ pub struct Entry {
     pub from: Direction,
     /// What the source said about the frame (pcapng comments).
     pub notes: Vec<String>,
+    /// The capture interface, when it is not named `gwG-canB` (`can3`, `vcan7`): its
+    /// gateway and bus are unknown, and `bus` means nothing.
+    pub interface: Option<String>,
 }
 
 impl Entry {
@@ -61,6 +64,9 @@ impl Entry {
 
     /// The driver's FPU id (spec §1), when the gateway is known.
     pub fn fpu(&self) -> Option<usize> {
+        if self.interface.is_some() {
+            return None;
+        }
         let node = self.node().filter(|&n| n > 0)?;
         CanAddress {
             gateway: self.gateway.gateway()? as u8,

@@ -32,6 +32,7 @@ impl Filter {
             let addr = CanAddress::of(f);
             let on_its_bus = addr.is_some_and(|a| {
                 e.node() == Some(0)
+                    && e.interface.is_none()
                     && e.bus == a.bus
                     && e.gateway.gateway().is_none_or(|g| g == a.gateway as usize)
             });

@@ -63,7 +63,10 @@ pub fn resolve(entries: &mut [Entry], fpus: usize) {
     let mut seen_config: HashMap<u8, usize> = HashMap::new();
     let mut by_fpu: HashMap<(u8, u8), Option<usize>> = HashMap::new();
     for e in entries.iter_mut() {
-        if e.from != Direction::FromGateway || e.gateway != GatewayOf::Ambiguous(Vec::new()) {
+        if e.from != Direction::FromGateway
+            || e.gateway != GatewayOf::Ambiguous(Vec::new())
+            || e.interface.is_some()
+        {
             continue;
         }
         e.gateway = match e.bus {
@@ -124,6 +127,7 @@ pub fn resolve(entries: &mut [Entry], fpus: usize) {
         if let (GatewayOf::Ambiguous(_), Direction::FromGateway, Some(node)) =
             (&e.gateway, e.from, e.node())
             && node > 0
+            && e.interface.is_none()
             && let Some(Some(g)) = by_fpu.get(&(e.bus, node))
         {
             e.gateway = GatewayOf::Derived {

@@ -22,16 +22,32 @@ pub fn direction_by_priority(id: u16) -> Direction {
     }
 }
 
-/// Gateway and bus of a capture interface; names other than `gwG-canB` keep the bus
-/// unknown (0) and say so.
-fn place(interface: &str) -> (GatewayOf, u8, Option<String>) {
+/// Gateway and bus of a capture interface `gwG-canB`; another name (`can3`, `vcan7`)
+/// leaves them unknown, kept as the interface. A name of our form naming a gateway or bus
+/// no grid has (`gw99-can77`) is an error.
+fn place(interface: &str) -> Result<(GatewayOf, u8, Option<String>), String> {
     match parse_bus_name(interface) {
-        Some(b) => (GatewayOf::Named(b / 5), (b % 5) as u8, None),
-        None => (
+        Some(b) => Ok((GatewayOf::Named(b / 5), (b % 5) as u8, None)),
+        None if interface
+            .strip_prefix("gw")
+            .and_then(|r| r.split_once("-can"))
+            .is_some_and(|(g, b)| {
+                !g.is_empty()
+                    && !b.is_empty()
+                    && g.bytes().chain(b.bytes()).all(|c| c.is_ascii_digit())
+            }) =>
+        {
+            Err(format!(
+                "interface {interface}: no such gateway bus (gateways 0..{}, buses 0..{})",
+                focal_plane::canmap::MAX_GATEWAYS,
+                focal_plane::canmap::BUSES_PER_GATEWAY
+            ))
+        }
+        None => Ok((
             GatewayOf::Ambiguous(Vec::new()),
             0,
-            Some(format!("interface {interface}")),
-        ),
+            Some(interface.to_string()),
+        )),
     }
 }
 
@@ -52,15 +68,14 @@ pub fn read(path: &Path, index: usize) -> Result<Read, String> {
         let entries = packets
             .into_iter()
             .map(|p| {
-                let (gateway, bus, note) = place(&p.interface);
+                let (gateway, bus, interface) =
+                    place(&p.interface).map_err(|e| format!("{name}: packet {}: {e}", p.number))?;
                 let from = match p.flags & 3 {
                     1 => Direction::FromFpu,
                     2 => Direction::FromGateway,
                     _ => direction_by_priority(p.frame.raw_id()),
                 };
-                let mut notes: Vec<String> = note.into_iter().collect();
-                notes.extend(p.comments);
-                Entry {
+                Ok(Entry {
                     ns: p.ns,
                     file: index,
                     line: p.number,
@@ -69,10 +84,14 @@ pub fn read(path: &Path, index: usize) -> Result<Read, String> {
                     id: p.frame.raw_id(),
                     payload: p.frame.payload().to_vec(),
                     from,
-                    notes,
-                }
+                    notes: p.comments,
+                    interface,
+                })
             })
-            .collect();
+            .collect::<Result<Vec<_>, String>>()?;
+        if entries.is_empty() {
+            return Err(format!("{name}: a pcapng capture with no CAN frames"));
+        }
         return Ok(Read {
             entries,
             fpus: None,
@@ -84,6 +103,14 @@ pub fn read(path: &Path, index: usize) -> Result<Read, String> {
             e.valid_up_to()
         )
     })?;
+    // (A byte-order mark is not part of the first line.)
+    let text = focal_plane::text::strip_bom(text);
+    if text.trim().is_empty() {
+        return Err(format!(
+            "{name}: empty ({} bytes): no frames to read",
+            bytes.len()
+        ));
+    }
     let first = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("");
     if first.trim_start().starts_with('(') {
         let mut entries = Vec::new();
@@ -92,7 +119,8 @@ pub fn read(path: &Path, index: usize) -> Result<Read, String> {
                 continue;
             }
             let c = candump::parse_line(l).map_err(|e| format!("{name}:{}: {e}", i + 1))?;
-            let (gateway, bus, note) = place(&c.interface);
+            let (gateway, bus, interface) =
+                place(&c.interface).map_err(|e| format!("{name}:{}: {e}", i + 1))?;
             entries.push(Entry {
                 ns: c.ns,
                 file: index,
@@ -102,7 +130,8 @@ pub fn read(path: &Path, index: usize) -> Result<Read, String> {
                 id: c.frame.raw_id(),
                 payload: c.frame.payload().to_vec(),
                 from: direction_by_priority(c.frame.raw_id()),
-                notes: note.into_iter().collect(),
+                notes: Vec::new(),
+                interface,
             });
         }
         return Ok(Read {

@@ -1,7 +1,8 @@
 //! A timeline as a pcapng capture for Wireshark: the CAN frames of driver logs (or of any
 //! trace) on interfaces `gw0-can0` … `gw2-can4`, TX frames outbound and RX frames inbound,
 //! each with a comment naming its file and line and how its gateway was found. Frames of
-//! an ambiguous gateway go on `gw?-can0` … `gw?-can4`; gateway messages (DELY, SYNC, COBn,
+//! an ambiguous gateway go on `gw?-can0` … `gw?-can4`, those of an interface of another
+//! name (`can3`) on an interface of that name; gateway messages (DELY, SYNC, COBn,
 //! MSKn) carry no CAN frame and are left out.
 
 use std::io::Write;
@@ -23,6 +24,15 @@ pub fn write<W: Write + Send>(
     let known = MAX_GATEWAYS * BUSES_PER_GATEWAY;
     let mut interfaces: Vec<String> = (0..known).map(bus_name).collect();
     interfaces.extend((0..BUSES_PER_GATEWAY).map(|b| format!("gw?-can{b}")));
+    // Interfaces of other names (`can3`) keep their names, after those.
+    let mut others: Vec<&str> = entries
+        .iter()
+        .filter_map(|e| e.interface.as_deref())
+        .collect();
+    others.sort_unstable();
+    others.dedup();
+    let first_other = interfaces.len();
+    interfaces.extend(others.iter().map(|i| i.to_string()));
     let mut w = PcapngWriter::with_interfaces(out, &interfaces, 0)?;
     let mut written = 0;
     for e in entries
@@ -32,9 +42,10 @@ pub fn write<W: Write + Send>(
         let Some(frame) = CanFrame::from_parts(e.id, &e.payload) else {
             continue;
         };
-        let interface = match e.gateway.gateway() {
-            Some(g) => g * BUSES_PER_GATEWAY + e.bus as usize,
-            None => known + e.bus as usize,
+        let interface = match (&e.interface, e.gateway.gateway()) {
+            (Some(i), _) => first_other + others.binary_search(&i.as_str()).unwrap_or(0),
+            (None, Some(g)) => g * BUSES_PER_GATEWAY + e.bus as usize,
+            (None, None) => known + e.bus as usize,
         };
         let mut comment = format!(
             "{} line {}",
