@@ -112,8 +112,33 @@ fn quiet_on_closed_pipe() {
     }
 }
 
+/// Standard output that cannot be written for another reason (`fps … > /dev/full`, a
+/// disk full, a closed pipe where SIGPIPE is ignored) ends the command with one line
+/// naming it and exit status 1, not a panic and its backtrace: `println!` panics on a
+/// failed write, and this hook turns that panic (only that one) into the message.
+fn quiet_on_failed_output() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let text = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if let Some(why) = text.strip_prefix("failed printing to stdout: ") {
+            if why.contains("Broken pipe") {
+                std::process::exit(0);
+            }
+            eprintln!("fps: standard output: {why}");
+            std::process::exit(1);
+        }
+        default(info);
+    }));
+}
+
 fn main() -> ExitCode {
     quiet_on_closed_pipe();
+    quiet_on_failed_output();
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
