@@ -349,11 +349,47 @@ pub struct StatusDb {
 
 impl StatusDb {
     /// Opens (or creates) the database in `dir`, refusing if another controller has it.
+    /// A directory that does not exist is made (its parent must exist: a mistyped path
+    /// several folders deep is an error, not a new database there).
     pub fn open(dir: &Path) -> Result<StatusDb, DbError> {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| DbError::Storage(format!("{}: {e}", dir.display())))?;
-        let lock = File::create(dir.join("controller.lock"))
-            .map_err(|e| DbError::Storage(e.to_string()))?;
+        let at = |what: &str, e: std::io::Error| {
+            DbError::Storage(format!("{}: {what}: {e}", dir.display()))
+        };
+        match std::fs::metadata(dir) {
+            Ok(m) if !m.is_dir() => {
+                return Err(DbError::Storage(format!(
+                    "{}: not a directory (a status database is a directory holding data.mdb)",
+                    dir.display()
+                )));
+            }
+            Ok(_) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                let parent = dir
+                    .parent()
+                    .filter(|p| !p.as_os_str().is_empty())
+                    .unwrap_or(Path::new("."));
+                if !parent.is_dir() {
+                    return Err(DbError::Storage(format!(
+                        "{}: its folder {} does not exist",
+                        dir.display(),
+                        parent.display()
+                    )));
+                }
+                std::fs::create_dir(dir).map_err(|e| at("cannot create the directory", e))?;
+            }
+            Err(e) => return Err(at("cannot read", e)),
+        }
+        let lock = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(dir.join("controller.lock"))
+            .map_err(|e| {
+                at(
+                    "cannot open controller.lock for writing (a controller needs write access to its database)",
+                    e,
+                )
+            })?;
         if lock.try_lock().is_err() {
             return Err(DbError::Locked(dir.display().to_string()));
         }
@@ -369,7 +405,8 @@ impl StatusDb {
             EnvOpenOptions::new()
                 .map_size(1 << 30)
                 .max_dbs(4)
-                .open(dir)?
+                .open(dir)
+                .map_err(|e| DbError::Storage(format!("{}: {e}", dir.display())))?
         };
         let wtxn = env.write_txn()?;
         // (Three named databases of the four the environment allows; a database written

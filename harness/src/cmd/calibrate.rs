@@ -32,6 +32,9 @@ pub fn run(args: Args) -> Result<(), String> {
         adopt_counts,
         metrology,
     } = args;
+    if let Some(note) = fps_app::report::outputs::check_db(&grid.db, "--db", true)? {
+        eprintln!("fps: {note}");
+    }
     let inst = grid.instrument()?;
     let delta = focal_plane::kinematics::turn_steps(alpha_deg, beta_deg);
     let at = grid.block_on(ops::calibrate(

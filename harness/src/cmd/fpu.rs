@@ -39,6 +39,10 @@ pub fn run(args: Args) -> Result<(), String> {
         command,
     } = args;
     let request = crate::fpu::parse(&command)?;
+    // The serial check needs the database a controller kept: a fresh one would pass it.
+    if let Some(d) = &db {
+        fps_app::report::outputs::check_db(d, "--db", false)?;
+    }
     let to = match (fpu, broadcast) {
         (Some(f), _) => crate::fpu::Target::Fpu(f),
         (_, Some((g, b))) => crate::fpu::Target::Bus(g, b),

@@ -56,6 +56,11 @@ pub fn run(args: Args) -> Result<(), String> {
         ));
     }
     fps_app::report::outputs::check_dir(&args.report, "--report")?;
+    if let Some(d) = &args.db
+        && let Some(note) = fps_app::report::outputs::check_db(d, "--db", true)?
+    {
+        eprintln!("fps: {note}");
+    }
     let web = args
         .web
         .map(|a| crate::web::Web::start(a, !external))

@@ -112,7 +112,7 @@ pub fn run(args: Args) -> Result<(), String> {
         .map(|p| {
             let text =
                 std::fs::read_to_string(&p).map_err(|e| format!("--paths {}: {e}", p.display()))?;
-            planner::check::pathfile::PathFile::from_json(&text)
+            planner::check::pathfile::PathFile::from_json(focal_plane::text::strip_bom(&text))
                 .map_err(|e| format!("--paths {}: {e}", p.display()))
         })
         .transpose()?;
@@ -131,6 +131,12 @@ pub fn run(args: Args) -> Result<(), String> {
     fps_app::report::outputs::check_dir(&dir, "--report")?;
     if let Some(r) = &record {
         fps_app::report::outputs::check_file(r, "--record")?;
+    }
+    capture.check()?;
+    if let Some(d) = &db
+        && let Some(note) = fps_app::report::outputs::check_db(d, "--db", true)?
+    {
+        eprintln!("fps: {note}");
     }
     let (inst, set) = field.load(if errors.as_deref() == Some("none") || external {
         0.0

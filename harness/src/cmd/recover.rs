@@ -25,6 +25,9 @@ pub fn run(args: Args) -> Result<(), String> {
         metrology,
         json,
     } = args;
+    if let Some(note) = fps_app::report::outputs::check_db(&grid.db, "--db", true)? {
+        eprintln!("fps: {note}");
+    }
     let inst = grid.instrument()?;
     let r = grid.block_on(ops::recover(
         &inst,

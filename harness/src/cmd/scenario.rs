@@ -53,6 +53,7 @@ pub fn run(args: Args) -> Result<(), String> {
             fps_app::report::outputs::check_dir(r, "--record")?;
         }
     }
+    capture.check()?;
     let runtime = observe::virtual_runtime().map_err(|e| e.to_string())?;
     if let Some(w) = &web {
         w.wait_for_viewer();

@@ -24,6 +24,9 @@ pub fn run(args: Args) -> Result<(), String> {
         json,
         positions,
     } = args;
+    if let Some(note) = fps_app::report::outputs::check_db(&grid.db, "--db", true)? {
+        eprintln!("fps: {note}");
+    }
     let inst = grid.instrument()?;
     let s = grid.block_on(ops::status(&inst, &grid.gateways, &grid.db()))?;
     if json {

@@ -50,6 +50,7 @@ pub fn run(args: Args) -> Result<(), String> {
         capture,
     } = args;
     fps_app::report::outputs::check_dir(&dir, "--report")?;
+    capture.check()?;
     let inst = Instrument::load(layout.as_deref())?;
     let options = sync::SyncOptions {
         runs,

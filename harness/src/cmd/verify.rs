@@ -30,7 +30,8 @@ pub fn run(args: Args) -> Result<(), String> {
         ranges,
     } = args;
     let text = std::fs::read_to_string(&paths).map_err(|e| format!("{}: {e}", paths.display()))?;
-    let file = PathFile::from_json(&text).map_err(|e| format!("{}: {e}", paths.display()))?;
+    let file = PathFile::from_json(focal_plane::text::strip_bom(&text))
+        .map_err(|e| format!("{}: {e}", paths.display()))?;
     let (layout, said) = match layout {
         Some(p) => {
             let said = format!("layout {} (--layout)", p.display());

@@ -95,9 +95,10 @@ pub async fn run(
     };
     // Every field is checked before the first moves: one no FPU can take would stop
     // the soak half-way.
+    last_seed(args)?;
     let fields: Vec<(u64, focal_plane::targets::TargetSet)> = (0..args.observations)
         .map(|i| {
-            let seed = args.seed.wrapping_add(i as u64);
+            let seed = args.seed + i as u64;
             let set = inst.targets(None, args.density, seed)?;
             observe::nothing_to_move(inst, &set)
                 .map_err(|e| format!("field of seed {seed}: {e}"))?;
@@ -155,15 +156,33 @@ pub async fn run(
     Ok(out)
 }
 
+/// The seed of the last observation (observation i has seed S + i): past `u64::MAX` is
+/// an error naming the options, never a wrap to seed 0.
+fn last_seed(args: &Args) -> Result<u64, String> {
+    args.seed
+        .checked_add(args.observations.saturating_sub(1) as u64)
+        .ok_or_else(|| {
+            format!(
+                "--seed {} with --observations {}: the last observation's seed would pass {}; give a smaller --seed",
+                args.seed,
+                args.observations,
+                u64::MAX
+            )
+        })
+}
+
 /// `fps soak`: the soak, a line per observation, the summary; exit status 1 on contacts
 /// or when CPU time, memory, the database or the on-target share did not stay flat.
 pub fn main(args: Args) -> Result<(), String> {
     if let Some(p) = &args.json {
         fps_app::report::outputs::check_file(p, "--json")?;
     }
-    if let Some(d) = args.db.as_ref().filter(|d| d.exists() && !d.is_dir()) {
-        return Err(format!("--db {}: not a directory", d.display()));
+    if let Some(d) = &args.db
+        && let Some(note) = fps_app::report::outputs::check_db(d, "--db", true)?
+    {
+        eprintln!("fps: {note}");
     }
+    let last = last_seed(&args)?;
     let inst = instrument(args.fpus)?;
     println!(
         "soak: {} observations of {} FPUs ({}), fields of seeds {}..={}, density {}, one status database{}",
@@ -171,7 +190,7 @@ pub fn main(args: Args) -> Result<(), String> {
         inst.layout.units.len(),
         inst.layout.source,
         args.seed,
-        args.seed.wrapping_add(args.observations as u64 - 1),
+        last,
         args.density,
         args.db
             .as_ref()
