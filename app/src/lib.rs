@@ -5,6 +5,7 @@
 //! and progress bars come in through [`view::View`] and [`progress::Progress`].
 
 pub mod address; // gateway and live-view addresses as users give them
+pub mod assign; // target allocation from a catalogue: which object each FPU takes (STARE, XSWITCH)
 pub mod bounds; // allowed ranges of numeric options and scenario keys
 pub mod night; // a night of observation blocks on one session: tracking, repeats, recovery
 pub mod observe; // one observation: start, datum, plan or a path file, verify, move, metrology, corrections, way home

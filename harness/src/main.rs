@@ -35,6 +35,11 @@ enum Command {
     Soak(harness::soak::Args),
     /// Plan a target file (or a generated field) into a verified path file.
     Plan(cmd::plan::Args),
+    /// Choose from a catalogue which object each FPU takes (STARE, or XSWITCH pairs for
+    /// one nod of the field), conflict-checked and planned, re-offering what the planner
+    /// could not bring; writes the target file `fps plan` and `fps observe` read, and a
+    /// report by priority.
+    Assign(cmd::assign::Args),
     /// Randomised fault campaign: generated runs (grid, operations, faults at random
     /// times) judged by the invariants; failures shrunk to scenario files.
     Campaign(harness::campaign::cli::CampaignArgs),
@@ -87,6 +92,7 @@ fn run(cli: Cli) -> Result<(), String> {
         Command::Night(args) => cmd::night::run(args),
         Command::Soak(args) => harness::soak::main(args),
         Command::Plan(args) => cmd::plan::run(args),
+        Command::Assign(args) => cmd::assign::run(args),
         Command::Campaign(args) => harness::campaign::cli::run(args),
         Command::SyncTest(args) => cmd::sync_test::run(args),
         Command::Sim(args) => cmd::sim::run(args),

@@ -1,6 +1,7 @@
 //! One module per command of `fps`, each with its clap `Args` and `run(args)`; `fps soak`
 //! and `fps campaign` live in [`crate::soak`] and [`crate::campaign::cli`].
 
+pub mod assign; // `fps assign`: a catalogue to a target file, conflict- and path-aware
 pub mod calibrate; // `fps calibrate`: every FPU moved by the same angles
 pub mod common; // option groups several commands share (field, gateways, external grid)
 pub mod conformance; // `fps conformance`: the command × state table of spec §5.2
