@@ -4,6 +4,7 @@
 use std::path::Path;
 
 use crate::check::verify::Verifier;
+use crate::model::calibration::{self, FpuCalibration};
 use crate::model::ranges::Ranges;
 use crate::model::rules::Limits;
 use crate::planners::dnf::{self, DnfOptions};
@@ -73,6 +74,10 @@ pub struct Instrument {
     /// that land off their commanded poses still keep the layout's tolerance (the simulated
     /// world judges contact on the layout's own padding). 0 plans to the layout.
     pub margin_mm: f64,
+    /// Gearbox calibration tables (layout order; empty: none): [`Instrument::problem_at`]
+    /// turns targets into the counts that truly put the fibres there, and the verifier
+    /// judges "reached" with them.
+    pub tables: Vec<Option<FpuCalibration>>,
 }
 
 impl Instrument {
@@ -98,16 +103,50 @@ impl Instrument {
 
     /// For a layout, within `ranges`.
     pub fn with_ranges(layout: Layout, ranges: Ranges) -> Result<Instrument, String> {
-        Instrument::build(layout, ranges, 0.0)
+        Instrument::build(layout, ranges, 0.0, Vec::new())
     }
 
     /// The same instrument keeping `margin_mm` more between zones than the layout asks
     /// (see [`Instrument::margin_mm`]).
     pub fn with_margin(&self, margin_mm: f64) -> Result<Instrument, String> {
-        Instrument::build(self.layout.clone(), self.ranges.clone(), margin_mm)
+        Instrument::build(
+            self.layout.clone(),
+            self.ranges.clone(),
+            margin_mm,
+            self.tables.clone(),
+        )
     }
 
-    fn build(layout: Layout, ranges: Ranges, margin_mm: f64) -> Result<Instrument, String> {
+    /// The same instrument with the FPUs' gearbox calibration `tables` (layout order,
+    /// `None` for an FPU without one; see [`Instrument::tables`]). More tables than FPUs
+    /// is an error.
+    pub fn with_tables(&self, tables: Vec<Option<FpuCalibration>>) -> Result<Instrument, String> {
+        if tables.len() > self.layout.units.len() {
+            return Err(format!(
+                "{} calibration tables for a layout of {} FPUs",
+                tables.len(),
+                self.layout.units.len()
+            ));
+        }
+        Instrument::build(
+            self.layout.clone(),
+            self.ranges.clone(),
+            self.margin_mm,
+            tables,
+        )
+    }
+
+    /// How many FPUs have a calibration table.
+    pub fn calibrated(&self) -> usize {
+        self.tables.iter().flatten().count()
+    }
+
+    fn build(
+        layout: Layout,
+        ranges: Ranges,
+        margin_mm: f64,
+        tables: Vec<Option<FpuCalibration>>,
+    ) -> Result<Instrument, String> {
         if !(0.0..=MAX_MARGIN_MM).contains(&margin_mm) {
             return Err(format!(
                 "a positioning margin of {margin_mm} mm: give 0 to {MAX_MARGIN_MM} mm"
@@ -125,18 +164,25 @@ impl Instrument {
         Ok(Instrument {
             neighbours: Neighbours::of(&padded),
             geometry: Geometry::new(&padded, arms.clone(), zones.clone(), Limits::default()),
-            verifier: Verifier::new(&padded, arms, zones.exact(), Limits::default()),
+            verifier: Verifier::new(&padded, arms, zones.exact(), Limits::default())
+                .with_tables(tables.clone()),
             zones,
             layout,
             ranges,
             margin_mm,
+            tables,
         })
     }
 
     /// The same instrument within other ranges (e.g. the status database's per-FPU
     /// limits).
     pub fn within(&self, ranges: Ranges) -> Result<Instrument, String> {
-        Instrument::build(self.layout.clone(), ranges, self.margin_mm)
+        Instrument::build(
+            self.layout.clone(),
+            ranges,
+            self.margin_mm,
+            self.tables.clone(),
+        )
     }
 
     /// The target file at `path` (MOONS text forms or our JSON), or a generated STARE
@@ -169,10 +215,12 @@ impl Instrument {
     }
 
     /// The problem of moving every FPU from `start` (steps) to `set`; `fixed` FPUs are
-    /// obstacles that stay.
+    /// obstacles that stay. With calibration tables, each target's counts are those that
+    /// truly put the fibre there ([`calibration::apply_within`], inside the ranges plans
+    /// keep to).
     pub fn problem_at(&self, set: &TargetSet, start: &[[i32; 2]], fixed: &[bool]) -> Problem {
         let fixed: Vec<usize> = (0..fixed.len()).filter(|&i| fixed[i]).collect();
-        Problem::from_targets(
+        let mut problem = Problem::from_targets(
             &self.layout,
             &self.geometry.arms,
             &self.zones,
@@ -180,7 +228,17 @@ impl Instrument {
             set,
             start.to_vec(),
             &fixed,
-        )
+        );
+        if self.calibrated() > 0 {
+            let ranges: Vec<[(f64, f64); 2]> = self
+                .geometry
+                .arms
+                .iter()
+                .map(|a| [a.alpha_limits, a.beta_limits])
+                .collect();
+            calibration::apply_within(&mut problem, &self.tables, &ranges);
+        }
+        problem
     }
 
     /// Plans and verifies.

@@ -55,9 +55,10 @@ fn camera(grid: &Arc<Mutex<Grid>>) -> Exposures<impl FnMut() -> Vec<Option<Sight
 async fn blind_move(
     c: &mut Controller,
     grid: &Arc<Mutex<Grid>>,
-    inst: &Instrument,
     problem: &Problem,
 ) -> (f64, f64, usize) {
+    // The controller's instrument: with the tables once it holds them.
+    let inst = c.instrument.clone();
     let plan = inst.plan(problem, Planner::Scrooge, 3).unwrap();
     c.move_to(&plan.mv, "observation").await.unwrap();
     let truth = grid.lock().unwrap().true_fibre_positions();
@@ -108,7 +109,7 @@ async fn measured_tables_predict_the_gearbox_and_make_blind_moves_land_closer() 
         free
     });
     let problem = inst.problem(&set);
-    let (rms_without, max_without, on) = blind_move(&mut c, &grid, &inst, &problem).await;
+    let (rms_without, max_without, on) = blind_move(&mut c, &grid, &problem).await;
     assert!(on >= 5, "{on} FPUs on their goal steps");
 
     // Measure the tables.
@@ -134,6 +135,7 @@ async fn measured_tables_predict_the_gearbox_and_make_blind_moves_land_closer() 
     let tables = c.calibration_tables().unwrap();
     let mut worst_gap = 0.0f64;
     let mut gap_arm = [0.0f64; 2];
+    let mut squares = [(0.0f64, 0usize); 2];
     {
         let g = grid.lock().unwrap();
         for (f, t) in tables.iter().enumerate() {
@@ -155,30 +157,42 @@ async fn measured_tables_predict_the_gearbox_and_make_blind_moves_land_closer() 
                     let truth = m.gearbox_deg(arm, steps as i64);
                     let gap = (t.arms[arm].error(x) - truth).abs();
                     worst_gap = worst_gap.max(gap);
+                    squares[arm].0 += gap * gap;
+                    squares[arm].1 += 1;
                     gap_arm[arm] = gap_arm[arm].max(gap);
                 }
             }
         }
     }
+    let rms_gap = squares.map(|(s, k)| (s / k as f64).sqrt());
     println!(
-        "table vs true gearbox error at the stops: worst {worst_gap:.4}° (alpha {:.4}°, beta {:.4}°)",
-        gap_arm[0], gap_arm[1]
+        "table vs true gearbox error at the stops: rms alpha {:.4}°, beta {:.4}°; worst {worst_gap:.4}° (alpha {:.4}°, beta {:.4}°)",
+        rms_gap[0], rms_gap[1], gap_arm[0], gap_arm[1]
     );
-    // (Not asserted: see the report; the gap is not yet understood.)
-    let _ = worst_gap;
+    // What remains is the moves' own random error (it persists over the short moves
+    // between stops and bends the table by it: two sweeps average it down), the
+    // backlash and the camera: a few hundredths of a degree, against a gearbox error of
+    // up to ~0.25°.
+    assert!(
+        rms_gap.iter().all(|&g| g < 0.03) && worst_gap < 0.1,
+        "table vs truth: rms {rms_gap:?}, worst {worst_gap}"
+    );
 
-    // Blind, with tables.
-    let mut calibrated = inst.problem(&set);
-    c.apply_calibration(&mut calibrated).unwrap();
+    // Blind, with tables: the controller's instrument took them (the planner's targets
+    // are the counts that truly put the fibres there; the verifier judges with them).
+    assert_eq!(c.instrument.calibrated(), n);
+    let calibrated = c.instrument.problem_at(&set, &c.positions(), &c.fixed());
     assert_ne!(calibrated.goals, problem.goals);
-    // (A blind move to the calibrated targets is not made here: the planner's
-    // independent verification checks "reached" against the nominal fibre position of
-    // the commanded steps, and refuses calibrated targets more than its 20 µm tolerance
-    // away from it; it must learn of the tables first.)
+    let (rms_with, max_with, on_with) = blind_move(&mut c, &grid, &calibrated).await;
     println!(
-        "{n} FPUs: residual worst alpha {:.4}°, beta {:.4}°; blind without tables rms {rms_without:.1} µm max {max_without:.1} µm ({on} FPUs)",
+        "{n} FPUs: residual worst alpha {:.4}°, beta {:.4}°; blind without tables rms {rms_without:.1} µm max {max_without:.1} µm ({on} FPUs), with tables rms {rms_with:.1} µm max {max_with:.1} µm ({on_with} FPUs)",
         worst(0),
         worst(1)
+    );
+    assert_eq!(on_with, on, "the same FPUs on target");
+    assert!(
+        rms_with < 0.6 * rms_without,
+        "tables: {rms_with:.1} µm rms, without {rms_without:.1} µm"
     );
     // The journal says what was done; a second calibration stores version 2.
     assert!(c.journal.iter().any(|l| l.contains("calibration tables:")));

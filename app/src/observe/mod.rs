@@ -27,10 +27,12 @@ mod cycle;
 mod eye;
 pub mod preplanned;
 mod session;
+mod tables;
 
 pub use accuracy::{Accuracy, Metrology, seen_from, targets_reached, truly_from};
 pub use cycle::{Adjusted, Arrival, Arrived, Correction, Cycle};
 pub use session::Session;
+pub use tables::TablesUsed;
 
 /// Where the grid is.
 #[derive(Debug, Clone, Default)]
@@ -93,6 +95,21 @@ pub struct ObserveOptions {
     /// Metrology exposures averaged for each measurement after a move (at least 1): the
     /// camera's noise and seeing average down, the fibres' places do not.
     pub exposures: usize,
+    /// The gearbox calibration tables the session uses (seed §5.2).
+    pub tables: Tables,
+}
+
+/// Which gearbox calibration tables a session turns targets into counts with.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub enum Tables {
+    /// The status database's newest, where it has them (a fresh database has none).
+    #[default]
+    Stored,
+    /// Measured at the start of the session with the camera (from the datum), stored in
+    /// the database, then used.
+    Measure(controller::control::tables::TablePlan),
+    /// None: nominal counts, whatever the database holds.
+    Ignore,
 }
 
 impl Default for ObserveOptions {
@@ -118,6 +135,7 @@ impl Default for ObserveOptions {
             correction_limits: Default::default(),
             lost_steps_mm: None,
             exposures: 1,
+            tables: Tables::Stored,
         }
     }
 }
@@ -178,6 +196,8 @@ pub struct Observation {
     pub metrology: Option<Metrology>,
     /// Each correction round and the metrology after it.
     pub corrected: Vec<Correction>,
+    /// The calibration tables the session used.
+    pub tables: TablesUsed,
     /// Contacts the simulated world saw (in-process simulator only; must be 0).
     pub contacts: Option<usize>,
     /// FPUs back at step counts 0 / 0 after the reverse move.
@@ -304,6 +324,7 @@ pub async fn observe(
     let timeouts = session.c.driver.core.fpus.iter().map(|m| m.timeouts).sum();
     let start = crate::report::ids::StartIds::of(&inst.layout, &session.start);
     let contacts = session.contacts();
+    let tables = session.tables.clone();
     let mut journal = cycle.journal;
     let (rest, recording) = session.close(options).await?;
     journal.extend(rest);
@@ -334,6 +355,7 @@ pub async fn observe(
         wall_s: wall.elapsed().as_secs_f64(),
         metrology: cycle.metrology,
         corrected: cycle.corrected,
+        tables,
         contacts,
         back_at_datum: cycle.back_at_datum,
         timeouts,

@@ -27,6 +27,8 @@ pub struct Session {
     pub db_dir: PathBuf,
     /// Driver-clock time the start and the first metrology took (s).
     pub started_s: f64,
+    /// The gearbox calibration tables the session uses ([`ObserveOptions::tables`]).
+    pub tables: super::TablesUsed,
     pub(super) sim: Option<Simulated>,
     pub(super) eye: Option<Eye>,
     /// Where the FPUs are when they are away from home: the moves that took them there.
@@ -131,10 +133,9 @@ impl Session {
             c.lost_steps_mm = mm;
         }
         if !start.silent.is_empty() {
-            return Err(ObserveError::new(format!(
-                "start: {} FPUs do not answer (first FPU {})",
-                start.silent.len(),
-                crate::report::ids::layout_id(&inst.layout, start.silent[0])
+            return Err(ObserveError::new(silent_at_start(
+                &inst.layout,
+                &start.silent,
             )));
         }
         if !start.new.is_empty() && options.adopt_counts && sim.is_none() {
@@ -147,6 +148,7 @@ impl Session {
             start,
             db_dir,
             started_s: 0.0,
+            tables: super::TablesUsed::default(),
             sim,
             eye,
             away: None,
@@ -180,6 +182,7 @@ impl Session {
                 )));
             }
         }
+        session.tables = session.take_tables(&options.tables).await?;
         session.started_s = secs(session.c.driver.now_ms());
         Ok(session)
     }
@@ -280,4 +283,22 @@ impl Session {
         };
         Ok((journal, recording))
     }
+}
+
+/// Why a session cannot start with FPUs `silent`; when they are the layout's last ones
+/// (the gateways serve a smaller grid), how many answered and the option to say so.
+fn silent_at_start(layout: &focal_plane::layout::Layout, silent: &[usize]) -> String {
+    let n = layout.units.len();
+    let first = crate::report::ids::layout_id(layout, silent[0]);
+    let mut message = format!(
+        "start: {} FPUs do not answer (first FPU {first})",
+        silent.len()
+    );
+    let answered = n - silent.len();
+    if answered > 0 && silent.iter().copied().eq(answered..n) {
+        message.push_str(&format!(
+            "; the gateways answer for the first {answered} of the layout's {n} FPUs: if the grid has {answered}, give --fpus {answered}"
+        ));
+    }
+    message
 }

@@ -30,15 +30,18 @@
 //! with the FPUs where they are: nothing is stored, and the caller recovers as after any
 //! failed calibration move.
 
-use focal_plane::kinematics::{self, ArmAngles};
+use std::sync::Arc;
+
+use focal_plane::kinematics::{self, ArmAngles, Arms};
 use focal_plane::metrology::Sighting;
 use focal_plane::metrology::pose::{self, Believed, Solution};
+use planner::instrument::Instrument;
 use planner::model::calibration::{self, ArmTable, FpuCalibration};
 use planner::problem::Problem;
 use serde::Serialize;
 
 use super::{ControlError, Controller};
-use crate::db::TOLERANCE_DEG;
+use crate::db::{StatusDb, TOLERANCE_DEG};
 use crate::fps::Operation;
 use crate::metrology::{Camera, CameraError};
 
@@ -56,6 +59,10 @@ pub struct TablePlan {
     /// Sweep each arm back down through the same stops (each stop approached from both
     /// sides: the backlash averages out of the table).
     pub both_ways: bool,
+    /// Sweeps of each arm (at least 1; each up, and down with [`TablePlan::both_ways`]).
+    /// A move's random error persists over the short moves between stops, so one sweep
+    /// bends the table by it; more sweeps average it down.
+    pub passes: usize,
     /// When the tables are measured, on the caller's clock (seconds, virtual or wall):
     /// stored with them.
     pub at_s: f64,
@@ -65,10 +72,11 @@ impl Default for TablePlan {
     fn default() -> TablePlan {
         TablePlan {
             stops: 12,
-            exposures: 1,
+            exposures: 2,
             knots: 12,
             margin_deg: 1.0,
             both_ways: true,
+            passes: 2,
             at_s: 0.0,
         }
     }
@@ -107,6 +115,33 @@ pub struct TableReport {
     pub unresolved: usize,
     /// The nominal ranges swept (deg): alpha, beta.
     pub swept_deg: [(f64, f64); 2],
+}
+
+/// `instrument` with every FPU's newest calibration table of `db` (by serial number;
+/// `serials` in driver order, empty for a silent FPU): the planners turn targets into
+/// counts with them and the verifier judges "reached" with them. Unchanged without any
+/// table.
+pub fn with_stored_tables(
+    instrument: Arc<Instrument>,
+    db: &StatusDb,
+    serials: &[String],
+) -> Result<Arc<Instrument>, ControlError> {
+    let mut tables = Vec::with_capacity(serials.len());
+    for s in serials {
+        let t = if s.is_empty() {
+            None
+        } else {
+            db.get_calibration(s)?.map(|r| r.table)
+        };
+        tables.push(t);
+    }
+    if tables.iter().all(Option::is_none) && instrument.calibrated() == 0 {
+        return Ok(instrument);
+    }
+    let with = instrument
+        .with_tables(tables)
+        .map_err(ControlError::Ranges)?;
+    Ok(Arc::new(with))
 }
 
 impl Controller {
@@ -159,8 +194,11 @@ impl Controller {
             movers.len(),
             plan.exposures.max(1)
         ));
-        // The datum: both arms.
-        self.sample(camera, plan, &movers, None, &mut samples, &mut report)
+        // The datum's exposures belong to beta's sweep: alpha holds still from the datum
+        // to the end of it (beta comes back to its datum by a move of its own, with an
+        // error of its own, before alpha's sweep).
+        let mut sweep: Vec<Vec<Seen>> = vec![Vec::new(); n];
+        self.expose_stop(camera, plan, &movers, &mut sweep, &mut report)
             .await?;
         for arm in [1, 0] {
             let (lo, hi) = range(arm);
@@ -172,14 +210,25 @@ impl Controller {
                 let down: Vec<i32> = path.iter().rev().skip(1).copied().collect();
                 path.extend(down);
             }
+            let one = path.clone();
+            for _ in 1..plan.passes.max(1) {
+                path.extend(one.iter().skip(1));
+            }
             let mut now = 0;
             for &stop in &path {
                 self.step_arm(arm, stop - now, &mut report).await?;
                 now = stop;
-                self.sample(camera, plan, &movers, Some(arm), &mut samples, &mut report)
+                self.expose_stop(camera, plan, &movers, &mut sweep, &mut report)
                     .await?;
             }
             self.step_arm(arm, -now, &mut report).await?;
+            let mechanical = kinematics::Arms::of_layout(&self.instrument.layout);
+            for &f in &movers {
+                let seen = std::mem::take(&mut sweep[f]);
+                let (found, unresolved) = sweep_samples(&mechanical[f], arm, &seen);
+                samples[f][arm] = found;
+                report.unresolved += unresolved;
+            }
         }
         // Fit and store.
         for &f in &movers {
@@ -214,6 +263,7 @@ impl Controller {
         for t in &report.tables {
             self.log_health(t.fpu, &format!("calibration table v{} stored", t.version))?;
         }
+        self.use_stored_tables()?;
         let worst = |arm: usize| {
             report
                 .tables
@@ -251,7 +301,9 @@ impl Controller {
 
     /// Rewrites `problem`'s targets to the step counts to command with the FPUs'
     /// calibration tables ([`calibration::apply_within`]), clamped into each FPU's
-    /// travel ranges of the instrument (the ranges its plans keep to).
+    /// travel ranges of the instrument (the ranges its plans keep to). The controller's
+    /// instrument does this already in `problem_at` once it holds the tables (after
+    /// start, or [`Controller::calibrate_tables`]); this is for a problem built elsewhere.
     pub fn apply_calibration(&self, problem: &mut Problem) -> Result<(), ControlError> {
         let tables = self.calibration_tables()?;
         let ranges: Vec<[(f64, f64); 2]> = self
@@ -263,6 +315,14 @@ impl Controller {
             .collect();
         calibration::apply_within(problem, &tables, &ranges);
         Ok(())
+    }
+
+    /// Takes the status database's newest tables into the controller's instrument (see
+    /// [`with_stored_tables`]); returns how many FPUs have one.
+    pub fn use_stored_tables(&mut self) -> Result<usize, ControlError> {
+        let inst = with_stored_tables(self.instrument.clone(), &self.db, &self.serials)?;
+        self.instrument = inst;
+        Ok(self.instrument.calibrated())
     }
 
     /// One calibration move of arm `arm` by `delta` steps (nothing for 0).
@@ -282,18 +342,16 @@ impl Controller {
         Ok(())
     }
 
-    /// The exposures of one stop: the samples of the arm swept (both at the datum).
-    async fn sample(
+    /// The exposures of one stop: each mover's counts and sighting, added to `sweep`.
+    async fn expose_stop(
         &mut self,
         camera: &mut impl Camera,
         plan: &TablePlan,
         movers: &[usize],
-        arm: Option<usize>,
-        samples: &mut [[Vec<(f64, f64)>; 2]],
+        sweep: &mut [Vec<Seen>],
         report: &mut TableReport,
     ) -> Result<(), ControlError> {
         let at = self.positions();
-        let mechanical = kinematics::Arms::of_layout(&self.instrument.layout);
         for _ in 0..plan.exposures.max(1) {
             let seen: Vec<Option<Sighting>> =
                 camera.measure().await.map_err(ControlError::Camera)?;
@@ -306,32 +364,110 @@ impl Controller {
                 ))));
             }
             for &f in movers {
-                let nominal = kinematics::angles_of_steps(at[f]);
-                let Some(s) = seen[f] else {
-                    report.unresolved += 1;
-                    continue;
-                };
-                let measured = match pose::resolve(
-                    &mechanical[f],
-                    &s,
-                    Some(Believed::at(nominal)),
-                    TOLERANCE_DEG,
-                ) {
-                    Solution::Unique(a) => a,
-                    _ => {
-                        report.unresolved += 1;
-                        continue;
-                    }
-                };
-                let pairs = |a: ArmAngles| [a.alpha, a.beta];
-                let (n, m) = (pairs(nominal), pairs(measured));
-                for k in 0..2 {
-                    if arm.is_none_or(|a| a == k) {
-                        samples[f][k].push((n[k], m[k]));
-                    }
+                match seen[f] {
+                    Some(sighting) => sweep[f].push(Seen {
+                        nominal: kinematics::angles_of_steps(at[f]),
+                        sighting,
+                    }),
+                    None => report.unresolved += 1,
                 }
             }
         }
         Ok(())
     }
+}
+
+/// One exposure of one FPU in a sweep: the angles its counts name, what the camera saw.
+#[derive(Debug, Clone, Copy)]
+struct Seen {
+    nominal: ArmAngles,
+    sighting: Sighting,
+}
+
+/// The samples `(nominal, measured)` of arm `arm` of one FPU's sweep, and how many of its
+/// sightings did not resolve to one pose.
+///
+/// The other arm holds still through the sweep, so its true angle is one value for
+/// every exposure: it is taken as the mean of the poses solved freely, and each sighting
+/// is then solved for the swept arm alone with the other held there. Solving both arms
+/// of every sighting freely would let the camera's noise on the held arm leak into the
+/// swept one (with beta folded, alpha's fibre is 9 mm from the centre and its metrology
+/// target under 1 mm: a free solution of alpha scatters by ~0.06°, the held one by
+/// ~0.025° per exposure).
+fn sweep_samples(arms: &Arms, arm: usize, seen: &[Seen]) -> (Vec<(f64, f64)>, usize) {
+    let mut resolved: Vec<(Seen, ArmAngles)> = Vec::with_capacity(seen.len());
+    for s in seen {
+        if let Solution::Unique(a) = pose::resolve(
+            arms,
+            &s.sighting,
+            Some(Believed::at(s.nominal)),
+            TOLERANCE_DEG,
+        ) {
+            resolved.push((*s, a));
+        }
+    }
+    let unresolved = seen.len() - resolved.len();
+    if resolved.is_empty() {
+        return (Vec::new(), unresolved);
+    }
+    let held = 1 - arm;
+    let held_deg =
+        resolved.iter().map(|(_, a)| arm_of(*a, held)).sum::<f64>() / resolved.len() as f64;
+    let samples = resolved
+        .iter()
+        .map(|(s, a)| {
+            let mut start = *a;
+            set_arm(&mut start, held, held_deg);
+            let solved = solve_arm(arms, start, arm, &s.sighting);
+            (arm_of(s.nominal, arm), arm_of(solved, arm))
+        })
+        .collect();
+    (samples, unresolved)
+}
+
+/// Arm `arm`'s angle (0 alpha, 1 beta).
+fn arm_of(a: ArmAngles, arm: usize) -> f64 {
+    if arm == 0 { a.alpha } else { a.beta }
+}
+
+fn set_arm(a: &mut ArmAngles, arm: usize, deg: f64) {
+    if arm == 0 {
+        a.alpha = deg;
+    } else {
+        a.beta = deg;
+    }
+}
+
+/// `start` with arm `arm` moved to where the sighting's points fit best, the other arm
+/// held: a few Gauss–Newton steps on the fibre's and the metrology target's distances.
+fn solve_arm(arms: &Arms, start: ArmAngles, arm: usize, s: &Sighting) -> ArmAngles {
+    let residual = |a: ArmAngles| {
+        let f = arms.fibre(a) - s.fibre;
+        let mut r = vec![f.x, f.y];
+        if let Some(t) = s.target {
+            let d = arms.metrology_target(a) - t;
+            r.extend([d.x, d.y]);
+        }
+        r
+    };
+    let h = 1e-4;
+    let mut a = start;
+    for _ in 0..6 {
+        let r = residual(a);
+        let mut b = a;
+        set_arm(&mut b, arm, arm_of(a, arm) + h);
+        let rb = residual(b);
+        let (mut jj, mut jr) = (0.0, 0.0);
+        for (x, y) in r.iter().zip(&rb) {
+            let j = (y - x) / h;
+            jj += j * j;
+            jr += j * x;
+        }
+        if jj < 1e-18 {
+            break;
+        }
+        let next = arm_of(a, arm) - jr / jj;
+        set_arm(&mut a, arm, next);
+    }
+    a
 }

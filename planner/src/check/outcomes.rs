@@ -8,6 +8,8 @@ use focal_plane::kinematics::angles_of_steps as angles_of;
 use focal_plane::kinematics::{Arms, Parity};
 use serde::{Deserialize, Serialize};
 
+use crate::model::calibration::FpuCalibration;
+
 /// What became of an FPU in a plan.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -56,16 +58,24 @@ pub struct Claim {
 }
 
 /// Why an FPU's label is false, or `None` if it holds. `end` and `start` are step counts;
-/// `moved` whether any segment has steps; `tolerance_mm` the positioning tolerance.
+/// `moved` whether any segment has steps; `tolerance_mm` the positioning tolerance;
+/// `table` the FPU's gearbox calibration, if it has one: where its end counts truly put
+/// the fibre (a calibrated target's counts differ from the nominal ones by the gearbox
+/// error, up to a few tenths of a degree).
 pub fn contradiction(
     arms: &Arms,
+    table: Option<&FpuCalibration>,
     claim: Claim,
     start: [i32; 2],
     end: [i32; 2],
     moved: bool,
     tolerance_mm: f64,
 ) -> Option<String> {
-    let miss = |t: Point| arms.fibre(angles_of(end)).distance(t);
+    let angles = match table {
+        Some(t) => t.true_angles(end),
+        None => angles_of(end),
+    };
+    let miss = |t: Point| arms.fibre(angles).distance(t);
     let um = |d: f64| d * 1000.0;
     match (claim.outcome, claim.target) {
         (Outcome::Reached, None) => Some("labelled reached but has no target".into()),

@@ -25,6 +25,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::check::outcomes::{Claim, contradiction};
+use crate::model::calibration::FpuCalibration;
 use crate::model::rules::{self, Limits, Violation};
 use crate::model::waveform::{MAX_SEGMENTS, Move};
 
@@ -219,6 +220,9 @@ pub struct Verifier {
     pub max_segments: usize,
     /// The positioning tolerance (mm): the layout's `TOLER`.
     tolerance_mm: f64,
+    /// Gearbox calibration tables (layout order; empty or `None`: nominal): an FPU
+    /// labelled reached is judged where its end counts truly put the fibre.
+    tables: Vec<Option<FpuCalibration>>,
 }
 
 /// Conventional angles of step counts.
@@ -237,7 +241,20 @@ impl Verifier {
             limits,
             max_segments: MAX_SEGMENTS,
             tolerance_mm: layout.params.tolerance_um / 1000.0,
+            tables: Vec::new(),
         }
+    }
+
+    /// The same verifier judging outcomes with the FPUs' gearbox calibration `tables`
+    /// (layout order; `None` for an FPU without one).
+    pub fn with_tables(mut self, tables: Vec<Option<FpuCalibration>>) -> Verifier {
+        self.tables = tables;
+        self
+    }
+
+    /// FPU `i`'s calibration table, if it has one.
+    pub fn table(&self, i: usize) -> Option<&FpuCalibration> {
+        self.tables.get(i).and_then(Option::as_ref)
     }
 
     /// Verifies `mv` from the step counts `start` (one per FPU, layout order).
@@ -326,6 +343,7 @@ impl Verifier {
             let moved = mv.waveforms[i].iter().any(|s| *s != [0, 0]);
             if let Some(why) = contradiction(
                 &self.arms[i],
+                self.table(i),
                 *claim,
                 start[i],
                 end,

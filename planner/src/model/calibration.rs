@@ -106,6 +106,18 @@ impl ArmTable {
     }
 }
 
+impl FpuCalibration {
+    /// The true arm angles of the step counts `steps` (each arm's [`ArmTable::true_of`]
+    /// of its nominal angle).
+    pub fn true_angles(&self, steps: [i32; 2]) -> kinematics::ArmAngles {
+        let nominal = kinematics::angles_of_steps(steps);
+        kinematics::ArmAngles {
+            alpha: self.arms[0].true_of(nominal.alpha),
+            beta: self.arms[1].true_of(nominal.beta),
+        }
+    }
+}
+
 /// Fits a table at `knots` (nominal deg, strictly increasing, at least 2) to `samples`
 /// `(nominal_deg, measured_deg)`: least squares over the knot values with the
 /// [`SMOOTHNESS`] penalty (see the module docs). Returns the table and the rms residual
