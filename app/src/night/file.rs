@@ -6,6 +6,8 @@
 //! errors = "moons"         # the in-process simulator's error model: moons or none
 //! corrections = 1          # correction rounds before each exposure
 //! exposures_averaged = 3   # camera exposures averaged per measurement
+//! tables = "measure"       # gearbox calibration tables: measure (at the night's start),
+//!                          # stored (the database's; the default) or ignore
 //! # layout = "x.cfg"       # a PAF layout (default: the generated MOONS-like grid)
 //! # fpus = 37              # only the N FPUs nearest its centre
 //!
@@ -58,6 +60,9 @@ pub struct NightFile {
     /// Camera exposures averaged per measurement (1 to 20).
     #[serde(default = "three")]
     pub exposures_averaged: u32,
+    /// Gearbox calibration tables: `measure`, `stored` (default) or `ignore`.
+    #[serde(default = "stored")]
+    pub tables: String,
     /// The blocks, in order.
     #[serde(default)]
     pub block: Vec<BlockFile>,
@@ -144,6 +149,8 @@ pub struct Night {
     pub corrections: usize,
     /// Exposures averaged.
     pub exposures_averaged: usize,
+    /// Which calibration tables.
+    pub tables: crate::observe::Tables,
     /// The blocks.
     pub blocks: Vec<Block>,
 }
@@ -159,6 +166,9 @@ fn three() -> u32 {
 }
 fn moons() -> String {
     "moons".into()
+}
+fn stored() -> String {
+    "stored".into()
 }
 
 /// Reads and checks the night file at `path`: every error names the block and the key.
@@ -187,6 +197,7 @@ pub fn parse(text: &str, base: &Path) -> Result<Night, String> {
             f.exposures_averaged
         ));
     }
+    let tables = crate::observe::Tables::parse(&f.tables).map_err(|e| format!("`tables`: {e}"))?;
     if f.block.is_empty() {
         return Err("no `[[block]]`: a night needs at least one block".into());
     }
@@ -206,6 +217,7 @@ pub fn parse(text: &str, base: &Path) -> Result<Night, String> {
         errors: f.errors,
         corrections: f.corrections as usize,
         exposures_averaged: f.exposures_averaged as usize,
+        tables,
         blocks,
     })
 }

@@ -74,6 +74,8 @@ pub struct NightReport {
     pub virtual_s: f64,
     /// Wall time (s).
     pub wall_s: f64,
+    /// The gearbox calibration tables the night used.
+    pub tables: crate::observe::TablesUsed,
     /// The controller's journal after the last block.
     #[serde(skip)]
     pub journal: Vec<String>,
@@ -125,7 +127,9 @@ impl NightReport {
     /// The table: one line per block, then the night's line.
     pub fn table(&self) -> String {
         let um = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.1}"));
-        let mut out = String::from(
+        let mut out = self.tables.line();
+        out.push('\n');
+        out.push_str(
             "block                 kind           on target   blind µm  drifted µm  corrected µm (max)  contacts  virtual s  wall s  outcome\n",
         );
         for b in &self.blocks {

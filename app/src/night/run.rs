@@ -53,6 +53,7 @@ pub async fn run(
     let prepared = prepare(&session, night, options)?;
     let mut report = NightReport {
         preparation_s: wall.elapsed().as_secs_f64(),
+        tables: session.tables.clone(),
         ..NightReport::default()
     };
     let mut tonight = Tonight::default();

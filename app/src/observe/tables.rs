@@ -6,6 +6,7 @@
 
 use std::sync::Arc;
 
+use controller::control::tables::TablePlan;
 use serde::Serialize;
 
 use super::session::Session;
@@ -24,6 +25,32 @@ pub struct TablesUsed {
     pub unmeasured: usize,
     /// Driver-clock time of the measurement (s).
     pub measure_s: f64,
+}
+
+impl TablesUsed {
+    /// One line for a report: how many FPUs have a table, and where it came from.
+    pub fn line(&self) -> String {
+        match (self.fpus, self.measured, self.worst_residual_deg) {
+            (0, _, _) => "calibration tables: none (targets turned into counts nominally)".into(),
+            (n, true, Some([a, b])) => format!(
+                "calibration tables: {n} FPUs measured ({} left without), worst fit residual alpha {a:.3}°, beta {b:.3}°, {:.0} s",
+                self.unmeasured, self.measure_s
+            ),
+            (n, _, _) => format!("calibration tables: {n} FPUs, from the status database"),
+        }
+    }
+}
+
+impl Tables {
+    /// The words `stored`, `measure` (with the default [`TablePlan`]) and `ignore`.
+    pub fn parse(word: &str) -> Result<Tables, String> {
+        match word {
+            "stored" => Ok(Tables::Stored),
+            "measure" => Ok(Tables::Measure(TablePlan::default())),
+            "ignore" => Ok(Tables::Ignore),
+            other => Err(format!("`{other}` is not stored, measure or ignore")),
+        }
+    }
 }
 
 impl Session {
@@ -52,10 +79,7 @@ impl Session {
         }
     }
 
-    async fn measure_tables(
-        &mut self,
-        plan: &controller::control::tables::TablePlan,
-    ) -> Result<TablesUsed, ObserveError> {
+    async fn measure_tables(&mut self, plan: &TablePlan) -> Result<TablesUsed, ObserveError> {
         let inst = self.c.instrument.clone();
         let Some(eye) = self.eye.as_mut() else {
             return Err(ObserveError::new(
@@ -67,7 +91,7 @@ impl Session {
             .initialise()
             .await
             .map_err(fail("initialise", &inst.layout))?;
-        let plan = controller::control::tables::TablePlan {
+        let plan = TablePlan {
             at_s: secs(self.c.driver.now_ms()),
             ..plan.clone()
         };
