@@ -8,6 +8,19 @@ use controller::fps::Refusal;
 /// How UNKNOWN FPUs become KNOWN again.
 pub const MEASURE: &str = "measure them with the metrology camera: `fps recover --gateways … --db … --metrology HOST:PORT` (`fps sim` serves its camera on the port after its gateways', 4703 by default, and prints it); FPUs only new to the database on a grid at its power-on datum may instead be adopted: `fps calibrate … --adopt-counts`";
 
+/// The hint when only some FPUs of a layout of `fpus` answer (`silent` do not): a grid
+/// served with fewer FPUs (`fps sim --fpus N`) needs the same `--fpus N` on the command
+/// that talks to it. None when every FPU answers, or none does (then the gateways
+/// themselves are the question).
+pub fn smaller_grid(fpus: usize, silent: usize) -> Option<String> {
+    let answering = fpus.checked_sub(silent)?;
+    (silent > 0 && answering > 0).then(|| {
+        format!(
+            "the gateways answer for {answering} of the layout's {fpus} FPUs: if the grid is that small (`fps sim --fpus {answering}`), give `--fpus {answering}`; otherwise the {silent} silent FPUs need their power back"
+        )
+    })
+}
+
 /// The hint for a controller error, if there is one.
 pub fn hint(e: &ControlError) -> Option<String> {
     match e {

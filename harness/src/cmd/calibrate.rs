@@ -2,7 +2,7 @@
 
 use fps_app::session::ops;
 
-use super::common::External;
+use super::common::{External, GridSize};
 
 /// `fps calibrate`'s options.
 #[derive(clap::Args)]
@@ -37,15 +37,17 @@ pub fn run(args: Args) -> Result<(), String> {
     }
     let inst = grid.instrument()?;
     let delta = focal_plane::kinematics::turn_steps(alpha_deg, beta_deg);
-    let at = grid.block_on(ops::calibrate(
-        &inst,
-        &grid.gateways,
-        &grid.db(),
-        adopt_counts,
-        delta,
-        metrology,
-        &*crate::progress::bars(),
-    ))?;
+    let at = grid
+        .block_on(ops::calibrate(
+            &inst,
+            &grid.gateways,
+            &grid.db(),
+            adopt_counts,
+            delta,
+            metrology,
+            &*crate::progress::bars(),
+        ))
+        .map_err(|e| GridSize::explain(e, inst.layout.units.len()))?;
     match at.first() {
         Some(p) if at.iter().all(|q| q == p) => println!(
             "calibration move done: {} FPUs, all at {}",

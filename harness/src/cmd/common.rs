@@ -1,8 +1,11 @@
-//! Option groups several commands share (flattened into their `Args`): where the layout
-//! and targets come from ([`Field`]), gateways talked to directly ([`Gateway`]), and a
-//! grid on external gateways with its status database ([`External`]).
+//! Option groups several commands share (flattened into their `Args`): how many FPUs
+//! the grid has ([`GridSize`], `--fpus`), where the layout and targets come from
+//! ([`Field`]), gateways talked to directly ([`Gateway`]), and a grid on external
+//! gateways with its status database ([`External`]).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+
+use focal_plane::layout::Layout;
 
 use fps_app::observe;
 use fps_app::session::ops;
@@ -10,12 +13,72 @@ use fps_app::setup::{Instrument, Planner};
 use gateway_sim::capture::CaptureArgs;
 use planner::model::ranges::Ranges;
 
+/// `--fpus N`: the grid is the N FPUs nearest the layout's centre, as `fps sim --fpus N`
+/// serves it. Every command that talks to a grid takes it.
+#[derive(clap::Args, Clone, Copy, Debug, Default)]
+pub struct GridSize {
+    /// FPUs in the grid: the N nearest the layout's centre, driver ids 0..N (what `fps sim
+    /// --fpus N` serves; give both the same N). Default: every FPU of the layout.
+    #[arg(long, value_name = "N", value_parser = fps_app::bounds::parse_fpus)]
+    pub fpus: Option<usize>,
+}
+
+impl GridSize {
+    /// The layout, or its `--fpus` central FPUs.
+    pub fn layout(&self, layout: Layout) -> Result<Layout, String> {
+        match self.fpus {
+            Some(n) => layout.patch(n).map_err(|e| format!("--fpus {e}")),
+            None => Ok(layout),
+        }
+    }
+
+    /// `path`'s layout (default: the generated grid), or its `--fpus` central FPUs.
+    pub fn load(&self, path: Option<&Path>) -> Result<Layout, String> {
+        let layout = match path {
+            None => focal_plane::grid::moons_like(),
+            Some(p) => Layout::read(p).map_err(|e| format!("{}: {e}", p.display()))?,
+        };
+        self.layout(layout)
+    }
+
+    /// `e`, with the hint when it says that only some FPUs of a grid of `fpus` answer
+    /// ("start: 1042 FPUs do not answer (first FPU 21)", or a camera that "sees 20 FPUs,
+    /// the grid has 1062"): a grid served with fewer FPUs needs the same `--fpus`.
+    pub fn explain(e: String, fpus: usize) -> String {
+        if e.contains("give --fpus") || e.contains("give `--fpus") {
+            return e; // (said already where the error was made)
+        }
+        let number_before = |at: usize| {
+            e[..at]
+                .rsplit(|c: char| !c.is_ascii_digit())
+                .next()
+                .and_then(|n| n.parse::<usize>().ok())
+        };
+        if let Some(k) = e.find(" FPUs do not answer").and_then(number_before) {
+            if let Some(hint) = fps_app::session::way_out::smaller_grid(fpus, k) {
+                return format!("{e}: {hint}");
+            }
+        }
+        if let Some(seen) = e.find(" FPUs, the grid has ").and_then(number_before) {
+            if e.contains("it sees ") && 0 < seen && seen < fpus {
+                return format!(
+                    "{e}: the camera sees {seen} of the layout's {fpus} FPUs: if the grid is that small (`fps sim --fpus {seen}`), give `--fpus {seen}`"
+                );
+            }
+        }
+        e
+    }
+}
+
 /// Where the layout and the targets come from, and how to plan.
 #[derive(clap::Args)]
 pub struct Field {
     /// PAF layout (default: the generated MOONS-like grid).
     #[arg(long)]
     pub layout: Option<PathBuf>,
+    /// The grid's size (`--fpus N`).
+    #[command(flatten)]
+    pub size: GridSize,
     /// Target file (default: a generated STARE field).
     #[arg(long)]
     pub targets: Option<PathBuf>,
@@ -47,9 +110,9 @@ pub struct Gateway {
     /// Gateways, comma-separated HOST:PORT in gateway order (HOST an address or a name).
     #[arg(long, value_delimiter = ',', required = true, value_parser = fps_app::address::parse_gateway)]
     pub gateways: Vec<std::net::SocketAddr>,
-    /// FPUs in the grid (driver ids 0..N; default: the generated MOONS-like grid's).
-    #[arg(long, value_parser = fps_app::bounds::parse_fpus)]
-    pub fpus: Option<usize>,
+    /// FPUs in the grid (`--fpus N`; default: the generated MOONS-like grid's).
+    #[command(flatten)]
+    pub size: GridSize,
     /// Captures of every CAN frame on the TCP streams to the gateways.
     #[command(flatten)]
     pub capture: CaptureArgs,
@@ -66,6 +129,7 @@ impl Gateway {
     /// Connects a driver (no controller) in real time.
     pub fn connect(&self) -> Result<Connected, String> {
         let n = self
+            .size
             .fpus
             .unwrap_or_else(|| focal_plane::grid::moons_like().units.len());
         let rt = observe::real_time_runtime().map_err(|e| e.to_string())?;
@@ -90,9 +154,9 @@ pub struct External {
     /// PAF layout (default: the generated MOONS-like grid).
     #[arg(long)]
     pub layout: Option<PathBuf>,
-    /// Only the N positioners nearest the field centre (as `fps sim --fpus`).
-    #[arg(long)]
-    pub fpus: Option<usize>,
+    /// The grid's size (`--fpus N`).
+    #[command(flatten)]
+    pub size: GridSize,
     /// Log level of the controller's journal (error, warn, info, debug, trace).
     #[arg(long, default_value = "info")]
     pub log_level: tracing::Level,
@@ -113,11 +177,7 @@ impl External {
     /// Starts the journal's logging and loads the layout (its central `--fpus` only).
     pub fn instrument(&self) -> Result<std::sync::Arc<Instrument>, String> {
         gateway_sim::cli::init_logging(self.log_level);
-        let inst = Instrument::load(self.layout.as_deref())?;
-        let inst = match self.fpus {
-            Some(n) => Instrument::of(inst.layout.patch(n).map_err(|e| format!("--fpus {e}"))?)?,
-            None => inst,
-        };
+        let inst = Instrument::of(self.size.load(self.layout.as_deref())?)?;
         Ok(std::sync::Arc::new(inst))
     }
 
@@ -138,7 +198,8 @@ impl Field {
         &self,
         default_margin_um: f64,
     ) -> Result<(Instrument, focal_plane::targets::TargetSet), String> {
-        let inst = Instrument::load_with(self.layout.as_deref(), self.ranges.clone())?
+        let layout = self.size.load(self.layout.as_deref())?;
+        let inst = Instrument::with_ranges(layout, self.ranges.clone())?
             .with_margin(self.margin_um.unwrap_or(default_margin_um) / 1000.0)?;
         let set = inst.targets(self.targets.as_deref(), self.density, self.seed)?;
         Ok((inst, set))

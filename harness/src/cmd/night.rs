@@ -6,6 +6,8 @@ use std::path::PathBuf;
 use fps_app::night;
 use fps_app::observe::{self, Gateways, ObserveOptions};
 
+use super::common::GridSize;
+
 /// `fps night`'s options.
 #[derive(clap::Args)]
 pub struct Args {
@@ -34,6 +36,10 @@ pub struct Args {
     /// Log level of the controller's journal (error, warn, info, debug, trace).
     #[arg(long, default_value = "warn")]
     pub log_level: tracing::Level,
+    /// The grid's size (`--fpus N`, as `fps sim --fpus N` serves it); the night file's
+    /// `fpus` says the same, and the two must agree when both are given.
+    #[command(flatten)]
+    pub size: GridSize,
 }
 
 /// Runs `fps night`.
@@ -76,9 +82,19 @@ pub fn run(args: Args) -> Result<(), String> {
         0.0
     };
     let mut inst = fps_app::setup::Instrument::load(plan.layout.as_deref())?;
-    if let Some(n) = plan.fpus {
-        let layout = inst.layout.patch(n).map_err(|e| format!("`fpus`: {e}"))?;
-        inst = fps_app::setup::Instrument::of(layout)?;
+    match (args.size.fpus, plan.fpus) {
+        (Some(given), Some(file)) if given != file => {
+            return Err(format!(
+                "--fpus {given}, but {} says `fpus = {file}`: give one, or the same number",
+                args.night.display()
+            ));
+        }
+        (Some(_), _) => inst = fps_app::setup::Instrument::of(args.size.layout(inst.layout)?)?,
+        (None, Some(n)) => {
+            let layout = inst.layout.patch(n).map_err(|e| format!("`fpus`: {e}"))?;
+            inst = fps_app::setup::Instrument::of(layout)?;
+        }
+        (None, None) => {}
     }
     let inst = inst.with_margin(margin_um / 1000.0)?;
     let options = ObserveOptions {
@@ -122,7 +138,7 @@ pub fn run(args: Args) -> Result<(), String> {
             Err(e) => format!("stopped: {e}"),
         });
     }
-    let report = result.map_err(|e| e.to_string())?;
+    let report = result.map_err(|e| GridSize::explain(e.to_string(), inst.layout.units.len()))?;
     println!(
         "night of {} blocks ({}), {} FPUs",
         plan.blocks.len(),

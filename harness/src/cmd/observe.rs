@@ -6,7 +6,7 @@ use fps_app::observe::{self, Gateways, ObserveOptions};
 use fps_app::report;
 use gateway_sim::capture::CaptureArgs;
 
-use super::common::Field;
+use super::common::{Field, GridSize};
 
 /// `fps observe`'s options.
 #[derive(clap::Args)]
@@ -167,7 +167,7 @@ pub fn run(args: Args) -> Result<(), String> {
                 .layout
                 .as_ref()
                 .map(|p| std::fs::canonicalize(p).unwrap_or_else(|_| p.clone())),
-            central: None,
+            central: field.size.fpus,
             seed: field.seed,
             errors: errors.clone(),
         }),
@@ -213,7 +213,8 @@ pub fn run(args: Args) -> Result<(), String> {
             Err(e) => format!("stopped: {e}"),
         });
     }
-    let (obs, problem, plan) = result.map_err(|e| e.to_string())?;
+    let (obs, problem, plan) =
+        result.map_err(|e| GridSize::explain(e.to_string(), inst.layout.units.len()))?;
     print_summary(&obs, real_time || external);
     let written = report::write(&dir, &inst, &obs, &problem, &plan)?;
     println!("  report: {}", fps_app::report::outputs::listed(&written));

@@ -2,7 +2,7 @@
 
 use fps_app::session::ops;
 
-use super::common::External;
+use super::common::{External, GridSize};
 
 /// `fps recover`'s options.
 #[derive(clap::Args)]
@@ -29,13 +29,15 @@ pub fn run(args: Args) -> Result<(), String> {
         eprintln!("fps: {note}");
     }
     let inst = grid.instrument()?;
-    let r = grid.block_on(ops::recover(
-        &inst,
-        &grid.gateways,
-        &grid.db(),
-        metrology,
-        &*crate::progress::bars(),
-    ))?;
+    let r = grid
+        .block_on(ops::recover(
+            &inst,
+            &grid.gateways,
+            &grid.db(),
+            metrology,
+            &*crate::progress::bars(),
+        ))
+        .map_err(|e| GridSize::explain(e, inst.layout.units.len()))?;
     if json {
         println!(
             "{}",
