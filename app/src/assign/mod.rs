@@ -22,7 +22,8 @@ pub mod report; // counts by priority and for the plate
 pub mod rng; // the seeded generator of the tie-breaks
 pub mod search; // greedy placement, augmenting relocations, evictions
 pub mod sky; // sky fibres clear of objects, spread over the plate
-pub mod state; // the assignment with undo and the cached conflict test
+pub mod state;
+pub mod synthetic; // seeded catalogues for tests and the benchmark // the assignment with undo and the cached conflict test
 
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -63,7 +64,8 @@ pub struct Options {
     pub plan: bool,
     /// Most planning rounds.
     pub rounds: usize,
-    /// Time the rounds may take in all.
+    /// Time assignment and planning rounds may take in all (a round starts only if the
+    /// last one's time is left).
     pub budget: Duration,
     /// Improvement passes of the search.
     pub passes: usize,
@@ -188,13 +190,24 @@ fn weights(objects: &[Object]) -> BTreeMap<u32, f64> {
         .collect()
 }
 
-/// Assigns a catalogue to the FPUs of `inst` (with the margin and ranges it plans with).
-pub fn assign(
-    inst: &Instrument,
+/// An assignment searched but not planned yet: the state, the order units are offered
+/// in, and the catalogue's counts by priority (offered, on the plate).
+pub struct Prepared<'a> {
+    /// The conflict-free assignment.
+    pub state: state::State<'a>,
+    /// Science units in the order they are offered.
+    pub order: Vec<usize>,
+    /// Per priority: science objects offered, and on the plate.
+    pub offered: BTreeMap<u32, (usize, usize)>,
+}
+
+/// Projects, searches, adds sky fibres and repairs resting FPUs: everything before
+/// planning.
+pub fn prepare<'a>(
+    inst: &'a Instrument,
     objects: &[Object],
     options: &Options,
-) -> Result<Assignment, String> {
-    let t0 = Instant::now();
+) -> Result<Prepared<'a>, String> {
     let (on_plate, offered) = project(inst, objects, options)?;
     let weights = weights(objects);
     let top = weights.values().copied().fold(1.0, f64::max);
@@ -250,9 +263,29 @@ pub fn assign(
     repair::rest(&mut state);
     state.improve(&order, options.passes);
     repair::rest(&mut state);
+    Ok(Prepared {
+        state,
+        order,
+        offered,
+    })
+}
+
+/// Assigns a catalogue to the FPUs of `inst` (with the margin and ranges it plans with).
+pub fn assign(
+    inst: &Instrument,
+    objects: &[Object],
+    options: &Options,
+) -> Result<Assignment, String> {
+    let t0 = Instant::now();
+    let Prepared {
+        mut state,
+        order,
+        offered,
+    } = prepare(inst, objects, options)?;
     let assign_time = t0.elapsed();
     let t1 = Instant::now();
     let rounds = replan::run(
+        t0,
         &mut state,
         &order,
         options.passes,

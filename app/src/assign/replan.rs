@@ -113,8 +113,11 @@ pub struct Rounds {
     pub reoffered: usize,
 }
 
-/// Plans up to `max_rounds` rounds within `budget`, re-offering after each.
+/// Plans up to `max_rounds` rounds, re-offering after each, while the time since `t0`
+/// (the start of the assignment) stays within `budget`.
+#[allow(clippy::too_many_arguments)]
 pub fn run(
+    t0: Instant,
     state: &mut State,
     order: &[usize],
     passes: usize,
@@ -123,7 +126,6 @@ pub fn run(
     budget: Duration,
     seed: u64,
 ) -> Rounds {
-    let t0 = Instant::now();
     let mut best: Option<(Round, usize)> = None;
     let mut count = 0;
     let mut reoffered = 0;
@@ -146,15 +148,7 @@ pub fn run(
             break;
         }
         reoffered += failed.len();
-        for f in failed {
-            let Some(o) = state.at[f] else { continue };
-            state.banned.insert(o);
-            let u = state.board.demands[state.board.opts[o].demand].unit;
-            state.unplace(u);
-        }
-        state.commit();
-        state.improve(order, passes);
-        repair::rest(state);
+        reoffer(state, &failed, order, passes);
     }
     let (best, best_index) = best.expect("at least one round");
     Rounds {
@@ -163,4 +157,20 @@ pub fn run(
         best_index,
         reoffered,
     }
+}
+
+/// Offers again what the FPUs in `failed` held: the option each took is banned (that FPU,
+/// that parity, that point), its unit is taken off whole, and the search runs again —
+/// the unit may come back on another FPU or with the other parity, and the FPU may take
+/// another object.
+pub fn reoffer(state: &mut State, failed: &[usize], order: &[usize], passes: usize) {
+    for &f in failed {
+        let Some(o) = state.at[f] else { continue };
+        state.banned.insert(o);
+        let u = state.board.demands[state.board.opts[o].demand].unit;
+        state.unplace(u);
+    }
+    state.commit();
+    state.improve(order, passes);
+    repair::rest(state);
 }

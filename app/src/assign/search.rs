@@ -14,6 +14,9 @@ const MAX_BLOCKERS: usize = 2;
 const RELOCATION_DEPTH: usize = 6;
 /// Trial moves one relocation may make.
 const RELOCATION_BUDGET: usize = 3000;
+/// Trial moves of one improvement pass (a full plate's worth of short paths; bounds the
+/// time dense catalogues take, where most objects cannot be placed at all).
+pub const TRIALS_PER_PASS: usize = 60_000;
 
 impl State<'_> {
     /// How good taking option `o` is as things stand (lower is better): resting neighbours
@@ -123,10 +126,11 @@ impl State<'_> {
         tries.sort_by_key(|(o, b)| (b.len(), rng::hash(self.seed, *o as u64)));
         moving.push(d);
         for (o, blockers) in tries {
-            if *budget == 0 {
+            if *budget == 0 || self.trials == 0 {
                 break;
             }
             *budget -= 1;
+            self.trials -= 1;
             let cp = self.checkpoint();
             for &b in &blockers {
                 self.set(b, None);
@@ -237,9 +241,11 @@ impl State<'_> {
     }
 
     /// Units left out try again (direct, relocation, eviction), up to `passes` times
-    /// while anything changes.
+    /// while anything changes, within [`TRIALS_PER_PASS`] trial moves a pass (units in
+    /// priority order, so the budget goes to the most valuable first).
     pub fn improve(&mut self, order: &[usize], passes: usize) {
         for _ in 0..passes {
+            self.trials = TRIALS_PER_PASS;
             let mut changed = false;
             for &u in order {
                 if self.complete(u) {

@@ -5,6 +5,7 @@
 
 use std::cell::RefCell;
 use std::collections::{HashMap, HashSet};
+use std::hash::{BuildHasherDefault, Hasher};
 
 use focal_plane::contact::{self, Placed};
 use focal_plane::kinematics;
@@ -33,8 +34,35 @@ pub struct State<'a> {
     pub seed: u64,
     log: Vec<(usize, Option<usize>)>,
     rest: Vec<Placed>,
-    pair_cache: RefCell<HashMap<(usize, usize), bool>>,
-    rest_cache: RefCell<HashMap<(usize, usize), bool>>,
+    pair_cache: RefCell<HashMap<u64, bool, Fast>>,
+    rest_cache: RefCell<HashMap<u64, bool, Fast>>,
+    /// Trial moves the search may still make (see [`State::improve`]).
+    pub trials: usize,
+}
+
+/// A multiplicative hash for the caches' integer keys: the standard hasher's resistance
+/// to chosen keys is not needed here, and the caches are the search's inner loop.
+#[derive(Default)]
+pub struct FastHasher(u64);
+
+impl Hasher for FastHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0.rotate_left(5) ^ u64::from(b)).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+        }
+    }
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+}
+
+type Fast = BuildHasherDefault<FastHasher>;
+
+fn key(a: usize, b: usize) -> u64 {
+    ((a as u64) << 32) | b as u64
 }
 
 impl<'a> State<'a> {
@@ -58,6 +86,7 @@ impl<'a> State<'a> {
             rest,
             pair_cache: Default::default(),
             rest_cache: Default::default(),
+            trials: crate::assign::search::TRIALS_PER_PASS,
         }
     }
 
@@ -132,7 +161,7 @@ impl<'a> State<'a> {
     /// Whether options `a` and `b` (on different FPUs) can both be taken: no like zones
     /// overlap.
     pub fn compatible(&self, a: usize, b: usize) -> bool {
-        let key = (a.min(b), a.max(b));
+        let key = key(a.min(b), a.max(b));
         if let Some(&v) = self.pair_cache.borrow().get(&key) {
             return v;
         }
@@ -144,11 +173,11 @@ impl<'a> State<'a> {
 
     /// Whether option `o` leaves FPU `j`, resting at the start, untouched.
     pub fn clear_of_rest(&self, o: usize, j: usize) -> bool {
-        if let Some(&v) = self.rest_cache.borrow().get(&(o, j)) {
+        if let Some(&v) = self.rest_cache.borrow().get(&key(o, j)) {
             return v;
         }
         let v = self.clear(&self.board.opts[o].placed, &self.rest[j]);
-        self.rest_cache.borrow_mut().insert((o, j), v);
+        self.rest_cache.borrow_mut().insert(key(o, j), v);
         v
     }
 
