@@ -34,6 +34,10 @@ pub enum Mark {
 #[derive(Debug, Clone, Default)]
 pub struct Picture {
     body: String,
+    /// FPU labels, drawn over the FPUs and paths so that no arm hides them.
+    labels: String,
+    /// Points (targets), drawn over the labels.
+    marks: String,
     min: Option<Point>,
     max: Option<Point>,
     /// Colours in use; each is CSS class `k{index}`.
@@ -83,6 +87,25 @@ fn relative(pts: &[Point], closed: bool) -> String {
     }
     out
 }
+
+/// Where an FPU's label goes: beside its centre `c`, across the alpha arm (towards the
+/// elbow `e`) on the side away from the fibre `f`, where neither of its own arms lies;
+/// the label's white halo keeps it readable over a neighbour's arm.
+fn label_place(c: Point, e: Point, f: Point) -> Point {
+    let (ux, uy) = (e.x - c.x, e.y - c.y);
+    let len = (ux * ux + uy * uy).sqrt();
+    if len < 1e-9 {
+        return Point::new(c.x, c.y - LABEL_OFFSET_MM);
+    }
+    let (mut px, mut py) = (-uy / len, ux / len);
+    if (f.x - c.x) * px + (f.y - c.y) * py > 0.0 {
+        (px, py) = (-px, -py);
+    }
+    Point::new(c.x + LABEL_OFFSET_MM * px, c.y + LABEL_OFFSET_MM * py)
+}
+
+/// How far an FPU's label stands from its centre (mm).
+const LABEL_OFFSET_MM: f64 = 3.5;
 
 /// Squared distance from `p` to the segment `a`–`b`.
 fn dist2_to_segment(p: Point, a: Point, b: Point) -> f64 {
@@ -246,30 +269,36 @@ impl Picture {
             xy(e),
             xy(f)
         );
+        self.body.push_str("</g>");
         if !label.is_empty() {
+            let at = label_place(c, e, f);
             let _ = write!(
-                self.body,
+                self.labels,
                 r##"<text class="l" x="{}" y="{}">{}</text>"##,
-                n(c.x),
-                n(-c.y + 1.0),
+                n(at.x),
+                n(-at.y + 0.9),
                 esc(label)
             );
         }
-        self.body.push_str("</g>");
     }
 
-    /// A marked point (e.g. a target), `tip` shown on hover (none if empty).
+    /// A marked point (e.g. a target), `tip` shown on hover (none if empty). Points are
+    /// drawn over the FPUs' labels, which are small enough to leave room.
     pub fn point(&mut self, p: Point, r: f64, colour: &str, tip: &str) {
         let k = self.class(colour);
         self.cover(p, r);
         let _ = write!(
-            self.body,
+            self.marks,
             r##"<circle class="f{k}" cx="{}" cy="{}" r="{}""##,
             n(p.x),
             n(-p.y),
             n(r)
         );
-        self.close("circle", tip);
+        if tip.is_empty() {
+            self.marks.push_str("/>");
+        } else {
+            let _ = write!(self.marks, "><title>{}</title></circle>", esc(tip));
+        }
     }
 
     /// Ends the `tag` element just opened: with its hover text, or empty.
@@ -318,7 +347,7 @@ impl Picture {
         let height = h + 2.0 * pad + band;
         let px_height = (px as f64 * height / width).round() as u32;
         let mut style = String::from(
-            ".r{fill:none;stroke:#ccc;stroke-width:0.1}.za{fill-opacity:0.15;stroke-linejoin:round}.zb{fill-opacity:0.35;stroke-linejoin:round}.zp{fill-opacity:0.35;stroke:#333;stroke-width:0.05}.a{fill:none;stroke:#000;stroke-width:0.2}.l{font-size:2.5px;font-family:sans-serif;text-anchor:middle;fill:#444}path[class^=s],polyline[class^=s]{fill:none}g:hover .r{stroke:#000;stroke-width:0.5}",
+            ".r{fill:none;stroke:#ccc;stroke-width:0.1}.za{fill-opacity:0.15;stroke-linejoin:round}.zb{fill-opacity:0.35;stroke-linejoin:round}.zp{fill-opacity:0.35;stroke:#333;stroke-width:0.05}.a{fill:none;stroke:#000;stroke-width:0.2}.l{font-size:2.5px;font-family:sans-serif;text-anchor:middle;fill:#222;paint-order:stroke;stroke:#fff;stroke-width:0.6px;stroke-linejoin:round}path[class^=s],polyline[class^=s]{fill:none}g:hover .r{stroke:#000;stroke-width:0.5}",
         );
         for (k, c) in self.colours.iter().enumerate() {
             let _ = write!(
@@ -335,6 +364,8 @@ impl Picture {
             esc(&self.title)
         );
         out.push_str(&self.body);
+        out.push_str(&self.labels);
+        out.push_str(&self.marks);
         // The band: scale bar on the first line, the legend in two columns below it.
         let by = -lo.y + pad + line;
         let bar = scale_length(0.25 * w.max(1.0));

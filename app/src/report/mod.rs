@@ -19,24 +19,87 @@ use crate::observe::Observation;
 use crate::setup::Instrument;
 
 /// Colour of an outcome in the pictures.
+/// (The pictures tell a stop in conflict from a stop short by [`Shown`]; an outcome
+/// alone, as a path file has it, takes the colour of its usual kind.)
 pub fn colour(o: Outcome) -> &'static str {
     match o {
-        Outcome::Reached => "#2a8a2a",
-        Outcome::Stopped => "#d02020",
-        Outcome::Unreachable => "#e08000",
-        Outcome::NotAssigned => "#909090",
-        Outcome::Fixed => "#202020",
+        Outcome::Reached => Shown::Reached,
+        Outcome::Stopped => Shown::StoppedShort,
+        Outcome::Unreachable => Shown::Unreachable,
+        Outcome::NotAssigned => Shown::NoTarget,
+        Outcome::Fixed => Shown::Fixed,
     }
+    .colour()
 }
 
-/// What each outcome colour means, for the legends.
-const OUTCOMES: [(Outcome, &str); 5] = [
-    (Outcome::Reached, "on target"),
-    (Outcome::Stopped, "stopped short or dropped in conflict"),
-    (Outcome::Unreachable, "target beyond reach"),
-    (Outcome::NotAssigned, "no target"),
-    (Outcome::Fixed, "locked or broken (fixed)"),
-];
+/// What a picture shows of an FPU: its outcome, with an FPU that stopped short of its
+/// target (a failure of the move) told apart from one whose target was dropped in
+/// conflict before planning (the conflict check's choice, many on a dense field).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Shown {
+    /// On its target.
+    Reached,
+    /// Planned, but it did not get there.
+    StoppedShort,
+    /// Its target was dropped in conflict with a neighbour's.
+    Conflict,
+    /// Its target is beyond its reach.
+    Unreachable,
+    /// No target given.
+    NoTarget,
+    /// Locked or broken: a fixed obstacle.
+    Fixed,
+}
+
+impl Shown {
+    /// FPU `i` of `plan`.
+    pub fn of(plan: &Plan, i: usize) -> Shown {
+        let r = plan.results[i];
+        match r.outcome {
+            Outcome::Reached => Shown::Reached,
+            _ if r.why == Some(Why::TargetConflict) => Shown::Conflict,
+            Outcome::Stopped => Shown::StoppedShort,
+            Outcome::Unreachable => Shown::Unreachable,
+            Outcome::NotAssigned => Shown::NoTarget,
+            Outcome::Fixed => Shown::Fixed,
+        }
+    }
+
+    /// Its colour in the pictures: stopped short is the one red, the conflict check's
+    /// drops a muted violet.
+    pub fn colour(self) -> &'static str {
+        match self {
+            Shown::Reached => "#2a8a2a",
+            Shown::StoppedShort => "#e0102a",
+            Shown::Conflict => "#8c7ab8",
+            Shown::Unreachable => "#e08000",
+            Shown::NoTarget => "#909090",
+            Shown::Fixed => "#202020",
+        }
+    }
+
+    /// What it means, for the legends.
+    pub fn meaning(self) -> &'static str {
+        match self {
+            Shown::Reached => "on target",
+            Shown::StoppedShort => "stopped short of its target",
+            Shown::Conflict => "target dropped in conflict",
+            Shown::Unreachable => "target beyond reach",
+            Shown::NoTarget => "no target",
+            Shown::Fixed => "locked or broken (fixed)",
+        }
+    }
+
+    /// Every kind, in the legends' order.
+    pub const ALL: [Shown; 6] = [
+        Shown::Reached,
+        Shown::StoppedShort,
+        Shown::Conflict,
+        Shown::Unreachable,
+        Shown::NoTarget,
+        Shown::Fixed,
+    ];
+}
 
 /// Targets dropped before planning: in conflict, and beyond reach.
 pub fn dropped(problem: &Problem) -> (usize, usize) {
@@ -53,14 +116,20 @@ fn tip(inst: &Instrument, problem: &Problem, plan: &Plan, i: usize) -> String {
     format!("FPU {} (driver {i}): {why}", u.id)
 }
 
-/// Legend entries for the outcomes that occur in `plan`.
+/// Legend entries for the kinds of FPU that occur in `plan`.
 fn outcome_legend(pic: &mut Picture, plan: &Plan) {
-    for (o, meaning) in OUTCOMES {
-        if plan.results.iter().any(|r| r.outcome == o) {
-            pic.legend(Mark::Swatch, colour(o), &format!("FPU: {meaning}"));
+    for k in Shown::ALL {
+        if (0..plan.results.len()).any(|i| Shown::of(plan, i) == k) {
+            pic.legend(Mark::Swatch, k.colour(), &format!("FPU: {}", k.meaning()));
         }
     }
 }
+
+/// Colours of the targets: reached, not reached after planning (stopped short), and
+/// dropped before planning (conflict, beyond reach).
+const TARGET_REACHED: &str = "#000";
+const TARGET_MISSED: &str = "#e0102a";
+const TARGET_DROPPED: &str = "#8c7ab8";
 
 /// The layout as a title names it: a file by its name (the folder would crowd the
 /// title), the generated grid by its source.
@@ -87,8 +156,9 @@ pub fn plan_title(
     )
 }
 
-/// The focal plane at the end of `plan`: every FPU with its zones, coloured by outcome,
-/// and every target given, kept or dropped (black: reached; red: not reached).
+/// The focal plane at the end of `plan`: every FPU with its zones, coloured by what
+/// became of it ([`Shown`]), and every target given, kept or dropped (black: reached;
+/// red: not reached; violet: dropped before planning).
 pub fn focal_plane_svg(inst: &Instrument, problem: &Problem, plan: &Plan, title: &str) -> String {
     let mut pic = Picture::new(title);
     let net = plan.mv.net();
@@ -97,43 +167,62 @@ pub fn focal_plane_svg(inst: &Instrument, problem: &Problem, plan: &Plan, title:
             problem.start[i][0] + net[i][0],
             problem.start[i][1] + net[i][1],
         ];
-        let o = plan.results[i].outcome;
         pic.fpu(
             &inst.geometry.arms[i],
             &inst.zones,
             angles_of(end),
-            colour(o),
+            Shown::of(plan, i).colour(),
             &u.id.to_string(),
             &tip(inst, problem, plan, i),
         );
     }
-    let mut missed = false;
+    let (mut missed, mut dropped) = (false, false);
     for i in 0..problem.goals.len() {
         if let Some(point) = problem.target(i) {
-            let hit = plan.results[i].outcome == Outcome::Reached;
-            missed |= !hit;
+            let colour = match Shown::of(plan, i) {
+                Shown::Reached => TARGET_REACHED,
+                Shown::Conflict | Shown::Unreachable => {
+                    dropped = true;
+                    TARGET_DROPPED
+                }
+                _ => {
+                    missed = true;
+                    TARGET_MISSED
+                }
+            };
             let whose = format!("target of FPU {}", inst.layout.units[i].id);
-            pic.point(point, 0.6, if hit { "#000" } else { "#f00" }, &whose);
+            pic.point(point, 0.6, colour, &whose);
         }
     }
     outcome_legend(&mut pic, plan);
-    pic.legend(Mark::Dot, "#000", "target reached");
+    pic.legend(Mark::Dot, TARGET_REACHED, "target reached");
     if missed {
-        pic.legend(Mark::Dot, "#f00", "target not reached");
+        pic.legend(Mark::Dot, TARGET_MISSED, "target not reached");
+    }
+    if dropped {
+        pic.legend(Mark::Dot, TARGET_DROPPED, "target dropped before planning");
     }
     pic.render(2000)
 }
 
-/// The planned paths: every FPU's fibre track over the move, coloured by outcome, on the
-/// FPUs drawn faintly at their start, with the targets.
+/// The planned paths: every FPU's fibre track over the move, coloured by what became of
+/// the FPU, on the FPUs drawn faintly at their start (those that stopped short in their
+/// own colour, with or without a track), with the targets.
 pub fn paths_svg(inst: &Instrument, problem: &Problem, plan: &Plan, title: &str) -> String {
     let mut pic = Picture::new(title);
+    let mut short = false;
     for (i, u) in inst.layout.units.iter().enumerate() {
+        let fill = if Shown::of(plan, i) == Shown::StoppedShort {
+            short = true;
+            Shown::StoppedShort.colour()
+        } else {
+            START
+        };
         pic.fpu(
             &inst.geometry.arms[i],
             &inst.zones,
             angles_of(problem.start[i]),
-            START,
+            fill,
             &u.id.to_string(),
             &tip(inst, problem, plan, i),
         );
@@ -150,22 +239,41 @@ pub fn paths_svg(inst: &Instrument, problem: &Problem, plan: &Plan, title: &str)
             track.push(arms.fibre(angles_of(at)));
         }
         let whose = format!("fibre track of FPU {}", inst.layout.units[i].id);
-        pic.path(&track, colour(plan.results[i].outcome), 0.25, &whose);
+        pic.path(&track, Shown::of(plan, i).colour(), 0.25, &whose);
     }
     for (i, g) in problem.goals.iter().enumerate() {
         if let Goal::Target { point, .. } = g {
             let whose = format!("target of FPU {}", inst.layout.units[i].id);
-            pic.point(*point, 0.4, "#000", &whose);
+            let colour = if Shown::of(plan, i) == Shown::StoppedShort {
+                TARGET_MISSED
+            } else {
+                TARGET_REACHED
+            };
+            pic.point(*point, 0.4, colour, &whose);
         }
     }
     pic.legend(Mark::Swatch, START, "FPU at the start of the move");
-    for (o, meaning) in OUTCOMES {
+    if short {
+        pic.legend(
+            Mark::Swatch,
+            Shown::StoppedShort.colour(),
+            "FPU that stopped short (at its start)",
+        );
+    }
+    for k in Shown::ALL {
         let moved = |i: usize| plan.mv.waveforms[i].iter().any(|s| *s != [0, 0]);
-        if (0..plan.results.len()).any(|i| plan.results[i].outcome == o && moved(i)) {
-            pic.legend(Mark::Line, colour(o), &format!("fibre track: {meaning}"));
+        if (0..plan.results.len()).any(|i| Shown::of(plan, i) == k && moved(i)) {
+            pic.legend(
+                Mark::Line,
+                k.colour(),
+                &format!("fibre track: {}", k.meaning()),
+            );
         }
     }
-    pic.legend(Mark::Dot, "#000", "planned target");
+    pic.legend(Mark::Dot, TARGET_REACHED, "planned target");
+    if short {
+        pic.legend(Mark::Dot, TARGET_MISSED, "target not reached");
+    }
     pic.render(2000)
 }
 
