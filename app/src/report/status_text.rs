@@ -159,6 +159,7 @@ pub fn table(layout: &Layout, s: &Status, positions: bool) -> String {
         };
         let _ = writeln!(out, "way out: {way}");
     }
+    let _ = writeln!(out, "{}", tables_line(layout, s));
     if positions {
         let _ = writeln!(
             out,
@@ -182,6 +183,62 @@ pub fn table(layout: &Layout, s: &Status, positions: bool) -> String {
     out
 }
 
+/// Which FPUs have a gearbox calibration table and how old the tables are.
+fn tables_line(layout: &Layout, s: &Status) -> String {
+    let have: Vec<&crate::session::ops::TableAge> = s.tables.iter().flatten().collect();
+    let n = s.start.fpus;
+    if have.is_empty() {
+        return format!(
+            "calibration tables: none of {n} FPUs (targets are turned into counts nominally; `fps observe --tables measure` measures them)"
+        );
+    }
+    let oldest = have.iter().map(|t| t.stored_unix_s).min().unwrap_or(0);
+    let newest = have.iter().map(|t| t.stored_unix_s).max().unwrap_or(0);
+    let versions = (
+        have.iter().map(|t| t.version).min().unwrap_or(0),
+        have.iter().map(|t| t.version).max().unwrap_or(0),
+    );
+    let mut line = format!(
+        "calibration tables: {} of {n} FPUs, versions {}–{}, the oldest stored {} ago, the newest {} ago",
+        have.len(),
+        versions.0,
+        versions.1,
+        age(s.now_unix_s.saturating_sub(oldest)),
+        age(s.now_unix_s.saturating_sub(newest)),
+    );
+    let without: Vec<usize> = (0..s.tables.len())
+        .filter(|&f| s.tables[f].is_none())
+        .collect();
+    if !without.is_empty() {
+        let ids: Vec<String> = without
+            .iter()
+            .take(LISTED)
+            .map(|&f| crate::report::ids::layout_id(layout, f).to_string())
+            .collect();
+        let more = without.len().saturating_sub(LISTED);
+        line.push_str(&format!(
+            "; without one: FPU {}{}",
+            ids.join(", "),
+            if more > 0 {
+                format!(" and {more} more")
+            } else {
+                String::new()
+            }
+        ));
+    }
+    line
+}
+
+/// An age in the largest unit that fits (s, min, h, d).
+fn age(secs: u64) -> String {
+    match secs {
+        0..120 => format!("{secs} s"),
+        120..7200 => format!("{} min", secs / 60),
+        7200..172_800 => format!("{} h", secs / 3600),
+        _ => format!("{} d", secs / 86_400),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -201,6 +258,8 @@ mod tests {
             unknown: Vec::new(),
             held: vec![1],
             records: vec![None; n],
+            tables: vec![None; n],
+            now_unix_s: 1_000_000,
         }
     }
 
@@ -257,7 +316,35 @@ mod tests {
             unknown: silent,
             held: Vec::new(),
             records: vec![None; n],
+            tables: vec![None; n],
+            now_unix_s: 1_000_000,
         }
+    }
+
+    #[test]
+    fn the_tables_line_says_which_fpus_have_one_and_how_old() {
+        let layout = focal_plane::grid::moons_like().central(5);
+        let mut s = status(5);
+        let t = table(&layout, &s, false);
+        assert!(t.contains("calibration tables: none of 5 FPUs"), "{t}");
+        let age = |v: u64, ago: u64| {
+            Some(crate::session::ops::TableAge {
+                version: v,
+                stored_unix_s: 1_000_000 - ago,
+                residual_rms_deg: [0.02, 0.02],
+            })
+        };
+        s.tables = vec![age(1, 3 * 86_400), age(2, 90), None, age(2, 4000), None];
+        let t = table(&layout, &s, false);
+        let ids: Vec<String> = [2, 4]
+            .iter()
+            .map(|&f| crate::report::ids::layout_id(&layout, f).to_string())
+            .collect();
+        let want = format!(
+            "calibration tables: 3 of 5 FPUs, versions 1–2, the oldest stored 3 d ago, the newest 90 s ago; without one: FPU {}, {}",
+            ids[0], ids[1]
+        );
+        assert!(t.contains(&want), "{t}\nwanted: {want}");
     }
 
     #[test]

@@ -34,6 +34,21 @@ pub struct Status {
     pub held: Vec<usize>,
     /// The database records, by driver id.
     pub records: Vec<Option<FpuRecord>>,
+    /// Each FPU's newest gearbox calibration table, by driver id (`None`: none).
+    pub tables: Vec<Option<TableAge>>,
+    /// When the status was taken (seconds since the Unix epoch).
+    pub now_unix_s: u64,
+}
+
+/// An FPU's newest calibration table, as `fps status` tells it.
+#[derive(Debug, Clone, Serialize)]
+pub struct TableAge {
+    /// Its version (1 for the first of the serial number).
+    pub version: u64,
+    /// When it was stored (seconds since the Unix epoch).
+    pub stored_unix_s: u64,
+    /// The fit's rms residual per arm (deg).
+    pub residual_rms_deg: [f64; 2],
 }
 
 /// The status database of a session: its directory and health-log retention.
@@ -188,6 +203,20 @@ pub async fn status(
             .collect(),
         held: (0..c.len()).filter(|&f| c.knowledge[f].held).collect(),
         records,
+        tables: c
+            .serials
+            .iter()
+            .map(|s| {
+                c.db.get_calibration(s).ok().flatten().map(|r| TableAge {
+                    version: r.version,
+                    stored_unix_s: r.stored_unix_s,
+                    residual_rms_deg: r.residual_rms_deg,
+                })
+            })
+            .collect(),
+        now_unix_s: std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs()),
     };
     c.shutdown().await.map_err(with("shutdown"))?;
     Ok(status)
