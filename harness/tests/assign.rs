@@ -1,0 +1,254 @@
+//! `fps assign` as a user runs it: a catalogue in, a target file out that `fps plan`
+//! accepts, the report by priority; bad catalogues refused with file, line and column (or
+//! counted as dropped), never a panic.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn fps() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_fps"))
+}
+
+fn moons(rel: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/data/moons")
+        .join(rel)
+}
+
+fn text(o: &Output) -> (String, String) {
+    (
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+/// A refusal: exit status 1, a message on stderr starting `fps:`, no panic.
+fn refused(o: &Output) -> String {
+    let (out, err) = text(o);
+    assert_eq!(o.status.code(), Some(1), "stdout: {out}\nstderr: {err}");
+    assert!(err.starts_with("fps: "), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    err
+}
+
+/// A catalogue of the real field 1's targets (their FPU ties dropped), x/y in mm.
+fn field_catalogue(dir: &Path, bom: bool) -> PathBuf {
+    let field = std::fs::read_to_string(moons("fields/field_1.txt")).unwrap();
+    let mut csv = String::new();
+    if bom {
+        csv.push('\u{feff}');
+    }
+    csv.push_str("id,x_mm,y_mm,priority,kind\n");
+    for (k, line) in field.lines().enumerate() {
+        let v: Vec<f64> = line
+            .split_whitespace()
+            .map(|f| f.parse().unwrap())
+            .collect();
+        if v[2] >= 1e5 {
+            continue;
+        }
+        let t = v[3].to_radians();
+        // Every fifth object at priority 1, the rest at 2.
+        let p = if k % 5 == 0 { 1 } else { 2 };
+        csv.push_str(&format!(
+            "obj{k},{},{},{p},science\n",
+            v[2] * t.cos(),
+            v[2] * t.sin()
+        ));
+    }
+    let path = dir.join("field1.csv");
+    std::fs::write(&path, csv).unwrap();
+    path
+}
+
+#[test]
+fn a_real_field_catalogue_becomes_a_target_file_fps_plan_accepts() {
+    let dir = tempfile::tempdir().unwrap();
+    let layout = moons("layout/mpmcfgINSfps_2016_07_25.cfg");
+    let cat = field_catalogue(dir.path(), true);
+    let targets = dir.path().join("t.json");
+    let rows = dir.path().join("a.csv");
+    let o = fps()
+        .arg("assign")
+        .arg(&cat)
+        .arg("--layout")
+        .arg(&layout)
+        .args(["--mode", "stare", "--sky", "12", "--rounds", "1", "--out"])
+        .arg(&targets)
+        .arg("--assignment")
+        .arg(&rows)
+        .output()
+        .unwrap();
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}\n{err}");
+    // The report by priority: both classes, with every column.
+    assert!(
+        out.contains("offered") && out.contains("on target"),
+        "{out}"
+    );
+    assert!(out.contains("12 of 12 asked"), "{out}");
+    let class_lines: Vec<&str> = out
+        .lines()
+        .filter(|l| l.trim_start().starts_with("1 ") || l.trim_start().starts_with("2 "))
+        .collect();
+    assert_eq!(class_lines.len(), 2, "{out}");
+    let rows = std::fs::read_to_string(&rows).unwrap();
+    assert!(rows.starts_with("fpu,object,role,on_target\n"));
+    assert_eq!(rows.lines().filter(|l| l.contains(",sky,")).count(), 12);
+    // `fps plan` reads the file for the same layout and keeps every target.
+    let paths = dir.path().join("p.json");
+    let o = fps()
+        .args(["plan", "--targets"])
+        .arg(&targets)
+        .arg("--layout")
+        .arg(&layout)
+        .arg("--out")
+        .arg(&paths)
+        .output()
+        .unwrap();
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}\n{err}");
+    assert!(
+        out.contains(" 0 dropped in conflict, 0 beyond reach"),
+        "{out}"
+    );
+}
+
+#[test]
+fn xswitch_pairs_are_numbered_for_the_planner() {
+    let dir = tempfile::tempdir().unwrap();
+    // Objects across the middle of the generated grid, given in RA/Dec about a field
+    // centre: 0.01° steps are 36″, about 21 mm on the plate.
+    let mut csv = String::from("id,ra_deg,dec_deg,priority,kind\n");
+    let mut k = 0;
+    for i in -6..=6 {
+        for j in -6..=6 {
+            k += 1;
+            let dec = -45.0 + 0.007 * j as f64;
+            let ra = 150.0 + 0.007 * i as f64 / 45f64.to_radians().cos();
+            csv.push_str(&format!("g{k},{ra},{dec},{},science\n", 1 + (k % 3)));
+        }
+    }
+    let cat = dir.path().join("radec.csv");
+    std::fs::write(&cat, csv).unwrap();
+    let targets = dir.path().join("t.json");
+    let o = fps()
+        .arg("assign")
+        .arg(&cat)
+        .args([
+            "--mode",
+            "xswitch",
+            "--offset",
+            "30,45",
+            "--field",
+            "150,-45,20",
+            "--no-plan",
+            "--out",
+        ])
+        .arg(&targets)
+        .output()
+        .unwrap();
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}\n{err}");
+    assert!(out.contains("XSWITCH pairs:"), "{out}");
+    let set: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&targets).unwrap()).unwrap();
+    let mut count = std::collections::BTreeMap::new();
+    for t in set["targets"].as_array().unwrap() {
+        if let Some(p) = t["pair"].as_u64() {
+            *count.entry(p).or_insert(0) += 1;
+        }
+    }
+    assert!(count.len() > 30, "{} pairs", count.len());
+    assert!(count.values().all(|&n| n == 2), "{count:?}");
+    // Without --field the RA/Dec catalogue is refused; XSWITCH needs its nod.
+    let o = fps()
+        .arg("assign")
+        .arg(&cat)
+        .args(["--no-plan", "--out"])
+        .arg(dir.path().join("u.json"))
+        .output()
+        .unwrap();
+    assert!(refused(&o).contains("--field"));
+    let o = fps()
+        .arg("assign")
+        .arg(&cat)
+        .args(["--mode", "xswitch", "--field", "150,-45,0", "--out"])
+        .arg(dir.path().join("u.json"))
+        .output()
+        .unwrap();
+    assert!(refused(&o).contains("--offset"));
+}
+
+#[test]
+fn bad_catalogues_are_refused_with_file_line_and_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("t.json");
+    let cases: [(&str, &str, &[&str]); 6] = [
+        (
+            "missing.csv",
+            "id,x_mm,priority\na,1,1\n",
+            &["missing.csv:1: column `y_mm`", "missing"],
+        ),
+        (
+            "nan.csv",
+            "id,x_mm,y_mm,priority\na,1,2,1\nb,nan,2,1\n",
+            &["nan.csv:3: column `x_mm`", "not a finite number"],
+        ),
+        (
+            "dup.csv",
+            "id,x_mm,y_mm,priority\na,1,2,1\na,3,4,1\n",
+            &["dup.csv:3: column `id`", "duplicate id `a`"],
+        ),
+        (
+            "short.csv",
+            "id,x_mm,y_mm,priority\na,1,2\n",
+            &["short.csv:2:", "3 fields where the header has 4"],
+        ),
+        ("empty.csv", "", &["empty.csv", "no header"]),
+        (
+            "kind.csv",
+            "id,x_mm,y_mm,priority,kind\na,1,2,1,star\n",
+            &["kind.csv:2: column `kind`"],
+        ),
+    ];
+    for (name, body, want) in cases {
+        let cat = dir.path().join(name);
+        std::fs::write(&cat, body).unwrap();
+        let o = fps()
+            .arg("assign")
+            .arg(&cat)
+            .args(["--no-plan", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = refused(&o);
+        for w in want {
+            assert!(err.contains(w), "{name}: {err}");
+        }
+        assert!(!out.exists(), "{name}: nothing written");
+    }
+    // Objects off the plate are counted, not refused; a BOM at the start is accepted.
+    let cat = dir.path().join("far.csv");
+    std::fs::write(
+        &cat,
+        "\u{feff}id,x_mm,y_mm,priority\nnear,30,10,1\nfar,9000,0,1\nfar2,0,-9000,2\n",
+    )
+    .unwrap();
+    let o = fps()
+        .arg("assign")
+        .arg(&cat)
+        .args(["--no-plan", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let (stdout, err) = text(&o);
+    assert!(o.status.success(), "{stdout}\n{err}");
+    let row1 = stdout
+        .lines()
+        .find(|l| l.trim_start().starts_with("1 "))
+        .unwrap();
+    let cols: Vec<&str> = row1.split_whitespace().collect();
+    assert_eq!(&cols[..4], ["1", "2", "1", "1"], "{stdout}");
+    assert!(out.exists());
+}
