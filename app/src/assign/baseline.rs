@@ -33,7 +33,13 @@ fn board(inst: &Instrument, objects: &[Object], options: &Options) -> Result<Boa
             None => (UnitKind::Science, vec![p.point]),
             Some(v) => (UnitKind::Pair, vec![p.point, p.point + v]),
         };
-        b.add(inst, kind, &points, 1.0, o.priority, Some(p.index), None);
+        let spec = super::board::Spec {
+            kind,
+            weight: 1.0,
+            priority: o.priority,
+            object: Some(p.index),
+        };
+        b.add(inst, spec, &points, None);
     }
     Ok(b)
 }

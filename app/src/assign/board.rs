@@ -64,6 +64,19 @@ pub struct Unit {
     pub object: Option<usize>,
 }
 
+/// What a new unit is, besides its points.
+#[derive(Debug, Clone, Copy)]
+pub struct Spec {
+    /// What it is.
+    pub kind: UnitKind,
+    /// Its worth when complete.
+    pub weight: f64,
+    /// Priority it is written with.
+    pub priority: u32,
+    /// The catalogue object, if any.
+    pub object: Option<usize>,
+}
+
 /// Every unit, demand and option of one assignment.
 pub struct Board {
     /// Options, by index.
@@ -140,11 +153,8 @@ impl Board {
     pub fn add(
         &mut self,
         inst: &Instrument,
-        kind: UnitKind,
+        spec: Spec,
         points: &[Point],
-        weight: f64,
-        priority: u32,
-        object: Option<usize>,
         only: Option<usize>,
     ) -> usize {
         let u = self.units.len();
@@ -181,11 +191,11 @@ impl Board {
             demands.push(d);
         }
         self.units.push(Unit {
-            kind,
+            kind: spec.kind,
             demands,
-            weight,
-            priority,
-            object,
+            weight: spec.weight,
+            priority: spec.priority,
+            object: spec.object,
         });
         u
     }

@@ -90,6 +90,9 @@ impl Options {
     }
 }
 
+/// Per priority: science objects offered, and of those on the plate.
+pub type Counts = BTreeMap<u32, (usize, usize)>;
+
 /// An object on the plate.
 #[derive(Debug, Clone)]
 pub struct Placed {
@@ -142,10 +145,10 @@ pub fn project(
     inst: &Instrument,
     objects: &[Object],
     options: &Options,
-) -> Result<(Vec<Placed>, BTreeMap<u32, (usize, usize)>), String> {
+) -> Result<(Vec<Placed>, Counts), String> {
     let radius = plate_radius(inst);
     let mut out = Vec::new();
-    let mut offered: BTreeMap<u32, (usize, usize)> = BTreeMap::new();
+    let mut offered = Counts::new();
     for (index, o) in objects.iter().enumerate() {
         let point = match o.position {
             Position::Plate { x_mm, y_mm } => Some(Point::new(x_mm, y_mm)),
@@ -198,7 +201,7 @@ pub struct Prepared<'a> {
     /// Science units in the order they are offered.
     pub order: Vec<usize>,
     /// Per priority: science objects offered, and on the plate.
-    pub offered: BTreeMap<u32, (usize, usize)>,
+    pub offered: Counts,
 }
 
 /// Projects, searches, adds sky fibres and repairs resting FPUs: everything before
@@ -231,15 +234,13 @@ pub fn prepare<'a>(
                     None => (UnitKind::Science, vec![p.point]),
                     Some(v) => (UnitKind::Pair, vec![p.point, p.point + v]),
                 };
-                board.add(
-                    inst,
+                let spec = board::Spec {
                     kind,
-                    &points,
-                    weights[&o.priority],
-                    o.priority,
-                    Some(p.index),
-                    None,
-                );
+                    weight: weights[&o.priority],
+                    priority: o.priority,
+                    object: Some(p.index),
+                };
+                board.add(inst, spec, &points, None);
             }
         }
     }

@@ -54,7 +54,7 @@ pub fn standard(centre: &FieldCentre, ra_deg: f64, dec_deg: f64) -> Option<(f64,
     let (a0, d0) = (centre.ra_deg.to_radians(), centre.dec_deg.to_radians());
     let (a, d) = (ra_deg.to_radians(), dec_deg.to_radians());
     let cos_c = d0.sin() * d.sin() + d0.cos() * d.cos() * (a - a0).cos();
-    if !(cos_c > 1e-9) {
+    if cos_c.is_nan() || cos_c <= 1e-9 {
         return None;
     }
     let xi = d.cos() * (a - a0).sin() / cos_c;

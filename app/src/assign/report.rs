@@ -79,7 +79,7 @@ impl Report {
     }
 
     /// Builds the report of the best round.
-    pub fn of(state: &State, rounds: &Rounds, offered: &BTreeMap<u32, (usize, usize)>) -> Report {
+    pub fn of(state: &State, rounds: &Rounds, offered: &super::Counts) -> Report {
         let r = &rounds.best;
         let b = &state.board;
         let mut classes: BTreeMap<u32, ClassRow> = offered

@@ -258,9 +258,13 @@ impl State<'_> {
         priority: u32,
     ) -> usize {
         let only = (kind == super::board::UnitKind::Parked).then_some(f);
-        let u = self
-            .board
-            .add(self.inst, kind, &[p], weight, priority, None, only);
+        let spec = super::board::Spec {
+            kind,
+            weight,
+            priority,
+            object: None,
+        };
+        let u = self.board.add(self.inst, spec, &[p], only);
         self.grow();
         let d = self.board.units[u].demands[0];
         let o = self.board.demands[d]
