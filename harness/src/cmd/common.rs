@@ -54,19 +54,16 @@ impl GridSize {
                 .next()
                 .and_then(|n| n.parse::<usize>().ok())
         };
-        if let Some(k) = e.find(" FPUs do not answer").and_then(number_before) {
-            if let Some(hint) = fps_app::session::way_out::smaller_grid(fpus, k) {
-                return format!("{e}: {hint}");
-            }
+        let silent = e.find(" FPUs do not answer").and_then(number_before);
+        if let Some(hint) = silent.and_then(|k| fps_app::session::way_out::smaller_grid(fpus, k)) {
+            return format!("{e}: {hint}");
         }
-        if let Some(seen) = e.find(" FPUs, the grid has ").and_then(number_before) {
-            if e.contains("it sees ") && 0 < seen && seen < fpus {
-                return format!(
-                    "{e}: the camera sees {seen} of the layout's {fpus} FPUs: if the grid is that small (`fps sim --fpus {seen}`), give `--fpus {seen}`"
-                );
-            }
+        match e.find(" FPUs, the grid has ").and_then(number_before) {
+            Some(seen) if e.contains("it sees ") && 0 < seen && seen < fpus => format!(
+                "{e}: the camera sees {seen} of the layout's {fpus} FPUs: if the grid is that small (`fps sim --fpus {seen}`), give `--fpus {seen}`"
+            ),
+            _ => e,
         }
-        e
     }
 }
 

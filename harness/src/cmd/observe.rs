@@ -71,13 +71,28 @@ pub struct Args {
     /// repeatability, backlash, camera noise and turbulence sized to the MOONS test
     /// rig and DESI's camera; the default) or `none` (exact mechanics, the camera's
     /// 12 µm noise). External gateways have their own mechanics.
-    #[arg(long, value_parser = ["moons", "none"])]
-    pub errors: Option<String>,
+    #[arg(long, value_enum)]
+    pub errors: Option<Errors>,
     /// A path file planned earlier (`fps plan --out`, the Python package): executed
     /// instead of planning the targets. It must start where the grid is (at the datum
     /// after initialisation) and is verified again before anything moves.
     #[arg(long, conflicts_with_all = ["targets", "density"])]
     pub paths: Option<PathBuf>,
+    /// Gearbox calibration tables (seed §5.2): `stored` (the status database's, where it
+    /// has them; a fresh database has none), `measure` (with the camera, from the datum,
+    /// before the observation; stored in the database), or `ignore`. With tables the
+    /// planners turn each target into the counts that truly put the fibre there.
+    #[arg(long, default_value = "stored", value_parser = fps_app::observe::Tables::parse)]
+    pub tables: fps_app::observe::Tables,
+}
+
+/// `--errors`: the in-process simulator's positioning error model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Errors {
+    /// The MOONS test rig's errors.
+    Moons,
+    /// Exact mechanics.
+    None,
 }
 
 /// Runs `fps observe`.
@@ -99,10 +114,11 @@ pub fn run(args: Args) -> Result<(), String> {
         exposures,
         errors,
         paths,
+        tables,
     } = args;
     gateway_sim::cli::init_logging(log_level);
     let external = !gateways.is_empty();
-    if external && errors.as_deref() == Some("moons") {
+    if external && errors == Some(Errors::Moons) {
         return Err("--errors sets the in-process simulator's mechanics; external gateways have their own (`fps sim` serves exact ones)".into());
     }
     if external && corrections.is_some_and(|k| k > 0) && metrology.is_none() {
@@ -138,14 +154,14 @@ pub fn run(args: Args) -> Result<(), String> {
     {
         eprintln!("fps: {note}");
     }
-    let (inst, set) = field.load(if errors.as_deref() == Some("none") || external {
+    let (inst, set) = field.load(if errors == Some(Errors::None) || external {
         0.0
     } else {
         observe::MOONS_MARGIN_UM
     })?;
     let corrections = corrections.unwrap_or(u8::from(!external || metrology.is_some()));
-    let errors = match errors.as_deref() {
-        Some("none") => gateway_sim::ErrorModel::none(),
+    let errors = match errors {
+        Some(Errors::None) => gateway_sim::ErrorModel::none(),
         _ if external => gateway_sim::ErrorModel::none(),
         _ => gateway_sim::ErrorModel::moons(),
     };
@@ -184,6 +200,7 @@ pub fn run(args: Args) -> Result<(), String> {
         errors,
         corrections: corrections.into(),
         exposures: exposures.into(),
+        tables,
         ..ObserveOptions::default()
     };
     if let Some(w) = &web {
@@ -281,6 +298,7 @@ fn print_summary(obs: &fps_app::observe::Observation, wall: bool) {
         v.reverse,
         v.total
     );
+    println!("  {}", obs.tables.line());
     if let Some(m) = &obs.metrology {
         println!("  {}", accuracy_line("blind move", m));
     }
