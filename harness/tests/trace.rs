@@ -53,15 +53,15 @@ fn driver_logs_decode_into_one_timeline_with_gateways_derived() {
         "TX gw0 COB0 store SYNC message: id 0x000, ABORT_MOTION seq 1",
         "TX gw0 MSK0 bus mask 0x1f",
         "TX gw2-can0  FPU 760 PING_FPU seq 1 [gateway from the reply]",
-        "RX gw2-can0  FPU 760 PING_FPU reply seq 1: state Uninitialized, error Ok, counts alpha 0 beta 0",
+        "RX gw2-can0  FPU 760 PING_FPU reply seq 1: state UNINITIALIZED, error OK, counts alpha 0 beta 0",
         "TX gw0-can0    FPU 1 CONFIG_MOTION seq 6: alpha 62 beta 62 steps [first,confirm] [gateway from the reply]",
         // Bus 3, CAN id 5 exists on gateways 0, 1 and 2 of 1051 FPUs, and nothing answered.
         "TX gw?-can3 (gateway 0 or 1 or 2) can id 5 PING_FPU seq 9",
         // Bus 4, CAN id 76: only gateways 0 and 1 have it among 1051 FPUs.
         "TX gw?-can4 (gateway 0 or 1) can id 76 PING_FPU seq 10",
-        "RX gw0-can0    FPU 1 CONFIG_MOTION reply seq 6: state Loading, error Ok, 1 segments stored",
+        "RX gw0-can0    FPU 1 CONFIG_MOTION reply seq 6: state LOADING, error OK, 1 segments stored",
         "TX gw0 SYNC trigger slot 1 (execute) [gateway SYNC triggers go to gateway 0]",
-        "RX gw1-can2  FPU 536 FINISHED_MOTION message seq 1: state Resting, error Ok, counts alpha 514 beta 504",
+        "RX gw1-can2  FPU 536 FINISHED_MOTION message seq 1: state RESTING, error OK, counts alpha 514 beta 504",
     ];
     assert_eq!(lines.len(), want.len(), "{out}");
     for (line, w) in lines.iter().zip(want) {
@@ -100,12 +100,18 @@ fn driver_logs_convert_to_pcapng_and_read_back() {
     let tx = write(dir.path(), "tx.log", TX);
     let rx = write(dir.path(), "rx.log", RX);
     let cap = dir.path().join("driver.pcapng");
-    succeed(
+    let said = succeed(
         fps()
             .arg("trace")
             .args([&tx, &rx])
             .arg("--to-pcapng")
             .arg(&cap),
+    );
+    // It says what it wrote, and does not also print the timeline.
+    assert_eq!(
+        said.trim(),
+        format!("wrote {} (7 CAN frames)", cap.display()),
+        "{said}"
     );
     // The capture holds the CAN frames (not DELY / SYNC / COB / MSK) and reads back to
     // the same timeline lines, the gateways now named by the interfaces.
@@ -160,7 +166,7 @@ fn a_scenario_capture_reads_back_through_fps_trace() {
     assert!(
         finished
             .lines()
-            .any(|l| l.contains("state ObstacleError, error Collision,")),
+            .any(|l| l.contains("state OBSTACLE_ERROR, error WARN_COLLISION_DETECTED,")),
         "{finished}"
     );
     // The contact halted the move: the FPUs still moving were aborted one by one.

@@ -24,7 +24,9 @@ pub struct Args {
     /// control log states, else the generated MOONS-like grid's).
     #[arg(long, value_parser = fps_app::bounds::parse_fpus)]
     pub fpus: Option<usize>,
-    /// Write the CAN frames (all of them, unfiltered) to this pcapng file.
+    /// Write the CAN frames (all of them, unfiltered) to this pcapng file instead of
+    /// printing the timeline (which is then printed only if a filter, `--fpu`,
+    /// `--command`, `--from` or `--to`, asks for part of it).
     #[arg(long, value_name = "OUT.pcapng")]
     pub to_pcapng: Option<PathBuf>,
 }
@@ -62,6 +64,7 @@ pub fn run(args: Args) -> Result<(), String> {
         .or(stated)
         .unwrap_or_else(|| focal_plane::grid::moons_like().units.len());
     crate::trace::gateways::resolve(&mut entries, n);
+    let filtered = fpu.is_some() || command.is_some() || from.is_some() || to.is_some();
     let filter = crate::trace::Filter {
         fpu,
         command,
@@ -73,7 +76,10 @@ pub fn run(args: Args) -> Result<(), String> {
         let file = std::fs::File::create(&out).map_err(|e| format!("{}: {e}", out.display()))?;
         let k = crate::trace::to_pcapng::write(std::io::BufWriter::new(file), &entries, &names)
             .map_err(|e| format!("{}: {e}", out.display()))?;
-        eprintln!("fps trace: {k} CAN frames written to {}", out.display());
+        println!("wrote {} ({k} CAN frames)", out.display());
+        if !filtered {
+            return Ok(());
+        }
     }
     // A reader that stops early (`| head`) ends the timeline, not the program.
     use std::io::Write;

@@ -6,8 +6,8 @@ pub mod population; // without `--db`: each gateway holds as many FPUs as the la
 
 use controller::driver::{Event, GridDriver};
 use fpu_firmware::wire::{
-    DatumFlags, Direction, MAX_STEPS_PER_SEGMENT, Reply, ReplyBody, Request, SegmentFlags,
-    SegmentWord, TICKS_PER_SEGMENT_RANGE,
+    DatumFlags, Direction, ErrorCode, FpuState, MAX_STEPS_PER_SEGMENT, Reply, ReplyBody, Request,
+    SegmentFlags, SegmentWord, TICKS_PER_SEGMENT_RANGE, WaveformError,
 };
 
 /// The commands by name, with their arguments.
@@ -185,8 +185,73 @@ pub fn parse(words: &[String]) -> Result<Request, String> {
     Ok(request)
 }
 
+/// How a reply's values are named: as `fps fpu` has always printed them (`AtDatum`,
+/// `Collision`), or by the spec's names as the Wireshark dissector prints them
+/// (`AT_DATUM`, `WARN_COLLISION_DETECTED`; `fps trace`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Names {
+    /// Rust's names.
+    Rust,
+    /// The spec's names.
+    Spec,
+}
+
+/// The spec's name of an error code (spec §4.6), as the dissector prints it.
+pub fn error_name(e: ErrorCode) -> &'static str {
+    const NAMES: [&str; 16] = [
+        "OK",
+        "WARN_COLLISION_DETECTED",
+        "WARN_LIMIT_SWITCH_BREACH",
+        "ERR_INVALID_COMMAND",
+        "NOTIFY_COMMAND_IGNORED",
+        "ERR_WAVEFORM_NOT_READY",
+        "WAVEFORM_REJECTED",
+        "WARN_STEP_TIMING_ERROR",
+        "ERR_INVALID_PARAMETER",
+        "ERR_DATUM_TIME_OUT",
+        "NOTIFY_DATUM_ALPHA_ONLY",
+        "NOTIFY_DATUM_BETA_ONLY",
+        "ERR_AUTO_DATUM_UNINITIALIZED",
+        "ERR_DATUM_ON_LIMIT_SWITCH",
+        "ERR_CAN_OVERFLOW_HW",
+        "ERR_CAN_OVERFLOW_SW",
+    ];
+    NAMES[e.get() as usize & 0xF]
+}
+
+/// The spec's name of a CONFIG_MOTION waveform error, as the dissector prints it.
+pub fn waveform_error_name(w: WaveformError) -> &'static str {
+    match w {
+        WaveformError::Ok => "OK",
+        WaveformError::TooBig => "TOO_BIG",
+        WaveformError::Sequence => "SEQUENCE",
+        WaveformError::BadValue => "BADVALUE",
+        WaveformError::Undefined => "UNDEFINED",
+    }
+}
+
 /// One line per reply.
 pub fn describe(fpu: usize, r: &Reply) -> String {
+    describe_as(fpu, r, Names::Rust)
+}
+
+/// One line per reply, its values named by `names`.
+pub fn describe_as(fpu: usize, r: &Reply, names: Names) -> String {
+    let spec = names == Names::Spec;
+    let state = |s: FpuState| {
+        if spec {
+            fps_app::report::words::state(s)
+        } else {
+            format!("{s:?}")
+        }
+    };
+    let error = |e: ErrorCode| {
+        if spec {
+            error_name(e).to_string()
+        } else {
+            format!("{e:?}")
+        }
+    };
     let what = match (r.command(), r.message()) {
         (Some(c), _) => format!("{c:?}"),
         (_, Some(m)) => format!("{m:?}"),
@@ -194,43 +259,58 @@ pub fn describe(fpu: usize, r: &Reply) -> String {
     };
     let body = match r.body {
         ReplyBody::Standard {
-            state,
-            error,
+            state: s,
+            error: e,
             alpha,
             beta,
-        } => {
-            format!("state {state:?}, error {error:?}, counts alpha {alpha} beta {beta}")
-        }
+        } => format!(
+            "state {}, error {}, counts alpha {alpha} beta {beta}",
+            state(s),
+            error(e)
+        ),
         ReplyBody::ConfigMotion {
-            state,
-            error,
+            state: s,
+            error: e,
             segments,
             waveform_error,
         } => format!(
-            "state {state:?}, error {error:?}, {segments} segments stored, waveform {waveform_error:?}"
+            "state {}, error {}, {segments} segments stored, waveform {}",
+            state(s),
+            error(e),
+            if spec {
+                waveform_error_name(waveform_error).to_string()
+            } else {
+                format!("{waveform_error:?}")
+            }
         ),
         ReplyBody::Register {
-            state,
-            error,
+            state: s,
+            error: e,
             address,
             value,
-        } => {
-            format!("state {state:?}, error {error:?}, register {address:#06x} = {value:#04x}")
-        }
+        } => format!(
+            "state {}, error {}, register {address:#06x} = {value:#04x}",
+            state(s),
+            error(e)
+        ),
         ReplyBody::Integrity {
-            state,
-            error,
+            state: s,
+            error: e,
             crc32,
-        } => {
-            format!("state {state:?}, error {error:?}, CRC32 {crc32:#010x}")
-        }
+        } => format!(
+            "state {}, error {}, CRC32 {crc32:#010x}",
+            state(s),
+            error(e)
+        ),
         ReplyBody::Datum {
-            state,
-            error,
+            state: s,
+            error: e,
             alpha_deviation,
             beta_deviation,
         } => format!(
-            "state {state:?}, error {error:?}, datum deviations alpha {alpha_deviation} beta {beta_deviation}"
+            "state {}, error {}, datum deviations alpha {alpha_deviation} beta {beta_deviation}",
+            state(s),
+            error(e)
         ),
         ReplyBody::FirmwareVersion {
             major,

@@ -81,7 +81,7 @@ fn frame_fields(e: &Entry) -> String {
         match Reply::parse(&e.payload) {
             Ok(r) => {
                 // The fps fpu wording, without its "FPU n: Name (seq k): " prefix.
-                let text = crate::fpu::describe(0, &r);
+                let text = crate::fpu::describe_as(0, &r, crate::fpu::Names::Spec);
                 let body = text.split_once("): ").map_or(text.as_str(), |(_, b)| b);
                 let kind = if code >= 25 { "message" } else { "reply" };
                 format!("{} {kind} seq {}: {body}", code_name(code), r.seq)
@@ -148,7 +148,40 @@ fn request_fields(r: &fpu_firmware::wire::Request) -> String {
         | R::EnableAlphaLimitProtection
         | R::EnableMove
         | R::ReadSerialNumber => String::new(),
-        other => format!(": {other:?}"),
+        R::ReadRegister { address } => format!(": register {address:#06x}"),
+        R::FindDatum(f) => {
+            let arms = match (f.skip_alpha, f.skip_beta) {
+                (false, false) => "both arms",
+                (true, false) => "beta only",
+                (false, true) => "alpha only",
+                (true, true) => "no arm",
+            };
+            let beta = if f.auto {
+                ", beta direction automatic"
+            } else if f.beta_anticlockwise {
+                ", beta anti-clockwise"
+            } else {
+                ", beta clockwise"
+            };
+            let timeout = if f.no_timeout { ", no time-out" } else { "" };
+            format!(": {arms}{beta}{timeout}")
+        }
+        R::ResetStepCounter { alpha, beta } => format!(": alpha {alpha} beta {beta} steps"),
+        R::FreeBetaCollision(d) | R::FreeAlphaLimitBreach(d) => format!(": {}", direction(*d)),
+        R::SetUstepLevel(l) => format!(": level {l}"),
+        R::SetTicksPerSegment(t) => format!(": {t} ticks of 100 ns"),
+        R::SetStepsPerSegment { min, max } => format!(": {min}..{max} steps"),
+        R::WriteSerialNumber(sn) => {
+            let end = sn.iter().position(|&b| b == 0).unwrap_or(6);
+            format!(": {:?}", String::from_utf8_lossy(&sn[..end]))
+        }
+    }
+}
+
+fn direction(d: fpu_firmware::wire::Direction) -> &'static str {
+    match d {
+        fpu_firmware::wire::Direction::Clockwise => "clockwise",
+        fpu_firmware::wire::Direction::AntiClockwise => "anti-clockwise",
     }
 }
 
