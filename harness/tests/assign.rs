@@ -252,3 +252,50 @@ fn bad_catalogues_are_refused_with_file_line_and_column() {
     assert_eq!(&cols[..4], ["1", "2", "1", "1"], "{stdout}");
     assert!(out.exists());
 }
+
+#[test]
+fn fps_observe_takes_a_catalogue_instead_of_targets() {
+    let dir = tempfile::tempdir().unwrap();
+    let cat = dir.path().join("bad.csv");
+    std::fs::write(&cat, "id,x_mm,y_mm,priority\na,1,2,1\na,5,6,1\n").unwrap();
+    let o = fps()
+        .args(["observe", "--catalogue"])
+        .arg(&cat)
+        .arg("--report")
+        .arg(dir.path().join("r"))
+        .output()
+        .unwrap();
+    let err = refused(&o);
+    assert!(err.contains("bad.csv:3: column `id`"), "{err}");
+    // A real field as a catalogue, observed on the layout's central 20 FPUs: every one
+    // has an object in reach, is assigned one and brings it.
+    let layout = moons("layout/mpmcfgINSfps_2016_07_25.cfg");
+    let good = field_catalogue(dir.path(), false);
+    let o = fps()
+        .args(["observe", "--fpus", "20", "--layout"])
+        .arg(&layout)
+        .arg("--catalogue")
+        .arg(&good)
+        .arg("--report")
+        .arg(dir.path().join("r"))
+        .output()
+        .unwrap();
+    let (stdout, err) = text(&o);
+    assert!(o.status.success(), "{stdout}{err}");
+    assert!(stdout.contains("assigned: 20 science"), "{stdout}");
+    assert!(stdout.contains("targets 20:"), "{stdout}");
+    assert!(stdout.contains("on target 20 of 20 planned"), "{stdout}");
+    // A catalogue or a target file, not both.
+    let o = fps()
+        .args(["observe", "--catalogue"])
+        .arg(&cat)
+        .args(["--targets", "t.json"])
+        .output()
+        .unwrap();
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--catalogue") && err.contains("--targets"),
+        "{err}"
+    );
+}

@@ -208,9 +208,14 @@ impl std::fmt::Display for Report {
         };
         write!(
             f,
-            "FPUs: {} in the layout, {} with a science object in reach; on target: {} science ({:.1} % of those in reach), {} sky ({} of {} asked), {} parked",
+            "FPUs: {} in the layout, {} with a science object in reach; {}: {} science ({:.1} % of those in reach), {} sky ({} of {} asked), {} parked",
             self.fpus,
             self.fpus_in_reach,
+            if self.planned {
+                "on target"
+            } else {
+                "assigned"
+            },
             self.on_science,
             pct(self.on_science, self.fpus_in_reach),
             self.on_sky,

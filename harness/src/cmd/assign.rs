@@ -146,3 +146,33 @@ pub fn run(args: Args) -> Result<(), String> {
     println!("wrote {}", fps_app::report::outputs::listed(&written));
     Ok(())
 }
+
+/// `fps observe --catalogue`: the catalogue assigned in STARE with the defaults (no sky
+/// fibres, x/y coordinates or RA/Dec refused without a field), not planned here — the
+/// observation plans it; the report is printed.
+pub fn for_observe(
+    inst: &Instrument,
+    catalogue: &std::path::Path,
+    seed: u64,
+) -> Result<focal_plane::targets::TargetSet, String> {
+    let objects = catalogue::read(catalogue).map_err(|e| e.to_string())?;
+    let options = Options {
+        seed,
+        plan: false,
+        plate_scale: inst
+            .layout
+            .params
+            .plate_scale
+            .unwrap_or(fps_app::setup::DEFAULT_PLATE_SCALE),
+        ..Options::new(Mode::Stare)
+    };
+    let result = assign::assign(inst, &objects, &options)?;
+    println!(
+        "{}: {} objects read, {} targets assigned",
+        catalogue.display(),
+        objects.len(),
+        result.set.targets.len()
+    );
+    println!("{}", result.report);
+    Ok(result.set)
+}
