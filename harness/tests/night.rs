@@ -156,6 +156,50 @@ fn a_night_with_a_path_file_planned_earlier_runs_it_and_refuses_one_for_another_
     );
 }
 
+/// A night that measures the gearbox tables at its start (`tables = "measure"`) plans
+/// every block through them: its blind moves land several times closer than a night
+/// that ignores them, and the report says so.
+#[test]
+fn a_night_with_measured_tables_lands_its_blind_moves_closer() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut blind = Vec::new();
+    for tables in ["ignore", "measure"] {
+        let night = dir.path().join(format!("{tables}.toml"));
+        std::fs::write(
+            &night,
+            format!(
+                "seed = 5\nfpus = 61\ncorrections = 1\ntables = \"{tables}\"\n\n[[block]]\nname = \"one\"\ndensity = 8.0\nfield = 1\n"
+            ),
+        )
+        .unwrap();
+        let (out, stdout) = run_night(dir.path(), &night, tables);
+        assert!(
+            out.status.success(),
+            "{stdout}{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let r: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join(tables).join("night.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(r["tables"]["measured"], tables == "measure", "{stdout}");
+        assert_eq!(
+            r["tables"]["fpus"],
+            if tables == "measure" { 61 } else { 0 },
+            "{stdout}"
+        );
+        let e = &r["blocks"][0]["exposures"][0];
+        blind.push(e["seen"]["truth"]["rms_um"].as_f64().unwrap());
+        assert_eq!(r["contacts"], 0, "{stdout}");
+    }
+    assert!(
+        blind[1] < blind[0] / 2.5,
+        "blind rms with tables {} µm, without {} µm",
+        blind[1],
+        blind[0]
+    );
+}
+
 #[test]
 fn bad_night_files_are_refused_naming_the_block_and_the_key() {
     let dir = tempfile::tempdir().unwrap();
@@ -186,6 +230,10 @@ fn bad_night_files_are_refused_naming_the_block_and_the_key() {
         (
             "errors = \"rough\"\n[[block]]\ndensity = 2.0\n",
             &["`errors`", "rough"],
+        ),
+        (
+            "tables = \"sometimes\"\n[[block]]\ndensity = 2.0\n",
+            &["`tables`", "sometimes"],
         ),
         ("[[block]]\ndensity = 2.0\ncolour = 3\n", &["colour"]),
         (

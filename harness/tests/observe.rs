@@ -400,3 +400,60 @@ fn a_path_file_planned_earlier_is_observed_and_one_starting_elsewhere_is_refused
         "nothing moved: {stderr}"
     );
 }
+
+/// Issue 30 §2: `--tables measure` measures every FPU's gearbox curve from the datum
+/// before the observation and plans through it, so the blind move lands several times
+/// closer than the nominal counts (`--tables ignore`) on the same field; a word other
+/// than stored, measure or ignore is refused before anything runs.
+#[test]
+fn measured_calibration_tables_bring_the_blind_move_closer() {
+    let dir = tempfile::tempdir().unwrap();
+    let blind = |tables: &str| -> (f64, String) {
+        let stdout = succeed(
+            fps()
+                .args([
+                    "observe",
+                    "--fpus",
+                    "61",
+                    "--density",
+                    "8",
+                    "--tables",
+                    tables,
+                ])
+                .arg("--report")
+                .arg(dir.path().join(tables)),
+        );
+        let line = stdout
+            .lines()
+            .find(|l| l.trim_start().starts_with("blind move:"))
+            .unwrap_or_else(|| panic!("{stdout}"));
+        let rms = line.split("true rms ").nth(1).unwrap();
+        (rms.split(' ').next().unwrap().parse().unwrap(), stdout)
+    };
+    let (without, out) = blind("ignore");
+    assert!(out.contains("calibration tables: none"), "{out}");
+    let (with, out) = blind("measure");
+    assert!(
+        out.contains("calibration tables: 61 FPUs measured (0 left without)"),
+        "{out}"
+    );
+    assert!(
+        without > 30.0,
+        "nominal counts err by tens of µm: {without}"
+    );
+    assert!(
+        with < without / 2.5,
+        "tables: blind {with} µm rms, without {without} µm"
+    );
+    assert!(out.contains("contacts 0"), "{out}");
+    let out = fps()
+        .args(["observe", "--tables", "sometimes"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("`sometimes` is not stored, measure or ignore"),
+        "{err}"
+    );
+}

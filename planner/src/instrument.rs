@@ -10,9 +10,10 @@ use crate::model::rules::Limits;
 use crate::planners::dnf::{self, DnfOptions};
 use crate::planners::engine::Geometry;
 use crate::planners::scrooge::{self, ScroogeOptions};
-use crate::problem::{DATUM, Rejected};
+use crate::problem::{DATUM, Goal, Rejected, Why};
 use crate::{Plan, Problem};
 use focal_plane::generate;
+use focal_plane::kinematics::Parity;
 use focal_plane::layout::Layout;
 use focal_plane::neighbours::Neighbours;
 use focal_plane::targets::TargetSet;
@@ -163,7 +164,8 @@ impl Instrument {
             .map_err(|e| format!("{}: {e}", layout.source))?;
         Ok(Instrument {
             neighbours: Neighbours::of(&padded),
-            geometry: Geometry::new(&padded, arms.clone(), zones.clone(), Limits::default()),
+            geometry: Geometry::new(&padded, arms.clone(), zones.clone(), Limits::default())
+                .with_tables(tables.clone()),
             verifier: Verifier::new(&padded, arms, zones.exact(), Limits::default())
                 .with_tables(tables.clone()),
             zones,
@@ -216,8 +218,8 @@ impl Instrument {
 
     /// The problem of moving every FPU from `start` (steps) to `set`; `fixed` FPUs are
     /// obstacles that stay. With calibration tables, each target's counts are those that
-    /// truly put the fibre there ([`calibration::apply_within`], inside the ranges plans
-    /// keep to).
+    /// truly put the fibre there, inside the ranges plans keep to (a target the ranges
+    /// keep further than the tolerance from it is out of reach).
     pub fn problem_at(&self, set: &TargetSet, start: &[[i32; 2]], fixed: &[bool]) -> Problem {
         let fixed: Vec<usize> = (0..fixed.len()).filter(|&i| fixed[i]).collect();
         let mut problem = Problem::from_targets(
@@ -230,15 +232,39 @@ impl Instrument {
             &fixed,
         );
         if self.calibrated() > 0 {
-            let ranges: Vec<[(f64, f64); 2]> = self
-                .geometry
-                .arms
-                .iter()
-                .map(|a| [a.alpha_limits, a.beta_limits])
-                .collect();
-            calibration::apply_within(&mut problem, &self.tables, &ranges);
+            self.calibrate_goals(&mut problem);
         }
         problem
+    }
+
+    /// Turns `problem`'s targets into the counts that truly put the fibres there (the
+    /// tables', [`calibration::counts_reaching`]: the chosen elbow parity first, the
+    /// other if the limits keep the first further than the layout's tolerance). A target
+    /// neither parity reaches is out of reach: it is dropped (the FPU stays), as the
+    /// conflict check drops one beyond the limits.
+    fn calibrate_goals(&self, problem: &mut Problem) {
+        let tolerance = self.verifier.tolerance_mm();
+        for i in 0..problem.goals.len() {
+            let Goal::Target { steps, point } = problem.goals[i] else {
+                continue;
+            };
+            let Some(table) = self.tables.get(i).and_then(Option::as_ref) else {
+                continue;
+            };
+            let chosen = if crate::check::verify::angles_of(steps).beta < 0.0 {
+                Parity::Left
+            } else {
+                Parity::Right
+            };
+            let arms = &self.geometry.arms[i];
+            match calibration::counts_reaching(arms, table, point, chosen, tolerance) {
+                Some(steps) => problem.goals[i] = Goal::Target { steps, point },
+                None => {
+                    problem.goals[i] = Goal::Stay;
+                    problem.rejected[i] = Some(Why::OutOfReach);
+                }
+            }
+        }
     }
 
     /// Plans and verifies.

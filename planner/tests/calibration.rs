@@ -175,3 +175,53 @@ fn apply_rewrites_targets_and_clamps_them_into_the_ranges() {
     // No table: unchanged.
     assert_eq!(problem.goals[3], before.goals[3]);
 }
+
+/// A target at the end of beta's range on one elbow parity, on an FPU whose beta runs
+/// behind: the counts that would truly put it there lie past the range, so the clamp
+/// leaves it short — but the other parity reaches it. [`calibration::counts_reaching`]
+/// (which both the planners' targets and the verifier's "out of reach" use) takes the
+/// other parity, and a target no parity reaches is `None`. (Issue 30: the two once
+/// disagreed, and a full-grid observation with measured tables failed verification.)
+#[test]
+fn counts_reaching_takes_the_other_parity_when_the_range_cuts_the_first_short() {
+    use focal_plane::kinematics::{ArmAngles, Parity};
+    let inst =
+        planner::instrument::Instrument::of(focal_plane::grid::moons_like().central(7)).unwrap();
+    let arms = &inst.geometry.arms[0];
+    let tol = inst.verifier.tolerance_mm();
+    // Beta truly 0.5° behind its counts everywhere.
+    let behind = FpuCalibration {
+        arms: [
+            ArmTable::zero(vec![-180.0, 159.0]),
+            ArmTable {
+                knots: vec![-179.3, 141.0],
+                values: vec![-0.5, -0.5],
+            },
+        ],
+    };
+    let edge = ArmAngles {
+        alpha: -60.0,
+        beta: arms.beta_limits.1 - 0.05,
+    };
+    let t = arms.fibre(edge);
+    // Nominal: the chosen parity (beta positive) reaches it.
+    let flat = zero_table();
+    let c = calibration::counts_reaching(arms, &flat, t, Parity::Right, tol).unwrap();
+    assert!(kinematics::beta_deg(c[1]) > 0.0, "{c:?}");
+    // Behind: the clamp would leave beta 0.45° short, the other parity brings it.
+    let c = calibration::counts_reaching(arms, &behind, t, Parity::Right, tol).unwrap();
+    assert!(kinematics::beta_deg(c[1]) < 0.0, "{c:?}");
+    assert!(arms.fibre(behind.true_angles(c)).distance(t) <= tol);
+    let short = calibration::calibrated_within(
+        &behind,
+        planner::problem::steps_of(edge),
+        [arms.alpha_limits, arms.beta_limits],
+    );
+    assert!(arms.fibre(behind.true_angles(short)).distance(t) > tol);
+    // Beyond the arms' reach: no parity.
+    let far = arms.centre + focal_plane::Point::new(100.0, 0.0);
+    assert_eq!(
+        calibration::counts_reaching(arms, &behind, far, Parity::Right, tol),
+        None
+    );
+}

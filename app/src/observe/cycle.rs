@@ -90,6 +90,9 @@ pub struct Correction {
     pub move_s: f64,
     /// What the camera saw after it.
     pub metrology: Metrology,
+    /// Wall time of the round (s): computing, verifying, uploading and simulating the
+    /// move, and the measurement after it (an upper bound of compute + verify).
+    pub wall_s: f64,
 }
 
 impl Session {
@@ -246,6 +249,7 @@ impl Session {
             corrected: Vec::new(),
         };
         for _ in 0..options.corrections {
+            let wall = std::time::Instant::now();
             let approach = self.approach();
             let round = self
                 .c
@@ -270,6 +274,7 @@ impl Session {
                     .collect()),
                 move_s: 0.0,
                 metrology: self.judge(&seen, &targets, options.on_target_mm),
+                wall_s: wall.elapsed().as_secs_f64(),
             };
             if let Some((mv, ran)) = round.motion {
                 r.move_s = secs(ran.upload_ms + ran.motion_ms);

@@ -37,7 +37,6 @@ use focal_plane::metrology::Sighting;
 use focal_plane::metrology::pose::{self, Believed, Solution};
 use planner::instrument::Instrument;
 use planner::model::calibration::{self, ArmTable, FpuCalibration};
-use planner::problem::Problem;
 use serde::Serialize;
 
 use super::{ControlError, Controller};
@@ -297,24 +296,6 @@ impl Controller {
                 Ok(self.db.get_calibration(s)?.map(|r| r.table))
             })
             .collect()
-    }
-
-    /// Rewrites `problem`'s targets to the step counts to command with the FPUs'
-    /// calibration tables ([`calibration::apply_within`]), clamped into each FPU's
-    /// travel ranges of the instrument (the ranges its plans keep to). The controller's
-    /// instrument does this already in `problem_at` once it holds the tables (after
-    /// start, or [`Controller::calibrate_tables`]); this is for a problem built elsewhere.
-    pub fn apply_calibration(&self, problem: &mut Problem) -> Result<(), ControlError> {
-        let tables = self.calibration_tables()?;
-        let ranges: Vec<[(f64, f64); 2]> = self
-            .instrument
-            .geometry
-            .arms
-            .iter()
-            .map(|a| [a.alpha_limits, a.beta_limits])
-            .collect();
-        calibration::apply_within(problem, &tables, &ranges);
-        Ok(())
     }
 
     /// Takes the status database's newest tables into the controller's instrument (see

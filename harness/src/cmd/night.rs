@@ -114,6 +114,7 @@ pub fn run(args: Args) -> Result<(), String> {
         errors,
         corrections: plan.corrections,
         exposures: plan.exposures_averaged,
+        tables: plan.tables.clone(),
         ..ObserveOptions::default()
     };
     if let Some(w) = &web {

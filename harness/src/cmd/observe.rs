@@ -78,6 +78,11 @@ pub struct Args {
     /// after initialisation) and is verified again before anything moves.
     #[arg(long, conflicts_with_all = ["targets", "density"])]
     pub paths: Option<PathBuf>,
+    /// A catalogue (CSV as `fps assign` reads it) assigned in STARE to the FPUs instead of
+    /// a target file; `fps assign` has the other options (XSWITCH, sky fibres, RA/Dec).
+    /// (Boxed: the arguments stay small enough for clippy's large_enum_variant.)
+    #[arg(long, conflicts_with_all = ["targets", "density", "paths", "record"], value_parser = boxed_path)]
+    pub catalogue: Option<Box<PathBuf>>,
     /// Gearbox calibration tables (seed §5.2): `stored` (the status database's, where it
     /// has them; a fresh database has none), `measure` (with the camera, from the datum,
     /// before the observation; stored in the database), or `ignore`. With tables the
@@ -93,6 +98,10 @@ pub enum Errors {
     Moons,
     /// Exact mechanics.
     None,
+}
+
+fn boxed_path(s: &str) -> Result<Box<PathBuf>, String> {
+    Ok(Box::new(PathBuf::from(s)))
 }
 
 /// Runs `fps observe`.
@@ -114,6 +123,7 @@ pub fn run(args: Args) -> Result<(), String> {
         exposures,
         errors,
         paths,
+        catalogue,
         tables,
     } = args;
     gateway_sim::cli::init_logging(log_level);
@@ -159,6 +169,10 @@ pub fn run(args: Args) -> Result<(), String> {
     } else {
         observe::MOONS_MARGIN_UM
     })?;
+    let set = match &catalogue {
+        Some(c) => super::assign::for_observe(&inst, c, field.seed)?,
+        None => set,
+    };
     let corrections = corrections.unwrap_or(u8::from(!external || metrology.is_some()));
     let errors = match errors {
         Some(Errors::None) => gateway_sim::ErrorModel::none(),

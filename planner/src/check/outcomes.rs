@@ -8,7 +8,7 @@ use focal_plane::kinematics::angles_of_steps as angles_of;
 use focal_plane::kinematics::{Arms, Parity};
 use serde::{Deserialize, Serialize};
 
-use crate::model::calibration::FpuCalibration;
+use crate::model::calibration::{FpuCalibration, counts_reaching};
 
 /// What became of an FPU in a plan.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -93,14 +93,21 @@ pub fn contradiction(
         )),
         (Outcome::NotAssigned, Some(_)) => Some("labelled not assigned but has a target".into()),
         (Outcome::Unreachable, None) => Some("labelled unreachable but has no target".into()),
-        (Outcome::Unreachable, Some(t))
-            if [Parity::Right, Parity::Left]
-                .iter()
-                .any(|&p| arms.inverse(t, p).is_some()) =>
-        {
+        (Outcome::Unreachable, Some(t)) if reachable(arms, table, t, tolerance_mm) => {
             Some("labelled unreachable but its target is within reach and limits".into())
         }
         (Outcome::Fixed, _) if moved || end != start => Some("labelled fixed but moves".into()),
         _ => None,
+    }
+}
+
+/// Whether some elbow parity brings the fibre onto `t` inside the arms' limits: with a
+/// calibration table, through the counts the table commands ([`counts_reaching`]).
+fn reachable(arms: &Arms, table: Option<&FpuCalibration>, t: Point, tolerance_mm: f64) -> bool {
+    match table {
+        None => [Parity::Right, Parity::Left]
+            .iter()
+            .any(|&p| arms.inverse(t, p).is_some()),
+        Some(tab) => counts_reaching(arms, tab, t, Parity::Right, tolerance_mm).is_some(),
     }
 }

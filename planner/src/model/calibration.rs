@@ -264,13 +264,54 @@ pub fn apply_within(
         let Some(Some(table)) = tables.get(i) else {
             continue;
         };
-        let mut c = calibrated_steps(table, *steps);
-        if let Some([al, be]) = ranges.get(i) {
-            c[0] = clamp_steps(c[0], *al, kinematics::alpha_steps, kinematics::alpha_deg);
-            c[1] = clamp_steps(c[1], *be, kinematics::beta_steps, kinematics::beta_deg);
-        }
-        *steps = c;
+        *steps = match ranges.get(i) {
+            Some(r) => calibrated_within(table, *steps, *r),
+            None => calibrated_steps(table, *steps),
+        };
     }
+}
+
+/// [`calibrated_steps`] clamped into `ranges` (alpha, beta, degrees; see
+/// [`apply_within`]).
+pub fn calibrated_within(
+    table: &FpuCalibration,
+    steps: [i32; 2],
+    ranges: [(f64, f64); 2],
+) -> [i32; 2] {
+    let c = calibrated_steps(table, steps);
+    [
+        clamp_steps(
+            c[0],
+            ranges[0],
+            kinematics::alpha_steps,
+            kinematics::alpha_deg,
+        ),
+        clamp_steps(
+            c[1],
+            ranges[1],
+            kinematics::beta_steps,
+            kinematics::beta_deg,
+        ),
+    ]
+}
+
+/// The counts, of either elbow parity (`first` tried first), that truly put the fibre of
+/// an FPU with `arms` and `table` within `tolerance_mm` of `t`, clamped into the arms'
+/// limits; `None` when no parity does. The planners' targets ([`crate::Instrument`]) and
+/// the verifier's judgement of "out of reach" both come from here, so they cannot
+/// disagree about which targets a calibrated FPU can reach.
+pub fn counts_reaching(
+    arms: &kinematics::Arms,
+    table: &FpuCalibration,
+    t: focal_plane::Point,
+    first: kinematics::Parity,
+    tolerance_mm: f64,
+) -> Option<[i32; 2]> {
+    [first, first.other()].into_iter().find_map(|p| {
+        let nominal = crate::problem::steps_of(arms.inverse(t, p)?);
+        let c = calibrated_within(table, nominal, [arms.alpha_limits, arms.beta_limits]);
+        (arms.fibre(table.true_angles(c)).distance(t) <= tolerance_mm).then_some(c)
+    })
 }
 
 /// `v` clamped to the step counts whose angles lie inside `range` (rounding can put the

@@ -10,6 +10,7 @@ use focal_plane::layout::Layout;
 use focal_plane::neighbours::Neighbours;
 use focal_plane::zones::ZoneSet;
 
+use crate::model::calibration::{self, FpuCalibration};
 use crate::model::motion::Ladder;
 use crate::model::rules::Limits;
 
@@ -29,6 +30,11 @@ pub struct Geometry {
     pub limits: Limits,
     /// Per FPU, the travel limits as step counts: `[[alpha low, high], [beta low, high]]`.
     pub travel: Vec<[[i32; 2]; 2]>,
+    /// Gearbox calibration tables (layout order; empty or `None`: nominal): where a
+    /// planner turns a target into counts itself (the other beta parity, a recovery's
+    /// parking place) it goes through [`Geometry::commanded`] and
+    /// [`Geometry::true_fibre`], as the problem's own targets do.
+    pub tables: Vec<Option<FpuCalibration>>,
     /// Unique to this geometry: measurements kept between searches are kept by it.
     id: u64,
 }
@@ -76,7 +82,36 @@ impl Geometry {
             colours,
             ladder: Ladder::new(&limits),
             limits,
+            tables: Vec::new(),
         }
+    }
+
+    /// The same geometry with the FPUs' calibration `tables`.
+    pub fn with_tables(mut self, tables: Vec<Option<FpuCalibration>>) -> Geometry {
+        self.tables = tables;
+        self
+    }
+
+    /// The counts to command for FPU `i` to be truly at `angles` (its table's, inside
+    /// its travel ranges; nominal without a table).
+    pub fn commanded(&self, i: usize, angles: ArmAngles) -> [i32; 2] {
+        let nominal = crate::problem::steps_of(angles);
+        match self.tables.get(i).and_then(Option::as_ref) {
+            None => nominal,
+            Some(t) => {
+                let a = &self.arms[i];
+                calibration::calibrated_within(t, nominal, [a.alpha_limits, a.beta_limits])
+            }
+        }
+    }
+
+    /// Where FPU `i`'s fibre truly is at counts `steps` (its table's; nominal without).
+    pub fn true_fibre(&self, i: usize, steps: [i32; 2]) -> focal_plane::Point {
+        let angles = match self.tables.get(i).and_then(Option::as_ref) {
+            None => kinematics::angles_of_steps(steps),
+            Some(t) => t.true_angles(steps),
+        };
+        self.arms[i].fibre(angles)
     }
 
     /// Tells this geometry from every other built in this process (caches of

@@ -530,7 +530,7 @@ fn strategy_move(
                 } else {
                     Goal::Target {
                         steps: goals[i],
-                        point: g.arms[i].fibre(crate::check::verify::angles_of(goals[i])),
+                        point: g.true_fibre(i, goals[i]),
                     }
                 }
             })

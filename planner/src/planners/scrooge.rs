@@ -388,7 +388,7 @@ fn other_parity(g: &Geometry, problem: &Problem, i: usize, ends: &[[i32; 2]]) ->
     } else {
         Parity::Right
     };
-    let flipped = crate::problem::steps_of(g.arms[i].inverse(point, parity)?);
+    let flipped = g.commanded(i, g.arms[i].inverse(point, parity)?);
     let me = g.placed(i, [flipped[0] as f64, flipped[1] as f64]);
     let clear = g.reach[i].iter().all(|&j| {
         let other = g.placed(j, [ends[j][0] as f64, ends[j][1] as f64]);
