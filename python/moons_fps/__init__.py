@@ -1,7 +1,9 @@
 """The MOONS fibre positioner system from Python.
 
 Layouts, target sets, the Scrooge and DNF planners with their independent verification,
-path files, the simulated grid driven by the FPS controller, and the gateways served for
+path files, the simulated grid driven by the FPS controller, nights of observation blocks
+(``night``, its per-block table a pandas DataFrame), the gearbox calibration tables of a
+status database as numpy arrays (``calibration_tables``), and the gateways served for
 external drivers: all of it the workspace's Rust crates, reached through ``_native``
 (PyO3).  ``moons_fps.plot`` draws with matplotlib, ``moons_fps.survey`` plans many fields
 on a Dask cluster.
@@ -17,12 +19,14 @@ from ._native import (
     DEFAULT_PLATE_SCALE,
     GENERATED_LAYOUT,
     OUTCOME_COLOURS,
+    CalibrationTable,
     Conflicts,
     DriverError,
     FpsError,
     InternalError,
     Layout,
     LayoutError,
+    Night,
     ObservationError,
     PathFile,
     PathFileError,
@@ -33,7 +37,9 @@ from ._native import (
     TargetError,
     Targets,
     Verification,
+    calibration_tables,
     degrees_to_steps,
+    night,
     observe,
     plan,
     replay,
@@ -48,12 +54,14 @@ __all__ = [
     "DEFAULT_PLATE_SCALE",
     "GENERATED_LAYOUT",
     "OUTCOME_COLOURS",
+    "CalibrationTable",
     "Conflicts",
     "DriverError",
     "FpsError",
     "InternalError",
     "Layout",
     "LayoutError",
+    "Night",
     "ObservationError",
     "PathFile",
     "PathFileError",
@@ -64,7 +72,9 @@ __all__ = [
     "TargetError",
     "Targets",
     "Verification",
+    "calibration_tables",
     "degrees_to_steps",
+    "night",
     "observe",
     "plan",
     "plot",

@@ -1,15 +1,18 @@
 //! `moons_fps._native`: the Python face of the workspace's crates. Every function here
 //! calls the library functions the `fps` command line calls (layouts and targets from
-//! `focal-plane`, planners and verification from `controller`, observations, scenarios
-//! and replays from `harness`, the gateways from `gateway-sim`); nothing is implemented
-//! twice. The pure-Python part of the package (`moons_fps/`) adds plotting and the Dask
-//! survey on top.
+//! `focal-plane`, planners and verification from `controller`, observations, nights,
+//! scenarios and replays from `fps-app`, the status database's calibration tables from
+//! `controller`, the gateways from `gateway-sim`); nothing is implemented twice. The
+//! pure-Python part of the package (`moons_fps/`) adds plotting and the Dask survey on
+//! top.
 
 mod arrays;
+mod calibration;
 mod conflicts;
 mod errors;
 mod guard;
 mod layout;
+mod night;
 mod options;
 mod pathfile;
 mod plan;
@@ -31,12 +34,16 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<pathfile::PathFile>()?;
     m.add_class::<verification::Verification>()?;
     m.add_class::<serve::Server>()?;
+    m.add_class::<calibration::CalibrationTable>()?;
+    m.add_class::<night::Night>()?;
     m.add_function(wrap_pyfunction!(plan::plan, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::observe, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::run_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::replay, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::status, m)?)?;
     m.add_function(wrap_pyfunction!(serve::serve, m)?)?;
+    m.add_function(wrap_pyfunction!(night::night, m)?)?;
+    m.add_function(wrap_pyfunction!(calibration::calibration_tables, m)?)?;
     m.add_function(wrap_pyfunction!(layout::steps_to_degrees, m)?)?;
     m.add_function(wrap_pyfunction!(layout::degrees_to_steps, m)?)?;
     m.add(
