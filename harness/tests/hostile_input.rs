@@ -454,3 +454,65 @@ fn a_byte_order_mark_is_dropped_by_every_reader_of_user_files() {
     let bom_paths = write(dir.path(), "bom-paths.json", &format!("{BOM}{text}"));
     succeed(fps().arg("verify").arg(&bom_paths));
 }
+
+/// A port that sends what it sends whoever connects: `reply` once and close, or the
+/// same junk for ever (`keep`).
+fn stranger(reply: &'static [u8], keep: bool) -> String {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = l.local_addr().unwrap().to_string();
+    std::thread::spawn(move || {
+        for c in l.incoming() {
+            let Ok(mut c) = c else { continue };
+            std::thread::spawn(move || {
+                use std::io::Write;
+                loop {
+                    if c.write_all(reply).is_err() || !keep {
+                        break;
+                    }
+                    std::thread::sleep(std::time::Duration::from_millis(50));
+                }
+            });
+        }
+    });
+    addr
+}
+
+/// Issue 34 §1: `fps status` against a port that is no gateway — a web server that
+/// answers and closes, or a port that sends random-looking bytes and stays open — names
+/// the address as not a gateway; the grid never reads safer than it is.
+#[test]
+fn a_port_that_is_not_a_gateway_is_named_as_such() {
+    let dir = tempfile::tempdir().unwrap();
+    let web = stranger(b"HTTP/1.0 400 Bad request\r\n\r\n", false);
+    refused(
+        fps()
+            .args(["status", "--fpus", "7", "--gateways", &web, "--db"])
+            .arg(dir.path().join("a")),
+        QUICK,
+        &[
+            "gateway 0",
+            "`HTTP/1.0 400 Bad request`",
+            "does not speak the EtherCAN gateway protocol",
+        ],
+    );
+    let junk = stranger(&[0x96, 0xdb, 0x8e, 0x04, 0x6e, 0xa1, 0xa5, 0x93], true);
+    let out = within(
+        fps()
+            .args(["status", "--fpus", "7", "--gateways", &junk, "--db"])
+            .arg(dir.path().join("b")),
+        60,
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains(&format!("way out: gateway 0 ({junk}):"))
+            && text.contains("beginning 96 db 8e 04 6e a1 a5 93")
+            && text.contains("not a gateway"),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.contains("0 of 7 FPUs can move"), "{text}");
+    assert!(
+        text.contains("FPS: NOT INITIALISED, UNKNOWN, UNSAFE"),
+        "{text}"
+    );
+}

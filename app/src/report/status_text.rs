@@ -143,7 +143,14 @@ pub fn table(layout: &Layout, s: &Status, positions: bool) -> String {
         let fixed_only = why.values().flatten().all(|r| *r == FIXED);
         let silent = s.start.silent.len();
         let answering = s.start.fpus - silent;
-        let way = if silent == s.start.fpus {
+        let strangers;
+        let way = if !s.not_gateways.is_empty() {
+            strangers = format!(
+                "{}: not a gateway (it does not speak the EtherCAN gateway protocol); check --gateways (`fps sim` prints its gateways' addresses)",
+                s.not_gateways.join("; ")
+            );
+            &strangers
+        } else if silent == s.start.fpus {
             "no FPU answers: check the gateways' power and that the addresses are the grid's gateways (`fps sim` prints them)"
         } else if silent > 0 {
             &format!(
@@ -260,6 +267,7 @@ mod tests {
             records: vec![None; n],
             tables: vec![None; n],
             now_unix_s: 1_000_000,
+            not_gateways: Vec::new(),
         }
     }
 
@@ -318,6 +326,7 @@ mod tests {
             records: vec![None; n],
             tables: vec![None; n],
             now_unix_s: 1_000_000,
+            not_gateways: Vec::new(),
         }
     }
 
@@ -357,6 +366,23 @@ mod tests {
         );
         assert!(t.contains("0 of 20 FPUs can move"), "{t}");
         assert!(t.contains("way out: no FPU answers"), "{t}");
+        assert!(!t.contains("none needed"), "{t}");
+    }
+
+    #[test]
+    fn a_port_that_is_not_a_gateway_is_named_as_such() {
+        let layout = focal_plane::grid::moons_like().central(20);
+        let mut s = partly_silent(20, 0);
+        s.not_gateways = vec![
+            "gateway 0 (127.0.0.1:8080): 96 bytes and no FPU reply, beginning `HTTP/1.0 400`"
+                .into(),
+        ];
+        let t = table(&layout, &s, false);
+        assert!(
+            t.contains("way out: gateway 0 (127.0.0.1:8080): 96 bytes and no FPU reply, beginning `HTTP/1.0 400`: not a gateway"),
+            "{t}"
+        );
+        assert!(t.contains("0 of 20 FPUs can move"), "{t}");
         assert!(!t.contains("none needed"), "{t}");
     }
 

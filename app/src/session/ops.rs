@@ -38,6 +38,9 @@ pub struct Status {
     pub tables: Vec<Option<TableAge>>,
     /// When the status was taken (seconds since the Unix epoch).
     pub now_unix_s: u64,
+    /// Gateway addresses that sent bytes but no FPU reply: not a gateway ("gateway 0
+    /// (127.0.0.1:80): 120 bytes and no FPU reply, beginning `HTTP/1.0 400`").
+    pub not_gateways: Vec<String>,
 }
 
 /// An FPU's newest calibration table, as `fps status` tells it.
@@ -217,6 +220,14 @@ pub async fn status(
         now_unix_s: std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.as_secs()),
+        not_gateways: gateways
+            .iter()
+            .enumerate()
+            .filter_map(|(g, a)| {
+                let heard = c.driver.core.not_a_gateway(g)?;
+                Some(format!("gateway {g} ({a}): {heard}"))
+            })
+            .collect(),
     };
     c.shutdown().await.map_err(with("shutdown"))?;
     Ok(status)

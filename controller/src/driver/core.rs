@@ -78,6 +78,9 @@ pub struct Driver {
     pub frames_sent: u64,
     /// Frames received from the gateways.
     pub frames_received: u64,
+    /// What each gateway connection has sent, to tell a port that does not speak the
+    /// gateway protocol (a web server, random bytes) from a gateway whose FPUs are dark.
+    heard: Vec<Heard>,
     now_ms: u64,
     /// What happened since the caller last took it.
     pub events: Vec<Event>,
@@ -96,6 +99,7 @@ impl Driver {
             broadcast_seq: 0,
             frames_sent: 0,
             frames_received: 0,
+            heard: vec![Heard::default(); gateways],
             now_ms: 0,
             events: Vec::new(),
         }
@@ -356,6 +360,7 @@ impl Driver {
 
     /// Bytes read from gateway `g`'s connection.
     pub fn receive(&mut self, g: usize, bytes: &[u8]) {
+        self.heard[g].bytes(bytes);
         for &b in bytes {
             let Some(raw) = self.decoders[g].push(b) else {
                 continue;
@@ -374,6 +379,7 @@ impl Driver {
                 .filter(|&f| f < self.fpus.len());
             match (fpu, Reply::parse(&raw[3.min(raw.len())..])) {
                 (Some(fpu), Ok(reply)) => {
+                    self.heard[g].replies += 1;
                     self.apply(fpu, &reply);
                     self.events.push(Event::Reply { fpu, reply });
                 }
@@ -383,6 +389,12 @@ impl Driver {
                 }),
             }
         }
+    }
+
+    /// Gateway `g`'s connection sent bytes but not one reply of an FPU: what it sent, in
+    /// words (`None` for a gateway that spoke the protocol, or has said nothing yet).
+    pub fn not_a_gateway(&self, g: usize) -> Option<String> {
+        self.heard.get(g).and_then(Heard::stranger)
     }
 
     /// Updates a mirror from a reply (spec §4.3).
@@ -476,4 +488,75 @@ pub fn oversized(waveform: &[[i32; 2]]) -> Option<(usize, i32)> {
         .enumerate()
         .flat_map(|(k, s)| s.iter().map(move |&v| (k, v)))
         .find(|&(_, v)| SegmentWord::from_steps(v, 0).is_none())
+}
+
+/// What one gateway connection has sent (see [`Driver::not_a_gateway`]).
+#[derive(Debug, Clone, Default)]
+struct Heard {
+    /// Bytes received.
+    bytes: u64,
+    /// Frames that were replies of an FPU of the grid.
+    replies: u64,
+    /// The first bytes received (at most [`Heard::KEPT`]).
+    first: Vec<u8>,
+}
+
+impl Heard {
+    const KEPT: usize = 24;
+
+    fn bytes(&mut self, b: &[u8]) {
+        self.bytes += b.len() as u64;
+        let room = Heard::KEPT.saturating_sub(self.first.len());
+        self.first.extend_from_slice(&b[..room.min(b.len())]);
+    }
+
+    /// "120 bytes and no FPU reply, beginning `HTTP/1.0 400 Bad`" (text where the bytes
+    /// are printable ASCII, hex otherwise).
+    fn stranger(&self) -> Option<String> {
+        if self.bytes == 0 || self.replies > 0 {
+            return None;
+        }
+        let text = self
+            .first
+            .iter()
+            .all(|&c| c.is_ascii_graphic() || c == b' ' || c == b'\r' || c == b'\n');
+        let start = if text {
+            format!("`{}`", String::from_utf8_lossy(&self.first).trim_end())
+                .replace(['\r', '\n'], " ")
+        } else {
+            self.first
+                .iter()
+                .map(|b| format!("{b:02x}"))
+                .collect::<Vec<_>>()
+                .join(" ")
+        };
+        Some(format!(
+            "{} bytes and no FPU reply, beginning {start}",
+            self.bytes
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_connection_that_sends_no_fpu_reply_is_not_a_gateway() {
+        let mut d = Driver::new(DriverConfig::new(7));
+        assert_eq!(d.not_a_gateway(0), None, "nothing heard yet");
+        d.receive(0, b"HTTP/1.0 400 Bad request\r\nServer: x\r\n");
+        let said = d.not_a_gateway(0).unwrap();
+        assert_eq!(
+            said,
+            "37 bytes and no FPU reply, beginning `HTTP/1.0 400 Bad request`"
+        );
+        let mut d = Driver::new(DriverConfig::new(7));
+        d.receive(0, &[0x00, 0xff, 0x13, 0x80]);
+        assert_eq!(
+            d.not_a_gateway(0).unwrap(),
+            "4 bytes and no FPU reply, beginning 00 ff 13 80"
+        );
+        assert_eq!(d.not_a_gateway(5), None, "no such gateway");
+    }
 }

@@ -207,7 +207,15 @@ impl GridDriver {
             }
             Incoming::Closed(g) => {
                 self.writers[g] = None;
-                Err(lost(g, "the gateway closed the connection"))
+                Err(match self.core.not_a_gateway(g) {
+                    Some(heard) => lost(
+                        g,
+                        &format!(
+                            "the peer closed the connection after {heard}: it does not speak the EtherCAN gateway protocol — is this address a gateway? (`fps sim` prints its gateways')"
+                        ),
+                    ),
+                    None => lost(g, "the gateway closed the connection"),
+                })
             }
         }
     }
