@@ -8,12 +8,30 @@
 //! outside the tracked interval (± 0.25°) means the FPU moved or lost power while the
 //! controller was not looking: it is reported as a mismatch and nothing is overwritten.
 //! One controller at a time: the database directory carries an exclusive lock.
+//!
+//! Every record carries a checksum ([`seal`]: a CRC-32 over its table, key and JSON), so a
+//! damaged record is never read as a valid one: reading it is an error naming its table
+//! and key. At start the controller checks every record ([`StatusDb::quarantine_damaged`]):
+//! one whose checksum or format does not hold is moved, in one durable transaction, into
+//! the `quarantine` table and named (in the journal). A quarantined FPU record leaves
+//! that FPU without a record: the controller treats it as new, UNKNOWN until metrology
+//! places it (`fps recover --metrology …`), as it does any FPU the database does not know. A quarantined health entry is lost from the log, a
+//! quarantined calibration table leaves the FPU uncalibrated. Damage to the file's
+//! structure refuses the whole database before LMDB maps it ([`crate::dbfile`] and
+//! [`crate::dbwalk`]: meta pages, every page's header, nodes, key order and page
+//! accounting), and so does a table name that is none of the five this module writes
+//! (a table under a damaged name would otherwise be missed and an empty one made in its
+//! place).
+//!
+//! Databases of before the checksums (records of bare JSON) are upgraded at their first
+//! open: every record that decodes is sealed in one transaction; one that does not is
+//! left as it is, and quarantined at the controller's start. (Damage an old record took before the upgrade cannot be told from data.)
 
 use std::fs::File;
 use std::path::Path;
 
 use focal_plane::kinematics;
-use heed::types::{Bytes, SerdeJson, Str};
+use heed::types::{Bytes, DecodeIgnore, Str};
 use heed::{CommitOrAbort, Database, Env, EnvOpenOptions};
 use serde::{Deserialize, Serialize};
 
@@ -281,9 +299,140 @@ fn usable(serial: &str) -> Result<(), DbError> {
     })
 }
 
-type Fpus = Database<'static, Str, SerdeJson<FpuRecord>>;
-type Health = Database<'static, Str, SerdeJson<HealthEntry>>;
-type Calibrations = Database<'static, Str, SerdeJson<CalibrationRecord>>;
+/// Every table holds sealed records ([`seal`]), read through [`decode`].
+type Table = Database<'static, Str, Bytes>;
+
+/// What opens a sealed record: 4 bytes, then the CRC-32 (little-endian), then the JSON.
+/// (Its first byte is 0: no one-bit flip makes it the `{` of a record of before.)
+pub const SEAL_MAGIC: [u8; 4] = *b"\0crc";
+
+/// The CRC-32 (ISO-HDLC, as zlib's) of a record in `table` under `key`.
+fn checksum(table: &str, key: &str, json: &[u8]) -> u32 {
+    const CRC: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
+    let mut d = CRC.digest();
+    d.update(table.as_bytes());
+    d.update(&[0]);
+    d.update(key.as_bytes());
+    d.update(&[0]);
+    d.update(json);
+    d.finalize()
+}
+
+/// A record as stored: [`SEAL_MAGIC`], the checksum of table, key and JSON, the JSON. A
+/// record moved under another key or table fails its checksum as a damaged one does.
+pub fn seal(table: &str, key: &str, json: &[u8]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(8 + json.len());
+    out.extend_from_slice(&SEAL_MAGIC);
+    out.extend_from_slice(&checksum(table, key, json).to_le_bytes());
+    out.extend_from_slice(json);
+    out
+}
+
+/// The JSON of a sealed record, or why it is not one.
+fn unseal<'a>(table: &str, key: &str, bytes: &'a [u8]) -> Result<&'a [u8], String> {
+    if bytes.first() == Some(&b'{') {
+        return Err("a record of before the checksums, not upgraded".into());
+    }
+    if bytes.len() < 8 || bytes[..4] != SEAL_MAGIC {
+        return Err("not a sealed record (no checksum header)".into());
+    }
+    let stored = u32::from_le_bytes(bytes[4..8].try_into().expect("4 bytes"));
+    let json = &bytes[8..];
+    let actual = checksum(table, key, json);
+    if stored != actual {
+        return Err(format!(
+            "checksum mismatch (stored {stored:08x}, computed {actual:08x})"
+        ));
+    }
+    Ok(json)
+}
+
+/// The tables of the status database (the main table's keys).
+const TABLES: [&str; 5] = ["fpu", "healthlog", "calibration", "quarantine", "stamp"];
+
+/// The key of the one record of the `stamp` table.
+const STAMP_KEY: &str = "last-commit";
+
+/// The stamp's record: the transaction id, sealed.
+fn stamp_of(id: u64) -> Vec<u8> {
+    seal("stamp", STAMP_KEY, id.to_string().as_bytes())
+}
+
+/// Checks, before anything is written, that the tree read is the one the last commit
+/// wrote: its stamp holds that commit's transaction id, which is the id a read
+/// transaction sees. A meta page damaged into pointing at an older tree (a stale copy
+/// still in the file), or into claiming another transaction, would otherwise read as an
+/// older, valid database (and the next commit would make it the current one). A
+/// database of before the stamp has none (and no sealed records); it gets one at open.
+/// (`id` is the last commit's transaction id: a read transaction's own, one less than a
+/// write transaction's.)
+fn check_stamp<'t>(
+    txn: &heed::RoTxn<'t>,
+    id: u64,
+    stamp: Database<'t, Str, Bytes>,
+    fpus: Database<'t, Str, Bytes>,
+) -> Result<(), String> {
+    let e = |e: heed::Error| e.to_string();
+    let stamped = stamp.get(txn, STAMP_KEY).map_err(e)?.map(<[u8]>::to_vec);
+    let sealed_records = fpus
+        .iter(txn)
+        .map_err(e)?
+        .next()
+        .transpose()
+        .map_err(e)?
+        .is_some_and(|(_, b)| b.first() != Some(&b'{'));
+    match stamped {
+        Some(b) => {
+            let json = unseal("stamp", STAMP_KEY, &b).map_err(|e| format!("its stamp: {e}"))?;
+            let at: u64 = std::str::from_utf8(json)
+                .ok()
+                .and_then(|t| t.parse().ok())
+                .ok_or("its stamp is not a transaction id")?;
+            if at != id {
+                return Err(format!(
+                    "its meta page names transaction {id}, but the tree it points to was written by transaction {at}: a damaged meta page"
+                ));
+            }
+            Ok(())
+        }
+        None if stamp.len(txn).map_err(e)? > 0 => Err(format!(
+            "its stamp table holds no `{STAMP_KEY}` record but another: a damaged stamp key"
+        )),
+        None if sealed_records => Err(
+            "its tree holds sealed records but no stamp: a damaged meta page points to another tree"
+                .into(),
+        ),
+        None => Ok(()),
+    }
+}
+
+/// A record quarantined at open: moved out of its table because it failed its check.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct Quarantined {
+    /// `fpu`, `healthlog` or `calibration`.
+    pub table: &'static str,
+    /// Its key (the FPU serial number, or `serial/time-n` in the health log).
+    pub key: String,
+    /// What was wrong.
+    pub why: String,
+}
+
+impl std::fmt::Display for Quarantined {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let after = match self.table {
+            "fpu" => {
+                "the FPU is new to the database: UNKNOWN until metrology places it (`fps recover --metrology HOST:PORT`)"
+            }
+            "calibration" => "the FPU has no calibration table until it is calibrated again",
+            _ => "the entry is gone from the health log",
+        };
+        write!(
+            f,
+            "status database: the {} record `{}` is damaged ({}): quarantined; {after}",
+            self.table, self.key, self.why
+        )
+    }
+}
 
 /// The format of [`CalibrationRecord`]s: a reader meeting another refuses the record.
 pub const CALIBRATION_FORMAT: &str = "moons-fps-gearbox-table/1";
@@ -311,18 +460,65 @@ pub struct CalibrationRecord {
     pub table: planner::model::calibration::FpuCalibration,
 }
 
-/// Decodes a stored record, naming its table and key when it does not decode (heed's own
-/// error says only what the JSON parser expected).
+/// Decodes a stored record, checking its seal first, naming its table and key when it
+/// does not hold or decode (heed's own error says only what the JSON parser expected).
 fn decode<T: serde::de::DeserializeOwned>(
     table: &'static str,
     key: &str,
     bytes: &[u8],
 ) -> Result<T, DbError> {
-    serde_json::from_slice(bytes).map_err(|e| DbError::BadRecord {
+    let bad = |why: String| DbError::BadRecord {
         table,
         key: key.to_string(),
-        why: e.to_string(),
-    })
+        why,
+    };
+    let json = unseal(table, key, bytes).map_err(bad)?;
+    serde_json::from_slice(json).map_err(|e| bad(e.to_string()))
+}
+
+/// A record sealed for `table` under `key`.
+fn sealed<T: Serialize>(table: &str, key: &str, value: &T) -> Result<Vec<u8>, DbError> {
+    let json = serde_json::to_vec(value).map_err(|e| DbError::Storage(e.to_string()))?;
+    Ok(seal(table, key, &json))
+}
+
+/// Why the stored bytes of a record are not a valid one of `table`, if they are not.
+fn flaw(table: &'static str, key: &str, bytes: &[u8]) -> Option<String> {
+    let why = |e: DbError| match e {
+        DbError::BadRecord { why, .. } => why,
+        e => e.to_string(),
+    };
+    match table {
+        "fpu" => decode::<FpuRecord>(table, key, bytes)
+            .and_then(|r| {
+                if r.serial == key {
+                    Ok(())
+                } else {
+                    Err(DbError::BadRecord {
+                        table,
+                        key: key.into(),
+                        why: format!("it holds serial {:?}", r.serial),
+                    })
+                }
+            })
+            .err()
+            .map(why),
+        "calibration" => decode_calibration(key, bytes).err().map(why),
+        _ => decode::<HealthEntry>(table, key, bytes).err().map(why),
+    }
+}
+
+/// A record of before the checksums, sealed if it decodes as one of `table`.
+fn upgraded(table: &'static str, key: &str, bytes: &[u8]) -> Option<Vec<u8>> {
+    if bytes.first() != Some(&b'{') {
+        return None;
+    }
+    let ok = match table {
+        "fpu" => serde_json::from_slice::<FpuRecord>(bytes).is_ok_and(|r| r.serial == key),
+        "calibration" => serde_json::from_slice::<CalibrationRecord>(bytes).is_ok(),
+        _ => serde_json::from_slice::<HealthEntry>(bytes).is_ok(),
+    };
+    ok.then(|| seal(table, key, bytes))
 }
 
 /// Pages of the two tables as LMDB counts them (branch, leaf and overflow pages): what
@@ -340,9 +536,13 @@ pub struct TablePages {
 /// The open database.
 pub struct StatusDb {
     env: Env,
-    fpus: Fpus,
-    health: Health,
-    calibrations: Calibrations,
+    fpus: Table,
+    health: Table,
+    calibrations: Table,
+    quarantine: Table,
+    stamp: Table,
+    quarantined: Vec<Quarantined>,
+    upgraded: usize,
     health_keep: usize,
     _lock: File,
 }
@@ -404,33 +604,222 @@ impl StatusDb {
         let env = unsafe {
             EnvOpenOptions::new()
                 .map_size(1 << 30)
-                .max_dbs(4)
+                .max_dbs(5)
                 .open(dir)
                 .map_err(|e| DbError::Storage(format!("{}: {e}", dir.display())))?
         };
-        let wtxn = env.write_txn()?;
-        // (Three named databases of the four the environment allows; a database written
-        // before the calibration tables gets an empty `calibration` one here.)
-        let (fpus, health, calibrations) = env
-            .create_databases_and_commit(wtxn, |dbo, wtxn| -> Result<_, heed::Error> {
-                let fpus = dbo.create_database::<Str, SerdeJson<FpuRecord>>(wtxn, Some("fpu"))?;
-                let health =
-                    dbo.create_database::<Str, SerdeJson<HealthEntry>>(wtxn, Some("healthlog"))?;
-                let calibrations = dbo.create_database::<Str, SerdeJson<CalibrationRecord>>(
-                    wtxn,
-                    Some("calibration"),
-                )?;
-                Ok(CommitOrAbort::<_, ()>::Commit((fpus, health, calibrations)))
-            })?
-            .unwrap_commit();
-        Ok(StatusDb {
+        // A database of this version opens without a write: its five tables exist and the
+        // stamp matches. Otherwise (new, or of an older version) they are made.
+        let rtxn = env.read_txn()?;
+        let existing = env
+            .open_databases_and_commit(rtxn, |dbo, rtxn| -> Result<_, heed::Error> {
+                // A table under another name (its name in the main table damaged) would
+                // be missed, and an empty one made in its place: every name must be one
+                // of ours.
+                if let Some(main) = dbo.open_database::<Bytes, DecodeIgnore>(rtxn, None)? {
+                    for item in main.iter(rtxn)? {
+                        let (name, ()) = item?;
+                        if !TABLES.iter().any(|t| t.as_bytes() == name) {
+                            return Ok(CommitOrAbort::Abort(Some(format!(
+                                "it holds a table named {:?}, which is none of the status database's ({}): a damaged table name",
+                                String::from_utf8_lossy(name),
+                                TABLES.join(", ")
+                            ))));
+                        }
+                    }
+                }
+                let open = |name| dbo.open_database::<Str, Bytes>(rtxn, Some(name));
+                let all = (
+                    open("fpu")?,
+                    open("healthlog")?,
+                    open("calibration")?,
+                    open("quarantine")?,
+                    open("stamp")?,
+                );
+                let (Some(fpus), Some(health), Some(cal), Some(quarantine), Some(stamp)) = all
+                else {
+                    return Ok(CommitOrAbort::Abort(None));
+                };
+                if let Err(why) = check_stamp(rtxn, rtxn.id() as u64, stamp, fpus) {
+                    return Ok(CommitOrAbort::Abort(Some(why)));
+                }
+                Ok(CommitOrAbort::Commit((
+                    fpus, health, cal, quarantine, stamp,
+                )))
+            })
+            .map_err(|e: heed::Error| DbError::Storage(format!("{}: {e}", dir.display())))?;
+        let opened = match existing {
+            CommitOrAbort::Commit(dbs) => CommitOrAbort::Commit(dbs),
+            CommitOrAbort::Abort(Some(why)) => CommitOrAbort::Abort(why),
+            CommitOrAbort::Abort(None) => Self::create_tables(&env, dir)?,
+        };
+        let (fpus, health, calibrations, quarantine, stamp) = match opened {
+            CommitOrAbort::Commit(dbs) => dbs,
+            CommitOrAbort::Abort(why) => {
+                return Err(DbError::Damaged {
+                    file: data.display().to_string(),
+                    why,
+                });
+            }
+        };
+        let mut db = StatusDb {
             env,
             fpus,
             health,
             calibrations,
+            quarantine,
+            stamp,
+            quarantined: Vec::new(),
+            upgraded: 0,
             health_keep: HEALTH_KEEP,
             _lock: lock,
+        };
+        db.check_every_record(false)?;
+        Ok(db)
+    }
+
+    /// Makes the tables a new database or one of an older version lacks, in one stamped
+    /// commit (after the stamp check).
+    #[allow(clippy::type_complexity)]
+    fn create_tables(
+        env: &Env,
+        dir: &Path,
+    ) -> Result<CommitOrAbort<(Table, Table, Table, Table, Table), String>, DbError> {
+        let wtxn = env.write_txn()?;
+        // (The five named databases the environment allows; a database written before the
+        // calibration tables or the checksums gets empty `calibration`, `quarantine` and
+        // `stamp` ones here.)
+        env.create_databases_and_commit(wtxn, |dbo, wtxn| -> Result<_, heed::Error> {
+            let fpus = dbo.create_database::<Str, Bytes>(wtxn, Some("fpu"))?;
+            let health = dbo.create_database::<Str, Bytes>(wtxn, Some("healthlog"))?;
+            let calibrations = dbo.create_database::<Str, Bytes>(wtxn, Some("calibration"))?;
+            let quarantine = dbo.create_database::<Str, Bytes>(wtxn, Some("quarantine"))?;
+            let stamp = dbo.create_database::<Str, Bytes>(wtxn, Some("stamp"))?;
+            // Before anything is written: the tree must be the last commit's.
+            let last = (wtxn.id() as u64).saturating_sub(1);
+            if let Err(why) = check_stamp(wtxn, last, stamp, fpus) {
+                return Ok(CommitOrAbort::Abort(why));
+            }
+            stamp.put(wtxn, STAMP_KEY, &stamp_of(wtxn.id() as u64))?;
+            Ok(CommitOrAbort::<_, String>::Commit((
+                fpus,
+                health,
+                calibrations,
+                quarantine,
+                stamp,
+            )))
         })
+        .map_err(|e: heed::Error| DbError::Storage(format!("{}: {e}", dir.display())))
+    }
+
+    /// Commits a write transaction stamped with its own id ([`STAMP_KEY`]).
+    fn commit(&self, mut wtxn: heed::RwTxn) -> Result<(), DbError> {
+        let id = wtxn.id() as u64;
+        self.stamp.put(&mut wtxn, STAMP_KEY, &stamp_of(id))?;
+        wtxn.commit()?;
+        Ok(())
+    }
+
+    /// Moves every record whose seal or format does not hold into the `quarantine` table
+    /// (key `table/key`, the bytes as found), in one durable transaction, and names each
+    /// (a `tracing` warning and the list returned; [`StatusDb::quarantined`] keeps them).
+    /// The controller calls it at start: a quarantined FPU record leaves its FPU new,
+    /// UNKNOWN until metrology. Without it, reading a damaged record is an error naming
+    /// it. LMDB's own errors (a damaged tree) are errors here too.
+    pub fn quarantine_damaged(&mut self) -> Result<Vec<Quarantined>, DbError> {
+        let before = self.quarantined.len();
+        self.check_every_record(true)?;
+        Ok(self.quarantined[before..].to_vec())
+    }
+
+    /// Checks every record's seal and format, in one durable transaction: records of
+    /// before the checksums are sealed; damaged ones, with `quarantine`, moved to the
+    /// `quarantine` table and named.
+    fn check_every_record(&mut self, quarantine: bool) -> Result<(), DbError> {
+        let mut wtxn = self.env.write_txn()?;
+        let mut upgrade = Vec::new();
+        let mut bad = Vec::new();
+        for (name, table) in [
+            ("fpu", self.fpus),
+            ("healthlog", self.health),
+            ("calibration", self.calibrations),
+        ] {
+            // (Keys as bytes: a damaged key need not be UTF-8 text.)
+            for item in table.remap_key_type::<Bytes>().iter(&wtxn)? {
+                let (raw, bytes) = item?;
+                let Ok(key) = std::str::from_utf8(raw) else {
+                    if quarantine {
+                        let why = "its key is not UTF-8 text".to_string();
+                        bad.push((table, name, raw.to_vec(), bytes.to_vec(), why));
+                    }
+                    continue;
+                };
+                if let Some(sealed) = upgraded(name, key, bytes) {
+                    upgrade.push((table, key.to_string(), sealed));
+                } else if quarantine && let Some(why) = flaw(name, key, bytes) {
+                    bad.push((table, name, raw.to_vec(), bytes.to_vec(), why));
+                }
+            }
+        }
+        if upgrade.is_empty() && bad.is_empty() {
+            wtxn.abort();
+            return Ok(());
+        }
+        for (table, key, bytes) in &upgrade {
+            table.put(&mut wtxn, key, bytes)?;
+        }
+        for (table, name, raw, bytes, why) in bad {
+            let key = String::from_utf8_lossy(&raw).into_owned();
+            let q = format!("{name}/{key}");
+            if q.len() <= 511 {
+                self.quarantine.put(&mut wtxn, &q, &bytes)?;
+            }
+            // (A key LMDB cannot find where it looks for it means the table's order is
+            // damaged: nothing is written then.)
+            if !table.remap_key_type::<Bytes>().delete(&mut wtxn, &raw)? {
+                return Err(DbError::Storage(format!(
+                    "the {name} record `{key}` is damaged, and LMDB cannot find it by its key to quarantine it: the table's order is damaged; restore the database from a backup, or move it aside and start fresh after metrology"
+                )));
+            }
+            let found = Quarantined {
+                table: name,
+                key,
+                why,
+            };
+            tracing::warn!("{found}");
+            self.quarantined.push(found);
+        }
+        self.commit(wtxn)?;
+        self.upgraded = upgrade.len();
+        if self.upgraded > 0 {
+            tracing::info!(
+                "status database: {} records of before the checksums sealed",
+                self.upgraded
+            );
+        }
+        Ok(())
+    }
+
+    /// The records [`StatusDb::quarantine_damaged`] moved out of their tables since the
+    /// open (each names its table, key and the way out).
+    pub fn quarantined(&self) -> &[Quarantined] {
+        &self.quarantined
+    }
+
+    /// Records of before the checksums that the open sealed.
+    pub fn upgraded(&self) -> usize {
+        self.upgraded
+    }
+
+    /// Every record ever quarantined (`table/key`), with its bytes as they were found.
+    pub fn quarantine(&self) -> Result<Vec<(String, Vec<u8>)>, DbError> {
+        let rtxn = self.env.read_txn()?;
+        let mut out = Vec::new();
+        for item in self.quarantine.iter(&rtxn)? {
+            let (k, b) = item?;
+            out.push((k.to_string(), b.to_vec()));
+        }
+        Ok(out)
     }
 
     /// The record of a serial number.
@@ -442,7 +831,7 @@ impl StatusDb {
     /// A record read in `txn`, decoded with its serial named if it is damaged.
     fn record(&self, txn: &heed::RoTxn, serial: &str) -> Result<Option<FpuRecord>, DbError> {
         usable(serial)?;
-        match self.fpus.remap_data_type::<Bytes>().get(txn, serial)? {
+        match self.fpus.get(txn, serial)? {
             Some(b) => decode("fpu", serial, b).map(Some),
             None => Ok(None),
         }
@@ -453,9 +842,10 @@ impl StatusDb {
         let mut wtxn = self.env.write_txn()?;
         for r in records {
             usable(&r.serial)?;
-            self.fpus.put(&mut wtxn, &r.serial, r)?;
+            self.fpus
+                .put(&mut wtxn, &r.serial, &sealed("fpu", &r.serial, r)?)?;
         }
-        wtxn.commit()?;
+        self.commit(wtxn)?;
         Ok(())
     }
 
@@ -473,9 +863,10 @@ impl StatusDb {
             r.alpha = r.alpha.union(alpha);
             r.beta = r.beta.union(beta);
             r.waveform = Some((waveform.to_vec(), false));
-            self.fpus.put(&mut wtxn, serial, &r)?;
+            self.fpus
+                .put(&mut wtxn, serial, &sealed("fpu", serial, &r)?)?;
         }
-        wtxn.commit()?;
+        self.commit(wtxn)?;
         Ok(())
     }
 
@@ -491,9 +882,10 @@ impl StatusDb {
             }
             r.alpha = Interval::at(alpha);
             r.beta = Interval::at(beta);
-            self.fpus.put(&mut wtxn, serial, &r)?;
+            self.fpus
+                .put(&mut wtxn, serial, &sealed("fpu", serial, &r)?)?;
         }
-        wtxn.commit()?;
+        self.commit(wtxn)?;
         Ok(())
     }
 
@@ -511,9 +903,10 @@ impl StatusDb {
                 .record(&wtxn, serial)?
                 .unwrap_or_else(|| FpuRecord::new(serial, fresh.0, fresh.1));
             change(k, &mut r);
-            self.fpus.put(&mut wtxn, serial, &r)?;
+            self.fpus
+                .put(&mut wtxn, serial, &sealed("fpu", serial, &r)?)?;
         }
-        wtxn.commit()?;
+        self.commit(wtxn)?;
         Ok(())
     }
 
@@ -521,7 +914,7 @@ impl StatusDb {
     pub fn all(&self) -> Result<Vec<FpuRecord>, DbError> {
         let rtxn = self.env.read_txn()?;
         let mut out = Vec::new();
-        for item in self.fpus.remap_data_type::<Bytes>().iter(&rtxn)? {
+        for item in self.fpus.iter(&rtxn)? {
             let (serial, b) = item?;
             out.push(decode("fpu", serial, b)?);
         }
@@ -566,10 +959,11 @@ impl StatusDb {
         let prefix = format!("{serial}/{:012}-", entry.at_s);
         let same_second = self.health.prefix_iter(&wtxn, &prefix)?.count();
         let key = format!("{prefix}{same_second:06}");
-        self.health.put(&mut wtxn, &key, entry)?;
+        self.health
+            .put(&mut wtxn, &key, &sealed("healthlog", &key, entry)?)?;
         // Keys sort by time, so the oldest come first.
         let fpu = format!("{serial}/");
-        let raw = self.health.remap_data_type::<Bytes>();
+        let raw = self.health;
         let total = raw.prefix_iter(&wtxn, &fpu)?.count();
         if total > self.health_keep {
             let old: Vec<String> = raw
@@ -581,7 +975,7 @@ impl StatusDb {
                 raw.delete(&mut wtxn, &k)?;
             }
         }
-        wtxn.commit()?;
+        self.commit(wtxn)?;
         Ok(())
     }
 
@@ -605,11 +999,7 @@ impl StatusDb {
         let rtxn = self.env.read_txn()?;
         let prefix = format!("{serial}/");
         let mut out = Vec::new();
-        for item in self
-            .health
-            .remap_data_type::<Bytes>()
-            .prefix_iter(&rtxn, &prefix)?
-        {
+        for item in self.health.prefix_iter(&rtxn, &prefix)? {
             let (key, b) = item?;
             out.push(decode("healthlog", key, b)?);
         }
@@ -643,8 +1033,9 @@ impl StatusDb {
             samples,
             table: table.clone(),
         };
-        self.calibrations.put(&mut wtxn, serial, &record)?;
-        wtxn.commit()?;
+        self.calibrations
+            .put(&mut wtxn, serial, &sealed("calibration", serial, &record)?)?;
+        self.commit(wtxn)?;
         Ok(record)
     }
 
@@ -662,11 +1053,7 @@ impl StatusDb {
         serial: &str,
     ) -> Result<Option<CalibrationRecord>, DbError> {
         usable(serial)?;
-        match self
-            .calibrations
-            .remap_data_type::<Bytes>()
-            .get(txn, serial)?
-        {
+        match self.calibrations.get(txn, serial)? {
             Some(b) => decode_calibration(serial, b).map(Some),
             None => Ok(None),
         }
@@ -676,22 +1063,22 @@ impl StatusDb {
     pub fn calibrations(&self) -> Result<Vec<CalibrationRecord>, DbError> {
         let rtxn = self.env.read_txn()?;
         let mut out = Vec::new();
-        for item in self.calibrations.remap_data_type::<Bytes>().iter(&rtxn)? {
+        for item in self.calibrations.iter(&rtxn)? {
             let (serial, b) = item?;
             out.push(decode_calibration(serial, b)?);
         }
         Ok(out)
     }
 
-    /// Writes raw bytes as the calibration record of `serial` (tests of damaged records).
+    /// Writes JSON bytes, sealed, as the calibration record of `serial` (tests of records
+    /// whose checksum holds but whose content does not).
     #[doc(hidden)]
     pub fn put_calibration_bytes(&self, serial: &str, bytes: &[u8]) -> Result<(), DbError> {
         usable(serial)?;
         let mut wtxn = self.env.write_txn()?;
         self.calibrations
-            .remap_data_type::<Bytes>()
-            .put(&mut wtxn, serial, bytes)?;
-        wtxn.commit()?;
+            .put(&mut wtxn, serial, &seal("calibration", serial, bytes))?;
+        self.commit(wtxn)?;
         Ok(())
     }
 }

@@ -6,7 +6,9 @@
 //! read with ordinary file I/O and the file length is checked against the newest one:
 //! both meta pages present with LMDB's magic and version, and every page up to its last
 //! page number inside the file. An existing but empty file is refused too (LMDB would
-//! silently start a fresh database, forgetting every FPU).
+//! silently start a fresh database, forgetting every FPU). Then every page the newest
+//! meta page reaches is checked by [`crate::dbwalk`]: LMDB trusts its pages' headers and
+//! nodes as it does the file's length, and a damaged one kills the process the same way.
 //!
 //! The layout read here is LMDB's on-disk format 1 (`MDB_meta` after a 16-byte page
 //! header, 64-bit build), which every LMDB 0.9 writes.
@@ -23,6 +25,9 @@ const HEADER: usize = 16;
 /// Bytes of one meta page that are read: header, magic, version, address, map size,
 /// two `MDB_db` of 48 bytes, last page, transaction id.
 const META: usize = HEADER + 4 + 4 + 8 + 8 + 2 * 48 + 8 + 8;
+
+/// Where `mm_dbs` (the free list's and the main table's records) begin in a meta page.
+const TREES: usize = HEADER + 24;
 
 /// What the newest meta page says.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -51,7 +56,7 @@ fn parse(b: &[u8]) -> Option<Meta> {
     if u32_at(b, at) != MAGIC || u32_at(b, at + 4) != VERSION {
         return None;
     }
-    let dbs = at + 24;
+    let dbs = TREES;
     // The page size is kept in the free-list database's `md_pad`.
     let page_size = u64::from(u32_at(b, dbs));
     Some(Meta {
@@ -91,12 +96,31 @@ pub fn check(file: &Path) -> Result<Option<Meta>, String> {
     std::io::Seek::seek(&mut f, std::io::SeekFrom::Start(m0.page_size))
         .and_then(|_| f.read_exact(&mut second))
         .map_err(|e| e.to_string())?;
-    let meta = match parse(&second) {
-        Some(m1) if m1.txn > m0.txn => m1,
-        Some(_) => m0,
-        None => return Err("page 1 is not an LMDB meta page (wrong magic or version)".into()),
+    let Some(m1) = parse(&second) else {
+        return Err("page 1 is not an LMDB meta page (wrong magic or version)".into());
     };
-    let needed = (meta.last_page + 1).saturating_mul(meta.page_size);
+    // LMDB writes transaction t's meta page to page t % 2, each transaction one more
+    // than the last: the two pages hold consecutive ids, the even one on page 0 (both 0
+    // before the first commit). Anything else is a damaged id, which would make LMDB
+    // read the older tree as the newest.
+    let (t0, t1) = (m0.txn, m1.txn);
+    let paired = (t0, t1) == (0, 0) || (t0 % 2 == 0 && t1 % 2 == 1 && t0.abs_diff(t1) == 1);
+    if !paired {
+        return Err(format!(
+            "its meta pages name transactions {t0} (page 0) and {t1} (page 1), not two consecutive ones: a damaged meta page"
+        ));
+    }
+    if m0.page_size != m1.page_size {
+        return Err(format!(
+            "its meta pages claim page sizes {} and {}",
+            m0.page_size, m1.page_size
+        ));
+    }
+    let (meta, page) = if t1 > t0 { (m1, &second) } else { (m0, &first) };
+    let needed = meta
+        .last_page
+        .saturating_add(1)
+        .saturating_mul(meta.page_size);
     if len < needed {
         return Err(format!(
             "{len} bytes, but its meta page (transaction {}) uses pages up to {} of {} bytes: {needed} bytes; the file is truncated",
@@ -109,5 +133,23 @@ pub fn check(file: &Path) -> Result<Option<Meta>, String> {
             meta.map_size
         ));
     }
+    // Every page the meta page reaches, checked before LMDB trusts them (see
+    // [`crate::dbwalk`]).
+    let tree = |at: usize| {
+        crate::dbwalk::Tree::parse(
+            page[at..at + crate::dbwalk::TREE_BYTES]
+                .try_into()
+                .expect("in the meta page"),
+        )
+    };
+    crate::dbwalk::walk(
+        &f,
+        meta.page_size,
+        meta.last_page,
+        meta.txn,
+        &tree(TREES),
+        &tree(TREES + crate::dbwalk::TREE_BYTES),
+    )
+    .map_err(|why| format!("transaction {}: {why}", meta.txn))?;
     Ok(Some(meta))
 }

@@ -7,6 +7,8 @@
 //!   health log; one controller at a time.
 //! * [`dbfile`] — the check of an LMDB data file against its meta pages before it is
 //!   mapped (a truncated file would otherwise be a SIGBUS).
+//! * [`dbwalk`] — the structural check of the file's trees, page by page, that
+//!   [`dbfile`] makes before LMDB maps it (a damaged page would otherwise crash it).
 //! * [`fps`] — the FPS state machine (seed Table 2): which operation is allowed when.
 //! * [`control`] — the FPS controller: driver, database and instrument model together;
 //!   start-up recall, verified moves, metrology, datum, initialisation, recovery.
@@ -20,6 +22,7 @@
 pub mod control;
 pub mod db;
 pub mod dbfile;
+pub mod dbwalk;
 pub mod driver;
 pub mod fps;
 pub mod metrology;

@@ -95,9 +95,12 @@ impl Controller {
     /// Takes over a connected grid with its database.
     pub async fn start(
         mut driver: GridDriver,
-        db: StatusDb,
+        mut db: StatusDb,
         instrument: Arc<Instrument>,
     ) -> Result<(Controller, StartReport), ControlError> {
+        // Damaged records (their checksum or format does not hold) are quarantined first:
+        // their FPUs are then new, UNKNOWN until metrology, as any the database lacks.
+        let quarantined = db.quarantine_damaged()?;
         let n = driver.core.fpus.len();
         if instrument.layout.units.len() != n {
             return Err(ControlError::Serials(format!(
@@ -244,6 +247,9 @@ impl Controller {
             blocked_partings: Vec::new(),
             watch: None,
         };
+        for q in &quarantined {
+            c.journal.push(format!("start: {q}"));
+        }
         for &f in &report.mismatched {
             let r = c.db.get(&c.serials[f])?.expect("checked above");
             let m = &c.driver.core.fpus[f];
