@@ -204,3 +204,41 @@ fn verify_refuses_hostile_path_files_naming_what_and_where() {
         refused(fps().arg("verify").arg(&p), QUICK, &words);
     }
 }
+
+/// A path file planned on a small grid (`fps plan --fpus 37`) names its layout
+/// "… (central 37)": `fps verify` takes that grid from the name (it once refused it as
+/// "no generated grid this program knows"); `--fpus` without `--layout` is refused, and
+/// with `--layout` it cuts that layout the same way.
+#[test]
+fn verify_takes_a_small_grid_from_the_path_files_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let paths = dir.path().join("p37.json");
+    let out = within(
+        fps()
+            .args(["plan", "--fpus", "37", "--density", "5", "--out"])
+            .arg(&paths),
+        120,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = within(fps().arg("verify").arg(&paths), 60);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.contains("generated:moons-like (central 37)"), "{text}");
+    assert!(
+        text.contains("37 FPUs") && text.contains(": verified"),
+        "{text}"
+    );
+    refused(
+        fps().arg("verify").arg(&paths).args(["--fpus", "37"]),
+        60,
+        &["--fpus goes with --layout"],
+    );
+}

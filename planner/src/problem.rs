@@ -119,7 +119,7 @@ impl Problem {
                 Verdict::Clear { angles, .. } | Verdict::Conflict { angles, .. } => {
                     let point = point_of(i).map_or(Point::new(0.0, 0.0), |p| p.0);
                     goals[i] = Goal::Target {
-                        steps: steps_of(*angles),
+                        steps: crate::model::ranges::counts_inside(&arms[i], steps_of(*angles)),
                         point,
                     };
                     if let Verdict::Conflict { with, .. } = v {
@@ -379,8 +379,10 @@ impl Plan {
 /// A plan that failed the independent verification: never executed.
 #[derive(Debug, Clone)]
 pub struct Rejected {
-    /// What verification found.
-    pub report: Report,
+    /// What verification found (boxed: a `Result`'s error stays small).
+    pub report: Box<Report>,
+    /// Which pose, arm, value and limit of each limit breach the report counts.
+    pub breaches: Vec<crate::check::verify::Breach>,
 }
 
 impl std::fmt::Display for Rejected {
@@ -398,8 +400,32 @@ impl std::fmt::Display for Rejected {
                 .map_or(String::new(), |s| format!(", {s}"))
         )?;
         // (Driver ids: the layout is not at hand here.)
+        if let Some(b) = self.breaches.first() {
+            write!(
+                f,
+                "; first limit breach: {}",
+                b.describe(b.fpu as u32, "the ranges plans keep to")
+                    .replacen("FPU ", "FPU driver id ", 1)
+            )?;
+        }
+        if let Some(c) = self.report.collisions.first() {
+            write!(
+                f,
+                "; first collision: FPU driver ids {} and {} in segment {} at {:.2}",
+                c.a, c.b, c.segment, c.at
+            )?;
+        }
+        if let Some((i, v)) = self.report.rules.first() {
+            write!(
+                f,
+                "; first rule violation: FPU driver id {i}, {} segment {}: {:?}",
+                crate::check::verify::ARM_NAMES[v.arm],
+                v.segment,
+                v.rule
+            )?;
+        }
         if let Some((i, why)) = self.report.outcomes.first() {
-            write!(f, "; first, FPU driver id {i}: {why}")?;
+            write!(f, "; first false label, FPU driver id {i}: {why}")?;
         }
         Ok(())
     }
@@ -464,7 +490,15 @@ pub fn finish(
     let report = verifier.verify_claims(&problem.start, &mv, &claims);
     let verification = t1.elapsed();
     if !report.ok() {
-        return Err(Rejected { report });
+        let breaches = if report.limits.is_empty() {
+            Vec::new()
+        } else {
+            verifier.range_findings(&problem.start, &mv).breaches
+        };
+        return Err(Rejected {
+            report: Box::new(report),
+            breaches,
+        });
     }
     Ok(Plan {
         mv,

@@ -423,3 +423,45 @@ fn hostile_path_files_are_refused_naming_what_and_where() {
         "{e}"
     );
 }
+
+/// A target whose alpha is on the upper limit (inside it as an angle) rounds to the step
+/// count just beyond the last one inside: the problem's counts are brought inside by the
+/// verifier's rule, so the plan verifies and ends within the ranges (found with a
+/// generated field on 951 FPUs; the library keeps that case as a scenario).
+#[test]
+fn a_target_on_a_travel_limit_is_planned_inside_it() {
+    let inst = driver();
+    let arms = &inst.geometry.arms[F];
+    let top = arms.alpha_limits.1;
+    // The highest angle inside whose nominal rounding lies beyond the last count inside.
+    let last_inside = inst.geometry.travel[F][0][1];
+    let alpha = (top - 1e-9)
+        .min(kinematics::alpha_deg(last_inside) + 0.75 / kinematics::ALPHA_STEPS_PER_DEGREE);
+    assert!(alpha <= top);
+    assert_eq!(
+        kinematics::alpha_steps(alpha),
+        last_inside + 1,
+        "the case rounds out"
+    );
+    let at = arms.fibre(kinematics::ArmAngles { alpha, beta: 60.0 });
+    let set = focal_plane::targets::TargetSet {
+        format: focal_plane::targets::FORMAT.into(),
+        version: focal_plane::targets::VERSION,
+        layout: inst.layout.source.clone(),
+        targets: vec![focal_plane::targets::Target {
+            fpu: inst.layout.units[F].id,
+            x_mm: at.x,
+            y_mm: at.y,
+            parity: None,
+            priority: 1,
+            pair: None,
+        }],
+    };
+    let problem = inst.problem(&set);
+    let plan = inst
+        .plan(&problem, planner::instrument::Planner::Scrooge, 1)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let end = problem.end()[F];
+    assert!(end[0] <= last_inside, "{end:?}");
+    assert!(plan.report.ok());
+}

@@ -156,11 +156,11 @@ impl PathFile {
                 std::sync::Arc::new(l.inst.within(ranges_of(r)?).map_err(LayoutError::new_err)?)
             }
             (None, r) => {
-                let (path, _said) = fps_app::report::pathclaims::named_layout(&self.file)
+                let (layout, _said) = fps_app::report::pathclaims::named_layout(&self.file)
                     .map_err(PathFileError::new_err)?;
                 let ranges = ranges_of(r.unwrap_or("driver"))?;
                 std::sync::Arc::new(
-                    Instrument::load_with(path.as_deref(), ranges).map_err(LayoutError::new_err)?,
+                    Instrument::with_ranges(layout, ranges).map_err(LayoutError::new_err)?,
                 )
             }
         };

@@ -89,7 +89,7 @@ pub fn plan(
         }),
         // A rejected plan keeps only the verifier's report, not the move.
         Err(r) => Err(Verification {
-            report: r.report,
+            report: *r.report,
             inst,
             segments: 0,
         }

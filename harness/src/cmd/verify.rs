@@ -17,6 +17,10 @@ pub struct Args {
     /// generated grid or a layout file found at that path).
     #[arg(long)]
     pub layout: Option<PathBuf>,
+    /// With `--layout`: its central N FPUs (a file planned with `--fpus N`; without
+    /// `--layout`, a name ending `(central N)` says so itself).
+    #[command(flatten)]
+    pub size: super::common::GridSize,
     /// Travel ranges the paths must keep to: `driver` (default) or `mechanical`.
     #[arg(long, default_value = "driver")]
     pub ranges: Ranges,
@@ -27,6 +31,7 @@ pub fn run(args: Args) -> Result<(), String> {
     let Args {
         paths,
         layout,
+        size,
         ranges,
     } = args;
     let text = std::fs::read_to_string(&paths).map_err(|e| format!("{}: {e}", paths.display()))?;
@@ -35,13 +40,18 @@ pub fn run(args: Args) -> Result<(), String> {
     let (layout, said) = match layout {
         Some(p) => {
             let said = format!("layout {} (--layout)", p.display());
-            (Some(p), said)
+            (size.load(Some(&p))?, said)
+        }
+        None if size.fpus.is_some() => {
+            return Err(
+                "--fpus goes with --layout: without it the path file names its grid".into(),
+            );
         }
         None => fps_app::report::pathclaims::named_layout(&file)
             .map_err(|e| format!("{}: {e}", paths.display()))?,
     };
     println!("{said}");
-    let inst = Instrument::load_with(layout.as_deref(), ranges)?;
+    let inst = Instrument::with_ranges(layout, ranges)?;
     fps_app::report::pathclaims::check(&file, &inst.layout)
         .map_err(|e| format!("{}: {e}", paths.display()))?;
     let (start, mv) = file

@@ -26,6 +26,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::check::outcomes::{Claim, contradiction};
 use crate::model::calibration::FpuCalibration;
+use crate::model::ranges::{degrees_of, inside_count};
 use crate::model::rules::{self, Limits, Violation};
 use crate::model::waveform::{MAX_SEGMENTS, Move};
 
@@ -139,40 +140,6 @@ impl Breach {
             BreachKind::Outside | BreachKind::Wraps => breach,
         }
     }
-}
-
-/// Degrees of `arm` at step count `steps`.
-fn degrees_of(arm: usize, steps: i64) -> f64 {
-    if arm == 0 {
-        steps as f64 / kinematics::ALPHA_STEPS_PER_DEGREE + kinematics::ALPHA_DATUM_DEG
-    } else {
-        steps as f64 / kinematics::BETA_STEPS_PER_DEGREE + kinematics::BETA_DATUM_DEG
-    }
-}
-
-/// The step count nearest `limit` (degrees) on the inside: the lowest inside a lower
-/// limit, the highest inside an upper one.
-fn inside_count(arm: usize, limit: f64, lower: bool) -> i64 {
-    let (per, datum) = if arm == 0 {
-        (
-            kinematics::ALPHA_STEPS_PER_DEGREE,
-            kinematics::ALPHA_DATUM_DEG,
-        )
-    } else {
-        (
-            kinematics::BETA_STEPS_PER_DEGREE,
-            kinematics::BETA_DATUM_DEG,
-        )
-    };
-    let x = (limit - datum) * per;
-    let mut c = if lower { x.ceil() } else { x.floor() } as i64;
-    // Rounding of the product: step to the inside if the count itself falls outside.
-    if lower && degrees_of(arm, c) < limit {
-        c += 1;
-    } else if !lower && degrees_of(arm, c) > limit {
-        c -= 1;
-    }
-    c
 }
 
 /// What verification found about the travel ranges ([`Verifier::range_findings`]).

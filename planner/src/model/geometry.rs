@@ -12,6 +12,7 @@ use focal_plane::zones::ZoneSet;
 
 use crate::model::calibration::{self, FpuCalibration};
 use crate::model::motion::Ladder;
+use crate::model::ranges::inside_count;
 use crate::model::rules::Limits;
 
 /// The geometry the planners share, built once per layout.
@@ -45,31 +46,15 @@ impl Geometry {
     pub fn new(layout: &Layout, arms: Vec<Arms>, zones: ZoneSet, limits: Limits) -> Geometry {
         let reach = Neighbours::of(layout).reach;
         let colours = colour(&reach);
+        // The verifier's counts inside each limit (not a rounding of our own).
         let travel = arms
             .iter()
             .map(|a| {
-                let (alo, ahi) = a.alpha_limits;
-                let (blo, bhi) = a.beta_limits;
-                let steps = |lo: f64, hi: f64, per: f64, datum: f64| {
-                    [
-                        ((lo - datum) * per - 1e-6).ceil() as i32,
-                        ((hi - datum) * per + 1e-6).floor() as i32,
-                    ]
+                let steps = |arm: usize, (lo, hi): (f64, f64)| {
+                    [inside_count(arm, lo, true), inside_count(arm, hi, false)]
+                        .map(|c| c.clamp(i32::MIN.into(), i32::MAX.into()) as i32)
                 };
-                [
-                    steps(
-                        alo,
-                        ahi,
-                        kinematics::ALPHA_STEPS_PER_DEGREE,
-                        kinematics::ALPHA_DATUM_DEG,
-                    ),
-                    steps(
-                        blo,
-                        bhi,
-                        kinematics::BETA_STEPS_PER_DEGREE,
-                        kinematics::BETA_DATUM_DEG,
-                    ),
-                ]
+                [steps(0, a.alpha_limits), steps(1, a.beta_limits)]
             })
             .collect();
         static GEOMETRIES: AtomicU64 = AtomicU64::new(0);

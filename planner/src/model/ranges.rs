@@ -2,7 +2,7 @@
 //! leaves an FPU's safe range (spec §6.1), and those are narrower than the layout's
 //! mechanical limits, so plans keep to the driver's ranges unless told otherwise.
 
-use focal_plane::kinematics::Arms;
+use focal_plane::kinematics::{self, Arms};
 use focal_plane::layout::Layout;
 
 /// The driver's default alpha safe range (conventional degrees, spec §6.1).
@@ -87,4 +87,56 @@ impl Ranges {
             Ranges::PerFpu(_) => "per-FPU ranges",
         }
     }
+}
+
+/// Degrees of `arm` at step count `steps`.
+pub fn degrees_of(arm: usize, steps: i64) -> f64 {
+    if arm == 0 {
+        steps as f64 / kinematics::ALPHA_STEPS_PER_DEGREE + kinematics::ALPHA_DATUM_DEG
+    } else {
+        steps as f64 / kinematics::BETA_STEPS_PER_DEGREE + kinematics::BETA_DATUM_DEG
+    }
+}
+
+/// The step count nearest `limit` (degrees) on the inside: the lowest inside a lower
+/// limit, the highest inside an upper one. The planners' step ranges
+/// ([`crate::planners::engine::Geometry::travel`]) and the verifier's judgement both come
+/// from here, so a plan never ends a step beyond what the verifier allows.
+pub fn inside_count(arm: usize, limit: f64, lower: bool) -> i64 {
+    let (per, datum) = if arm == 0 {
+        (
+            kinematics::ALPHA_STEPS_PER_DEGREE,
+            kinematics::ALPHA_DATUM_DEG,
+        )
+    } else {
+        (
+            kinematics::BETA_STEPS_PER_DEGREE,
+            kinematics::BETA_DATUM_DEG,
+        )
+    };
+    let x = (limit - datum) * per;
+    let mut c = if lower { x.ceil() } else { x.floor() } as i64;
+    // Rounding of the product: step to the inside if the count itself falls outside.
+    if lower && degrees_of(arm, c) < limit {
+        c += 1;
+    } else if !lower && degrees_of(arm, c) > limit {
+        c -= 1;
+    }
+    c
+}
+
+/// `steps` moved into `arms`' limits by the rounding they may have suffered: an angle
+/// inside a limit can round to the count just beyond it (a target on the limit itself).
+/// A count further out is left as it is (that is an error the verifier names, not a
+/// rounding).
+pub fn counts_inside(arms: &Arms, steps: [i32; 2]) -> [i32; 2] {
+    let mut c = steps;
+    for (arm, (lo, hi)) in [(0, arms.alpha_limits), (1, arms.beta_limits)] {
+        let (lo, hi) = (inside_count(arm, lo, true), inside_count(arm, hi, false));
+        let v = i64::from(c[arm]);
+        if v == lo - 1 || v == hi + 1 {
+            c[arm] = v.clamp(lo, hi) as i32;
+        }
+    }
+    c
 }
