@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 mod common;
 
-use common::{fps, refused};
+use common::{fps, refused, within};
 
 fn moons(rel: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -439,21 +439,24 @@ fn a_truncated_status_database_is_refused_by_observe_without_a_crash() {
     }
 }
 
+/// Issue 34 §3: records carry a checksum. A database whose FPU records are all damaged
+/// (every copy of every record loses the `:` after "alpha") is not refused whole: each
+/// damaged record is named by its FPU's serial number and quarantined, the FPU is new to
+/// the database and UNKNOWN until metrology places it — here the in-process camera does,
+/// and the observation goes on; the next run finds a sound database.
 #[test]
-fn a_damaged_record_is_named_by_its_fpu_serial() {
+fn a_damaged_record_is_named_by_its_fpu_serial_and_quarantined() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("db");
-    let observe = || {
+    let observe = |report: &str| {
         let mut c = fps();
-        c.args(["observe", "--density", "2", "--db"])
+        c.args(["observe", "--fpus", "37", "--density", "8", "--db"])
             .arg(&db)
             .arg("--report")
-            .arg(dir.path().join("r"));
+            .arg(dir.path().join(report));
         c
     };
-    common::succeed(&mut observe());
-    // Every copy of every record loses the `:` after "alpha" (LMDB keeps stale copies in
-    // free pages, so the live ones cannot be told apart from here).
+    common::succeed(&mut observe("r1"));
     let data = db.join("data.mdb");
     let mut bytes = std::fs::read(&data).unwrap();
     let mut flipped = 0;
@@ -465,12 +468,21 @@ fn a_damaged_record_is_named_by_its_fpu_serial() {
     }
     assert!(flipped > 0);
     std::fs::write(&data, &bytes).unwrap();
-    let err = refused(
-        &mut observe(),
-        QUICK,
-        &["fpu record `S", "damaged", "backup"],
-    );
-    assert!(!err.contains("initialise"), "{err}");
+    let out = within(&mut observe("r2"), 120);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    for w in [
+        "the fpu record `S",
+        "is damaged (checksum mismatch",
+        "quarantined",
+        "UNKNOWN until metrology places it",
+    ] {
+        assert!(err.contains(w), "{w}: {err}");
+    }
+    assert_eq!(err.matches("is damaged").count(), 37, "{err}");
+    let out = within(&mut observe("r3"), 120);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success() && !err.contains("damaged"), "{err}");
 }
 
 /// Issue 16, fix 2: `fps sim --faults` refuses a script whose contact names two FPUs that
