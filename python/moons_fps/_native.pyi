@@ -9,6 +9,8 @@ import numpy as np
 import numpy.typing as npt
 import pandas as pd
 
+from ._summary import PlanSummary
+
 StrPath = str | PathLike[str]
 Ranges = Literal["driver", "mechanical"]
 PlannerName = Literal["scrooge", "dnf"]
@@ -214,7 +216,7 @@ class Plan:
     def path_file(self) -> PathFile: ...
     def write(self, path: StrPath) -> None: ...
     def svg(self, kind: Literal["focal-plane", "paths"] = "focal-plane") -> str: ...
-    def summary(self) -> dict[str, Any]: ...
+    def summary(self) -> PlanSummary: ...
 
 class PathFile:
     """A path file."""

@@ -319,8 +319,9 @@ impl Plan {
         }
     }
 
-    /// The figures `fps plan` prints, as a dict.
-    fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    /// The figures `fps plan` prints: a dict (`moons_fps._summary.PlanSummary`) whose
+    /// `str` is the sentence.
+    fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let d = PyDict::new(py);
         let (conflict, beyond) = fps_app::report::dropped(&self.problem);
         d.set_item("planner", self.planner.to_string())?;
@@ -342,7 +343,9 @@ impl Plan {
         d.set_item("planning_s", self.plan.planning.as_secs_f64())?;
         d.set_item("verification_s", self.plan.verification.as_secs_f64())?;
         d.set_item("verified", self.plan.report.ok())?;
-        Ok(d)
+        py.import("moons_fps._summary")?
+            .getattr("PlanSummary")?
+            .call1((d,))
     }
 
     fn __repr__(&self) -> String {

@@ -14,6 +14,11 @@ def test_real_field_plan_is_verified(field_1_plan):
     assert (s["reached"], s["planned"], s["targets"]) == (979, 980, 1006)
     assert (s["conflicts"], s["beyond_reach"]) == (18, 8)
     assert s["verified"] and p.verify().ok
+    # A dict that prints as a sentence (the README's `print(plan.summary())`).
+    assert isinstance(s, dict)
+    assert str(s).startswith(
+        "scrooge: 979 of 980 planned FPUs on target (1006 targets: 18 dropped in conflict, 8 beyond reach); 233 segments, verified"
+    ), str(s)
     n, k = len(p.ids), p.segments
     assert p.waveforms.shape == (n, k, 2) and p.waveforms.dtype == np.int32
     assert p.trajectories().shape == (n, k + 1, 2)
