@@ -23,6 +23,7 @@ pub mod backend;
 pub mod bus;
 pub mod camera;
 pub mod capture;
+#[cfg(feature = "cli")]
 pub mod cli;
 pub mod config;
 pub mod faults;

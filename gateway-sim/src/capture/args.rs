@@ -8,18 +8,19 @@ use super::sink::{FrameSink, Tee};
 use super::{candump, pcapng};
 
 /// `--capture` and `--candump` of the commands that run a simulator.
-#[derive(clap::Args, Debug, Clone, Default)]
+#[derive(Debug, Clone, Default)]
+#[cfg_attr(feature = "cli", derive(clap::Args))]
 pub struct CaptureArgs {
     /// Write every CAN frame on every bus to this pcapng file (for Wireshark, with
     /// tools/wireshark/moons_fpu.lua): one interface per gateway bus, gw0-can0 …
-    #[arg(long, value_name = "FILE.pcapng")]
+    #[cfg_attr(feature = "cli", arg(long, value_name = "FILE.pcapng"))]
     pub capture: Option<PathBuf>,
     /// Write the same frames in `candump -l` format (`(s.µs) gw0-can3 301#0107`).
-    #[arg(long, value_name = "FILE.log")]
+    #[cfg_attr(feature = "cli", arg(long, value_name = "FILE.log"))]
     pub candump: Option<PathBuf>,
     /// Also put each gateway's TCP stream into the pcapng capture (interfaces gw0-tcp …,
     /// the unstuffed gateway messages: DELY, SYNC triggers and configuration included).
-    #[arg(long, requires = "capture")]
+    #[cfg_attr(feature = "cli", arg(long, requires = "capture"))]
     pub capture_tcp: bool,
 }
 
