@@ -435,7 +435,7 @@ impl std::error::Error for Rejected {}
 
 /// An FPU labelled stopped whose fibre ends within the positioning tolerance of its target
 /// after all is on it: reached (a planner that stopped it a step or two short of its goal
-/// steps, or a conflict that kept it where its target already lay, campaign seed 342691).
+/// steps, or a conflict that kept it where its target already lay).
 /// Labels follow where FPUs end, as the verification judges them.
 fn on_target_is_reached(
     problem: &Problem,

@@ -67,8 +67,8 @@ pub enum Solution {
 /// limit and still be the FPU at that limit: the pose's own uncertainty for twice the
 /// worst error of a sighted point, at least [`LIMIT_SLACK_DEG`]. A folded arm's alpha is
 /// seen a degree off at five σ; generous, because dropping the true pose leaves only its
-/// twin a full turn away, and a plan would drive the FPU through that turn (campaign
-/// seed 400072). A pose kept in error only makes the choice between poses harder.
+/// twin a full turn away, and a plan would drive the FPU through that turn. A pose kept
+/// in error only makes the choice between poses harder.
 pub fn limit_slack(arms: &Arms, angles: ArmAngles, s: &Sighting) -> [f64; 2] {
     pose_uncertainty(arms, angles, s, 2.0 * SIGHTING_ERROR_MM).map(|d| d.max(LIMIT_SLACK_DEG))
 }
