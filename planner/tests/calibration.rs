@@ -1,10 +1,9 @@
 //! Gearbox calibration tables: the fit recovers a smooth harmonic error curve, the
-//! inversion inverts, a zero table changes nothing, and a problem's targets are rewritten
-//! within its ranges.
+//! inversion inverts, a zero table changes nothing, calibrated counts are clamped into the
+//! ranges, and a target is reached by the other parity when the range cuts the first short.
 
 use focal_plane::kinematics;
 use planner::model::calibration::{self, ArmTable, FpuCalibration};
-use planner::problem::{Goal, Problem};
 use proptest::prelude::*;
 
 /// A smooth gearbox-like error (deg) over a beta-like range: three harmonics of the
@@ -114,8 +113,8 @@ fn the_table_is_flat_beyond_its_ends_and_linear_between_knots() {
 }
 
 #[test]
-fn apply_rewrites_targets_and_clamps_them_into_the_ranges() {
-    // A table that says both arms run 0.1° ahead everywhere: command 0.1° less.
+fn calibrated_counts_shift_by_the_table_and_clamp_into_the_ranges() {
+    // A table that says alpha runs 0.1° ahead and beta 0.1° behind everywhere.
     let ahead = FpuCalibration {
         arms: [
             ArmTable {
@@ -134,46 +133,27 @@ fn apply_rewrites_targets_and_clamps_them_into_the_ranges() {
             kinematics::beta_steps(deg[1]),
         ]
     };
-    let target = |steps| Goal::Target {
-        steps,
-        point: focal_plane::Point::new(0.0, 0.0),
-    };
-    let mut problem = Problem {
-        start: vec![[0, 0]; 4],
-        goals: vec![
-            target(p([0.0, 30.0])),
-            Goal::Stay,
-            target(p([0.0, 141.0])),
-            target(p([10.0, 10.0])),
-        ],
-        rejected: vec![None; 4],
-        wanted: vec![None; 4],
-        conflict_with: vec![None; 4],
-    };
-    let before = problem.clone();
-    calibration::apply(
-        &mut problem,
-        &[Some(ahead.clone()), Some(ahead.clone()), Some(ahead), None],
-    );
-    let steps = |g: &Goal| match g {
-        Goal::Target { steps, .. } => *steps,
-        _ => panic!("{g:?}"),
-    };
+    let ranges = [(-180.0, 159.0), (-179.3, 141.0)];
     // (Within a step: the target's own counts were rounded once already.)
-    let (got, want) = (steps(&problem.goals[0]), p([-0.1, 30.1]));
+    let (got, want) = (
+        calibration::calibrated_within(&ahead, p([0.0, 30.0]), ranges),
+        p([-0.1, 30.1]),
+    );
     assert!(
         (got[0] - want[0]).abs() <= 1 && (got[1] - want[1]).abs() <= 1,
         "{got:?} {want:?}"
     );
-    assert_eq!(problem.goals[1], Goal::Stay);
     // Beta 141.1° is beyond the driver's 141°: clamped to the last count inside.
-    let b = steps(&problem.goals[2])[1];
+    let b = calibration::calibrated_within(&ahead, p([0.0, 141.0]), ranges)[1];
     assert!(
         kinematics::beta_deg(b) <= 141.0 && kinematics::beta_deg(b + 1) > 141.0,
         "{b}"
     );
-    // No table: unchanged.
-    assert_eq!(problem.goals[3], before.goals[3]);
+    // A zero table: unchanged.
+    assert_eq!(
+        calibration::calibrated_within(&zero_table(), p([10.0, 10.0]), ranges),
+        p([10.0, 10.0])
+    );
 }
 
 /// A target at the end of beta's range on one elbow parity, on an FPU whose beta runs

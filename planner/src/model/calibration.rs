@@ -16,15 +16,15 @@
 //! [`ArmTable::commanded_for`] inverts the table: the nominal angle whose true angle is
 //! the one wanted, `n + e(n) = t`, by fixed-point iteration `n ← t − e(n)` (the error is a
 //! fraction of a degree and changes slowly with the angle, so it contracts at once).
-//! [`calibrated_steps`] and [`apply`] turn target step counts into the counts to command.
+//! [`calibrated_steps`] and [`calibrated_within`] turn target step counts into the counts
+//! to command; [`counts_reaching`] turns a target point into them, either elbow parity,
+//! and says when none reaches it (the planners and the verifier both ask it).
 //!
 //! Pure: no I/O. The controller measures and stores the tables (its status database).
 
 use serde::{Deserialize, Serialize};
 
 use focal_plane::kinematics;
-
-use crate::problem::{Goal, Problem};
 
 /// Weight of the second-difference penalty of [`fit`], relative to one sample.
 pub const SMOOTHNESS: f64 = 1e-3;
@@ -231,48 +231,11 @@ pub fn calibrated_steps(table: &FpuCalibration, steps: [i32; 2]) -> [i32; 2] {
     [kinematics::alpha_steps(alpha), kinematics::beta_steps(beta)]
 }
 
-/// [`apply_within`] in the driver's default safe ranges
-/// ([`crate::model::ranges::DRIVER_ALPHA`], [`crate::model::ranges::DRIVER_BETA`]) for
-/// every FPU.
-pub fn apply(problem: &mut Problem, tables: &[Option<FpuCalibration>]) {
-    let ranges = [
-        crate::model::ranges::DRIVER_ALPHA,
-        crate::model::ranges::DRIVER_BETA,
-    ];
-    let all = vec![ranges; problem.goals.len()];
-    apply_within(problem, tables, &all);
-}
-
-/// Rewrites every `Goal::Target`'s steps of an FPU with a table (`tables`, layout order;
-/// `None` or missing: left as it is) to its [`calibrated_steps`].
-///
-/// The calibrated steps are **clamped** into the FPU's `ranges` (alpha, beta, degrees;
-/// the ranges the problem's planning keeps to, e.g. [`crate::model::ranges::Ranges`]'
-/// limits of the instrument's arms): a target within a fraction of a degree of a range
-/// end whose correction would leave the range is commanded to the end instead, so no
-/// calibration ever sends an arm where plans may not go (it then lands that fraction
-/// short). The fibre point (`point`) is unchanged: it is where the fibre should be.
-pub fn apply_within(
-    problem: &mut Problem,
-    tables: &[Option<FpuCalibration>],
-    ranges: &[[(f64, f64); 2]],
-) {
-    for (i, goal) in problem.goals.iter_mut().enumerate() {
-        let Goal::Target { steps, .. } = goal else {
-            continue;
-        };
-        let Some(Some(table)) = tables.get(i) else {
-            continue;
-        };
-        *steps = match ranges.get(i) {
-            Some(r) => calibrated_within(table, *steps, *r),
-            None => calibrated_steps(table, *steps),
-        };
-    }
-}
-
-/// [`calibrated_steps`] clamped into `ranges` (alpha, beta, degrees; see
-/// [`apply_within`]).
+/// [`calibrated_steps`] **clamped** into `ranges` (alpha, beta, degrees: the ranges the
+/// planning keeps to): a target within a fraction of a degree of a range end whose
+/// correction would leave the range is commanded to the end instead, so no calibration
+/// ever sends an arm where plans may not go (it then lands that fraction short;
+/// [`counts_reaching`] judges whether that is still within the tolerance).
 pub fn calibrated_within(
     table: &FpuCalibration,
     steps: [i32; 2],
@@ -308,7 +271,11 @@ pub fn counts_reaching(
     tolerance_mm: f64,
 ) -> Option<[i32; 2]> {
     [first, first.other()].into_iter().find_map(|p| {
-        let nominal = crate::problem::steps_of(arms.inverse(t, p)?);
+        let a = arms.inverse(t, p)?;
+        let nominal = [
+            kinematics::alpha_steps(a.alpha),
+            kinematics::beta_steps(a.beta),
+        ];
         let c = calibrated_within(table, nominal, [arms.alpha_limits, arms.beta_limits]);
         (arms.fibre(table.true_angles(c)).distance(t) <= tolerance_mm).then_some(c)
     })
