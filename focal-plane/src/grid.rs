@@ -9,8 +9,8 @@ use crate::geometry::Point;
 use crate::kinematics::{ArmAngles, Arms};
 use crate::layout::{AcquisitionCamera, Layout, PositionerParams, Unit};
 
-/// Grid pitch (mm).
-pub const PITCH: f64 = 25.0;
+/// Grid pitch (mm): kept with the other instrument sizes.
+pub use crate::sizes::PITCH;
 /// Field radius (mm): positioner centres lie within it.
 pub const FIELD_RADIUS: f64 = 432.0;
 

@@ -36,7 +36,6 @@
 use std::collections::HashMap;
 
 use crate::geometry::Point;
-use crate::grid::PITCH;
 use crate::layout::Layout;
 use crate::paf::{Paf, PafError};
 use crate::params::PositionerParams;
@@ -45,6 +44,9 @@ use crate::text::number;
 /// Largest centre radius accepted (mm): 1500 mm, about 3.5 times the MOONS plate radius
 /// (`FPDIAM` 864 mm; the farthest real centre is at 438.4 mm).
 pub const MAX_PLATE_RADIUS_MM: f64 = 1500.0;
+
+/// Grid pitch (mm): the distance between neighbouring FPU centres of the hexagonal grid.
+pub const PITCH: f64 = 25.0;
 
 /// Closest two centres may be (mm): half the 25 mm grid pitch ([`PITCH`] / 2). The real
 /// grid's nearest neighbours are 24.9–25.3 mm apart; two positioners whose centres are

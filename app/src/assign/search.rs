@@ -14,9 +14,7 @@ const MAX_BLOCKERS: usize = 2;
 const RELOCATION_DEPTH: usize = 6;
 /// Trial moves one relocation may make.
 const RELOCATION_BUDGET: usize = 3000;
-/// Trial moves of one improvement pass (a full plate's worth of short paths; bounds the
-/// time dense catalogues take, where most objects cannot be placed at all).
-pub const TRIALS_PER_PASS: usize = 60_000;
+pub use super::state::TRIALS_PER_PASS;
 
 impl State<'_> {
     /// How good taking option `o` is as things stand (lower is better): resting neighbours

@@ -14,6 +14,10 @@ use planner::problem::DATUM;
 
 use super::board::Board;
 
+/// Trial moves of one improvement pass (a full plate's worth of short paths; bounds the
+/// time dense catalogues take, where most objects cannot be placed at all).
+pub const TRIALS_PER_PASS: usize = 60_000;
+
 /// The assignment: options taken, the score of complete units, the undo log.
 pub struct State<'a> {
     /// The instrument (arms within the ranges, zones with the margin, neighbours).
@@ -86,7 +90,7 @@ impl<'a> State<'a> {
             rest,
             pair_cache: Default::default(),
             rest_cache: Default::default(),
-            trials: crate::assign::search::TRIALS_PER_PASS,
+            trials: TRIALS_PER_PASS,
         }
     }
 

@@ -10,11 +10,11 @@ use focal_plane::layout::Layout;
 use focal_plane::metrology::Sighting;
 use focal_plane::targets::TargetSet;
 use planner::check::pathfile::PathFile;
-use planner::{Move, Plan, Problem};
+use planner::{Plan, Problem};
 use serde::Serialize;
 
 use super::accuracy::{Metrology, seen_from, targets_reached, truly_from};
-use super::session::Session;
+use super::session::{Away, Session};
 use super::{ObserveError, ObserveOptions, Phases, fail, secs};
 
 /// Where an observation takes the FPUs.
@@ -25,14 +25,6 @@ pub enum Arrival<'a> {
     /// A path file planned earlier (`fps plan`, the Python package, a survey): checked
     /// against the grid as the controller finds it and verified again before it runs.
     Planned(&'a PathFile),
-}
-
-/// The FPUs away from home: the moves since they left it, and the targets the plan put
-/// them on (by layout index).
-#[derive(Debug, Clone)]
-pub struct Away {
-    executed: Vec<Move>,
-    targets: Vec<Option<Point>>,
 }
 
 /// What one observation of a session did.

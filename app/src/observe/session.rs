@@ -12,6 +12,8 @@ use gateway_sim::{Fault, Grid, GridConfig, Trigger};
 use super::eye::{Eye, Simulated};
 use super::{Gateways, ObserveError, ObserveOptions, fail, secs};
 use crate::setup::Instrument;
+use focal_plane::Point;
+use planner::Move;
 
 /// An open observing session: the grid (the in-process simulator or external gateways),
 /// its metrology camera if there is one, and the controller on its status database,
@@ -32,7 +34,7 @@ pub struct Session {
     pub(super) sim: Option<Simulated>,
     pub(super) eye: Option<Eye>,
     /// Where the FPUs are when they are away from home: the moves that took them there.
-    pub(super) away: Option<super::cycle::Away>,
+    pub(super) away: Option<Away>,
     tap: crate::session::tap::Tap,
     // Dropped last: the database lives in it when no directory was given.
     _temporary: Option<tempfile::TempDir>,
@@ -301,4 +303,12 @@ fn silent_at_start(layout: &focal_plane::layout::Layout, silent: &[usize]) -> St
         ));
     }
     message
+}
+
+/// The FPUs away from home: the moves since they left it, and the targets the plan put
+/// them on (by layout index).
+#[derive(Debug, Clone)]
+pub struct Away {
+    pub(super) executed: Vec<Move>,
+    pub(super) targets: Vec<Option<Point>>,
 }
