@@ -286,14 +286,16 @@ pub fn assign(
     let assign_time = t0.elapsed();
     let t1 = Instant::now();
     let rounds = replan::run(
-        t0,
         &mut state,
         &order,
-        options.passes,
-        options.plan,
-        options.rounds.max(1),
-        options.budget,
-        options.seed,
+        &replan::RoundOptions {
+            t0,
+            plan: options.plan,
+            max_rounds: options.rounds.max(1),
+            budget: options.budget,
+            seed: options.seed,
+            passes: options.passes,
+        },
     );
     let plan_time = t1.elapsed();
     let mut report = report::Report::of(&state, &rounds, &offered);

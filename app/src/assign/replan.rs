@@ -113,19 +113,34 @@ pub struct Rounds {
     pub reoffered: usize,
 }
 
+/// How the rounds of [`run`] go: what every round and re-offer shares.
+#[derive(Debug, Clone, Copy)]
+pub struct RoundOptions {
+    /// The start of the assignment: the time budget counts from it.
+    pub t0: Instant,
+    /// Whether to plan (else the conflict check alone judges, and one round is all).
+    pub plan: bool,
+    /// At most this many rounds.
+    pub max_rounds: usize,
+    /// No round begins that the time left since `t0` would not allow (judged by the last).
+    pub budget: Duration,
+    /// The planner's seed.
+    pub seed: u64,
+    /// Improvement passes of each re-offer.
+    pub passes: usize,
+}
+
 /// Plans up to `max_rounds` rounds, re-offering after each, while the time since `t0`
 /// (the start of the assignment) stays within `budget`.
-#[allow(clippy::too_many_arguments)]
-pub fn run(
-    t0: Instant,
-    state: &mut State,
-    order: &[usize],
-    passes: usize,
-    plan: bool,
-    max_rounds: usize,
-    budget: Duration,
-    seed: u64,
-) -> Rounds {
+pub fn run(state: &mut State, order: &[usize], options: &RoundOptions) -> Rounds {
+    let RoundOptions {
+        t0,
+        plan,
+        max_rounds,
+        budget,
+        seed,
+        passes,
+    } = *options;
     let mut best: Option<(Round, usize)> = None;
     let mut count = 0;
     let mut reoffered = 0;

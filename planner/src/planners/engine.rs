@@ -170,6 +170,12 @@ pub fn run<P: Policy>(
                 // Too little work per agent to be worth waking the thread pool.
                 (0..agents.len()).map(|i| policy.urgent(&view, i)).collect()
             };
+            let segment = Segment {
+                g,
+                policy,
+                options: &options,
+                k,
+            };
             // Urgent agents first; whoever stands in an urgent agent's way evades.
             for pass in [true, false] {
                 for c in 0..g.colours.len() {
@@ -179,7 +185,7 @@ pub fn run<P: Policy>(
                         .filter(|&i| urgent[i] == pass)
                         .collect();
                     if !colour.is_empty() {
-                        decide_colour(g, agents, policy, &options, k, &colour, pass);
+                        segment.decide_colour(agents, &colour, pass);
                     }
                 }
             }
@@ -220,65 +226,75 @@ pub fn run<P: Policy>(
 /// Colours with fewer FPUs than this still moving are decided on the calling thread.
 const SERIAL_BELOW: usize = 16;
 
-#[allow(clippy::too_many_arguments)]
-fn decide_colour<P: Policy>(
-    g: &Geometry,
-    agents: &mut [Agent],
-    policy: &P,
-    options: &RunOptions,
+/// One segment being decided: what the decisions of each of its colours share.
+struct Segment<'a, P> {
+    g: &'a Geometry,
+    policy: &'a P,
+    options: &'a RunOptions,
+    /// The segment's index.
     k: usize,
-    colour: &[usize],
-    urgent: bool,
-) {
-    let view = View {
-        geometry: g,
-        agents,
-        segment: k,
-    };
-    // Most of a move, few FPUs of a colour have anything to decide (settled, or replaying
-    // a script with nothing to check): waking the thread pool for them costs more than
-    // deciding them here (the results are the same either way).
-    let busy = colour
-        .iter()
-        .filter(|&&i| {
-            let a = &view.agents[i];
-            !a.fixed && (!a.settled() || a.evade_until > k) && !replays_unchanged(&view, i)
-        })
-        .count();
-    let decisions: Vec<Decision> = if busy < SERIAL_BELOW {
-        let mut buf = Vec::new();
-        colour
+}
+
+impl<P: Policy> Segment<'_, P> {
+    /// Decides the agents of one colour (`urgent` ones, or the others) and commits their
+    /// choices; with `urgent`, whoever refused an agent's first choice evades.
+    fn decide_colour(&self, agents: &mut [Agent], colour: &[usize], urgent: bool) {
+        let Segment {
+            g,
+            policy,
+            options,
+            k,
+        } = *self;
+        let view = View {
+            geometry: g,
+            agents,
+            segment: k,
+        };
+        // Most of a move, few FPUs of a colour have anything to decide (settled, or replaying
+        // a script with nothing to check): waking the thread pool for them costs more than
+        // deciding them here (the results are the same either way).
+        let busy = colour
             .iter()
-            .map(|&i| decide(&view, policy, i, &mut buf))
-            .collect()
-    } else {
-        colour
-            .par_iter()
-            .with_min_len(24)
-            .map_init(Vec::new, |buf, &i| decide(&view, policy, i, buf))
-            .collect()
-    };
-    for (&i, d) in colour.iter().zip(decisions) {
-        let a = &mut agents[i];
-        a.next = d.next;
-        if let Some((future, track)) = d.motion {
-            a.future = future;
-            a.track = track;
-        }
-        a.blocked = if d.first { 0 } else { a.blocked + 1 };
-        if d.unscripted {
-            a.script = None;
-            a.faithful = false;
-        }
-        if options.evade_after > 0 && a.blocked >= options.evade_after {
-            let extra = draw(options.seed, i as u64, k as u64) % (options.evade_for as u64 + 1);
-            a.evade_until = k + 1 + options.evade_for + extra as usize;
-            a.blocked = 0;
-        }
-        if urgent && let Some(b) = d.blocker {
-            let other = &mut agents[b];
-            if !other.fixed {
-                other.evade_until = other.evade_until.max(k + 1 + options.evade_for);
+            .filter(|&&i| {
+                let a = &view.agents[i];
+                !a.fixed && (!a.settled() || a.evade_until > k) && !replays_unchanged(&view, i)
+            })
+            .count();
+        let decisions: Vec<Decision> = if busy < SERIAL_BELOW {
+            let mut buf = Vec::new();
+            colour
+                .iter()
+                .map(|&i| decide(&view, policy, i, &mut buf))
+                .collect()
+        } else {
+            colour
+                .par_iter()
+                .with_min_len(24)
+                .map_init(Vec::new, |buf, &i| decide(&view, policy, i, buf))
+                .collect()
+        };
+        for (&i, d) in colour.iter().zip(decisions) {
+            let a = &mut agents[i];
+            a.next = d.next;
+            if let Some((future, track)) = d.motion {
+                a.future = future;
+                a.track = track;
+            }
+            a.blocked = if d.first { 0 } else { a.blocked + 1 };
+            if d.unscripted {
+                a.script = None;
+                a.faithful = false;
+            }
+            if options.evade_after > 0 && a.blocked >= options.evade_after {
+                let extra = draw(options.seed, i as u64, k as u64) % (options.evade_for as u64 + 1);
+                a.evade_until = k + 1 + options.evade_for + extra as usize;
+                a.blocked = 0;
+            }
+            if urgent && let Some(b) = d.blocker {
+                let other = &mut agents[b];
+                if !other.fixed {
+                    other.evade_until = other.evade_until.max(k + 1 + options.evade_for);
+                }
             }
         }
     }

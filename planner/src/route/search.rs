@@ -7,7 +7,7 @@
 //! runs, arm after arm. A move between neighbouring stations is open when the FPU's
 //! clearances from every obstacle at both ends together exceed the displacement between
 //! them, so no zone point can close the gap on the way (the bound of `safety`); the timed
-//! check against the neighbours' real motions comes after, in `rescue`.
+//! check against the neighbours' real motions comes after, in `timed`.
 
 use std::cell::RefCell;
 use std::cmp::Reverse;
@@ -57,7 +57,11 @@ pub fn route_around(
     to: [i32; 2],
     obstacles: Vec<Placed>,
 ) -> Option<Waveform> {
-    let [w, _] = search(g, s, from, to, [obstacles, Vec::new()], false)?;
+    let legs = Legs {
+        obstacles: [obstacles, Vec::new()],
+        two: false,
+    };
+    let [w, _] = search(g, s, from, to, legs)?;
     Some(w)
 }
 
@@ -70,10 +74,20 @@ pub fn route_in_two_legs(
     s: usize,
     from: [i32; 2],
     to: [i32; 2],
-    early: Vec<Placed>,
-    late: Vec<Placed>,
+    [early, late]: [Vec<Placed>; 2],
 ) -> Option<[Waveform; 2]> {
-    search(g, s, from, to, [early, late], true)
+    let legs = Legs {
+        obstacles: [early, late],
+        two: true,
+    };
+    search(g, s, from, to, legs)
+}
+
+/// The obstacles a route keeps clear of, per leg, and whether it has a second leg (else
+/// every move is in the first, and the second's obstacles are none).
+struct Legs {
+    obstacles: [Vec<Placed>; 2],
+    two: bool,
 }
 
 /// A search, or its answer from an earlier one with the same inputs.
@@ -82,13 +96,12 @@ fn search(
     s: usize,
     from: [i32; 2],
     to: [i32; 2],
-    obstacles: [Vec<Placed>; 2],
-    two: bool,
+    legs: Legs,
 ) -> Option<[Waveform; 2]> {
     let key: RouteKey = (
         (g.id(), s, from, to),
-        two,
-        obstacles
+        legs.two,
+        legs.obstacles
             .each_ref()
             .map(|leg| leg.iter().map(pose_bits).collect()),
     );
@@ -100,7 +113,7 @@ fn search(
     if let Some(known) = routes().get(&key) {
         return known.clone();
     }
-    let found = Stations::new(g, s, from, to, obstacles, two).route();
+    let found = Stations::new(g, s, from, to, legs).route();
     let mut routes = routes();
     if routes.len() >= ROUTES_KEPT {
         routes.clear();
@@ -146,8 +159,7 @@ impl<'a> Stations<'a> {
         s: usize,
         from: [i32; 2],
         to: [i32; 2],
-        obstacles: [Vec<Placed>; 2],
-        two: bool,
+        Legs { obstacles, two }: Legs,
     ) -> Stations<'a> {
         let t = g.travel[s];
         let per = [ALPHA_STEPS_PER_DEGREE, BETA_STEPS_PER_DEGREE];
