@@ -347,7 +347,28 @@ impl Controller {
     }
 
     /// Collapses the intervals of `fpus` to their positions (counting a move if `moved`).
+    /// Only FPUs whose counts this session has read are written at rest: one silent since
+    /// the start (its position is a place the database or the camera gave), one whose last
+    /// command went unanswered, or one the driver has moving keeps its record — a move's
+    /// envelope stays one until counts read after the move collapse it. (Every caller
+    /// passes counted FPUs only; this is the rule's last guard.)
     pub(super) fn collapse(&mut self, fpus: &[usize], moved: bool) -> Result<(), ControlError> {
+        let uncounted: Vec<usize> = fpus
+            .iter()
+            .copied()
+            .filter(|&f| self.knowledge[f].silent_at_start || !self.answers(f) || self.moving(f))
+            .collect();
+        if !uncounted.is_empty() {
+            tracing::warn!(
+                "records of FPUs {uncounted:?} (driver ids) not collapsed: their counts were not read"
+            );
+        }
+        let fpus: Vec<usize> = fpus
+            .iter()
+            .copied()
+            .filter(|f| !uncounted.contains(f))
+            .collect();
+        let fpus = fpus.as_slice();
         let at = self.positions();
         let serials = self.serial_refs(fpus);
         let knowledge = &self.knowledge;

@@ -57,12 +57,29 @@ pub struct GridDriver {
     /// Resend and retry counts of uploads.
     pub upload: UploadPolicy,
     writers: Vec<Option<Writer>>,
+    /// The reader tasks, one per gateway, ended when the driver is dropped.
+    readers: Vec<tokio::task::AbortHandle>,
     incoming: mpsc::UnboundedReceiver<Incoming>,
     start: Instant,
     progress: tokio::sync::watch::Sender<Progress>,
     /// While waiting: the operation whose progress is the number of FPUs no longer
     /// waiting for a command of this code.
     tracking: Option<(&'static str, fpu_firmware::wire::Code, u64)>,
+}
+
+/// A driver dropped (its controller gone: stopped, or killed mid-operation) closes its
+/// connections at once. Each reader task holds its connection's read half, so without
+/// this a connection outlived its driver until its gateway next sent something — never,
+/// for a gateway without power — and a successor's replies on the same gateways could go
+/// to it instead (the in-process simulator drained them into the dead connection: every
+/// FPU silent at a restart, even those still moving), or a gateway that takes one client
+/// refused the successor.
+impl Drop for GridDriver {
+    fn drop(&mut self) {
+        for reader in &self.readers {
+            reader.abort();
+        }
+    }
 }
 
 impl GridDriver {
@@ -107,11 +124,12 @@ impl GridDriver {
         }
         let (tx, incoming) = mpsc::unbounded_channel();
         let mut writers: Vec<Option<Writer>> = Vec::new();
+        let mut readers = Vec::new();
         for (gateway, stream) in streams.into_iter().enumerate().take(core.gateways()) {
             let (mut read, write) = tokio::io::split(stream);
             writers.push(Some(Box::new(write)));
             let tx = tx.clone();
-            tokio::spawn(async move {
+            let reader = tokio::spawn(async move {
                 let mut buf = vec![0u8; 8192];
                 loop {
                     match read.read(&mut buf).await {
@@ -130,6 +148,7 @@ impl GridDriver {
                     }
                 }
             });
+            readers.push(reader.abort_handle());
         }
         core.connect();
         let mut d = GridDriver {
@@ -137,6 +156,7 @@ impl GridDriver {
             limits: Limits::default(),
             upload: UploadPolicy::default(),
             writers,
+            readers,
             incoming,
             start: Instant::now(),
             progress: tokio::sync::watch::Sender::new(Progress::default()),
