@@ -299,3 +299,106 @@ fn fps_observe_takes_a_catalogue_instead_of_targets() {
         "{err}"
     );
 }
+
+/// A FITS file of an empty primary HDU and a binary table of `cols` (name, TFORM, the
+/// cells of each row big-endian), built from the standard's blocks and cards.
+fn fits_file(cols: &[(&str, &str, Vec<Vec<u8>>)]) -> Vec<u8> {
+    fn block(cards: &[String]) -> Vec<u8> {
+        let mut b: Vec<u8> = cards.concat().into_bytes();
+        b.extend(format!("{:<80}", "END").bytes());
+        b.resize(b.len().div_ceil(2880) * 2880, b' ');
+        b
+    }
+    let card = |k: &str, v: &str| format!("{:<80}", format!("{k:<8}= {v:>20}"));
+    let text = |k: &str, v: &str| format!("{:<80}", format!("{k:<8}= '{v:<8}'"));
+    let mut out = block(&[card("SIMPLE", "T"), card("BITPIX", "8"), card("NAXIS", "0")]);
+    let rows = cols.first().map_or(0, |c| c.2.len());
+    let width: usize = cols.iter().map(|c| c.2[0].len()).sum();
+    let mut cards = vec![
+        text("XTENSION", "BINTABLE"),
+        card("BITPIX", "8"),
+        card("NAXIS", "2"),
+        card("NAXIS1", &width.to_string()),
+        card("NAXIS2", &rows.to_string()),
+        card("PCOUNT", "0"),
+        card("GCOUNT", "1"),
+        card("TFIELDS", &cols.len().to_string()),
+    ];
+    for (i, (name, form, _)) in cols.iter().enumerate() {
+        cards.push(text(&format!("TTYPE{}", i + 1), name));
+        cards.push(text(&format!("TFORM{}", i + 1), form));
+    }
+    out.extend(block(&cards));
+    let mut data: Vec<u8> = (0..rows)
+        .flat_map(|r| cols.iter().flat_map(move |c| c.2[r].clone()))
+        .collect();
+    data.resize(data.len().div_ceil(2880) * 2880, 0);
+    out.extend(data);
+    out
+}
+
+#[test]
+fn a_fits_catalogue_is_assigned_and_a_bad_one_refused_by_file_and_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("t.json");
+    let ids =
+        |v: &[&str]| -> Vec<Vec<u8>> { v.iter().map(|s| format!("{s:<4}").into_bytes()).collect() };
+    let f64s = |v: &[f64]| -> Vec<Vec<u8>> { v.iter().map(|x| x.to_be_bytes().to_vec()).collect() };
+    let i32s = |v: &[i32]| -> Vec<Vec<u8>> { v.iter().map(|x| x.to_be_bytes().to_vec()).collect() };
+    let good = fits_file(&[
+        ("ID", "4A", ids(&["a", "b", "c"])),
+        ("X_MM", "D", f64s(&[30.0, -20.0, 5.0])),
+        ("Y_MM", "D", f64s(&[10.0, 15.0, -40.0])),
+        ("PRIORITY", "J", i32s(&[1, 2, 1])),
+    ]);
+    let cat = dir.path().join("cat.fits");
+    std::fs::write(&cat, &good).unwrap();
+    let o = fps()
+        .arg("assign")
+        .arg(&cat)
+        .args(["--no-plan", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let (stdout, err) = text(&o);
+    assert!(o.status.success(), "{stdout}\n{err}");
+    assert!(
+        stdout.contains("cat.fits: 3 objects read;") && stdout.contains("assigned: 3 science"),
+        "{stdout}"
+    );
+    let set = std::fs::read_to_string(&out).unwrap();
+    assert!(set.matches("\"fpu\"").count() >= 3, "{set}");
+    // Without its priority column, and with no table at all.
+    let bad = fits_file(&[
+        ("ID", "4A", ids(&["a"])),
+        ("X_MM", "D", f64s(&[30.0])),
+        ("Y_MM", "D", f64s(&[10.0])),
+    ]);
+    let cases = [
+        (
+            "nopriority.fits",
+            bad,
+            "nopriority.fits: column `priority`: missing",
+        ),
+        (
+            "image.fits",
+            good[..2880].to_vec(),
+            "image.fits: no binary table",
+        ),
+    ];
+    for (name, bytes, want) in cases {
+        let cat = dir.path().join(name);
+        std::fs::write(&cat, bytes).unwrap();
+        let out = dir.path().join(format!("{name}.json"));
+        let o = fps()
+            .arg("assign")
+            .arg(&cat)
+            .args(["--no-plan", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = refused(&o);
+        assert!(err.contains(want), "{name}: {err}");
+        assert!(!out.exists(), "{name}: nothing written");
+    }
+}

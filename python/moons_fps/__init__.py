@@ -3,10 +3,12 @@
 Layouts, target sets, the Scrooge and DNF planners with their independent verification,
 path files, the simulated grid driven by the FPS controller, nights of observation blocks
 (``night``, its per-block table a pandas DataFrame), the gearbox calibration tables of a
-status database as numpy arrays (``calibration_tables``), and the gateways served for
-external drivers: all of it the workspace's Rust crates, reached through ``_native``
-(PyO3).  ``moons_fps.plot`` draws with matplotlib, ``moons_fps.survey`` plans many fields
-on a Dask cluster.
+status database as numpy arrays (``calibration_tables``), catalogues (DataFrames, astropy
+Tables, CSV and FITS files) assigned to the FPUs as ``fps assign`` does (``assign``), and
+the gateways served for external drivers: all of it the workspace's Rust crates, reached
+through ``_native`` (PyO3).  ``moons_fps.plot`` draws with matplotlib,
+``moons_fps.survey`` plans many fields on a Dask cluster, and a catalogue field after
+field.
 
 >>> import moons_fps as fps
 >>> layout = fps.Layout.generated()
@@ -15,10 +17,12 @@ on a Dask cluster.
 True
 """
 
+from ._assign import assign
 from ._native import (
     DEFAULT_PLATE_SCALE,
     GENERATED_LAYOUT,
     OUTCOME_COLOURS,
+    Assignment,
     CalibrationTable,
     Conflicts,
     DriverError,
@@ -54,6 +58,7 @@ __all__ = [
     "DEFAULT_PLATE_SCALE",
     "GENERATED_LAYOUT",
     "OUTCOME_COLOURS",
+    "Assignment",
     "CalibrationTable",
     "Conflicts",
     "DriverError",
@@ -72,6 +77,7 @@ __all__ = [
     "TargetError",
     "Targets",
     "Verification",
+    "assign",
     "calibration_tables",
     "degrees_to_steps",
     "night",

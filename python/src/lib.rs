@@ -2,11 +2,13 @@
 //! calls the library functions the `fps` command line calls (layouts and targets from
 //! `focal-plane`, planners and verification from `controller`, observations, nights,
 //! scenarios and replays from `fps-app`, the status database's calibration tables from
-//! `controller`, the gateways from `gateway-sim`); nothing is implemented twice. The
-//! pure-Python part of the package (`moons_fps/`) adds plotting and the Dask survey on
+//! `controller`, the gateways from `gateway-sim`, target assignment from `fps-app`);
+//! nothing is implemented twice. The pure-Python part of the package (`moons_fps/`) adds
+//! plotting, tables into catalogue columns (`moons_fps.assign`) and the Dask survey on
 //! top.
 
 mod arrays;
+mod assign;
 mod calibration;
 mod conflicts;
 mod errors;
@@ -36,6 +38,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<serve::Server>()?;
     m.add_class::<calibration::CalibrationTable>()?;
     m.add_class::<night::Night>()?;
+    m.add_class::<assign::Assignment>()?;
     m.add_function(wrap_pyfunction!(plan::plan, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::observe, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::run_scenario, m)?)?;
@@ -44,6 +47,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(serve::serve, m)?)?;
     m.add_function(wrap_pyfunction!(night::night, m)?)?;
     m.add_function(wrap_pyfunction!(calibration::calibration_tables, m)?)?;
+    m.add_function(wrap_pyfunction!(assign::assign_columns, m)?)?;
+    m.add_function(wrap_pyfunction!(assign::catalogue_ids, m)?)?;
     m.add_function(wrap_pyfunction!(layout::steps_to_degrees, m)?)?;
     m.add_function(wrap_pyfunction!(layout::degrees_to_steps, m)?)?;
     m.add(

@@ -5,9 +5,29 @@
 use std::collections::BTreeMap;
 use std::time::Duration;
 
+use super::Mode;
 use super::board::UnitKind;
 use super::replan::Rounds;
 use super::state::State;
+
+impl Mode {
+    /// As `fps assign` names it: `STARE`, or `XSWITCH, nod 30″ at 45°`.
+    pub fn describe(&self) -> String {
+        match self {
+            Mode::Stare => "STARE".to_string(),
+            Mode::Xswitch(o) => format!("XSWITCH, nod {}″ at {}°", o.arcsec, o.pa_deg),
+        }
+    }
+}
+
+/// The line `fps assign` prints before the report: the catalogue, objects read, targets
+/// for the FPUs, the mode.
+pub fn headline(source: &str, objects: usize, targets: usize, fpus: usize, mode: Mode) -> String {
+    format!(
+        "{source}: {objects} objects read; {targets} targets for {fpus} FPUs ({})",
+        mode.describe()
+    )
+}
 
 /// One priority class.
 #[derive(Debug, Clone, Default, PartialEq)]

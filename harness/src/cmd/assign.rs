@@ -21,7 +21,8 @@ pub enum ModeArg {
 #[derive(clap::Args)]
 pub struct Args {
     /// The catalogue: CSV with a header naming id, x_mm,y_mm or ra_deg,dec_deg, priority
-    /// (1 = highest) and optionally kind (science or sky).
+    /// (1 = highest) and optionally kind (science or sky); or a FITS file (.fits, .fit,
+    /// .fts, also gzipped) whose first binary table has those columns.
     pub catalogue: PathBuf,
     /// PAF layout (default: the generated MOONS-like grid).
     #[arg(long)]
@@ -113,6 +114,12 @@ pub fn run(args: Args) -> Result<(), String> {
         ));
     }
     let objects = catalogue::read(&args.catalogue).map_err(|e| e.to_string())?;
+    if args.field.is_none() && objects.iter().any(|o| o.is_sky_position()) {
+        return Err(format!(
+            "{}: the catalogue gives sky positions (ra_deg, dec_deg): give the field centre with --field RA,DEC,PA",
+            args.catalogue.display()
+        ));
+    }
     let options = Options {
         sky: args.sky,
         sky_clear_arcsec: args.sky_clear,
@@ -126,15 +133,14 @@ pub fn run(args: Args) -> Result<(), String> {
     };
     let result = assign::assign(&inst, &objects, &options)?;
     println!(
-        "{}: {} objects read; {} targets for {} FPUs ({})",
-        args.catalogue.display(),
-        objects.len(),
-        result.set.targets.len(),
-        inst.layout.units.len(),
-        match mode {
-            Mode::Stare => "STARE".to_string(),
-            Mode::Xswitch(o) => format!("XSWITCH, nod {}″ at {}°", o.arcsec, o.pa_deg),
-        }
+        "{}",
+        assign::report::headline(
+            &args.catalogue.display().to_string(),
+            objects.len(),
+            result.set.targets.len(),
+            inst.layout.units.len(),
+            mode
+        )
     );
     println!("{}", result.report);
     fps_app::report::outputs::write(&args.out, &result.set.to_json())?;

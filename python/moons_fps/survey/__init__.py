@@ -7,6 +7,10 @@ timings is the same whatever the number of workers.
 
 >>> from moons_fps import survey
 >>> df = survey.plan_fields(survey.generated_fields(4), n_workers=2)
+
+``plan_catalogue`` surveys one catalogue over a list of field centres instead: the fields
+in turn (a dependency chain on the cluster), an object observed in one field not offered
+again in the next unless it needs more visits; a table per field and per object.
 """
 
 from __future__ import annotations
@@ -16,10 +20,19 @@ import os
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from .catalogue import FIELD_COLUMNS, CatalogueSurvey, plan_catalogue
 from .fields import FieldLike, GeneratedField, field_specs, generated_fields
 from .task import COLUMNS, peak_rss_mb, plan_field
 
-__all__ = ["COLUMNS", "GeneratedField", "generated_fields", "plan_fields"]
+__all__ = [
+    "COLUMNS",
+    "FIELD_COLUMNS",
+    "CatalogueSurvey",
+    "GeneratedField",
+    "generated_fields",
+    "plan_catalogue",
+    "plan_fields",
+]
 
 
 def _rows(client: Any, specs: list[dict], job: dict, progress: bool) -> list[dict]:
