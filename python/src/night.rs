@@ -149,7 +149,7 @@ impl Night {
     /// failed and not recovered, FPUs not home), or None.
     #[getter]
     fn failure(&self) -> Option<String> {
-        verdict(&self.report).err()
+        self.report.verdict().err()
     }
 
     /// Where night.json was written (`report=`), or None.
@@ -179,25 +179,6 @@ impl Night {
             r.virtual_s
         )
     }
-}
-
-/// As `fps night` judges a night: contacts, a block not recovered, or FPUs not home is a
-/// failure.
-fn verdict(r: &NightReport) -> Result<(), String> {
-    if let Some(k) = r.contacts.filter(|&k| k > 0) {
-        return Err(format!("{k} contacts in the simulated world"));
-    }
-    if let Some(b) = r.blocks.iter().find(|b| b.failed.is_some() && !b.recovered) {
-        return Err(format!("block `{}` failed and was not recovered", b.name));
-    }
-    if r.back_at_datum < r.fpus {
-        return Err(format!(
-            "{} of {} FPUs are not home",
-            r.fpus - r.back_at_datum,
-            r.fpus
-        ));
-    }
-    Ok(())
 }
 
 /// The instrument of a night as `fps night` sets it up: its layout (or the generated

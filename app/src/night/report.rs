@@ -176,3 +176,28 @@ fn truncate(s: &str, n: usize) -> String {
         s.chars().take(n - 1).chain(['…']).collect()
     }
 }
+
+impl NightReport {
+    /// How `fps night` judges a night: contacts, a block that failed and was not
+    /// recovered, or FPUs not home make it a failure (the error says which).
+    pub fn verdict(&self) -> Result<(), String> {
+        if let Some(k) = self.contacts.filter(|&k| k > 0) {
+            return Err(format!("{k} contacts in the simulated world"));
+        }
+        if let Some(b) = self
+            .blocks
+            .iter()
+            .find(|b| b.failed.is_some() && !b.recovered)
+        {
+            return Err(format!("block `{}` failed and was not recovered", b.name));
+        }
+        if self.back_at_datum < self.fpus {
+            return Err(format!(
+                "{} of {} FPUs are not home",
+                self.fpus - self.back_at_datum,
+                self.fpus
+            ));
+        }
+        Ok(())
+    }
+}

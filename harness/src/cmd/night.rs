@@ -151,23 +151,5 @@ pub fn run(args: Args) -> Result<(), String> {
     let text = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
     std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
     println!("  report: {}", path.display());
-    verdict(&report)
-}
-
-/// A night with contacts, a block not recovered, or FPUs not home is a failure.
-fn verdict(r: &night::NightReport) -> Result<(), String> {
-    if let Some(k) = r.contacts.filter(|&k| k > 0) {
-        return Err(format!("{k} contacts in the simulated world"));
-    }
-    if let Some(b) = r.blocks.iter().find(|b| b.failed.is_some() && !b.recovered) {
-        return Err(format!("block `{}` failed and was not recovered", b.name));
-    }
-    if r.back_at_datum < r.fpus {
-        return Err(format!(
-            "{} of {} FPUs are not home",
-            r.fpus - r.back_at_datum,
-            r.fpus
-        ));
-    }
-    Ok(())
+    report.verdict()
 }
