@@ -138,7 +138,7 @@ fn bad_soak_input_is_refused_clearly() {
             .args(["soak", "--fpus", FPUS, "--observations", "1", "--db"])
             .arg(file.join("db")),
         30,
-        &["status database", "a-file"],
+        &["--db", "a-file", "Not a directory"],
     );
     refused(
         fps().args(["soak", "--fpus", "0", "--observations", "1"]),
