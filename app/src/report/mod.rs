@@ -9,6 +9,7 @@ pub mod words; // values as people read them: steps, FPS flags, decoded frames
 
 use std::path::{Path, PathBuf};
 
+use focal_plane::Point;
 use focal_plane::svg::{Mark, Picture};
 use planner::check::pathfile::Outcome;
 use planner::check::verify::angles_of;
@@ -131,6 +132,38 @@ const TARGET_REACHED: &str = "#000";
 const TARGET_MISSED: &str = "#e0102a";
 const TARGET_DROPPED: &str = "#8c7ab8";
 
+/// The failure made to stand out among a thousand FPUs: a ring in the stopped-short red
+/// just outside the patrol circle of every FPU that stopped short (over the FPUs, under
+/// the labels); whether there was one. (What it means goes in the legend.)
+fn ring_stopped_short(pic: &mut Picture, inst: &Instrument, plan: &Plan) -> bool {
+    let mut any = false;
+    for (i, u) in inst.layout.units.iter().enumerate() {
+        if Shown::of(plan, i) != Shown::StoppedShort {
+            continue;
+        }
+        any = true;
+        let a = &inst.geometry.arms[i];
+        let r = a.l1 + a.l2 + RING_GAP_MM;
+        let ring: Vec<Point> = (0..=RING_POINTS)
+            .map(|k| {
+                let t = std::f64::consts::TAU * k as f64 / RING_POINTS as f64;
+                Point::new(a.centre.x + r * t.cos(), a.centre.y + r * t.sin())
+            })
+            .collect();
+        let tip = format!("ring: FPU {} stopped short of its target", u.id);
+        pic.path(&ring, Shown::StoppedShort.colour(), RING_WIDTH_MM, &tip);
+    }
+    any
+}
+
+/// The ring's distance outside the patrol circle, width (mm) and points.
+const RING_GAP_MM: f64 = 1.5;
+const RING_WIDTH_MM: f64 = 1.6;
+const RING_POINTS: usize = 96;
+
+/// Its legend entry.
+pub const RING_MEANING: &str = "ring: an FPU that stopped short (the move's failure)";
+
 /// The layout as a title names it: a file by its name (the folder would crowd the
 /// title), the generated grid by its source.
 fn layout_name(inst: &Instrument) -> &str {
@@ -157,8 +190,8 @@ pub fn plan_title(
 }
 
 /// The focal plane at the end of `plan`: every FPU with its zones, coloured by what
-/// became of it ([`Shown`]), and every target given, kept or dropped (black: reached;
-/// red: not reached; violet: dropped before planning).
+/// became of it ([`Shown`]), those that stopped short ringed, and every target given,
+/// kept or dropped (black: reached; red: not reached; violet: dropped before planning).
 pub fn focal_plane_svg(inst: &Instrument, problem: &Problem, plan: &Plan, title: &str) -> String {
     let mut pic = Picture::new(title);
     let net = plan.mv.net();
@@ -194,7 +227,11 @@ pub fn focal_plane_svg(inst: &Instrument, problem: &Problem, plan: &Plan, title:
             pic.point(point, 0.6, colour, &whose);
         }
     }
+    let ringed = ring_stopped_short(&mut pic, inst, plan);
     outcome_legend(&mut pic, plan);
+    if ringed {
+        pic.legend(Mark::Line, Shown::StoppedShort.colour(), RING_MEANING);
+    }
     pic.legend(Mark::Dot, TARGET_REACHED, "target reached");
     if missed {
         pic.legend(Mark::Dot, TARGET_MISSED, "target not reached");
@@ -207,7 +244,7 @@ pub fn focal_plane_svg(inst: &Instrument, problem: &Problem, plan: &Plan, title:
 
 /// The planned paths: every FPU's fibre track over the move, coloured by what became of
 /// the FPU, on the FPUs drawn faintly at their start (those that stopped short in their
-/// own colour, with or without a track), with the targets.
+/// own colour and ringed, with or without a track), with the targets.
 pub fn paths_svg(inst: &Instrument, problem: &Problem, plan: &Plan, title: &str) -> String {
     let mut pic = Picture::new(title);
     let mut short = false;
@@ -241,6 +278,7 @@ pub fn paths_svg(inst: &Instrument, problem: &Problem, plan: &Plan, title: &str)
         let whose = format!("fibre track of FPU {}", inst.layout.units[i].id);
         pic.path(&track, Shown::of(plan, i).colour(), 0.25, &whose);
     }
+    ring_stopped_short(&mut pic, inst, plan);
     for (i, g) in problem.goals.iter().enumerate() {
         if let Goal::Target { point, .. } = g {
             let whose = format!("target of FPU {}", inst.layout.units[i].id);
@@ -259,6 +297,7 @@ pub fn paths_svg(inst: &Instrument, problem: &Problem, plan: &Plan, title: &str)
             Shown::StoppedShort.colour(),
             "FPU that stopped short (at its start)",
         );
+        pic.legend(Mark::Line, Shown::StoppedShort.colour(), RING_MEANING);
     }
     for k in Shown::ALL {
         let moved = |i: usize| plan.mv.waveforms[i].iter().any(|s| *s != [0, 0]);

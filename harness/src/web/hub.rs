@@ -8,6 +8,7 @@
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
+use std::time::Instant;
 
 use axum::body::Bytes;
 use serde_json::json;
@@ -49,6 +50,21 @@ pub(super) struct State {
     pub log: VecDeque<Entry>,
     /// The grid being watched.
     pub grid: Option<Attached>,
+    /// A phase that shows no motion (planning), since when (wall clock).
+    pub phase: Option<(String, Instant)>,
+}
+
+/// The phase message: `{"t":"phase","text":…,"elapsed_s":…}` (`text` null: over).
+fn phase_message(phase: Option<&(String, Instant)>) -> String {
+    match phase {
+        Some((text, since)) => json!({
+            "t": "phase",
+            "text": text,
+            "elapsed_s": since.elapsed().as_secs_f64(),
+        }),
+        None => json!({"t": "phase", "text": null}),
+    }
+    .to_string()
 }
 
 /// The hub.
@@ -117,6 +133,29 @@ impl Hub {
         }
     }
 
+    /// A phase begins in which nothing moves and the virtual clock may stand still
+    /// (planning): the browsers show it and how long it has taken, and the log says so.
+    pub(super) fn begin_phase(&self, state: &mut State, text: &str, entry: Entry) {
+        state.phase = Some((text.to_string(), Instant::now()));
+        self.send(Msg::Text(phase_message(state.phase.as_ref())));
+        self.log(state, vec![entry]);
+    }
+
+    /// The phase (if any) is over at virtual second `t`: the log says how long it took.
+    pub(super) fn end_phase(&self, state: &mut State, t: f64) {
+        let Some((text, since)) = state.phase.take() else {
+            return;
+        };
+        self.send(Msg::Text(phase_message(None)));
+        let entry = Entry {
+            t,
+            kind: "plan",
+            text: format!("{text}: done in {:.1} s", since.elapsed().as_secs_f64()),
+            count: 1,
+        };
+        self.log(state, vec![entry]);
+    }
+
     /// Everything a browser that connects now needs, in order.
     pub(super) fn greeting(&self) -> Vec<Msg> {
         let s = self.state.lock().expect("hub lock");
@@ -132,6 +171,9 @@ impl Hub {
         }
         if !s.log.is_empty() {
             out.push(Msg::Text(log_message(&s.log)));
+        }
+        if s.phase.is_some() {
+            out.push(Msg::Text(phase_message(s.phase.as_ref())));
         }
         if let Some(f) = &s.last_frame {
             out.push(Msg::Binary(f.clone()));

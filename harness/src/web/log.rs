@@ -8,7 +8,8 @@ use serde_json::json;
 pub struct Entry {
     /// Virtual seconds.
     pub t: f64,
-    /// `cmd`, `err`, `fault`, `contact`, `ctl` (the controller's journal) or `run`.
+    /// `cmd`, `err`, `fault`, `contact`, `ctl` (the controller's journal), `plan`
+    /// (planning and verification, timed on the wall clock) or `run`.
     pub kind: &'static str,
     /// What happened.
     pub text: String,

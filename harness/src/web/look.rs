@@ -9,7 +9,9 @@ use fpu_firmware::wire::FpuState;
 pub enum Look {
     /// Powered, not moving, none of the others.
     Resting = 0,
-    /// Executing a waveform or searching for its datum.
+    /// Executing a waveform that has steps for it, or searching for its datum. (An FPU
+    /// given a waveform of zeros — no target, nothing in its way — stands still while the
+    /// grid's move runs: the firmware says MOVING, a person sees it rest.)
     Moving = 1,
     /// At its datum.
     AtDatum = 2,
@@ -38,6 +40,8 @@ pub struct Facts {
     pub touching: bool,
     /// True arm positions in steps from the datum.
     pub steps: [i64; 2],
+    /// Its waveform has a segment with steps (false: empty, or all zeros).
+    pub stepping: bool,
     /// Its fibre's distance to its target (mm), if it has one.
     pub target_distance_mm: Option<f64>,
     /// The on-target tolerance (mm).
@@ -51,8 +55,9 @@ pub struct Facts {
 impl Look {
     /// The look of an FPU, most urgent first: unpowered, collided, locked, unknown, on
     /// target (also while the rest of the grid's waveform still runs: the firmware says
-    /// MOVING until its last segment, but a person wants to see it arrive), moving, at
-    /// datum, resting.
+    /// MOVING until its last segment, but a person wants to see it arrive), moving (its
+    /// datum search, or a waveform with steps: one of zeros is not a move), at datum,
+    /// resting.
     pub fn of(f: &Facts) -> Look {
         let Some(state) = f.state else {
             return Look::Off;
@@ -65,7 +70,7 @@ impl Look {
             Look::Unknown
         } else if f.target_distance_mm.is_some_and(|d| d <= f.tolerance_mm) {
             Look::OnTarget
-        } else if matches!(state, FpuState::Moving | FpuState::DatumSearch) {
+        } else if state == FpuState::DatumSearch || (state == FpuState::Moving && f.stepping) {
             Look::Moving
         } else if state == FpuState::AtDatum || f.steps.iter().all(|s| s.abs() <= AT_DATUM_STEPS) {
             Look::AtDatum
@@ -84,6 +89,7 @@ mod tests {
             state: Some(state),
             touching: false,
             steps: [5000, 3000],
+            stepping: true,
             target_distance_mm: None,
             tolerance_mm: 0.05,
             unknown: false,
@@ -122,5 +128,21 @@ mod tests {
         assert_eq!(Look::of(&facts(FpuState::AtDatum)), Look::AtDatum);
         assert_eq!(Look::of(&facts(FpuState::Locked)), Look::Locked);
         assert_eq!(Look::of(&facts(FpuState::ObstacleError)), Look::Collided);
+    }
+
+    #[test]
+    fn a_waveform_of_zeros_is_not_a_move() {
+        let mut f = facts(FpuState::Moving);
+        f.stepping = false;
+        assert_eq!(Look::of(&f), Look::Resting, "no target, nothing to do");
+        f.steps = [0, 0];
+        assert_eq!(Look::of(&f), Look::AtDatum);
+        let mut d = facts(FpuState::DatumSearch);
+        d.stepping = false;
+        assert_eq!(
+            Look::of(&d),
+            Look::Moving,
+            "a datum search moves without a waveform"
+        );
     }
 }

@@ -185,7 +185,9 @@ impl Web {
         self.hub.log(&mut s, vec![entry]);
     }
 
-    /// The planned targets (by driver id) for the page, and for "on target".
+    /// The planned targets (by driver id) for the page, and for "on target". The flows
+    /// set them just before planning, so planning begins: the page shows it (the
+    /// virtual clock stands still meanwhile) until the controller's next journal line.
     pub fn set_goals(&self, goals: &[planner::Goal]) {
         let targets: Vec<Option<Point>> = goals
             .iter()
@@ -195,6 +197,22 @@ impl Web {
             })
             .collect();
         self.set_targets(&targets);
+        let n = targets.iter().flatten().count();
+        let mut s = self.hub.state.lock().expect("hub lock");
+        let entry = Entry {
+            t: now_s(&s),
+            kind: "plan",
+            text: format!(
+                "{PLANNING}: the move of {n} FPUs with targets{}",
+                if self.virtual_time {
+                    " (the virtual clock stands still meanwhile)"
+                } else {
+                    ""
+                }
+            ),
+            count: 1,
+        };
+        self.hub.begin_phase(&mut s, PLANNING, entry);
     }
 
     /// The FPUs' targets (by driver id) for the page, and for "on target".
@@ -222,10 +240,7 @@ impl Web {
     /// A line for the event log (e.g. a scenario's verdict).
     pub fn note(&self, kind: &'static str, text: String) {
         let mut s = self.hub.state.lock().expect("hub lock");
-        let t = s
-            .grid
-            .as_ref()
-            .map_or(0.0, |a| a.grid.lock().expect("grid lock").now as f64 / 1e7);
+        let t = now_s(&s);
         let entry = Entry {
             t,
             kind,
@@ -241,6 +256,18 @@ impl Web {
         if let Some(m) = take_frame(&self.hub) {
             self.hub.send(m);
         }
+        {
+            let mut s = self.hub.state.lock().expect("hub lock");
+            let t = now_s(&s);
+            self.hub.end_phase(&mut s, t);
+            let entry = Entry {
+                t,
+                kind: "run",
+                text: format!("run over: {text}"),
+                count: 1,
+            };
+            self.hub.log(&mut s, vec![entry]);
+        }
         self.hub
             .send(Msg::Text(json!({"t": "end", "text": text}).to_string()));
         self.stop.store(true, Ordering::SeqCst);
@@ -248,6 +275,16 @@ impl Web {
             std::thread::sleep(LINGER);
         }
     }
+}
+
+/// What the page and the log call planning (the CLI's spinner says the same).
+const PLANNING: &str = "planning and verification";
+
+/// The attached grid's virtual seconds (0 before one is attached).
+fn now_s(s: &hub::State) -> f64 {
+    s.grid
+        .as_ref()
+        .map_or(0.0, |a| a.grid.lock().expect("grid lock").now as f64 / 1e7)
 }
 
 fn round(v: f64) -> f64 {

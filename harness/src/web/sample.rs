@@ -8,7 +8,8 @@ use focal_plane::Point;
 use focal_plane::canmap::BUSES_PER_GATEWAY;
 use focal_plane::kinematics::Arms;
 use fpu_firmware::Ticks;
-use fpu_firmware::wire::ErrorCode;
+use fpu_firmware::waveform::WaveformTable;
+use fpu_firmware::wire::{ErrorCode, FpuState};
 use gateway_sim::{Fault, Grid, Scope};
 
 use super::frame::{Drawn, Frame};
@@ -99,10 +100,14 @@ impl Attached {
                     .as_ref()
                     .and_then(|b| b.get(i).copied())
                     .unwrap_or((false, false));
+                let firmware = node.firmware.as_ref();
                 let look = Look::of(&Facts {
-                    state: node.firmware.as_ref().map(|f| f.state()),
+                    state: firmware.map(|f| f.state()),
                     touching: touches[i] || node.physical.collision_input,
                     steps: node.physical.steps,
+                    // (Read only while it moves: the rest of the time it does not matter.)
+                    stepping: firmware
+                        .is_some_and(|f| f.state() == FpuState::Moving && stepping(f.waveform())),
                     target_distance_mm: self
                         .targets
                         .get(i)
@@ -266,6 +271,11 @@ impl Attached {
             Fault::TcpDisconnect { gateway } => format!("gateway {gateway} drops its client"),
         }
     }
+}
+
+/// Whether a waveform has a segment with steps (one of zeros moves nothing).
+fn stepping(w: &WaveformTable) -> bool {
+    (0..w.len()).any(|k| w.executed_segment(k) != [0, 0])
 }
 
 #[cfg(test)]

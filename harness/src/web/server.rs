@@ -1,5 +1,6 @@
-//! The HTTP side: the page and its script (built into the binary), and `/ws`, the
-//! WebSocket every browser gets its frames on and sends its speed choice back through.
+//! The HTTP side: the page, its script and its icon (built into the binary), and `/ws`,
+//! the WebSocket every browser gets its frames on and sends its speed choice back
+//! through.
 
 use std::sync::Arc;
 
@@ -17,12 +18,17 @@ use super::hub::{Hub, Msg};
 const PAGE: &str = include_str!("page.html");
 /// Its script.
 const SCRIPT: &str = include_str!("view.js");
+/// Its icon (the page links it; `/favicon.ico` too, for a browser that asks anyway): a
+/// patrol circle and an FPU's two arms.
+pub const ICON: &str = r##"<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 32 32"><rect width="32" height="32" rx="6" fill="#10151c"/><circle cx="16" cy="16" r="12" fill="none" stroke="#4dabf7" stroke-width="2"/><path d="M16 16 L22 10 L13 6" fill="none" stroke="#51cf66" stroke-width="3" stroke-linecap="round" stroke-linejoin="round"/><circle cx="13" cy="6" r="2.5" fill="#ffd43b"/></svg>"##;
 
 /// The routes.
 pub fn router(hub: Arc<Hub>) -> Router {
     Router::new()
         .route("/", get(|| async { Html(PAGE) }))
         .route("/view.js", get(script))
+        .route("/favicon.svg", get(icon))
+        .route("/favicon.ico", get(icon))
         .route("/ws", get(socket))
         .with_state(hub)
 }
@@ -34,6 +40,17 @@ async fn script() -> Response {
             "text/javascript; charset=utf-8",
         )],
         SCRIPT,
+    )
+        .into_response()
+}
+
+async fn icon() -> Response {
+    (
+        [
+            (axum::http::header::CONTENT_TYPE, "image/svg+xml"),
+            (axum::http::header::CACHE_CONTROL, "max-age=86400"),
+        ],
+        ICON,
     )
         .into_response()
 }

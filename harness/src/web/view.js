@@ -11,9 +11,13 @@ const UNITS_PER_MM = 50;
 const LOG_ROWS = 600;
 
 // What a person (or the browser test) can read back: counts as last drawn.
+// phase: what the run does while nothing moves (planning), or null; phases: every one
+// seen. targets: FPUs with a target; maxMovingWithTargets: the most drawn moving in any
+// frame once the targets were known. verdict: the run's end, as the banner shows it.
 const view = window.fpsView = {
   frames: 0, drawn: 0, fpus: 0, counts: {}, maxCounts: {}, fpsLines: [], log: [],
   touching: 0, ended: false, time: 0, rate: 0, speed: null,
+  phase: null, phases: [], targets: null, maxMovingWithTargets: 0, verdict: null,
 };
 
 const $ = (id) => document.getElementById(id);
@@ -56,7 +60,7 @@ function onHello(m) {
     b.y0 = Math.min(b.y0, cy[i] - reach); b.y1 = Math.max(b.y1, cy[i] + reach);
   }
   layout = { ids, cx, cy, reach, bounds: b, gateways: m.gateways, virtual: m.virtual };
-  targets = []; frame = null; tracked = null;
+  targets = []; frame = null; tracked = null; view.targets = null;
   view.fpus = n; view.maxCounts = {};
   $("title").textContent = m.title;
   $("speed").disabled = !m.virtual;
@@ -104,6 +108,7 @@ function onFrame(f) {
   for (let i = 0; i < f.n; i++) counts[LOOKS[f.look[i]][0]] = (counts[LOOKS[f.look[i]][0]] || 0) + 1;
   view.counts = counts;
   for (const [k, v] of Object.entries(counts)) view.maxCounts[k] = Math.max(view.maxCounts[k] || 0, v);
+  if (view.targets !== null) view.maxMovingWithTargets = Math.max(view.maxMovingWithTargets, counts.moving || 0);
   $("time").textContent = f.time.toFixed(2);
   $("counts").textContent = `${f.n} FPUs: ` + LOOKS.filter(([k]) => counts[k]).map(([k]) => `${counts[k]} ${k}`).join(" · ")
     + ` — ${f.contacts} contacts so far`;
@@ -115,43 +120,106 @@ function onFrame(f) {
   dirty = true;
 }
 
+// The log follows its end while it is scrolled to the end: scrolling up to read stops
+// it, scrolling back down starts it again. Decided by the reader's scrolling, not by
+// where the box happens to be when lines arrive: the box shrinks when the panel above it
+// grows (its scroll position unchanged, no longer at the end), and that must not stop
+// the following. A scroll event at the position the log itself last scrolled to is its
+// own (or the box resized under it): it can start the following, never stop it.
+const logBox = $("log");
+let follow = true;
+let pinnedTop = -1;
+const atEnd = (b) => b.scrollTop + b.clientHeight >= b.scrollHeight - 4;
+function pin() {
+  logBox.scrollTop = logBox.scrollHeight;
+  pinnedTop = logBox.scrollTop;
+}
+logBox.addEventListener("scroll", () => {
+  if (logBox.scrollTop === pinnedTop) follow = follow || atEnd(logBox);
+  else follow = atEnd(logBox);
+});
+new ResizeObserver(() => { if (follow) pin(); }).observe(logBox);
+
 function logEntries(entries) {
-  const box = $("log");
-  const stick = box.scrollTop + box.clientHeight >= box.scrollHeight - 4;
+  const box = logBox;
   for (const [t, kind, text, count] of entries) {
     view.log.push({ t, kind, text, count });
     const last = box.lastElementChild;
     // Consecutive identical lines (a command sent to many FPUs over several frames) are one row.
     if (last && last.dataset.kind === kind && last.dataset.text === text) {
       last.dataset.count = Number(last.dataset.count) + count;
-      last.textContent = row(last.dataset.t, kind, text, last.dataset.count);
+      fillRow(last, last.dataset.t, text, last.dataset.count);
       continue;
     }
     const div = document.createElement("div");
     div.className = "k-" + kind;
     Object.assign(div.dataset, { t, kind, text, count });
-    div.textContent = row(t, kind, text, count);
+    fillRow(div, t, text, count);
     box.appendChild(div);
     while (box.childElementCount > LOG_ROWS) box.firstElementChild.remove();
   }
-  if (stick) box.scrollTop = box.scrollHeight;
+  if (follow) pin();
 }
 
-function row(t, kind, text, count) {
-  return `${Number(t).toFixed(3).padStart(8)}  ${text}${Number(count) > 1 ? " ×" + count : ""}`;
+// A row: the time in its own column, the text beside it (wrapping under itself).
+function fillRow(div, t, text, count) {
+  const time = document.createElement("span"), what = document.createElement("span");
+  time.className = "t";
+  time.textContent = Number(t).toFixed(3);
+  what.className = "x";
+  what.textContent = `${text}${Number(count) > 1 ? " ×" + count : ""}`;
+  div.replaceChildren(time, what);
+}
+
+// The banner over the plane: a phase in which nothing moves, ticking on the wall clock
+// (the virtual clock stands still while the move is planned), then the run's verdict.
+let phaseStart = 0;
+function showPhase() {
+  const b = $("banner");
+  if (view.ended || !view.phase) return;
+  const s = ((performance.now() - phaseStart) / 1000).toFixed(1);
+  b.className = "phase";
+  b.textContent = `${view.phase}… ${s} s`;
+  b.hidden = false;
+  $("status").textContent = `${view.phase.split(" ")[0]}…`;
+}
+setInterval(showPhase, 100);
+
+function onPhase(m) {
+  if (m.text) {
+    view.phase = m.text;
+    view.phases.push(m.text);
+    phaseStart = performance.now() - 1000 * (m.elapsed_s || 0);
+    showPhase();
+  } else {
+    view.phase = null;
+    if (!view.ended) { $("banner").hidden = true; $("status").textContent = ""; }
+  }
+}
+
+function onEnd(m) {
+  view.ended = true;
+  view.phase = null;
+  view.verdict = "Run over: " + m.text;
+  const b = $("banner");
+  b.className = /^stopped\b|FAIL|\bfailed\b/.test(m.text) ? "end bad" : "end";
+  b.textContent = view.verdict;
+  b.hidden = false;
+  $("status").textContent = "run over";
 }
 
 function onText(m) {
   switch (m.t) {
     case "hello": onHello(m); break;
-    case "targets": targets = m.p; dirty = true; break;
+    case "targets": targets = m.p; view.targets = m.p.length; dirty = true; break;
+    case "phase": onPhase(m); break;
     case "fps":
       $("fps").textContent = m.line || "— (no controller yet)";
       if (m.line && view.fpsLines[view.fpsLines.length - 1] !== m.line) view.fpsLines.push(m.line);
       break;
     case "log": logEntries(m.e); break;
     case "speed": view.speed = m.x; $("speed").value = String(m.x); break;
-    case "end": view.ended = true; $("status").textContent = "run over: " + m.text; break;
+    case "end": onEnd(m); break;
   }
 }
 

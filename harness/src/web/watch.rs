@@ -59,6 +59,8 @@ impl Watch for ControllerView {
         let now = att.grid.lock().expect("grid lock").now;
         state.tracked = Some(tracked);
         if !s.line.is_empty() {
+            // The controller works again: planning (if it was) is over.
+            hub.end_phase(&mut state, now as f64 / 1e7);
             let entry = Entry {
                 t: now as f64 / 1e7,
                 kind: "ctl",
